@@ -1,0 +1,219 @@
+//! Actuator chain: u_d -> quantizer -> v -> dead zone -> tau.
+//!
+//! Every controller acts through the same chain (model.md section 2); each
+//! stage may be absent so that the ideal actuator, either nonlinearity alone,
+//! or both can be simulated.
+
+mod dead_zone;
+mod quantizer;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::FmResult;
+
+pub use dead_zone::{DeadZone, DeadZoneConfig};
+pub use quantizer::{
+    HysteresisQuantizer, LogarithmicQuantizer, Quantizer, QuantizerConfig, UniformQuantizer,
+    DEFAULT_EPS, DEFAULT_U_MIN,
+};
+
+/// `"prefix.name"`, or `"name"` for an empty prefix: errors name the parameter
+/// as the user wrote it in the nested config.
+pub(crate) fn param_name(prefix: &str, name: &str) -> String {
+    if prefix.is_empty() {
+        name.to_string()
+    } else {
+        format!("{prefix}.{name}")
+    }
+}
+
+/// Which stages the chain has. Dict form:
+/// `{"quantizer": {"kind": "hysteresis", ...}, "dead_zone": {"g": 1, "l1": 0.2, "l2": -0.2}}`;
+/// a missing key means that stage is absent (the default is the ideal actuator).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActuatorConfig {
+    #[serde(default)]
+    pub quantizer: Option<QuantizerConfig>,
+    #[serde(default)]
+    pub dead_zone: Option<DeadZoneConfig>,
+}
+
+/// Signals of one pass through the chain.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActuatorOutput {
+    /// Command from the controller.
+    pub u_d: f64,
+    /// Quantizer output `Q(u_d)`, or `u_d` without a quantizer.
+    pub v: f64,
+    /// Torque on the hub `D(v)`, or `v` without a dead zone.
+    pub tau: f64,
+}
+
+/// The actuator chain `tau = D(Q(u_d))`, eqs. (5)-(6), either stage optional.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ActuatorChain {
+    quantizer: Option<Quantizer>,
+    dead_zone: Option<DeadZone>,
+}
+
+impl ActuatorChain {
+    /// Validates and builds the chain. Errors name parameters as
+    /// `quantizer.*` and `dead_zone.*`.
+    pub fn new(cfg: &ActuatorConfig) -> FmResult<Self> {
+        let quantizer = cfg
+            .quantizer
+            .as_ref()
+            .map(|q| q.build("quantizer"))
+            .transpose()?;
+        let dead_zone = cfg
+            .dead_zone
+            .as_ref()
+            .map(|d| DeadZone::new(d, "dead_zone"))
+            .transpose()?;
+        Ok(ActuatorChain {
+            quantizer,
+            dead_zone,
+        })
+    }
+
+    /// One control update.
+    pub fn apply(&mut self, u_d: f64) -> ActuatorOutput {
+        let v = match self.quantizer.as_mut() {
+            Some(q) => q.apply(u_d),
+            None => u_d,
+        };
+        let tau = match self.dead_zone.as_ref() {
+            Some(d) => d.apply(v),
+            None => v,
+        };
+        ActuatorOutput { u_d, v, tau }
+    }
+
+    /// Back to the initial state (the quantizer's memory is cleared).
+    pub fn reset(&mut self) {
+        if let Some(q) = self.quantizer.as_mut() {
+            q.reset();
+        }
+    }
+
+    /// The quantizer stage, if any.
+    pub fn quantizer(&self) -> Option<&Quantizer> {
+        self.quantizer.as_ref()
+    }
+
+    /// The dead-zone stage, if any.
+    pub fn dead_zone(&self) -> Option<&DeadZone> {
+        self.dead_zone.as_ref()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::error::FmError;
+
+    const Q: QuantizerConfig = QuantizerConfig::Hysteresis {
+        u_min: 0.02,
+        eps: 0.5,
+    };
+
+    #[test]
+    fn ideal_chain_passes_through() -> FmResult<()> {
+        let mut c = ActuatorChain::new(&ActuatorConfig::default())?;
+        for u in [-3.0, 0.0, 0.01, 7.5] {
+            assert_eq!(
+                c.apply(u),
+                ActuatorOutput {
+                    u_d: u,
+                    v: u,
+                    tau: u
+                }
+            );
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn quantizer_only() -> FmResult<()> {
+        let mut c = ActuatorChain::new(&ActuatorConfig {
+            quantizer: Some(Q),
+            dead_zone: None,
+        })?;
+        let out = c.apply(0.025);
+        assert_eq!(out.v, 0.02);
+        assert_eq!(out.tau, out.v);
+        assert_eq!(c.apply(0.01).v, 0.0);
+        Ok(())
+    }
+
+    #[test]
+    fn dead_zone_only() -> FmResult<()> {
+        let mut c = ActuatorChain::new(&ActuatorConfig {
+            quantizer: None,
+            dead_zone: Some(DeadZoneConfig::SIMULATION),
+        })?;
+        let out = c.apply(0.5);
+        assert_eq!(out.v, 0.5);
+        assert!((out.tau - 0.3).abs() < 1e-12);
+        assert_eq!(c.apply(0.1).tau, 0.0);
+        Ok(())
+    }
+
+    #[test]
+    fn both_stages_and_reset() -> FmResult<()> {
+        let mut c = ActuatorChain::new(&ActuatorConfig {
+            quantizer: Some(Q),
+            dead_zone: Some(DeadZoneConfig::SIMULATION),
+        })?;
+        // 0.5 in (u_5/(1-delta), u_6] = (0.48, 0.64]: v = u_5 (1+delta) = 0.32 * 4/3
+        let out = c.apply(0.5);
+        assert!((out.v - 0.32 * 4.0 / 3.0).abs() < 1e-12);
+        assert!((out.tau - (out.v - 0.2)).abs() < 1e-12);
+        // quantized below the dead zone: no torque
+        assert_eq!(c.apply(0.1).tau, 0.0);
+        c.reset();
+        assert_eq!(c.apply(0.02).v, 0.02);
+        assert!(c.quantizer().is_some() && c.dead_zone().is_some());
+        Ok(())
+    }
+
+    #[test]
+    fn errors_carry_stage_prefix() {
+        let name = |cfg: ActuatorConfig| match ActuatorChain::new(&cfg) {
+            Err(FmError::InvalidParameter { name, .. }) => name,
+            _ => String::new(),
+        };
+        assert_eq!(
+            name(ActuatorConfig {
+                quantizer: Some(QuantizerConfig::Hysteresis {
+                    u_min: 0.02,
+                    eps: 1.5
+                }),
+                dead_zone: None,
+            }),
+            "quantizer.eps"
+        );
+        assert_eq!(
+            name(ActuatorConfig {
+                quantizer: None,
+                dead_zone: Some(DeadZoneConfig {
+                    g: 1.0,
+                    l1: -0.1,
+                    l2: -0.2,
+                    one_sided: false
+                }),
+            }),
+            "dead_zone.l1"
+        );
+    }
+
+    #[test]
+    fn param_names() {
+        assert_eq!(param_name("", "g"), "g");
+        assert_eq!(
+            param_name("actuator.dead_zone", "g"),
+            "actuator.dead_zone.g"
+        );
+    }
+}

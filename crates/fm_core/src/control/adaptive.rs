@@ -1,0 +1,152 @@
+//! Adaptive baseline of ref. [32] (paper Section IV):
+//! u = -k*u_a - (k1 + T_hat)*alpha_L - I_hat*beta*theta_dot - k_theta*theta_n,
+//! T_hat' = a1*alpha_L*u_a - a1*a2*T_hat, I_hat' = a3*beta*theta_dot*u_a - a3*a4*I_hat.
+
+use super::{check_ts, leakage_step, tracking_error, ControlSignals, Controller, Measurement};
+use crate::error::FmResult;
+
+/// Gains and initial estimates (validated by `ControllerConfig::validate`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct AdaptiveParams {
+    pub k: f64,
+    pub k1: f64,
+    pub beta: f64,
+    pub k_theta: f64,
+    /// `[a1, a2, a3, a4]`.
+    pub a: [f64; 4],
+    pub t_hat0: f64,
+    pub i_hat0: f64,
+}
+
+#[derive(Debug, Clone)]
+pub(crate) struct AdaptiveController {
+    p: AdaptiveParams,
+    t_hat: f64,
+    i_hat: f64,
+}
+
+impl AdaptiveController {
+    pub(crate) fn new(p: AdaptiveParams) -> Self {
+        Self {
+            p,
+            t_hat: p.t_hat0,
+            i_hat: p.i_hat0,
+        }
+    }
+}
+
+impl Controller for AdaptiveController {
+    fn update(&mut self, m: &Measurement, ts: f64) -> FmResult<ControlSignals> {
+        let ts = check_ts(ts)?;
+        let p = &self.p;
+        let (t_hat, i_hat) = (self.t_hat, self.i_hat);
+        let theta_n = tracking_error(m);
+        // This controller's own beta (0.02 in the paper, not the proposed 0.18).
+        let u_a = m.theta_dot + p.beta * theta_n;
+        let alpha_l = m.tip;
+        let u_d = -p.k * u_a
+            - (p.k1 + t_hat) * alpha_l
+            - i_hat * p.beta * m.theta_dot
+            - p.k_theta * theta_n;
+        let [a1, a2, a3, a4] = p.a;
+        // Advance with the signals of this instant held over the period.
+        self.t_hat = leakage_step(t_hat, a1, a2, alpha_l * u_a, ts);
+        self.i_hat = leakage_step(i_hat, a3, a4, p.beta * m.theta_dot * u_a, ts);
+        Ok(ControlSignals {
+            u_d,
+            u_a,
+            estimates: [f64::NAN, i_hat, f64::NAN, t_hat],
+        })
+    }
+
+    fn reset(&mut self) {
+        self.t_hat = self.p.t_hat0;
+        self.i_hat = self.p.i_hat0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+
+    use super::super::test_util::assert_rel;
+    use super::*;
+
+    fn params() -> AdaptiveParams {
+        AdaptiveParams {
+            k: 2.0,
+            k1: 0.25,
+            beta: 0.5,
+            k_theta: 3.0,
+            a: [0.5, 0.2, 0.4, 0.1],
+            t_hat0: 0.5,
+            i_hat0: 4.0,
+        }
+    }
+
+    fn meas(theta: f64, theta_dot: f64, tip: f64, theta_d: f64) -> Measurement {
+        Measurement {
+            t: 0.0,
+            theta,
+            theta_dot,
+            tip,
+            theta_d,
+        }
+    }
+
+    #[test]
+    fn law_matches_hand_computation() {
+        let mut c = AdaptiveController::new(params());
+        let m = meas(0.5, 0.1, 0.2, 0.3);
+        let s = c.update(&m, 0.1).unwrap();
+        // theta_n = 0.2; u_a = 0.1 + 0.5*0.2 = 0.2
+        assert_rel(s.u_a, 0.2, 1e-12, "u_a");
+        // u = -2*0.2 - (0.25 + 0.5)*0.2 - 4*0.5*0.1 - 3*0.2
+        //   = -0.4 - 0.15 - 0.2 - 0.6 = -1.35
+        assert_rel(s.u_d, -1.35, 1e-12, "u_d");
+        assert!(s.estimates[0].is_nan() && s.estimates[2].is_nan());
+        assert_eq!([s.estimates[1], s.estimates[3]], [4.0, 0.5]);
+        // After ts = 0.1, x = s/b + (x0 - s/b)*exp(-a*b*ts):
+        // T: s = 0.2*0.2 = 0.04, s/a2 = 0.2: 0.2 + 0.3*exp(-0.01)  = 0.49701495012475044
+        // I: s = 0.5*0.1*0.2 = 0.01, s/a4 = 0.1: 0.1 + 3.9*exp(-0.004) = 3.984431158441567
+        let s2 = c.update(&m, 0.1).unwrap();
+        assert_rel(s2.estimates[3], 0.49701495012475044, 1e-12, "T_hat");
+        assert_rel(s2.estimates[1], 3.984431158441567, 1e-12, "I_hat");
+        c.reset();
+        let s3 = c.update(&m, 0.1).unwrap();
+        // NaN slots compare unequal, so compare the meaningful fields.
+        assert_eq!(
+            (s3.u_d, s3.u_a, s3.estimates[1], s3.estimates[3]),
+            (s.u_d, s.u_a, s.estimates[1], s.estimates[3])
+        );
+    }
+
+    fn closed(x0: f64, a: f64, b: f64, s: f64, t: f64) -> f64 {
+        s / b + (x0 - s / b) * (-a * b * t).exp()
+    }
+
+    #[test]
+    fn estimates_follow_closed_form_independent_of_ts() {
+        // theta_dot = 0 and fixed theta, tip: u_a = 0.5*0.2 = 0.1, so
+        // s_T = alpha_L*u_a = 0.3*0.1 = 0.03 and s_I = 0 are constant.
+        // Rates a1*a2 = 2 and a3*a4 = 1.5 so the estimates move a lot by t_end.
+        // Each step multiplies by the rounded exp(-a*b*ts), so n steps carry up
+        // to ~n*eps/2 relative error: 5000 steps at ts = 1e-4 stay below 1e-12.
+        let mut p = params();
+        p.a = [1.0, 2.0, 1.5, 1.0];
+        let m = meas(0.5, 0.0, 0.3, 0.3);
+        let u_a = p.beta * (0.5 - 0.3);
+        let t_end = 0.5;
+        let want_t = closed(p.t_hat0, p.a[0], p.a[1], 0.3 * u_a, t_end);
+        let want_i = closed(p.i_hat0, p.a[2], p.a[3], 0.0, t_end);
+        for ts in [1e-4, 1e-2] {
+            let mut c = AdaptiveController::new(p);
+            for _ in 0..(t_end / ts).round() as usize {
+                c.update(&m, ts).unwrap();
+            }
+            let e = c.update(&m, ts).unwrap().estimates;
+            assert_rel(e[3], want_t, 1e-12, "T_hat");
+            assert_rel(e[1], want_i, 1e-12, "I_hat");
+        }
+    }
+}

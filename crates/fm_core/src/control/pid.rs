@@ -1,0 +1,88 @@
+//! PID baseline (paper Section IV):
+//! u = -kp*theta_n - kd*theta_dot - ki*Int theta_n.
+
+use super::{check_ts, tracking_error, ControlSignals, Controller, Measurement};
+use crate::error::FmResult;
+
+#[derive(Debug, Clone)]
+pub(crate) struct PidController {
+    kp: f64,
+    ki: f64,
+    kd: f64,
+    /// Int_0^t theta_n, over the control instants already processed.
+    integral: f64,
+}
+
+impl PidController {
+    pub(crate) fn new(kp: f64, ki: f64, kd: f64) -> Self {
+        Self {
+            kp,
+            ki,
+            kd,
+            integral: 0.0,
+        }
+    }
+}
+
+impl Controller for PidController {
+    fn update(&mut self, m: &Measurement, ts: f64) -> FmResult<ControlSignals> {
+        let ts = check_ts(ts)?;
+        let theta_n = tracking_error(m);
+        let u_d = -self.kp * theta_n - self.kd * m.theta_dot - self.ki * self.integral;
+        // theta_n is held over the period, so the rectangle rule is its exact integral.
+        self.integral += theta_n * ts;
+        Ok(ControlSignals {
+            u_d,
+            u_a: f64::NAN,
+            estimates: [f64::NAN; 4],
+        })
+    }
+
+    fn reset(&mut self) {
+        self.integral = 0.0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+
+    use super::super::test_util::assert_rel;
+    use super::*;
+
+    fn meas(theta: f64, theta_dot: f64, theta_d: f64) -> Measurement {
+        Measurement {
+            t: 0.0,
+            theta,
+            theta_dot,
+            tip: 0.3,
+            theta_d,
+        }
+    }
+
+    #[test]
+    fn law_and_integral_match_hand_computation() {
+        let mut c = PidController::new(20.0, 0.5, 5.0);
+        let m = meas(0.25, 0.5, 1.0); // theta_n = -0.75
+                                      // First instant, integral 0: u = -20*(-0.75) - 5*0.5 - 0 = 15 - 2.5 = 12.5
+        let s = c.update(&m, 0.1).unwrap();
+        assert_rel(s.u_d, 12.5, 1e-12, "u first");
+        assert!(s.u_a.is_nan() && s.estimates.iter().all(|e| e.is_nan()));
+        // integral = -0.75*0.1 = -0.075: u = 12.5 - 0.5*(-0.075) = 12.5375
+        assert_rel(c.update(&m, 0.1).unwrap().u_d, 12.5375, 1e-12, "u second");
+        // integral = -0.15, then a period of 0.2 s: u = 12.5 + 0.5*0.15 = 12.575
+        assert_rel(c.update(&m, 0.2).unwrap().u_d, 12.575, 1e-12, "u third");
+        // integral = -0.15 - 0.75*0.2 = -0.3
+        assert_rel(c.integral, -0.3, 1e-12, "integral");
+        c.reset();
+        assert_eq!(c.integral, 0.0);
+        assert_rel(c.update(&m, 0.1).unwrap().u_d, 12.5, 1e-12, "after reset");
+    }
+
+    #[test]
+    fn rejects_bad_ts() {
+        let mut c = PidController::new(1.0, 1.0, 1.0);
+        assert!(c.update(&meas(0.0, 0.0, 0.0), -1.0).is_err());
+        assert_eq!(c.integral, 0.0);
+    }
+}

@@ -1,0 +1,277 @@
+//! Proposed adaptive robust quantized control, eqs. (16)-(21).
+
+use super::{check_ts, leakage_step, tracking_error, ControlSignals, Controller, Measurement};
+use crate::error::FmResult;
+
+/// Gains and initial estimates (validated by `ControllerConfig::validate`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct ProposedParams {
+    pub k: f64,
+    pub k_theta: f64,
+    pub beta: f64,
+    pub k1: f64,
+    pub o2: f64,
+    pub w: f64,
+    /// `mu[i-1]` is the paper's mu_i.
+    pub mu: [f64; 8],
+    pub e1_hat0: f64,
+    pub i_hat0: f64,
+    pub r_hat0: f64,
+    pub t_hat0: f64,
+}
+
+/// The estimates, in the order reported by [`ControlSignals::estimates`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Estimates {
+    e1: f64,
+    i: f64,
+    r: f64,
+    t: f64,
+}
+
+#[derive(Debug, Clone)]
+pub(crate) struct ProposedController {
+    p: ProposedParams,
+    est: Estimates,
+}
+
+impl ProposedController {
+    pub(crate) fn new(p: ProposedParams) -> Self {
+        Self {
+            p,
+            est: Self::initial(&p),
+        }
+    }
+
+    fn initial(p: &ProposedParams) -> Estimates {
+        Estimates {
+            e1: p.e1_hat0,
+            i: p.i_hat0,
+            r: p.r_hat0,
+            t: p.t_hat0,
+        }
+    }
+}
+
+/// eq. (17): u_d = -(e1^2 n^2 u_a)/(|e1 n u_a| + w), evaluated as
+/// -q * f with q = e1 n and f = (q u_a)/(|q u_a| + w): the same value, but
+/// |f| < 1, so e1^2 n^2 u_a is never formed and cannot overflow when u_d
+/// itself is finite. w > 0 keeps the denominator away from zero.
+fn designed_command(e1_hat: f64, n: f64, u_a: f64, w: f64) -> f64 {
+    let q = e1_hat * n;
+    let qu = q * u_a;
+    // If q*u_a overflowed, f -> sign(q*u_a) (inf/inf would give NaN).
+    let f = if qu.is_infinite() {
+        qu.signum()
+    } else {
+        qu / (qu.abs() + w)
+    };
+    -q * f
+}
+
+impl Controller for ProposedController {
+    fn update(&mut self, m: &Measurement, ts: f64) -> FmResult<ControlSignals> {
+        let ts = check_ts(ts)?;
+        let p = &self.p;
+        let e = self.est;
+        let theta_n = tracking_error(m);
+        let u_a = m.theta_dot + p.beta * theta_n;
+        let alpha_l = m.tip;
+        let sat = (u_a / p.o2).tanh();
+        // eq. (16)
+        let n = p.k * u_a
+            + e.i * p.beta * m.theta_dot
+            + e.t * alpha_l
+            + p.k1 * alpha_l
+            + p.k_theta * theta_n
+            + sat * e.r;
+        let u_d = designed_command(e.e1, n, u_a, p.w);
+
+        // Advance with the signals of this instant held over the period.
+        let mu = &p.mu;
+        self.est = Estimates {
+            e1: leakage_step(e.e1, mu[0], mu[1], u_a * n, ts), // eq. (18)
+            i: leakage_step(e.i, mu[2], mu[3], u_a * p.beta * m.theta_dot, ts), // eq. (19)
+            r: leakage_step(e.r, mu[4], mu[5], u_a * sat, ts), // eq. (20)
+            t: leakage_step(e.t, mu[6], mu[7], u_a * alpha_l, ts), // eq. (21)
+        };
+        Ok(ControlSignals {
+            u_d,
+            u_a,
+            estimates: [e.e1, e.i, e.r, e.t],
+        })
+    }
+
+    fn reset(&mut self) {
+        self.est = Self::initial(&self.p);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+
+    use super::super::test_util::assert_rel;
+    use super::*;
+
+    fn params() -> ProposedParams {
+        ProposedParams {
+            k: 2.0,
+            k_theta: 3.0,
+            beta: 0.5,
+            k1: 0.25,
+            o2: 0.1,
+            w: 0.5,
+            mu: [0.5, 0.2, 0.4, 0.1, 0.3, 0.5, 0.2, 0.3],
+            e1_hat0: 2.0,
+            i_hat0: 4.0,
+            r_hat0: 1.0,
+            t_hat0: 0.5,
+        }
+    }
+
+    fn meas(theta: f64, theta_dot: f64, tip: f64, theta_d: f64) -> Measurement {
+        Measurement {
+            t: 0.0,
+            theta,
+            theta_dot,
+            tip,
+            theta_d,
+        }
+    }
+
+    #[test]
+    fn law_matches_hand_computation() {
+        let mut c = ProposedController::new(params());
+        let s = c.update(&meas(0.5, 0.1, 0.2, 0.3), 0.1).unwrap();
+        // theta_n = 0.5 - 0.3 = 0.2; u_a = 0.1 + 0.5*0.2 = 0.2
+        assert_rel(s.u_a, 0.2, 1e-12, "u_a");
+        // tanh(u_a/o2) = tanh(2) = 0.9640275800758169
+        // n = 2*0.2 + 4*0.5*0.1 + 0.5*0.2 + 0.25*0.2 + 3*0.2 + 0.9640275800758169*1
+        //   = 0.4 + 0.2 + 0.1 + 0.05 + 0.6 + 0.9640275800758169 = 2.314027580075817
+        // e1*n = 4.628055160151634; e1*n*u_a = 0.9256110320303268
+        // u_d = -(4*2.314027580075817^2*0.2)/(0.9256110320303268 + 0.5)
+        //     = -4.283727... /1.4256110320303268 = -3.004872168378468
+        assert_rel(s.u_d, -3.004872168378468, 1e-12, "u_d");
+        // Reported estimates are those used for u_d (the initial ones).
+        assert_eq!(s.estimates, [2.0, 4.0, 1.0, 0.5]);
+        // After one period ts = 0.1, x = x0*E + (s/b)*(1 - E), E = exp(-a*b*ts):
+        // e1: s = 0.2*2.314027580075817, E = exp(-0.5*0.2*0.1) -> 2.0031246266291007
+        // I:  s = 0.2*0.5*0.1 = 0.01,     E = exp(-0.4*0.1*0.1) -> 3.984431158441567
+        // r:  s = 0.2*tanh(2),            E = exp(-0.3*0.5*0.1) -> 0.9908529399376554
+        // T:  s = 0.2*0.2 = 0.04,         E = exp(-0.2*0.3*0.1) -> 0.49780658681977624
+        let s2 = c.update(&meas(0.5, 0.1, 0.2, 0.3), 0.1).unwrap();
+        let want = [
+            2.0031246266291007,
+            3.984431158441567,
+            0.9908529399376554,
+            0.49780658681977624,
+        ];
+        for (g, w) in s2.estimates.iter().zip(want) {
+            assert_rel(*g, w, 1e-12, "estimate after one step");
+        }
+        c.reset();
+        let s3 = c.update(&meas(0.5, 0.1, 0.2, 0.3), 0.1).unwrap();
+        assert_eq!(s3, s);
+    }
+
+    #[test]
+    fn designed_command_is_bounded_and_finite() {
+        // e1^2 n^2 u_a = 1e600 and |e1 n u_a| = 1e300 would overflow, yet
+        // u_d = -e1 n * (~1) = -1e200 is representable.
+        let u = designed_command(1e100, 1e100, 1e100, 0.01);
+        assert_rel(u, -1e200, 1e-12, "large");
+        // q*u_a = 1e400 overflows on its own: f -> sign = 1.
+        let u = designed_command(1e100, 1e100, 1e200, 0.01);
+        assert_rel(u, -1e200, 1e-12, "overflowing q*u_a");
+        let u = designed_command(1e100, 1e100, -1e200, 0.01);
+        assert_rel(u, 1e200, 1e-12, "overflowing q*u_a, negative");
+        // Ordinary values: same as the literal eq. (17).
+        let (e1, n, ua, w): (f64, f64, f64, f64) = (0.7, -1.3, 0.4, 0.01);
+        let literal = -(e1 * e1 * n * n * ua) / ((e1 * n * ua).abs() + w);
+        assert_rel(designed_command(e1, n, ua, w), literal, 1e-14, "ordinary");
+        assert_eq!(designed_command(0.0, 5.0, 3.0, 0.01), 0.0);
+        assert_eq!(designed_command(1.0, 5.0, 0.0, 0.01), 0.0);
+    }
+
+    /// Rates mu_odd*mu_even of order 1, so the estimates move a lot over
+    /// [`HORIZON`] and the closed-form checks discriminate.
+    const FAST_MU: [f64; 8] = [1.0, 2.0, 1.5, 1.0, 2.0, 0.5, 1.0, 3.0];
+
+    /// Each step multiplies by the rounded exp(-a*b*ts), so n steps carry up to
+    /// ~n*eps/2 relative error: 5000 steps at ts = 1e-4 stay below 1e-12.
+    const HORIZON: f64 = 0.5;
+
+    /// x' = a*s - a*b*x from x0 with s constant.
+    fn closed(x0: f64, a: f64, b: f64, s: f64, t: f64) -> f64 {
+        s / b + (x0 - s / b) * (-a * b * t).exp()
+    }
+
+    /// Run `t_end/ts` updates at a constant measurement; return the estimates
+    /// reached at t_end (reported by the update at t_end).
+    fn estimates_at(p: ProposedParams, m: Measurement, ts: f64, t_end: f64) -> [f64; 4] {
+        let mut c = ProposedController::new(p);
+        let n = (t_end / ts).round() as usize;
+        for _ in 0..n {
+            c.update(&m, ts).unwrap();
+        }
+        c.update(&m, ts).unwrap().estimates
+    }
+
+    #[test]
+    fn i_r_t_estimates_follow_closed_form_at_constant_measurement() {
+        // theta_dot = 0 and fixed theta: u_a = beta*theta_n = 0.5*0.2 = 0.1, and
+        // the driving signals of (19)-(21) are constant: s_I = u_a*beta*0 = 0,
+        // s_r = 0.1*tanh(1), s_T = 0.1*0.2 = 0.02.
+        let mut p = params();
+        p.mu = FAST_MU;
+        let m = meas(0.5, 0.0, 0.2, 0.3);
+        let u_a = p.beta * (0.5 - 0.3);
+        let t_end = HORIZON;
+        let mu = p.mu;
+        let want = [
+            closed(p.i_hat0, mu[2], mu[3], 0.0, t_end),
+            closed(p.r_hat0, mu[4], mu[5], u_a * (u_a / p.o2).tanh(), t_end),
+            closed(p.t_hat0, mu[6], mu[7], u_a * 0.2, t_end),
+        ];
+        for ts in [1e-4, 1e-2] {
+            let e = estimates_at(p, m, ts, t_end);
+            assert_rel(e[1], want[0], 1e-12, "I_hat");
+            assert_rel(e[2], want[1], 1e-12, "r_hat");
+            assert_rel(e[3], want[2], 1e-12, "T_hat");
+        }
+    }
+
+    #[test]
+    fn e1_estimate_follows_closed_form_at_constant_measurement() {
+        // alpha_L = 0 and T_hat0 = 0 keep T_hat = 0; theta_dot = 0 removes the
+        // I_hat term; r_hat starts at its equilibrium s_r/mu6 so it stays put.
+        // Then n = k*u_a + k_theta*theta_n + tanh(u_a/o2)*r_hat is constant
+        // and eq. (18) has a constant driving signal u_a*n.
+        let mut p = params();
+        p.mu = FAST_MU;
+        let m = meas(0.5, 0.0, 0.0, 0.3);
+        let theta_n = 0.5 - 0.3;
+        let u_a = p.beta * theta_n;
+        let sat = (u_a / p.o2).tanh();
+        p.t_hat0 = 0.0;
+        p.r_hat0 = u_a * sat / p.mu[5];
+        let n = p.k * u_a + p.k_theta * theta_n + sat * p.r_hat0;
+        let t_end = HORIZON;
+        let want = closed(p.e1_hat0, p.mu[0], p.mu[1], u_a * n, t_end);
+        let a = estimates_at(p, m, 1e-4, t_end);
+        let b = estimates_at(p, m, 1e-2, t_end);
+        assert_rel(a[0], want, 1e-12, "e1_hat, ts = 1e-4");
+        assert_rel(b[0], want, 1e-12, "e1_hat, ts = 1e-2");
+        assert_rel(a[2], p.r_hat0, 1e-12, "r_hat stays at equilibrium");
+    }
+
+    #[test]
+    fn never_panics_on_non_finite_measurement() {
+        let mut c = ProposedController::new(params());
+        let s = c
+            .update(&meas(f64::NAN, f64::INFINITY, 0.0, 0.0), 0.01)
+            .unwrap();
+        assert!(!s.u_d.is_finite());
+    }
+}

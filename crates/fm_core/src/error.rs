@@ -1,0 +1,110 @@
+//! Errors as data. Every variant carries the numbers a user needs to act on it;
+//! the Python glue maps each variant to its own exception class in one place.
+
+use thiserror::Error;
+
+/// Everything that can go wrong in fm_core.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum FmError {
+    /// A user-supplied parameter is outside its allowed range.
+    #[error("invalid parameter `{name}` = {value}: {reason}")]
+    InvalidParameter {
+        name: String,
+        value: String,
+        reason: String,
+    },
+    /// The explicit scheme was asked for a step above its stability limit.
+    #[error(
+        "time step dt = {dt:.6e} s is not below the explicit stability limit \
+         dt_max = 2/omega_max = {dt_max:.6e} s; use a smaller dt or the implicit scheme"
+    )]
+    UnstableStep { dt: f64, dt_max: f64 },
+    /// The state left the finite range (or the divergence guard) during a run.
+    #[error("simulation diverged at t = {t:.6} s (step {step}): {what}")]
+    Diverged { t: f64, step: usize, what: String },
+    /// A requested output would not fit the configured memory budget.
+    #[error(
+        "requested output needs about {bytes_needed} bytes, above the limit of {bytes_limit} bytes; \
+         raise the stride, shorten the horizon, coarsen the grid or raise max_output_bytes"
+    )]
+    OutputTooLarge { bytes_needed: u64, bytes_limit: u64 },
+    /// A user-provided controller (for example a Python callback) failed.
+    #[error("controller failed at t = {t:.6} s: {message}")]
+    ControllerFailed { t: f64, message: String },
+    /// The run was stopped by the caller's cancel hook (for example Ctrl-C).
+    #[error("cancelled at t = {t:.6} s")]
+    Cancelled { t: f64 },
+}
+
+pub type FmResult<T> = Result<T, FmError>;
+
+impl FmError {
+    /// Shorthand for an [`FmError::InvalidParameter`].
+    pub fn invalid(
+        name: impl Into<String>,
+        value: impl std::fmt::Display,
+        reason: impl Into<String>,
+    ) -> Self {
+        FmError::InvalidParameter {
+            name: name.into(),
+            value: value.to_string(),
+            reason: reason.into(),
+        }
+    }
+}
+
+/// Validation helpers shared by every config type. Each names the parameter.
+pub mod check {
+    use super::{FmError, FmResult};
+
+    pub fn finite(name: &str, x: f64) -> FmResult<f64> {
+        if x.is_finite() {
+            Ok(x)
+        } else {
+            Err(FmError::invalid(name, x, "must be a finite number"))
+        }
+    }
+
+    pub fn positive(name: &str, x: f64) -> FmResult<f64> {
+        finite(name, x)?;
+        if x > 0.0 {
+            Ok(x)
+        } else {
+            Err(FmError::invalid(name, x, "must be > 0"))
+        }
+    }
+
+    pub fn non_negative(name: &str, x: f64) -> FmResult<f64> {
+        finite(name, x)?;
+        if x >= 0.0 {
+            Ok(x)
+        } else {
+            Err(FmError::invalid(name, x, "must be >= 0"))
+        }
+    }
+
+    /// Open interval (lo, hi).
+    pub fn open_interval(name: &str, x: f64, lo: f64, hi: f64) -> FmResult<f64> {
+        finite(name, x)?;
+        if x > lo && x < hi {
+            Ok(x)
+        } else {
+            Err(FmError::invalid(
+                name,
+                x,
+                format!("must lie in ({lo}, {hi})"),
+            ))
+        }
+    }
+
+    pub fn all_finite(name: &str, xs: &[f64]) -> FmResult<()> {
+        match xs.iter().position(|x| !x.is_finite()) {
+            None => Ok(()),
+            Some(i) => Err(FmError::invalid(
+                format!("{name}[{i}]"),
+                xs[i],
+                "must be a finite number",
+            )),
+        }
+    }
+}

@@ -1,0 +1,23 @@
+//! # fm_core
+//!
+//! The numerical core of flexquant: a single flexible link (Euler-Bernoulli
+//! beam with tension and damping) on a rotating hub, driven through an actuator
+//! chain (quantizer, dead zone) by a boundary controller.
+//!
+//! No Python lives here; `crates/fm_py` is the glue.
+
+pub mod actuator;
+pub mod control;
+pub mod error;
+
+pub use error::{FmError, FmResult};
+pub mod beam;
+pub mod disturbance;
+pub mod integrate;
+pub mod modes;
+pub mod plant;
+pub mod sim;
+
+pub use integrate::Scheme;
+pub use plant::Plant;
+pub use sim::{simulate, SimConfig, SimOutput, Simulation};

@@ -1,0 +1,438 @@
+//! One closed-loop run: plant stepping, control updates every Ts with
+//! zero-order hold, actuator chain, decimated recording.
+//!
+//! Loop order at plant step n (time t_n = n dt):
+//! 1. if n is a multiple of m = Ts/dt: the controller reads theta, theta_t,
+//!    alpha(L) at t_n, its command u_d passes the actuator chain, and the
+//!    resulting tau is held over [t_n, t_n + Ts);
+//! 2. if n is a multiple of the stride (or n is the last step): record;
+//! 3. advance the plant by dt.
+//!
+//! So a recorded tau(t) is the torque applied from t onward, and the recorded
+//! controller signals are those of the last update at or before t.
+
+use serde::{Deserialize, Serialize};
+
+use crate::actuator::{ActuatorChain, ActuatorConfig};
+use crate::beam::Beam;
+use crate::control::{ControlSignals, Controller, ControllerConfig, Measurement};
+use crate::disturbance::{Disturbance, DisturbanceConfig};
+use crate::error::{check, FmError, FmResult};
+use crate::integrate::{Scheme, State, Stepper};
+use crate::plant::Plant;
+
+/// Initial state on the grid: nodal values at z_0..z_N (node 0 must be 0: the clamp).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialState {
+    pub alpha: Vec<f64>,
+    pub alpha_dot: Vec<f64>,
+    pub theta: f64,
+    pub theta_dot: f64,
+}
+
+impl InitialState {
+    /// The paper's alpha(z, 0) = 0.5 z^2, at rest, theta = 0.
+    pub fn paper(plant: &Plant, n: usize) -> Self {
+        let h = plant.length / n as f64;
+        InitialState {
+            alpha: (0..=n).map(|i| 0.5 * (i as f64 * h).powi(2)).collect(),
+            alpha_dot: vec![0.0; n + 1],
+            theta: 0.0,
+            theta_dot: 0.0,
+        }
+    }
+}
+
+fn default_max_output_bytes() -> u64 {
+    2 << 30
+}
+
+/// Everything one run needs. Dict form mirrors these field names.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimConfig {
+    pub plant: Plant,
+    /// Number of grid intervals N (nodes z_i = i L / N, i = 0..N).
+    pub n_nodes: usize,
+    /// Plant step [s].
+    pub dt: f64,
+    /// Horizon [s]; the run takes ceil(t_end/dt) steps.
+    pub t_end: f64,
+    #[serde(default)]
+    pub scheme: Scheme,
+    /// Record every `stride` plant steps (and the last step).
+    pub stride: usize,
+    pub initial: InitialState,
+    pub disturbance: DisturbanceConfig,
+    pub controller: ControllerConfig,
+    #[serde(default)]
+    pub actuator: ActuatorConfig,
+    /// Desired hub angle theta_d [rad].
+    #[serde(default)]
+    pub theta_d: f64,
+    /// Control period Ts [s], a multiple of dt; None means Ts = dt.
+    #[serde(default)]
+    pub ts: Option<f64>,
+    /// Accumulate the work terms of the energy balance (O(N) extra per step).
+    #[serde(default)]
+    pub energy_balance: bool,
+    /// Store the deflection profile alpha(z, t) at the recorded instants.
+    #[serde(default = "yes")]
+    pub store_profile: bool,
+    /// Refuse runs whose recorded output would exceed this many bytes.
+    #[serde(default = "default_max_output_bytes")]
+    pub max_output_bytes: u64,
+}
+
+fn yes() -> bool {
+    true
+}
+
+impl SimConfig {
+    /// The paper's Section IV set-up with the given controller.
+    pub fn paper(controller: ControllerConfig, actuator: ActuatorConfig) -> Self {
+        let plant = Plant::paper();
+        let n = 64;
+        SimConfig {
+            plant,
+            n_nodes: n,
+            dt: 5e-4,
+            t_end: 10.0,
+            scheme: Scheme::Implicit,
+            stride: 10,
+            initial: InitialState::paper(&plant, n),
+            disturbance: DisturbanceConfig::paper(),
+            controller,
+            actuator,
+            theta_d: 15f64.to_radians(),
+            ts: None,
+            energy_balance: false,
+            store_profile: true,
+            max_output_bytes: default_max_output_bytes(),
+        }
+    }
+}
+
+/// Recorded signals; every vector has one entry per recorded instant.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SimOutput {
+    pub t: Vec<f64>,
+    pub theta: Vec<f64>,
+    pub theta_dot: Vec<f64>,
+    pub tip: Vec<f64>,
+    pub energy: Vec<f64>,
+    pub tau: Vec<f64>,
+    pub u_d: Vec<f64>,
+    /// Quantizer output Q(u_d) (u_d when no quantizer).
+    pub v: Vec<f64>,
+    pub theta_n: Vec<f64>,
+    pub u_a: Vec<f64>,
+    /// [e1_hat, I_hat, r_hat, T_hat] per instant.
+    pub estimates: Vec<[f64; 4]>,
+    /// Rows of N+1 nodal deflections (empty when store_profile is off).
+    pub alpha: Vec<f64>,
+    /// Cumulative Int theta_t tau dt, Int c Int kappa_t^2, Int Int kappa_t F (when energy_balance).
+    pub work_tau: Vec<f64>,
+    pub work_damping: Vec<f64>,
+    pub work_disturbance: Vec<f64>,
+    pub n_steps: usize,
+    pub n_updates: usize,
+    /// Number of control updates at which the quantizer output changed.
+    pub n_switches: usize,
+    pub dt: f64,
+    pub ts: f64,
+    pub n_nodes: usize,
+}
+
+/// Divergence guard: |alpha(L)| beyond this many link lengths is not a
+/// deflection any Euler-Bernoulli model describes.
+pub const DIVERGENCE_TIP_LENGTHS: f64 = 1e4;
+
+/// Plant steps between polls of the cancel hook.
+pub const POLL_STEPS: usize = 512;
+
+/// A validated, ready-to-run simulation.
+pub struct Simulation {
+    cfg: SimConfig,
+    beam: Beam,
+    dist: Disturbance,
+    stepper: Stepper,
+    controller: Box<dyn Controller>,
+    chain: ActuatorChain,
+    n_steps: usize,
+    m: usize,
+}
+
+impl std::fmt::Debug for Simulation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Simulation")
+            .field("cfg", &self.cfg)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Number of steps of a horizon: ceil(t_end/dt), tolerant to rounding.
+fn step_count(t_end: f64, dt: f64) -> FmResult<usize> {
+    let x = t_end / dt;
+    let n = (x - 1e-9 * x.max(1.0)).ceil().max(0.0);
+    if n > 1e12 {
+        return Err(FmError::invalid(
+            "t_end",
+            t_end,
+            format!("needs {n:.3e} steps of dt = {dt}; at most 1e12"),
+        ));
+    }
+    Ok(n as usize)
+}
+
+impl Simulation {
+    pub fn new(cfg: &SimConfig) -> FmResult<Self> {
+        let controller = cfg.controller.build("controller")?;
+        Self::with_controller(cfg, controller)
+    }
+
+    /// Like [`Simulation::new`] with a caller-provided controller (the config's
+    /// `controller` field is then ignored).
+    pub fn with_controller(cfg: &SimConfig, controller: Box<dyn Controller>) -> FmResult<Self> {
+        let beam = Beam::new(&cfg.plant, cfg.n_nodes)?;
+        check::positive("dt", cfg.dt)?;
+        check::non_negative("t_end", cfg.t_end)?;
+        check::finite("theta_d", cfg.theta_d)?;
+        if cfg.stride == 0 {
+            return Err(FmError::invalid("stride", 0, "must be >= 1"));
+        }
+        let n = cfg.n_nodes;
+        let init = &cfg.initial;
+        for (name, v) in [
+            ("initial.alpha", &init.alpha),
+            ("initial.alpha_dot", &init.alpha_dot),
+        ] {
+            if v.len() != n + 1 {
+                return Err(FmError::invalid(
+                    name,
+                    format!("{} values", v.len()),
+                    format!("must have n_nodes + 1 = {} nodal values", n + 1),
+                ));
+            }
+            check::all_finite(name, v)?;
+            if v[0] != 0.0 {
+                return Err(FmError::invalid(
+                    format!("{name}[0]"),
+                    v[0],
+                    "must be 0: the link is clamped to the hub at z = 0",
+                ));
+            }
+        }
+        check::finite("initial.theta", init.theta)?;
+        check::finite("initial.theta_dot", init.theta_dot)?;
+        let n_steps = step_count(cfg.t_end, cfg.dt)?;
+        let m = match cfg.ts {
+            None => 1,
+            Some(ts) => {
+                check::positive("ts", ts)?;
+                let r = ts / cfg.dt;
+                let m = r.round();
+                if m < 1.0 || (r - m).abs() > 1e-9 * r.max(1.0) {
+                    return Err(FmError::invalid(
+                        "ts",
+                        ts,
+                        format!("must be a positive integer multiple of dt = {}", cfg.dt),
+                    ));
+                }
+                m as usize
+            }
+        };
+        if let ControllerConfig::OpenLoop { torque } = &cfg.controller {
+            torque.covers(n_steps as f64 * cfg.dt, "controller.torque")?;
+        }
+        let records = n_steps / cfg.stride + 2;
+        let per_record =
+            16 + if cfg.store_profile { n + 1 } else { 0 } + if cfg.energy_balance { 3 } else { 0 };
+        let bytes = (records as u64).saturating_mul(per_record as u64 * 8);
+        if bytes > cfg.max_output_bytes {
+            return Err(FmError::OutputTooLarge {
+                bytes_needed: bytes,
+                bytes_limit: cfg.max_output_bytes,
+            });
+        }
+        let dist = Disturbance::new(&cfg.disturbance, n, beam.h, n_steps as f64 * cfg.dt)?;
+        let chain = ActuatorChain::new(&cfg.actuator)?;
+        let stepper = Stepper::new(cfg.scheme, &beam, cfg.dt)?;
+        Ok(Simulation {
+            cfg: cfg.clone(),
+            beam,
+            dist,
+            stepper,
+            controller,
+            chain,
+            n_steps,
+            m,
+        })
+    }
+
+    pub fn beam(&self) -> &Beam {
+        &self.beam
+    }
+
+    pub fn n_steps(&self) -> usize {
+        self.n_steps
+    }
+
+    /// Runs to the horizon. `cancel` is polled every [`POLL_STEPS`] steps; when
+    /// it returns true the run stops with [`FmError::Cancelled`].
+    pub fn run(&mut self, cancel: &dyn Fn() -> bool) -> FmResult<SimOutput> {
+        let cfg = &self.cfg;
+        let n = cfg.n_nodes;
+        let dt = cfg.dt;
+        let mut s = State {
+            alpha: cfg.initial.alpha[1..].to_vec(),
+            theta: cfg.initial.theta,
+            alpha_dot: cfg.initial.alpha_dot[1..].to_vec(),
+            theta_dot: cfg.initial.theta_dot,
+        };
+        self.controller.reset();
+        self.chain.reset();
+        self.stepper.start(&self.beam, &self.dist, 0.0, &s);
+
+        let records = self.n_steps / cfg.stride + 2;
+        let mut out = SimOutput {
+            dt,
+            ts: self.m as f64 * dt,
+            n_nodes: n,
+            n_steps: self.n_steps,
+            ..Default::default()
+        };
+        for v in [
+            &mut out.t,
+            &mut out.theta,
+            &mut out.theta_dot,
+            &mut out.tip,
+            &mut out.energy,
+            &mut out.tau,
+            &mut out.u_d,
+            &mut out.v,
+            &mut out.theta_n,
+            &mut out.u_a,
+        ] {
+            v.reserve_exact(records);
+        }
+        out.estimates.reserve_exact(records);
+        if cfg.store_profile {
+            out.alpha.reserve_exact(records * (n + 1));
+        }
+        if cfg.energy_balance {
+            out.work_tau.reserve_exact(records);
+            out.work_damping.reserve_exact(records);
+            out.work_disturbance.reserve_exact(records);
+        }
+
+        let mut signals = ControlSignals {
+            u_d: 0.0,
+            u_a: f64::NAN,
+            estimates: [f64::NAN; 4],
+        };
+        let mut act = self.chain.apply(0.0);
+        let mut last_v = f64::NAN;
+        let (mut w_tau, mut w_damp, mut w_dist) = (0.0, 0.0, 0.0);
+        let (mut p_damp, mut p_dist) = if cfg.energy_balance {
+            (
+                self.beam.dissipation(s.theta_dot, &s.alpha_dot),
+                self.beam
+                    .disturbance_power(s.theta_dot, &s.alpha_dot, self.stepper.f_now()),
+            )
+        } else {
+            (0.0, 0.0)
+        };
+
+        for step in 0..=self.n_steps {
+            let t = step as f64 * dt;
+            if step % self.m == 0 {
+                let meas = Measurement {
+                    t,
+                    theta: s.theta,
+                    theta_dot: s.theta_dot,
+                    tip: s.tip(),
+                    theta_d: cfg.theta_d,
+                };
+                signals = self.controller.update(&meas, out.ts)?;
+                if !signals.u_d.is_finite() {
+                    return Err(FmError::Diverged {
+                        t,
+                        step,
+                        what: format!("the controller's command u_d = {}", signals.u_d),
+                    });
+                }
+                act = self.chain.apply(signals.u_d);
+                if act.v != last_v {
+                    out.n_switches += 1;
+                    last_v = act.v;
+                }
+                out.n_updates += 1;
+            }
+            if step % cfg.stride == 0 || step == self.n_steps {
+                out.t.push(t);
+                out.theta.push(s.theta);
+                out.theta_dot.push(s.theta_dot);
+                out.tip.push(s.tip());
+                out.energy
+                    .push(self.beam.energy(&s.alpha, s.theta_dot, &s.alpha_dot));
+                out.tau.push(act.tau);
+                out.u_d.push(act.u_d);
+                out.v.push(act.v);
+                out.theta_n.push(s.theta - cfg.theta_d);
+                out.u_a.push(signals.u_a);
+                out.estimates.push(signals.estimates);
+                if cfg.store_profile {
+                    out.alpha.push(0.0);
+                    out.alpha.extend_from_slice(&s.alpha);
+                }
+                if cfg.energy_balance {
+                    out.work_tau.push(w_tau);
+                    out.work_damping.push(w_damp);
+                    out.work_disturbance.push(w_dist);
+                }
+            }
+            if step == self.n_steps {
+                break;
+            }
+            if step % POLL_STEPS == 0 && step > 0 && cancel() {
+                return Err(FmError::Cancelled { t });
+            }
+            let theta_before = s.theta;
+            self.stepper
+                .step(&self.beam, &self.dist, t, act.tau, &mut s);
+            let tip = s.tip();
+            if !(s.theta.is_finite() && s.theta_dot.is_finite() && tip.is_finite())
+                || tip.abs() > DIVERGENCE_TIP_LENGTHS * cfg.plant.length
+            {
+                return Err(FmError::Diverged {
+                    t: t + dt,
+                    step: step + 1,
+                    what: format!(
+                        "theta = {}, theta_dot = {}, alpha(L) = {}",
+                        s.theta, s.theta_dot, tip
+                    ),
+                });
+            }
+            if cfg.energy_balance {
+                // Torque held over the step: its work is exactly tau * dtheta.
+                w_tau += act.tau * (s.theta - theta_before);
+                let pd = self.beam.dissipation(s.theta_dot, &s.alpha_dot);
+                let pf =
+                    self.beam
+                        .disturbance_power(s.theta_dot, &s.alpha_dot, self.stepper.f_now());
+                w_damp += 0.5 * dt * (p_damp + pd);
+                w_dist += 0.5 * dt * (p_dist + pf);
+                p_damp = pd;
+                p_dist = pf;
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// Validates and runs one configuration.
+pub fn simulate(cfg: &SimConfig, cancel: &dyn Fn() -> bool) -> FmResult<SimOutput> {
+    Simulation::new(cfg)?.run(cancel)
+}

@@ -1,0 +1,63 @@
+"""flexquant: a flexible manipulator link (Euler-Bernoulli beam on a rotating
+hub) under boundary control through a hysteresis quantizer and an unknown
+dead zone.
+
+Quick use::
+
+    import flexquant as fq
+    res = fq.simulate(fq.scenarios.paper("proposed"))
+    print(res.metrics())
+"""
+
+from . import errors
+from .config import (
+    AdaptiveController,
+    DeadZone,
+    FieldDisturbance,
+    HysteresisQuantizer,
+    InitialState,
+    LogarithmicQuantizer,
+    NoControl,
+    NoDisturbance,
+    OpenLoop,
+    PIDController,
+    PlantParams,
+    ProposedController,
+    PythonController,
+    Scenario,
+    SeparableDisturbance,
+    SineDisturbance,
+    UniformQuantizer,
+)
+from .errors import FlexquantError, InvalidParameterError
+from .simulate import Measurement, SimResult, explicit_dt_max, natural_frequencies, simulate
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "AdaptiveController",
+    "DeadZone",
+    "FieldDisturbance",
+    "FlexquantError",
+    "HysteresisQuantizer",
+    "InitialState",
+    "InvalidParameterError",
+    "LogarithmicQuantizer",
+    "Measurement",
+    "NoControl",
+    "NoDisturbance",
+    "OpenLoop",
+    "PIDController",
+    "PlantParams",
+    "ProposedController",
+    "PythonController",
+    "Scenario",
+    "SeparableDisturbance",
+    "SimResult",
+    "SineDisturbance",
+    "UniformQuantizer",
+    "errors",
+    "explicit_dt_max",
+    "natural_frequencies",
+    "simulate",
+]

@@ -1,0 +1,537 @@
+"""Configuration objects: the plant, the disturbance, the actuator chain, the
+controllers, the initial state and the scenario that holds them all.
+
+All are frozen dataclasses. ``to_dict()`` gives the plain form that crosses into
+the Rust core (and into TOML); the core validates every value and names the
+offending parameter in its error.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+
+# --------------------------------------------------------------------- plant
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """Physical parameters of the link, eqs. (1)-(4).
+
+    Parameters
+    ----------
+    L : float
+        Length [m], > 0.
+    EI : float
+        Bending stiffness [N m^2], > 0.
+    T : float
+        Axial tension [N], >= 0.
+    I : float
+        Hub inertia [kg m^2], > 0.
+    c : float
+        Viscous damping on kappa_t [N s/m^2], >= 0.
+    rho : float
+        Linear density [kg/m], > 0.
+    """
+
+    L: float = 0.419
+    EI: float = 0.157
+    T: float = 0.01
+    I: float = 0.0038  # noqa: E741 - the paper's symbol
+    c: float = 0.02
+    rho: float = 0.1
+
+    @classmethod
+    def paper(cls) -> PlantParams:
+        """The values of the paper's Section IV (Quanser manual)."""
+        return cls()
+
+    @property
+    def rigid_inertia(self) -> float:
+        """I + rho L^3 / 3, the inertia of the undeformed arm about the hub."""
+        return self.I + self.rho * self.L**3 / 3.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+# --------------------------------------------------------------- disturbance
+
+
+@dataclass(frozen=True)
+class NoDisturbance:
+    """F(z, t) = 0."""
+
+    kind: ClassVar[str] = "none"
+
+    def to_dict(self, n_nodes: int | None = None) -> dict[str, Any]:
+        return {"kind": "none"}
+
+
+@dataclass(frozen=True)
+class SineDisturbance:
+    """F(z, t) = scale * z * (offset + sum_k a_k sin(k omega z t)).
+
+    The defaults are the paper's F(z,t) = [0.6 + sin(pi z t) + sin(2 pi z t)
+    + sin(3 pi z t)] z / 100. The sines are evaluated in the core with one
+    sin/cos pair per step (node angles by rotation, harmonics by recurrence).
+    """
+
+    offset: float = 0.6
+    amplitudes: tuple[float, ...] = (1.0, 1.0, 1.0)
+    omega: float = math.pi
+    scale: float = 0.01
+    kind: ClassVar[str] = "sine_series"
+
+    @classmethod
+    def paper(cls) -> SineDisturbance:
+        return cls()
+
+    def to_dict(self, n_nodes: int | None = None) -> dict[str, Any]:
+        return {
+            "kind": "sine_series",
+            "offset": self.offset,
+            "amplitudes": [float(a) for a in self.amplitudes],
+            "omega": self.omega,
+            "scale": self.scale,
+        }
+
+
+def _nodal(values: Any, z: np.ndarray, name: str) -> list[float]:
+    """Nodal values from a callable of z or from an array of len(z) values."""
+    arr = np.asarray(values(z) if callable(values) else values, dtype=float)
+    if arr.shape == ():
+        arr = np.full(z.shape, float(arr))
+    if arr.shape != z.shape:
+        from .errors import InvalidParameterError
+
+        raise InvalidParameterError(
+            f"invalid parameter `{name}`: needs {z.size} nodal values (n_nodes + 1), "
+            f"got shape {arr.shape}",
+            name=name,
+        )
+    return arr.tolist()
+
+
+@dataclass(frozen=True)
+class SeparableDisturbance:
+    """F(z_i, t) = profile(z_i) * s(t), s sampled every ``dt`` from t = 0 and
+    linearly interpolated; the series must cover the run.
+
+    ``profile`` is a callable of z (an array) or n_nodes + 1 nodal values.
+    """
+
+    profile: Any
+    series: Sequence[float]
+    dt: float
+    kind: ClassVar[str] = "separable"
+
+    def to_dict(self, n_nodes: int | None = None, L: float = 0.419) -> dict[str, Any]:
+        if n_nodes is None:
+            raise ValueError("a separable disturbance needs the grid (n_nodes) to be written out")
+        z = np.linspace(0.0, L, n_nodes + 1)
+        return {
+            "kind": "separable",
+            "profile": _nodal(self.profile, z, "disturbance.profile"),
+            "dt": float(self.dt),
+            "series": np.asarray(self.series, dtype=float).ravel().tolist(),
+        }
+
+
+@dataclass(frozen=True)
+class FieldDisturbance:
+    """Tabulated F: ``values[k, i]`` = F(z_i, k dt), shape (samples, n_nodes + 1),
+    linearly interpolated in time; must cover the run."""
+
+    values: Any
+    dt: float
+    kind: ClassVar[str] = "field"
+
+    def to_dict(self, n_nodes: int | None = None, L: float = 0.419) -> dict[str, Any]:
+        v = np.asarray(self.values, dtype=float)
+        if v.ndim != 2:
+            from .errors import InvalidParameterError
+
+            raise InvalidParameterError(
+                "invalid parameter `disturbance.values`: must be 2-D (samples, n_nodes + 1), "
+                f"got shape {v.shape}",
+                name="disturbance.values",
+            )
+        return {"kind": "field", "dt": float(self.dt), "values": v.ravel().tolist()}
+
+
+Disturbance = NoDisturbance | SineDisturbance | SeparableDisturbance | FieldDisturbance
+
+# ------------------------------------------------------------ actuator chain
+
+
+@dataclass(frozen=True)
+class HysteresisQuantizer:
+    """Hysteresis quantizer of eq. (5) (Zhou, Wen & Wang).
+
+    Levels u_i = eps^(1-i) u_min and u_i (1 + delta), delta = (1-eps)/(1+eps),
+    sign kept; the output is held while the input is held and switches only when
+    |u| crosses a threshold in the direction it moves. A sign reversal passes
+    through 0 and enters the new sign's levels from below.
+
+    Parameters
+    ----------
+    u_min : float
+        Dead band of the quantizer, > 0. Not given by the paper; 0.01 chosen here.
+    eps : float
+        Level ratio, 0 < eps < 1. Not given by the paper; 0.8 chosen here
+        (delta = 1/9).
+    """
+
+    u_min: float = 0.01
+    eps: float = 0.8
+    kind: ClassVar[str] = "hysteresis"
+
+    @property
+    def delta(self) -> float:
+        return (1.0 - self.eps) / (1.0 + self.eps)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind, "u_min": self.u_min, "eps": self.eps}
+
+    def apply(self, u: Any) -> np.ndarray:
+        """Runs the quantizer over a 1-D sequence, starting from output 0."""
+        return _quantize(self, u)
+
+
+@dataclass(frozen=True)
+class LogarithmicQuantizer:
+    """Memoryless logarithmic quantizer with the same levels u_i and sector
+    |Q(u) - u| <= delta |u| as :class:`HysteresisQuantizer` (0 for
+    |u| <= u_min / (1 + delta))."""
+
+    u_min: float = 0.01
+    eps: float = 0.8
+    kind: ClassVar[str] = "logarithmic"
+
+    @property
+    def delta(self) -> float:
+        return (1.0 - self.eps) / (1.0 + self.eps)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind, "u_min": self.u_min, "eps": self.eps}
+
+    def apply(self, u: Any) -> np.ndarray:
+        return _quantize(self, u)
+
+
+@dataclass(frozen=True)
+class UniformQuantizer:
+    """Mid-tread uniform quantizer Q(u) = step * round(u / step), |Q(u) - u| <= step/2."""
+
+    step: float = 0.01
+    kind: ClassVar[str] = "uniform"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind, "step": self.step}
+
+    def apply(self, u: Any) -> np.ndarray:
+        return _quantize(self, u)
+
+
+Quantizer = HysteresisQuantizer | LogarithmicQuantizer | UniformQuantizer
+
+
+def _as_1d(u: Any, name: str) -> np.ndarray:
+    arr = np.ascontiguousarray(np.asarray(u, dtype=float))
+    if arr.ndim != 1:
+        from .errors import InvalidParameterError
+
+        raise InvalidParameterError(
+            f"invalid parameter `{name}`: must be a 1-D sequence, got shape {arr.shape}", name=name
+        )
+    return arr
+
+
+def _quantize(q: Quantizer, u: Any) -> np.ndarray:
+    from . import _core
+
+    return _core.quantize(q.to_dict(), _as_1d(u, "u"))
+
+
+@dataclass(frozen=True)
+class DeadZone:
+    """Actuator dead zone of eq. (6): D(v) = g (v - l1) above l1, 0 on [l2, l1],
+    g (v - l2) below l2. Requires g > 0 and l1 > 0 > l2; with
+    ``one_sided=True`` a side may be switched off by a zero width.
+    The paper's simulation uses g = 1, l1 = 0.2, l2 = -0.2."""
+
+    g: float = 1.0
+    l1: float = 0.2
+    l2: float = -0.2
+    one_sided: bool = False
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def apply(self, v: Any) -> np.ndarray:
+        """Applies the dead zone elementwise to a 1-D sequence."""
+        from . import _core
+
+        return _core.dead_zone(self.to_dict(), _as_1d(v, "v"))
+
+
+# --------------------------------------------------------------- controllers
+
+
+@dataclass(frozen=True)
+class NoControl:
+    """u_d = 0."""
+
+    kind: ClassVar[str] = "none"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": "none"}
+
+
+@dataclass(frozen=True)
+class OpenLoop:
+    """Open-loop command: a constant, or samples every ``dt`` held (zero-order
+    hold) over [k dt, (k+1) dt). A sampled series must cover the run."""
+
+    torque: float | Sequence[float] = 0.0
+    dt: float | None = None
+    kind: ClassVar[str] = "open_loop"
+
+    def to_dict(self) -> dict[str, Any]:
+        if self.dt is None:
+            return {"kind": "open_loop", "torque": {"kind": "constant", "value": float(self.torque)}}
+        values = np.asarray(self.torque, dtype=float).ravel().tolist()
+        return {
+            "kind": "open_loop",
+            "torque": {"kind": "samples", "dt": float(self.dt), "values": values},
+        }
+
+
+@dataclass(frozen=True)
+class PIDController:
+    """u = -kp theta_n - kd theta_t - ki Int theta_n (paper Section IV gains)."""
+
+    kp: float = 20.0
+    ki: float = 0.01
+    kd: float = 5.0
+    kind: ClassVar[str] = "pid"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": "pid", "kp": self.kp, "ki": self.ki, "kd": self.kd}
+
+
+@dataclass(frozen=True)
+class AdaptiveController:
+    """Adaptive baseline of the paper's ref. [32]:
+    u = -k u_a - (k1 + T_hat) alpha_L - I_hat beta theta_t - k_theta theta_n,
+    T_hat' = a1 alpha_L u_a - a1 a2 T_hat, I_hat' = a3 beta theta_t u_a - a3 a4 I_hat.
+
+    k, k1, beta, k_theta are the paper's; a1..a4 and the initial estimates are
+    not given there and are chosen here.
+    """
+
+    k: float = 1.8
+    k1: float = 0.01
+    beta: float = 0.02
+    k_theta: float = 4.7
+    a1: float = 0.1
+    a2: float = 0.1
+    a3: float = 0.1
+    a4: float = 0.1
+    t_hat0: float = 0.0
+    i_hat0: float = 0.0
+    kind: ClassVar[str] = "adaptive"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": "adaptive", **dataclasses.asdict(self)}
+
+
+@dataclass(frozen=True)
+class ProposedController:
+    """Adaptive robust quantized control, eqs. (16)-(21).
+
+    n = k u_a + I_hat beta theta_t + T_hat alpha_L + k1 alpha_L + k_theta theta_n
+        + tanh(u_a / o2) r_hat,
+    u_d = -e1_hat^2 n^2 u_a / (|e1_hat n u_a| + w),
+    with the four leakage laws (18)-(21) for e1_hat, I_hat, r_hat, T_hat
+    (rates mu1, mu3, mu5, mu7; leakages mu2, mu4, mu6, mu8).
+
+    k, k_theta, beta, k1, o2, w are the paper's. mu1..mu8 and the initial
+    estimates are not given by the paper; the defaults here are chosen (see
+    REPRODUCTION.md for how and how sensitive the results are to them).
+    """
+
+    k: float = 10.0
+    k_theta: float = 90.0
+    beta: float = 0.18
+    k1: float = 0.1
+    o2: float = 0.01
+    w: float = 0.01
+    mu: tuple[float, float, float, float, float, float, float, float] = (
+        1.0, 0.01, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1,
+    )  # fmt: skip
+    e1_hat0: float = 1.0
+    i_hat0: float = 0.0
+    r_hat0: float = 0.0
+    t_hat0: float = 0.0
+    kind: ClassVar[str] = "proposed"
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["mu"] = [float(m) for m in self.mu]
+        return {"kind": "proposed", **d}
+
+
+@dataclass(frozen=True)
+class PythonController:
+    """A control law written in Python, for prototyping without recompiling.
+
+    ``law(m)`` is called once per control update with a :class:`Measurement`
+    and returns u_d (a float). ``reset()``, if given, is called before a run.
+    Each call re-acquires the GIL and costs microseconds, so such a run is
+    tens of times slower than a built-in controller; it cannot run in
+    parallel sweeps.
+    """
+
+    law: Callable[[Any], float]
+    reset: Callable[[], None] | None = None
+    kind: ClassVar[str] = "python"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": "none"}
+
+
+Controller = (
+    NoControl | OpenLoop | PIDController | AdaptiveController | ProposedController | PythonController
+)
+
+# ------------------------------------------------------------- initial state
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """Initial state. ``alpha`` and ``alpha_dot`` are polynomial coefficients in
+    z (alpha(z, 0) = sum_k alpha[k] z^k), a callable of z, or n_nodes + 1
+    nodal values. The paper's is alpha = 0.5 z^2, at rest."""
+
+    alpha: Any = (0.0, 0.0, 0.5)
+    alpha_dot: Any = ()
+    theta: float = 0.0
+    theta_dot: float = 0.0
+
+    @classmethod
+    def paper(cls) -> InitialState:
+        return cls()
+
+    @classmethod
+    def rest(cls) -> InitialState:
+        return cls(alpha=())
+
+    def to_dict(self, n_nodes: int, L: float) -> dict[str, Any]:
+        z = np.linspace(0.0, L, n_nodes + 1)
+
+        def nodal(v: Any, name: str) -> list[float]:
+            if callable(v):
+                return _nodal(v, z, name)
+            arr = np.asarray(v, dtype=float)
+            if arr.ndim == 1 and arr.size == n_nodes + 1 and arr.size > 8:
+                return arr.tolist()
+            # Polynomial coefficients, lowest order first.
+            return np.polynomial.polynomial.polyval(z, arr).tolist() if arr.size else [0.0] * z.size
+
+        return {
+            "alpha": nodal(self.alpha, "initial.alpha"),
+            "alpha_dot": nodal(self.alpha_dot, "initial.alpha_dot"),
+            "theta": float(self.theta),
+            "theta_dot": float(self.theta_dot),
+        }
+
+
+# ------------------------------------------------------------------ scenario
+
+#: Default accuracy settings; see README "Accuracy of the defaults".
+DEFAULT_N_NODES = 64
+DEFAULT_DT = 5e-4
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One complete run: plant, grid, step, horizon, disturbance, controller,
+    actuator chain and recording. Change fields with :meth:`replace`.
+
+    Parameters
+    ----------
+    n_nodes : int
+        Grid intervals N >= 4; nodes z_i = i L / N, i = 0..N.
+    dt : float
+        Plant step [s], > 0.
+    t_end : float
+        Horizon [s], >= 0. The run takes ceil(t_end / dt) steps.
+    scheme : "implicit" or "explicit"
+        Trapezoidal rule (unconditionally stable) or central differences
+        (dt must be below 2 / omega_max).
+    stride : int
+        Record every ``stride`` steps (and the last), >= 1.
+    theta_d : float
+        Desired hub angle [rad].
+    ts : float or None
+        Control period, a multiple of dt (None: every step).
+    quantizer, dead_zone : optional
+        Stages of the actuator chain; None leaves a stage out.
+    """
+
+    plant: PlantParams = field(default_factory=PlantParams)
+    n_nodes: int = DEFAULT_N_NODES
+    dt: float = DEFAULT_DT
+    t_end: float = 10.0
+    scheme: Literal["implicit", "explicit"] = "implicit"
+    stride: int = 10
+    initial: InitialState = field(default_factory=InitialState)
+    disturbance: Disturbance = field(default_factory=SineDisturbance)
+    controller: Controller = field(default_factory=NoControl)
+    quantizer: Quantizer | None = None
+    dead_zone: DeadZone | None = None
+    theta_d: float = 0.0
+    ts: float | None = None
+    energy_balance: bool = False
+    store_profile: bool = True
+    max_output_bytes: int = 2 * 2**30
+    name: str = ""
+
+    def replace(self, **changes: Any) -> Scenario:
+        """A copy with fields changed (``plant=...``, ``controller=...``, ...)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_core(self) -> dict[str, Any]:
+        """The dict the Rust core deserialises (see fm_core::SimConfig)."""
+        dist = self.disturbance
+        if isinstance(dist, SeparableDisturbance | FieldDisturbance):
+            dist_d = dist.to_dict(self.n_nodes, self.plant.L)
+        else:
+            dist_d = dist.to_dict()
+        return {
+            "plant": self.plant.to_dict(),
+            "n_nodes": self.n_nodes,
+            "dt": self.dt,
+            "t_end": self.t_end,
+            "scheme": self.scheme,
+            "stride": self.stride,
+            "initial": self.initial.to_dict(self.n_nodes, self.plant.L),
+            "disturbance": dist_d,
+            "controller": self.controller.to_dict(),
+            "actuator": {
+                "quantizer": None if self.quantizer is None else self.quantizer.to_dict(),
+                "dead_zone": None if self.dead_zone is None else self.dead_zone.to_dict(),
+            },
+            "theta_d": self.theta_d,
+            "ts": self.ts,
+            "energy_balance": self.energy_balance,
+            "store_profile": self.store_profile,
+            "max_output_bytes": self.max_output_bytes,
+        }

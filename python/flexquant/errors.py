@@ -1,0 +1,55 @@
+"""Exceptions raised by flexquant.
+
+Every error is a :class:`FlexquantError`. Errors caused by a parameter are also
+:class:`ValueError` and carry the offending parameter's dotted name in
+``.name`` (for example ``"plant.EI"`` or ``"controller.mu3"``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+class FlexquantError(Exception):
+    """Root of every flexquant exception. Extra facts are attributes."""
+
+    def __init__(self, message: str, **info: Any) -> None:
+        super().__init__(message)
+        self.info = info
+        for key, value in info.items():
+            setattr(self, key, value)
+
+
+class InvalidParameterError(FlexquantError, ValueError):
+    """A parameter is outside its allowed range; ``.name`` names it."""
+
+
+class UnstableStepError(FlexquantError, ValueError):
+    """The explicit scheme was given ``dt`` at or above ``dt_max``."""
+
+
+class OutputTooLargeError(FlexquantError, ValueError):
+    """The recorded output would exceed ``bytes_limit``; ``bytes_needed`` says by how much."""
+
+
+class DivergedError(FlexquantError, ArithmeticError):
+    """The state went non-finite or beyond the divergence guard at time ``.t``."""
+
+
+class ControllerError(FlexquantError, RuntimeError):
+    """A controller failed at time ``.t``."""
+
+
+class CancelledError(FlexquantError):
+    """A run was stopped by its cancel hook at time ``.t``."""
+
+
+__all__ = [
+    "CancelledError",
+    "ControllerError",
+    "DivergedError",
+    "FlexquantError",
+    "InvalidParameterError",
+    "OutputTooLargeError",
+    "UnstableStepError",
+]

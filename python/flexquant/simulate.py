@@ -1,0 +1,201 @@
+"""Running one scenario and the typed result it returns."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from . import _core
+from .config import PlantParams, PythonController, Scenario
+
+
+class Measurement(NamedTuple):
+    """What a :class:`~flexquant.PythonController` law receives at each update."""
+
+    t: float
+    theta: float
+    theta_dot: float
+    tip: float
+    theta_d: float
+    ts: float
+
+
+@dataclass(frozen=True, eq=False)
+class SimResult:
+    """Recorded trajectory of one run.
+
+    Shape convention: time on axis 0, grid nodes i = 0..N on axis 1. Every
+    time series has one entry per recorded instant ``t`` (every ``stride``
+    plant steps and the last). ``tau``, ``u_d``, ``v`` and the controller
+    signals at instant t are those applied from t onward (held since the last
+    control update at or before t).
+
+    Attributes
+    ----------
+    t : (n_t,) time [s]
+    theta, theta_dot : (n_t,) hub angle [rad] and rate [rad/s]
+    tip : (n_t,) tip deflection alpha(L, t) [m]
+    alpha : (n_t, N+1) deflection profile alpha(z_i, t) [m] (empty columns
+        when ``store_profile`` is off)
+    z : (N+1,) node coordinates [m]
+    energy : (n_t,) total mechanical energy E(t) [J] of the discrete model
+    tau : (n_t,) hub torque applied [N m]
+    u_d : (n_t,) designed command; ``v`` = Q(u_d), the quantizer output
+    theta_n : (n_t,) theta - theta_d; ``u_a`` = theta_t + beta theta_n (NaN for
+        controllers without beta)
+    estimates : (n_t, 4) adaptive estimates [e1_hat, I_hat, r_hat, T_hat]
+        (NaN where a controller has none)
+    work_tau, work_damping, work_disturbance : (n_t,) cumulative work of the
+        torque, dissipation c Int kappa_t^2 and disturbance power (only with
+        ``energy_balance=True``; else empty)
+    scenario : the :class:`Scenario` that produced it
+    n_switches : number of control updates at which the quantizer output changed
+    """
+
+    t: np.ndarray
+    theta: np.ndarray
+    theta_dot: np.ndarray
+    tip: np.ndarray
+    alpha: np.ndarray
+    z: np.ndarray
+    energy: np.ndarray
+    tau: np.ndarray
+    u_d: np.ndarray
+    v: np.ndarray
+    theta_n: np.ndarray
+    u_a: np.ndarray
+    estimates: np.ndarray
+    work_tau: np.ndarray
+    work_damping: np.ndarray
+    work_disturbance: np.ndarray
+    n_steps: int
+    n_updates: int
+    n_switches: int
+    ts: float
+    scenario: Scenario
+
+    success: bool = True
+    message: str = "completed"
+
+    @property
+    def kappa(self) -> np.ndarray:
+        """Total displacement kappa(z_i, t) = alpha + z theta, shape (n_t, N+1)."""
+        return self.alpha + self.z[None, :] * self.theta[:, None]
+
+    @property
+    def e1_hat(self) -> np.ndarray:
+        return self.estimates[:, 0]
+
+    @property
+    def I_hat(self) -> np.ndarray:  # noqa: N802 - the paper's symbol
+        return self.estimates[:, 1]
+
+    @property
+    def r_hat(self) -> np.ndarray:
+        return self.estimates[:, 2]
+
+    @property
+    def T_hat(self) -> np.ndarray:  # noqa: N802 - the paper's symbol
+        return self.estimates[:, 3]
+
+    def metrics(self, **kwargs: Any) -> dict[str, Any]:
+        """Table I metrics; see :func:`flexquant.metrics.table1_metrics`."""
+        from .metrics import table1_metrics
+
+        return table1_metrics(self, **kwargs)
+
+    def to_pandas(self) -> Any:
+        """The time series as a pandas DataFrame indexed by t (pandas imported lazily)."""
+        import pandas as pd
+
+        cols = {
+            name: getattr(self, name)
+            for name in ("theta", "theta_dot", "tip", "energy", "tau", "u_d", "v", "theta_n", "u_a")
+        }
+        for k, name in enumerate(("e1_hat", "I_hat", "r_hat", "T_hat")):
+            cols[name] = self.estimates[:, k]
+        return pd.DataFrame(cols, index=pd.Index(self.t, name="t"))
+
+    def plot(self, ax: Any = None) -> Any:
+        """Hub angle and tip deflection against time; returns (fig, axes, lines)."""
+        from .plotting import plot_result
+
+        return plot_result(self, ax=ax)
+
+
+def simulate(scenario: Scenario | None = None, /, **changes: Any) -> SimResult:
+    """Runs one scenario in the Rust core and returns its :class:`SimResult`.
+
+    ``simulate()`` runs the default :class:`Scenario` (the paper's plant,
+    initial shape and disturbance, no control); keyword arguments change its
+    fields, e.g. ``simulate(controller=PIDController(), theta_d=0.26)`` or
+    ``simulate(paper_scenario, t_end=2.0)``.
+
+    The run releases the GIL and stops with ``KeyboardInterrupt`` on Ctrl-C.
+    Bad parameters raise :class:`~flexquant.errors.InvalidParameterError`
+    (a ``ValueError``) naming the parameter; a diverging run raises
+    :class:`~flexquant.errors.DivergedError` stating the time.
+    """
+    sc = scenario if scenario is not None else Scenario()
+    if not isinstance(sc, Scenario):
+        raise TypeError(f"scenario must be a flexquant.Scenario, got {type(sc).__name__}")
+    if changes:
+        sc = dataclasses.replace(sc, **changes)
+    cfg = sc.to_core()
+    ctl = sc.controller
+    if isinstance(ctl, PythonController):
+        law = ctl.law
+
+        def callback(t: float, th: float, thd: float, tip: float, thd_d: float, ts: float) -> float:
+            return float(law(Measurement(t, th, thd, tip, thd_d, ts)))
+
+        out = _core.simulate(cfg, callback, ctl.reset)
+    else:
+        out = _core.simulate(cfg)
+    z = np.linspace(0.0, sc.plant.L, sc.n_nodes + 1)
+    return SimResult(
+        t=out["t"],
+        theta=out["theta"],
+        theta_dot=out["theta_dot"],
+        tip=out["tip"],
+        alpha=out["alpha"],
+        z=z,
+        energy=out["energy"],
+        tau=out["tau"],
+        u_d=out["u_d"],
+        v=out["v"],
+        theta_n=out["theta_n"],
+        u_a=out["u_a"],
+        estimates=out["estimates"],
+        work_tau=out["work_tau"],
+        work_damping=out["work_damping"],
+        work_disturbance=out["work_disturbance"],
+        n_steps=out["n_steps"],
+        n_updates=out["n_updates"],
+        n_switches=out["n_switches"],
+        ts=out["ts"],
+        scenario=sc,
+    )
+
+
+def natural_frequencies(
+    plant: PlantParams | None = None,
+    n_nodes: int = 64,
+    count: int = 5,
+    clamped_hub: bool = False,
+) -> np.ndarray:
+    """First ``count`` flexible-mode angular frequencies [rad/s] of the
+    discretised, undamped model on ``n_nodes`` grid intervals, ascending; the
+    rigid-body mode of the free hub is excluded. ``clamped_hub=True`` holds
+    theta = 0 (a cantilever with tension)."""
+    plant = plant if plant is not None else PlantParams()
+    return _core.natural_frequencies(plant.to_dict(), int(n_nodes), int(count), bool(clamped_hub))
+
+
+def explicit_dt_max(plant: PlantParams | None = None, n_nodes: int = 64) -> float:
+    """Largest stable step 2 / omega_max of the explicit scheme on a grid."""
+    plant = plant if plant is not None else PlantParams()
+    return _core.explicit_dt_max(plant.to_dict(), int(n_nodes))
