@@ -182,14 +182,14 @@ class HysteresisQuantizer:
     Parameters
     ----------
     u_min : float
-        Dead band of the quantizer, > 0. Not given by the paper; 0.01 chosen here.
+        Dead band of the quantizer, > 0. Not given by the paper; 0.02 chosen here.
     eps : float
-        Level ratio, 0 < eps < 1. Not given by the paper; 0.8 chosen here
-        (delta = 1/9).
+        Level ratio, 0 < eps < 1. Not given by the paper; 0.5 chosen here
+        (delta = 1/3).
     """
 
-    u_min: float = 0.01
-    eps: float = 0.8
+    u_min: float = 0.02
+    eps: float = 0.5
     kind: ClassVar[str] = "hysteresis"
 
     @property
@@ -210,8 +210,8 @@ class LogarithmicQuantizer:
     |Q(u) - u| <= delta |u| as :class:`HysteresisQuantizer` (0 for
     |u| <= u_min / (1 + delta))."""
 
-    u_min: float = 0.01
-    eps: float = 0.8
+    u_min: float = 0.02
+    eps: float = 0.5
     kind: ClassVar[str] = "logarithmic"
 
     @property
@@ -457,7 +457,7 @@ class InitialState:
 
 #: Default accuracy settings; see README "Accuracy of the defaults".
 DEFAULT_N_NODES = 64
-DEFAULT_DT = 5e-4
+DEFAULT_DT = 1e-4
 
 
 @dataclass(frozen=True)

@@ -146,39 +146,45 @@ def simulate(scenario: Scenario | None = None, /, **changes: Any) -> SimResult:
         sc = dataclasses.replace(sc, **changes)
     cfg = sc.to_core()
     ctl = sc.controller
-    if isinstance(ctl, PythonController):
-        law = ctl.law
+    try:
+        if isinstance(ctl, PythonController):
+            law = ctl.law
 
-        def callback(t: float, th: float, thd: float, tip: float, thd_d: float, ts: float) -> float:
-            return float(law(Measurement(t, th, thd, tip, thd_d, ts)))
+            def callback(t: float, th: float, thd: float, tip: float, th_d: float, ts: float) -> float:
+                return float(law(Measurement(t, th, thd, tip, th_d, ts)))
 
-        out = _core.simulate(cfg, callback, ctl.reset)
-    else:
-        out = _core.simulate(cfg)
+            out = _core.simulate(cfg, callback, ctl.reset)
+        else:
+            out = _core.simulate(cfg)
+    except BaseException as exc:
+        # A run that stopped early hands back what it recorded as `exc.partial`.
+        partial = getattr(exc, "partial", None)
+        if isinstance(partial, dict):
+            exc.partial = _result(partial, sc, success=False, message=str(exc))
+        raise
+    return _result(out, sc)
+
+
+def _result(out: dict[str, Any], sc: Scenario, success: bool = True, message: str = "completed") -> SimResult:
     z = np.linspace(0.0, sc.plant.L, sc.n_nodes + 1)
+    arrays = {k: out[k] for k in _ARRAY_FIELDS}
     return SimResult(
-        t=out["t"],
-        theta=out["theta"],
-        theta_dot=out["theta_dot"],
-        tip=out["tip"],
-        alpha=out["alpha"],
+        **arrays,
         z=z,
-        energy=out["energy"],
-        tau=out["tau"],
-        u_d=out["u_d"],
-        v=out["v"],
-        theta_n=out["theta_n"],
-        u_a=out["u_a"],
-        estimates=out["estimates"],
-        work_tau=out["work_tau"],
-        work_damping=out["work_damping"],
-        work_disturbance=out["work_disturbance"],
         n_steps=out["n_steps"],
         n_updates=out["n_updates"],
         n_switches=out["n_switches"],
         ts=out["ts"],
         scenario=sc,
+        success=success,
+        message=message,
     )
+
+
+_ARRAY_FIELDS = (
+    "t", "theta", "theta_dot", "tip", "alpha", "energy", "tau", "u_d", "v", "theta_n", "u_a",
+    "estimates", "work_tau", "work_damping", "work_disturbance",
+)  # fmt: skip
 
 
 def natural_frequencies(

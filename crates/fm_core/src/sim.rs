@@ -97,7 +97,7 @@ impl SimConfig {
         SimConfig {
             plant,
             n_nodes: n,
-            dt: 5e-4,
+            dt: 1e-4,
             t_end: 10.0,
             scheme: Scheme::Implicit,
             stride: 10,
@@ -282,6 +282,23 @@ impl Simulation {
     /// Runs to the horizon. `cancel` is polled every [`POLL_STEPS`] steps; when
     /// it returns true the run stops with [`FmError::Cancelled`].
     pub fn run(&mut self, cancel: &dyn Fn() -> bool) -> FmResult<SimOutput> {
+        let (out, err) = self.run_keep(cancel);
+        match err {
+            None => Ok(out),
+            Some(e) => Err(e),
+        }
+    }
+
+    /// Like [`Simulation::run`], but a run that stops early (divergence,
+    /// cancellation, a failing controller) still hands back what it recorded up
+    /// to the stop, beside the error.
+    pub fn run_keep(&mut self, cancel: &dyn Fn() -> bool) -> (SimOutput, Option<FmError>) {
+        let mut out = SimOutput::default();
+        let err = self.run_into(&mut out, cancel).err();
+        (out, err)
+    }
+
+    fn run_into(&mut self, out: &mut SimOutput, cancel: &dyn Fn() -> bool) -> FmResult<()> {
         let cfg = &self.cfg;
         let n = cfg.n_nodes;
         let dt = cfg.dt;
@@ -296,7 +313,7 @@ impl Simulation {
         self.stepper.start(&self.beam, &self.dist, 0.0, &s);
 
         let records = self.n_steps / cfg.stride + 2;
-        let mut out = SimOutput {
+        *out = SimOutput {
             dt,
             ts: self.m as f64 * dt,
             n_nodes: n,
@@ -428,7 +445,7 @@ impl Simulation {
                 p_dist = pf;
             }
         }
-        Ok(out)
+        Ok(())
     }
 }
 

@@ -258,14 +258,15 @@ fn simulate<'py>(
     }
     .map_err(|e| to_pyerr(py, e.into()))?;
     let watch = SignalWatch::new();
-    let res = detached(py, || Ok(sim.run(&|| watch.poll())?));
-    if let Some(e) = watch.take() {
-        return Err(e);
-    }
-    if let Some(e) = cb_error.lock().ok().and_then(|mut s| s.take()) {
-        return Err(e);
-    }
-    output_to_dict(py, res?)
+    let (out, err) = py.detach(|| sim.run_keep(&|| watch.poll()));
+    let err = match (watch.take(), cb_error.lock().ok().and_then(|mut s| s.take()), err) {
+        (_, _, None) => return output_to_dict(py, out),
+        (Some(e), _, _) | (None, Some(e), _) => e,
+        (None, None, Some(e)) => to_pyerr(py, e.into()),
+    };
+    // What was recorded before the stop travels with the exception.
+    err.value(py).setattr("partial", output_to_dict(py, out)?)?;
+    Err(err)
 }
 
 /// First `count` flexible-mode angular frequencies (rad/s) of the grid.
