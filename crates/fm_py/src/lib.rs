@@ -351,6 +351,8 @@ fn paper_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
         "disturbance",
         &fm_core::disturbance::DisturbanceConfig::paper(),
     )?;
+    put("quantizer", &QuantizerConfig::default())?;
+    put("dead_zone", &DeadZoneConfig::SIMULATION)?;
     Ok(d)
 }
 
