@@ -69,14 +69,21 @@ def characteristic_matrix(w, L, EI, T, I, rho, clamped_hub=False):
     c, s = np.cos(b * L), np.sin(b * L)
     g1 = EI * a * b * b  # = EI a^3 - T a
     g2 = EI * b * a * a  # = EI b^3 + T b
-    M = np.array([
-        [1.0, E, 1.0, 0.0, 0.0],                           # K(0) = 0
-        [-a, a * E, 0.0, b, -1.0],                         # K'(0) = Th
-        [a * a * E, a * a, -b * b * c, -b * b * s, 0.0],   # K''(L) = 0
-        [-g1 * E, g1, g2 * s, -g2 * c, T],                 # EI K''' = T(K'-Th)
-        [-EI * a * a - T * E, -EI * a * a * E - T,         # hub equation
-         EI * b * b - T * c, -T * s, T * L - I * w * w],
-    ])
+    M = np.array(
+        [
+            [1.0, E, 1.0, 0.0, 0.0],  # K(0) = 0
+            [-a, a * E, 0.0, b, -1.0],  # K'(0) = Th
+            [a * a * E, a * a, -b * b * c, -b * b * s, 0.0],  # K''(L) = 0
+            [-g1 * E, g1, g2 * s, -g2 * c, T],  # EI K''' = T(K'-Th)
+            [
+                -EI * a * a - T * E,
+                -EI * a * a * E - T,  # hub equation
+                EI * b * b - T * c,
+                -T * s,
+                T * L - I * w * w,
+            ],
+        ]
+    )
     if clamped_hub:
         M = M[:4, :4]
     M = M / np.abs(M).max(axis=1, keepdims=True)
@@ -112,8 +119,7 @@ def exact_frequencies(L, EI, T, I, rho, count=5, clamped_hub=False):
     scale = np.sqrt(EI / rho) / L**2  # w = scale * q^2
 
     def det(q):
-        return np.linalg.det(characteristic_matrix(
-            scale * q * q, L, EI, T, I, rho, clamped_hub))
+        return np.linalg.det(characteristic_matrix(scale * q * q, L, EI, T, I, rho, clamped_hub))
 
     roots, step = [], 0.01
     q0, f0 = step, det(step)
@@ -126,8 +132,7 @@ def exact_frequencies(L, EI, T, I, rho, count=5, clamped_hub=False):
             f0 = det(q0 * (1 + 1e-9))
         if np.sign(f0) != np.sign(f1):
             q = brentq(det, q0, q1, xtol=1e-15 * q1, rtol=1e-14, maxiter=200)
-            sv = svdvals(characteristic_matrix(
-                scale * q * q, L, EI, T, I, rho, clamped_hub))
+            sv = svdvals(characteristic_matrix(scale * q * q, L, EI, T, I, rho, clamped_hub))
             if sv[-1] < 1e-9 * sv[0]:
                 roots.append(scale * q * q)
         q0, f0 = q1, f1

@@ -52,7 +52,7 @@ def ritz_frequencies(L, EI, T, I, rho, count=5, clamped_hub=False, n=24):
         K = np.pad(K, ((0, 1), (0, 1)))
     lam = eigh(K, M, eigvals_only=True)
     w = np.sqrt(np.abs(lam))
-    return w[1:count + 1] if not clamped_hub else w[:count]
+    return w[1 : count + 1] if not clamped_hub else w[:count]
 
 
 @pytest.mark.parametrize("clamped", [False, True])
@@ -74,8 +74,7 @@ def test_ritz_converged():
 @pytest.mark.parametrize("clamped", [False, True])
 def test_roots_are_singular(clamped):
     for w in exact_frequencies(**PAPER, clamped_hub=clamped):
-        sv = np.linalg.svd(characteristic_matrix(w, **PAPER, clamped_hub=clamped),
-                           compute_uv=False)
+        sv = np.linalg.svd(characteristic_matrix(w, **PAPER, clamped_hub=clamped), compute_uv=False)
         # Equilibrated matrix of O(1) entries: a true root is singular to round-off.
         assert sv[-1] < 1e-10 * sv[0]
 

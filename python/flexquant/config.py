@@ -305,7 +305,10 @@ class OpenLoop:
 
     def to_dict(self) -> dict[str, Any]:
         if self.dt is None:
-            return {"kind": "open_loop", "torque": {"kind": "constant", "value": float(self.torque)}}
+            return {
+                "kind": "open_loop",
+                "torque": {"kind": "constant", "value": float(self.torque)},
+            }
         values = np.asarray(self.torque, dtype=float).ravel().tolist()
         return {
             "kind": "open_loop",
@@ -408,7 +411,12 @@ class PythonController:
 
 
 Controller = (
-    NoControl | OpenLoop | PIDController | AdaptiveController | ProposedController | PythonController
+    NoControl
+    | OpenLoop
+    | PIDController
+    | AdaptiveController
+    | ProposedController
+    | PythonController
 )
 
 # ------------------------------------------------------------- initial state
@@ -507,6 +515,37 @@ class Scenario:
     def replace(self, **changes: Any) -> Scenario:
         """A copy with fields changed (``plant=...``, ``controller=...``, ...)."""
         return dataclasses.replace(self, **changes)
+
+    def set(self, path: str, value: Any) -> Scenario:
+        """A copy with the field at a dotted path changed: ``sc.set("controller.kp", 25)``."""
+        from .serialize import set_path
+
+        return set_path(self, path, value)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Nested plain dict (the TOML layout); see :mod:`flexquant.serialize`."""
+        from .serialize import scenario_to_dict
+
+        return scenario_to_dict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Scenario:
+        from .serialize import scenario_from_dict
+
+        return scenario_from_dict(d)
+
+    def save(self, path: Any) -> None:
+        """Writes the scenario to a TOML file."""
+        from .serialize import save_toml
+
+        save_toml(self, path)
+
+    @classmethod
+    def load(cls, path: Any) -> Scenario:
+        """Reads a scenario from a TOML file."""
+        from .serialize import load_toml
+
+        return load_toml(path)
 
     def to_core(self) -> dict[str, Any]:
         """The dict the Rust core deserialises (see fm_core::SimConfig)."""

@@ -150,7 +150,9 @@ def simulate(scenario: Scenario | None = None, /, **changes: Any) -> SimResult:
         if isinstance(ctl, PythonController):
             law = ctl.law
 
-            def callback(t: float, th: float, thd: float, tip: float, th_d: float, ts: float) -> float:
+            def callback(
+                t: float, th: float, thd: float, tip: float, th_d: float, ts: float
+            ) -> float:
                 return float(law(Measurement(t, th, thd, tip, th_d, ts)))
 
             out = _core.simulate(cfg, callback, ctl.reset)
@@ -165,7 +167,9 @@ def simulate(scenario: Scenario | None = None, /, **changes: Any) -> SimResult:
     return _result(out, sc)
 
 
-def _result(out: dict[str, Any], sc: Scenario, success: bool = True, message: str = "completed") -> SimResult:
+def _result(
+    out: dict[str, Any], sc: Scenario, success: bool = True, message: str = "completed"
+) -> SimResult:
     z = np.linspace(0.0, sc.plant.L, sc.n_nodes + 1)
     arrays = {k: out[k] for k in _ARRAY_FIELDS}
     return SimResult(

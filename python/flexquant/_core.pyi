@@ -1,0 +1,23 @@
+"""Typed stub of the Rust extension (crates/fm_py). Configs are the dict forms
+produced by the ``to_dict``/``to_core`` methods of :mod:`flexquant.config`."""
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+def simulate(
+    config: dict[str, Any],
+    callback: Callable[[float, float, float, float, float, float], float] | None = None,
+    reset: Callable[[], None] | None = None,
+) -> dict[str, Any]: ...
+def natural_frequencies(
+    plant: dict[str, float], n_nodes: int, count: int = 5, clamped_hub: bool = False
+) -> npt.NDArray[np.float64]: ...
+def explicit_dt_max(plant: dict[str, float], n_nodes: int) -> float: ...
+def quantize(config: dict[str, Any], u: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
+def dead_zone(config: dict[str, Any], v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
+def paper_defaults() -> dict[str, Any]: ...
