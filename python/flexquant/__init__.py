@@ -9,7 +9,7 @@ Quick use::
     print(res.metrics())
 """
 
-from . import errors
+from . import errors, scenarios
 from .config import (
     AdaptiveController,
     DeadZone,
@@ -57,6 +57,7 @@ __all__ = [
     "SineDisturbance",
     "UniformQuantizer",
     "errors",
+    "scenarios",
     "explicit_dt_max",
     "natural_frequencies",
     "simulate",

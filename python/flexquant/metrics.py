@@ -85,6 +85,4 @@ def step_metrics(
 def table1_metrics(result: Any, **kwargs: Any) -> dict[str, Any]:
     """Table I metrics of a :class:`~flexquant.SimResult` (keyword arguments as
     in :func:`step_metrics`)."""
-    return step_metrics(
-        result.t, result.theta, result.tip, result.scenario.theta_d, **kwargs
-    )
+    return step_metrics(result.t, result.theta, result.tip, result.scenario.theta_d, **kwargs)

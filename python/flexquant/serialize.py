@@ -37,7 +37,11 @@ _UNIONS: dict[str, dict[str, type]] = {
         k.kind: k for k in (c.HysteresisQuantizer, c.LogarithmicQuantizer, c.UniformQuantizer)
     },
 }
-_PLAIN: dict[str, type] = {"plant": c.PlantParams, "initial": c.InitialState, "dead_zone": c.DeadZone}
+_PLAIN: dict[str, type] = {
+    "plant": c.PlantParams,
+    "initial": c.InitialState,
+    "dead_zone": c.DeadZone,
+}
 
 
 def _plain_value(v: Any, path: str) -> Any:

@@ -1,0 +1,128 @@
+"""The ``flexquant`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from .reproduce import reproduce
+
+    start = time.perf_counter()
+    bar = tqdm(total=5, desc="reproduce", unit="step", disable=args.quiet)
+
+    def progress(stage: str) -> None:
+        bar.set_postfix_str(stage)
+        bar.update(1)
+
+    res = reproduce(
+        args.out,
+        t_end=args.t_end,
+        progress=progress,
+        settle_band=args.settle_band,
+        steady_window_s=args.steady_window,
+    )
+    bar.close()
+    print(f"\nTable I (ours vs paper), written to {Path(args.out) / 'table1.md'}:")
+    print(f"{'method':<9} {'metric':<24} {'ours':>11} {'paper':>9} {'rel.diff':>9}")
+    for r in res["rows"]:
+        paper = "N/A" if r["paper"] is None else f"{r['paper']:.4g}"
+        rd = r["rel_diff"]
+        rd_s = "" if rd != rd else f"{100 * rd:+.0f}%"
+        print(f"{r['method']:<9} {r['metric']:<24} {r['ours']:>11.4g} {paper:>9} {rd_s:>9}")
+    print(f"\n{len(res['files'])} files in {args.out} ({time.perf_counter() - start:.1f} s)")
+    return 0
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .config import Scenario
+    from .simulate import simulate
+
+    sc = Scenario.load(args.scenario)
+    if args.t_end is not None:
+        sc = sc.replace(t_end=args.t_end)
+    res = simulate(sc)
+    m = res.metrics() if sc.theta_d != 0 else {}
+    print(f"{sc.name or args.scenario}: {res.n_steps} steps, t_end = {res.t[-1]:g} s")
+    for k, v in m.items():
+        print(f"  {k:<24} {v:.6g}")
+    if args.out:
+        out = Path(args.out)
+        np.savez_compressed(
+            out,
+            **{k: getattr(res, k) for k in ("t", "theta", "theta_dot", "tip", "tau", "u_d", "v")},
+            alpha=res.alpha,
+            z=res.z,
+            energy=res.energy,
+        )
+        print(f"wrote {out}")
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        fig, _, _ = res.plot()
+        fig.savefig(args.plot, dpi=100)
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="flexquant",
+        description=(
+            "Simulate a flexible manipulator link under quantized, dead-zone boundary control "
+            "(Zhao et al., IEEE TSMC 2023) and reproduce the paper's results."
+        ),
+        epilog="Run 'flexquant COMMAND --help' for the options of a command.",
+    )
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    r = sub.add_parser(
+        "reproduce",
+        help="run the paper's four scenarios; write Table I and Figs. 3-11",
+        description="Runs the paper's Section IV scenarios (no control, proposed, PID, "
+        "adaptive) and writes table1.csv, table1.md and fig3..fig11 PNGs into --out.",
+    )
+    r.add_argument("--out", default="out", help="output folder (default: out)")
+    r.add_argument("--t-end", type=float, default=None, help="horizon in s (default: 10)")
+    r.add_argument("--settle-band", type=float, default=0.02, help="settling band (default 0.02)")
+    r.add_argument(
+        "--steady-window", type=float, default=1.0, help="steady-state window in s (default 1)"
+    )
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.set_defaults(func=_cmd_reproduce)
+
+    s = sub.add_parser(
+        "simulate",
+        help="run one scenario from a TOML file",
+        description="Runs the scenario in SCENARIO.toml (write one with "
+        "flexquant.scenarios.paper('pid').save('pid.toml')) and prints its metrics.",
+    )
+    s.add_argument("scenario", help="scenario TOML file")
+    s.add_argument("--t-end", type=float, default=None, help="override the horizon [s]")
+    s.add_argument("--out", default=None, help="write the trajectory to this .npz file")
+    s.add_argument("--plot", default=None, help="write a hub angle / tip plot to this PNG")
+    s.set_defaults(func=_cmd_simulate)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    from .errors import FlexquantError
+
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (FlexquantError, FileNotFoundError) as e:
+        print(f"flexquant: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
