@@ -102,6 +102,12 @@ class SineDisturbance:
         }
 
 
+def grid(n_nodes: int, L: float) -> np.ndarray:
+    """Node coordinates z_i = i L / N, i = 0..N."""
+    with np.errstate(all="ignore"):  # a non-finite L is reported by the core as plant.L
+        return np.linspace(0.0, L, n_nodes + 1)
+
+
 def _nodal(values: Any, z: np.ndarray, name: str) -> list[float]:
     """Nodal values from a callable of z or from an array of len(z) values."""
     arr = np.asarray(values(z) if callable(values) else values, dtype=float)
@@ -134,7 +140,7 @@ class SeparableDisturbance:
     def to_dict(self, n_nodes: int | None = None, L: float = 0.419) -> dict[str, Any]:
         if n_nodes is None:
             raise ValueError("a separable disturbance needs the grid (n_nodes) to be written out")
-        z = np.linspace(0.0, L, n_nodes + 1)
+        z = grid(n_nodes, L)
         return {
             "kind": "separable",
             "profile": _nodal(self.profile, z, "disturbance.profile"),
@@ -424,14 +430,21 @@ Controller = (
 
 @dataclass(frozen=True)
 class InitialState:
-    """Initial state. ``alpha`` and ``alpha_dot`` are polynomial coefficients in
-    z (alpha(z, 0) = sum_k alpha[k] z^k), a callable of z, or n_nodes + 1
-    nodal values. The paper's is alpha = 0.5 z^2, at rest."""
+    """Initial state of the link.
 
-    alpha: Any = (0.0, 0.0, 0.5)
-    alpha_dot: Any = ()
+    The deflection and its rate are polynomials in z, lowest order first
+    (``alpha_poly=(0, 0, 0.5)`` is the paper's alpha(z, 0) = 0.5 z^2), unless
+    nodal values are given: ``alpha_nodes`` / ``alpha_dot_nodes`` take exactly
+    n_nodes + 1 values at z_0..z_N, or a callable of z (an array). Node 0 is the
+    clamp and must be 0.
+    """
+
+    alpha_poly: tuple[float, ...] = (0.0, 0.0, 0.5)
+    alpha_dot_poly: tuple[float, ...] = ()
     theta: float = 0.0
     theta_dot: float = 0.0
+    alpha_nodes: Any = None
+    alpha_dot_nodes: Any = None
 
     @classmethod
     def paper(cls) -> InitialState:
@@ -439,23 +452,26 @@ class InitialState:
 
     @classmethod
     def rest(cls) -> InitialState:
-        return cls(alpha=())
+        """Straight and at rest."""
+        return cls(alpha_poly=())
 
     def to_dict(self, n_nodes: int, L: float) -> dict[str, Any]:
-        z = np.linspace(0.0, L, n_nodes + 1)
+        z = grid(n_nodes, L)
 
-        def nodal(v: Any, name: str) -> list[float]:
-            if callable(v):
-                return _nodal(v, z, name)
-            arr = np.asarray(v, dtype=float)
-            if arr.ndim == 1 and arr.size == n_nodes + 1 and arr.size > 8:
-                return arr.tolist()
-            # Polynomial coefficients, lowest order first.
-            return np.polynomial.polynomial.polyval(z, arr).tolist() if arr.size else [0.0] * z.size
+        def nodal(poly: Any, nodes: Any, name: str) -> list[float]:
+            if nodes is not None:
+                return _nodal(nodes, z, name)
+            coeffs = np.asarray(poly, dtype=float).ravel()
+            if coeffs.size == 0:
+                return [0.0] * z.size
+            with np.errstate(all="ignore"):
+                return np.polynomial.polynomial.polyval(z, coeffs).tolist()
 
         return {
-            "alpha": nodal(self.alpha, "initial.alpha"),
-            "alpha_dot": nodal(self.alpha_dot, "initial.alpha_dot"),
+            "alpha": nodal(self.alpha_poly, self.alpha_nodes, "initial.alpha_nodes"),
+            "alpha_dot": nodal(
+                self.alpha_dot_poly, self.alpha_dot_nodes, "initial.alpha_dot_nodes"
+            ),
             "theta": float(self.theta),
             "theta_dot": float(self.theta_dot),
         }
@@ -466,6 +482,8 @@ class InitialState:
 #: Default accuracy settings; see README "Accuracy of the defaults".
 DEFAULT_N_NODES = 64
 DEFAULT_DT = 1e-4
+#: Largest grid the core accepts (fm_core::beam, checked before nodal arrays are built).
+MAX_NODES = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -549,6 +567,14 @@ class Scenario:
 
     def to_core(self) -> dict[str, Any]:
         """The dict the Rust core deserialises (see fm_core::SimConfig)."""
+        n = self.n_nodes
+        if isinstance(n, bool) or not isinstance(n, int | np.integer) or not 4 <= n <= MAX_NODES:
+            from .errors import InvalidParameterError
+
+            raise InvalidParameterError(
+                f"invalid parameter `n_nodes` = {n!r}: must be an integer in [4, {MAX_NODES}]",
+                name="n_nodes",
+            )
         dist = self.disturbance
         if isinstance(dist, SeparableDisturbance | FieldDisturbance):
             dist_d = dist.to_dict(self.n_nodes, self.plant.L)
@@ -556,7 +582,7 @@ class Scenario:
             dist_d = dist.to_dict()
         return {
             "plant": self.plant.to_dict(),
-            "n_nodes": self.n_nodes,
+            "n_nodes": int(n),
             "dt": self.dt,
             "t_end": self.t_end,
             "scheme": self.scheme,

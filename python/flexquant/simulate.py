@@ -9,7 +9,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from . import _core
-from .config import PlantParams, PythonController, Scenario
+from .config import PlantParams, PythonController, Scenario, grid
 
 
 class Measurement(NamedTuple):
@@ -170,7 +170,7 @@ def simulate(scenario: Scenario | None = None, /, **changes: Any) -> SimResult:
 def _result(
     out: dict[str, Any], sc: Scenario, success: bool = True, message: str = "completed"
 ) -> SimResult:
-    z = np.linspace(0.0, sc.plant.L, sc.n_nodes + 1)
+    z = grid(sc.n_nodes, sc.plant.L)
     arrays = {k: out[k] for k in _ARRAY_FIELDS}
     return SimResult(
         **arrays,

@@ -352,14 +352,11 @@ impl Simulation {
         let mut act = self.chain.apply(0.0);
         let mut last_v = f64::NAN;
         let (mut w_tau, mut w_damp, mut w_dist) = (0.0, 0.0, 0.0);
-        let (mut p_damp, mut p_dist) = if cfg.energy_balance {
-            (
-                self.beam.dissipation(s.theta_dot, &s.alpha_dot),
-                self.beam
-                    .disturbance_power(s.theta_dot, &s.alpha_dot, self.stepper.f_now()),
-            )
+        // Previous deflections and load, kept only for the work terms.
+        let mut prev = if cfg.energy_balance {
+            Some(PrevStep::new(n))
         } else {
-            (0.0, 0.0)
+            None
         };
 
         for step in 0..=self.n_steps {
@@ -416,7 +413,9 @@ impl Simulation {
             if step % POLL_STEPS == 0 && step > 0 && cancel() {
                 return Err(FmError::Cancelled { t });
             }
-            let theta_before = s.theta;
+            if let Some(p) = prev.as_mut() {
+                p.save(&s, self.stepper.f_now());
+            }
             self.stepper
                 .step(&self.beam, &self.dist, t, act.tau, &mut s);
             let tip = s.tip();
@@ -432,20 +431,54 @@ impl Simulation {
                     ),
                 });
             }
-            if cfg.energy_balance {
-                // Torque held over the step: its work is exactly tau * dtheta.
-                w_tau += act.tau * (s.theta - theta_before);
-                let pd = self.beam.dissipation(s.theta_dot, &s.alpha_dot);
-                let pf =
-                    self.beam
-                        .disturbance_power(s.theta_dot, &s.alpha_dot, self.stepper.f_now());
-                w_damp += 0.5 * dt * (p_damp + pd);
-                w_dist += 0.5 * dt * (p_dist + pf);
-                p_damp = pd;
-                p_dist = pf;
+            if let Some(p) = prev.as_ref() {
+                let (wt, wd, wf) = p.works(&self.beam, &s, self.stepper.f_now(), act.tau, dt);
+                w_tau += wt;
+                w_damp += wd;
+                w_dist += wf;
             }
         }
         Ok(())
+    }
+}
+
+/// State and load at the start of a step, for the work terms of the energy
+/// balance. The works use the step-mean velocity (kappa_{n+1} - kappa_n)/dt,
+/// the velocity the trapezoidal rule's discrete energy identity is written in:
+/// with it, E_{n+1} - E_n = tau dtheta - dt c |v_bar|_W^2 + dt v_bar.W F_bar
+/// holds to rounding for the implicit scheme, and to O(dt^2) for the explicit
+/// one (whose conserved energy is a modified one).
+struct PrevStep {
+    alpha: Vec<f64>,
+    theta: f64,
+    f: Vec<f64>,
+}
+
+impl PrevStep {
+    fn new(n: usize) -> Self {
+        PrevStep {
+            alpha: vec![0.0; n],
+            theta: 0.0,
+            f: vec![0.0; n],
+        }
+    }
+
+    fn save(&mut self, s: &State, f: &[f64]) {
+        self.alpha.copy_from_slice(&s.alpha);
+        self.theta = s.theta;
+        self.f.copy_from_slice(f);
+    }
+
+    /// Works of the torque, the damping and the disturbance over the step just taken.
+    fn works(&self, beam: &Beam, s: &State, f_new: &[f64], tau: f64, dt: f64) -> (f64, f64, f64) {
+        let d_theta = s.theta - self.theta;
+        let (mut damp, mut dist) = (0.0, 0.0);
+        for j in 0..beam.n {
+            let v_bar = (s.alpha[j] - self.alpha[j] + beam.z[j] * d_theta) / dt;
+            damp += beam.w[j] * v_bar * v_bar;
+            dist += beam.w[j] * v_bar * 0.5 * (self.f[j] + f_new[j]);
+        }
+        (tau * d_theta, dt * beam.plant.c * damp, dt * dist)
     }
 }
 

@@ -102,25 +102,6 @@ impl Beam {
         0.5 * p.rho * kin + 0.5 * p.hub_inertia * theta_dot * theta_dot + 0.5 * self.k.quad(alpha)
     }
 
-    /// c Int kappa_t^2 dz (trapezoidal quadrature), the dissipated power.
-    pub fn dissipation(&self, theta_dot: f64, alpha_dot: &[f64]) -> f64 {
-        let mut s = 0.0;
-        for j in 0..self.n {
-            let kt = alpha_dot[j] + self.z[j] * theta_dot;
-            s += self.w[j] * kt * kt;
-        }
-        self.plant.c * s
-    }
-
-    /// Int kappa_t F dz (trapezoidal quadrature), the disturbance power.
-    pub fn disturbance_power(&self, theta_dot: f64, alpha_dot: &[f64], f: &[f64]) -> f64 {
-        let mut s = 0.0;
-        for j in 0..self.n {
-            s += self.w[j] * (alpha_dot[j] + self.z[j] * theta_dot) * f[j];
-        }
-        s
-    }
-
     /// Dense mass and stiffness of the full system (alpha_1..alpha_N, theta),
     /// for eigenvalue problems and tests.
     pub fn dense_mass_stiffness(&self) -> (nalgebra::DMatrix<f64>, nalgebra::DMatrix<f64>) {
