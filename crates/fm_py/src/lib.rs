@@ -259,7 +259,11 @@ fn simulate<'py>(
     .map_err(|e| to_pyerr(py, e.into()))?;
     let watch = SignalWatch::new();
     let (out, err) = py.detach(|| sim.run_keep(&|| watch.poll()));
-    let err = match (watch.take(), cb_error.lock().ok().and_then(|mut s| s.take()), err) {
+    let err = match (
+        watch.take(),
+        cb_error.lock().ok().and_then(|mut s| s.take()),
+        err,
+    ) {
         (_, _, None) => return output_to_dict(py, out),
         (Some(e), _, _) | (None, Some(e), _) => e,
         (None, None, Some(e)) => to_pyerr(py, e.into()),

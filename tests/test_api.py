@@ -1,0 +1,164 @@
+"""The Python surface: GIL release, Ctrl-C, thread safety, the typed stub, the
+README example, and agreement of the Python and Rust defaults."""
+
+from __future__ import annotations
+
+import ast
+import dataclasses
+import re
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+from pathlib import Path
+
+import flexquant as fq
+import numpy as np
+import pytest
+from flexquant import _core
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# A run long enough to be interrupted: about 1 s of stepping at N = 256.
+LONG = dict(n_nodes=256, dt=1e-5, t_end=2.0, stride=1000, store_profile=False)
+
+
+def test_simulate_releases_the_gil():
+    """While one thread simulates, another keeps running Python code."""
+    done = threading.Event()
+    ticks = 0
+
+    def work():
+        fq.simulate(**{**LONG, "t_end": 0.5})
+        done.set()
+
+    th = threading.Thread(target=work)
+    th.start()
+    while not done.is_set():
+        ticks += 1
+        time.sleep(0.001)
+    th.join()
+    # With the GIL held for the whole run the loop could not tick at all meanwhile.
+    assert ticks > 20, ticks
+
+
+def test_threads_give_the_serial_results():
+    sc = fq.scenarios.paper("proposed").replace(t_end=1.0)
+    serial = [fq.simulate(sc, theta_d=th) for th in (0.1, 0.2, 0.3)]
+    out: dict[int, fq.SimResult] = {}
+
+    def run(i: int, th: float) -> None:
+        out[i] = fq.simulate(sc, theta_d=th)
+
+    threads = [threading.Thread(target=run, args=(i, th)) for i, th in enumerate((0.1, 0.2, 0.3))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for i, ref in enumerate(serial):
+        np.testing.assert_array_equal(out[i].theta, ref.theta)
+        np.testing.assert_array_equal(out[i].tau, ref.tau)
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_a_run_quickly():
+    """SIGINT during a long run raises KeyboardInterrupt within half a second."""
+    code = textwrap.dedent(
+        """
+        import sys, time, flexquant as fq
+        print("ready", flush=True)
+        t0 = time.perf_counter()
+        try:
+            fq.simulate(n_nodes=256, dt=1e-6, t_end=100.0, stride=100000, store_profile=False)
+        except KeyboardInterrupt as e:
+            part = getattr(e, "partial", None)
+            print("interrupted", time.perf_counter(), part is not None, flush=True)
+            sys.exit(0)
+        print("finished", flush=True)
+        sys.exit(1)
+        """
+    )
+    with subprocess.Popen(
+        [sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, cwd=ROOT
+    ) as proc:
+        assert proc.stdout is not None
+        assert proc.stdout.readline().strip() == "ready"
+        time.sleep(1.0)  # well inside the run (about 400 s of stepping)
+        sent = time.perf_counter()
+        proc.send_signal(signal.SIGINT)
+        line = proc.stdout.readline().split()
+        proc.wait(timeout=10)
+    assert line[0] == "interrupted", line
+    assert proc.returncode == 0
+    # perf_counter is system-wide monotonic on Linux, so the two processes' clocks compare.
+    latency = float(line[1]) - sent
+    assert latency < 0.5, f"KeyboardInterrupt after {latency:.3f} s"
+    assert line[2] == "True"  # what was recorded travels with the exception
+
+
+def test_stub_lists_exactly_the_extension_functions():
+    tree = ast.parse((ROOT / "python/flexquant/_core.pyi").read_text())
+    stub = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
+    real = {n for n in dir(_core) if not n.startswith("_") and callable(getattr(_core, n))}
+    assert stub == real
+
+
+def test_python_defaults_agree_with_the_core():
+    core = _core.paper_defaults()
+    assert fq.PlantParams().to_dict() == core["plant"]
+    for py, key in [
+        (fq.ProposedController(), "proposed"),
+        (fq.PIDController(), "pid"),
+        (fq.AdaptiveController(), "adaptive"),
+        (fq.SineDisturbance(), "disturbance"),
+        (fq.HysteresisQuantizer(), "quantizer"),
+    ]:
+        got = py.to_dict()
+        want = {k: (list(v) if isinstance(v, tuple) else v) for k, v in core[key].items()}
+        assert got == want, key
+    assert fq.DeadZone().to_dict() == core["dead_zone"]
+
+
+def test_readme_python_example_runs():
+    text = (ROOT / "README.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert blocks, "README has no python example"
+    for block in blocks:
+        exec(compile(block, "README.md", "exec"), {})
+
+
+def test_result_carries_its_scenario_and_shapes():
+    sc = fq.scenarios.paper("pid").replace(t_end=0.5)
+    res = fq.simulate(sc)
+    assert res.scenario == sc
+    n_t = len(res.t)
+    assert res.alpha.shape == (n_t, sc.n_nodes + 1)
+    assert res.kappa.shape == res.alpha.shape
+    assert res.estimates.shape == (n_t, 4)
+    df = res.to_pandas()
+    assert list(df.index) == list(res.t)
+    fig, axes, lines = res.plot()
+    assert len(axes) == 2 and len(lines) == 2
+
+
+def test_scenario_round_trips_through_toml(tmp_path):
+    for method in fq.scenarios.METHODS:
+        sc = fq.scenarios.quanser(method)
+        sc.save(tmp_path / "s.toml")
+        assert fq.Scenario.load(tmp_path / "s.toml") == sc
+
+
+def test_dotted_paths_change_one_field():
+    sc = fq.scenarios.paper("proposed")
+    assert sc.set("controller.k_theta", 60.0).controller.k_theta == 60.0
+    assert sc.set("controller.mu.3", 0.5).controller.mu[2] == 0.5
+    assert sc.set("plant.EI", 0.2).plant.EI == 0.2
+    assert sc.set("ts", 1e-3).ts == 1e-3
+    changed = sc.set("dead_zone.l1", 0.1)
+    assert dataclasses.replace(changed, dead_zone=sc.dead_zone) == sc
+    for bad in ("controller.nope", "nope", "plant.EI.x", "controller.mu.9"):
+        with pytest.raises(fq.InvalidParameterError) as e:
+            sc.set(bad, 1.0)
+        assert bad.split(".")[0] in e.value.name
