@@ -28,6 +28,13 @@ METHODS = ("proposed", "pid", "adaptive", "none")
 
 THETA_D = math.radians(15.0)
 
+#: Plant step (and control period) of the paper presets. The proposed law's
+#: boundary layer |e1_hat n u_a| < w is a gain of order 1e5 on u_a; with the
+#: control sampled every step its trajectory changes with dt down to about
+#: 1e-5 s, where the Table I metrics agree with dt = 2.5e-6 s to 1% (steady
+#: error) and 15% (steady tip). See REPRODUCTION.md.
+PAPER_DT = 1e-5
+
 
 def _controller(method: str):
     try:
@@ -61,6 +68,8 @@ def paper(method: str = "proposed") -> Scenario:
         dead_zone=DeadZone(g=1.0, l1=0.2, l2=-0.2),
         theta_d=THETA_D,
         t_end=10.0,
+        dt=PAPER_DT,
+        stride=100,
         name=f"paper-{method}",
     )
 
