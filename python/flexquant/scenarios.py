@@ -31,8 +31,8 @@ THETA_D = math.radians(15.0)
 #: Plant step (and control period) of the paper presets. The proposed law's
 #: boundary layer |e1_hat n u_a| < w is a gain of order 1e5 on u_a; with the
 #: control sampled every step its trajectory changes with dt down to about
-#: 1e-5 s, where the Table I metrics agree with dt = 2.5e-6 s to 1% (steady
-#: error) and 15% (steady tip). See REPRODUCTION.md.
+#: 1e-5 s, where the Table I metrics agree with dt = 2.5e-6 s to 2% (steady
+#: error) and 12% (steady tip). See REPRODUCTION.md.
 PAPER_DT = 1e-5
 
 
