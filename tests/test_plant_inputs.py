@@ -256,3 +256,28 @@ def test_field_equals_paper_sine_disturbance():
     for name in ("theta", "tip", "alpha"):
         x, y = getattr(a, name), getattr(b, name)
         np.testing.assert_allclose(y, x, rtol=0, atol=1e-10 * np.max(np.abs(x)), err_msg=name)
+
+
+def test_output_that_would_not_fit_is_refused_up_front():
+    with pytest.raises(fq.errors.OutputTooLargeError) as e:
+        fq.simulate(n_nodes=20_000, dt=1e-4, t_end=100.0, stride=1, disturbance=fq.NoDisturbance())
+    assert e.value.bytes_needed > e.value.bytes_limit
+    assert str(e.value.bytes_needed) in str(e.value)
+
+
+def test_explicit_scheme_on_a_huge_grid_is_refused_not_attempted():
+    # The dense eigen-solve for the stability limit would take hours at this size.
+    with pytest.raises(InvalidParameterError) as e:
+        fq.simulate(n_nodes=50_000, scheme="explicit", dt=1e-12, t_end=0.0)
+    assert e.value.name == "n_nodes"
+
+
+def test_a_diverging_loop_stops_quickly_with_the_time():
+    sc = fq.scenarios.paper("proposed").replace(dt=5e-4, quantizer=None, dead_zone=None)
+    with pytest.raises(fq.errors.DivergedError) as e:
+        fq.simulate(sc)
+    assert 0.0 < e.value.t < 0.1
+    assert f"{e.value.t:.6f}" in str(e.value)
+    part = e.value.partial
+    assert not part.success and part.t[-1] <= e.value.t
+    assert np.all(np.isfinite(part.theta))

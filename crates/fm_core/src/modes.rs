@@ -40,6 +40,7 @@ fn omega_squared(beam: &Beam, clamped_hub: bool) -> Vec<f64> {
 
 /// Largest natural frequency of the grid (rad/s), with the hub free.
 pub fn omega_max(beam: &Beam) -> FmResult<f64> {
+    check_eigen_size(beam.n)?;
     let ev = omega_squared(beam, false);
     match ev.last() {
         Some(&l) if l > 0.0 && l.is_finite() => Ok(l.sqrt()),
@@ -51,8 +52,24 @@ pub fn omega_max(beam: &Beam) -> FmResult<f64> {
     }
 }
 
-/// Size above which the dense eigen-solve is refused (memory O(N^2), time O(N^3)).
-pub const MAX_EIGEN_NODES: usize = 4000;
+/// Size above which the dense eigen-solve is refused (memory O(N^2), time O(N^3):
+/// about 5 s at this size). The explicit scheme needs it for its stability
+/// limit, which at such grids is below 1e-9 s anyway.
+pub const MAX_EIGEN_NODES: usize = 2000;
+
+fn check_eigen_size(n: usize) -> FmResult<()> {
+    if n > MAX_EIGEN_NODES {
+        return Err(FmError::invalid(
+            "n_nodes",
+            n,
+            format!(
+                "must be <= {MAX_EIGEN_NODES} for the dense eigenvalue solve \
+                 (natural frequencies, explicit stability limit)"
+            ),
+        ));
+    }
+    Ok(())
+}
 
 /// The first `count` flexible-mode angular frequencies (rad/s), ascending, of
 /// the discretised undamped model with `n` grid intervals. The rigid-body mode
@@ -63,13 +80,7 @@ pub fn natural_frequencies(
     count: usize,
     clamped_hub: bool,
 ) -> FmResult<Vec<f64>> {
-    if n > MAX_EIGEN_NODES {
-        return Err(FmError::invalid(
-            "n_nodes",
-            n,
-            format!("must be <= {MAX_EIGEN_NODES} for the dense eigenvalue solve"),
-        ));
-    }
+    check_eigen_size(n)?;
     let beam = Beam::new(plant, n)?;
     let ev = omega_squared(&beam, clamped_hub);
     let flexible = if clamped_hub { &ev[..] } else { &ev[1..] };
