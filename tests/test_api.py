@@ -125,8 +125,9 @@ def test_readme_python_example_runs():
     text = (ROOT / "README.md").read_text()
     blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
     assert blocks, "README has no python example"
+    namespace: dict = {}  # the blocks build on each other, as a reader runs them
     for block in blocks:
-        exec(compile(block, "README.md", "exec"), {})
+        exec(compile(block, "README.md", "exec"), namespace)
 
 
 def test_result_carries_its_scenario_and_shapes():

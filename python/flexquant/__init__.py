@@ -10,6 +10,7 @@ Quick use::
 """
 
 from . import errors, scenarios
+from . import sweep as _sweep_module  # noqa: F401 - the module; `sweep` is the function
 from .config import (
     AdaptiveController,
     DeadZone,
@@ -31,6 +32,7 @@ from .config import (
 )
 from .errors import FlexquantError, InvalidParameterError
 from .simulate import Measurement, SimResult, explicit_dt_max, natural_frequencies, simulate
+from .sweep import sweep
 
 __version__ = "0.1.0"
 
@@ -61,4 +63,5 @@ __all__ = [
     "explicit_dt_max",
     "natural_frequencies",
     "simulate",
+    "sweep",
 ]

@@ -73,6 +73,111 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep_scenario(cfg: dict, base: Path):
+    from . import scenarios
+    from .config import Scenario
+    from .errors import InvalidParameterError
+
+    spec = cfg.get("scenario", "paper-proposed")
+    if isinstance(spec, dict):
+        sc = Scenario.from_dict(spec)
+    elif isinstance(spec, str):
+        preset, _, method = spec.partition("-")
+        if preset in ("paper", "quanser") and method in scenarios.METHODS:
+            sc = getattr(scenarios, preset)(method)
+        else:
+            path = Path(spec)
+            if not path.is_absolute():
+                path = base / path
+            if not path.exists():
+                raise InvalidParameterError(
+                    f"invalid parameter `scenario` = {spec!r}: not a preset "
+                    "(paper-METHOD, quanser-METHOD) nor an existing TOML file",
+                    name="scenario",
+                )
+            sc = Scenario.load(path)
+    else:
+        raise InvalidParameterError(
+            "invalid parameter `scenario`: a preset name, a TOML path or a [scenario] table",
+            name="scenario",
+        )
+    overrides = cfg.get("overrides", {})
+    if overrides:
+        from .serialize import set_paths
+
+        sc = set_paths(sc, dict(overrides))
+    return sc
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    import tomllib
+
+    from .errors import InvalidParameterError
+    from .sweep import DISTRIBUTIONS, save_parquet, sweep
+
+    cfg_path = Path(args.config)
+    cfg = tomllib.loads(cfg_path.read_text())
+    known = {"scenario", "overrides", "space", "n", "seed", "method", "chunk_size", "threads",
+             "settle_band", "steady_window_s"}  # fmt: skip
+    unknown = sorted(set(cfg) - known)
+    if unknown:
+        raise InvalidParameterError(
+            f"invalid parameter `{unknown[0]}`: unknown sweep config key "
+            f"(known: {', '.join(sorted(known))})",
+            name=unknown[0],
+        )
+    sc = _sweep_scenario(cfg, cfg_path.parent)
+    space = {}
+    for path, spec in cfg.get("space", {}).items():
+        if isinstance(spec, list) and spec and spec[0] in DISTRIBUTIONS:
+            space[path] = tuple(spec)
+        else:
+            space[path] = spec
+    client = None
+    cluster = None
+    if args.scheduler:
+        client = args.scheduler
+    elif args.workers:
+        from dask.distributed import Client, LocalCluster
+
+        cluster = LocalCluster(
+            n_workers=args.workers, threads_per_worker=1, processes=True, dashboard_address=None
+        )
+        client = Client(cluster)
+    start = time.perf_counter()
+    try:
+        df = sweep(
+            sc,
+            space,
+            n=cfg.get("n"),
+            seed=cfg.get("seed", 0),
+            method=cfg.get("method", "random"),
+            chunk_size=args.chunk_size or cfg.get("chunk_size", 64),
+            client=client,
+            threads=args.threads or cfg.get("threads"),
+            progress=not args.quiet,
+            settle_band=cfg.get("settle_band", 0.02),
+            steady_window_s=cfg.get("steady_window_s", 1.0),
+        )
+    finally:
+        if cluster is not None:
+            client.close()
+            cluster.close()
+    elapsed = time.perf_counter() - start
+    save_parquet(df, args.out)
+    print(f"{sc.name or 'scenario'}: {len(df)} samples in {elapsed:.1f} s, wrote {args.out}")
+    counts = df["status"].value_counts()
+    print("status: " + ", ".join(f"{k} {int(v)}" for k, v in counts.items()))
+    ok = df[df["status"] == "ok"]
+    if len(ok):
+        from .sweep import METRICS
+
+        print(f"medians over {len(ok)} ok samples:")
+        for k in METRICS:
+            print(f"  {k:<24} {ok[k].median():.6g}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="flexquant",
@@ -110,6 +215,24 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default=None, help="write the trajectory to this .npz file")
     s.add_argument("--plot", default=None, help="write a hub angle / tip plot to this PNG")
     s.set_defaults(func=_cmd_simulate)
+
+    w = sub.add_parser(
+        "sweep",
+        help="Monte Carlo / grid sweep of a scenario's parameters into a Parquet file",
+        description="Runs the sweep described in CONFIG.toml: `scenario` (a preset such as "
+        "'paper-proposed', a scenario TOML path or a [scenario] table), optional [overrides] "
+        "(dotted path = value), `n`, `seed`, `method` ('random' or 'lhs') and a [space] table, "
+        'e.g. "controller.kp" = ["uniform", 10, 30] (a distribution) or '
+        '"controller.kd" = [2.0, 5.0, 8.0] (a grid axis). Prints status counts and medians.',
+    )
+    w.add_argument("config", help="sweep TOML file")
+    w.add_argument("--out", required=True, help="results Parquet file")
+    w.add_argument("--workers", type=int, default=None, help="run on a local dask cluster")
+    w.add_argument("--scheduler", default=None, help="dask scheduler address")
+    w.add_argument("--threads", type=int, default=None, help="threads per batch")
+    w.add_argument("--chunk-size", type=int, default=None, help="configs per batch (default 64)")
+    w.add_argument("--quiet", action="store_true", help="no progress bar")
+    w.set_defaults(func=_cmd_sweep)
     return p
 
 

@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from . import _core
+
 #: Keys of the Table I columns, in the paper's order.
 TABLE1_KEYS = (
     "overshoot_pct",
@@ -53,33 +55,27 @@ def step_metrics(
     settle_band: float = 0.02,
     steady_window_s: float = 1.0,
 ) -> dict[str, Any]:
-    """Table I metrics of raw signals (see the module docstring)."""
-    t = np.asarray(t, dtype=float)
-    theta = np.asarray(theta, dtype=float)
-    tip = np.asarray(tip, dtype=float)
-    if not (0.0 < settle_band < 1.0):
-        raise ValueError(f"settle_band must lie in (0, 1), got {settle_band}")
-    if not (steady_window_s > 0.0):
-        raise ValueError(f"steady_window_s must be > 0, got {steady_window_s}")
-    if t.size < 2:
-        raise ValueError("metrics need at least two recorded instants")
-    steady = t >= t[-1] - steady_window_s
-    err = theta - theta_d
-    if theta_d != 0:
-        excess = (theta.max() - theta_d) if theta_d > 0 else (theta_d - theta.min())
-        overshoot = max(0.0, 100.0 * excess / abs(theta_d))
-    else:
-        overshoot = math.nan
-    return {
-        "overshoot_pct": float(overshoot),
-        "settling_time_s": settling_time(t, theta, theta_d, settle_band),
-        "steady_state_error_rad": float(np.mean(np.abs(err[steady]))),
-        "tip_max_m": float(np.max(np.abs(tip))),
-        "tip_peak_to_peak_m": float(tip.max() - tip.min()),
-        "tip_steady_m": float(np.max(np.abs(tip[steady]))),
-        "settle_band": settle_band,
-        "steady_window_s": steady_window_s,
-    }
+    """Table I metrics of raw signals (see the module docstring).
+
+    Computed by the Rust core (``fm_core::metrics``), the same code the batch
+    runner uses. Invalid settings raise
+    :class:`~flexquant.errors.InvalidParameterError` naming the setting.
+    """
+    m = _core.step_metrics(
+        _vector(t),
+        _vector(theta),
+        _vector(tip),
+        float(theta_d),
+        settle_band=float(settle_band),
+        steady_window_s=float(steady_window_s),
+    )
+    m["settle_band"] = settle_band
+    m["steady_window_s"] = steady_window_s
+    return m
+
+
+def _vector(x: Any) -> np.ndarray:
+    return np.ascontiguousarray(x, dtype=np.float64)
 
 
 def table1_metrics(result: Any, **kwargs: Any) -> dict[str, Any]:

@@ -14,10 +14,14 @@ pub use error::{FmError, FmResult};
 pub mod beam;
 pub mod disturbance;
 pub mod integrate;
+pub mod metrics;
 pub mod modes;
 pub mod plant;
 pub mod sim;
+pub mod sweep;
 
 pub use integrate::Scheme;
+pub use metrics::{step_metrics, MetricSettings, StepMetrics};
 pub use plant::Plant;
 pub use sim::{simulate, SimConfig, SimOutput, Simulation};
+pub use sweep::{run_batch, SampleResult, SampleStatus, Trajectory};

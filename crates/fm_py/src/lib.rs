@@ -3,16 +3,19 @@
 //! serde through pythonize); errors are mapped to Python in exactly one place,
 //! [`PyFmError`].
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
+use std::time::Duration;
 
 use fm_core::actuator::{DeadZone, DeadZoneConfig, QuantizerConfig};
 use fm_core::control::{ControlSignals, Controller, Measurement};
-use fm_core::{FmError, Plant, SimConfig, SimOutput, Simulation};
+use fm_core::sweep::{run_batch, SampleResult, SampleStatus};
+use fm_core::{FmError, MetricSettings, Plant, SimConfig, SimOutput, Simulation, StepMetrics};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyReadonlyArray1};
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyTuple};
+use pyo3::types::{PyDict, PyList, PyTuple};
 
 /// An [`FmError`] (or a Python error raised inside a callback) on its way to Python.
 enum PyFmError {
@@ -38,6 +41,14 @@ fn from_py<T: serde::de::DeserializeOwned>(
     obj: &Bound<'_, PyAny>,
     what: &str,
 ) -> PyResult<T> {
+    from_py_fm(obj, what).map_err(|e| to_pyerr(py, e.into()))
+}
+
+/// Like [`from_py`], but hands back the [`FmError`] instead of raising it.
+fn from_py_fm<T: serde::de::DeserializeOwned>(
+    obj: &Bound<'_, PyAny>,
+    what: &str,
+) -> Result<T, FmError> {
     let mut de = pythonize::Depythonizer::from_object(obj);
     serde_path_to_error::deserialize(&mut de).map_err(|e| {
         let path = e.path().to_string();
@@ -47,10 +58,7 @@ fn from_py<T: serde::de::DeserializeOwned>(
             format!("{what}.{path}")
         };
         let name = name.trim_start_matches("config.").to_string();
-        to_pyerr(
-            py,
-            FmError::invalid(name, "(given)", e.into_inner().to_string()).into(),
-        )
+        FmError::invalid(name, "(given)", e.into_inner().to_string())
     })
 }
 
@@ -374,6 +382,145 @@ mod erased {
     }
 }
 
+fn put_metrics(d: &Bound<'_, PyDict>, m: &StepMetrics) -> PyResult<()> {
+    for (k, v) in StepMetrics::KEYS.iter().zip(m.values()) {
+        d.set_item(*k, v)?;
+    }
+    Ok(())
+}
+
+/// Table I metrics of recorded signals (`fm_core::metrics::step_metrics`).
+#[pyfunction]
+#[pyo3(signature = (t, theta, tip, theta_d, settle_band=0.02, steady_window_s=1.0))]
+fn step_metrics<'py>(
+    py: Python<'py>,
+    t: PyReadonlyArray1<'py, f64>,
+    theta: PyReadonlyArray1<'py, f64>,
+    tip: PyReadonlyArray1<'py, f64>,
+    theta_d: f64,
+    settle_band: f64,
+    steady_window_s: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let s = MetricSettings {
+        settle_band,
+        steady_window_s,
+    };
+    let owned = |a: &PyReadonlyArray1<'py, f64>| -> Vec<f64> {
+        match a.as_slice() {
+            Ok(x) => x.to_vec(),
+            Err(_) => a.as_array().iter().copied().collect(),
+        }
+    };
+    let (t, theta, tip) = (owned(&t), owned(&theta), owned(&tip));
+    let m = detached(py, || {
+        Ok(fm_core::metrics::step_metrics(
+            &t, &theta, &tip, theta_d, &s,
+        )?)
+    })?;
+    let d = PyDict::new(py);
+    put_metrics(&d, &m)?;
+    d.set_item("settle_band", settle_band)?;
+    d.set_item("steady_window_s", steady_window_s)?;
+    Ok(d)
+}
+
+fn sample_to_dict<'py>(
+    py: Python<'py>,
+    r: SampleResult,
+    keep_trajectory: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("index", r.index)?;
+    let cancelled = r.status.is_cancelled();
+    let (status, reason, t_div) = match r.status {
+        SampleStatus::Ok => ("ok", String::new(), f64::NAN),
+        SampleStatus::Diverged { t } => (
+            "diverged",
+            format!("simulation diverged at t = {t:.6} s"),
+            t,
+        ),
+        SampleStatus::Invalid { reason } => ("invalid", reason, f64::NAN),
+        SampleStatus::Failed { reason } if cancelled => ("cancelled", reason, f64::NAN),
+        SampleStatus::Failed { reason } => ("failed", reason, f64::NAN),
+    };
+    d.set_item("status", status)?;
+    d.set_item("reason", reason)?;
+    d.set_item("t_diverged", t_div)?;
+    put_metrics(&d, &r.metrics.unwrap_or(StepMetrics::NAN))?;
+    if keep_trajectory {
+        let tr = r.trajectory.unwrap_or_default();
+        d.set_item("t", vec1(py, tr.t))?;
+        d.set_item("theta", vec1(py, tr.theta))?;
+        d.set_item("tip", vec1(py, tr.tip))?;
+    }
+    Ok(d)
+}
+
+/// Runs many configurations in parallel and reduces each to its Table I
+/// metrics. A malformed or rejected config is a sample with status "invalid",
+/// never an exception. Ctrl-C stops the batch promptly and raises
+/// KeyboardInterrupt with `.partial` = the per-sample dicts (unfinished ones
+/// with status "cancelled").
+#[pyfunction]
+#[pyo3(signature = (configs, settle_band=0.02, steady_window_s=1.0, keep_trajectory=false, threads=None))]
+fn simulate_batch<'py>(
+    py: Python<'py>,
+    configs: Vec<Bound<'py, PyAny>>,
+    settle_band: f64,
+    steady_window_s: f64,
+    keep_trajectory: bool,
+    threads: Option<usize>,
+) -> PyResult<Bound<'py, PyList>> {
+    let settings = MetricSettings {
+        settle_band,
+        steady_window_s,
+    };
+    settings.validate().map_err(|e| to_pyerr(py, e.into()))?;
+    if threads == Some(0) {
+        return Err(to_pyerr(
+            py,
+            FmError::invalid("threads", 0, "must be >= 1 (or None for all cores)").into(),
+        ));
+    }
+    let cfgs: Vec<Result<SimConfig, FmError>> =
+        configs.iter().map(|c| from_py_fm(c, "config")).collect();
+    let watch = SignalWatch::new();
+    let cancel = AtomicBool::new(false);
+    let results = py.detach(|| {
+        let done = AtomicBool::new(false);
+        let waiter = std::thread::current();
+        std::thread::scope(|s| {
+            let worker = s.spawn(|| {
+                let r = run_batch(&cfgs, &settings, keep_trajectory, threads, &|| {
+                    cancel.load(Ordering::Relaxed)
+                });
+                done.store(true, Ordering::Release);
+                waiter.unpark();
+                r
+            });
+            // Signals are only delivered on the calling (main) thread: poll here.
+            while !done.load(Ordering::Acquire) {
+                std::thread::park_timeout(Duration::from_millis(20));
+                if !cancel.load(Ordering::Relaxed) && watch.poll() {
+                    cancel.store(true, Ordering::Relaxed);
+                }
+            }
+            worker.join()
+        })
+    });
+    let results = results
+        .map_err(|_| PyRuntimeError::new_err("simulate_batch: the batch worker panicked"))?;
+    let list = PyList::empty(py);
+    for r in results {
+        list.append(sample_to_dict(py, r, keep_trajectory)?)?;
+    }
+    if let Some(err) = watch.take() {
+        err.value(py).setattr("partial", &list)?;
+        return Err(err);
+    }
+    Ok(list)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
@@ -382,6 +529,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(quantize, m)?)?;
     m.add_function(wrap_pyfunction!(dead_zone, m)?)?;
     m.add_function(wrap_pyfunction!(paper_defaults, m)?)?;
+    m.add_function(wrap_pyfunction!(step_metrics, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate_batch, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -1,0 +1,227 @@
+//! Parallel batch runs: many independent configurations, each reduced to its
+//! Table I metrics (and, on request, a copy of its recorded t, theta, tip).
+//!
+//! Samples share no mutable state, so each sample's result is bitwise the one
+//! of a serial [`crate::simulate`] run, whatever the thread count. Every run
+//! is made with `store_profile = false` and `energy_balance = false` (neither
+//! enters the metrics nor the hub/tip trajectory; both only cost memory/time).
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use rayon::prelude::*;
+
+use crate::error::FmError;
+use crate::metrics::{step_metrics, MetricSettings, StepMetrics};
+use crate::sim::{SimConfig, Simulation};
+
+/// The reason of a sample that was not finished because the batch was cancelled.
+pub const CANCELLED: &str = "cancelled";
+
+/// How one sample ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SampleStatus {
+    /// Ran to the horizon; metrics are available.
+    Ok,
+    /// The state diverged at time `t` [s].
+    Diverged { t: f64 },
+    /// The configuration was rejected before running (malformed or out of range).
+    Invalid { reason: String },
+    /// The run (or its metrics) failed otherwise; `reason == CANCELLED` when the
+    /// batch was cancelled before the sample finished.
+    Failed { reason: String },
+}
+
+impl SampleStatus {
+    pub fn is_ok(&self) -> bool {
+        matches!(self, SampleStatus::Ok)
+    }
+
+    pub fn is_cancelled(&self) -> bool {
+        matches!(self, SampleStatus::Failed { reason } if reason == CANCELLED)
+    }
+}
+
+/// Recorded hub angle and tip deflection of one sample (the run's own
+/// stride-decimated record; what was recorded up to the stop for a diverged run).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Trajectory {
+    pub t: Vec<f64>,
+    pub theta: Vec<f64>,
+    pub tip: Vec<f64>,
+}
+
+/// Result of one sample of a batch.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SampleResult {
+    /// Position of the sample in the input.
+    pub index: usize,
+    pub status: SampleStatus,
+    /// Some exactly when `status` is `Ok`.
+    pub metrics: Option<StepMetrics>,
+    /// Some when requested and the sample ran (even partially).
+    pub trajectory: Option<Trajectory>,
+}
+
+impl SampleResult {
+    fn cancelled(index: usize) -> Self {
+        SampleResult {
+            index,
+            status: SampleStatus::Failed {
+                reason: CANCELLED.to_string(),
+            },
+            metrics: None,
+            trajectory: None,
+        }
+    }
+}
+
+/// A batch input: a configuration, or the error that prevented building one
+/// (for example a failed deserialisation), which becomes an `Invalid` sample.
+pub trait BatchInput {
+    fn config(&self) -> Result<&SimConfig, &FmError>;
+}
+
+impl BatchInput for SimConfig {
+    fn config(&self) -> Result<&SimConfig, &FmError> {
+        Ok(self)
+    }
+}
+
+impl BatchInput for Result<SimConfig, FmError> {
+    fn config(&self) -> Result<&SimConfig, &FmError> {
+        self.as_ref()
+    }
+}
+
+/// Runs one sample. `stop` is the batch-wide cancelled flag.
+fn run_sample(
+    index: usize,
+    input: Result<&SimConfig, &FmError>,
+    settings: &MetricSettings,
+    keep_trajectory: bool,
+    stop: &AtomicBool,
+    cancel: &(dyn Fn() -> bool + Sync),
+) -> SampleResult {
+    let polled = || {
+        if stop.load(Ordering::Relaxed) {
+            return true;
+        }
+        let c = cancel();
+        if c {
+            stop.store(true, Ordering::Relaxed);
+        }
+        c
+    };
+    if polled() {
+        return SampleResult::cancelled(index);
+    }
+    let result = |status, metrics, trajectory| SampleResult {
+        index,
+        status,
+        metrics,
+        trajectory,
+    };
+    let cfg = match input {
+        Ok(c) => c,
+        Err(e) => {
+            let reason = e.to_string();
+            return result(SampleStatus::Invalid { reason }, None, None);
+        }
+    };
+    let mut cfg = cfg.clone();
+    cfg.store_profile = false;
+    cfg.energy_balance = false;
+    let mut sim = match Simulation::new(&cfg) {
+        Ok(s) => s,
+        Err(e) => {
+            let reason = e.to_string();
+            return result(SampleStatus::Invalid { reason }, None, None);
+        }
+    };
+    let (out, err) = sim.run_keep(&polled);
+    let trajectory = keep_trajectory.then(|| Trajectory {
+        t: out.t.clone(),
+        theta: out.theta.clone(),
+        tip: out.tip.clone(),
+    });
+    match err {
+        None => match step_metrics(&out.t, &out.theta, &out.tip, cfg.theta_d, settings) {
+            Ok(m) => result(SampleStatus::Ok, Some(m), trajectory),
+            Err(e) => {
+                let reason = format!("metrics: {e}");
+                result(SampleStatus::Failed { reason }, None, trajectory)
+            }
+        },
+        Some(FmError::Cancelled { .. }) => SampleResult::cancelled(index),
+        Some(FmError::Diverged { t, .. }) => result(SampleStatus::Diverged { t }, None, trajectory),
+        Some(e) => {
+            let reason = e.to_string();
+            result(SampleStatus::Failed { reason }, None, trajectory)
+        }
+    }
+}
+
+/// Runs every configuration and reduces it to its metrics; results come back
+/// in input order, one per input.
+///
+/// - `threads`: `Some(n)` runs on a local pool of `n` threads (`n = 0`: rayon's
+///   default count), `None` on rayon's global pool.
+/// - `cancel` is polled before every sample and every [`crate::sim::POLL_STEPS`]
+///   steps inside runs. Once it returns true, finished samples keep their
+///   results and the others are reported as `Failed { reason: CANCELLED }`.
+/// - Only metrics (and, with `keep_trajectory`, t/theta/tip) outlive a sample.
+///
+/// Invalid `settings` make every run's sample `Failed`; validate them first
+/// with [`MetricSettings::validate`] to report them once.
+pub fn run_batch<C: BatchInput + Sync>(
+    configs: &[C],
+    settings: &MetricSettings,
+    keep_trajectory: bool,
+    threads: Option<usize>,
+    cancel: &(dyn Fn() -> bool + Sync),
+) -> Vec<SampleResult> {
+    let stop = AtomicBool::new(false);
+    let work = || -> Vec<SampleResult> {
+        configs
+            .par_iter()
+            .enumerate()
+            .map(|(index, c)| {
+                catch_unwind(AssertUnwindSafe(|| {
+                    run_sample(index, c.config(), settings, keep_trajectory, &stop, cancel)
+                }))
+                .unwrap_or_else(|p| {
+                    let msg = p
+                        .downcast_ref::<&str>()
+                        .map(|s| s.to_string())
+                        .or_else(|| p.downcast_ref::<String>().cloned())
+                        .unwrap_or_else(|| "unknown".to_string());
+                    SampleResult {
+                        index,
+                        status: SampleStatus::Failed {
+                            reason: format!("panicked: {msg}"),
+                        },
+                        metrics: None,
+                        trajectory: None,
+                    }
+                })
+            })
+            .collect()
+    };
+    match threads {
+        None => work(),
+        Some(n) => match rayon::ThreadPoolBuilder::new().num_threads(n).build() {
+            Ok(pool) => pool.install(work),
+            Err(e) => (0..configs.len())
+                .map(|index| SampleResult {
+                    index,
+                    status: SampleStatus::Failed {
+                        reason: format!("could not start a pool of {n} threads: {e}"),
+                    },
+                    metrics: None,
+                    trajectory: None,
+                })
+                .collect(),
+        },
+    }
+}

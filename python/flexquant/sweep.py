@@ -1,0 +1,694 @@
+"""Monte Carlo and grid sweeps of a scenario's parameters.
+
+:func:`sweep` runs one scenario many times with parameters at dotted paths
+(``"controller.kp"``, ``"dead_zone.l1"``, ``"plant.EI"``, ``"controller.mu.3"``,
+...) drawn from distributions or taken from grid axes, and returns one
+DataFrame row per sample with the Table I metrics and a status. Runs go in
+chunks to the Rust core's batch runner (``_core.simulate_batch``, GIL
+released, parallel over ``threads``), or to a dask.distributed cluster.
+
+Space specs::
+
+    {"controller.kp": ("uniform", 10, 30),      # random axes: n draws per grid point
+     "plant.EI": ("normal", 0.157, 0.01),
+     "controller.mu.3": ("loguniform", 1e-3, 1.0),
+     "quantizer.eps": ("choice", [0.3, 0.5, 0.7]),
+     "controller.kd": [2.0, 5.0, 8.0]}          # a list: a grid axis (Cartesian product)
+
+Seeding: sample ``i`` takes its random values from
+``np.random.default_rng(np.random.SeedSequence([seed, i]))``, so a sample's
+values do not depend on chunking, thread count or backend. With
+``method="lhs"`` one Latin hypercube of ``n`` points is drawn from ``seed``
+(scipy.stats.qmc) and mapped through each distribution's inverse CDF; every
+grid point sees the same design (common random numbers across the grid).
+
+Sample order: ``sample = grid_point * n + replicate``, grid points in
+``itertools.product`` order of the grid axes as listed in ``space``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import warnings
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from . import _core
+from .config import Scenario
+from .errors import (
+    InvalidParameterError,
+)
+from .metrics import TABLE1_KEYS
+from .serialize import scenario_to_dict, set_paths
+
+#: Distribution kinds accepted in a space spec.
+DISTRIBUTIONS = ("uniform", "normal", "loguniform", "choice")
+#: Result statuses.
+STATUSES = ("ok", "diverged", "invalid", "failed", "cancelled")
+METRICS = TABLE1_KEYS
+_TRAJ = ("t", "theta", "tip")
+
+__all__ = [
+    "DISTRIBUTIONS",
+    "METRICS",
+    "STATUSES",
+    "Axis",
+    "load_parquet",
+    "parse_space",
+    "plot_histograms",
+    "plot_robustness_map",
+    "plot_scatter",
+    "save_parquet",
+    "sweep",
+]
+
+# ------------------------------------------------------------------- space
+
+
+class Axis:
+    """One parsed axis of a space: ``kind`` is "grid" or a distribution name."""
+
+    __slots__ = ("path", "kind", "params", "values")
+
+    def __init__(self, path: str, kind: str, params: tuple[float, ...] = (), values=None):
+        self.path = path
+        self.kind = kind
+        self.params = params
+        self.values = values
+
+    @property
+    def is_grid(self) -> bool:
+        return self.kind == "grid"
+
+    def representatives(self) -> list[Any]:
+        """Values to try when checking that the path exists."""
+        if self.kind in ("grid", "choice"):
+            return list(self.values)
+        a, b = self.params
+        return [{"uniform": 0.5 * (a + b), "normal": a, "loguniform": math.sqrt(a * b)}[self.kind]]
+
+    def draw(self, rng: np.random.Generator) -> Any:
+        a, b = self.params if self.params else (0.0, 0.0)
+        if self.kind == "uniform":
+            return float(rng.uniform(a, b))
+        if self.kind == "normal":
+            return float(rng.normal(a, b))
+        if self.kind == "loguniform":
+            return float(math.exp(rng.uniform(math.log(a), math.log(b))))
+        return _plain(self.values[int(rng.integers(len(self.values)))])
+
+    def ppf(self, u: float) -> Any:
+        """Inverse CDF at u in [0, 1) (for Latin hypercube designs)."""
+        a, b = self.params if self.params else (0.0, 0.0)
+        if self.kind == "uniform":
+            return float(a + (b - a) * u)
+        if self.kind == "normal":
+            from scipy.stats import norm
+
+            return float(norm.ppf(u, loc=a, scale=b))
+        if self.kind == "loguniform":
+            return float(math.exp(math.log(a) + (math.log(b) - math.log(a)) * u))
+        k = min(int(math.floor(u * len(self.values))), len(self.values) - 1)
+        return _plain(self.values[k])
+
+    def to_json(self) -> dict[str, Any]:
+        if self.kind in ("grid", "choice"):
+            return {"kind": self.kind, "values": [_plain(v) for v in self.values]}
+        return {"kind": self.kind, "params": list(self.params)}
+
+    def __repr__(self) -> str:
+        return f"Axis({self.path!r}, {self.kind!r}, {self.params or list(self.values)!r})"
+
+
+def _plain(v: Any) -> Any:
+    return v.item() if isinstance(v, np.generic) else v
+
+
+def _bad(path: str, why: str) -> InvalidParameterError:
+    return InvalidParameterError(f"invalid sweep space entry `{path}`: {why}", name=path)
+
+
+def _number(path: str, x: Any, what: str) -> float:
+    if isinstance(x, bool) or not isinstance(x, int | float | np.integer | np.floating):
+        raise _bad(path, f"{what} must be a number, got {x!r}")
+    x = float(x)
+    if not math.isfinite(x):
+        raise _bad(path, f"{what} must be finite, got {x!r}")
+    return x
+
+
+def _parse_axis(path: Any, spec: Any) -> Axis:
+    if not isinstance(path, str) or not path:
+        raise InvalidParameterError(
+            f"invalid sweep space key {path!r}: must be a dotted path string", name=str(path)
+        )
+    if isinstance(spec, Mapping):  # the JSON form stored in df.attrs["space"]
+        kind = spec.get("kind")
+        if kind in ("grid", "choice"):
+            spec = list(spec.get("values", [])) if kind == "grid" else ("choice", spec["values"])
+        elif kind in DISTRIBUTIONS:
+            spec = (kind, *spec.get("params", ()))
+        else:
+            raise _bad(path, f"unknown distribution {kind!r} (one of {', '.join(DISTRIBUTIONS)})")
+    if isinstance(spec, np.ndarray | range):
+        spec = list(spec)
+    if isinstance(spec, list):
+        if not spec:
+            raise _bad(path, "a grid axis needs at least one value")
+        return Axis(path, "grid", values=[_plain(v) for v in spec])
+    if not isinstance(spec, tuple) or not spec:
+        raise _bad(
+            path,
+            f"expected a list (grid axis) or a tuple (distribution, ...), got {spec!r}",
+        )
+    kind = spec[0]
+    if kind not in DISTRIBUTIONS:
+        raise _bad(path, f"unknown distribution {kind!r} (one of {', '.join(DISTRIBUTIONS)})")
+    if kind == "choice":
+        if (
+            len(spec) != 2
+            or not isinstance(spec[1], Sequence | np.ndarray)
+            or isinstance(spec[1], str)
+        ):
+            raise _bad(path, "expected ('choice', [values])")
+        values = [_plain(v) for v in spec[1]]
+        if not values:
+            raise _bad(path, "'choice' needs at least one value")
+        return Axis(path, "choice", values=values)
+    if len(spec) != 3:
+        names = {"uniform": "lo, hi", "normal": "mean, sd", "loguniform": "lo, hi"}[kind]
+        raise _bad(path, f"expected ({kind!r}, {names}), got {len(spec)} entries")
+    a = _number(path, spec[1], "the first parameter")
+    b = _number(path, spec[2], "the second parameter")
+    if kind in ("uniform", "loguniform") and not a < b:
+        raise _bad(path, f"{kind} needs lo < hi, got lo = {a!r}, hi = {b!r}")
+    if kind == "loguniform" and not a > 0:
+        raise _bad(path, f"loguniform needs lo > 0, got {a!r}")
+    if kind == "normal" and not b > 0:
+        raise _bad(path, f"normal needs sd > 0, got {b!r}")
+    return Axis(path, kind, params=(a, b))
+
+
+def parse_space(space: Mapping[str, Any], scenario: Scenario | None = None) -> list[Axis]:
+    """Parses and validates a space spec; with ``scenario``, also checks every
+    path by applying it once (any representative value accepted by the
+    scenario's structure will do). Raises InvalidParameterError naming the path."""
+    if not isinstance(space, Mapping):
+        raise InvalidParameterError(
+            f"invalid parameter `space`: must be a mapping of dotted paths, got "
+            f"{type(space).__name__}",
+            name="space",
+        )
+    axes = [_parse_axis(p, s) for p, s in space.items()]
+    if scenario is not None:
+        for ax in axes:
+            err: Exception | None = None
+            for v in ax.representatives():
+                try:
+                    set_paths(scenario, {ax.path: v})
+                    err = None
+                    break
+                except (InvalidParameterError, TypeError, ValueError) as e:
+                    err = e
+            if err is not None:
+                raise InvalidParameterError(
+                    f"invalid sweep space path `{ax.path}`: {err}", name=ax.path
+                ) from err
+    return axes
+
+
+class _Design:
+    """Maps a sample index to its parameter values."""
+
+    def __init__(self, axes: list[Axis], n: int | None, seed: int, method: str):
+        self.axes = axes
+        self.grid_axes = [a for a in axes if a.is_grid]
+        self.rand_axes = [a for a in axes if not a.is_grid]
+        if method not in ("random", "lhs"):
+            raise InvalidParameterError(
+                f"invalid parameter `method` = {method!r}: one of 'random', 'lhs'", name="method"
+            )
+        if n is None:
+            if self.rand_axes:
+                raise InvalidParameterError(
+                    "invalid parameter `n`: required when the space has random axes "
+                    f"({', '.join(a.path for a in self.rand_axes)})",
+                    name="n",
+                )
+            n = 1
+        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+            raise InvalidParameterError(
+                f"invalid parameter `n` = {n!r}: must be a positive integer", name="n"
+            )
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+            raise InvalidParameterError(
+                f"invalid parameter `seed` = {seed!r}: must be a non-negative integer",
+                name="seed",
+            )
+        self.n = int(n)
+        self.seed = int(seed)
+        self.method = method
+        self.grid_points = list(itertools.product(*(a.values for a in self.grid_axes)))
+        self.size = len(self.grid_points) * self.n
+        self.lhs = None
+        if method == "lhs" and self.rand_axes:
+            from scipy.stats import qmc
+
+            self.lhs = qmc.LatinHypercube(d=len(self.rand_axes), seed=self.seed).random(self.n)
+
+    def values(self, i: int) -> dict[str, Any]:
+        g, r = divmod(i, self.n)
+        out: dict[str, Any] = dict(
+            zip((a.path for a in self.grid_axes), self.grid_points[g], strict=True)
+        )
+        if self.rand_axes:
+            if self.lhs is not None:
+                drawn = [a.ppf(float(u)) for a, u in zip(self.rand_axes, self.lhs[r], strict=True)]
+            else:
+                rng = np.random.default_rng(np.random.SeedSequence([self.seed, i]))
+                drawn = [a.draw(rng) for a in self.rand_axes]
+            out.update(zip((a.path for a in self.rand_axes), drawn, strict=True))
+        return {a.path: out[a.path] for a in self.axes}
+
+
+# ------------------------------------------------------------------ running
+
+
+def _nan_result(status: str, reason: str, t_div: float = math.nan) -> dict[str, Any]:
+    out: dict[str, Any] = {k: math.nan for k in METRICS}
+    out.update(status=status, reason=reason, t_diverged=t_div)
+    return out
+
+
+def _run_chunk(
+    configs: list[dict[str, Any]],
+    settle_band: float,
+    steady_window_s: float,
+    keep_trajectory: bool,
+    threads: int | None,
+) -> list[dict[str, Any]]:
+    """Runs one chunk of config dicts in the Rust batch (in-process or as a dask task)."""
+    return _core.simulate_batch(
+        configs,
+        settle_band=settle_band,
+        steady_window_s=steady_window_s,
+        keep_trajectory=keep_trajectory,
+        threads=threads,
+    )
+
+
+def _build_chunk(
+    sc: Scenario, design: _Design, indices: range
+) -> tuple[list[dict[str, Any]], list[int], dict[int, dict[str, Any]], dict[int, dict[str, Any]]]:
+    """Configs for the buildable samples of a chunk, their sample indices, the
+    parameter values of every sample, and the invalid ones' results."""
+    configs: list[dict[str, Any]] = []
+    ids: list[int] = []
+    params: dict[int, dict[str, Any]] = {}
+    invalid: dict[int, dict[str, Any]] = {}
+    for i in indices:
+        vals = design.values(i)
+        params[i] = vals
+        try:
+            cfg = set_paths(sc, vals).to_core()
+        except Exception as e:  # a sample that cannot be built is a result, not an abort
+            invalid[i] = _nan_result("invalid", str(e))
+            continue
+        configs.append(cfg)
+        ids.append(i)
+    return configs, ids, params, invalid
+
+
+def _take(results: list[dict[str, Any]], ids: list[int], out: dict[int, dict[str, Any]]) -> None:
+    if len(results) != len(ids):
+        raise RuntimeError(f"batch returned {len(results)} results for {len(ids)} configs")
+    for pos, r in enumerate(results):
+        k = int(r.get("index", pos))
+        if not 0 <= k < len(ids):
+            raise RuntimeError(f"batch result index {k} out of range")
+        i = ids[k]
+        if i in out:
+            raise RuntimeError(f"sample {i} returned twice")
+        out[i] = r
+
+
+def sweep(
+    scenario: Scenario,
+    space: Mapping[str, Any],
+    n: int | None = None,
+    seed: int = 0,
+    method: str = "random",
+    chunk_size: int = 64,
+    client: Any = None,
+    threads: int | None = None,
+    keep_trajectory: bool = False,
+    certify: Any = None,
+    progress: bool = True,
+    settle_band: float = 0.02,
+    steady_window_s: float = 1.0,
+) -> Any:
+    """Runs ``scenario`` over a parameter space; returns a pandas DataFrame.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The base scenario; each sample changes the paths in ``space``.
+    space : mapping
+        Dotted path -> ``("uniform", lo, hi)``, ``("normal", mean, sd)``,
+        ``("loguniform", lo, hi)`` (lo > 0), ``("choice", [values])`` or a list
+        (grid axis). Grid axes form a Cartesian product; random axes are drawn
+        ``n`` times per grid point.
+    n : int, optional
+        Draws per grid point (required with random axes; default 1 otherwise).
+    seed : int
+        One seed for the sweep (see the module docstring).
+    method : "random" or "lhs"
+        Independent draws or a Latin hypercube for the random axes.
+    chunk_size : int
+        Configs per call of the batch runner (per dask task).
+    client : dask.distributed.Client or str, optional
+        Runs the chunks as dask tasks (retries=2); a string is a scheduler address.
+    threads : int, optional
+        Threads per batch (None: the core's default in-process, 1 per dask task).
+    keep_trajectory : bool
+        Adds "t", "theta", "tip" array columns.
+    certify : None
+        Reserved for a stability-certificate column.
+    progress : bool
+        A tqdm bar over samples.
+    settle_band, steady_window_s : float
+        Metric settings, as in :func:`flexquant.metrics.step_metrics`.
+
+    Returns
+    -------
+    DataFrame with "sample", one column per path, the six Table I metrics,
+    "status", "reason", "t_diverged", in sample order. ``df.attrs`` holds the
+    space (JSON form), seed, n, method, metric settings, the scenario (when
+    it can be written) and ``interrupted``. On Ctrl-C the finished samples are
+    returned with ``attrs["interrupted"] = True`` and a warning.
+    """
+    if certify is not None:
+        raise NotImplementedError(
+            "certify is reserved for a future stability-certificate column; pass certify=None"
+        )
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"scenario must be a flexquant.Scenario, got {type(scenario).__name__}")
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
+        raise InvalidParameterError(
+            f"invalid parameter `chunk_size` = {chunk_size!r}: must be a positive integer",
+            name="chunk_size",
+        )
+    if threads is not None and (not isinstance(threads, int) or threads < 1):
+        raise InvalidParameterError(
+            f"invalid parameter `threads` = {threads!r}: must be a positive integer or None",
+            name="threads",
+        )
+    if not 0.0 < settle_band < 1.0:
+        raise InvalidParameterError(
+            f"invalid parameter `settle_band` = {settle_band!r}: must lie in (0, 1)",
+            name="settle_band",
+        )
+    if not steady_window_s > 0.0:
+        raise InvalidParameterError(
+            f"invalid parameter `steady_window_s` = {steady_window_s!r}: must be > 0",
+            name="steady_window_s",
+        )
+    axes = parse_space(space, scenario)
+    design = _Design(axes, n, seed, method)
+    run_args = (float(settle_band), float(steady_window_s), bool(keep_trajectory))
+
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=design.size, desc="sweep", unit="run", disable=not progress)
+    params: dict[int, dict[str, Any]] = {}
+    results: dict[int, dict[str, Any]] = {}
+    chunks = [range(s, min(s + chunk_size, design.size)) for s in range(0, design.size, chunk_size)]
+    interrupted = False
+    try:
+        if client is None:
+            interrupted = _run_local(
+                scenario, design, chunks, run_args, threads, params, results, bar
+            )
+        else:
+            interrupted = _run_dask(
+                scenario, design, chunks, run_args, threads, client, params, results, bar
+            )
+    finally:
+        bar.close()
+
+    if not interrupted:
+        missing = set(range(design.size)) - set(results)
+        if missing or len(results) != design.size:
+            raise RuntimeError(f"sweep lost {len(missing)} samples (first: {min(missing)})")
+    df = _frame(axes, params, results, keep_trajectory)
+    df.attrs.update(
+        space={a.path: a.to_json() for a in axes},
+        n=design.n,
+        seed=design.seed,
+        method=method,
+        settle_band=float(settle_band),
+        steady_window_s=float(steady_window_s),
+        n_samples=design.size,
+        interrupted=interrupted,
+    )
+    try:
+        df.attrs["scenario"] = json.loads(json.dumps(scenario_to_dict(scenario)))
+    except Exception:  # a scenario with callables or non-JSON values is left out
+        pass
+    if interrupted:
+        warnings.warn(
+            f"sweep interrupted: returning {len(df)} of {design.size} samples "
+            "(df.attrs['interrupted'] = True)",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+    return df
+
+
+def _run_local(sc, design, chunks, run_args, threads, params, results, bar) -> bool:
+    try:
+        for idx in chunks:
+            configs, ids, p, invalid = _build_chunk(sc, design, idx)
+            got: dict[int, dict[str, Any]] = {}
+            try:
+                if configs:
+                    _take(_run_chunk(configs, *run_args, threads), ids, got)
+            except KeyboardInterrupt as exc:
+                # keep the chunk's finished runs (the core marks the rest "cancelled")
+                partial = getattr(exc, "partial", None) or []
+                part: dict[int, dict[str, Any]] = {}
+                if len(partial) == len(ids):
+                    _take(partial, ids, part)
+                for i, r in part.items():
+                    if r.get("status") != "cancelled":
+                        params[i] = p[i]
+                        results[i] = r
+                raise
+            params.update(p)
+            results.update(invalid)
+            results.update(got)
+            bar.update(len(idx))
+    except KeyboardInterrupt:
+        return True
+    return False
+
+
+def _run_dask(sc, design, chunks, run_args, threads, client, params, results, bar) -> bool:
+    from dask.distributed import Client, as_completed
+
+    own = isinstance(client, str)
+    if own:
+        client = Client(client)
+    task_threads = 1 if threads is None else threads
+    futures = {}
+    pending: dict[Any, tuple[list[int], dict[int, dict[str, Any]], int]] = {}
+    interrupted = False
+    try:
+        for idx in chunks:
+            configs, ids, p, invalid = _build_chunk(sc, design, idx)
+            params.update(p)
+            results.update(invalid)
+            if not configs:
+                bar.update(len(idx))
+                continue
+            fut = client.submit(_run_chunk, configs, *run_args, task_threads, retries=2, pure=False)
+            futures[fut.key] = fut
+            pending[fut.key] = (ids, p, len(idx))
+        for fut in as_completed(list(futures.values())):
+            ids, p, size = pending.pop(fut.key)
+            got: dict[int, dict[str, Any]] = {}
+            if fut.status == "error":
+                exc = fut.exception()
+                for i in ids:
+                    got[i] = _nan_result("failed", f"dask task failed: {exc!r}")
+            else:
+                _take(fut.result(), ids, got)
+            dup = set(got) & set(results)
+            if dup:
+                raise RuntimeError(f"samples returned twice: {sorted(dup)[:5]}")
+            results.update(got)
+            bar.update(size)
+    except KeyboardInterrupt:
+        interrupted = True
+        for ids, _, _ in pending.values():
+            for i in ids:
+                params.pop(i, None)
+        client.cancel(list(futures.values()))
+    finally:
+        if own:
+            client.close()
+    return interrupted
+
+
+def _frame(axes, params, results, keep_trajectory) -> Any:
+    import pandas as pd
+
+    order = sorted(results)
+    cols: dict[str, Any] = {"sample": np.asarray(order, dtype=np.int64)}
+    for a in axes:
+        vals = [params[i][a.path] for i in order]
+        cols[a.path] = vals
+    for k in METRICS:
+        cols[k] = np.asarray([float(results[i].get(k, math.nan)) for i in order], dtype=float)
+    cols["status"] = pd.array([str(results[i].get("status", "failed")) for i in order], dtype=str)
+    cols["reason"] = pd.array([str(results[i].get("reason", "")) for i in order], dtype=str)
+    cols["t_diverged"] = np.asarray(
+        [float(results[i].get("t_diverged", math.nan)) for i in order], dtype=float
+    )
+    if keep_trajectory:
+        for k in _TRAJ:
+            cols[k] = [
+                np.asarray(results[i][k], dtype=float) if k in results[i] else None for i in order
+            ]
+    df = pd.DataFrame(cols)
+    for a in axes:  # numeric axes as float64 / int64 columns
+        if a.kind in ("uniform", "normal", "loguniform"):
+            df[a.path] = df[a.path].astype(float)
+    return df
+
+
+# ------------------------------------------------------------------ parquet
+
+_META_KEY = b"flexquant.attrs"
+
+
+def save_parquet(df: Any, path: Any) -> None:
+    """Writes a sweep frame to Parquet; ``df.attrs`` go into the file metadata as JSON."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    meta = dict(table.schema.metadata or {})
+    meta[_META_KEY] = json.dumps(df.attrs, default=_json_default).encode()
+    pq.write_table(table.replace_schema_metadata(meta), path)
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
+
+
+def load_parquet(path: Any) -> Any:
+    """Reads a frame written by :func:`save_parquet`, attrs included."""
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(path)
+    meta = table.schema.metadata or {}
+    df = table.to_pandas()
+    if "t" in df.columns:
+        for k in _TRAJ:
+            if k in df.columns:
+                df[k] = [None if v is None else np.asarray(v, dtype=float) for v in df[k]]
+    df.attrs = json.loads(meta[_META_KEY]) if _META_KEY in meta else {}
+    return df
+
+
+# -------------------------------------------------------------------- plots
+
+
+def plot_histograms(df: Any, metrics: Sequence[str] | None = None, bins: int = 30) -> Any:
+    """Histograms of the metrics over the "ok" samples; returns (fig, axes)."""
+    import matplotlib.pyplot as plt
+
+    metrics = list(metrics) if metrics is not None else list(METRICS)
+    ok = df[df["status"] == "ok"]
+    ncol = min(3, len(metrics))
+    nrow = math.ceil(len(metrics) / ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4 * ncol, 3 * nrow), squeeze=False)
+    for ax, m in zip(axes.flat, metrics, strict=False):
+        vals = ok[m].to_numpy(dtype=float)
+        vals = vals[np.isfinite(vals)]
+        if vals.size:
+            ax.hist(vals, bins=bins)
+        ax.set_xlabel(m)
+        ax.set_ylabel("samples")
+        ax.set_title(f"{m} ({vals.size} of {len(df)})", fontsize=9)
+    for ax in list(axes.flat)[len(metrics) :]:
+        ax.set_visible(False)
+    fig.tight_layout()
+    return fig, axes
+
+
+def plot_scatter(df: Any, param: str, metric: str, ax: Any = None) -> Any:
+    """``metric`` against ``param`` for ok samples; non-ok ones as red crosses on
+    the x axis. Returns (fig, ax)."""
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(5, 3.5))
+    else:
+        fig = ax.figure
+    ok = df["status"] == "ok"
+    ax.scatter(df.loc[ok, param], df.loc[ok, metric], s=10, label="ok")
+    if (~ok).any():
+        y0 = np.nanmin(df.loc[ok, metric]) if ok.any() else 0.0
+        ax.scatter(df.loc[~ok, param], np.full((~ok).sum(), y0), marker="x", c="r",
+                   label="diverged / invalid / failed")  # fmt: skip
+    ax.set_xlabel(param)
+    ax.set_ylabel(metric)
+    ax.legend(fontsize=8)
+    return fig, ax
+
+
+def plot_robustness_map(
+    df: Any, x: str, y: str, metric: str = "settling_time_s", ax: Any = None
+) -> Any:
+    """Median ``metric`` over the ok samples of each (x, y) grid cell; cells
+    with any non-ok sample are marked (x: some diverged/invalid/failed, grey:
+    none ok). Returns (fig, ax)."""
+    import matplotlib.pyplot as plt
+
+    xs = sorted(df[x].unique())
+    ys = sorted(df[y].unique())
+    okm = df[metric].where(df["status"] == "ok")
+    g = df.assign(_m=okm, _bad=(df["status"] != "ok").astype(float))
+    med = g.pivot_table(index=y, columns=x, values="_m", aggfunc="median", dropna=False)
+    bad = g.pivot_table(index=y, columns=x, values="_bad", aggfunc="mean", dropna=False)
+    med = med.reindex(index=ys, columns=xs)
+    bad = bad.reindex(index=ys, columns=xs)
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    else:
+        fig = ax.figure
+    data = np.ma.masked_invalid(med.to_numpy(dtype=float))
+    cmap = plt.get_cmap("viridis").with_extremes(bad="0.8")
+    im = ax.imshow(data, origin="lower", aspect="auto", cmap=cmap)
+    fig.colorbar(im, ax=ax, label=f"median {metric}")
+    frac = bad.to_numpy(dtype=float)
+    for (r, c), f in np.ndenumerate(frac):
+        if f > 0:
+            ax.text(c, r, "\u00d7" if f >= 1 else f"\u00d7{f:.0%}", ha="center", va="center",
+                    color="red", fontsize=8)  # fmt: skip
+    ax.set_xticks(range(len(xs)), [f"{v:g}" if isinstance(v, float) else str(v) for v in xs])
+    ax.set_yticks(range(len(ys)), [f"{v:g}" if isinstance(v, float) else str(v) for v in ys])
+    ax.set_xlabel(x)
+    ax.set_ylabel(y)
+    ax.set_title(f"{metric} (\u00d7: diverged/invalid share)", fontsize=9)
+    return fig, ax

@@ -1,0 +1,413 @@
+"""flexquant.sweep: space parsing, seeding, LHS, failure isolation, Ctrl-C,
+Parquet, plots, the CLI and the dask backend (a real LocalCluster)."""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+import time
+import warnings
+
+import flexquant as fq
+import numpy as np
+import pandas as pd
+import pytest
+from flexquant import _sweep_module as sw
+from flexquant import scenarios
+from flexquant.cli import main as cli_main
+
+METRICS = sw.METRICS
+
+
+def _pid(t_end: float = 0.5) -> fq.Scenario:
+    return scenarios.paper("pid").replace(t_end=t_end, dt=1e-4, stride=100)
+
+
+SPACE = {"controller.kp": ("uniform", 10.0, 30.0), "controller.kd": [3.0, 5.0]}
+
+
+def _same(a: pd.DataFrame, b: pd.DataFrame) -> None:
+    pd.testing.assert_frame_equal(a, b, check_exact=True)
+
+
+# ------------------------------------------------------------------ space
+
+
+@pytest.mark.parametrize(
+    ("path", "spec", "needle"),
+    [
+        ("controller.nope", [1.0], "controller.nope"),
+        ("plantt.EI", ("uniform", 0.1, 0.2), "plantt.EI"),
+        ("disturbance.amplitudes.9", [0.1], "index"),
+        ("ts_typo", [1e-3], "ts_typo"),
+        ("controller.kp", ("uniform", 1.0), "entries"),
+        ("controller.kp", ("uniform", 3.0, 1.0), "lo < hi"),
+        ("controller.kp", ("uniform", 1.0, 1.0), "lo < hi"),
+        ("controller.kp", ("normal", 20.0, 0.0), "sd > 0"),
+        ("controller.kp", ("normal", 20.0, -1.0), "sd > 0"),
+        ("controller.kp", ("loguniform", 0.0, 1.0), "lo > 0"),
+        ("controller.kp", ("beta", 1.0, 2.0), "unknown distribution"),
+        ("controller.kp", ("choice", []), "at least one"),
+        ("controller.kp", ("uniform", "a", 2.0), "number"),
+        ("controller.kp", [], "at least one"),
+        ("controller.kp", 20.0, "expected a list"),
+    ],
+)
+def test_bad_space_names_path_before_running(monkeypatch, path, spec, needle):
+    def boom(*a, **k):
+        raise AssertionError("ran before validating")
+
+    monkeypatch.setattr(sw, "_run_chunk", boom)
+    with pytest.raises(fq.InvalidParameterError) as ei:
+        fq.sweep(_pid(), {"controller.kd": [5.0], path: spec}, n=2, progress=False)
+    assert ei.value.name == path
+    assert f"`{path}`" in str(ei.value)
+    assert needle in str(ei.value)
+
+
+def test_n_and_method_and_certify_checked():
+    with pytest.raises(fq.InvalidParameterError, match="`n`"):
+        fq.sweep(_pid(), SPACE, progress=False)
+    with pytest.raises(fq.InvalidParameterError, match="method"):
+        fq.sweep(_pid(), SPACE, n=2, method="sobol", progress=False)
+    with pytest.raises(NotImplementedError, match="certify"):
+        fq.sweep(_pid(), SPACE, n=2, certify="lyapunov", progress=False)
+
+
+def test_grid_product_and_order():
+    df = fq.sweep(
+        _pid(0.2),
+        {"controller.kp": [10.0, 20.0, 30.0], "controller.kd": [2.0, 5.0]},
+        progress=False,
+    )
+    assert len(df) == 6
+    assert list(df["sample"]) == list(range(6))
+    assert list(zip(df["controller.kp"], df["controller.kd"], strict=True)) == [
+        (kp, kd) for kp in (10.0, 20.0, 30.0) for kd in (2.0, 5.0)
+    ]
+    df2 = fq.sweep(
+        _pid(0.2), {"controller.kd": [2.0, 5.0], "dead_zone.l1": ("uniform", 0.1, 0.3)}, n=4,
+        progress=False,
+    )  # fmt: skip
+    assert len(df2) == 8 and list(df2["controller.kd"]) == [2.0] * 4 + [5.0] * 4
+
+
+def test_sample_values_come_from_per_sample_child_seeds():
+    space = {
+        "controller.kp": ("uniform", 10.0, 30.0),
+        "controller.ki": ("loguniform", 1e-3, 1e-1),
+        "controller.kd": ("normal", 5.0, 0.5),
+        "quantizer.eps": ("choice", [0.3, 0.5, 0.7]),
+    }
+    df = fq.sweep(_pid(0.2), space, n=5, seed=7, progress=False)
+    for i in range(5):
+        rng = np.random.default_rng(np.random.SeedSequence([7, i]))
+        assert df["controller.kp"][i] == rng.uniform(10.0, 30.0)
+        assert df["controller.ki"][i] == pytest.approx(
+            math.exp(rng.uniform(math.log(1e-3), math.log(1e-1))), rel=1e-15
+        )
+        assert df["controller.kd"][i] == rng.normal(5.0, 0.5)
+        assert df["quantizer.eps"][i] == [0.3, 0.5, 0.7][rng.integers(3)]
+
+
+def test_seeded_reproducibility_across_chunking_and_threads():
+    space = {**SPACE, "dead_zone.l1": ("uniform", 0.1, 0.3)}
+    a = fq.sweep(_pid(), space, n=6, seed=3, chunk_size=64, threads=2, progress=False)
+    b = fq.sweep(_pid(), space, n=6, seed=3, chunk_size=5, threads=1, progress=False)
+    c = fq.sweep(_pid(), space, n=6, seed=3, chunk_size=1, threads=2, progress=False)
+    _same(a, b)
+    _same(a, c)
+    d = fq.sweep(_pid(), space, n=6, seed=4, progress=False)
+    assert not np.array_equal(a["controller.kp"], d["controller.kp"])
+    assert (a["status"] == "ok").all()
+
+
+def test_lhs_stratification():
+    from scipy.stats import norm
+
+    n = 25
+    space = {
+        "controller.kp": ("uniform", 10.0, 30.0),
+        "controller.ki": ("loguniform", 1e-3, 1e-1),
+        "controller.kd": ("normal", 5.0, 0.5),
+    }
+    df = fq.sweep(_pid(0.1), space, n=n, seed=11, method="lhs", progress=False)
+    u = {
+        "controller.kp": (df["controller.kp"] - 10.0) / 20.0,
+        "controller.ki": np.log(df["controller.ki"] / 1e-3) / math.log(100.0),
+        "controller.kd": norm.cdf(df["controller.kd"], 5.0, 0.5),
+    }
+    for path, ui in u.items():
+        strata = np.floor(np.asarray(ui) * n).astype(int)
+        assert sorted(strata) == list(range(n)), path
+    again = fq.sweep(_pid(0.1), space, n=n, seed=11, method="lhs", chunk_size=4, progress=False)
+    _same(df, again)
+
+
+# -------------------------------------------------------- failure isolation
+
+
+def test_failure_isolation_and_equality_with_single_runs():
+    sc = _pid()
+    space = {
+        "controller.kp": [20.0, 1e7],
+        "plant.EI": [0.157, -1.0],
+        "dead_zone.l1": ("uniform", 0.1, 0.3),
+    }
+    df = fq.sweep(sc, space, n=2, seed=1, chunk_size=3, progress=False)
+    assert len(df) == 8
+    status = {
+        (kp, ei): set(g["status"]) for (kp, ei), g in df.groupby(["controller.kp", "plant.EI"])
+    }
+    assert status == {
+        (20.0, 0.157): {"ok"},
+        (20.0, -1.0): {"invalid"},
+        (1e7, 0.157): {"diverged"},
+        (1e7, -1.0): {"invalid"},
+    }
+    for _, row in df.iterrows():
+        if row["status"] == "invalid":
+            assert "plant.EI" in row["reason"]
+            assert all(math.isnan(row[k]) for k in METRICS)
+        elif row["status"] == "diverged":
+            assert 0.0 < row["t_diverged"] < sc.t_end and "diverged" in row["reason"]
+            assert all(math.isnan(row[k]) for k in METRICS)
+        else:
+            one = sc.set("controller.kp", row["controller.kp"]).set(
+                "dead_zone.l1", row["dead_zone.l1"]
+            )
+            ref = fq.simulate(one).metrics()
+            for k in METRICS:
+                if math.isnan(ref[k]):
+                    assert math.isnan(row[k]), k
+                else:
+                    assert row[k] == pytest.approx(ref[k], rel=1e-12, abs=1e-12), k
+            assert math.isnan(row["t_diverged"]) and row["reason"] == ""
+
+
+def test_python_side_build_failure_is_invalid_not_abort():
+    # n_nodes = 2 is rejected in Python by Scenario.to_core; kp = "x" by the core
+    df = fq.sweep(
+        _pid(0.2), {"n_nodes": [2, 16], "controller.kd": [5.0, "x"]}, progress=False
+    )  # fmt: skip
+    assert list(df["status"]) == ["invalid", "invalid", "ok", "invalid"]
+    assert "n_nodes" in df["reason"][0]
+    assert df["reason"][3] != ""
+
+
+def test_keep_trajectory():
+    sc = _pid(0.3)
+    df = fq.sweep(sc, {"controller.kp": [15.0, 1e7]}, keep_trajectory=True, progress=False)
+    ref = fq.simulate(sc.set("controller.kp", 15.0))
+    np.testing.assert_array_equal(df["theta"][0], ref.theta)
+    np.testing.assert_array_equal(df["tip"][0], ref.tip)
+    np.testing.assert_array_equal(df["t"][0], ref.t)
+
+
+def test_ctrl_c_keeps_finished_rows(monkeypatch):
+    real = sw._run_chunk
+    calls = {"n": 0}
+
+    def interrupted_second_chunk(configs, *args, **kwargs):
+        calls["n"] += 1
+        out = real(configs, *args, **kwargs)
+        if calls["n"] == 2:
+            for r in out[2:]:
+                r.update(sw._nan_result("cancelled", "interrupted"))
+            exc = KeyboardInterrupt()
+            exc.partial = out
+            raise exc
+        return out
+
+    monkeypatch.setattr(sw, "_run_chunk", interrupted_second_chunk)
+    with pytest.warns(RuntimeWarning, match="interrupted"):
+        df = fq.sweep(_pid(0.2), SPACE, n=5, chunk_size=4, progress=False)
+    assert df.attrs["interrupted"] is True
+    assert list(df["sample"]) == [0, 1, 2, 3, 4, 5]
+    assert (df["status"] == "ok").all()
+    full = fq.sweep(_pid(0.2), SPACE, n=5, chunk_size=4, progress=False)
+    assert full.attrs["interrupted"] is False
+    head = full.iloc[:6].copy()
+    head.attrs = dict(df.attrs)
+    _same(df, head)
+
+
+# ---------------------------------------------------------- parquet, plots
+
+
+def test_parquet_round_trip(tmp_path):
+    space = {
+        **SPACE,
+        "plant.EI": [0.157, -1.0],
+        "quantizer.eps": ("choice", [0.3, 0.5]),
+        "n_nodes": [16],
+    }
+    df = fq.sweep(_pid(0.2), space, n=3, seed=2, progress=False)
+    path = tmp_path / "r.parquet"
+    sw.save_parquet(df, path)
+    back = sw.load_parquet(path)
+    _same(df, back)
+    assert back.attrs == df.attrs
+    assert back.attrs["space"]["controller.kp"] == {"kind": "uniform", "params": [10.0, 30.0]}
+    # the stored space spec runs again to the same frame
+    again = fq.sweep(
+        fq.Scenario.from_dict(back.attrs["scenario"]), back.attrs["space"], n=3, seed=2,
+        progress=False,
+    )  # fmt: skip
+    _same(again, df)
+
+
+def test_plots_return_figures():
+    import matplotlib.figure
+
+    sc = _pid(0.5)
+    df = fq.sweep(
+        sc,
+        {"controller.kp": [10.0, 20.0, 1e7], "controller.kd": [3.0, 5.0],
+         "dead_zone.l1": ("uniform", 0.1, 0.3)},
+        n=2,
+        progress=False,
+    )  # fmt: skip
+    fig, axes = sw.plot_histograms(df, metrics=["tip_max_m", "steady_state_error_rad"])
+    assert isinstance(fig, matplotlib.figure.Figure) and axes.size == 2
+    fig, ax = sw.plot_scatter(df, "dead_zone.l1", "steady_state_error_rad")
+    assert isinstance(fig, matplotlib.figure.Figure) and ax.get_xlabel() == "dead_zone.l1"
+    fig, ax = sw.plot_robustness_map(df, "controller.kp", "controller.kd", "tip_max_m")
+    assert isinstance(fig, matplotlib.figure.Figure)
+    assert sum(t.get_text().startswith("\u00d7") for t in ax.texts) == 2  # the kp = 1e7 column
+
+
+# -------------------------------------------------------------------- CLI
+
+
+def test_cli_sweep_end_to_end(tmp_path, capsys):
+    cfg = tmp_path / "sweep.toml"
+    cfg.write_text(
+        'scenario = "paper-pid"\nn = 3\nseed = 5\nmethod = "lhs"\n'
+        "[overrides]\nt_end = 0.3\ndt = 1e-4\nstride = 100\n"
+        '[space]\n"controller.kp" = ["uniform", 10, 30]\n"controller.kd" = [2.0, 5.0]\n'
+    )
+    out = tmp_path / "r.parquet"
+    assert cli_main(["sweep", str(cfg), "--out", str(out), "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "6 samples" in text and "ok 6" in text and "steady_state_error_rad" in text
+    df = sw.load_parquet(out)
+    assert len(df) == 6 and df.attrs["method"] == "lhs"
+    ref = fq.sweep(
+        _pid(0.3), {"controller.kp": ("uniform", 10, 30), "controller.kd": [2.0, 5.0]}, n=3,
+        seed=5, method="lhs", progress=False,
+    )  # fmt: skip
+    _same(df, ref)
+
+    # a scenario file by relative path, and a bad path reported as an error
+    _pid(0.2).save(tmp_path / "pid.toml")
+    cfg.write_text('scenario = "pid.toml"\n[space]\n"plant.EI" = [0.157, -1.0]\n')
+    assert cli_main(["sweep", str(cfg), "--out", str(out), "--quiet"]) == 0
+    assert "ok 1" in capsys.readouterr().out
+    cfg.write_text('scenario = "pid.toml"\n[space]\n"plant.XX" = [1.0]\n')
+    assert cli_main(["sweep", str(cfg), "--out", str(out), "--quiet"]) == 2
+    assert "plant.XX" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------- dask
+
+try:
+    import dask.distributed as distributed
+except ImportError:  # pragma: no cover - dask is in the test extra
+    distributed = None
+
+needs_dask = pytest.mark.skipif(distributed is None, reason="dask[distributed] not installed")
+
+
+@pytest.fixture(scope="module")
+def dask_client():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cluster = distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        )
+        client = distributed.Client(cluster)
+    yield client
+    client.close()
+    cluster.close()
+
+
+DASK_SPACE = {
+    "controller.kp": [20.0, 1e7],
+    "plant.EI": [0.157, -1.0],
+    "dead_zone.l1": ("uniform", 0.1, 0.3),
+}
+
+
+@pytest.mark.slow
+@needs_dask
+def test_dask_equals_local_bit_for_bit(dask_client):
+    local = fq.sweep(_pid(), DASK_SPACE, n=5, seed=9, chunk_size=64, progress=False)
+    remote = fq.sweep(
+        _pid(), DASK_SPACE, n=5, seed=9, chunk_size=3, client=dask_client, progress=False
+    )
+    _same(local, remote)
+    by_addr = fq.sweep(
+        _pid(), DASK_SPACE, n=5, seed=9, chunk_size=7, client=dask_client.scheduler.address,
+        progress=False,
+    )  # fmt: skip
+    _same(local, by_addr)
+
+
+async def _die() -> None:
+    os._exit(1)
+
+
+@pytest.mark.slow
+@needs_dask
+def test_dask_killed_worker_loses_and_duplicates_nothing():
+    sc = _pid(1.0)
+    space = {"controller.kp": ("uniform", 10.0, 30.0), "controller.kd": ("uniform", 3.0, 6.0)}
+    n = 160
+    local = fq.sweep(sc, space, n=n, seed=4, progress=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cluster = distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        )
+        client = distributed.Client(cluster)
+    try:
+        before = set(client.scheduler_info()["workers"])
+        box: dict = {}
+
+        def run():
+            try:
+                box["df"] = fq.sweep(
+                    sc, space, n=n, seed=4, chunk_size=4, client=client, progress=False
+                )
+            except BaseException as e:  # pragma: no cover - reported below
+                box["error"] = e
+
+        th = threading.Thread(target=run)
+        th.start()
+
+        def done_tasks(dask_scheduler):
+            return sum(ts.state == "memory" for ts in dask_scheduler.tasks.values())
+
+        deadline = time.monotonic() + 60
+        while client.run_on_scheduler(done_tasks) < 1:
+            assert time.monotonic() < deadline, "no result arrived"
+            time.sleep(0.01)
+        busy = [w for w, keys in client.processing().items() if keys]
+        victim = busy[0] if busy else sorted(before)[0]
+        client.run(_die, workers=[victim], wait=False)
+        killed_mid_sweep = th.is_alive()
+        th.join(120)
+        assert not th.is_alive()
+        assert "error" not in box, box.get("error")
+        df = box["df"]
+        assert killed_mid_sweep
+        assert victim not in set(client.scheduler_info()["workers"])
+        assert df["sample"].is_unique and list(df["sample"]) == list(range(n))
+        _same(df, local)
+    finally:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            client.close()
+            cluster.close()
