@@ -176,8 +176,36 @@ Disturbance = NoDisturbance | SineDisturbance | SeparableDisturbance | FieldDist
 # ------------------------------------------------------------ actuator chain
 
 
+class _Quantizer:
+    """What every quantizer config shares: its dict form and ``apply``."""
+
+    kind: ClassVar[str]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind, **dataclasses.asdict(self)}
+
+    def apply(self, u: Any) -> np.ndarray:
+        """Runs the quantizer over a 1-D sequence (for the hysteresis quantizer
+        starting from output 0, its state carried along) in the core."""
+        from . import _core
+
+        return _core.quantize(self.to_dict(), _as_1d(u, "u"))
+
+
 @dataclass(frozen=True)
-class HysteresisQuantizer:
+class _LogLevels(_Quantizer):
+    """Levels u_i = eps^(1-i) u_min, sector parameter delta = (1-eps)/(1+eps)."""
+
+    u_min: float = 0.02
+    eps: float = 0.5
+
+    @property
+    def delta(self) -> float:
+        return (1.0 - self.eps) / (1.0 + self.eps)
+
+
+@dataclass(frozen=True)
+class HysteresisQuantizer(_LogLevels):
     """Hysteresis quantizer of eq. (5) (Zhou, Wen & Wang).
 
     Levels u_i = eps^(1-i) u_min and u_i (1 + delta), delta = (1-eps)/(1+eps),
@@ -194,55 +222,24 @@ class HysteresisQuantizer:
         (delta = 1/3).
     """
 
-    u_min: float = 0.02
-    eps: float = 0.5
     kind: ClassVar[str] = "hysteresis"
-
-    @property
-    def delta(self) -> float:
-        return (1.0 - self.eps) / (1.0 + self.eps)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"kind": self.kind, "u_min": self.u_min, "eps": self.eps}
-
-    def apply(self, u: Any) -> np.ndarray:
-        """Runs the quantizer over a 1-D sequence, starting from output 0."""
-        return _quantize(self, u)
 
 
 @dataclass(frozen=True)
-class LogarithmicQuantizer:
+class LogarithmicQuantizer(_LogLevels):
     """Memoryless logarithmic quantizer with the same levels u_i and sector
     |Q(u) - u| <= delta |u| as :class:`HysteresisQuantizer` (0 for
     |u| <= u_min / (1 + delta))."""
 
-    u_min: float = 0.02
-    eps: float = 0.5
     kind: ClassVar[str] = "logarithmic"
-
-    @property
-    def delta(self) -> float:
-        return (1.0 - self.eps) / (1.0 + self.eps)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"kind": self.kind, "u_min": self.u_min, "eps": self.eps}
-
-    def apply(self, u: Any) -> np.ndarray:
-        return _quantize(self, u)
 
 
 @dataclass(frozen=True)
-class UniformQuantizer:
+class UniformQuantizer(_Quantizer):
     """Mid-tread uniform quantizer Q(u) = step * round(u / step), |Q(u) - u| <= step/2."""
 
     step: float = 0.01
     kind: ClassVar[str] = "uniform"
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"kind": self.kind, "step": self.step}
-
-    def apply(self, u: Any) -> np.ndarray:
-        return _quantize(self, u)
 
 
 Quantizer = HysteresisQuantizer | LogarithmicQuantizer | UniformQuantizer
@@ -257,12 +254,6 @@ def _as_1d(u: Any, name: str) -> np.ndarray:
             f"invalid parameter `{name}`: must be a 1-D sequence, got shape {arr.shape}", name=name
         )
     return arr
-
-
-def _quantize(q: Quantizer, u: Any) -> np.ndarray:
-    from . import _core
-
-    return _core.quantize(q.to_dict(), _as_1d(u, "u"))
 
 
 @dataclass(frozen=True)

@@ -69,7 +69,7 @@ impl Controller for AdaptiveController {
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-    use super::super::test_util::assert_rel;
+    use super::super::test_util::{assert_rel, meas};
     use super::*;
 
     fn params() -> AdaptiveParams {
@@ -81,16 +81,6 @@ mod tests {
             a: [0.5, 0.2, 0.4, 0.1],
             t_hat0: 0.5,
             i_hat0: 4.0,
-        }
-    }
-
-    fn meas(theta: f64, theta_dot: f64, tip: f64, theta_d: f64) -> Measurement {
-        Measurement {
-            t: 0.0,
-            theta,
-            theta_dot,
-            tip,
-            theta_d,
         }
     }
 

@@ -428,6 +428,19 @@ fn check_ts(ts: f64) -> FmResult<f64> {
 
 #[cfg(test)]
 pub(crate) mod test_util {
+    use super::Measurement;
+
+    /// A measurement at t = 0 with the given signals.
+    pub fn meas(theta: f64, theta_dot: f64, tip: f64, theta_d: f64) -> Measurement {
+        Measurement {
+            t: 0.0,
+            theta,
+            theta_dot,
+            tip,
+            theta_d,
+        }
+    }
+
     /// |a - b| <= tol * max(|a|, |b|, tiny), so exact zeros compare equal.
     pub fn assert_rel(a: f64, b: f64, tol: f64, what: &str) {
         let scale = a.abs().max(b.abs()).max(f64::MIN_POSITIVE);

@@ -51,13 +51,7 @@ mod tests {
     use super::*;
 
     fn meas(theta: f64, theta_dot: f64, theta_d: f64) -> Measurement {
-        Measurement {
-            t: 0.0,
-            theta,
-            theta_dot,
-            tip: 0.3,
-            theta_d,
-        }
+        super::super::test_util::meas(theta, theta_dot, 0.3, theta_d)
     }
 
     #[test]

@@ -111,7 +111,7 @@ impl Controller for ProposedController {
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-    use super::super::test_util::assert_rel;
+    use super::super::test_util::{assert_rel, meas};
     use super::*;
 
     fn params() -> ProposedParams {
@@ -127,16 +127,6 @@ mod tests {
             i_hat0: 4.0,
             r_hat0: 1.0,
             t_hat0: 0.5,
-        }
-    }
-
-    fn meas(theta: f64, theta_dot: f64, tip: f64, theta_d: f64) -> Measurement {
-        Measurement {
-            t: 0.0,
-            theta,
-            theta_dot,
-            tip,
-            theta_d,
         }
     }
 
