@@ -411,3 +411,42 @@ def test_dask_killed_worker_loses_and_duplicates_nothing():
             warnings.simplefilter("ignore")
             client.close()
             cluster.close()
+
+
+@pytest.mark.slow
+def test_real_ctrl_c_stops_a_sweep_and_keeps_finished_rows():
+    """SIGINT during a Rust batch: the sweep returns within half a second with the
+    samples that finished, marked interrupted."""
+    import signal
+    import subprocess
+    import sys
+    import textwrap
+    import time
+
+    code = textwrap.dedent(
+        """
+        import time, warnings, flexquant as fq
+        sc = fq.scenarios.paper("pid").replace(dt=1e-4, t_end=2.0)
+        print("ready", flush=True)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            df = fq.sweep(sc, {"controller.kp": ("uniform", 15, 25)}, n=4000, seed=1,
+                          chunk_size=4000, progress=False)
+        print("returned", time.perf_counter(), df.attrs["interrupted"],
+              int((df["status"] == "ok").sum()), len(df), flush=True)
+        """
+    )
+    with subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True) as p:
+        assert p.stdout is not None
+        assert p.stdout.readline().strip() == "ready"
+        time.sleep(2.0)
+        sent = time.perf_counter()
+        p.send_signal(signal.SIGINT)
+        line = p.stdout.readline().split()
+        p.wait(timeout=20)
+    assert line and line[0] == "returned", line
+    latency = float(line[1]) - sent
+    assert latency < 0.5, f"sweep returned {latency:.3f} s after SIGINT"
+    assert line[2] == "True"
+    finished, rows = int(line[3]), int(line[4])
+    assert 0 < finished == rows < 4000  # finished samples kept, nothing else reported
