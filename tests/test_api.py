@@ -163,3 +163,16 @@ def test_dotted_paths_change_one_field():
         with pytest.raises(fq.InvalidParameterError) as e:
             sc.set(bad, 1.0)
         assert bad.split(".")[0] in e.value.name
+
+
+def test_interval_means_are_the_means_of_the_applied_commands():
+    sc = fq.scenarios.paper("proposed").replace(t_end=0.05, stride=1)
+    fine = fq.simulate(sc)
+    coarse = fq.simulate(sc, stride=10)
+    # The mean over (t_{k-1}, t_k] averages the commands held over the 10 steps before t_k.
+    for name in ("tau", "u_d", "v"):
+        inst = getattr(fine, name)
+        blocks = inst[:-1].reshape(-1, 10).mean(axis=1)
+        mean = getattr(coarse, f"{name}_mean")
+        np.testing.assert_allclose(mean[1:], blocks, rtol=1e-12, atol=1e-15)
+        assert mean[0] == inst[0]

@@ -107,9 +107,16 @@ def paper_figures(results: Mapping[str, Any], out: str | Path) -> list[Path]:
     _lines(p("fig9_displacement_tip.png"), controlled, "kappa_L", "kappa(L,t) [m]",
            "Fig. 9: end-point displacement")  # fmt: skip
 
+    # The proposed law chatters at the step rate, so instantaneous samples taken
+    # every `stride` steps alias; the interval means are what the actuator delivers.
+    interval = f"{1e3 * (prop.t[1] - prop.t[0]):g} ms" if len(prop.t) > 1 else "interval"
     fig, ax = plt.subplots(figsize=(7, 4))
-    ax.plot(prop.t, prop.u_d, lw=1.0, color="tab:orange", label="designed u_d")
-    ax.plot(prop.t, prop.v, lw=1.0, color="tab:red", label="quantized Q(u_d)")
+    ax.plot(
+        prop.t, prop.u_d_mean, lw=1.0, color="tab:orange", label=f"designed u_d ({interval} mean)"
+    )
+    ax.plot(
+        prop.t, prop.v_mean, lw=1.0, color="tab:red", label=f"quantized Q(u_d) ({interval} mean)"
+    )
     ax.set(xlabel="t [s]", ylabel="control [N m]", title="Fig. 10: designed vs quantized control")
     ax.grid(True, alpha=0.3)
     ax.legend()
@@ -118,9 +125,11 @@ def paper_figures(results: Mapping[str, Any], out: str | Path) -> list[Path]:
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(7, 4))
-    ax.step(prop.t, prop.v, where="post", lw=1.0, color="tab:red")
+    ax.plot(prop.t, prop.v, ".", ms=1.5, color="tab:red", alpha=0.5, label="samples (levels)")
+    ax.plot(prop.t, prop.v_mean, lw=1.0, color="k", label=f"{interval} mean")
     ax.set(xlabel="t [s]", ylabel="Q(u_d) [N m]", title="Fig. 11: quantized control signal")
     ax.grid(True, alpha=0.3)
+    ax.legend()
     fig.tight_layout()
     fig.savefig(p("fig11_quantized_signal.png"), dpi=100)
     plt.close(fig)

@@ -44,6 +44,10 @@ class SimResult:
     energy : (n_t,) total mechanical energy E(t) [J] of the discrete model
     tau : (n_t,) hub torque applied [N m]
     u_d : (n_t,) designed command; ``v`` = Q(u_d), the quantizer output
+    u_d_mean, v_mean, tau_mean : (n_t,) means of u_d, v, tau over the plant
+        steps of the recording interval ending at t (the values themselves at
+        t = 0); a command that chatters at the step rate aliases in the
+        instantaneous samples, not in these
     theta_n : (n_t,) theta - theta_d; ``u_a`` = theta_t + beta theta_n (NaN for
         controllers without beta)
     estimates : (n_t, 4) adaptive estimates [e1_hat, I_hat, r_hat, T_hat]
@@ -65,6 +69,9 @@ class SimResult:
     tau: np.ndarray
     u_d: np.ndarray
     v: np.ndarray
+    u_d_mean: np.ndarray
+    v_mean: np.ndarray
+    tau_mean: np.ndarray
     theta_n: np.ndarray
     u_a: np.ndarray
     estimates: np.ndarray
@@ -113,7 +120,20 @@ class SimResult:
 
         cols = {
             name: getattr(self, name)
-            for name in ("theta", "theta_dot", "tip", "energy", "tau", "u_d", "v", "theta_n", "u_a")
+            for name in (
+                "theta",
+                "theta_dot",
+                "tip",
+                "energy",
+                "tau",
+                "u_d",
+                "v",
+                "theta_n",
+                "u_a",
+                "u_d_mean",
+                "v_mean",
+                "tau_mean",
+            )  # fmt: skip
         }
         for k, name in enumerate(("e1_hat", "I_hat", "r_hat", "T_hat")):
             cols[name] = self.estimates[:, k]
@@ -187,6 +207,7 @@ def _result(
 
 _ARRAY_FIELDS = (
     "t", "theta", "theta_dot", "tip", "alpha", "energy", "tau", "u_d", "v", "theta_n", "u_a",
+    "u_d_mean", "v_mean", "tau_mean",
     "estimates", "work_tau", "work_damping", "work_disturbance",
 )  # fmt: skip
 

@@ -123,6 +123,13 @@ pub struct SimOutput {
     pub tip: Vec<f64>,
     pub energy: Vec<f64>,
     pub tau: Vec<f64>,
+    /// Means of u_d, v and tau over the plant steps of the recording interval
+    /// ending at each instant (the instantaneous values at t = 0). A command
+    /// that chatters at the step rate aliases in the instantaneous samples;
+    /// these means do not.
+    pub u_d_mean: Vec<f64>,
+    pub v_mean: Vec<f64>,
+    pub tau_mean: Vec<f64>,
     pub u_d: Vec<f64>,
     /// Quantizer output Q(u_d) (u_d when no quantizer).
     pub v: Vec<f64>,
@@ -248,7 +255,7 @@ impl Simulation {
         }
         let records = n_steps / cfg.stride + 2;
         let per_record =
-            16 + if cfg.store_profile { n + 1 } else { 0 } + if cfg.energy_balance { 3 } else { 0 };
+            19 + if cfg.store_profile { n + 1 } else { 0 } + if cfg.energy_balance { 3 } else { 0 };
         let bytes = (records as u64).saturating_mul(per_record as u64 * 8);
         if bytes > cfg.max_output_bytes {
             return Err(FmError::OutputTooLarge {
@@ -329,6 +336,9 @@ impl Simulation {
             &mut out.tau,
             &mut out.u_d,
             &mut out.v,
+            &mut out.u_d_mean,
+            &mut out.v_mean,
+            &mut out.tau_mean,
             &mut out.theta_n,
             &mut out.u_a,
         ] {
@@ -359,6 +369,9 @@ impl Simulation {
             None
         };
 
+        // Sums of the commands held over the steps since the last record.
+        let mut held_sum = [0.0_f64; 3];
+        let mut held_steps = 0_usize;
         for step in 0..=self.n_steps {
             let t = step as f64 * dt;
             if step % self.m == 0 {
@@ -394,6 +407,16 @@ impl Simulation {
                 out.tau.push(act.tau);
                 out.u_d.push(act.u_d);
                 out.v.push(act.v);
+                if held_steps == 0 {
+                    held_sum = [act.u_d, act.v, act.tau];
+                    held_steps = 1;
+                }
+                let k = held_steps as f64;
+                out.u_d_mean.push(held_sum[0] / k);
+                out.v_mean.push(held_sum[1] / k);
+                out.tau_mean.push(held_sum[2] / k);
+                held_sum = [0.0; 3];
+                held_steps = 0;
                 out.theta_n.push(s.theta - cfg.theta_d);
                 out.u_a.push(signals.u_a);
                 out.estimates.push(signals.estimates);
@@ -418,6 +441,10 @@ impl Simulation {
             }
             self.stepper
                 .step(&self.beam, &self.dist, t, act.tau, &mut s);
+            held_sum[0] += act.u_d;
+            held_sum[1] += act.v;
+            held_sum[2] += act.tau;
+            held_steps += 1;
             let tip = s.tip();
             if !(s.theta.is_finite() && s.theta_dot.is_finite() && tip.is_finite())
                 || tip.abs() > DIVERGENCE_TIP_LENGTHS * cfg.plant.length
