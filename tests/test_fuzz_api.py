@@ -34,6 +34,7 @@ RESULT_ARRAYS = ("t", "theta", "theta_dot", "tip", "alpha", "energy", "tau", "u_
 MAX_STEPS = 20_000
 T_END_MAX = 0.05
 
+
 def fuzz(max_examples: int) -> settings:
     return settings(
         max_examples=max_examples,
@@ -186,7 +187,9 @@ def sim_kwargs(draw):
         kw["stride"] = draw(st.integers(1, 50))
         kw["scheme"] = "implicit"
     else:
-        kw["stride"] = draw(st.one_of(st.integers(1, 50), st.sampled_from([0, -1, -(2**40), 2**40])))
+        kw["stride"] = draw(
+            st.one_of(st.integers(1, 50), st.sampled_from([0, -1, -(2**40), 2**40]))
+        )
         kw["scheme"] = draw(st.sampled_from(["implicit", "explicit", "bogus"]))
     kw["controller"] = draw(controllers(clean))
     kw["quantizer"] = draw(quantizers(clean))
@@ -208,7 +211,7 @@ def sim_kwargs(draw):
 
 
 @pytest.mark.slow
-@fuzz(250)
+@fuzz(600)
 @given(kw=sim_kwargs())
 @example(kw={"n_nodes": 10**7, "t_end": 0.01})
 @example(kw={"n_nodes": 5.5, "t_end": 0.01})
@@ -264,6 +267,12 @@ def test_simulate_absurd_step_count_is_refused_quickly():
     assert "OK" not in out.stdout.split(), out.stdout
 
 
+def test_tiny_dt_is_named_dt():
+    with pytest.raises(InvalidParameterError) as info:
+        fq.simulate(n_nodes=8, dt=1e-160, t_end=0.0)
+    assert info.value.name == "dt", info.value.name
+
+
 # ------------------------------------------------------------ actuator parts
 
 arrays_1d = st.lists(
@@ -275,7 +284,7 @@ arrays_1d = st.lists(
 ).map(lambda v: np.asarray(v, dtype=float))
 
 
-@fuzz(150)
+@fuzz(300)
 @given(q=quantizers(clean=False), u=arrays_1d)
 def test_quantizer_apply(q, u):
     if q is None:
@@ -290,7 +299,7 @@ def test_quantizer_apply(q, u):
         assert np.all(np.isfinite(out)), (q, u, out)
 
 
-@fuzz(150)
+@fuzz(300)
 @given(dz=dead_zones(clean=False), v=arrays_1d)
 def test_dead_zone_apply(dz, v):
     if dz is None:
@@ -300,7 +309,10 @@ def test_dead_zone_apply(dz, v):
         return
     out = np.asarray(out)
     assert out.shape == v.shape
-    fin = np.isfinite(v)
+    # Finite where the input is finite and g (|v| + |l1| + |l2|) does not overflow.
+    with np.errstate(all="ignore"):
+        bound = abs(dz.g) * (np.abs(v) + abs(dz.l1) + abs(dz.l2))
+    fin = np.isfinite(v) & np.isfinite(bound)
     assert np.all(np.isfinite(out[fin])), (dz, v, out)
 
 
@@ -308,7 +320,6 @@ def test_dead_zone_apply(dz, v):
 @given(
     arr=st.one_of(
         st.just(np.zeros((2, 2))),
-        st.just(np.float64(1.0)),
         st.just([[1.0], [2.0]]),
         st.just(np.zeros(0)),
     ),
@@ -321,11 +332,6 @@ def test_apply_rejects_non_1d(arr, which):
         assert np.asarray(arr).ndim == 1
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bug: config._as_1d calls np.ascontiguousarray, which turns a 0-d input into "
-    "shape (1,), so its ndim != 1 check never rejects a scalar",
-)
 @pytest.mark.parametrize("which", ["q", "dz"])
 def test_apply_rejects_scalar(which):
     obj = fq.HysteresisQuantizer() if which == "q" else fq.DeadZone()
@@ -336,7 +342,7 @@ def test_apply_rejects_scalar(which):
 # ------------------------------------------------------- natural frequencies
 
 
-@fuzz(80)
+@fuzz(150)
 @given(
     clean=st.booleans(),
     data=st.data(),
@@ -362,14 +368,7 @@ def test_natural_frequencies(clean, data, n_nodes, count, clamped):
     assert np.all(np.diff(out) >= 0)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bug: natural_frequencies passes int(n_nodes)/int(count) straight to the core; "
-    "negative or >= 2**64 values raise a bare OverflowError, NaN a bare ValueError",
-)
-@pytest.mark.parametrize(
-    ("n_nodes", "count"), [(8, -1), (-1, 3), (2**64, 3), (8, 2**64), (NAN, 3)]
-)
+@pytest.mark.parametrize(("n_nodes", "count"), [(8, -1), (-1, 3), (2**64, 3), (8, 2**64), (NAN, 3)])
 def test_natural_frequencies_out_of_range_ints(n_nodes, count):
     with pytest.raises(FlexquantError):
         fq.natural_frequencies(fq.PlantParams(), n_nodes, count)
@@ -390,7 +389,6 @@ PATHS = [
     "plant.nope.deeper",
     "quantizer.eps",
     "controller.mu.3",
-    "",
     ".",
     "plant.",
 ]
@@ -410,15 +408,13 @@ SPECS = st.one_of(
 )
 
 
-@pytest.mark.slow
-@fuzz(80)
+@fuzz(150)
 @given(space=st.dictionaries(st.sampled_from(PATHS), SPECS, min_size=1, max_size=3))
 @example(space={"controller.kp": ("uniform", 2.0, 1.0)})
 @example(space={"controller.kp": ("gamma", 1.0, 2.0)})
 @example(space={"controller.kp": ("uniform", 1.0)})
 @example(space={"nope.kp": ("uniform", 1.0, 2.0)})
 @example(space={"controller.kp": ("uniform", "a", 2.0)})
-@example(space={"": ("uniform", 1.0, 2.0)})
 def test_sweep_space_validation(space):
     sw = sys.modules["flexquant.sweep"]  # `fq.sweep` is the function
 
@@ -444,3 +440,9 @@ def test_sweep_space_validation(space):
     assert set(df["status"]) <= set(sw.STATUSES)
     for path in space:
         assert path in df.columns
+
+
+def test_sweep_empty_path_is_named():
+    with pytest.raises(InvalidParameterError) as info:
+        fq.sweep(SWEEP_BASE, {"": ("uniform", 1.0, 2.0)}, n=2, progress=False)
+    assert info.value.name

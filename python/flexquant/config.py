@@ -102,6 +102,18 @@ class SineDisturbance:
         }
 
 
+def check_int(name: str, value: Any, lo: int, hi: int) -> int:
+    """An integer parameter in [lo, hi] (bools and non-integers refused)."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or not lo <= value <= hi:
+        from .errors import InvalidParameterError
+
+        raise InvalidParameterError(
+            f"invalid parameter `{name}` = {value!r}: must be an integer in [{lo}, {hi}]",
+            name=name,
+        )
+    return int(value)
+
+
 def grid(n_nodes: int, L: float) -> np.ndarray:
     """Node coordinates z_i = i L / N, i = 0..N."""
     with np.errstate(all="ignore"):  # a non-finite L is reported by the core as plant.L
@@ -246,14 +258,14 @@ Quantizer = HysteresisQuantizer | LogarithmicQuantizer | UniformQuantizer
 
 
 def _as_1d(u: Any, name: str) -> np.ndarray:
-    arr = np.ascontiguousarray(np.asarray(u, dtype=float))
+    arr = np.asarray(u, dtype=float)
     if arr.ndim != 1:
         from .errors import InvalidParameterError
 
         raise InvalidParameterError(
             f"invalid parameter `{name}`: must be a 1-D sequence, got shape {arr.shape}", name=name
         )
-    return arr
+    return np.ascontiguousarray(arr)
 
 
 @dataclass(frozen=True)
@@ -558,14 +570,7 @@ class Scenario:
 
     def to_core(self) -> dict[str, Any]:
         """The dict the Rust core deserialises (see fm_core::SimConfig)."""
-        n = self.n_nodes
-        if isinstance(n, bool) or not isinstance(n, int | np.integer) or not 4 <= n <= MAX_NODES:
-            from .errors import InvalidParameterError
-
-            raise InvalidParameterError(
-                f"invalid parameter `n_nodes` = {n!r}: must be an integer in [4, {MAX_NODES}]",
-                name="n_nodes",
-            )
+        n = check_int("n_nodes", self.n_nodes, 4, MAX_NODES)
         dist = self.disturbance
         if isinstance(dist, SeparableDisturbance | FieldDisturbance):
             dist_d = dist.to_dict(self.n_nodes, self.plant.L)

@@ -9,7 +9,10 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from . import _core
-from .config import PlantParams, PythonController, Scenario, grid
+from .config import PlantParams, PythonController, Scenario, check_int, grid
+
+#: Largest grid of the dense eigenvalue solves (fm_core::modes::MAX_EIGEN_NODES).
+MAX_EIGEN_NODES = 2000
 
 
 class Measurement(NamedTuple):
@@ -223,10 +226,12 @@ def natural_frequencies(
     rigid-body mode of the free hub is excluded. ``clamped_hub=True`` holds
     theta = 0 (a cantilever with tension)."""
     plant = plant if plant is not None else PlantParams()
-    return _core.natural_frequencies(plant.to_dict(), int(n_nodes), int(count), bool(clamped_hub))
+    n = check_int("n_nodes", n_nodes, 4, MAX_EIGEN_NODES)
+    k = check_int("count", count, 1, n + 1)
+    return _core.natural_frequencies(plant.to_dict(), n, k, bool(clamped_hub))
 
 
 def explicit_dt_max(plant: PlantParams | None = None, n_nodes: int = 64) -> float:
     """Largest stable step 2 / omega_max of the explicit scheme on a grid."""
     plant = plant if plant is not None else PlantParams()
-    return _core.explicit_dt_max(plant.to_dict(), int(n_nodes))
+    return _core.explicit_dt_max(plant.to_dict(), check_int("n_nodes", n_nodes, 4, MAX_EIGEN_NODES))

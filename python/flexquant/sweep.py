@@ -129,7 +129,8 @@ def _plain(v: Any) -> Any:
 
 
 def _bad(path: str, why: str) -> InvalidParameterError:
-    return InvalidParameterError(f"invalid sweep space entry `{path}`: {why}", name=path)
+    name = path if isinstance(path, str) and path else f"space[{path!r}]"
+    return InvalidParameterError(f"invalid sweep space entry `{name}`: {why}", name=name)
 
 
 def _number(path: str, x: Any, what: str) -> float:
@@ -143,9 +144,7 @@ def _number(path: str, x: Any, what: str) -> float:
 
 def _parse_axis(path: Any, spec: Any) -> Axis:
     if not isinstance(path, str) or not path:
-        raise InvalidParameterError(
-            f"invalid sweep space key {path!r}: must be a dotted path string", name=str(path)
-        )
+        raise _bad(path, "the key must be a non-empty dotted path string")
     if isinstance(spec, Mapping):  # the JSON form stored in df.attrs["space"]
         kind = spec.get("kind")
         if kind in ("grid", "choice"):

@@ -42,7 +42,15 @@ impl Trapezoid {
         for j in 0..n {
             a.d0[j] += sigma * beam.w[j];
         }
-        let ldl = a.factor()?;
+        // K + sigma W is positive definite in exact arithmetic; a failed pivot
+        // means sigma ~ 1/dt^2 swamped K in floating point, i.e. dt is absurdly small.
+        let ldl = a.factor().map_err(|_| {
+            FmError::invalid(
+                "dt",
+                dt,
+                "too small: the step matrix K + (4/dt^2) M is not positive definite in floating point",
+            )
+        })?;
         let border: Vec<f64> = (0..n).map(|j| sigma * beam.w[j] * beam.z[j]).collect();
         let mut g = border.clone();
         ldl.solve_in_place(&mut g);
