@@ -110,11 +110,22 @@ def _all_finite(r: fq.SimResult, estimate_cols) -> None:
     assert np.all(np.isfinite(r.estimates[:, estimate_cols]))
 
 
-def test_proposed_law_with_paper_quantizer_and_dead_zone_keeps_every_signal_finite():
+@pytest.mark.parametrize(
+    ("controller", "estimates", "absent"),
+    [
+        (fq.ProposedController(), [0, 1, 2, 3], []),
+        # The baseline has I_hat and T_hat only; e1_hat and r_hat are NaN.
+        (fq.AdaptiveController(), [1, 3], [0, 2]),
+    ],
+    ids=["proposed", "adaptive"],
+)
+def test_law_with_paper_quantizer_and_dead_zone_keeps_every_signal_finite(
+    controller, estimates, absent
+):
     sc = fq.Scenario()
     r = fq.simulate(
         sc,
-        controller=fq.ProposedController(),
+        controller=controller,
         quantizer=fq.HysteresisQuantizer(),
         dead_zone=fq.DeadZone(1.0, 0.2, -0.2),
         theta_d=THETA_D,
@@ -124,26 +135,10 @@ def test_proposed_law_with_paper_quantizer_and_dead_zone_keeps_every_signal_fini
     assert r.success and r.t[-1] == pytest.approx(10.0)
     assert r.n_steps == round(10.0 / sc.dt)
     assert r.alpha.shape == (r.t.size, sc.n_nodes + 1)
-    _all_finite(r, [0, 1, 2, 3])
-    assert r.n_switches > 0
-
-
-def test_adaptive_baseline_with_paper_quantizer_and_dead_zone_keeps_every_signal_finite():
-    sc = fq.Scenario()
-    r = fq.simulate(
-        sc,
-        controller=fq.AdaptiveController(),
-        quantizer=fq.HysteresisQuantizer(),
-        dead_zone=fq.DeadZone(1.0, 0.2, -0.2),
-        theta_d=THETA_D,
-        t_end=10.0,
-        energy_balance=True,
-    )
-    assert r.success and r.t[-1] == pytest.approx(10.0)
-    assert r.alpha.shape == (r.t.size, sc.n_nodes + 1)
-    # The baseline has I_hat and T_hat only; e1_hat and r_hat are NaN.
-    _all_finite(r, [1, 3])
-    assert np.all(np.isnan(r.estimates[:, [0, 2]]))
+    _all_finite(r, estimates)
+    assert np.all(np.isnan(r.estimates[:, absent]))
+    if isinstance(controller, fq.ProposedController):
+        assert r.n_switches > 0
 
 
 # ------------------------------------------------------------ sampled data

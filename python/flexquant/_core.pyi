@@ -8,6 +8,7 @@ import numpy as np
 import numpy.typing as npt
 
 __version__: str
+TABLE1_KEYS: list[str]
 
 def simulate(
     config: dict[str, Any],
@@ -36,3 +37,6 @@ def simulate_batch(
     keep_trajectory: bool = False,
     threads: int | None = None,
 ) -> list[dict[str, Any]]: ...
+def settling_time(
+    t: npt.NDArray[np.float64], y: npt.NDArray[np.float64], target: float, band: float
+) -> float: ...

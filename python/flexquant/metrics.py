@@ -16,34 +16,20 @@ choices here are explicit arguments with documented defaults:
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
 from . import _core
 
-#: Keys of the Table I columns, in the paper's order.
-TABLE1_KEYS = (
-    "overshoot_pct",
-    "settling_time_s",
-    "steady_state_error_rad",
-    "tip_max_m",
-    "tip_peak_to_peak_m",
-    "tip_steady_m",
-)
+#: Keys of the Table I columns, in the paper's order (defined by fm_core::metrics).
+TABLE1_KEYS: tuple[str, ...] = tuple(_core.TABLE1_KEYS)
 
 
-def settling_time(t: np.ndarray, y: np.ndarray, target: float, band: float) -> float:
-    """First time after which |y - target| <= band |target| holds to the end; NaN if never."""
-    tol = band * abs(target) if target != 0 else band
-    outside = np.flatnonzero(np.abs(y - target) > tol)
-    if outside.size == 0:
-        return float(t[0])
-    last = outside[-1]
-    if last == len(t) - 1:
-        return math.nan
-    return float(t[last + 1])
+def settling_time(t: Any, y: Any, target: float, band: float) -> float:
+    """First time after which |y - target| <= band |target| holds to the end;
+    NaN if never (computed by fm_core::metrics, as in :func:`step_metrics`)."""
+    return _core.settling_time(_vector(t), _vector(y), float(target), float(band))
 
 
 def step_metrics(

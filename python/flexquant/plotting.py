@@ -36,6 +36,19 @@ def plot_result(result: Any, ax: Any = None) -> tuple[Any, Any, list[Any]]:
     return fig, axes, lines
 
 
+def _finish(fig: Any, ax: Any, path: Path, legend: bool = True, **labels: str) -> None:
+    """Labels, grid and legend of a line plot, then save and close it."""
+    import matplotlib.pyplot as plt
+
+    ax.set(**labels)
+    ax.grid(True, alpha=0.3)
+    if legend:
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
 def _surface(path: Path, result: Any, field: np.ndarray, title: str, zlabel: str) -> None:
     import matplotlib.pyplot as plt
 
@@ -66,14 +79,7 @@ def _lines(path: Path, results: Mapping[str, Any], key: str, ylabel: str, title:
         ax.plot(res.t, y, lw=1.2, **METHOD_STYLE.get(method, {"label": method}))
     if ref is not None:
         ax.axhline(ref, color="k", ls="--", lw=0.8, label="theta_d")
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    _finish(fig, ax, path, xlabel="t [s]", ylabel=ylabel, title=title)
 
 
 def paper_figures(results: Mapping[str, Any], out: str | Path) -> list[Path]:
@@ -117,20 +123,12 @@ def paper_figures(results: Mapping[str, Any], out: str | Path) -> list[Path]:
     ax.plot(
         prop.t, prop.v_mean, lw=1.0, color="tab:red", label=f"quantized Q(u_d) ({interval} mean)"
     )
-    ax.set(xlabel="t [s]", ylabel="control [N m]", title="Fig. 10: designed vs quantized control")
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(p("fig10_control_signals.png"), dpi=100)
-    plt.close(fig)
+    _finish(fig, ax, p("fig10_control_signals.png"), xlabel="t [s]", ylabel="control [N m]",
+            title="Fig. 10: designed vs quantized control")  # fmt: skip
 
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.plot(prop.t, prop.v, ".", ms=1.5, color="tab:red", alpha=0.5, label="samples (levels)")
     ax.plot(prop.t, prop.v_mean, lw=1.0, color="k", label=f"{interval} mean")
-    ax.set(xlabel="t [s]", ylabel="Q(u_d) [N m]", title="Fig. 11: quantized control signal")
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(p("fig11_quantized_signal.png"), dpi=100)
-    plt.close(fig)
+    _finish(fig, ax, p("fig11_quantized_signal.png"), xlabel="t [s]", ylabel="Q(u_d) [N m]",
+            title="Fig. 11: quantized control signal")  # fmt: skip
     return paths

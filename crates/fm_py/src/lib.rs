@@ -318,8 +318,13 @@ fn explicit_dt_max(py: Python<'_>, plant: &Bound<'_, PyAny>, n_nodes: usize) -> 
     })
 }
 
+/// An owned copy of a 1-D array (contiguous or not).
+fn to_vec(a: &PyReadonlyArray1<'_, f64>) -> Vec<f64> {
+    a.as_array().iter().copied().collect()
+}
+
 fn checked_input(py: Python<'_>, u: &PyReadonlyArray1<'_, f64>, name: &str) -> PyResult<Vec<f64>> {
-    let v: Vec<f64> = u.as_array().iter().copied().collect();
+    let v = to_vec(u);
     fm_core::error::check::all_finite(name, &v).map_err(|e| to_pyerr(py, e.into()))?;
     Ok(v)
 }
@@ -408,13 +413,7 @@ fn step_metrics<'py>(
         settle_band,
         steady_window_s,
     };
-    let owned = |a: &PyReadonlyArray1<'py, f64>| -> Vec<f64> {
-        match a.as_slice() {
-            Ok(x) => x.to_vec(),
-            Err(_) => a.as_array().iter().copied().collect(),
-        }
-    };
-    let (t, theta, tip) = (owned(&t), owned(&theta), owned(&tip));
+    let (t, theta, tip) = (to_vec(&t), to_vec(&theta), to_vec(&tip));
     let m = detached(py, || {
         Ok(fm_core::metrics::step_metrics(
             &t, &theta, &tip, theta_d, &s,
@@ -425,6 +424,28 @@ fn step_metrics<'py>(
     d.set_item("settle_band", settle_band)?;
     d.set_item("steady_window_s", steady_window_s)?;
     Ok(d)
+}
+
+/// First recorded time after which |y - target| <= band |target| holds to the end
+/// (`fm_core::metrics::settling_time`); NaN if never.
+#[pyfunction]
+fn settling_time(
+    py: Python<'_>,
+    t: PyReadonlyArray1<'_, f64>,
+    y: PyReadonlyArray1<'_, f64>,
+    target: f64,
+    band: f64,
+) -> PyResult<f64> {
+    let (t, y) = (to_vec(&t), to_vec(&y));
+    if t.len() != y.len() {
+        let e = FmError::invalid(
+            "y",
+            format!("{} values", y.len()),
+            format!("must have one value per instant of t ({})", t.len()),
+        );
+        return Err(to_pyerr(py, e.into()));
+    }
+    Ok(fm_core::metrics::settling_time(&t, &y, target, band))
 }
 
 fn sample_to_dict<'py>(
@@ -533,7 +554,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(dead_zone, m)?)?;
     m.add_function(wrap_pyfunction!(paper_defaults, m)?)?;
     m.add_function(wrap_pyfunction!(step_metrics, m)?)?;
+    m.add_function(wrap_pyfunction!(settling_time, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_batch, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("TABLE1_KEYS", StepMetrics::KEYS.to_vec())?;
     Ok(())
 }
