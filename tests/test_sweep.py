@@ -71,7 +71,7 @@ def test_n_and_method_and_certify_checked():
         fq.sweep(_pid(), SPACE, progress=False)
     with pytest.raises(fq.InvalidParameterError, match="method"):
         fq.sweep(_pid(), SPACE, n=2, method="sobol", progress=False)
-    with pytest.raises(NotImplementedError, match="certify"):
+    with pytest.raises(fq.InvalidParameterError, match="certify"):
         fq.sweep(_pid(), SPACE, n=2, certify="lyapunov", progress=False)
 
 

@@ -9,7 +9,7 @@ Quick use::
     print(res.metrics())
 """
 
-from . import errors, scenarios
+from . import errors, scenarios, stability
 from . import sweep as _sweep_module  # noqa: F401 - the module; `sweep` is the function
 from .config import (
     AdaptiveController,
@@ -60,6 +60,7 @@ __all__ = [
     "UniformQuantizer",
     "errors",
     "scenarios",
+    "stability",
     "explicit_dt_max",
     "natural_frequencies",
     "simulate",

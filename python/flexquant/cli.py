@@ -118,7 +118,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     cfg_path = Path(args.config)
     cfg = tomllib.loads(cfg_path.read_text())
     known = {"scenario", "overrides", "space", "n", "seed", "method", "chunk_size", "threads",
-             "settle_band", "steady_window_s"}  # fmt: skip
+             "settle_band", "steady_window_s", "certify"}  # fmt: skip
     unknown = sorted(set(cfg) - known)
     if unknown:
         raise InvalidParameterError(
@@ -158,6 +158,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             progress=not args.quiet,
             settle_band=cfg.get("settle_band", 0.02),
             steady_window_s=cfg.get("steady_window_s", 1.0),
+            certify=cfg.get("certify", False),
         )
     finally:
         if cluster is not None:
@@ -176,6 +177,33 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         for k in METRICS:
             print(f"  {k:<24} {ok[k].median():.6g}")
     return 0
+
+
+def _cmd_check_gains(args: argparse.Namespace) -> int:
+    from .config import Scenario
+    from .scenarios import paper
+    from .stability import check
+
+    if args.scenario.startswith("paper-"):
+        sc = paper(args.scenario.removeprefix("paper-"))
+    else:
+        sc = Scenario.load(args.scenario)
+    sigmas = None
+    if args.sigmas:
+        sigmas = [float(v) for v in args.sigmas.split(",")]
+    rep = check(sc, sigmas=sigmas, variant=args.variant, objective=args.objective)
+    print(rep.table())
+    if args.simulate:
+        from .simulate import simulate
+
+        cmp = rep.compare(simulate(sc), window_s=args.window)
+        print(
+            f"\nsimulated over the last {cmp['window_s']:g} s: "
+            f"max |alpha| = {cmp['alpha_max']:.4g} m (bound {cmp['alpha_bound_window']:.4g}, "
+            f"x{cmp['alpha_factor']:.3g}), max |theta_n| = {cmp['theta_n_max']:.4g} rad "
+            f"(bound {cmp['theta_n_bound_window']:.4g}, x{cmp['theta_n_factor']:.3g})"
+        )
+    return 0 if rep.certified else 1
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -233,6 +261,33 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--chunk-size", type=int, default=None, help="configs per batch (default 64)")
     w.add_argument("--quiet", action="store_true", help="no progress bar")
     w.set_defaults(func=_cmd_sweep)
+
+    c = sub.add_parser(
+        "check-gains",
+        help="evaluate the stability conditions of Theorem 1 for a scenario's gains",
+        description="Evaluates zeta_1..zeta_9, chi_1, gamma, epsilon and the ultimate bounds "
+        "(29)-(30) for the proposed controller of SCENARIO (a TOML file, or 'paper-proposed'), "
+        "searching sigma_1..sigma_7 unless --sigmas is given. Exits 0 when certified, 1 when not.",
+    )
+    c.add_argument("scenario", help="scenario TOML file or 'paper-proposed'")
+    c.add_argument("--sigmas", default=None, help="sigma_1..sigma_7, comma separated")
+    c.add_argument(
+        "--variant",
+        choices=("corrected", "paper"),
+        default="corrected",
+        help="re-derived proof (default) or the printed formulas",
+    )
+    c.add_argument(
+        "--objective",
+        choices=("bound", "rate"),
+        default="bound",
+        help="sigma search: smallest ultimate bound (default) or largest gamma",
+    )
+    c.add_argument(
+        "--simulate", action="store_true", help="also simulate and compare with the bounds"
+    )
+    c.add_argument("--window", type=float, default=2.0, help="comparison window [s] (default 2)")
+    c.set_defaults(func=_cmd_check_gains)
     return p
 
 

@@ -59,6 +59,7 @@ __all__ = [
     "Axis",
     "load_parquet",
     "parse_space",
+    "plot_certified_map",
     "plot_histograms",
     "plot_robustness_map",
     "plot_scatter",
@@ -345,7 +346,7 @@ def sweep(
     client: Any = None,
     threads: int | None = None,
     keep_trajectory: bool = False,
-    certify: Any = None,
+    certify: bool = False,
     progress: bool = True,
     settle_band: float = 0.02,
     steady_window_s: float = 1.0,
@@ -375,8 +376,13 @@ def sweep(
         Threads per batch (None: the core's default in-process, 1 per dask task).
     keep_trajectory : bool
         Adds "t", "theta", "tip" array columns.
-    certify : None
-        Reserved for a stability-certificate column.
+    certify : bool
+        Adds the columns "certified" (Theorem 1's conditions hold for some
+        sigma_1..sigma_7, decided in closed form by
+        :func:`flexquant.stability.certifiable`), "certify_limit" (the
+        limiting condition) and "certify_margin" (its relative margin). The
+        base scenario's controller must be the proposed one. Costs microseconds
+        per sample; computed in this process from the sample's scenario.
     progress : bool
         A tqdm bar over samples.
     settle_band, steady_window_s : float
@@ -390,12 +396,21 @@ def sweep(
     it can be written) and ``interrupted``. On Ctrl-C the finished samples are
     returned with ``attrs["interrupted"] = True`` and a warning.
     """
-    if certify is not None:
-        raise NotImplementedError(
-            "certify is reserved for a future stability-certificate column; pass certify=None"
-        )
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario must be a flexquant.Scenario, got {type(scenario).__name__}")
+    if not isinstance(certify, bool | np.bool_):
+        raise InvalidParameterError(
+            f"invalid parameter `certify` = {certify!r}: must be True or False", name="certify"
+        )
+    if certify:
+        from .config import ProposedController
+
+        if not isinstance(scenario.controller, ProposedController):
+            raise InvalidParameterError(
+                "invalid parameter `certify`: the certificate (Theorem 1) covers the proposed "
+                f"controller; the scenario's is {type(scenario.controller).__name__}",
+                name="certify",
+            )
     if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
         raise InvalidParameterError(
             f"invalid parameter `chunk_size` = {chunk_size!r}: must be a positive integer",
@@ -444,6 +459,8 @@ def sweep(
         if missing or len(results) != design.size:
             raise RuntimeError(f"sweep lost {len(missing)} samples (first: {min(missing)})")
     df = _frame(axes, params, results, keep_trajectory)
+    if certify:
+        _add_certificate(df, scenario, params)
     df.attrs.update(
         space={a.path: a.to_json() for a in axes},
         n=design.n,
@@ -570,6 +587,25 @@ def _frame(axes, params, results, keep_trajectory) -> Any:
     return df
 
 
+def _add_certificate(df: Any, sc: Scenario, params: dict[int, dict[str, Any]]) -> None:
+    from .stability import certifiable
+
+    ok, limit, margin = [], [], []
+    for i in df["sample"]:
+        try:
+            c = certifiable(set_paths(sc, params[int(i)]))
+            ok.append(c.certifiable)
+            limit.append(c.limiting)
+            margin.append(c.margin)
+        except Exception as e:  # a sample that cannot be built cannot be certified
+            ok.append(False)
+            limit.append(f"invalid: {e}")
+            margin.append(math.nan)
+    df["certified"] = np.asarray(ok, dtype=bool)
+    df["certify_limit"] = limit
+    df["certify_margin"] = np.asarray(margin, dtype=float)
+
+
 # ------------------------------------------------------------------ parquet
 
 _META_KEY = b"flexquant.attrs"
@@ -690,4 +726,57 @@ def plot_robustness_map(
     ax.set_xlabel(x)
     ax.set_ylabel(y)
     ax.set_title(f"{metric} (\u00d7: diverged/invalid share)", fontsize=9)
+    return fig, ax
+
+
+def plot_certified_map(df: Any, x: str, y: str, ax: Any = None) -> Any:
+    """Overlays the certified region on the empirical robustness map of a
+    two-gain grid sweep run with ``certify=True``: cells coloured by the share
+    of samples with status "ok" (set "status" to your own stability verdict
+    first for a stricter criterion), the uncertified cells hatched and the
+    certified region outlined. Returns (fig, ax)."""
+    import matplotlib.pyplot as plt
+
+    if "certified" not in df.columns:
+        raise InvalidParameterError(
+            "invalid parameter `df`: no 'certified' column; run the sweep with certify=True",
+            name="df",
+        )
+    xs = sorted(df[x].unique())
+    ys = sorted(df[y].unique())
+    g = df.assign(_ok=(df["status"] == "ok").astype(float), _cert=df["certified"].astype(float))
+    ok = g.pivot_table(index=y, columns=x, values="_ok", aggfunc="mean", dropna=False)
+    cert = g.pivot_table(index=y, columns=x, values="_cert", aggfunc="mean", dropna=False)
+    ok = ok.reindex(index=ys, columns=xs).to_numpy(dtype=float)
+    cert = cert.reindex(index=ys, columns=xs).to_numpy(dtype=float)
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    else:
+        fig = ax.figure
+    im = ax.imshow(ok, origin="lower", aspect="auto", cmap="RdYlGn", vmin=0.0, vmax=1.0)
+    fig.colorbar(im, ax=ax, label='share of samples with status "ok"')
+    from matplotlib.patches import Rectangle
+
+    inside = cert > 0.5
+    for (r, c), v in np.ndenumerate(inside):
+        if not v:
+            ax.add_patch(Rectangle((c - 0.5, r - 0.5), 1, 1, fill=False, hatch="//",
+                                   edgecolor="0.3", linewidth=0))  # fmt: skip
+    # The certified region's outline along cell edges.
+    pad = np.pad(inside, 1, constant_values=False)
+    for r in range(pad.shape[0] - 1):
+        for c in range(pad.shape[1] - 1):
+            if pad[r, c + 1] != pad[r + 1, c + 1]:  # horizontal edge below cell (r, c)
+                ax.plot([c - 0.5, c + 0.5], [r - 0.5, r - 0.5], "k", lw=2)
+            if pad[r + 1, c] != pad[r + 1, c + 1]:  # vertical edge left of cell (r, c)
+                ax.plot([c - 0.5, c - 0.5], [r - 0.5, r + 0.5], "k", lw=2)
+    ax.set_xticks(range(len(xs)), [f"{v:g}" if isinstance(v, float) else str(v) for v in xs])
+    ax.set_yticks(range(len(ys)), [f"{v:g}" if isinstance(v, float) else str(v) for v in ys])
+    ax.set_xlabel(x)
+    ax.set_ylabel(y)
+    n_c, n_ok = int(np.nansum(cert > 0.5)), int(np.nansum(ok >= 1.0))
+    ax.set_xlim(-0.5, len(xs) - 0.5)
+    ax.set_ylim(-0.5, len(ys) - 0.5)
+    ax.set_title(f"certified (outlined, unhatched): {n_c} cells; all samples ok: {n_ok} "
+                 f"of {ok.size}", fontsize=9)  # fmt: skip
     return fig, ax
