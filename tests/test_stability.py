@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 from flexquant import stability as st
 from flexquant.cli import main as cli_main
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st_h
 
 # One set of round numbers, worked by hand below.
 SIGMAS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.1, 0.7)
@@ -298,3 +300,27 @@ def test_cli_check_gains(tmp_path, capsys):
     assert "NOT CERTIFIED" in capsys.readouterr().out
     assert cli_main(["check-gains", str(path), "--sigmas", "1,2"]) == 2
     assert "sigmas" in capsys.readouterr().err
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    beta=st_h.floats(0.01, 0.5),
+    k=st_h.floats(0.1, 200.0),
+    k_theta=st_h.floats(0.5, 200.0),
+    k1=st_h.floats(-0.5, 0.5),
+    c=st_h.floats(0.005, 0.2),
+)
+def test_search_finds_sigmas_exactly_when_the_closed_form_says_so(beta, k, k_theta, k1, c):
+    sc = fq.scenarios.paper("proposed")
+    sc = sc.replace(
+        plant=fq.PlantParams(c=c),
+        controller=fq.ProposedController(beta=beta, k=k, k_theta=k_theta, k1=k1),
+    )
+    verdict = st.certifiable(sc)
+    rep = st.check(sc)
+    if verdict.certifiable and verdict.margin > 1e-6:
+        assert rep.certified, (verdict, rep.table())
+    elif not verdict.certifiable:
+        assert not rep.certified
+        assert math.isinf(rep.alpha_bound)
+    assert all(math.isfinite(c.value) or c.name == "chi_1" for c in rep.conditions)
