@@ -300,6 +300,11 @@ def test_cli_check_gains(tmp_path, capsys):
     assert "NOT CERTIFIED" in capsys.readouterr().out
     assert cli_main(["check-gains", str(path), "--sigmas", "1,2"]) == 2
     assert "sigmas" in capsys.readouterr().err
+    assert cli_main(["check-gains", str(path), "--sigmas", "1,x,3"]) == 2
+    assert "sigmas" in capsys.readouterr().err
+    assert cli_main(["check-gains", "paper-proposed", "--sigmas", ",".join(["0.1"] * 7)]) == 1
+    assert cli_main(["check-gains", "nope.toml"]) == 2
+    assert "scenario" in capsys.readouterr().err
 
 
 @settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])

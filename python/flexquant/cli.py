@@ -180,17 +180,20 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _cmd_check_gains(args: argparse.Namespace) -> int:
-    from .config import Scenario
-    from .scenarios import paper
     from .stability import check
 
-    if args.scenario.startswith("paper-"):
-        sc = paper(args.scenario.removeprefix("paper-"))
-    else:
-        sc = Scenario.load(args.scenario)
+    sc = _sweep_scenario({"scenario": args.scenario}, Path.cwd())
     sigmas = None
     if args.sigmas:
-        sigmas = [float(v) for v in args.sigmas.split(",")]
+        try:
+            sigmas = [float(v) for v in args.sigmas.split(",")]
+        except ValueError:
+            from .errors import InvalidParameterError
+
+            raise InvalidParameterError(
+                f"invalid parameter `sigmas` = {args.sigmas!r}: 7 comma-separated numbers > 0",
+                name="sigmas",
+            ) from None
     rep = check(sc, sigmas=sigmas, variant=args.variant, objective=args.objective)
     print(rep.table())
     if args.simulate:
@@ -266,10 +269,13 @@ def build_parser() -> argparse.ArgumentParser:
         "check-gains",
         help="evaluate the stability conditions of Theorem 1 for a scenario's gains",
         description="Evaluates zeta_1..zeta_9, chi_1, gamma, epsilon and the ultimate bounds "
-        "(29)-(30) for the proposed controller of SCENARIO (a TOML file, or 'paper-proposed'), "
+        "(29)-(30) for the proposed controller of SCENARIO (a TOML file, or a preset such as "
+        "'paper-proposed'), "
         "searching sigma_1..sigma_7 unless --sigmas is given. Exits 0 when certified, 1 when not.",
     )
-    c.add_argument("scenario", help="scenario TOML file or 'paper-proposed'")
+    c.add_argument(
+        "scenario", help="scenario TOML file or a preset (paper-proposed, quanser-proposed)"
+    )
     c.add_argument("--sigmas", default=None, help="sigma_1..sigma_7, comma separated")
     c.add_argument(
         "--variant",
