@@ -329,3 +329,32 @@ def test_search_finds_sigmas_exactly_when_the_closed_form_says_so(beta, k, k_the
         assert not rep.certified
         assert math.isinf(rep.alpha_bound)
     assert all(math.isfinite(c.value) or c.name == "chi_1" for c in rep.conditions)
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "must_fail"),
+    [
+        ("plant.T", 0.0, "chi_1"),
+        ("controller.k_theta", 0.0, "chi_1"),
+        ("controller.k_theta", -1.0, "zeta_5"),
+        ("plant.c", 0.0, "zeta_1"),
+    ],
+)
+def test_degenerate_parameters_give_a_failing_report(path, value, must_fail):
+    rep = st.check(fq.scenarios.paper("proposed").set(path, value))
+    assert not rep.certified
+    assert must_fail in rep.failed
+    assert math.isinf(rep.alpha_bound) and math.isinf(rep.theta_n_bound)
+    assert "NOT CERTIFIED" in rep.table()
+
+
+def test_search_blames_a_zero_leakage_alone():
+    mu = (1.0, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1)
+    rep = st.check(fq.scenarios.paper("proposed").set("controller.mu", mu))
+    assert rep.failed == ["zeta_6"]
+    assert st.certifiable(fq.scenarios.paper("proposed").set("controller.mu", mu)).limiting == "mu2"
+
+
+def test_numpy_scalars_are_accepted():
+    sc = fq.scenarios.paper("proposed").set("controller.k", np.int64(20))
+    assert st.check(sc).certified

@@ -58,6 +58,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -308,10 +309,11 @@ class _Problem:
     def rates(self, s: np.ndarray) -> np.ndarray:
         """The five sigma-dependent candidates of gamma_3."""
         z = self.zetas(s)
-        scale = np.array(
-            [2.0 / self.rho, 2.0 / self.EI, 2.0 / self.T, 2.0 / self.I, 2.0 / self.k_theta]
-        )
-        with np.errstate(divide="ignore", invalid="ignore"):
+        w = np.array([self.rho, self.EI, self.T, self.I, self.k_theta])
+        # A zero weight (T = 0 or k_theta = 0) leaves its term of Omega
+        # uncontrolled: that candidate gives no positive rate.
+        scale = np.where(w > 0, 2.0 / np.where(w > 0, w, 1.0), 0.0)
+        with np.errstate(invalid="ignore"):
             return z * scale.reshape((5,) + (1,) * (z.ndim - 1))
 
     def rate_cap(self) -> float:
@@ -337,11 +339,14 @@ class _Problem:
 
     def chi1(self) -> float:
         L, T, rho, b, kt = self.L, self.T, self.rho, self.beta, self.k_theta
-        with np.errstate(divide="ignore", invalid="ignore"):
-            if self.variant == "corrected":
-                terms = (1.0 + L, rho * L**2 / T if T > 0 else math.inf, rho * L**2 / kt)
-            else:
-                terms = (rho * (1.0 + L), b * L**2 / T if T > 0 else math.inf, rho * L / kt)
+
+        def ratio(num: float, den: float) -> float:
+            return num / den if den > 0 else math.inf
+
+        if self.variant == "corrected":
+            terms = (1.0 + L, ratio(rho * L**2, T), ratio(rho * L**2, kt))
+        else:
+            terms = (rho * (1.0 + L), ratio(b * L**2, T), ratio(rho * L, kt))
         return float(b * max(terms))
 
     def gammas(self) -> tuple[float, float]:
@@ -382,6 +387,10 @@ _EXPR = {
 _EQ = ("(45)", "(46)", "(47)", "(48)", "(49)", "(46)", "(47)", "(48)", "(49)")
 
 
+def _real(v: Any) -> bool:
+    return isinstance(v, numbers.Real) and not isinstance(v, bool | np.bool_)
+
+
 def _problem(scenario: Scenario, variant: str) -> _Problem:
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario must be a flexquant.Scenario, got {type(scenario).__name__}")
@@ -408,7 +417,7 @@ def _problem(scenario: Scenario, variant: str) -> _Problem:
         "controller.o2": ctl.o2,
     }
     for name, v in vals.items():
-        if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+        if not (_real(v) and math.isfinite(v) and v > 0):
             raise InvalidParameterError(
                 f"invalid parameter `{name}` = {v!r}: must be finite and > 0", name=name
             )
@@ -420,7 +429,7 @@ def _problem(scenario: Scenario, variant: str) -> _Problem:
         "controller.k1": ctl.k1,
     }
     for name, v in others.items():
-        if not (isinstance(v, int | float) and math.isfinite(v)):
+        if not (_real(v) and math.isfinite(v)):
             raise InvalidParameterError(
                 f"invalid parameter `{name}` = {v!r}: must be finite", name=name
             )
@@ -530,6 +539,19 @@ def _certifiable(pr: _Problem) -> Certifiability:
     )
 
 
+def _sigma_feasible(pr: _Problem) -> bool:
+    """The sigma-dependent part of :func:`_certifiable`: zeta_1..zeta_5 can all
+    be made positive."""
+    if not (pr.k > 0 and pr.k_theta > 0 and pr.beta > 0 and pr.c > 0):
+        return False
+    a = abs(pr.T + pr.k1)
+    phi_k = pr.T - a * a * pr.L / (pr.beta * pr.k)
+    if not phi_k > 0:
+        return False
+    L, c, b = pr.L, pr.c, pr.beta
+    return c - b * pr.rho - b * c * c * L * L / phi_k - b * c * c * L**3 / pr.k_theta > 0
+
+
 def _feasible_start(pr: _Problem) -> np.ndarray:
     """A strictly feasible sigma built from the closed-form construction."""
     L, T, c, b, k, kt = pr.L, pr.T, pr.c, pr.beta, pr.k, pr.k_theta
@@ -565,8 +587,12 @@ def _search(pr: _Problem, objective: str) -> np.ndarray:
     cap = pr.rate_cap()
     lo, hi = math.log(SIGMA_MIN), math.log(SIGMA_MAX)
     starts = [np.zeros(7)]
-    if pr.variant == "corrected" and _certifiable(pr).certifiable:
+    if pr.variant == "corrected" and _sigma_feasible(pr):
         starts.insert(0, np.log(_feasible_start(pr)))
+    if not cap > 0:
+        # The estimate terms already give no positive rate; choose the sigmas
+        # for the other conditions alone, so the report blames the mu.
+        cap = math.inf
 
     def g3(x: np.ndarray) -> float:
         return float(min(np.min(pr.rates(np.exp(x))), cap))
@@ -575,10 +601,9 @@ def _search(pr: _Problem, objective: str) -> np.ndarray:
         # Phase 1: maximise the smallest rate; s is a scaled epigraph variable.
         ref = max(abs(g3(x0)), 1e-300)
         y0 = np.append(x0, g3(x0) / ref)
-        cons = [
-            {"type": "ineq", "fun": lambda y: pr.rates(np.exp(y[:7])) / ref - y[7]},
-            {"type": "ineq", "fun": lambda y: cap / ref - y[7]},
-        ]
+        cons = [{"type": "ineq", "fun": lambda y: pr.rates(np.exp(y[:7])) / ref - y[7]}]
+        if math.isfinite(cap):
+            cons.append({"type": "ineq", "fun": lambda y: cap / ref - y[7]})
         r = minimize(
             lambda y: -y[7],
             y0,
@@ -604,10 +629,10 @@ def _search(pr: _Problem, objective: str) -> np.ndarray:
         # "bound": log(epsilon / gamma_3); "rate": log epsilon at gamma_3 >= floor.
         return log_eps(y[:7]) - (y[7] if objective == "bound" else 0.0)
 
-    cons = [
-        {"type": "ineq", "fun": lambda y: pr.rates(np.exp(y[:7])) / np.exp(y[7]) - 1.0},
-        {"type": "ineq", "fun": lambda y: math.log(cap) - y[7]},
-    ]
+    cap_log = math.log(cap) if math.isfinite(cap) else None
+    cons = [{"type": "ineq", "fun": lambda y: pr.rates(np.exp(y[:7])) / np.exp(y[7]) - 1.0}]
+    if cap_log is not None:
+        cons.append({"type": "ineq", "fun": lambda y: cap_log - y[7]})
     if floor > 0:
         cons.append({"type": "ineq", "fun": lambda y: y[7] - math.log(floor)})
     candidates = [best]
@@ -621,7 +646,7 @@ def _search(pr: _Problem, objective: str) -> np.ndarray:
             y0,
             method="SLSQP",
             constraints=cons,
-            bounds=[(lo, hi)] * 7 + [(None, math.log(cap))],
+            bounds=[(lo, hi)] * 7 + [(None, cap_log)],
             options={"maxiter": 1000, "ftol": 1e-14},
         )
         candidates.append(np.clip(r.x[:7], lo, hi))
