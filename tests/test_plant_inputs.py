@@ -281,3 +281,18 @@ def test_a_diverging_loop_stops_quickly_with_the_time():
     part = e.value.partial
     assert not part.success and part.t[-1] <= e.value.t
     assert np.all(np.isfinite(part.theta))
+
+
+@pytest.mark.parametrize("L", [1e200, 1e-300, 2e3, 1e-4])
+def test_link_length_out_of_range_is_named_plant_L_not_the_initial_shape(L):
+    # The paper's initial shape 0.5 z^2 overflows at L = 1e200; it used to be
+    # reported as `initial.alpha[1]`.
+    e = raises_named("plant.L", plant=fq.PlantParams(L=L))
+    assert "[0.001, 1000] m" in str(e)
+    assert len(str(e)) < 160, str(e)
+
+
+def test_step_limit_message_prints_dt_compactly():
+    e = raises_named("t_end", dt=1e-300, t_end=1.0)
+    assert "dt = 1e-300 s" in str(e), str(e)
+    assert len(str(e)) < 160, str(e)

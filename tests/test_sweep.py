@@ -423,6 +423,8 @@ def test_real_ctrl_c_stops_a_sweep_and_keeps_finished_rows():
     import textwrap
     import time
 
+    if not os.path.exists("/proc/self/stat"):
+        pytest.skip("needs /proc to follow the child's progress")
     code = textwrap.dedent(
         """
         import time, warnings, flexquant as fq
@@ -436,10 +438,21 @@ def test_real_ctrl_c_stops_a_sweep_and_keeps_finished_rows():
               int((df["status"] == "ok").sum()), len(df), flush=True)
         """
     )
+
+    def cpu_seconds(pid: int) -> float:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
     with subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True) as p:
         assert p.stdout is not None
         assert p.stdout.readline().strip() == "ready"
-        time.sleep(2.0)
+        # Interrupt once the child has done ~2 s of work (building the configs
+        # takes ~0.3 s, a sample ~0.05 s), not after 2 s of wall time: on a
+        # loaded machine that may fall before the first sample has finished.
+        deadline = time.monotonic() + 60
+        while cpu_seconds(p.pid) < 2.5 and time.monotonic() < deadline:
+            time.sleep(0.02)
         sent = time.perf_counter()
         p.send_signal(signal.SIGINT)
         line = p.stdout.readline().split()

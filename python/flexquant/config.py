@@ -26,17 +26,17 @@ class PlantParams:
     Parameters
     ----------
     L : float
-        Length [m], > 0.
+        Length [m], in [1e-3, 1e3].
     EI : float
-        Bending stiffness [N m^2], > 0.
+        Bending stiffness [N m^2], in [1e-12, 1e12].
     T : float
-        Axial tension [N], >= 0.
+        Axial tension [N], 0 or in [1e-12, 1e12].
     I : float
-        Hub inertia [kg m^2], > 0.
+        Hub inertia [kg m^2], in [1e-12, 1e12].
     c : float
-        Viscous damping on kappa_t [N s/m^2], >= 0.
+        Viscous damping on kappa_t [N s/m^2], 0 or in [1e-12, 1e12].
     rho : float
-        Linear density [kg/m], > 0.
+        Linear density [kg/m], in [1e-12, 1e12].
     """
 
     L: float = 0.419
@@ -230,7 +230,7 @@ class HysteresisQuantizer(_LogLevels):
     u_min : float
         Dead band of the quantizer, > 0. Not given by the paper; 0.02 chosen here.
     eps : float
-        Level ratio, 0 < eps < 1. Not given by the paper; 0.5 chosen here
+        Level ratio, 0 < eps <= 1 - 1e-12. Not given by the paper; 0.5 chosen here
         (delta = 1/3).
     """
 

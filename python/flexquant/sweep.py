@@ -435,6 +435,10 @@ def sweep(
     design = _Design(axes, n, seed, method)
     run_args = (float(settle_band), float(steady_window_s), bool(keep_trajectory))
 
+    # The frame is built after the runs, also after a Ctrl-C: import pandas now,
+    # so that the answer to an interrupt does not wait for its first import
+    # (~0.3 s, several times that on a loaded machine).
+    import pandas  # noqa: F401
     from tqdm.auto import tqdm
 
     bar = tqdm(total=design.size, desc="sweep", unit="run", disable=not progress)

@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{check, FmError, FmResult};
+use crate::error::{check, FmError, FmResult, Num};
 
 /// How F(z, t) is given. Dict form: {"kind": "sine_series", ...}.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -76,8 +76,12 @@ fn covers(name: &str, samples: usize, dt: f64, t_end: f64) -> FmResult<()> {
     if span + 1e-12 * dt.max(t_end) < t_end {
         return Err(FmError::invalid(
             name,
-            format!("{samples} samples every {dt} s"),
-            format!("must cover the run: spans {span} s < t_end = {t_end} s"),
+            format!("{samples} samples every {} s", Num(dt)),
+            format!(
+                "must cover the run: spans {} s < t_end = {} s",
+                Num(span),
+                Num(t_end)
+            ),
         ));
     }
     Ok(())

@@ -38,6 +38,24 @@ pub enum FmError {
 
 pub type FmResult<T> = Result<T, FmError>;
 
+/// A number as messages show it: plain decimals for moderate magnitudes and
+/// scientific notation otherwise, always the shortest text that reads back to
+/// the same f64. (`f64`'s own `Display` never uses an exponent, so 1e-300
+/// would print as 300 digits.)
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Num(pub f64);
+
+impl std::fmt::Display for Num {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let a = self.0.abs();
+        if a == 0.0 || !a.is_finite() || (1e-4..1e15).contains(&a) {
+            write!(f, "{}", self.0)
+        } else {
+            write!(f, "{:e}", self.0)
+        }
+    }
+}
+
 impl FmError {
     /// Shorthand for an [`FmError::InvalidParameter`].
     pub fn invalid(
@@ -55,13 +73,13 @@ impl FmError {
 
 /// Validation helpers shared by every config type. Each names the parameter.
 pub mod check {
-    use super::{FmError, FmResult};
+    use super::{FmError, FmResult, Num};
 
     pub fn finite(name: &str, x: f64) -> FmResult<f64> {
         if x.is_finite() {
             Ok(x)
         } else {
-            Err(FmError::invalid(name, x, "must be a finite number"))
+            Err(FmError::invalid(name, Num(x), "must be a finite number"))
         }
     }
 
@@ -70,7 +88,7 @@ pub mod check {
         if x > 0.0 {
             Ok(x)
         } else {
-            Err(FmError::invalid(name, x, "must be > 0"))
+            Err(FmError::invalid(name, Num(x), "must be > 0"))
         }
     }
 
@@ -79,7 +97,7 @@ pub mod check {
         if x >= 0.0 {
             Ok(x)
         } else {
-            Err(FmError::invalid(name, x, "must be >= 0"))
+            Err(FmError::invalid(name, Num(x), "must be >= 0"))
         }
     }
 
@@ -91,8 +109,22 @@ pub mod check {
         } else {
             Err(FmError::invalid(
                 name,
-                x,
-                format!("must lie in ({lo}, {hi})"),
+                Num(x),
+                format!("must lie in ({}, {})", Num(lo), Num(hi)),
+            ))
+        }
+    }
+
+    /// Closed interval [lo, hi]; `what` explains the range in the message.
+    pub fn in_range(name: &str, x: f64, lo: f64, hi: f64, what: &str) -> FmResult<f64> {
+        finite(name, x)?;
+        if x >= lo && x <= hi {
+            Ok(x)
+        } else {
+            Err(FmError::invalid(
+                name,
+                Num(x),
+                format!("must lie in [{}, {}] {what}", Num(lo), Num(hi)),
             ))
         }
     }
@@ -102,7 +134,7 @@ pub mod check {
             None => Ok(()),
             Some(i) => Err(FmError::invalid(
                 format!("{name}[{i}]"),
-                xs[i],
+                Num(xs[i]),
                 "must be a finite number",
             )),
         }

@@ -20,7 +20,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{FmError, FmResult};
+use crate::error::{FmError, FmResult, Num};
 
 /// The two free choices of the Table I metrics.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -48,14 +48,14 @@ impl MetricSettings {
         if !(self.settle_band > 0.0 && self.settle_band < 1.0) {
             return Err(FmError::invalid(
                 "settle_band",
-                self.settle_band,
+                Num(self.settle_band),
                 "must lie in (0, 1)",
             ));
         }
         if self.steady_window_s.is_nan() || self.steady_window_s <= 0.0 {
             return Err(FmError::invalid(
                 "steady_window_s",
-                self.steady_window_s,
+                Num(self.steady_window_s),
                 "must be > 0",
             ));
         }

@@ -4,6 +4,17 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{check, FmResult};
 
+/// Allowed link length L [m]: from a millimetre to a kilometre. Beyond these
+/// the grid operators (EI N^3/L^3, rho L/N, the paper's initial shape
+/// 0.5 z^2) leave the floating-point range long before anything is run.
+pub const LENGTH_RANGE: (f64, f64) = (1e-3, 1e3);
+
+/// Allowed magnitude of EI [N m^2], I [kg m^2] and rho [kg/m] (and of T [N]
+/// and c [N s/m^2] when not 0), in SI units: far wider than any physical link
+/// (Quanser: EI = 0.157, rho = 0.1; a steel boom: EI ~ 1e8), narrow enough
+/// that the stiffness, mass and step matrices stay finite on any accepted grid.
+pub const COEFF_RANGE: (f64, f64) = (1e-12, 1e12);
+
 /// Plant of eqs. (1)-(4). Field names follow the paper's symbols.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -39,14 +50,35 @@ impl Plant {
         }
     }
 
+    /// Checks every parameter against its physical range (see [`LENGTH_RANGE`]
+    /// and [`COEFF_RANGE`]); errors name `{prefix}.L` etc.
     pub fn validate(&self, prefix: &str) -> FmResult<()> {
         let p = |s: &str| format!("{prefix}.{s}");
-        check::positive(&p("L"), self.length)?;
-        check::positive(&p("EI"), self.ei)?;
-        check::non_negative(&p("T"), self.tension)?;
-        check::positive(&p("I"), self.hub_inertia)?;
-        check::non_negative(&p("c"), self.c)?;
-        check::positive(&p("rho"), self.rho)?;
+        let (l_lo, l_hi) = LENGTH_RANGE;
+        check::in_range(
+            &p("L"),
+            self.length,
+            l_lo,
+            l_hi,
+            "m (a link from 1 mm to 1 km)",
+        )?;
+        let (lo, hi) = COEFF_RANGE;
+        let coeff = |name: &str, x: f64, zero_ok: bool| -> FmResult<()> {
+            if zero_ok && x == 0.0 {
+                return Ok(());
+            }
+            let what = if zero_ok {
+                "(SI units), or 0"
+            } else {
+                "(SI units)"
+            };
+            check::in_range(&p(name), x, lo, hi, what).map(|_| ())
+        };
+        coeff("EI", self.ei, false)?;
+        coeff("T", self.tension, true)?;
+        coeff("I", self.hub_inertia, false)?;
+        coeff("c", self.c, true)?;
+        coeff("rho", self.rho, false)?;
         Ok(())
     }
 

@@ -17,7 +17,7 @@ use crate::actuator::{ActuatorChain, ActuatorConfig};
 use crate::beam::Beam;
 use crate::control::{ControlSignals, Controller, ControllerConfig, Measurement};
 use crate::disturbance::{Disturbance, DisturbanceConfig};
-use crate::error::{check, FmError, FmResult};
+use crate::error::{check, FmError, FmResult, Num};
 use crate::integrate::{Scheme, State, Stepper};
 use crate::plant::Plant;
 
@@ -186,8 +186,8 @@ fn step_count(t_end: f64, dt: f64) -> FmResult<usize> {
     if n > 1e12 {
         return Err(FmError::invalid(
             "t_end",
-            t_end,
-            format!("needs {n:.3e} steps of dt = {dt}; at most 1e12"),
+            Num(t_end),
+            format!("needs {n:.3e} steps of dt = {} s; at most 1e12", Num(dt)),
         ));
     }
     Ok(n as usize)
@@ -226,13 +226,24 @@ impl Simulation {
             if v[0] != 0.0 {
                 return Err(FmError::invalid(
                     format!("{name}[0]"),
-                    v[0],
+                    Num(v[0]),
                     "must be 0: the link is clamped to the hub at z = 0",
                 ));
             }
         }
         check::finite("initial.theta", init.theta)?;
         check::finite("initial.theta_dot", init.theta_dot)?;
+        check_initial_energy(&beam, init)?;
+        if !(init.theta - cfg.theta_d).is_finite() {
+            return Err(FmError::invalid(
+                "theta_d",
+                Num(cfg.theta_d),
+                format!(
+                    "the tracking error initial.theta - theta_d overflows (initial.theta = {})",
+                    Num(init.theta)
+                ),
+            ));
+        }
         let n_steps = step_count(cfg.t_end, cfg.dt)?;
         let m = match cfg.ts {
             None => 1,
@@ -243,8 +254,11 @@ impl Simulation {
                 if m < 1.0 || (r - m).abs() > 1e-9 * r.max(1.0) {
                     return Err(FmError::invalid(
                         "ts",
-                        ts,
-                        format!("must be a positive integer multiple of dt = {}", cfg.dt),
+                        Num(ts),
+                        format!(
+                            "must be a positive integer multiple of dt = {} s",
+                            Num(cfg.dt)
+                        ),
                     ));
                 }
                 m as usize
@@ -361,7 +375,7 @@ impl Simulation {
         };
         let mut act = self.chain.apply(0.0);
         let mut last_v = f64::NAN;
-        let (mut w_tau, mut w_damp, mut w_dist) = (0.0, 0.0, 0.0);
+        let (mut w_tau, mut w_damp, mut w_dist) = (0.0_f64, 0.0_f64, 0.0_f64);
         // Previous deflections and load, kept only for the work terms.
         let mut prev = if cfg.energy_balance {
             Some(PrevStep::new(n))
@@ -387,10 +401,21 @@ impl Simulation {
                     return Err(FmError::Diverged {
                         t,
                         step,
-                        what: format!("the controller's command u_d = {}", signals.u_d),
+                        what: format!("the controller's command u_d = {}", Num(signals.u_d)),
                     });
                 }
                 act = self.chain.apply(signals.u_d);
+                if !act.tau.is_finite() {
+                    return Err(FmError::Diverged {
+                        t,
+                        step,
+                        what: format!(
+                            "the actuator's torque tau = {} for u_d = {}",
+                            Num(act.tau),
+                            Num(signals.u_d)
+                        ),
+                    });
+                }
                 if act.v != last_v {
                     out.n_switches += 1;
                     last_v = act.v;
@@ -398,26 +423,51 @@ impl Simulation {
                 out.n_updates += 1;
             }
             if step % cfg.stride == 0 || step == self.n_steps {
-                out.t.push(t);
-                out.theta.push(s.theta);
-                out.theta_dot.push(s.theta_dot);
-                out.tip.push(s.tip());
-                out.energy
-                    .push(self.beam.energy(&s.alpha, s.theta_dot, &s.alpha_dot));
-                out.tau.push(act.tau);
-                out.u_d.push(act.u_d);
-                out.v.push(act.v);
+                let energy = self.beam.energy(&s.alpha, s.theta_dot, &s.alpha_dot);
+                let theta_n = s.theta - cfg.theta_d;
                 if held_steps == 0 {
                     held_sum = [act.u_d, act.v, act.tau];
                     held_steps = 1;
                 }
                 let k = held_steps as f64;
-                out.u_d_mean.push(held_sum[0] / k);
-                out.v_mean.push(held_sum[1] / k);
-                out.tau_mean.push(held_sum[2] / k);
+                let means = held_sum.map(|x| x / k);
+                // The step guard below watches theta, theta_dot and the tip; a
+                // record also holds the energy (so every deflection and rate),
+                // the tracking error, the held means and the works, any of which
+                // can overflow first. A record is all finite or the run stops.
+                if !(energy.is_finite()
+                    && theta_n.is_finite()
+                    && means.iter().all(|x| x.is_finite())
+                    && [w_tau, w_damp, w_dist].iter().all(|x| x.is_finite()))
+                {
+                    return Err(FmError::Diverged {
+                        t,
+                        step,
+                        what: format!(
+                            "energy = {}, theta - theta_d = {}, mean tau = {}, works = [{}, {}, {}]",
+                            Num(energy),
+                            Num(theta_n),
+                            Num(means[2]),
+                            Num(w_tau),
+                            Num(w_damp),
+                            Num(w_dist)
+                        ),
+                    });
+                }
+                out.t.push(t);
+                out.theta.push(s.theta);
+                out.theta_dot.push(s.theta_dot);
+                out.tip.push(s.tip());
+                out.energy.push(energy);
+                out.tau.push(act.tau);
+                out.u_d.push(act.u_d);
+                out.v.push(act.v);
+                out.u_d_mean.push(means[0]);
+                out.v_mean.push(means[1]);
+                out.tau_mean.push(means[2]);
                 held_sum = [0.0; 3];
                 held_steps = 0;
-                out.theta_n.push(s.theta - cfg.theta_d);
+                out.theta_n.push(theta_n);
                 out.u_a.push(signals.u_a);
                 out.estimates.push(signals.estimates);
                 if cfg.store_profile {
@@ -454,7 +504,9 @@ impl Simulation {
                     step: step + 1,
                     what: format!(
                         "theta = {}, theta_dot = {}, alpha(L) = {}",
-                        s.theta, s.theta_dot, tip
+                        Num(s.theta),
+                        Num(s.theta_dot),
+                        Num(tip)
                     ),
                 });
             }
@@ -509,7 +561,164 @@ impl PrevStep {
     }
 }
 
+/// The initial state must have a finite energy: a deflection or rate so large
+/// that E overflows would only be reported later as a divergence at t = 0.
+/// Names the part whose energy overflows.
+fn check_initial_energy(beam: &Beam, init: &InitialState) -> FmResult<()> {
+    let alpha = &init.alpha[1..];
+    let alpha_dot = &init.alpha_dot[1..];
+    let zero = vec![0.0; beam.n];
+    let parts = [
+        ("initial.alpha", beam.energy(alpha, 0.0, &zero)),
+        (
+            "initial.theta_dot",
+            beam.energy(&zero, init.theta_dot, &zero),
+        ),
+        (
+            "initial.alpha_dot",
+            beam.energy(&zero, init.theta_dot, alpha_dot),
+        ),
+    ];
+    for (name, e) in parts {
+        if !e.is_finite() {
+            return Err(FmError::invalid(
+                name,
+                "(values)",
+                format!("too large: the initial energy overflows (E = {})", Num(e)),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Validates and runs one configuration.
 pub fn simulate(cfg: &SimConfig, cancel: &dyn Fn() -> bool) -> FmResult<SimOutput> {
     Simulation::new(cfg)?.run(cancel)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::TorqueSource;
+
+    fn never() -> bool {
+        false
+    }
+
+    fn short() -> SimConfig {
+        let mut c = SimConfig::paper(ControllerConfig::None, ActuatorConfig::default());
+        c.n_nodes = 8;
+        c.initial = InitialState::paper(&c.plant, 8);
+        c.t_end = 0.01;
+        c
+    }
+
+    fn invalid(cfg: &SimConfig) -> (String, String) {
+        match Simulation::new(cfg) {
+            Err(e @ FmError::InvalidParameter { .. }) => {
+                let msg = e.to_string();
+                match e {
+                    FmError::InvalidParameter { name, .. } => (name, msg),
+                    _ => unreachable!(),
+                }
+            }
+            other => panic!("expected InvalidParameter, got {other:?}"),
+        }
+    }
+
+    // Regressions found by tests/proptest_step.rs and issue 7.
+
+    #[test]
+    fn step_limit_message_prints_dt_compactly() {
+        let mut c = short();
+        c.dt = 1e-300;
+        c.t_end = 1.0;
+        let (name, msg) = invalid(&c);
+        assert_eq!(name, "t_end");
+        // Was "... steps of dt = 0.000...0001" with about 300 digits.
+        assert!(
+            msg.contains("steps of dt = 1e-300 s; at most 1e12"),
+            "{msg}"
+        );
+        assert!(msg.len() < 120, "{msg}");
+    }
+
+    #[test]
+    fn parameter_values_are_printed_compactly() {
+        let mut c = short();
+        c.controller = ControllerConfig::Pid {
+            kp: -2.8e-200,
+            ki: 0.0,
+            kd: 0.0,
+        };
+        let (name, msg) = invalid(&c);
+        assert_eq!(name, "controller.kp");
+        assert!(msg.contains("= -2.8e-200: must be >= 0"), "{msg}");
+        assert_eq!(format!("{}", Num(0.419)), "0.419");
+        assert_eq!(format!("{}", Num(-1e200)), "-1e200");
+        assert_eq!(format!("{}", Num(f64::NAN)), "NaN");
+    }
+
+    #[test]
+    fn huge_or_tiny_link_is_blamed_on_plant_l_not_on_the_initial_shape() {
+        // Was `initial.alpha[1]` (0.5 z^2 overflows at L = 1e200) and, at
+        // L = 5e-324, `initial.alpha` (EI/h^3 overflows).
+        for l in [1e200, 5e-324, 1e-4, 2e3] {
+            let mut c = short();
+            c.plant.length = l;
+            c.initial = InitialState::paper(&c.plant, c.n_nodes);
+            let (name, msg) = invalid(&c);
+            assert_eq!(name, "plant.L", "{msg}");
+            assert!(msg.contains("[0.001, 1000] m"), "{msg}");
+        }
+        let mut c = short();
+        c.plant.ei = 1e300;
+        assert_eq!(invalid(&c).0, "plant.EI");
+        c.plant.ei = 0.157;
+        c.plant.tension = 0.0;
+        c.plant.c = 0.0;
+        assert!(Simulation::new(&c).is_ok());
+    }
+
+    #[test]
+    fn initial_state_whose_energy_overflows_is_refused() {
+        // Was accepted, and with t_end = 0 returned Ok with energy[0] = inf.
+        let mut c = short();
+        c.t_end = 0.0;
+        c.initial.theta_dot = 1e300;
+        assert_eq!(invalid(&c).0, "initial.theta_dot");
+        let mut c = short();
+        c.initial.alpha_dot[3] = 1e200;
+        assert_eq!(invalid(&c).0, "initial.alpha_dot");
+        let mut c = short();
+        c.initial.alpha[3] = 1e200;
+        assert_eq!(invalid(&c).0, "initial.alpha");
+        let mut c = short();
+        c.initial.theta = f64::MAX;
+        c.theta_d = -f64::MAX;
+        assert_eq!(invalid(&c).0, "theta_d");
+    }
+
+    #[test]
+    fn an_overflowing_torque_stops_the_run_instead_of_being_recorded() -> FmResult<()> {
+        // g * v overflows in the dead zone: tau = inf was recorded before the
+        // state check caught it one step later.
+        let mut c = short();
+        c.controller = ControllerConfig::OpenLoop {
+            torque: TorqueSource::Constant { value: 1e10 },
+        };
+        c.actuator.dead_zone = Some(crate::actuator::DeadZoneConfig {
+            g: 1e300,
+            l1: 0.1,
+            l2: -0.1,
+            one_sided: false,
+        });
+        let (out, err) = Simulation::new(&c)?.run_keep(&never);
+        assert!(
+            matches!(err, Some(FmError::Diverged { step: 0, .. })),
+            "{err:?}"
+        );
+        assert!(out.tau.iter().all(|x| x.is_finite()));
+        Ok(())
+    }
 }

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{check, FmError, FmResult};
+use crate::error::{check, FmError, FmResult, Num};
 
 use super::param_name;
 
@@ -47,7 +47,7 @@ impl DeadZoneConfig {
             check::non_negative(&l1_name, self.l1)?;
             check::finite(&l2_name, self.l2)?;
             if self.l2 > 0.0 {
-                return Err(FmError::invalid(l2_name, self.l2, "must be <= 0"));
+                return Err(FmError::invalid(l2_name, Num(self.l2), "must be <= 0"));
             }
         } else {
             check::positive(&l1_name, self.l1)?;
@@ -55,7 +55,7 @@ impl DeadZoneConfig {
             if self.l2 >= 0.0 {
                 return Err(FmError::invalid(
                     l2_name,
-                    self.l2,
+                    Num(self.l2),
                     "must be < 0 (set one_sided = true to switch this side off with l2 = 0)",
                 ));
             }

@@ -14,7 +14,7 @@ use crate::error::FmResult;
 pub use dead_zone::{DeadZone, DeadZoneConfig};
 pub use quantizer::{
     HysteresisQuantizer, LogarithmicQuantizer, Quantizer, QuantizerConfig, UniformQuantizer,
-    DEFAULT_EPS, DEFAULT_U_MIN,
+    DEFAULT_EPS, DEFAULT_U_MIN, MAX_EPS,
 };
 
 /// `"prefix.name"`, or `"name"` for an empty prefix: errors name the parameter

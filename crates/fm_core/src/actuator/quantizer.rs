@@ -9,7 +9,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{check, FmResult};
+use crate::error::{check, FmError, FmResult, Num};
 
 use super::param_name;
 
@@ -23,10 +23,15 @@ pub const DEFAULT_U_MIN: f64 = 0.02;
 /// is clearly visible.
 pub const DEFAULT_EPS: f64 = 0.5;
 
+/// Largest accepted `eps`. Closer to 1 the levels are closer than 1e-12
+/// relative, which is no quantization at all, and near 1 - 1e-15 the grid
+/// would need more levels than an index can count to reach `f64::MAX` (the
+/// output would stall at a finite level far below `|u|`). At this bound a
+/// grid from the smallest subnormal to `f64::MAX` has about 1.4e15 levels.
+pub const MAX_EPS: f64 = 1.0 - 1e-12;
+
 /// Largest state / level index ever used, so `index ± 1` never overflows.
-/// Levels overflow to infinity long before this index unless `eps` lies within
-/// about 1e-15 of 1 (where `1 + delta` already rounds to 1 and the grid is below
-/// float resolution); only then does the state saturate here, at a finite level.
+/// With `eps <= MAX_EPS` the levels overflow to infinity long before it.
 const INDEX_CAP: i64 = 1 << 62;
 
 /// Quantizer configurations. Dict form: `{"kind": "hysteresis", "u_min": 0.02, "eps": 0.5}`.
@@ -62,7 +67,16 @@ impl QuantizerConfig {
                 check::positive(&param_name(prefix, "u_min"), u_min)?;
                 // eps = 1 would make every level equal (delta = 0, no quantization
                 // grid); eps = 0 would put all levels but u_1 at infinity.
-                check::open_interval(&param_name(prefix, "eps"), eps, 0.0, 1.0)?;
+                let name = param_name(prefix, "eps");
+                check::open_interval(&name, eps, 0.0, 1.0)?;
+                if eps > MAX_EPS {
+                    return Err(FmError::invalid(
+                        name,
+                        Num(eps),
+                        "must be <= 1 - 1e-12: closer to 1 the levels are finer than the \
+                         float resolution of the level grid",
+                    ));
+                }
             }
             QuantizerConfig::Uniform { step } => {
                 check::positive(&param_name(prefix, "step"), step)?;
@@ -167,14 +181,39 @@ impl Levels {
     /// `u_i = eps^(1-i) u_min` for `i >= 1`; may be `+inf` when the true value
     /// exceeds `f64::MAX`.
     fn u(&self, i: i64) -> f64 {
-        let p = self.eps.powf((1 - i) as f64);
-        if p.is_finite() {
-            self.u_min * p
-        } else {
-            // eps^(1-i) alone overflowed although u_min * eps^(1-i) may still be
-            // finite (tiny u_min): go through the logarithm instead.
-            (self.ln_u_min + (i - 1) as f64 * self.ln_r).exp()
+        let k = i - 1;
+        if k < EXACT_INT {
+            let p = self.eps.powf(-(k as f64));
+            if p.is_finite() {
+                return self.u_min * p;
+            }
         }
+        self.u_by_parts(k)
+    }
+
+    /// `u_min eps^-k` as `u_min` divided by a few factors `eps^n`, each at
+    /// least about `2^-256` (or `eps` itself) and each with an exponent `n`
+    /// that is exact in f64. Used where the one-power form fails: `eps^-k`
+    /// alone overflows although the level is finite (tiny `u_min`), or
+    /// `k >= 2^53` (`eps` within ~1e-13 of 1), where `k as f64` rounds and
+    /// would merge neighbouring levels. Going through
+    /// `exp(ln u_min + k ln(1/eps))` instead loses ~1e-13 of relative accuracy
+    /// to the rounding of the exponent, more than the level spacing when `eps`
+    /// is that close to 1. A finite level has `k ln(1/eps) <= ln(f64::MAX /
+    /// 5e-324) ~ 1420`, so this takes about a dozen factors at most, each
+    /// within an ulp or two.
+    fn u_by_parts(&self, k: i64) -> f64 {
+        // Largest exponent per factor: eps^per >= e^-177 ~ 2^-256, a normal
+        // number; at least 1 (then the factor is eps, exact even if subnormal).
+        let per = (177.0 / self.ln_r).floor().clamp(1.0, INDEX_CAP as f64) as i64;
+        let mut x = self.u_min;
+        let mut left = k;
+        while left > 0 && x.is_finite() {
+            let n = exact_part(left.min(per));
+            x /= self.eps.powf(n as f64);
+            left -= n;
+        }
+        x
     }
 
     /// Position of `a > 0` on the level scale: `ln(a/u_min)/ln(1/eps)`, so
@@ -183,6 +222,17 @@ impl Levels {
     fn log_position(&self, a: f64) -> f64 {
         (a.ln() - self.ln_u_min) / self.ln_r
     }
+}
+
+/// Integers below this are exact in f64.
+const EXACT_INT: i64 = 1 << 53;
+
+/// The largest integer `<= m` (`m >= 1`) that is exact in f64: `m` with the
+/// bits below its 53 leading ones cleared.
+fn exact_part(m: i64) -> i64 {
+    let bits = 64 - m.leading_zeros() as i64;
+    let drop = (bits - 53).max(0);
+    (m >> drop) << drop
 }
 
 /// Converts a real-valued index estimate to a valid index in `[lo, hi]`.
@@ -488,7 +538,8 @@ impl LogarithmicQuantizer {
 }
 
 /// Midtread uniform quantizer `Q(u) = step * round(u/step)` (round half away
-/// from zero), so `|Q(u) - u| <= step/2`.
+/// from zero), so `|Q(u) - u| <= step/2`. A grid value beyond `f64::MAX`
+/// saturates at `±f64::MAX` (still within `step/2` of `u`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct UniformQuantizer {
     step: f64,
@@ -514,7 +565,10 @@ impl UniformQuantizer {
         if q.is_nan() || q.abs() >= 4_503_599_627_370_496.0 {
             return u;
         }
-        self.step * q.round()
+        // Rounding up may step past f64::MAX (u near it, step a sizeable
+        // fraction of it); the true grid value lies beyond u, so f64::MAX is
+        // between the two and keeps the half-step bound.
+        (self.step * q.round()).clamp(-f64::MAX, f64::MAX)
     }
 }
 
@@ -906,12 +960,8 @@ mod tests {
         q.apply(1e300);
         assert_eq!(q.apply(f64::MIN_POSITIVE * 1e-10), 0.0);
 
-        // eps so close to 1 that 1 + delta rounds to 1: degenerate but defined.
-        let mut q = hyst(f64::MIN_POSITIVE, 1.0 - f64::EPSILON / 2.0)?;
-        assert!(q.apply(f64::MAX).is_finite());
-        assert!(q.apply(1.0) > 0.0);
-        assert!(q.apply(f64::NEG_INFINITY) < 0.0);
-        let mut q = hyst(f64::MIN_POSITIVE, 1.0 - 1e-12)?;
+        // the finest accepted grid, from the smallest normal level to f64::MAX
+        let mut q = hyst(f64::MIN_POSITIVE, MAX_EPS)?;
         let y = q.apply(f64::MAX);
         assert!(
             y.is_finite() && (y - f64::MAX).abs() <= 1e-9 * f64::MAX,
@@ -1099,5 +1149,77 @@ mod tests {
         );
         assert_eq!(first_false(0, INDEX_CAP, INDEX_CAP, |x| x < 3), 3);
         assert_eq!(first_false(0, INDEX_CAP, 5, |_| true), INDEX_CAP);
+    }
+
+    // Regressions found by tests/proptest_actuator.rs.
+
+    #[test]
+    fn eps_within_1e_12_of_one_is_refused() {
+        // Accepted before: with eps = 1 - 1.8e-15 the level index passes 2^53,
+        // neighbouring levels merged and Q(9.4e185) was off by 2.9e-14 relative
+        // (delta = 8.9e-16); with eps = 1 - 1.1e-16 the index ran out and
+        // Q(1e300) stalled at 2.3e218.
+        for eps in [
+            0.999_999_999_999_998_2,
+            1.0 - f64::EPSILON / 2.0,
+            1.0 - 1e-13,
+        ] {
+            for cfg in [
+                QuantizerConfig::Hysteresis { u_min: 1e-4, eps },
+                QuantizerConfig::Logarithmic { u_min: 1e-4, eps },
+            ] {
+                match cfg.build("q") {
+                    Err(FmError::InvalidParameter { name, reason, .. }) => {
+                        assert_eq!(name, "q.eps");
+                        assert!(reason.contains("1 - 1e-12"), "{reason}");
+                    }
+                    other => panic!("eps = {eps}: {other:?}"),
+                }
+            }
+        }
+        assert!((QuantizerConfig::Hysteresis {
+            u_min: 1e-4,
+            eps: MAX_EPS
+        })
+        .validate("q")
+        .is_ok());
+    }
+
+    #[test]
+    fn fine_grid_from_tiny_u_min_keeps_the_sector_far_up() -> Result<(), FmError> {
+        // eps^-k overflows long before these levels do (u_min = 1e-300); the
+        // former exp(ln u_min + k ln(1/eps)) fallback was off by ~1e-13
+        // relative, a fifth of the level spacing at eps = 1 - 1e-12.
+        let (u_min, eps) = (1e-300, MAX_EPS);
+        let delta = (1.0 - eps) / (1.0 + eps);
+        let mut q = hyst(u_min, eps)?;
+        let l = LogarithmicQuantizer::new(u_min, eps);
+        let mut rng = Rng(31337);
+        for _ in 0..2000 {
+            let u = 10f64.powf(10.0 + 298.0 * rng.unit());
+            for y in [q.apply(u), l.apply(u)] {
+                let err = (y - u).abs() / u;
+                assert!(
+                    err <= delta + 64.0 * f64::EPSILON,
+                    "u = {u:e}: {err:e} > {delta:e}"
+                );
+            }
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn uniform_grid_value_past_max_saturates() -> Result<(), FmError> {
+        // Was inf: round(MAX / 2.58e295) * 2.58e295 > f64::MAX.
+        let step = 2.582_980_637_258_741_5e295;
+        let mut q = (QuantizerConfig::Uniform { step }).build("q")?;
+        for u in [f64::MAX, -f64::MAX, 0.999_999 * f64::MAX] {
+            let y = q.apply(u);
+            assert!(
+                y.is_finite() && (y - u).abs() <= 0.5 * step,
+                "u = {u:e}, y = {y:e}"
+            );
+        }
+        Ok(())
     }
 }

@@ -4,7 +4,7 @@
 //! five-point stencil of alpha''''), so a factorisation costs O(N) and so does
 //! each solve.
 
-use crate::error::{FmError, FmResult};
+use crate::error::{FmError, FmResult, Num};
 
 /// A symmetric matrix with two off-diagonals, stored by diagonals.
 #[derive(Debug, Clone, PartialEq)]
@@ -117,7 +117,7 @@ impl SymBand5 {
             if dj.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) || !dj.is_finite() {
                 return Err(FmError::invalid(
                     "system matrix",
-                    dj,
+                    Num(dj),
                     format!("pivot {j} of the banded LDL^T factorisation is not positive"),
                 ));
             }

@@ -11,7 +11,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{check, FmError, FmResult};
+use crate::error::{check, FmError, FmResult, Num};
 
 mod adaptive;
 mod open_loop;
@@ -198,8 +198,9 @@ impl TorqueSource {
                     format!("{} samples", values.len()),
                     format!(
                         "cover only {:.6e} s at dt = {dt:e} s, but the run lasts \
-                         t_end = {t_end:.6e} s; need at least {needed} samples",
-                        have * dt
+                         t_end = {t_end:.6e} s; need at least {} samples",
+                        have * dt,
+                        Num(needed)
                     ),
                 ));
             }

@@ -15,7 +15,7 @@
 use crate::beam::banded::{LdlBand5, SymBand5};
 use crate::beam::Beam;
 use crate::disturbance::Disturbance;
-use crate::error::{FmError, FmResult};
+use crate::error::{FmError, FmResult, Num};
 use crate::integrate::{bordered_mul, State};
 
 #[derive(Debug, Clone)]
@@ -47,7 +47,7 @@ impl Trapezoid {
         let ldl = a.factor().map_err(|_| {
             FmError::invalid(
                 "dt",
-                dt,
+                Num(dt),
                 "too small: the step matrix K + (4/dt^2) M is not positive definite in floating point",
             )
         })?;
@@ -60,7 +60,7 @@ impl Trapezoid {
         if schur.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) || !schur.is_finite() {
             return Err(FmError::invalid(
                 "dt",
-                dt,
+                Num(dt),
                 "the bordered system is singular to working precision at this step",
             ));
         }
