@@ -1,0 +1,65 @@
+//! One full run of a paper scenario, for profilers (perf, callgrind).
+//!
+//! ```sh
+//! cargo build --profile profiling -p fm_core --example profile_run
+//! valgrind --tool=callgrind target/profiling/examples/profile_run default
+//! perf record -g target/profiling/examples/profile_run default 20
+//! ```
+//!
+//! Scenarios: `default` (flexquant.simulate's defaults: uncontrolled, N = 64,
+//! dt = 1e-4, stride 10, profile stored), `pid` and `proposed` (the paper
+//! presets: quantizer and dead zone, N = 64, dt = 1e-5, stride 100).
+//! The optional second argument repeats the run (for sampling profilers).
+#![allow(clippy::expect_used)] // a developer tool with fixed, valid inputs
+
+use fm_core::actuator::{ActuatorConfig, DeadZoneConfig, QuantizerConfig};
+use fm_core::control::ControllerConfig;
+use fm_core::{SimConfig, Simulation};
+use std::time::Instant;
+
+fn config(name: &str) -> SimConfig {
+    let chain = ActuatorConfig {
+        quantizer: Some(QuantizerConfig::Hysteresis {
+            u_min: 0.02,
+            eps: 0.5,
+        }),
+        dead_zone: Some(DeadZoneConfig::SIMULATION),
+    };
+    let paper_preset = |ctl| {
+        let mut c = SimConfig::paper(ctl, chain);
+        c.dt = 1e-5;
+        c.stride = 100;
+        c
+    };
+    match name {
+        "default" => {
+            let mut c = SimConfig::paper(ControllerConfig::None, ActuatorConfig::default());
+            c.theta_d = 0.0;
+            c
+        }
+        "pid" => paper_preset(ControllerConfig::paper_pid()),
+        "proposed" => paper_preset(ControllerConfig::paper_proposed()),
+        other => panic!("unknown scenario {other:?}: default, pid or proposed"),
+    }
+}
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let name = args.next().unwrap_or_else(|| "default".to_string());
+    let repeats: usize = args.next().map_or(1, |r| r.parse().expect("repeat count"));
+    let cfg = config(&name);
+    for _ in 0..repeats {
+        let t0 = Instant::now();
+        let mut sim = Simulation::new(&cfg).expect("valid config");
+        let out = sim.run(&|| false).expect("run completes");
+        let wall = t0.elapsed().as_secs_f64();
+        println!(
+            "{name}: {} steps, {} records, {:.4} s, {:.3} us/step, final tip {:.6e}",
+            out.n_steps,
+            out.t.len(),
+            wall,
+            1e6 * wall / out.n_steps as f64,
+            out.tip.last().copied().unwrap_or(f64::NAN)
+        );
+    }
+}

@@ -1,0 +1,126 @@
+//! The run loop allocates nothing per step.
+//!
+//! A counting global allocator (`stats_alloc`, so this file needs no unsafe
+//! code) counts the heap allocations made by `Simulation::run`. The run's setup
+//! allocates a fixed number of buffers (the state vectors and the output
+//! vectors, each reserved once for the whole run), so if the loop allocated
+//! per step, per control update or per record, a run of 2n steps would make
+//! more allocations than a run of n steps. The test asserts the counts are
+//! equal and that no buffer is ever reallocated (grown), for both schemes,
+//! every controller kind, the paper's actuator chain, with and without the
+//! stored profile and the energy-balance work terms.
+//!
+//! Everything runs inside one `#[test]`: the harness runs tests on parallel
+//! threads and the allocator counts globally, so a second test allocating
+//! concurrently would corrupt the counts.
+
+use std::alloc::System;
+
+use fm_core::actuator::{ActuatorConfig, DeadZoneConfig, QuantizerConfig};
+use fm_core::control::ControllerConfig;
+use fm_core::sim::InitialState;
+use fm_core::{Scheme, SimConfig, Simulation};
+use stats_alloc::{Region, Stats, StatsAlloc, INSTRUMENTED_SYSTEM};
+
+#[global_allocator]
+static GLOBAL: &StatsAlloc<System> = &INSTRUMENTED_SYSTEM;
+
+fn never() -> bool {
+    false
+}
+
+/// The paper's set-up shortened to `steps` plant steps of dt = 1e-5
+/// (the proposed law's preset step, and stable for the explicit scheme at N = 64).
+fn config(
+    scheme: Scheme,
+    controller: ControllerConfig,
+    store_profile: bool,
+    energy_balance: bool,
+    steps: usize,
+) -> SimConfig {
+    let actuator = ActuatorConfig {
+        quantizer: Some(QuantizerConfig::Hysteresis {
+            u_min: 0.02,
+            eps: 0.5,
+        }),
+        dead_zone: Some(DeadZoneConfig::SIMULATION),
+    };
+    let mut c = SimConfig::paper(controller, actuator);
+    c.scheme = scheme;
+    c.n_nodes = 64;
+    c.initial = InitialState::paper(&c.plant, c.n_nodes);
+    c.dt = 1e-5;
+    c.t_end = steps as f64 * c.dt;
+    c.stride = 10;
+    c.store_profile = store_profile;
+    c.energy_balance = energy_balance;
+    c
+}
+
+/// Allocation statistics of `Simulation::run` alone (set-up excluded).
+fn run_stats(cfg: &SimConfig) -> (Stats, usize) {
+    let mut sim = Simulation::new(cfg).unwrap_or_else(|e| panic!("valid config: {e}"));
+    let region = Region::new(GLOBAL);
+    let out = sim
+        .run(&never)
+        .unwrap_or_else(|e| panic!("run completes: {e}"));
+    let stats = region.change();
+    let recorded = out.t.len();
+    drop(out);
+    (stats, recorded)
+}
+
+#[test]
+fn run_loop_allocates_nothing_per_step() {
+    let controllers = [
+        ("none", ControllerConfig::None),
+        ("pid", ControllerConfig::paper_pid()),
+        ("adaptive", ControllerConfig::paper_adaptive()),
+        ("proposed", ControllerConfig::paper_proposed()),
+    ];
+    let n = 2_000;
+    for scheme in [Scheme::Implicit, Scheme::Explicit] {
+        for (name, ctl) in &controllers {
+            for (store_profile, energy_balance) in [(false, false), (true, false), (true, true)] {
+                let case =
+                    format!("{scheme:?}/{name}/profile={store_profile}/energy={energy_balance}");
+                let (a, rec_a) = run_stats(&config(
+                    scheme,
+                    ctl.clone(),
+                    store_profile,
+                    energy_balance,
+                    n,
+                ));
+                let (b, rec_b) = run_stats(&config(
+                    scheme,
+                    ctl.clone(),
+                    store_profile,
+                    energy_balance,
+                    2 * n,
+                ));
+                // The longer run did record more, so the comparison is not vacuous.
+                assert!(rec_b > rec_a, "{case}: {rec_a} vs {rec_b} records");
+                assert_eq!(
+                    a.allocations,
+                    b.allocations,
+                    "{case}: {n} steps made {} allocations, {} steps made {}",
+                    a.allocations,
+                    2 * n,
+                    b.allocations
+                );
+                assert_eq!(
+                    (a.reallocations, b.reallocations),
+                    (0, 0),
+                    "{case}: an output buffer grew past its reservation"
+                );
+                // Everything the run allocated is either handed back in the output
+                // (dropped above, outside the region) or freed before it returns.
+                println!(
+                    "{case}: {} allocations per run at {n} and {} steps",
+                    a.allocations,
+                    2 * n
+                );
+            }
+        }
+    }
+}
