@@ -470,6 +470,18 @@ class InitialState:
             with np.errstate(all="ignore"):
                 return np.polynomial.polynomial.polyval(z, coeffs).tolist()
 
+        def slopes(poly: Any, nodes: Any) -> list[float] | None:
+            # Exact nodal slopes of a polynomial (Hermite elements use them);
+            # for nodal data the core estimates them by differences.
+            if nodes is not None:
+                return None
+            coeffs = np.asarray(poly, dtype=float).ravel()
+            if coeffs.size < 2:
+                return [0.0] * z.size
+            with np.errstate(all="ignore"):
+                d = np.polynomial.polynomial.polyder(coeffs)
+                return np.polynomial.polynomial.polyval(z, d).tolist()
+
         return {
             "alpha": nodal(self.alpha_poly, self.alpha_nodes, "initial.alpha_nodes"),
             "alpha_dot": nodal(
@@ -477,14 +489,19 @@ class InitialState:
             ),
             "theta": float(self.theta),
             "theta_dot": float(self.theta_dot),
+            "alpha_z": slopes(self.alpha_poly, self.alpha_nodes),
+            "alpha_dot_z": slopes(self.alpha_dot_poly, self.alpha_dot_nodes),
         }
 
 
 # ------------------------------------------------------------------ scenario
 
+#: Spatial discretisations of the core (fm_core::beam::Discretization).
+DISCRETIZATIONS = ("finite_difference", "hermite")
 #: Default accuracy settings; see README "Accuracy of the defaults".
 DEFAULT_N_NODES = 64
 DEFAULT_DT = 1e-4
+DEFAULT_DISCRETIZATION = "finite_difference"
 #: Largest grid the core accepts (fm_core::beam, checked before nodal arrays are built).
 MAX_NODES = 1_000_000
 
@@ -520,6 +537,7 @@ class Scenario:
     dt: float = DEFAULT_DT
     t_end: float = 10.0
     scheme: Literal["implicit", "explicit"] = "implicit"
+    discretization: Literal["finite_difference", "hermite"] = DEFAULT_DISCRETIZATION
     stride: int = 10
     initial: InitialState = field(default_factory=InitialState)
     disturbance: Disturbance = field(default_factory=SineDisturbance)
@@ -582,6 +600,7 @@ class Scenario:
             "dt": self.dt,
             "t_end": self.t_end,
             "scheme": self.scheme,
+            "discretization": self.discretization,
             "stride": self.stride,
             "initial": self.initial.to_dict(self.n_nodes, self.plant.L),
             "disturbance": dist_d,

@@ -9,7 +9,16 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from . import _core
-from .config import PlantParams, PythonController, Scenario, check_int, grid
+from .config import (
+    DEFAULT_DISCRETIZATION,
+    DISCRETIZATIONS,
+    PlantParams,
+    PythonController,
+    Scenario,
+    check_int,
+    grid,
+)
+from .errors import InvalidParameterError
 
 #: Largest grid of the dense eigenvalue solves (fm_core::modes::MAX_EIGEN_NODES).
 MAX_EIGEN_NODES = 2000
@@ -215,23 +224,41 @@ _ARRAY_FIELDS = (
 )  # fmt: skip
 
 
+def _per_node(discretization: str) -> int:
+    if discretization not in DISCRETIZATIONS:
+        raise InvalidParameterError(
+            f"invalid parameter `discretization` = {discretization!r}: must be one of "
+            f"{', '.join(DISCRETIZATIONS)}",
+            name="discretization",
+        )
+    return 2 if discretization == "hermite" else 1
+
+
 def natural_frequencies(
     plant: PlantParams | None = None,
     n_nodes: int = 64,
     count: int = 5,
     clamped_hub: bool = False,
+    discretization: str = DEFAULT_DISCRETIZATION,
 ) -> np.ndarray:
     """First ``count`` flexible-mode angular frequencies [rad/s] of the
     discretised, undamped model on ``n_nodes`` grid intervals, ascending; the
     rigid-body mode of the free hub is excluded. ``clamped_hub=True`` holds
     theta = 0 (a cantilever with tension)."""
     plant = plant if plant is not None else PlantParams()
-    n = check_int("n_nodes", n_nodes, 4, MAX_EIGEN_NODES)
-    k = check_int("count", count, 1, n + 1)
-    return _core.natural_frequencies(plant.to_dict(), n, k, bool(clamped_hub))
+    per = _per_node(discretization)
+    n = check_int("n_nodes", n_nodes, 4, MAX_EIGEN_NODES // per)
+    k = check_int("count", count, 1, per * n)
+    return _core.natural_frequencies(plant.to_dict(), n, k, bool(clamped_hub), discretization)
 
 
-def explicit_dt_max(plant: PlantParams | None = None, n_nodes: int = 64) -> float:
+def explicit_dt_max(
+    plant: PlantParams | None = None,
+    n_nodes: int = 64,
+    discretization: str = DEFAULT_DISCRETIZATION,
+) -> float:
     """Largest stable step 2 / omega_max of the explicit scheme on a grid."""
     plant = plant if plant is not None else PlantParams()
-    return _core.explicit_dt_max(plant.to_dict(), check_int("n_nodes", n_nodes, 4, MAX_EIGEN_NODES))
+    per = _per_node(discretization)
+    n = check_int("n_nodes", n_nodes, 4, MAX_EIGEN_NODES // per)
+    return _core.explicit_dt_max(plant.to_dict(), n, discretization)

@@ -1,9 +1,10 @@
-//! One plant step of each scheme over grid sizes, against a state-copy baseline.
+//! One plant step of each scheme and discretisation over grid sizes, against a
+//! state-copy baseline.
 //! Run: `cargo bench -p fm_core --bench step`.
 #![allow(clippy::expect_used)] // fixed, known-valid inputs
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use fm_core::beam::Beam;
+use fm_core::beam::{Beam, Discretization};
 use fm_core::disturbance::{Disturbance, DisturbanceConfig};
 use fm_core::integrate::{Scheme, State, Stepper};
 use fm_core::Plant;
@@ -12,30 +13,41 @@ use std::hint::black_box;
 const GRIDS: [usize; 5] = [16, 32, 64, 128, 256];
 
 fn initial(beam: &Beam) -> State {
-    let mut s = State::zeros(beam.n);
-    for (a, z) in s.alpha.iter_mut().zip(&beam.z) {
-        *a = 0.5 * z * z;
-    }
+    let z = beam.nodes();
+    let a: Vec<f64> = z.iter().map(|z| 0.5 * z * z).collect();
+    let mut s = State::zeros(beam.ndof);
+    s.alpha = beam.unknowns(&a, Some(&z));
     s
 }
 
 fn bench_steps(c: &mut Criterion) {
     let plant = Plant::paper();
     let mut group = c.benchmark_group("step");
-    for &n in &GRIDS {
-        let beam = Beam::new(&plant, n).expect("valid grid");
+    for (&n, kind) in GRIDS
+        .iter()
+        .flat_map(|n| [Discretization::FiniteDifference, Discretization::Hermite].map(|k| (n, k)))
+    {
+        let tag = match kind {
+            Discretization::FiniteDifference => "fd",
+            Discretization::Hermite => "hermite",
+        };
+        let beam = Beam::new(&plant, n, kind).expect("valid grid");
         let dist = Disturbance::new(&DisturbanceConfig::paper(), n, beam.h, f64::INFINITY)
             .expect("valid disturbance");
         let s0 = initial(&beam);
 
-        group.bench_with_input(BenchmarkId::new("copy_state", n), &n, |b, _| {
-            let mut s = s0.clone();
-            b.iter(|| {
-                s.alpha.copy_from_slice(black_box(&s0.alpha));
-                s.alpha_dot.copy_from_slice(black_box(&s0.alpha_dot));
-                black_box(&s);
-            })
-        });
+        group.bench_with_input(
+            BenchmarkId::new(format!("copy_state_{tag}"), n),
+            &n,
+            |b, _| {
+                let mut s = s0.clone();
+                b.iter(|| {
+                    s.alpha.copy_from_slice(black_box(&s0.alpha));
+                    s.alpha_dot.copy_from_slice(black_box(&s0.alpha_dot));
+                    black_box(&s);
+                })
+            },
+        );
 
         for (name, scheme, dt) in [
             ("implicit", Scheme::Implicit, 5e-4),
@@ -51,7 +63,7 @@ fn bench_steps(c: &mut Criterion) {
             let mut s = s0.clone();
             st.start(&beam, &dist, 0.0, &s);
             let mut t = 0.0;
-            group.bench_with_input(BenchmarkId::new(name, n), &n, |b, _| {
+            group.bench_with_input(BenchmarkId::new(format!("{name}_{tag}"), n), &n, |b, _| {
                 b.iter(|| {
                     st.step(&beam, &dist, t, black_box(0.1), &mut s);
                     t += dt;

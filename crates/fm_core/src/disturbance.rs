@@ -1,5 +1,5 @@
-//! Distributed disturbance F(z, t), evaluated at the unknown nodes inside the
-//! step loop (no callback into the caller per step).
+//! Distributed disturbance F(z, t), evaluated at the grid nodes z_0..z_N
+//! inside the step loop (no callback into the caller per step).
 
 use serde::{Deserialize, Serialize};
 
@@ -148,7 +148,7 @@ impl Disturbance {
                 check::all_finite("disturbance.series", series)?;
                 covers("disturbance.series", series.len(), *dt, t_end)?;
                 Kind::Separable {
-                    profile: profile[1..].to_vec(),
+                    profile: profile.clone(),
                     dt: *dt,
                     series: series.clone(),
                 }
@@ -165,15 +165,10 @@ impl Disturbance {
                 check::all_finite("disturbance.values", values)?;
                 let rows = values.len() / nodes;
                 covers("disturbance.values", rows, *dt, t_end)?;
-                // Drop the hub node column: it carries no unknown.
-                let mut v = Vec::with_capacity(rows * n);
-                for r in 0..rows {
-                    v.extend_from_slice(&values[r * nodes + 1..(r + 1) * nodes]);
-                }
                 Kind::Field {
                     dt: *dt,
                     rows,
-                    values: v,
+                    values: values.clone(),
                 }
             }
         };
@@ -184,9 +179,9 @@ impl Disturbance {
         matches!(self.kind, Kind::Zero)
     }
 
-    /// Writes F(z_j, t) at the unknown nodes j = 1..N into `out`.
+    /// Writes F(z_j, t) at the nodes j = 0..N into `out` (N + 1 values).
     pub fn eval(&self, t: f64, out: &mut [f64]) {
-        debug_assert_eq!(out.len(), self.n);
+        debug_assert_eq!(out.len(), self.n + 1);
         match &self.kind {
             Kind::Zero => out.iter_mut().for_each(|f| *f = 0.0),
             Kind::Sines {
@@ -200,8 +195,10 @@ impl Disturbance {
                 // harmonics by the Chebyshev recurrence
                 // sin((k+1)x) = 2 cos(x) sin(kx) - sin((k-1)x).
                 let (s1, c1) = (omega * self.h * t).sin_cos();
+                // F vanishes at the hub (the factor z).
+                out[0] = 0.0;
                 let (mut s, mut c) = (0.0_f64, 1.0_f64);
-                for (j, f) in out.iter_mut().enumerate() {
+                for (j, f) in out.iter_mut().enumerate().skip(1) {
                     let (sn, cn) = (s * c1 + c * s1, c * c1 - s * s1);
                     s = sn;
                     c = cn;
@@ -213,7 +210,7 @@ impl Disturbance {
                         sk_1 = sk;
                         sk = next;
                     }
-                    let z = (j + 1) as f64 * self.h;
+                    let z = j as f64 * self.h;
                     *f = scale * z * sum;
                 }
             }
@@ -234,9 +231,10 @@ impl Disturbance {
             }
             Kind::Field { dt, rows, values } => {
                 let (i, a) = locate(t, *dt, *rows);
-                let r0 = &values[i * self.n..(i + 1) * self.n];
+                let w = self.n + 1;
+                let r0 = &values[i * w..(i + 1) * w];
                 if a > 0.0 {
-                    let r1 = &values[(i + 1) * self.n..(i + 2) * self.n];
+                    let r1 = &values[(i + 1) * w..(i + 2) * w];
                     for ((f, x0), x1) in out.iter_mut().zip(r0).zip(r1) {
                         *f = x0 * (1.0 - a) + x1 * a;
                     }
@@ -257,11 +255,11 @@ mod tests {
         let n = 400;
         let h = 0.419 / n as f64;
         let d = Disturbance::new(&DisturbanceConfig::paper(), n, h, 10.0).unwrap();
-        let mut f = vec![0.0; n];
+        let mut f = vec![0.0; n + 1];
         for &t in &[0.0, 0.013, 1.7, 9.99, 123.4] {
             d.eval(t, &mut f);
             for (j, fj) in f.iter().enumerate() {
-                let z = (j + 1) as f64 * h;
+                let z = j as f64 * h;
                 let pi = std::f64::consts::PI;
                 let exact = (0.6
                     + (pi * z * t).sin()
@@ -291,15 +289,15 @@ mod tests {
             1.0,
         )
         .unwrap();
-        let mut f = vec![0.0; n];
+        let mut f = vec![0.0; n + 1];
         d.eval(0.75, &mut f);
-        assert_eq!(f, vec![2.0, 4.0, 6.0, 8.0]);
+        assert_eq!(f, vec![0.0, 2.0, 4.0, 6.0, 8.0]);
         let values: Vec<f64> = (0..2)
             .flat_map(|r| (0..5).map(move |i| (r * 10 + i) as f64))
             .collect();
         let d = Disturbance::new(&DisturbanceConfig::Field { dt: 1.0, values }, n, h, 1.0).unwrap();
         d.eval(0.5, &mut f);
-        assert_eq!(f, vec![6.0, 7.0, 8.0, 9.0]);
+        assert_eq!(f, vec![5.0, 6.0, 7.0, 8.0, 9.0]);
     }
 
     #[test]

@@ -14,7 +14,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::actuator::{ActuatorChain, ActuatorConfig};
-use crate::beam::Beam;
+use crate::beam::{Beam, Discretization};
 use crate::control::{ControlSignals, Controller, ControllerConfig, Measurement};
 use crate::disturbance::{Disturbance, DisturbanceConfig};
 use crate::error::{check, FmError, FmResult};
@@ -29,6 +29,12 @@ pub struct InitialState {
     pub alpha_dot: Vec<f64>,
     pub theta: f64,
     pub theta_dot: f64,
+    /// Nodal slopes alpha_z and alpha_z_t (N+1 values each), used by Hermite
+    /// elements; estimated from the nodal values by differences when absent.
+    #[serde(default)]
+    pub alpha_z: Option<Vec<f64>>,
+    #[serde(default)]
+    pub alpha_dot_z: Option<Vec<f64>>,
 }
 
 impl InitialState {
@@ -40,6 +46,8 @@ impl InitialState {
             alpha_dot: vec![0.0; n + 1],
             theta: 0.0,
             theta_dot: 0.0,
+            alpha_z: Some((0..=n).map(|i| i as f64 * h).collect()),
+            alpha_dot_z: None,
         }
     }
 }
@@ -61,6 +69,9 @@ pub struct SimConfig {
     pub t_end: f64,
     #[serde(default)]
     pub scheme: Scheme,
+    /// Spatial discretisation (finite differences or Hermite elements).
+    #[serde(default)]
+    pub discretization: Discretization,
     /// Record every `stride` plant steps (and the last step).
     pub stride: usize,
     pub initial: InitialState,
@@ -100,6 +111,7 @@ impl SimConfig {
             dt: 1e-4,
             t_end: 10.0,
             scheme: Scheme::Implicit,
+            discretization: Discretization::FiniteDifference,
             stride: 10,
             initial: InitialState::paper(&plant, n),
             disturbance: DisturbanceConfig::paper(),
@@ -202,7 +214,7 @@ impl Simulation {
     /// Like [`Simulation::new`] with a caller-provided controller (the config's
     /// `controller` field is then ignored).
     pub fn with_controller(cfg: &SimConfig, controller: Box<dyn Controller>) -> FmResult<Self> {
-        let beam = Beam::new(&cfg.plant, cfg.n_nodes)?;
+        let beam = Beam::new(&cfg.plant, cfg.n_nodes, cfg.discretization)?;
         check::positive("dt", cfg.dt)?;
         check::non_negative("t_end", cfg.t_end)?;
         check::finite("theta_d", cfg.theta_d)?;
@@ -229,6 +241,21 @@ impl Simulation {
                     v[0],
                     "must be 0: the link is clamped to the hub at z = 0",
                 ));
+            }
+        }
+        for (name, v) in [
+            ("initial.alpha_z", &init.alpha_z),
+            ("initial.alpha_dot_z", &init.alpha_dot_z),
+        ] {
+            if let Some(v) = v {
+                if v.len() != n + 1 {
+                    return Err(FmError::invalid(
+                        name,
+                        format!("{} values", v.len()),
+                        format!("must have n_nodes + 1 = {} nodal slopes", n + 1),
+                    ));
+                }
+                check::all_finite(name, v)?;
             }
         }
         check::finite("initial.theta", init.theta)?;
@@ -309,11 +336,14 @@ impl Simulation {
         let cfg = &self.cfg;
         let n = cfg.n_nodes;
         let dt = cfg.dt;
+        let init = &cfg.initial;
         let mut s = State {
-            alpha: cfg.initial.alpha[1..].to_vec(),
-            theta: cfg.initial.theta,
-            alpha_dot: cfg.initial.alpha_dot[1..].to_vec(),
-            theta_dot: cfg.initial.theta_dot,
+            alpha: self.beam.unknowns(&init.alpha, init.alpha_z.as_deref()),
+            theta: init.theta,
+            alpha_dot: self
+                .beam
+                .unknowns(&init.alpha_dot, init.alpha_dot_z.as_deref()),
+            theta_dot: init.theta_dot,
         };
         self.controller.reset();
         self.chain.reset();
@@ -364,7 +394,7 @@ impl Simulation {
         let (mut w_tau, mut w_damp, mut w_dist) = (0.0, 0.0, 0.0);
         // Previous deflections and load, kept only for the work terms.
         let mut prev = if cfg.energy_balance {
-            Some(PrevStep::new(n))
+            Some(PrevStep::new(&self.beam))
         } else {
             None
         };
@@ -379,7 +409,7 @@ impl Simulation {
                     t,
                     theta: s.theta,
                     theta_dot: s.theta_dot,
-                    tip: s.tip(),
+                    tip: self.beam.tip(&s.alpha),
                     theta_d: cfg.theta_d,
                 };
                 signals = self.controller.update(&meas, out.ts)?;
@@ -401,7 +431,7 @@ impl Simulation {
                 out.t.push(t);
                 out.theta.push(s.theta);
                 out.theta_dot.push(s.theta_dot);
-                out.tip.push(s.tip());
+                out.tip.push(self.beam.tip(&s.alpha));
                 out.energy
                     .push(self.beam.energy(&s.alpha, s.theta_dot, &s.alpha_dot));
                 out.tau.push(act.tau);
@@ -421,8 +451,7 @@ impl Simulation {
                 out.u_a.push(signals.u_a);
                 out.estimates.push(signals.estimates);
                 if cfg.store_profile {
-                    out.alpha.push(0.0);
-                    out.alpha.extend_from_slice(&s.alpha);
+                    self.beam.push_profile(&s.alpha, &mut out.alpha);
                 }
                 if cfg.energy_balance {
                     out.work_tau.push(w_tau);
@@ -445,7 +474,7 @@ impl Simulation {
             held_sum[1] += act.v;
             held_sum[2] += act.tau;
             held_steps += 1;
-            let tip = s.tip();
+            let tip = self.beam.tip(&s.alpha);
             if !(s.theta.is_finite() && s.theta_dot.is_finite() && tip.is_finite())
                 || tip.abs() > DIVERGENCE_TIP_LENGTHS * cfg.plant.length
             {
@@ -458,7 +487,7 @@ impl Simulation {
                     ),
                 });
             }
-            if let Some(p) = prev.as_ref() {
+            if let Some(p) = prev.as_mut() {
                 let (wt, wd, wf) = p.works(&self.beam, &s, self.stepper.f_now(), act.tau, dt);
                 w_tau += wt;
                 w_damp += wd;
@@ -470,23 +499,29 @@ impl Simulation {
 }
 
 /// State and load at the start of a step, for the work terms of the energy
-/// balance. The works use the step-mean velocity (kappa_{n+1} - kappa_n)/dt,
-/// the velocity the trapezoidal rule's discrete energy identity is written in:
-/// with it, E_{n+1} - E_n = tau dtheta - dt c |v_bar|_W^2 + dt v_bar.W F_bar
+/// balance. The works use the step-mean velocity (x_{n+1} - x_n)/dt, the
+/// velocity the trapezoidal rule's discrete energy identity is written in:
+/// with it, E_{n+1} - E_n = tau dtheta - dt c Int v_bar^2 + dt (g(F_bar), v_bar)
 /// holds to rounding for the implicit scheme, and to O(dt^2) for the explicit
 /// one (whose conserved energy is a modified one).
 struct PrevStep {
     alpha: Vec<f64>,
     theta: f64,
     f: Vec<f64>,
+    v_bar: Vec<f64>,
+    f_bar: Vec<f64>,
+    load: Vec<f64>,
 }
 
 impl PrevStep {
-    fn new(n: usize) -> Self {
+    fn new(beam: &Beam) -> Self {
         PrevStep {
-            alpha: vec![0.0; n],
+            alpha: vec![0.0; beam.ndof],
             theta: 0.0,
-            f: vec![0.0; n],
+            f: vec![0.0; beam.n + 1],
+            v_bar: vec![0.0; beam.ndof],
+            f_bar: vec![0.0; beam.n + 1],
+            load: vec![0.0; beam.ndof],
         }
     }
 
@@ -497,15 +532,33 @@ impl PrevStep {
     }
 
     /// Works of the torque, the damping and the disturbance over the step just taken.
-    fn works(&self, beam: &Beam, s: &State, f_new: &[f64], tau: f64, dt: f64) -> (f64, f64, f64) {
+    fn works(
+        &mut self,
+        beam: &Beam,
+        s: &State,
+        f_new: &[f64],
+        tau: f64,
+        dt: f64,
+    ) -> (f64, f64, f64) {
         let d_theta = s.theta - self.theta;
-        let (mut damp, mut dist) = (0.0, 0.0);
-        for j in 0..beam.n {
-            let v_bar = (s.alpha[j] - self.alpha[j] + beam.z[j] * d_theta) / dt;
-            damp += beam.w[j] * v_bar * v_bar;
-            dist += beam.w[j] * v_bar * 0.5 * (self.f[j] + f_new[j]);
+        for ((v, a), a0) in self.v_bar.iter_mut().zip(&s.alpha).zip(&self.alpha) {
+            *v = (a - a0) / dt;
         }
-        (tau * d_theta, dt * beam.plant.c * damp, dt * dist)
+        for ((m, a), b) in self.f_bar.iter_mut().zip(&self.f).zip(f_new) {
+            *m = 0.5 * (a + b);
+        }
+        let th_bar = d_theta / dt;
+        let p = &beam.plant;
+        let damp = p.c / p.rho * beam.kappa_quad(&self.v_bar, th_bar);
+        let g_theta = beam.load(&self.f_bar, &mut self.load);
+        let dist: f64 = self
+            .load
+            .iter()
+            .zip(&self.v_bar)
+            .map(|(g, v)| g * v)
+            .sum::<f64>()
+            + g_theta * th_bar;
+        (tau * d_theta, dt * damp, dt * dist)
     }
 }
 

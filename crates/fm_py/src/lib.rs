@@ -8,6 +8,7 @@ use std::sync::Mutex;
 use std::time::Duration;
 
 use fm_core::actuator::{DeadZone, DeadZoneConfig, QuantizerConfig};
+use fm_core::beam::Discretization;
 use fm_core::control::{ControlSignals, Controller, Measurement};
 use fm_core::sweep::{run_batch, SampleResult, SampleStatus};
 use fm_core::{FmError, MetricSettings, Plant, SimConfig, SimOutput, Simulation, StepMetrics};
@@ -286,19 +287,22 @@ fn simulate<'py>(
 
 /// First `count` flexible-mode angular frequencies (rad/s) of the grid.
 #[pyfunction]
-#[pyo3(signature = (plant, n_nodes, count=5, clamped_hub=false))]
+#[pyo3(signature = (plant, n_nodes, count=5, clamped_hub=false, discretization=None))]
 fn natural_frequencies<'py>(
     py: Python<'py>,
     plant: &Bound<'py, PyAny>,
     n_nodes: usize,
     count: usize,
     clamped_hub: bool,
+    discretization: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let plant: Plant = from_py(py, plant, "plant")?;
+    let kind = discretization_arg(py, discretization)?;
     let w = detached(py, || {
         Ok(fm_core::modes::natural_frequencies(
             &plant,
             n_nodes,
+            kind,
             count,
             clamped_hub,
         )?)
@@ -308,14 +312,29 @@ fn natural_frequencies<'py>(
 
 /// Stability limit 2/omega_max of the explicit scheme on a grid.
 #[pyfunction]
-fn explicit_dt_max(py: Python<'_>, plant: &Bound<'_, PyAny>, n_nodes: usize) -> PyResult<f64> {
+#[pyo3(signature = (plant, n_nodes, discretization=None))]
+fn explicit_dt_max(
+    py: Python<'_>,
+    plant: &Bound<'_, PyAny>,
+    n_nodes: usize,
+    discretization: Option<&Bound<'_, PyAny>>,
+) -> PyResult<f64> {
     let plant: Plant = from_py(py, plant, "plant")?;
+    let kind = discretization_arg(py, discretization)?;
     detached(py, || {
-        let beam = fm_core::beam::Beam::new(&plant, n_nodes)?;
+        let beam = fm_core::beam::Beam::new(&plant, n_nodes, kind)?;
         Ok(fm_core::integrate::explicit::CentralDifference::dt_max(
             &beam,
         )?)
     })
+}
+
+/// The `discretization` argument ("finite_difference" or "hermite"; None is the default).
+fn discretization_arg(py: Python<'_>, d: Option<&Bound<'_, PyAny>>) -> PyResult<Discretization> {
+    match d {
+        None => Ok(Discretization::default()),
+        Some(d) => from_py(py, d, "discretization"),
+    }
 }
 
 /// An owned copy of a 1-D array (contiguous or not).

@@ -1,118 +1,125 @@
-//! Symmetric pentadiagonal matrices and their LDL^T factorisation.
+//! Symmetric banded matrices and their LDL^T factorisation.
 //!
-//! The beam block of every operator in this crate has bandwidth two (the
-//! five-point stencil of alpha''''), so a factorisation costs O(N) and so does
-//! each solve.
+//! The beam block of every operator in this crate is banded: half-bandwidth 2
+//! for the five-point finite-difference stencil, 3 for Hermite cubic elements
+//! (two unknowns per node), 0 for the lumped finite-difference mass. A
+//! factorisation costs O(N p^2) and each solve O(N p).
 
 use crate::error::{FmError, FmResult};
 
-/// A symmetric matrix with two off-diagonals, stored by diagonals.
+/// A symmetric matrix of half-bandwidth `p`, stored by rows of its upper band:
+/// `a[j * (p + 1) + k] = A[j][j + k]` for `k = 0..=p` (zero past the end).
 #[derive(Debug, Clone, PartialEq)]
-pub struct SymBand5 {
-    /// Main diagonal, length n.
-    pub d0: Vec<f64>,
-    /// First off-diagonal, d1[j] = A[j][j+1], length n-1.
-    pub d1: Vec<f64>,
-    /// Second off-diagonal, d2[j] = A[j][j+2], length n-2.
-    pub d2: Vec<f64>,
+pub struct SymBand {
+    n: usize,
+    p: usize,
+    a: Vec<f64>,
 }
 
-impl SymBand5 {
-    pub fn zeros(n: usize) -> Self {
-        SymBand5 {
-            d0: vec![0.0; n],
-            d1: vec![0.0; n.saturating_sub(1)],
-            d2: vec![0.0; n.saturating_sub(2)],
+impl SymBand {
+    pub fn zeros(n: usize, p: usize) -> Self {
+        SymBand {
+            n,
+            p,
+            a: vec![0.0; n * (p + 1)],
         }
     }
 
     pub fn n(&self) -> usize {
-        self.d0.len()
+        self.n
     }
 
-    /// Adds `v` to A[i][j] (and A[j][i]); |i - j| must be at most 2.
+    /// Half-bandwidth.
+    pub fn p(&self) -> usize {
+        self.p
+    }
+
+    /// A[i][j] (zero outside the band).
+    pub fn get(&self, i: usize, j: usize) -> f64 {
+        let (a, b) = if i <= j { (i, j) } else { (j, i) };
+        if b - a > self.p || b >= self.n {
+            return 0.0;
+        }
+        self.a[a * (self.p + 1) + (b - a)]
+    }
+
+    /// Adds `v` to A[i][j] (and so to A[j][i]); |i - j| must be at most p.
     pub fn add(&mut self, i: usize, j: usize, v: f64) {
         let (a, b) = if i <= j { (i, j) } else { (j, i) };
-        match b - a {
-            0 => self.d0[a] += v,
-            1 => self.d1[a] += v,
-            2 => self.d2[a] += v,
-            _ => debug_assert!(false, "entry outside the band"),
+        debug_assert!(b - a <= self.p && b < self.n, "entry outside the band");
+        if b - a <= self.p && b < self.n {
+            self.a[a * (self.p + 1) + (b - a)] += v;
         }
+    }
+
+    /// self += s * other (same size and a bandwidth no larger).
+    pub fn add_scaled(&mut self, s: f64, other: &SymBand) {
+        debug_assert!(other.n == self.n && other.p <= self.p);
+        for j in 0..self.n {
+            for k in 0..=other.p {
+                self.a[j * (self.p + 1) + k] += s * other.a[j * (other.p + 1) + k];
+            }
+        }
+    }
+
+    /// Copy with half-bandwidth `p` (at least the current one).
+    pub fn widened(&self, p: usize) -> SymBand {
+        let mut w = SymBand::zeros(self.n, p.max(self.p));
+        w.add_scaled(1.0, self);
+        w
     }
 
     /// y = A x.
     pub fn mul(&self, x: &[f64], y: &mut [f64]) {
-        let n = self.n();
+        let (n, p) = (self.n, self.p);
         debug_assert!(x.len() == n && y.len() == n);
+        y.iter_mut().for_each(|v| *v = 0.0);
         for j in 0..n {
-            let mut s = self.d0[j] * x[j];
-            if j + 1 < n {
-                s += self.d1[j] * x[j + 1];
+            let row = &self.a[j * (p + 1)..(j + 1) * (p + 1)];
+            let mut s = row[0] * x[j];
+            for k in 1..=p.min(n - 1 - j) {
+                s += row[k] * x[j + k];
+                y[j + k] += row[k] * x[j];
             }
-            if j + 2 < n {
-                s += self.d2[j] * x[j + 2];
-            }
-            if j >= 1 {
-                s += self.d1[j - 1] * x[j - 1];
-            }
-            if j >= 2 {
-                s += self.d2[j - 2] * x[j - 2];
-            }
-            y[j] = s;
+            y[j] += s;
         }
     }
 
     /// x^T A x.
     pub fn quad(&self, x: &[f64]) -> f64 {
-        let n = self.n();
+        let (n, p) = (self.n, self.p);
         let mut s = 0.0;
         for j in 0..n {
-            s += self.d0[j] * x[j] * x[j];
-            if j + 1 < n {
-                s += 2.0 * self.d1[j] * x[j] * x[j + 1];
+            let row = &self.a[j * (p + 1)..(j + 1) * (p + 1)];
+            let mut r = 0.5 * row[0] * x[j];
+            for k in 1..=p.min(n - 1 - j) {
+                r += row[k] * x[j + k];
             }
-            if j + 2 < n {
-                s += 2.0 * self.d2[j] * x[j] * x[j + 2];
-            }
+            s += 2.0 * r * x[j];
         }
         s
     }
 
     /// Dense copy (tests and eigenvalue problems only).
     pub fn to_dense(&self) -> nalgebra::DMatrix<f64> {
-        let n = self.n();
-        let mut m = nalgebra::DMatrix::zeros(n, n);
-        for j in 0..n {
-            m[(j, j)] = self.d0[j];
-            if j + 1 < n {
-                m[(j, j + 1)] = self.d1[j];
-                m[(j + 1, j)] = self.d1[j];
-            }
-            if j + 2 < n {
-                m[(j, j + 2)] = self.d2[j];
-                m[(j + 2, j)] = self.d2[j];
-            }
-        }
-        m
+        nalgebra::DMatrix::from_fn(self.n, self.n, |i, j| self.get(i, j))
     }
 
     /// LDL^T factorisation without pivoting. The matrices factored here are
     /// symmetric positive definite, for which this is backward stable; a
     /// non-positive pivot is reported instead of producing garbage.
-    pub fn factor(&self) -> FmResult<LdlBand5> {
-        let n = self.n();
-        let mut dinv = vec![0.0; n];
-        let mut l1 = vec![0.0; n.saturating_sub(1)];
-        let mut l2 = vec![0.0; n.saturating_sub(2)];
+    pub fn factor(&self) -> FmResult<LdlBand> {
+        let (n, p) = (self.n, self.p);
+        // l[m * p + (i - m - 1)] = L[i][m] for 1 <= i - m <= p (column storage).
+        let mut l = vec![0.0; n * p];
         let mut d = vec![0.0; n];
+        let lij = |l: &[f64], i: usize, m: usize| l[m * p + (i - m - 1)];
         for j in 0..n {
-            let mut dj = self.d0[j];
-            if j >= 1 {
-                dj -= l1[j - 1] * l1[j - 1] * d[j - 1];
-            }
-            if j >= 2 {
-                dj -= l2[j - 2] * l2[j - 2] * d[j - 2];
+            let lo = j.saturating_sub(p);
+            let mut dj = self.get(j, j);
+            for m in lo..j {
+                let v = lij(&l, j, m);
+                dj -= v * v * d[m];
             }
             if dj.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) || !dj.is_finite() {
                 return Err(FmError::invalid(
@@ -122,49 +129,52 @@ impl SymBand5 {
                 ));
             }
             d[j] = dj;
-            dinv[j] = 1.0 / dj;
-            if j + 1 < n {
-                let mut a = self.d1[j];
-                if j >= 1 {
-                    a -= l2[j - 1] * d[j - 1] * l1[j - 1];
+            for i in j + 1..(j + p + 1).min(n) {
+                let mut s = self.get(i, j);
+                for m in i.saturating_sub(p)..j {
+                    s -= lij(&l, i, m) * lij(&l, j, m) * d[m];
                 }
-                l1[j] = a / dj;
-            }
-            if j + 2 < n {
-                l2[j] = self.d2[j] / dj;
+                l[j * p + (i - j - 1)] = s / dj;
             }
         }
-        Ok(LdlBand5 { dinv, l1, l2 })
+        Ok(LdlBand {
+            p,
+            dinv: d.iter().map(|d| 1.0 / d).collect(),
+            l,
+        })
     }
 }
 
-/// Factors of a [`SymBand5`]: A = L D L^T, L unit lower triangular.
+/// Factors of a [`SymBand`]: A = L D L^T, L unit lower triangular.
 #[derive(Debug, Clone, PartialEq)]
-pub struct LdlBand5 {
+pub struct LdlBand {
+    p: usize,
     dinv: Vec<f64>,
-    l1: Vec<f64>,
-    l2: Vec<f64>,
+    l: Vec<f64>,
 }
 
-impl LdlBand5 {
+impl LdlBand {
     /// Solves A x = b in place (b is overwritten by x).
     pub fn solve_in_place(&self, b: &mut [f64]) {
-        let n = self.dinv.len();
+        let (n, p) = (self.dinv.len(), self.p);
         debug_assert_eq!(b.len(), n);
-        for j in 1..n {
-            let mut s = b[j] - self.l1[j - 1] * b[j - 1];
-            if j >= 2 {
-                s -= self.l2[j - 2] * b[j - 2];
+        // L y = b: y_i = b_i - sum_k L[i][i-k] y_{i-k}, pushed forward by columns.
+        for j in 0..n {
+            let yj = b[j];
+            let col = &self.l[j * p..(j + 1) * p];
+            for k in 1..=p.min(n - 1 - j) {
+                b[j + k] -= col[k - 1] * yj;
             }
-            b[j] = s;
         }
         for (x, di) in b.iter_mut().zip(&self.dinv) {
             *x *= di;
         }
-        for j in (0..n.saturating_sub(1)).rev() {
-            let mut s = b[j] - self.l1[j] * b[j + 1];
-            if j + 2 < n {
-                s -= self.l2[j] * b[j + 2];
+        // L^T x = y: x_j = y_j - sum_k L[j+k][j] x_{j+k}.
+        for j in (0..n).rev() {
+            let col = &self.l[j * p..(j + 1) * p];
+            let mut s = b[j];
+            for k in 1..=p.min(n - 1 - j) {
+                s -= col[k - 1] * b[j + k];
             }
             b[j] = s;
         }
@@ -175,17 +185,20 @@ impl LdlBand5 {
 mod tests {
     use super::*;
 
-    fn sample(n: usize) -> SymBand5 {
+    fn sample(n: usize, p: usize) -> SymBand {
         // A diagonally dominant SPD matrix with irregular entries.
-        let mut a = SymBand5::zeros(n);
+        let mut a = SymBand::zeros(n, p);
         for j in 0..n {
             let x = j as f64;
-            a.d0[j] = 10.0 + (x * 0.7).sin();
-            if j + 1 < n {
-                a.d1[j] = -2.0 + 0.3 * (x * 1.3).cos();
-            }
-            if j + 2 < n {
-                a.d2[j] = 0.5 + 0.2 * (x * 0.4).sin();
+            a.add(j, j, 4.0 * p as f64 + 3.0 + (x * 0.7).sin());
+            for k in 1..=p {
+                if j + k < n {
+                    a.add(
+                        j,
+                        j + k,
+                        (-1.0f64).powi(k as i32) * (1.0 + 0.3 * (x * 1.3 + k as f64).cos()),
+                    );
+                }
             }
         }
         a
@@ -193,44 +206,60 @@ mod tests {
 
     #[test]
     fn solve_matches_dense_lu() {
-        for n in [1, 2, 3, 5, 17, 64] {
-            let a = sample(n);
-            let b: Vec<f64> = (0..n).map(|j| (j as f64 * 0.37).cos()).collect();
-            let mut x = b.clone();
-            a.factor().unwrap().solve_in_place(&mut x);
-            let xd = a
-                .to_dense()
-                .lu()
-                .solve(&nalgebra::DVector::from_vec(b.clone()))
-                .unwrap();
-            for j in 0..n {
-                assert!(
-                    (x[j] - xd[j]).abs() < 1e-13 * (1.0 + xd[j].abs()),
-                    "n={n} j={j}"
-                );
+        for p in 0..=4 {
+            for n in [1, 2, 3, 5, 17, 64] {
+                let a = sample(n, p);
+                let b: Vec<f64> = (0..n).map(|j| (j as f64 * 0.37).cos()).collect();
+                let mut x = b.clone();
+                a.factor().unwrap().solve_in_place(&mut x);
+                let xd = a
+                    .to_dense()
+                    .lu()
+                    .solve(&nalgebra::DVector::from_vec(b.clone()))
+                    .unwrap();
+                for j in 0..n {
+                    assert!(
+                        (x[j] - xd[j]).abs() < 1e-13 * (1.0 + xd[j].abs()),
+                        "p={p} n={n} j={j}"
+                    );
+                }
             }
         }
     }
 
     #[test]
     fn mul_and_quad_match_dense() {
-        let n = 9;
-        let a = sample(n);
-        let x: Vec<f64> = (0..n).map(|j| 1.0 + j as f64 * 0.1).collect();
-        let mut y = vec![0.0; n];
-        a.mul(&x, &mut y);
-        let yd = a.to_dense() * nalgebra::DVector::from_vec(x.clone());
-        for j in 0..n {
-            assert!((y[j] - yd[j]).abs() < 1e-13);
+        for p in 0..=3 {
+            let n = 9;
+            let a = sample(n, p);
+            let x: Vec<f64> = (0..n).map(|j| 1.0 + j as f64 * 0.1).collect();
+            let mut y = vec![0.0; n];
+            a.mul(&x, &mut y);
+            let yd = a.to_dense() * nalgebra::DVector::from_vec(x.clone());
+            for j in 0..n {
+                assert!((y[j] - yd[j]).abs() < 1e-13, "p={p}");
+            }
+            let q: f64 = x.iter().zip(&y).map(|(a, b)| a * b).sum();
+            assert!((a.quad(&x) - q).abs() < 1e-12 * q.abs());
         }
-        let q: f64 = x.iter().zip(&y).map(|(a, b)| a * b).sum();
-        assert!((a.quad(&x) - q).abs() < 1e-12 * q.abs());
+    }
+
+    #[test]
+    fn widened_and_add_scaled_keep_the_entries() {
+        let a = sample(7, 1);
+        let mut w = a.widened(3);
+        assert_eq!(w.p(), 3);
+        assert_eq!(w.to_dense(), a.to_dense());
+        w.add_scaled(2.0, &a);
+        assert_eq!(w.to_dense(), a.to_dense() * 3.0);
     }
 
     #[test]
     fn non_positive_pivot_is_an_error() {
-        let mut a = SymBand5::zeros(3);
-        a.d0 = vec![1.0, -1.0, 1.0];
+        let mut a = SymBand::zeros(3, 2);
+        a.add(0, 0, 1.0);
+        a.add(1, 1, -1.0);
+        a.add(2, 2, 1.0);
         assert!(a.factor().is_err());
     }
 }

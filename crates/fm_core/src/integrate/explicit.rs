@@ -9,9 +9,11 @@
 //! The torque is held over the step (its impulse dt tau is split evenly over
 //! the two half kicks). Stable exactly when dt < 2 / omega_max, omega_max the
 //! largest natural frequency of the undamped grid; centring the damping keeps
-//! that bound independent of c. The bordered mass and M +- dt/2 C are inverted in
-//! closed form, O(N).
+//! that bound independent of c. The bordered mass and M +- dt/2 C (the same
+//! matrix up to the scale of its beam part) are inverted through the banded
+//! LDL^T of M_b, factored once, and the Schur complement of the hub, O(N).
 
+use crate::beam::banded::LdlBand;
 use crate::beam::Beam;
 use crate::disturbance::Disturbance;
 use crate::error::{FmError, FmResult};
@@ -21,21 +23,15 @@ use crate::modes;
 #[derive(Debug, Clone)]
 pub struct CentralDifference {
     dt: f64,
+    /// M_b = L D L^T and g = M_b^{-1} m_z, m_z . g (for the bordered solves).
+    mass: LdlBand,
+    g: Vec<f64>,
+    mz_g: f64,
     pub(crate) f_now: Vec<f64>,
+    load: Vec<f64>,
+    load_theta: f64,
     kq: Vec<f64>,
     r: Vec<f64>,
-}
-
-/// Solves [[m W, m W z], [m z^T W, hub + m z^T W z]] (x, x_theta) = (r, r_theta).
-/// In kappa = alpha + z theta coordinates the matrix is diagonal, which gives
-/// x_theta = (r_theta - z.r) / hub and x = r / (m w) - z x_theta.
-fn bordered_solve(beam: &Beam, m: f64, hub: f64, r: &mut [f64], r_theta: f64) -> f64 {
-    let zr: f64 = beam.z.iter().zip(r.iter()).map(|(z, r)| z * r).sum();
-    let x_theta = (r_theta - zr) / hub;
-    for j in 0..beam.n {
-        r[j] = r[j] / (m * beam.w[j]) - beam.z[j] * x_theta;
-    }
-    x_theta
 }
 
 impl CentralDifference {
@@ -50,10 +46,19 @@ impl CentralDifference {
         if dt >= dt_max {
             return Err(FmError::UnstableStep { dt, dt_max });
         }
-        let n = beam.n;
+        let n = beam.ndof;
+        let mass = beam.m.factor()?;
+        let mut g = beam.mz.clone();
+        mass.solve_in_place(&mut g);
+        let mz_g = beam.mz.iter().zip(&g).map(|(a, b)| a * b).sum();
         Ok(CentralDifference {
             dt,
-            f_now: vec![0.0; n],
+            mass,
+            g,
+            mz_g,
+            f_now: vec![0.0; beam.n + 1],
+            load: vec![0.0; n],
+            load_theta: 0.0,
             kq: vec![0.0; n],
             r: vec![0.0; n],
         })
@@ -61,7 +66,21 @@ impl CentralDifference {
 
     pub fn start(&mut self, beam: &Beam, dist: &Disturbance, t0: f64, s: &State) {
         dist.eval(t0, &mut self.f_now);
+        self.load_theta = beam.load(&self.f_now, &mut self.load);
         beam.k.mul(&s.alpha, &mut self.kq);
+    }
+
+    /// Solves [[s M_b, s m_z], [s m_z^T, hub + s m_zz]] (x, x_theta) = (r, r_theta)
+    /// in place of `r` through the factored M_b: with y = M_b^{-1} r,
+    /// x_theta = (r_theta - m_z.y) / (hub + s (m_zz - m_z.g)) and x = y/s - g x_theta.
+    fn bordered_solve(&mut self, beam: &Beam, s: f64, hub: f64, r_theta: f64) -> f64 {
+        self.mass.solve_in_place(&mut self.r);
+        let mzy: f64 = beam.mz.iter().zip(&self.r).map(|(a, b)| a * b).sum();
+        let x_theta = (r_theta - mzy) / (hub + s * (beam.mzz - self.mz_g));
+        for (x, g) in self.r.iter_mut().zip(&self.g) {
+            *x = *x / s - g * x_theta;
+        }
+        x_theta
     }
 
     /// Half kick: writes into `s` the solution v of
@@ -72,26 +91,17 @@ impl CentralDifference {
         let ratio = p.c / p.rho;
         let rt = bordered_mul(
             beam,
-            p.rho * (1.0 + b * ratio),
+            1.0 + b * ratio,
             p.hub_inertia,
             &s.alpha_dot,
             s.theta_dot,
             &mut self.r,
         );
-        let mut ft = 0.0;
-        for j in 0..beam.n {
-            let fj = beam.w[j] * self.f_now[j];
-            ft += beam.z[j] * fj;
-            self.r[j] += h * (fj - self.kq[j]);
+        for ((r, g), kq) in self.r.iter_mut().zip(&self.load).zip(&self.kq) {
+            *r += h * (g - kq);
         }
-        let rt = rt + h * (tau + ft);
-        s.theta_dot = bordered_solve(
-            beam,
-            p.rho * (1.0 + a * ratio),
-            p.hub_inertia,
-            &mut self.r,
-            rt,
-        );
+        let rt = rt + h * (tau + self.load_theta);
+        s.theta_dot = self.bordered_solve(beam, 1.0 + a * ratio, p.hub_inertia, rt);
         s.alpha_dot.copy_from_slice(&self.r);
     }
 
@@ -99,14 +109,17 @@ impl CentralDifference {
         let dt = self.dt;
         let h = 0.5 * dt;
         self.kick(beam, tau, h, 0.0, s);
-        for j in 0..beam.n {
-            s.alpha[j] += dt * s.alpha_dot[j];
+        for (a, v) in s.alpha.iter_mut().zip(&s.alpha_dot) {
+            *a += dt * v;
         }
         s.theta += dt * s.theta_dot;
         if dist.is_zero() {
             self.f_now.iter_mut().for_each(|f| *f = 0.0);
+            self.load.iter_mut().for_each(|g| *g = 0.0);
+            self.load_theta = 0.0;
         } else {
             dist.eval(t + dt, &mut self.f_now);
+            self.load_theta = beam.load(&self.f_now, &mut self.load);
         }
         beam.k.mul(&s.alpha, &mut self.kq);
         self.kick(beam, tau, 0.0, -h, s);

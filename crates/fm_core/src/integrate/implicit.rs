@@ -8,11 +8,11 @@
 //! ```
 //!
 //! with f_bar the mean load over the step (torque held, disturbance averaged
-//! over the two ends). S is a pentadiagonal block A bordered by one row and
-//! column (the hub); it is factored once per (grid, dt) and each step solves it
-//! in O(N) through the Schur complement of the border.
+//! over the two ends). S is a banded block A bordered by one row and column
+//! (the hub); it is factored once per (grid, dt) and each step solves it in
+//! O(N) through the Schur complement of the border.
 
-use crate::beam::banded::{LdlBand5, SymBand5};
+use crate::beam::banded::LdlBand;
 use crate::beam::Beam;
 use crate::disturbance::Disturbance;
 use crate::error::{FmError, FmResult};
@@ -21,14 +21,17 @@ use crate::integrate::{bordered_mul, State};
 #[derive(Debug, Clone)]
 pub struct Trapezoid {
     dt: f64,
-    ldl: LdlBand5,
-    /// Border of S: b = sigma W z.
+    ldl: LdlBand,
+    /// Border of S: b = sigma m_z.
     border: Vec<f64>,
     /// g = A^{-1} b and the Schur complement d - b.g.
     g: Vec<f64>,
     schur: f64,
+    /// F at the nodes z_0..z_N at the start and the end of the step.
     pub(crate) f_now: Vec<f64>,
     f_next: Vec<f64>,
+    f_mean: Vec<f64>,
+    load: Vec<f64>,
     r: Vec<f64>,
     kq: Vec<f64>,
 }
@@ -36,13 +39,13 @@ pub struct Trapezoid {
 impl Trapezoid {
     pub fn new(beam: &Beam, dt: f64) -> FmResult<Self> {
         let p = &beam.plant;
-        let n = beam.n;
-        let sigma = 4.0 * p.rho / (dt * dt) + 2.0 * p.c / dt;
-        let mut a: SymBand5 = beam.k.clone();
-        for j in 0..n {
-            a.d0[j] += sigma * beam.w[j];
-        }
-        // K + sigma W is positive definite in exact arithmetic; a failed pivot
+        let n = beam.ndof;
+        // S = K + (2/dt) C + (4/dt^2) M: the beam's mass enters with the factor
+        // sigma = 4/dt^2 + 2 c/(rho dt), the hub inertia with 4/dt^2.
+        let sigma = 4.0 / (dt * dt) + 2.0 * p.c / (p.rho * dt);
+        let mut a = beam.k.widened(beam.m.p());
+        a.add_scaled(sigma, &beam.m);
+        // K + sigma M_b is positive definite in exact arithmetic; a failed pivot
         // means sigma ~ 1/dt^2 swamped K in floating point, i.e. dt is absurdly small.
         let ldl = a.factor().map_err(|_| {
             FmError::invalid(
@@ -51,10 +54,10 @@ impl Trapezoid {
                 "too small: the step matrix K + (4/dt^2) M is not positive definite in floating point",
             )
         })?;
-        let border: Vec<f64> = (0..n).map(|j| sigma * beam.w[j] * beam.z[j]).collect();
+        let border: Vec<f64> = beam.mz.iter().map(|m| sigma * m).collect();
         let mut g = border.clone();
         ldl.solve_in_place(&mut g);
-        let d = 4.0 * p.hub_inertia / (dt * dt) + sigma * beam.wzz;
+        let d = 4.0 * p.hub_inertia / (dt * dt) + sigma * beam.mzz;
         let bg: f64 = border.iter().zip(&g).map(|(b, g)| b * g).sum();
         let schur = d - bg;
         if schur.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) || !schur.is_finite() {
@@ -64,14 +67,17 @@ impl Trapezoid {
                 "the bordered system is singular to working precision at this step",
             ));
         }
+        let nodes = beam.n + 1;
         Ok(Trapezoid {
             dt,
             ldl,
             border,
             g,
             schur,
-            f_now: vec![0.0; n],
-            f_next: vec![0.0; n],
+            f_now: vec![0.0; nodes],
+            f_next: vec![0.0; nodes],
+            f_mean: vec![0.0; nodes],
+            load: vec![0.0; n],
             r: vec![0.0; n],
             kq: vec![0.0; n],
         })
@@ -83,39 +89,47 @@ impl Trapezoid {
 
     pub fn step(&mut self, beam: &Beam, dist: &Disturbance, t: f64, tau: f64, s: &mut State) {
         let p = &beam.plant;
-        let n = beam.n;
         let dt = self.dt;
-        if dist.is_zero() {
-            self.f_next.iter_mut().for_each(|f| *f = 0.0);
-        } else {
-            dist.eval(t + dt, &mut self.f_next);
-        }
-        // r = (4/dt) M v  ...
+        // r = (4/dt) M v ...
         let r_theta_m = bordered_mul(
             beam,
-            p.rho,
+            1.0,
             p.hub_inertia,
             &s.alpha_dot,
             s.theta_dot,
             &mut self.r,
         );
         beam.k.mul(&s.alpha, &mut self.kq);
-        // ... + 2 f_bar - 2 K q.
-        let mut f_theta = 0.0;
-        for j in 0..n {
-            let fbar = 0.5 * beam.w[j] * (self.f_now[j] + self.f_next[j]);
-            f_theta += beam.z[j] * fbar;
-            self.r[j] = 4.0 / dt * self.r[j] + 2.0 * fbar - 2.0 * self.kq[j];
+        // ... + 2 f_bar - 2 K q, f_bar the loads of the mean of F over the step.
+        let f_theta = if dist.is_zero() {
+            self.f_next.iter_mut().for_each(|f| *f = 0.0);
+            self.load.iter_mut().for_each(|g| *g = 0.0);
+            0.0
+        } else {
+            dist.eval(t + dt, &mut self.f_next);
+            for ((m, a), b) in self.f_mean.iter_mut().zip(&self.f_now).zip(&self.f_next) {
+                *m = 0.5 * (a + b);
+            }
+            beam.load(&self.f_mean, &mut self.load)
+        };
+        for ((r, g), kq) in self.r.iter_mut().zip(&self.load).zip(&self.kq) {
+            *r = 4.0 / dt * *r + 2.0 * g - 2.0 * kq;
         }
         let r_theta = 4.0 / dt * r_theta_m + 2.0 * (tau + f_theta);
         // Schur elimination of the hub unknown.
         self.ldl.solve_in_place(&mut self.r);
         let by: f64 = self.border.iter().zip(&self.r).map(|(b, y)| b * y).sum();
         let d_theta = (r_theta - by) / self.schur;
-        for j in 0..n {
-            let da = self.r[j] - self.g[j] * d_theta;
-            s.alpha[j] += da;
-            s.alpha_dot[j] = 2.0 * da / dt - s.alpha_dot[j];
+        for (((a, v), y), g) in s
+            .alpha
+            .iter_mut()
+            .zip(s.alpha_dot.iter_mut())
+            .zip(&self.r)
+            .zip(&self.g)
+        {
+            let da = y - g * d_theta;
+            *a += da;
+            *v = 2.0 * da / dt - *v;
         }
         s.theta += d_theta;
         s.theta_dot = 2.0 * d_theta / dt - s.theta_dot;

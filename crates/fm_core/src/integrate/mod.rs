@@ -1,5 +1,5 @@
 //! Time integration of the semi-discrete system
-//! M q'' + C q' + K q = f(t),  q = (alpha_1..alpha_N, theta),
+//! M x'' + C x' + K x = f(t),  x = (q, theta),
 //! with M the bordered mass, C = (c/rho) times its beam part and K the banded
 //! stiffness (see [`crate::beam`]).
 
@@ -25,7 +25,9 @@ pub enum Scheme {
     Explicit,
 }
 
-/// State of the semi-discrete system: deflections of nodes 1..N and the hub.
+/// State of the semi-discrete system: the beam unknowns q (nodal deflections
+/// of nodes 1..N, or deflection and slope pairs for Hermite elements; see
+/// [`Beam::tip`] and [`Beam::push_profile`] for the deflections) and the hub.
 #[derive(Debug, Clone, PartialEq)]
 pub struct State {
     pub alpha: Vec<f64>,
@@ -35,17 +37,13 @@ pub struct State {
 }
 
 impl State {
-    pub fn zeros(n: usize) -> Self {
+    pub fn zeros(ndof: usize) -> Self {
         State {
-            alpha: vec![0.0; n],
+            alpha: vec![0.0; ndof],
             theta: 0.0,
-            alpha_dot: vec![0.0; n],
+            alpha_dot: vec![0.0; ndof],
             theta_dot: 0.0,
         }
-    }
-
-    pub fn tip(&self) -> f64 {
-        self.alpha.last().copied().unwrap_or(0.0)
     }
 }
 
@@ -81,7 +79,7 @@ impl Stepper {
         }
     }
 
-    /// F at the nodes at the current time of the state.
+    /// F at the nodes z_0..z_N at the current time of the state.
     pub fn f_now(&self) -> &[f64] {
         match self {
             Stepper::Implicit(s) => &s.f_now,
@@ -90,22 +88,23 @@ impl Stepper {
     }
 }
 
-/// Writes the bordered product (alpha, theta) part of M x for beam density `m`
-/// (rho for M, rho +- dt c/2 for M +- dt/2 C) and hub inertia `hub`.
+/// The bordered product [[s M_b, s m_z], [s m_z^T, hub + s m_zz]] (x, x_theta):
+/// writes the beam part into `out` and returns the hub part. `s` scales the
+/// beam's mass (1 for M, 1 +- dt c/(2 rho) for M +- dt/2 C).
 #[inline]
 pub(crate) fn bordered_mul(
     beam: &Beam,
-    m: f64,
+    s: f64,
     hub: f64,
     x: &[f64],
     x_theta: f64,
     out: &mut [f64],
 ) -> f64 {
+    beam.m.mul(x, out);
     let mut acc = 0.0;
-    for j in 0..beam.n {
-        let p = m * beam.w[j] * (x[j] + beam.z[j] * x_theta);
-        out[j] = p;
-        acc += beam.z[j] * p;
+    for ((o, mz), xj) in out.iter_mut().zip(&beam.mz).zip(x) {
+        *o = s * (*o + mz * x_theta);
+        acc += mz * xj;
     }
-    hub * x_theta + acc
+    s * (acc + beam.mzz * x_theta) + hub * x_theta
 }
