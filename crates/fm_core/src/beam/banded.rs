@@ -5,7 +5,7 @@
 //! (two unknowns per node), 0 for the lumped finite-difference mass. A
 //! factorisation costs O(N p^2) and each solve O(N p).
 
-use crate::error::{FmError, FmResult};
+use crate::error::{FmError, FmResult, Num};
 
 /// A symmetric matrix of half-bandwidth `p`, stored by rows of its upper band:
 /// `a[j * (p + 1) + k] = A[j][j + k]` for `k = 0..=p` (zero past the end).
@@ -124,7 +124,7 @@ impl SymBand {
             if dj.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) || !dj.is_finite() {
                 return Err(FmError::invalid(
                     "system matrix",
-                    dj,
+                    Num(dj),
                     format!("pivot {j} of the banded LDL^T factorisation is not positive"),
                 ));
             }
