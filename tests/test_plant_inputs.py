@@ -221,7 +221,10 @@ def test_stride_decimation(t_end, dt, stride, n_steps):
 def test_field_equals_separable(scheme):
     n, t_end, sdt = 16, 0.5, 2e-3
     plant = fq.PlantParams()
-    dt = 5e-5 if scheme == "explicit" else 1e-4
+    disc = fq.Scenario().discretization
+    dt = 1e-4
+    if scheme == "explicit":  # a step below half the stability limit that divides t_end
+        dt = t_end / np.ceil(t_end / (0.5 * fq.explicit_dt_max(plant, n, discretization=disc)))
     z = np.linspace(0.0, plant.L, n + 1)
     profile = z * (1.0 + np.cos(3.0 * z))
     series = np.sin(7.0 * np.arange(int(round(t_end / sdt)) + 1) * sdt) + 0.3
@@ -233,6 +236,7 @@ def test_field_equals_separable(scheme):
         scheme=scheme,
         stride=10,
         controller=fq.OpenLoop(0.02),
+        store_profile=True,
     )
     a = fq.simulate(**common, disturbance=fq.SeparableDisturbance(profile, series, sdt))
     b = fq.simulate(**common, disturbance=fq.FieldDisturbance(np.outer(series, profile), sdt))

@@ -23,6 +23,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from reference_modes import exact_frequencies  # noqa: E402
 
 PAPER = fq.PlantParams()
+#: This module verifies the finite differences (Hermite elements: test_hermite.py).
+FD = "finite_difference"
 CLAMP_I = 1e8  # hub inertia that emulates a clamped hub (with theta(0) = theta_dot(0) = 0)
 
 
@@ -33,7 +35,7 @@ def exact(plant: fq.PlantParams, count: int = 5, clamped: bool = False) -> np.nd
 
 
 def mode_errors(n: int, clamped: bool, count: int = 5) -> np.ndarray:
-    w = fq.natural_frequencies(PAPER, n, count, clamped_hub=clamped)
+    w = fq.natural_frequencies(PAPER, n, count, clamped_hub=clamped, discretization=FD)
     return np.abs(w - exact(PAPER, count, clamped)) / exact(PAPER, count, clamped)
 
 
@@ -62,7 +64,7 @@ def balance_residual(res: fq.SimResult) -> float:
 
 @pytest.mark.parametrize("clamped", [False, True], ids=["free_hub", "clamped_hub"])
 def test_five_modes_at_100_nodes(clamped):
-    w = fq.natural_frequencies(PAPER, 100, 5, clamped_hub=clamped)
+    w = fq.natural_frequencies(PAPER, 100, 5, clamped_hub=clamped, discretization=FD)
     ref = exact(PAPER, 5, clamped)
     # 0.3% is the issue's bound for modes 1-5 at N = 100 (mode 5, the worst, is ~0.24% for h^2).
     np.testing.assert_allclose(
@@ -71,12 +73,13 @@ def test_five_modes_at_100_nodes(clamped):
 
 
 def test_first_mode_on_default_grid():
-    n = fq.Scenario().n_nodes
-    w = fq.natural_frequencies(PAPER, n, 1)
+    sc = fq.Scenario()
+    w = fq.natural_frequencies(PAPER, sc.n_nodes, 1, discretization=sc.discretization)
     ref = exact(PAPER, 1)
-    # 0.2% is the issue's bound for the default grid (h^2 gives ~1.8e-4 at N = 64).
+    # The defaults (16 Hermite elements) give 1.3e-7; 1e-6 leaves room for
+    # round-off in the characteristic-equation root. (FD at N = 64: 1.8e-4.)
     np.testing.assert_allclose(
-        w, ref, rtol=2e-3, err_msg=f"N = {n}: relative error {abs(w[0] - ref[0]) / ref[0]}"
+        w, ref, rtol=1e-6, err_msg=f"{sc.n_nodes} {sc.discretization}: {w[0] / ref[0] - 1}"
     )
 
 
@@ -123,10 +126,11 @@ def fft_peak(t: np.ndarray, y: np.ndarray) -> float:
 def test_free_vibration_frequency(clamped, dt):
     n = 32
     plant = fq.PlantParams(c=0.0, I=CLAMP_I if clamped else PAPER.I)
-    w_grid = fq.natural_frequencies(plant, n, 5, clamped_hub=clamped)
+    w_grid = fq.natural_frequencies(plant, n, 5, clamped_hub=clamped, discretization=FD)
     w1 = w_grid[0]
     t_end = 20 * 2 * np.pi / w1  # ~20 periods of mode 1
     res = fq.simulate(
+        discretization=FD,
         plant=plant,
         n_nodes=n,
         dt=dt,
@@ -177,6 +181,7 @@ def test_free_vibration_frequency(clamped, dt):
 
 def test_energy_conserved_without_damping_and_input():
     res = fq.simulate(
+        discretization=FD,
         plant=fq.PlantParams(c=0.0),
         n_nodes=64,
         dt=5e-4,
@@ -199,6 +204,7 @@ def test_recorded_works_close_the_implicit_balance():
     recorded works use the step-mean velocity, the one the trapezoid's energy identity is
     written in, so E(t) - E(0) = W_tau - W_damp + W_dist holds to round-off."""
     res = fq.simulate(
+        discretization=FD,
         n_nodes=64,
         dt=5e-4,
         t_end=10.0,
@@ -218,11 +224,12 @@ def test_recorded_works_close_the_implicit_balance():
 
 def _explicit_balance_runs(initial: fq.InitialState, fractions=(0.8, 0.4, 0.2)) -> np.ndarray:
     n = 16
-    dt_max = fq.explicit_dt_max(PAPER, n)
+    dt_max = fq.explicit_dt_max(PAPER, n, discretization=FD)
     return np.array(
         [
             balance_residual(
                 fq.simulate(
+                    discretization=FD,
                     n_nodes=n,
                     dt=f * dt_max,
                     t_end=2.0,
@@ -259,6 +266,7 @@ def test_discrete_power_balance_is_exact():
     E_{n+1} - E_n = tau dtheta - c dt sum w vbar^2 + dt sum w vbar (F_n + F_{n+1})/2 exactly."""
     n, dt = 32, 1e-3
     res = fq.simulate(
+        discretization=FD,
         n_nodes=n,
         dt=dt,
         t_end=2.0,
@@ -291,6 +299,7 @@ def test_rigid_body_acceleration(ei):
     tau0 = 0.01
     plant = fq.PlantParams(EI=ei, c=0.0)  # c = 0: damping on kappa_t would brake the rotation
     res = fq.simulate(
+        discretization=FD,
         plant=plant,
         n_nodes=32,
         dt=5e-4,
@@ -321,6 +330,7 @@ def test_static_uniform_load():
     errs, drift = [], []
     for n in (16, 32, 64):
         res = fq.simulate(
+            discretization=FD,
             plant=plant,
             n_nodes=n,
             dt=1e-3,
@@ -347,6 +357,7 @@ def test_static_uniform_load():
 
 def _tip_on(grid: np.ndarray, scheme: str, dt: float, n: int = 32, **kw) -> np.ndarray:
     res = fq.simulate(
+        discretization=FD,
         n_nodes=n,
         dt=dt,
         t_end=float(grid[-1]),
@@ -361,7 +372,7 @@ def _tip_on(grid: np.ndarray, scheme: str, dt: float, n: int = 32, **kw) -> np.n
 
 def _scheme_gaps(**kw) -> np.ndarray:
     n = 32
-    dt_max = fq.explicit_dt_max(PAPER, n)
+    dt_max = fq.explicit_dt_max(PAPER, n, discretization=FD)
     grid = np.linspace(0.0, 1.0, 2001)
     gaps = []
     for frac, dt_imp in ((0.5, 2e-5), (0.25, 1e-5)):
@@ -393,10 +404,10 @@ def test_schemes_agree_second_order_for_smooth_motion():
 @pytest.mark.parametrize("factor", [1.0, 1.5])
 def test_explicit_refuses_unstable_step(factor):
     n = 32
-    dt_max = fq.explicit_dt_max(PAPER, n)
+    dt_max = fq.explicit_dt_max(PAPER, n, discretization=FD)
     dt = factor * dt_max
     with pytest.raises(UnstableStepError) as info:
-        fq.simulate(n_nodes=n, dt=dt, t_end=0.01, scheme="explicit")
+        fq.simulate(n_nodes=n, dt=dt, t_end=0.01, scheme="explicit", discretization=FD)
     e = info.value
     assert isinstance(e, ValueError)
     assert e.name == "dt"
@@ -410,7 +421,14 @@ def test_explicit_refuses_unstable_step(factor):
 
 def test_explicit_runs_just_below_the_limit():
     n = 32
-    dt = 0.99 * fq.explicit_dt_max(PAPER, n)
-    res = fq.simulate(n_nodes=n, dt=dt, t_end=0.05, scheme="explicit", controller=fq.NoControl())
+    dt = 0.99 * fq.explicit_dt_max(PAPER, n, discretization=FD)
+    res = fq.simulate(
+        n_nodes=n,
+        dt=dt,
+        t_end=0.05,
+        scheme="explicit",
+        controller=fq.NoControl(),
+        discretization=FD,
+    )
     # Stable: the tip stays within its initial magnitude 0.5 L^2 (plus 1% for the disturbance).
     assert np.all(np.isfinite(res.tip)) and np.max(np.abs(res.tip)) < 1.01 * 0.5 * PAPER.L**2

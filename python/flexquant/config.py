@@ -499,9 +499,9 @@ class InitialState:
 #: Spatial discretisations of the core (fm_core::beam::Discretization).
 DISCRETIZATIONS = ("finite_difference", "hermite")
 #: Default accuracy settings; see README "Accuracy of the defaults".
-DEFAULT_N_NODES = 64
+DEFAULT_N_NODES = 16
 DEFAULT_DT = 1e-4
-DEFAULT_DISCRETIZATION = "finite_difference"
+DEFAULT_DISCRETIZATION = "hermite"
 #: Largest grid the core accepts (fm_core::beam, checked before nodal arrays are built).
 MAX_NODES = 1_000_000
 
@@ -515,6 +515,9 @@ class Scenario:
     ----------
     n_nodes : int
         Grid intervals N >= 4; nodes z_i = i L / N, i = 0..N.
+    discretization : "hermite" or "finite_difference"
+        Hermite cubic elements (default; fourth order, two unknowns per node)
+        or second-order finite differences (one unknown per node).
     dt : float
         Plant step [s], > 0.
     t_end : float

@@ -104,14 +104,14 @@ impl SimConfig {
     /// The paper's Section IV set-up with the given controller.
     pub fn paper(controller: ControllerConfig, actuator: ActuatorConfig) -> Self {
         let plant = Plant::paper();
-        let n = 64;
+        let n = 16;
         SimConfig {
             plant,
             n_nodes: n,
             dt: 1e-4,
             t_end: 10.0,
             scheme: Scheme::Implicit,
-            discretization: Discretization::FiniteDifference,
+            discretization: Discretization::Hermite,
             stride: 10,
             initial: InitialState::paper(&plant, n),
             disturbance: DisturbanceConfig::paper(),

@@ -66,9 +66,10 @@ pub const MAX_NODES: usize = 1_000_000;
 #[serde(rename_all = "snake_case")]
 pub enum Discretization {
     /// Second-order finite differences, one unknown (the deflection) per node.
-    #[default]
     FiniteDifference,
-    /// Hermite cubic elements, two unknowns (deflection, slope) per node.
+    /// Hermite cubic elements, two unknowns (deflection, slope) per node; the
+    /// default (fourth order: 16 elements beat 256 finite-difference nodes).
+    #[default]
     Hermite,
 }
 
