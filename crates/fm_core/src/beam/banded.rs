@@ -71,10 +71,44 @@ impl SymBand {
 
     /// y = A x.
     pub fn mul(&self, x: &[f64], y: &mut [f64]) {
-        let (n, p) = (self.n, self.p);
-        debug_assert!(x.len() == n && y.len() == n);
+        debug_assert!(x.len() == self.n && y.len() == self.n);
+        // The hot bandwidths get loops whose length is a constant.
+        match self.p {
+            0 => self.mul_p::<0>(x, y),
+            2 => self.mul_p::<2>(x, y),
+            3 => self.mul_p::<3>(x, y),
+            _ => self.mul_any(x, y),
+        }
+    }
+
+    fn mul_p<const P: usize>(&self, x: &[f64], y: &mut [f64]) {
+        let n = self.n;
+        let full = n.saturating_sub(P);
         y.iter_mut().for_each(|v| *v = 0.0);
-        for j in 0..n {
+        for j in 0..full {
+            // Fixed-length windows: the compiler drops the bounds checks.
+            let row = &self.a[j * (P + 1)..j * (P + 1) + P + 1];
+            let xs = &x[j..j + P + 1];
+            let ys = &mut y[j..j + P + 1];
+            let mut s = row[0] * xs[0];
+            for k in 1..=P {
+                s += row[k] * xs[k];
+                ys[k] += row[k] * xs[0];
+            }
+            ys[0] += s;
+        }
+        self.mul_rows(full, x, y);
+    }
+
+    fn mul_any(&self, x: &[f64], y: &mut [f64]) {
+        y.iter_mut().for_each(|v| *v = 0.0);
+        self.mul_rows(0, x, y);
+    }
+
+    /// Adds the contributions of rows `from..n` of the upper band to y = A x.
+    fn mul_rows(&self, from: usize, x: &[f64], y: &mut [f64]) {
+        let (n, p) = (self.n, self.p);
+        for j in from..n {
             let row = &self.a[j * (p + 1)..(j + 1) * (p + 1)];
             let mut s = row[0] * x[j];
             for k in 1..=p.min(n - 1 - j) {
@@ -156,21 +190,70 @@ pub struct LdlBand {
 impl LdlBand {
     /// Solves A x = b in place (b is overwritten by x).
     pub fn solve_in_place(&self, b: &mut [f64]) {
+        debug_assert_eq!(b.len(), self.dinv.len());
+        match self.p {
+            0 => self.solve_p::<0>(b),
+            2 => self.solve_p::<2>(b),
+            3 => self.solve_p::<3>(b),
+            _ => self.solve_p_any(b),
+        }
+    }
+
+    /// The solve with a constant bandwidth P for the columns that have all P
+    /// sub-diagonal entries; the last P columns go through the general loop.
+    fn solve_p<const P: usize>(&self, b: &mut [f64]) {
+        let n = self.dinv.len();
+        let full = n.saturating_sub(P);
+        // L y = b, pushed forward by columns.
+        for j in 0..full {
+            let col = &self.l[j * P..j * P + P];
+            let bs = &mut b[j..j + P + 1];
+            let yj = bs[0];
+            for k in 1..=P {
+                bs[k] -= col[k - 1] * yj;
+            }
+        }
+        self.forward_cols(full, b);
+        for (x, di) in b.iter_mut().zip(&self.dinv) {
+            *x *= di;
+        }
+        // L^T x = y, from the bottom.
+        self.backward_cols(full, b);
+        for j in (0..full).rev() {
+            let col = &self.l[j * P..j * P + P];
+            let bs = &mut b[j..j + P + 1];
+            let mut s = bs[0];
+            for k in 1..=P {
+                s -= col[k - 1] * bs[k];
+            }
+            bs[0] = s;
+        }
+    }
+
+    fn solve_p_any(&self, b: &mut [f64]) {
+        self.forward_cols(0, b);
+        for (x, di) in b.iter_mut().zip(&self.dinv) {
+            *x *= di;
+        }
+        self.backward_cols(0, b);
+    }
+
+    /// Forward substitution over the columns `from..n`.
+    fn forward_cols(&self, from: usize, b: &mut [f64]) {
         let (n, p) = (self.dinv.len(), self.p);
-        debug_assert_eq!(b.len(), n);
-        // L y = b: y_i = b_i - sum_k L[i][i-k] y_{i-k}, pushed forward by columns.
-        for j in 0..n {
+        for j in from..n {
             let yj = b[j];
             let col = &self.l[j * p..(j + 1) * p];
             for k in 1..=p.min(n - 1 - j) {
                 b[j + k] -= col[k - 1] * yj;
             }
         }
-        for (x, di) in b.iter_mut().zip(&self.dinv) {
-            *x *= di;
-        }
-        // L^T x = y: x_j = y_j - sum_k L[j+k][j] x_{j+k}.
-        for j in (0..n).rev() {
+    }
+
+    /// Back substitution over the rows `from..n`, last first.
+    fn backward_cols(&self, from: usize, b: &mut [f64]) {
+        let (n, p) = (self.dinv.len(), self.p);
+        for j in (from..n).rev() {
             let col = &self.l[j * p..(j + 1) * p];
             let mut s = b[j];
             for k in 1..=p.min(n - 1 - j) {

@@ -204,18 +204,22 @@ impl Beam {
             Discretization::Hermite => {
                 // Element e spans nodes e, e+1; F linear between F_a and F_b.
                 // Int N_k (1-xi) and Int N_k xi over the element give the
-                // coefficients below (N_1..N_4: w_e, s_e, w_e+1, s_e+1).
-                g.iter_mut().for_each(|v| *v = 0.0);
+                // coefficients below (N_1..N_4: w_e, s_e, w_e+1, s_e+1). Element
+                // e writes its right node first and adds to its left one.
+                let (c7, c3) = (7.0 / 20.0 * h, 3.0 / 20.0 * h);
+                let (c20, c30) = (h * h / 20.0, h * h / 30.0);
                 let mut gt = 0.0;
                 for e in 0..self.n {
                     let (fa, fb) = (f[e], f[e + 1]);
                     let ze = e as f64 * h;
+                    let right = &mut g[2 * e..2 * e + 2];
+                    right[0] = c3 * fa + c7 * fb;
+                    right[1] = -(c30 * fa + c20 * fb);
                     if e > 0 {
-                        g[2 * (e - 1)] += h * (7.0 / 20.0 * fa + 3.0 / 20.0 * fb);
-                        g[2 * (e - 1) + 1] += h * h * (fa / 20.0 + fb / 30.0);
+                        let left = &mut g[2 * e - 2..2 * e];
+                        left[0] += c7 * fa + c3 * fb;
+                        left[1] += c20 * fa + c30 * fb;
                     }
-                    g[2 * e] += h * (3.0 / 20.0 * fa + 7.0 / 20.0 * fb);
-                    g[2 * e + 1] -= h * h * (fa / 30.0 + fb / 20.0);
                     gt += h * (ze * 0.5 * (fa + fb) + h * (fa / 6.0 + fb / 3.0));
                 }
                 gt
