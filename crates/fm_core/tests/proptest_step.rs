@@ -15,6 +15,7 @@
 //! only constructed, not run.
 
 use fm_core::actuator::{ActuatorConfig, DeadZoneConfig, QuantizerConfig};
+use fm_core::beam::Discretization;
 use fm_core::control::{ControllerConfig, TorqueSource};
 use fm_core::disturbance::DisturbanceConfig;
 use fm_core::sim::InitialState;
@@ -295,6 +296,8 @@ fn initial(tame: bool, plant: Plant, n: usize) -> BoxedStrategy<(InitialState, b
                 alpha_dot,
                 theta,
                 theta_dot,
+                alpha_z: None,
+                alpha_dot_z: None,
             };
             (s, false)
         })
@@ -351,7 +354,14 @@ fn case(tame: bool) -> BoxedStrategy<Case> {
         wild().prop_map(|x| (x, false)).boxed(),
     );
     let max_bytes = pick(tame, 8, Just(2u64 << 30).boxed(), (0u64..100_000).boxed());
-    let misc = (scheme, theta_d, any::<bool>(), any::<bool>(), max_bytes);
+    let misc = (
+        scheme,
+        theta_d,
+        any::<bool>(),
+        any::<bool>(),
+        max_bytes,
+        any::<bool>(),
+    );
     (plant(tame), grid, dt, horizon, stride, ts, misc)
         .prop_flat_map(move |(plant, grid, dt, horizon, stride, ts, misc)| {
             (
@@ -364,7 +374,8 @@ fn case(tame: bool) -> BoxedStrategy<Case> {
         })
         .prop_map(
             |((plant, grid, dt, horizon, stride, ts, misc), init, dist, ctl, act)| {
-                let (scheme, theta_d, energy_balance, store_profile, max_output_bytes) = misc;
+                let (scheme, theta_d, energy_balance, store_profile, max_output_bytes, hermite) =
+                    misc;
                 let t_end = match horizon.0 {
                     Some(k) => k as f64 * dt.0,
                     None => horizon.1,
@@ -392,6 +403,11 @@ fn case(tame: bool) -> BoxedStrategy<Case> {
                     dt: dt.0,
                     t_end,
                     scheme,
+                    discretization: if hermite {
+                        Discretization::Hermite
+                    } else {
+                        Discretization::FiniteDifference
+                    },
                     stride,
                     initial: init.0,
                     disturbance: dist.0,
