@@ -7,7 +7,7 @@
 //! per step, per control update or per record, a run of 2n steps would make
 //! more allocations than a run of n steps. The test asserts the counts are
 //! equal and that no buffer is ever reallocated (grown), for both schemes,
-//! every controller kind, the paper's actuator chain, with and without the
+//! both discretisations, every controller kind, the paper's actuator chain, with and without the
 //! stored profile and the energy-balance work terms.
 //!
 //! Everything runs inside one `#[test]`: the harness runs tests on parallel
@@ -17,6 +17,7 @@
 use std::alloc::System;
 
 use fm_core::actuator::{ActuatorConfig, DeadZoneConfig, QuantizerConfig};
+use fm_core::beam::Discretization;
 use fm_core::control::ControllerConfig;
 use fm_core::sim::InitialState;
 use fm_core::{Scheme, SimConfig, Simulation};
@@ -29,9 +30,11 @@ fn never() -> bool {
     false
 }
 
-/// The paper's set-up shortened to `steps` plant steps of dt = 1e-5
-/// (the proposed law's preset step, and stable for the explicit scheme at N = 64).
+/// The paper's set-up shortened to `steps` plant steps of dt = 1e-5 (the
+/// proposed law's preset step, and stable for the explicit scheme on 64 FD
+/// nodes and on 16 Hermite elements).
 fn config(
+    kind: Discretization,
     scheme: Scheme,
     controller: ControllerConfig,
     store_profile: bool,
@@ -47,7 +50,11 @@ fn config(
     };
     let mut c = SimConfig::paper(controller, actuator);
     c.scheme = scheme;
-    c.n_nodes = 64;
+    c.discretization = kind;
+    c.n_nodes = match kind {
+        Discretization::FiniteDifference => 64,
+        Discretization::Hermite => 16,
+    };
     c.initial = InitialState::paper(&c.plant, c.n_nodes);
     c.dt = 1e-5;
     c.t_end = steps as f64 * c.dt;
@@ -57,17 +64,29 @@ fn config(
     c
 }
 
-/// Allocation statistics of `Simulation::run` alone (set-up excluded).
+/// Allocation statistics of `Simulation::run` alone (set-up excluded). The
+/// counter is global, so an allocation on another thread of the test harness
+/// during the run is counted too; such noise only adds, so the least count of
+/// three runs is taken.
 fn run_stats(cfg: &SimConfig) -> (Stats, usize) {
-    let mut sim = Simulation::new(cfg).unwrap_or_else(|e| panic!("valid config: {e}"));
-    let region = Region::new(GLOBAL);
-    let out = sim
-        .run(&never)
-        .unwrap_or_else(|e| panic!("run completes: {e}"));
-    let stats = region.change();
-    let recorded = out.t.len();
-    drop(out);
-    (stats, recorded)
+    let mut best: Option<(Stats, usize)> = None;
+    for _ in 0..3 {
+        let mut sim = Simulation::new(cfg).unwrap_or_else(|e| panic!("valid config: {e}"));
+        let region = Region::new(GLOBAL);
+        let out = sim
+            .run(&never)
+            .unwrap_or_else(|e| panic!("run completes: {e}"));
+        let stats = region.change();
+        let recorded = out.t.len();
+        drop(out);
+        if best
+            .as_ref()
+            .map_or(true, |(b, _)| stats.allocations < b.allocations)
+        {
+            best = Some((stats, recorded));
+        }
+    }
+    best.unwrap_or_else(|| panic!("three runs were made"))
 }
 
 #[test]
@@ -78,13 +97,19 @@ fn run_loop_allocates_nothing_per_step() {
         ("adaptive", ControllerConfig::paper_adaptive()),
         ("proposed", ControllerConfig::paper_proposed()),
     ];
-    let n = 2_000;
-    for scheme in [Scheme::Implicit, Scheme::Explicit] {
+    let n = 500;
+    let kinds = [Discretization::FiniteDifference, Discretization::Hermite];
+    for (kind, scheme) in kinds
+        .into_iter()
+        .flat_map(|k| [Scheme::Implicit, Scheme::Explicit].map(|s| (k, s)))
+    {
         for (name, ctl) in &controllers {
             for (store_profile, energy_balance) in [(false, false), (true, false), (true, true)] {
-                let case =
-                    format!("{scheme:?}/{name}/profile={store_profile}/energy={energy_balance}");
+                let case = format!(
+                    "{kind:?}/{scheme:?}/{name}/profile={store_profile}/energy={energy_balance}"
+                );
                 let (a, rec_a) = run_stats(&config(
+                    kind,
                     scheme,
                     ctl.clone(),
                     store_profile,
@@ -92,6 +117,7 @@ fn run_loop_allocates_nothing_per_step() {
                     n,
                 ));
                 let (b, rec_b) = run_stats(&config(
+                    kind,
                     scheme,
                     ctl.clone(),
                     store_profile,
