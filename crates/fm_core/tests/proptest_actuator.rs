@@ -25,6 +25,9 @@ use fm_core::actuator::{
     QuantizerConfig, MAX_EPS,
 };
 use fm_core::FmError;
+mod common;
+
+use common::config;
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 
@@ -135,20 +138,6 @@ fn materialise(inputs: &[Input], scale: f64) -> Vec<f64> {
         out.push(u);
     }
     out
-}
-
-/// `cases` cases (or `PROPTEST_CASES` from the environment, for a deeper
-/// search); a failure is reported with its shrunk input and not persisted
-/// (regressions are kept as named unit tests beside the code instead).
-fn config(cases: u32) -> ProptestConfig {
-    let cases = std::env::var("PROPTEST_CASES")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(cases);
-    ProptestConfig {
-        failure_persistence: None,
-        ..ProptestConfig::with_cases(cases)
-    }
 }
 
 /// Runs `f` on a worker thread; a panic or a hang is a test failure.

@@ -20,22 +20,14 @@ use fm_core::control::{ControllerConfig, TorqueSource};
 use fm_core::disturbance::DisturbanceConfig;
 use fm_core::sim::InitialState;
 use fm_core::{FmError, Plant, Scheme, SimConfig, SimOutput, Simulation};
+mod common;
+
+use common::config;
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 
 /// Largest run actually stepped, in steps times nodes.
 const RUN_BUDGET: usize = 60_000;
-
-fn config(cases: u32) -> ProptestConfig {
-    let cases = std::env::var("PROPTEST_CASES")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(cases);
-    ProptestConfig {
-        failure_persistence: None,
-        ..ProptestConfig::with_cases(cases)
-    }
-}
 
 const SPECIAL: [f64; 14] = [
     0.0,
