@@ -77,45 +77,46 @@ impl SymBand {
             0 => self.mul_p::<0>(x, y),
             2 => self.mul_p::<2>(x, y),
             3 => self.mul_p::<3>(x, y),
-            _ => self.mul_any(x, y),
+            _ => self.mul_range(0..self.n, x, y),
         }
     }
 
+    /// Gather form: each y_j is summed in registers and stored once (a
+    /// scatter would chain every row through stores and reloads of y).
     fn mul_p<const P: usize>(&self, x: &[f64], y: &mut [f64]) {
         let n = self.n;
-        let full = n.saturating_sub(P);
-        y.iter_mut().for_each(|v| *v = 0.0);
-        for j in 0..full {
-            // Fixed-length windows: the compiler drops the bounds checks.
-            let row = &self.a[j * (P + 1)..j * (P + 1) + P + 1];
-            let xs = &x[j..j + P + 1];
-            let ys = &mut y[j..j + P + 1];
-            let mut s = row[0] * xs[0];
-            for k in 1..=P {
-                s += row[k] * xs[k];
-                ys[k] += row[k] * xs[0];
-            }
-            ys[0] += s;
+        if n < 2 * P + 1 {
+            return self.mul_range(0..n, x, y);
         }
-        self.mul_rows(full, x, y);
-    }
-
-    fn mul_any(&self, x: &[f64], y: &mut [f64]) {
-        y.iter_mut().for_each(|v| *v = 0.0);
-        self.mul_rows(0, x, y);
-    }
-
-    /// Adds the contributions of rows `from..n` of the upper band to y = A x.
-    fn mul_rows(&self, from: usize, x: &[f64], y: &mut [f64]) {
-        let (n, p) = (self.n, self.p);
-        for j in from..n {
-            let row = &self.a[j * (p + 1)..(j + 1) * (p + 1)];
-            let mut s = row[0] * x[j];
-            for k in 1..=p.min(n - 1 - j) {
-                s += row[k] * x[j + k];
-                y[j + k] += row[k] * x[j];
+        let w = P + 1;
+        self.mul_range(0..P, x, y);
+        for j in P..n - P {
+            // Upper part of row j: A[j][j..=j+P]; lower part: A[j-k][j], k = 1..P.
+            let row = &self.a[j * w..j * w + w];
+            let xs = &x[j..j + w];
+            let mut s = 0.0;
+            for k in 0..=P {
+                s += row[k] * xs[k];
             }
-            y[j] += s;
+            let above = &self.a[(j - P) * w..j * w];
+            let xl = &x[j - P..j];
+            for k in 1..=P {
+                s += above[(P - k) * w + k] * xl[P - k];
+            }
+            y[j] = s;
+        }
+        self.mul_range(n - P..n, x, y);
+    }
+
+    /// y_j = (A x)_j for the rows in `rows`, any bandwidth.
+    fn mul_range(&self, rows: std::ops::Range<usize>, x: &[f64], y: &mut [f64]) {
+        let (n, p) = (self.n, self.p);
+        for j in rows {
+            let mut s = 0.0;
+            for i in j.saturating_sub(p)..(j + p + 1).min(n) {
+                s += self.get(i, j) * x[i];
+            }
+            y[j] = s;
         }
     }
 
@@ -171,10 +172,17 @@ impl SymBand {
                 l[j * p + (i - j - 1)] = s / dj;
             }
         }
+        let mut lr = vec![0.0; n * p];
+        for i in 0..n {
+            for k in 1..=p.min(i) {
+                lr[i * p + (k - 1)] = lij(&l, i, i - k);
+            }
+        }
         Ok(LdlBand {
             p,
             dinv: d.iter().map(|d| 1.0 / d).collect(),
             l,
+            lr,
         })
     }
 }
@@ -184,7 +192,10 @@ impl SymBand {
 pub struct LdlBand {
     p: usize,
     dinv: Vec<f64>,
+    /// L by columns, `l[m * p + (i - m - 1)] = L[i][m]` (back substitution).
     l: Vec<f64>,
+    /// L by rows, `lr[i * p + (k - 1)] = L[i][i - k]` (forward substitution).
+    lr: Vec<f64>,
 }
 
 impl LdlBand {
@@ -192,72 +203,106 @@ impl LdlBand {
     pub fn solve_in_place(&self, b: &mut [f64]) {
         debug_assert_eq!(b.len(), self.dinv.len());
         match self.p {
-            0 => self.solve_p::<0>(b),
-            2 => self.solve_p::<2>(b),
-            3 => self.solve_p::<3>(b),
-            _ => self.solve_p_any(b),
+            0 => self.scale(b),
+            2 => self.solve_2(b),
+            3 => self.solve_3(b),
+            _ => self.solve_any(b),
         }
     }
 
-    /// The solve with a constant bandwidth P for the columns that have all P
-    /// sub-diagonal entries; the last P columns go through the general loop.
-    fn solve_p<const P: usize>(&self, b: &mut [f64]) {
+    /// b <- D^{-1} b.
+    fn scale(&self, b: &mut [f64]) {
+        for (x, di) in b.iter_mut().zip(&self.dinv) {
+            *x *= di;
+        }
+    }
+
+    /// P = 2 (the finite-difference stencil), written out: both substitutions
+    /// gather (y_i = b_i - sum_k L[i][i-k] y_{i-k}) with the previous values
+    /// in scalars, oldest term first, so that only one multiply-add per row is
+    /// on the row-to-row critical path. Re-reading them from `b` right after
+    /// storing them was measured three times slower.
+    fn solve_2(&self, b: &mut [f64]) {
         let n = self.dinv.len();
-        let full = n.saturating_sub(P);
-        // L y = b, pushed forward by columns.
-        for j in 0..full {
-            let col = &self.l[j * P..j * P + P];
-            let bs = &mut b[j..j + P + 1];
-            let yj = bs[0];
-            for k in 1..=P {
-                bs[k] -= col[k - 1] * yj;
-            }
+        if n < 5 {
+            return self.solve_any(b);
         }
-        self.forward_cols(full, b);
-        for (x, di) in b.iter_mut().zip(&self.dinv) {
-            *x *= di;
+        self.forward_rows(0..2, b);
+        let (mut y2, mut y1) = (b[0], b[1]);
+        for (bi, row) in b[2..].iter_mut().zip(self.lr[4..].chunks_exact(2)) {
+            let y = *bi - row[1] * y2 - row[0] * y1;
+            *bi = y;
+            (y2, y1) = (y1, y);
         }
-        // L^T x = y, from the bottom.
-        self.backward_cols(full, b);
-        for j in (0..full).rev() {
-            let col = &self.l[j * P..j * P + P];
-            let bs = &mut b[j..j + P + 1];
-            let mut s = bs[0];
-            for k in 1..=P {
-                s -= col[k - 1] * bs[k];
-            }
-            bs[0] = s;
+        self.scale(b);
+        let full = n - 2;
+        self.backward_rows(full..n, b);
+        let (mut x2, mut x1) = (b[full + 1], b[full]);
+        for (bj, col) in b[..full]
+            .iter_mut()
+            .zip(self.l[..2 * full].chunks_exact(2))
+            .rev()
+        {
+            let x = *bj - col[1] * x2 - col[0] * x1;
+            *bj = x;
+            (x2, x1) = (x1, x);
         }
     }
 
-    fn solve_p_any(&self, b: &mut [f64]) {
-        self.forward_cols(0, b);
-        for (x, di) in b.iter_mut().zip(&self.dinv) {
-            *x *= di;
+    /// P = 3 (Hermite elements), written out as [`Self::solve_2`].
+    fn solve_3(&self, b: &mut [f64]) {
+        let n = self.dinv.len();
+        if n < 7 {
+            return self.solve_any(b);
         }
-        self.backward_cols(0, b);
+        self.forward_rows(0..3, b);
+        let (mut y3, mut y2, mut y1) = (b[0], b[1], b[2]);
+        for (bi, row) in b[3..].iter_mut().zip(self.lr[9..].chunks_exact(3)) {
+            let y = *bi - row[2] * y3 - row[1] * y2 - row[0] * y1;
+            *bi = y;
+            (y3, y2, y1) = (y2, y1, y);
+        }
+        self.scale(b);
+        let full = n - 3;
+        self.backward_rows(full..n, b);
+        let (mut x3, mut x2, mut x1) = (b[full + 2], b[full + 1], b[full]);
+        for (bj, col) in b[..full]
+            .iter_mut()
+            .zip(self.l[..3 * full].chunks_exact(3))
+            .rev()
+        {
+            let x = *bj - col[2] * x3 - col[1] * x2 - col[0] * x1;
+            *bj = x;
+            (x3, x2, x1) = (x2, x1, x);
+        }
     }
 
-    /// Forward substitution over the columns `from..n`.
-    fn forward_cols(&self, from: usize, b: &mut [f64]) {
+    /// Any bandwidth.
+    fn solve_any(&self, b: &mut [f64]) {
+        self.forward_rows(0..self.dinv.len(), b);
+        self.scale(b);
+        self.backward_rows(0..self.dinv.len(), b);
+    }
+
+    /// Forward substitution over the rows in `rows` (all earlier rows done).
+    fn forward_rows(&self, rows: std::ops::Range<usize>, b: &mut [f64]) {
+        let p = self.p;
+        for i in rows {
+            let mut s = b[i];
+            for k in 1..=p.min(i) {
+                s -= self.lr[i * p + (k - 1)] * b[i - k];
+            }
+            b[i] = s;
+        }
+    }
+
+    /// Back substitution over the rows in `rows`, last first (all later rows done).
+    fn backward_rows(&self, rows: std::ops::Range<usize>, b: &mut [f64]) {
         let (n, p) = (self.dinv.len(), self.p);
-        for j in from..n {
-            let yj = b[j];
-            let col = &self.l[j * p..(j + 1) * p];
-            for k in 1..=p.min(n - 1 - j) {
-                b[j + k] -= col[k - 1] * yj;
-            }
-        }
-    }
-
-    /// Back substitution over the rows `from..n`, last first.
-    fn backward_cols(&self, from: usize, b: &mut [f64]) {
-        let (n, p) = (self.dinv.len(), self.p);
-        for j in (from..n).rev() {
-            let col = &self.l[j * p..(j + 1) * p];
+        for j in rows.rev() {
             let mut s = b[j];
             for k in 1..=p.min(n - 1 - j) {
-                s -= col[k - 1] * b[j + k];
+                s -= self.l[j * p + (k - 1)] * b[j + k];
             }
             b[j] = s;
         }
