@@ -3,22 +3,27 @@
 Methods (all on the paper's plant, disturbance and initial shape, 10 s horizon,
 uncontrolled and PID on the ideal actuator chain, tau = u):
 
-* flexquant, implicit (trapezoidal) scheme, over grids N and steps dt;
-* flexquant implicit + Richardson extrapolation in h, (4 tip_2N - tip_N) / 3
+* flexquant, implicit (trapezoidal) scheme on Hermite cubic elements (the
+  default discretisation), over element counts N and steps dt;
+* flexquant, implicit scheme on finite differences, over grids N and steps dt;
+* flexquant FD implicit + Richardson extrapolation in h, (4 tip_2N - tip_N) / 3
   from two runs (a post-processing of flexquant runs, not a flexquant feature:
   it measures what a fourth-order-in-h option would buy);
-* flexquant, explicit (central differences) at 0.9 of its stability limit;
+* flexquant, explicit (central differences, FD) at 0.9 of its stability limit;
 * the NumPy reference (``numpy_reference.simulate_numpy``, the same central
   differences written as a Python user would);
 * ``scipy.integrate.solve_ivp(method="BDF")`` on the same semi-discrete
   system in first-order form with its exact sparse Jacobian.
 
+The NumPy and solve_ivp runs discretise in space with the same finite
+differences as flexquant's FD option (they are independent implementations of
+that semi-discrete system).
+
 Error: RMS over the 1 ms recording grid of tip - tip_ref, divided by
-max |tip_ref|, against a reference: flexquant implicit at the finest grid and
-step affordable (N = 1024, dt = 2.5e-6), with the changes from halving N and
-doubling dt printed and written out (see ``reference``; on this problem they
-stay a few tenths of a percent, above the issue's 0.1%, for the reason given
-in benches/README.md).
+max |tip_ref|, against a reference: flexquant implicit on 64 Hermite elements
+at dt = 2.5e-6 s, with the changes from halving N and doubling dt printed and
+written out (see ``reference``). The finite differences cannot give a
+reference converged to 0.1% at any affordable grid (benches/README.md).
 
 solve_ivp is far too slow to run the full 10 s at the grids that matter (it
 resolves the persistent, lightly damped high grid modes the initial shape
@@ -58,7 +63,9 @@ TARGET = 0.01  # the issue's 1% accuracy
 # Reference: flexquant implicit at two levels (h, tau) of grid spacing and
 # step, each extrapolated in h^2 and tau^2 (Richardson); the finer level is the
 # reference and the change between the levels its convergence check.
-REF_LEVELS = {"full": ((1024, 2.5e-6), (512, 5e-6)), "quick": ((512, 5e-6), (256, 1e-5))}
+REF_LEVELS = {"full": ((64, 2.5e-6), (32, 5e-6)), "quick": ((32, 5e-6), (16, 1e-5))}
+FD = "finite_difference"
+HERMITE = "hermite"
 
 
 @dataclass
@@ -78,7 +85,7 @@ class Point:
 # ----------------------------------------------------------------- helpers
 
 
-def scenario(ctl: str, n: int, dt: float, scheme: str = "implicit") -> fq.Scenario:
+def scenario(ctl: str, n: int, dt: float, scheme: str = "implicit", disc: str = FD) -> fq.Scenario:
     """The paper's scenario on the ideal chain, recording the tip every 1 ms."""
     stride = round(RECORD / dt)
     if abs(stride * dt - RECORD) > 1e-9 * RECORD:
@@ -91,6 +98,7 @@ def scenario(ctl: str, n: int, dt: float, scheme: str = "implicit") -> fq.Scenar
         t_end=T_END,
         stride=stride,
         scheme=scheme,
+        discretization=disc,
         store_profile=False,
     )
 
@@ -117,7 +125,7 @@ def rel_rms(tip: np.ndarray, ref: np.ndarray) -> float:
 
 def explicit_dt(n: int) -> float:
     """0.9 of the explicit limit, rounded down to divide the recording interval."""
-    return RECORD / math.ceil(RECORD / (0.9 * fq.explicit_dt_max(n_nodes=n)))
+    return RECORD / math.ceil(RECORD / (0.9 * fq.explicit_dt_max(n_nodes=n, discretization=FD)))
 
 
 def log(msg: str) -> None:
@@ -139,7 +147,7 @@ def reference(ctl: str, cache: Path, quick: bool) -> tuple[np.ndarray, list[dict
     """
     levels = REF_LEVELS["quick" if quick else "full"]
     path = cache / f"reference_{ctl}{'_quick' if quick else ''}.npz"
-    key = json.dumps({"levels": levels, "t_end": T_END, "record": RECORD, "v": 3})
+    key = json.dumps({"levels": levels, "t_end": T_END, "record": RECORD, "v": 4, "disc": HERMITE})
     if path.exists():
         data = np.load(path, allow_pickle=False)
         if str(data["key"]) == key:
@@ -149,7 +157,7 @@ def reference(ctl: str, cache: Path, quick: bool) -> tuple[np.ndarray, list[dict
 
     def run(n: int, dt: float) -> np.ndarray:
         if (n, dt) not in runs:
-            tip, wall = timed_simulate(scenario(ctl, n, dt), repeats=1)
+            tip, wall = timed_simulate(scenario(ctl, n, dt, disc=HERMITE), repeats=1)
             runs[(n, dt)] = tip
             rows.append({"what": f"run N={n}, dt={dt:g}", "wall": wall})
             log(f"  reference {ctl}: N = {n}, dt = {dt:g}: {wall:.1f} s")
@@ -194,6 +202,15 @@ def reference(ctl: str, cache: Path, quick: bool) -> tuple[np.ndarray, list[dict
 
 def run_flexquant(ctl: str, ref: np.ndarray, quick: bool) -> list[Point]:
     pts = []
+    herm = [(n, 1e-4) for n in (4, 8, 16, 32)]
+    herm += [(n, dt) for n in (8, 16) for dt in (2e-4, 5e-4)] + [(16, 5e-5)]
+    for n, dt in herm:
+        tip, wall = timed_simulate(scenario(ctl, n, dt, disc=HERMITE))
+        pts.append(
+            Point("flexquant implicit Hermite", ctl, n, f"dt={dt:g}", round(T_END / dt), wall,
+                  rel_rms(tip, ref))
+        )  # fmt: skip
+        log(f"  flexquant Hermite {ctl} N={n} dt={dt:g}: {wall:.3f} s, err {pts[-1].err:.2e}")
     grids = (32, 64, 128, 256) if quick else (32, 64, 128, 256, 512)
     cases = [(n, 1e-4) for n in grids]
     cases += [(n, dt) for n in (64, 128, 256) for dt in (2e-4, 5e-4)]
@@ -203,7 +220,7 @@ def run_flexquant(ctl: str, ref: np.ndarray, quick: bool) -> list[Point]:
         tips[(n, dt)] = (tip, wall)
         pts.append(
             Point(
-                "flexquant implicit",
+                "flexquant implicit FD",
                 ctl,
                 n,
                 f"dt={dt:g}",
@@ -212,7 +229,7 @@ def run_flexquant(ctl: str, ref: np.ndarray, quick: bool) -> list[Point]:
                 rel_rms(tip, ref),
             )
         )
-        log(f"  flexquant implicit {ctl} N={n} dt={dt:g}: {wall:.3f} s, err {pts[-1].err:.2e}")
+        log(f"  flexquant FD implicit {ctl} N={n} dt={dt:g}: {wall:.3f} s, err {pts[-1].err:.2e}")
     # Richardson in h from pairs (N, 2N) at the same dt: the h^2 term cancels.
     for (n, dt), (tip, wall) in sorted(tips.items()):
         if (2 * n, dt) in tips:
@@ -220,7 +237,7 @@ def run_flexquant(ctl: str, ref: np.ndarray, quick: bool) -> list[Point]:
             rich = (4.0 * tip2 - tip) / 3.0
             pts.append(
                 Point(
-                    "flexquant implicit + Richardson(N, 2N)",
+                    "flexquant implicit FD + Richardson(N, 2N)",
                     ctl,
                     n,
                     f"dt={dt:g}",
@@ -234,7 +251,7 @@ def run_flexquant(ctl: str, ref: np.ndarray, quick: bool) -> list[Point]:
         tip, wall = timed_simulate(scenario(ctl, n, dt, "explicit"))
         pts.append(
             Point(
-                "flexquant explicit",
+                "flexquant explicit FD",
                 ctl,
                 n,
                 f"dt={dt:.3g}",
@@ -400,15 +417,16 @@ def plot(points: list[Point], path: Path) -> None:
 
 
 def presets(quick: bool) -> list[dict]:
-    """The paper presets as shipped (chain included): time and grid error of N = 64."""
+    """The paper presets as shipped (chain included): time, and the grid error
+    of their 16 elements against 64 elements at the same dt."""
     rows = []
     for ctl in ("none", "pid", "proposed"):
         sc = fq.scenarios.paper(ctl)
         t0 = time.perf_counter()
         res = fq.simulate(sc)
         wall = time.perf_counter() - t0
-        fine_n = 256 if quick else 1024
-        fine = fq.simulate(sc.replace(n_nodes=fine_n))
+        fine_n = 32 if quick else 64
+        fine = fq.simulate(sc.replace(n_nodes=fine_n, discretization=HERMITE))
         rows.append(
             {
                 "preset": ctl,
@@ -439,7 +457,7 @@ def main() -> None:
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
 
-    log("Reference (flexquant implicit, refined):")
+    log("Reference (flexquant implicit, Hermite elements, refined):")
     refs, ref_tables = {}, {}
     for ctl in SCENARIOS:
         refs[ctl], ref_tables[ctl] = reference(ctl, args.out, args.quick)
@@ -486,10 +504,10 @@ def main() -> None:
     md += ["", "## Agreement checks", "", json.dumps(checks, indent=1), "", "## Points", ""]
     md.append(table(points))
     md += ["", "## Time to 1% tip RMS error", ""]
-    md.append("| scenario | method | wall at 1% [s] | how | flexquant implicit speed-up |")
+    md.append("| scenario | method | wall at 1% [s] | how | time / flexquant default's |")
     md.append("|---|---|---|---|---|")
     for ctl in SCENARIOS:
-        base = ratios[ctl]["flexquant implicit"][0]
+        base = ratios[ctl]["flexquant implicit Hermite"][0]
         for m, (w, how) in ratios[ctl].items():
             md.append(f"| {ctl} | {m} | {w:.3g} | {how} | {w / base:.3g}x |")
     if preset_rows:

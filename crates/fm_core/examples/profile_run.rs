@@ -6,9 +6,9 @@
 //! perf record -g target/profiling/examples/profile_run default 20
 //! ```
 //!
-//! Scenarios: `default` (flexquant.simulate's defaults: uncontrolled, N = 64,
-//! dt = 1e-4, stride 10, profile stored), `pid` and `proposed` (the paper
-//! presets: quantizer and dead zone, N = 64, dt = 1e-5, stride 100).
+//! Scenarios: `default` (flexquant.simulate's defaults: uncontrolled, 16
+//! Hermite elements, dt = 1e-4, stride 10, profile stored), `pid` and
+//! `proposed` (the paper presets: quantizer and dead zone, dt = 1e-5, stride 100).
 //! The optional second argument repeats the run (for sampling profilers).
 #![allow(clippy::expect_used)] // a developer tool with fixed, valid inputs
 

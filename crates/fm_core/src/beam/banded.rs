@@ -111,10 +111,14 @@ impl SymBand {
     /// y_j = (A x)_j for the rows in `rows`, any bandwidth.
     fn mul_range(&self, rows: std::ops::Range<usize>, x: &[f64], y: &mut [f64]) {
         let (n, p) = (self.n, self.p);
+        let w = p + 1;
         for j in rows {
             let mut s = 0.0;
-            for i in j.saturating_sub(p)..(j + p + 1).min(n) {
-                s += self.get(i, j) * x[i];
+            for k in 0..=p.min(n - 1 - j) {
+                s += self.a[j * w + k] * x[j + k];
+            }
+            for k in 1..=p.min(j) {
+                s += self.a[(j - k) * w + k] * x[j - k];
             }
             y[j] = s;
         }
