@@ -11,6 +11,7 @@ import numpy as np
 from . import _core
 from .config import (
     DEFAULT_DISCRETIZATION,
+    DEFAULT_N_NODES,
     DISCRETIZATIONS,
     PlantParams,
     PythonController,
@@ -236,7 +237,7 @@ def _per_node(discretization: str) -> int:
 
 def natural_frequencies(
     plant: PlantParams | None = None,
-    n_nodes: int = 64,
+    n_nodes: int = DEFAULT_N_NODES,
     count: int = 5,
     clamped_hub: bool = False,
     discretization: str = DEFAULT_DISCRETIZATION,
@@ -244,7 +245,9 @@ def natural_frequencies(
     """First ``count`` flexible-mode angular frequencies [rad/s] of the
     discretised, undamped model on ``n_nodes`` grid intervals, ascending; the
     rigid-body mode of the free hub is excluded. ``clamped_hub=True`` holds
-    theta = 0 (a cantilever with tension)."""
+    theta = 0 (a cantilever with tension). ``discretization`` is "hermite"
+    (the default of :class:`Scenario`; 2 N unknowns, at most 1000 elements) or
+    "finite_difference" (N unknowns, at most 2000 intervals)."""
     plant = plant if plant is not None else PlantParams()
     per = _per_node(discretization)
     n = check_int("n_nodes", n_nodes, 4, MAX_EIGEN_NODES // per)
@@ -254,10 +257,11 @@ def natural_frequencies(
 
 def explicit_dt_max(
     plant: PlantParams | None = None,
-    n_nodes: int = 64,
+    n_nodes: int = DEFAULT_N_NODES,
     discretization: str = DEFAULT_DISCRETIZATION,
 ) -> float:
-    """Largest stable step 2 / omega_max of the explicit scheme on a grid."""
+    """Largest stable step 2 / omega_max of the explicit scheme on a grid of
+    ``n_nodes`` intervals with the given ``discretization``."""
     plant = plant if plant is not None else PlantParams()
     per = _per_node(discretization)
     n = check_int("n_nodes", n_nodes, 4, MAX_EIGEN_NODES // per)
