@@ -358,3 +358,18 @@ def test_search_blames_a_zero_leakage_alone():
 def test_numpy_scalars_are_accepted():
     sc = fq.scenarios.paper("proposed").set("controller.k", np.int64(20))
     assert st.check(sc).certified
+
+
+def test_cli_sweep_certify_key(tmp_path):
+    cfg = tmp_path / "sweep.toml"
+    cfg.write_text(
+        'scenario = "paper-proposed"\ncertify = true\n'
+        "[overrides]\nt_end = 0.05\ndt = 1e-4\nstride = 100\n"
+        '[space]\n"controller.beta" = [0.1, 0.5]\n'
+    )
+    out = tmp_path / "r.parquet"
+    assert cli_main(["sweep", str(cfg), "--out", str(out), "--quiet"]) == 0
+    df = fq._sweep_module.load_parquet(out)
+    # beta = 0.1 is inside the certified range (beta < 0.1823), 0.5 outside it.
+    assert list(df["certified"]) == [True, False]
+    assert df["certify_limit"].iloc[1] == "zeta_1"
