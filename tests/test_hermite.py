@@ -157,3 +157,10 @@ def test_bad_discretization_is_named():
         fq.natural_frequencies(PAPER, 8, discretization="spectral")
     with pytest.raises(fq.FlexquantError, match="discretization"):
         fq.simulate(discretization="spectral", t_end=0.01)
+
+
+def test_initial_slope_at_the_clamp_is_refused():
+    with pytest.raises(fq.InvalidParameterError, match="initial.alpha_poly"):
+        fq.simulate(initial=fq.InitialState(alpha_poly=(0.0, 0.1)), t_end=0.01)
+    with pytest.raises(fq.InvalidParameterError, match="initial.alpha_dot_poly"):
+        fq.simulate(initial=fq.InitialState(alpha_dot_poly=(0.0, 0.1)), t_end=0.01)

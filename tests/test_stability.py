@@ -373,3 +373,15 @@ def test_cli_sweep_certify_key(tmp_path):
     # beta = 0.1 is inside the certified range (beta < 0.1823), 0.5 outside it.
     assert list(df["certified"]) == [True, False]
     assert df["certify_limit"].iloc[1] == "zeta_1"
+
+
+def test_a_frozen_estimate_law_fails_mu_rates_alone(tmp_path):
+    mu = (0.0, 0.01, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1)
+    sc = fq.scenarios.paper("proposed").set("controller.mu", mu)
+    rep = st.check(sc)
+    assert rep.failed == ["mu_rates"]
+    assert rep.omega0 == math.inf  # eta(0) with weight 1/(2 mu1 e1) and e1_hat(0) != e1
+    assert st.certifiable(sc).limiting == "mu1"
+    path = tmp_path / "frozen.toml"
+    sc.save(path)
+    assert cli_main(["check-gains", str(path)]) == 1

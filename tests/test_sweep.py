@@ -463,3 +463,9 @@ def test_real_ctrl_c_stops_a_sweep_and_keeps_finished_rows():
     assert line[2] == "True"
     finished, rows = int(line[3]), int(line[4])
     assert 0 < finished == rows < 4000  # finished samples kept, nothing else reported
+
+
+def test_uniform_axis_across_zero_is_accepted():
+    # Found by the fuzz suite: the path check evaluated sqrt(lo * hi) for every kind.
+    df = fq.sweep(_pid(0.05), {"controller.ki": ("uniform", -1.0, 1.0)}, n=2, progress=False)
+    assert len(df) == 2 and set(df["status"]) == {"ok"}

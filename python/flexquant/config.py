@@ -470,7 +470,7 @@ class InitialState:
             with np.errstate(all="ignore"):
                 return np.polynomial.polynomial.polyval(z, coeffs).tolist()
 
-        def slopes(poly: Any, nodes: Any) -> list[float] | None:
+        def slopes(poly: Any, nodes: Any, name: str) -> list[float] | None:
             # Exact nodal slopes of a polynomial (Hermite elements use them);
             # for nodal data the core estimates them by differences.
             if nodes is not None:
@@ -478,6 +478,14 @@ class InitialState:
             coeffs = np.asarray(poly, dtype=float).ravel()
             if coeffs.size < 2:
                 return [0.0] * z.size
+            if coeffs[1] != 0.0:
+                from .errors import InvalidParameterError
+
+                raise InvalidParameterError(
+                    f"invalid parameter `{name}` = {tuple(coeffs)}: the linear coefficient must "
+                    "be 0, the link is clamped to the hub (alpha_z(0) = 0)",
+                    name=name,
+                )
             with np.errstate(all="ignore"):
                 d = np.polynomial.polynomial.polyder(coeffs)
                 return np.polynomial.polynomial.polyval(z, d).tolist()
@@ -489,8 +497,10 @@ class InitialState:
             ),
             "theta": float(self.theta),
             "theta_dot": float(self.theta_dot),
-            "alpha_z": slopes(self.alpha_poly, self.alpha_nodes),
-            "alpha_dot_z": slopes(self.alpha_dot_poly, self.alpha_dot_nodes),
+            "alpha_z": slopes(self.alpha_poly, self.alpha_nodes, "initial.alpha_poly"),
+            "alpha_dot_z": slopes(
+                self.alpha_dot_poly, self.alpha_dot_nodes, "initial.alpha_dot_poly"
+            ),
         }
 
 

@@ -261,7 +261,9 @@ def explicit_dt_max(
     discretization: str = DEFAULT_DISCRETIZATION,
 ) -> float:
     """Largest stable step 2 / omega_max of the explicit scheme on a grid of
-    ``n_nodes`` intervals with the given ``discretization``."""
+    ``n_nodes`` intervals with the given ``discretization``. It is the limit
+    of the plant alone: a stiff feedback law (large kd) can make the sampled
+    closed loop unstable below it."""
     plant = plant if plant is not None else PlantParams()
     per = _per_node(discretization)
     n = check_int("n_nodes", n_nodes, 4, MAX_EIGEN_NODES // per)

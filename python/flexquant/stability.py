@@ -38,7 +38,7 @@ formulas as they stand, for comparison.
    beta Int F z theta_n <= beta sigma_3 (L^3/3) theta_n^2 + beta/sigma_3 Int F^2
    is a *cost*: zeta_5 = beta (k_theta - c L^2/sigma_5 - sigma_3 L^3/3). The
    paper's (49) adds + sigma_3 beta L^2 (sign slip between (41) and (44)).
-4. eqs. (45)-(48): the coupling -(T + k1) u_a alpha_L is bounded with |T + k1|
+4. eqs. (47)-(48): the coupling -(T + k1) u_a alpha_L is bounded with |T + k1|
    (the paper's T + k1 assumes k1 > -T).
 5. gamma_3 of (51): eta carries the weights 1/(2 mu1 e1), 1/(2 mu3), ..., so the
    estimate terms give mu1 mu2, mu3 mu4, mu5 mu6, mu7 mu8, not 2 zeta_6..2 zeta_9.
@@ -48,7 +48,9 @@ formulas as they stand, for comparison.
    |alpha| <= sqrt(2 L epsilon / (T gamma_1 gamma)); the paper's extra beta in
    the denominator only loosens (29) (beta < 1 here).
 Also (37) prints I u_a u_a_t^2 for I u_a u_a_t, and (39) u_a e2 + u_a r_bar
-for |u_a| (e2 + r_bar); neither changes a condition.
+for |u_a| (e2 + r_bar); neither changes a condition. The estimate rates
+mu1, mu3, mu5, mu7 must be > 0 for eta (26) to be defined; the report lists
+that as the condition "mu_rates".
 
 The proof treats the controller as continuous in time; a sampled controller
 (``scenario.ts`` > ``dt``) is outside it, and the report says so.
@@ -199,7 +201,10 @@ def _disturbance_sup(sc: Scenario) -> tuple[float, str]:
         prof = np.asarray(dist.profile(z) if callable(dist.profile) else dist.profile, float)
         ser = np.asarray(dist.series, dtype=float)
         v = float(np.max(np.abs(prof)) * np.max(np.abs(ser)))
-        return v, "separable: max|profile| max|series| (linear interpolation keeps the max)"
+        return v, (
+            "separable: max|profile| max|series| at the nodes (linear interpolation keeps "
+            "the max; a callable profile is bounded only at the nodes the simulator uses)"
+        )
     if isinstance(dist, FieldDisturbance):
         v = float(np.max(np.abs(np.asarray(dist.values, dtype=float))))
         return v, "tabulated field: max |values| (linear interpolation keeps the max)"
@@ -588,7 +593,10 @@ def _search(pr: _Problem, objective: str) -> np.ndarray:
     lo, hi = math.log(SIGMA_MIN), math.log(SIGMA_MAX)
     starts = [np.zeros(7)]
     if pr.variant == "corrected" and _sigma_feasible(pr):
-        starts.insert(0, np.log(_feasible_start(pr)))
+        start = _feasible_start(pr)
+        # The start is clipped to the search box; only use it if it is still feasible.
+        if np.all(pr.zetas(start) > 0):
+            starts.insert(0, np.log(start))
     if not cap > 0:
         # The estimate terms already give no positive rate; choose the sigmas
         # for the other conditions alone, so the report blames the mu.
@@ -843,13 +851,19 @@ def _omega0(sc: Scenario, pr: _Problem) -> float:
     om2 = 0.5 * pr.I * u_a**2 + 0.5 * pr.k_theta * th_n**2
     om3 = pr.beta * pr.rho * i_cross
     m = pr.mu
-    with np.errstate(divide="ignore"):
-        eta = (
-            (ctl.e1_hat0 - C.e1) ** 2 / (2 * m[0] * C.e1)
-            + (ctl.i_hat0 - pr.I) ** 2 / (2 * m[2])
-            + (ctl.r_hat0 - C.r_bar) ** 2 / (2 * m[4])
-            + (ctl.t_hat0 - pr.T) ** 2 / (2 * m[6])
-        )
+
+    def weighted(err: float, den: float) -> float:
+        # err^2 / den; a frozen law (rate mu = 0) with a wrong start is unbounded.
+        if err == 0.0:
+            return 0.0
+        return err * err / den if den > 0 else math.inf
+
+    eta = (
+        weighted(ctl.e1_hat0 - C.e1, 2 * m[0] * C.e1)
+        + weighted(ctl.i_hat0 - pr.I, 2 * m[2])
+        + weighted(ctl.r_hat0 - C.r_bar, 2 * m[4])
+        + weighted(ctl.t_hat0 - pr.T, 2 * m[6])
+    )
     return float(om1 + om2 + om3 + eta)
 
 
@@ -929,6 +943,12 @@ def check(
         )
     chi = pr.chi1()
     conds.append(Condition("chi_1", "(31)", expr[5], chi, "< 1", 1.0 - chi, 1.0 - chi))
+    # The adaptation rates weight eta (26); the theorem asks mu_i > 0.
+    rate = float(min(pr.mu[0], pr.mu[2], pr.mu[4], pr.mu[6]))
+    conds.append(
+        Condition("mu_rates", "(26)", "min(mu1, mu3, mu5, mu7)", rate, "> 0", rate,
+                  1.0 if rate > 0 else -math.inf)
+    )  # fmt: skip
     g1, g2 = pr.gammas()
     g3 = float(min(np.min(pr.rates(s)), pr.rate_cap()))
     gamma = g3 / (g2 if variant == "corrected" else g1)

@@ -90,7 +90,9 @@ class Axis:
         if self.kind in ("grid", "choice"):
             return list(self.values)
         a, b = self.params
-        return [{"uniform": 0.5 * (a + b), "normal": a, "loguniform": math.sqrt(a * b)}[self.kind]]
+        if self.kind == "loguniform":  # lo > 0 here; the other kinds may straddle 0
+            return [math.sqrt(a * b)]
+        return [0.5 * (a + b) if self.kind == "uniform" else a]
 
     def draw(self, rng: np.random.Generator) -> Any:
         a, b = self.params if self.params else (0.0, 0.0)

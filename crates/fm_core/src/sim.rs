@@ -256,6 +256,13 @@ impl Simulation {
                     ));
                 }
                 check::all_finite(name, v)?;
+                if v[0] != 0.0 {
+                    return Err(FmError::invalid(
+                        format!("{name}[0]"),
+                        Num(v[0]),
+                        "must be 0: the link is clamped to the hub (alpha_z(0) = 0)",
+                    ));
+                }
             }
         }
         check::finite("initial.theta", init.theta)?;

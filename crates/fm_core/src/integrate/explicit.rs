@@ -76,7 +76,10 @@ impl CentralDifference {
     fn bordered_solve(&mut self, beam: &Beam, s: f64, hub: f64, r_theta: f64) -> f64 {
         self.mass.solve_in_place(&mut self.r);
         let mzy: f64 = beam.mz.iter().zip(&self.r).map(|(a, b)| a * b).sum();
-        let x_theta = (r_theta - mzy) / (hub + s * (beam.mzz - self.mz_g));
+        // m_zz - m_z.g is a Schur complement of the positive semi-definite
+        // beam block, zero in exact arithmetic for the lumped FD mass (which
+        // carries a rigid rotation exactly): clamp its rounding at 0.
+        let x_theta = (r_theta - mzy) / (hub + s * (beam.mzz - self.mz_g).max(0.0));
         for (x, g) in self.r.iter_mut().zip(&self.g) {
             *x = *x / s - g * x_theta;
         }
