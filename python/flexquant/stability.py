@@ -497,7 +497,6 @@ def certifiable(scenario: Scenario) -> Certifiability:
 
 
 def _certifiable(pr: _Problem) -> Certifiability:
-    L, T, c, rho, b, k, kt = pr.L, pr.T, pr.c, pr.rho, pr.beta, pr.k, pr.k_theta
     chi = pr.chi1()
     if not chi < 1.0:
         return Certifiability(
@@ -510,13 +509,26 @@ def _certifiable(pr: _Problem) -> Certifiability:
     for i, m in enumerate(pr.mu):
         if not m > 0:
             return Certifiability(False, f"mu{i + 1}", m, f"mu{i + 1} = {m:g} must be > 0")
+    return _sigma_certifiability(pr)
+
+
+def _phi_k(pr: _Problem) -> float:
+    """Phi_k = T - (T + k1)^2 L / (beta k), what zeta_3 and zeta_4 leave."""
+    a = abs(pr.T + pr.k1)
+    return pr.T - a * a * pr.L / (pr.beta * pr.k)
+
+
+def _sigma_certifiability(pr: _Problem) -> Certifiability:
+    """The sigma-dependent part of :func:`_certifiable`: whether zeta_1..zeta_5
+    can all be made positive."""
+    L, T, c, rho, b, k, kt = pr.L, pr.T, pr.c, pr.rho, pr.beta, pr.k, pr.k_theta
     if not k > 0:
         return Certifiability(False, "zeta_4", k, f"zeta_4 needs k > 0 (k = {k:g})")
     if not kt > 0:
         return Certifiability(False, "zeta_5", kt, f"zeta_5 needs k_theta > 0 ({kt:g})")
-    a = abs(T + pr.k1)
-    phi_k = T - a * a * L / (b * k)
+    phi_k = _phi_k(pr)
     if not phi_k > 0:
+        a = abs(T + pr.k1)
         kmin = a * a * L / (b * T) if T > 0 else math.inf
         return Certifiability(
             False,
@@ -525,9 +537,9 @@ def _certifiable(pr: _Problem) -> Certifiability:
             f"zeta_3 and zeta_4 cannot both hold: need k > (T+k1)^2 L/(beta T) "
             f"= {kmin:.4g} (k = {k:g})",
         )
-    phi_c = c - b * rho - b * c * c * L * L / phi_k - b * c * c * L**3 / kt
+    need = b * rho + b * c * c * L * L / phi_k + b * c * c * L**3 / kt
+    phi_c = c - need
     if not phi_c > 0:
-        need = b * rho + b * c * c * L * L / phi_k + b * c * c * L**3 / kt
         return Certifiability(
             False,
             "zeta_1",
@@ -544,25 +556,11 @@ def _certifiable(pr: _Problem) -> Certifiability:
     )
 
 
-def _sigma_feasible(pr: _Problem) -> bool:
-    """The sigma-dependent part of :func:`_certifiable`: zeta_1..zeta_5 can all
-    be made positive."""
-    if not (pr.k > 0 and pr.k_theta > 0 and pr.beta > 0 and pr.c > 0):
-        return False
-    a = abs(pr.T + pr.k1)
-    phi_k = pr.T - a * a * pr.L / (pr.beta * pr.k)
-    if not phi_k > 0:
-        return False
-    L, c, b = pr.L, pr.c, pr.beta
-    return c - b * pr.rho - b * c * c * L * L / phi_k - b * c * c * L**3 / pr.k_theta > 0
-
-
 def _feasible_start(pr: _Problem) -> np.ndarray:
     """A strictly feasible sigma built from the closed-form construction."""
     L, T, c, b, k, kt = pr.L, pr.T, pr.c, pr.beta, pr.k, pr.k_theta
     a = abs(T + pr.k1)
-    phi_k = T - a * a * L / (b * k)
-    s4min, s5min = c * L * L / phi_k, c * L * L / kt
+    s4min, s5min = c * L * L / _phi_k(pr), c * L * L / kt
     slack = pr.c - b * pr.rho - b * c * s4min - b * c * L * s5min
     grow = min(1.0, 0.5 * slack / (b * c * s4min + b * c * L * s5min))
     s4, s5 = s4min * (1 + grow), s5min * (1 + grow)
@@ -592,7 +590,7 @@ def _search(pr: _Problem, objective: str) -> np.ndarray:
     cap = pr.rate_cap()
     lo, hi = math.log(SIGMA_MIN), math.log(SIGMA_MAX)
     starts = [np.zeros(7)]
-    if pr.variant == "corrected" and _sigma_feasible(pr):
+    if pr.variant == "corrected" and _sigma_certifiability(pr).certifiable:
         start = _feasible_start(pr)
         # The start is clipped to the search box; only use it if it is still feasible.
         if np.all(pr.zetas(start) > 0):

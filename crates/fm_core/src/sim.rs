@@ -224,45 +224,13 @@ impl Simulation {
         let n = cfg.n_nodes;
         let init = &cfg.initial;
         for (name, v) in [
-            ("initial.alpha", &init.alpha),
-            ("initial.alpha_dot", &init.alpha_dot),
-        ] {
-            if v.len() != n + 1 {
-                return Err(FmError::invalid(
-                    name,
-                    format!("{} values", v.len()),
-                    format!("must have n_nodes + 1 = {} nodal values", n + 1),
-                ));
-            }
-            check::all_finite(name, v)?;
-            if v[0] != 0.0 {
-                return Err(FmError::invalid(
-                    format!("{name}[0]"),
-                    Num(v[0]),
-                    "must be 0: the link is clamped to the hub at z = 0",
-                ));
-            }
-        }
-        for (name, v) in [
-            ("initial.alpha_z", &init.alpha_z),
-            ("initial.alpha_dot_z", &init.alpha_dot_z),
+            ("initial.alpha", Some(&init.alpha)),
+            ("initial.alpha_dot", Some(&init.alpha_dot)),
+            ("initial.alpha_z", init.alpha_z.as_ref()),
+            ("initial.alpha_dot_z", init.alpha_dot_z.as_ref()),
         ] {
             if let Some(v) = v {
-                if v.len() != n + 1 {
-                    return Err(FmError::invalid(
-                        name,
-                        format!("{} values", v.len()),
-                        format!("must have n_nodes + 1 = {} nodal slopes", n + 1),
-                    ));
-                }
-                check::all_finite(name, v)?;
-                if v[0] != 0.0 {
-                    return Err(FmError::invalid(
-                        format!("{name}[0]"),
-                        Num(v[0]),
-                        "must be 0: the link is clamped to the hub (alpha_z(0) = 0)",
-                    ));
-                }
+                check_clamped_nodal(name, v, n)?;
             }
         }
         check::finite("initial.theta", init.theta)?;
@@ -624,6 +592,27 @@ impl PrevStep {
 /// The initial state must have a finite energy: a deflection or rate so large
 /// that E overflows would only be reported later as a divergence at t = 0.
 /// Names the part whose energy overflows.
+/// A nodal field of the initial state (values or slopes, z_0..z_N): N + 1
+/// finite values, 0 at the clamp (alpha(0) = alpha_z(0) = 0).
+fn check_clamped_nodal(name: &str, v: &[f64], n: usize) -> FmResult<()> {
+    if v.len() != n + 1 {
+        return Err(FmError::invalid(
+            name,
+            format!("{} values", v.len()),
+            format!("must have n_nodes + 1 = {} nodal values", n + 1),
+        ));
+    }
+    check::all_finite(name, v)?;
+    if v[0] != 0.0 {
+        return Err(FmError::invalid(
+            format!("{name}[0]"),
+            Num(v[0]),
+            "must be 0: the link is clamped to the hub at z = 0",
+        ));
+    }
+    Ok(())
+}
+
 fn check_initial_energy(beam: &Beam, init: &InitialState) -> FmResult<()> {
     let alpha = &beam.unknowns(&init.alpha, init.alpha_z.as_deref());
     let alpha_dot = &beam.unknowns(&init.alpha_dot, init.alpha_dot_z.as_deref());
