@@ -165,14 +165,21 @@ def test_dotted_paths_change_one_field():
         assert bad.split(".")[0] in e.value.name
 
 
-def test_interval_means_are_the_means_of_the_applied_commands():
+@pytest.mark.parametrize("sampled", [False, True])
+def test_interval_means_are_the_means_of_the_applied_commands(sampled):
     sc = fq.scenarios.paper("proposed").replace(t_end=0.05, stride=1)
+    if sampled:
+        sc = sc.replace(ts=sc.dt)
     fine = fq.simulate(sc)
     coarse = fq.simulate(sc, stride=10)
-    # The mean over (t_{k-1}, t_k] averages the commands held over the 10 steps before t_k.
+    # The mean over (t_{k-1}, t_k] averages the commands of the 10 steps in
+    # it. Sampled, the command recorded at t is held from t on (steps k-10 ..
+    # k-1); closed implicitly, the command at t is the one of the step
+    # ending at t (steps k-9 .. k).
     for name in ("tau", "u_d", "v"):
         inst = getattr(fine, name)
-        blocks = inst[:-1].reshape(-1, 10).mean(axis=1)
+        held = inst[:-1] if sampled else inst[1:]
+        blocks = held.reshape(-1, 10).mean(axis=1)
         mean = getattr(coarse, f"{name}_mean")
         np.testing.assert_allclose(mean[1:], blocks, rtol=1e-12, atol=1e-15)
         assert mean[0] == inst[0]

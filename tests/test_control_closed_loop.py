@@ -181,13 +181,35 @@ def test_sampled_data_torque_is_piecewise_constant_over_each_control_period():
     ],
     ids=["pid-ideal", "proposed-paper-chain"],
 )
-def test_ts_equal_to_dt_is_bit_for_bit_the_continuous_reading(chain):
-    sc = fq.Scenario(theta_d=THETA_D, t_end=0.5, **chain)
-    a = fq.simulate(sc, ts=None)
-    b = fq.simulate(sc, ts=sc.dt)
-    for name in (*SERIES, "alpha", "estimates"):
+def test_continuous_reading_is_the_implicit_loop_and_sampling_converges_to_it(chain):
+    # ts=None closes the loop implicitly (the torque of a step is the law at
+    # the state it produces); ts=dt samples the law at the start of each
+    # step. They are different discretisations of the same loop: their
+    # difference shrinks as dt does (first order, the sampled loop's hold).
+    sc = fq.Scenario(theta_d=THETA_D, t_end=0.5, stride=1, store_profile=False, **chain)
+
+    def gap(dt: float) -> float:
+        a = fq.simulate(sc, dt=dt, stride=int(round(1e-3 / dt)))
+        b = fq.simulate(sc, dt=dt, ts=dt, stride=int(round(1e-3 / dt)))
+        assert a.ts == b.ts == dt
+        return float(np.max(np.abs(a.theta - b.theta)))
+
+    coarse, fine = gap(1e-4), gap(1e-5)
+    assert fine < 0.5 * coarse, (coarse, fine)
+    assert fine < 1e-3
+
+
+def test_python_controller_is_sampled_every_step_when_ts_is_none():
+    # A callback cannot be evaluated without side effects, so the implicit
+    # closure does not apply: ts=None samples it every step, as ts=dt does.
+    sc = fq.Scenario(theta_d=THETA_D, t_end=0.2)
+    runs = []
+    for ts in (None, sc.dt):
+        pid = PyPID(KP, KI, KD)
+        runs.append(fq.simulate(sc, ts=ts, controller=fq.PythonController(pid.law, reset=pid.reset)))
+    a, b = runs
+    for name in SERIES:
         assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
-    assert (a.n_updates, a.n_switches, a.ts) == (b.n_updates, b.n_switches, b.ts)
 
 
 # --------------------------------------------------------- Python controllers

@@ -277,7 +277,9 @@ def test_explicit_scheme_on_a_huge_grid_is_refused_not_attempted():
 
 
 def test_a_diverging_loop_stops_quickly_with_the_time():
-    sc = fq.scenarios.paper("proposed").replace(dt=5e-4, quantizer=None, dead_zone=None)
+    # Sampled every step at 2 kHz the proposed law's boundary layer makes the
+    # loop unstable (closed implicitly, ts = None, it is not).
+    sc = fq.scenarios.paper("proposed").replace(dt=5e-4, ts=5e-4, quantizer=None, dead_zone=None)
     with pytest.raises(fq.errors.DivergedError) as e:
         fq.simulate(sc)
     assert 0.0 < e.value.t < 0.1

@@ -21,7 +21,10 @@ METRICS = sw.METRICS
 
 
 def _pid(t_end: float = 0.5) -> fq.Scenario:
-    return scenarios.paper("pid").replace(t_end=t_end, dt=1e-4, stride=100)
+    # A digital PID at 10 kHz (ts = dt): sampled, kp = 1e7 makes the loop
+    # unstable, which the sweeps below use as their diverging sample (closed
+    # implicitly, ts = None, that loop is stable).
+    return scenarios.paper("pid").replace(t_end=t_end, dt=1e-4, ts=1e-4, stride=100)
 
 
 SPACE = {"controller.kp": ("uniform", 10.0, 30.0), "controller.kd": [3.0, 5.0]}
@@ -285,7 +288,7 @@ def test_cli_sweep_end_to_end(tmp_path, capsys):
     cfg = tmp_path / "sweep.toml"
     cfg.write_text(
         'scenario = "paper-pid"\nn = 3\nseed = 5\nmethod = "lhs"\n'
-        "[overrides]\nt_end = 0.3\ndt = 1e-4\nstride = 100\n"
+        "[overrides]\nt_end = 0.3\ndt = 1e-4\nts = 1e-4\nstride = 100\n"
         '[space]\n"controller.kp" = ["uniform", 10, 30]\n"controller.kd" = [2.0, 5.0]\n'
     )
     out = tmp_path / "r.parquet"

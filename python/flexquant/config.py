@@ -532,15 +532,24 @@ class Scenario:
         Plant step [s], > 0.
     t_end : float
         Horizon [s], >= 0. The run takes ceil(t_end / dt) steps.
-    scheme : "implicit" or "explicit"
-        Trapezoidal rule (unconditionally stable) or central differences
-        (dt must be below 2 / omega_max).
+    scheme : "implicit", "explicit" or "exponential"
+        Trapezoidal rule (unconditionally stable, banded, O(N) per step),
+        central differences (dt must be below 2 / omega_max), or exact
+        integration of the linear plant over each step for the held torque
+        (matrix exponential; no time-step error in the plant, dense and
+        O(N^2) per step, at most 128 beam unknowns: 64 Hermite elements).
     stride : int
         Record every ``stride`` steps (and the last), >= 1.
     theta_d : float
         Desired hub angle [rad].
     ts : float or None
-        Control period, a multiple of dt (None: every step).
+        Control period of a digital controller, a multiple of dt: the command
+        is computed from the state at each period and held (zero-order hold).
+        None is the continuous-time loop of the paper: the built-in
+        controllers are then closed implicitly over every plant step (the
+        torque of a step is solved together with the state it produces), so
+        the stiff proposed law neither chatters nor limits the step. A
+        Python callback controller is sampled every step instead.
     quantizer, dead_zone : optional
         Stages of the actuator chain; None leaves a stage out.
     """
@@ -549,7 +558,7 @@ class Scenario:
     n_nodes: int = DEFAULT_N_NODES
     dt: float = DEFAULT_DT
     t_end: float = 10.0
-    scheme: Literal["implicit", "explicit"] = "implicit"
+    scheme: Literal["implicit", "explicit", "exponential"] = "implicit"
     discretization: Literal["finite_difference", "hermite"] = DEFAULT_DISCRETIZATION
     stride: int = 10
     initial: InitialState = field(default_factory=InitialState)

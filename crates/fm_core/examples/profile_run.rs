@@ -43,11 +43,30 @@ fn config(name: &str) -> SimConfig {
     }
 }
 
+fn serde_json_free_scheme(name: &str) -> fm_core::Scheme {
+    match name {
+        "implicit" => fm_core::Scheme::Implicit,
+        "explicit" => fm_core::Scheme::Explicit,
+        "exponential" => fm_core::Scheme::Exponential,
+        other => panic!("unknown scheme {other:?}"),
+    }
+}
+
 fn main() {
     let mut args = std::env::args().skip(1);
     let name = args.next().unwrap_or_else(|| "default".to_string());
     let repeats: usize = args.next().map_or(1, |r| r.parse().expect("repeat count"));
-    let cfg = config(&name);
+    let mut cfg = config(&name);
+    // Optional overrides: FQ_SCHEME (implicit, explicit, exponential), FQ_DT, FQ_STRIDE.
+    if let Ok(v) = std::env::var("FQ_SCHEME") {
+        cfg.scheme = serde_json_free_scheme(&v);
+    }
+    if let Ok(v) = std::env::var("FQ_DT") {
+        cfg.dt = v.parse().expect("FQ_DT");
+    }
+    if let Ok(v) = std::env::var("FQ_STRIDE") {
+        cfg.stride = v.parse().expect("FQ_STRIDE");
+    }
     for _ in 0..repeats {
         let t0 = Instant::now();
         let mut sim = Simulation::new(&cfg).expect("valid config");

@@ -8,6 +8,7 @@
 
 pub mod actuator;
 pub mod control;
+mod coupling;
 pub mod error;
 
 pub use error::{FmError, FmResult};

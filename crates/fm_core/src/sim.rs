@@ -13,9 +13,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::actuator::{ActuatorChain, ActuatorConfig};
+use crate::actuator::{ActuatorChain, ActuatorConfig, ActuatorOutput};
 use crate::beam::{Beam, Discretization};
 use crate::control::{ControlSignals, Controller, ControllerConfig, Measurement};
+use crate::coupling;
 use crate::disturbance::{Disturbance, DisturbanceConfig};
 use crate::error::{check, FmError, FmResult, Num};
 use crate::integrate::{Scheme, State, Stepper};
@@ -294,6 +295,17 @@ impl Simulation {
         })
     }
 
+    /// What the controller measures in state `s` at time `t`.
+    fn measure(&self, s: &State, t: f64) -> Measurement {
+        Measurement {
+            t,
+            theta: s.theta,
+            theta_dot: s.theta_dot,
+            tip: self.beam.tip(&s.alpha),
+            theta_d: self.cfg.theta_d,
+        }
+    }
+
     pub fn beam(&self) -> &Beam {
         &self.beam
     }
@@ -391,16 +403,17 @@ impl Simulation {
         // Sums of the commands held over the steps since the last record.
         let mut held_sum = [0.0_f64; 3];
         let mut held_steps = 0_usize;
+        // Continuous-time control (no ts) is closed implicitly over each step
+        // when the controller can be evaluated without side effects.
+        let implicit =
+            cfg.ts.is_none() && self.controller.command(&self.measure(&s, 0.0)).is_some();
+        let unit = self.stepper.unit_response(&self.beam);
+        // Where the last implicit step's solve ended (the next one's start).
+        let mut warm = coupling::Warm::NONE;
         for step in 0..=self.n_steps {
             let t = step as f64 * dt;
-            if step % self.m == 0 {
-                let meas = Measurement {
-                    t,
-                    theta: s.theta,
-                    theta_dot: s.theta_dot,
-                    tip: self.beam.tip(&s.alpha),
-                    theta_d: cfg.theta_d,
-                };
+            if step == 0 || (!implicit && step % self.m == 0) {
+                let meas = self.measure(&s, t);
                 signals = self.controller.update(&meas, out.ts)?;
                 if !signals.u_d.is_finite() {
                     return Err(FmError::Diverged {
@@ -493,8 +506,40 @@ impl Simulation {
             if let Some(p) = prev.as_mut() {
                 p.save(&s, self.stepper.f_now());
             }
-            self.stepper
-                .step(&self.beam, &self.dist, t, act.tau, &mut s);
+            if implicit {
+                self.stepper.step(&self.beam, &self.dist, t, 0.0, &mut s);
+                let base = self.measure(&s, t + dt);
+                let sol = coupling::Loop {
+                    controller: &*self.controller,
+                    chain: &self.chain,
+                    base,
+                    unit,
+                    step: step + 1,
+                }
+                .solve(&warm)?;
+                let sol = {
+                    let (sol, mut next) = sol;
+                    next.reach = 2.0 * (sol.tau - act.tau).abs();
+                    warm = next;
+                    sol
+                };
+                self.stepper.add_torque(sol.tau, &mut s);
+                signals = self.controller.update(&self.measure(&s, t + dt), dt)?;
+                let committed = self.chain.apply(signals.u_d);
+                if committed.v != last_v {
+                    out.n_switches += 1;
+                    last_v = committed.v;
+                }
+                out.n_updates += 1;
+                act = ActuatorOutput {
+                    u_d: signals.u_d,
+                    v: sol.v,
+                    tau: sol.tau,
+                };
+            } else {
+                self.stepper
+                    .step(&self.beam, &self.dist, t, act.tau, &mut s);
+            }
             held_sum[0] += act.u_d;
             held_sum[1] += act.v;
             held_sum[2] += act.tau;
@@ -521,6 +566,7 @@ impl Simulation {
                 w_dist += wf;
             }
         }
+
         Ok(())
     }
 }

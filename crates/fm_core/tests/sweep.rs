@@ -27,7 +27,10 @@ fn diverging() -> SimConfig {
         ControllerConfig::paper_proposed(),
         ActuatorConfig::default(),
     );
+    // Sampled every step (a digital loop at 2 kHz): the law's boundary layer
+    // then makes the loop unstable. Closed implicitly (no ts) it is stable.
     c.dt = 5e-4;
+    c.ts = Some(5e-4);
     c.t_end = 0.3;
     c
 }

@@ -83,6 +83,16 @@ impl DeadZone {
         })
     }
 
+    /// Upper edge l1 of the band.
+    pub fn l1(&self) -> f64 {
+        self.l1
+    }
+
+    /// Lower edge l2 of the band.
+    pub fn l2(&self) -> f64 {
+        self.l2
+    }
+
     /// `D(v)`, eq. (6): `g(v - l1)` above the band, 0 inside, `g(v - l2)` below.
     /// NaN gives NaN.
     pub fn apply(&self, v: f64) -> f64 {

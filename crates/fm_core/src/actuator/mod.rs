@@ -13,7 +13,7 @@ use crate::error::FmResult;
 
 pub use dead_zone::{DeadZone, DeadZoneConfig};
 pub use quantizer::{
-    HysteresisQuantizer, LogarithmicQuantizer, Quantizer, QuantizerConfig, UniformQuantizer,
+    Flat, HysteresisQuantizer, LogarithmicQuantizer, Quantizer, QuantizerConfig, UniformQuantizer,
     DEFAULT_EPS, DEFAULT_U_MIN, MAX_EPS,
 };
 
@@ -48,6 +48,21 @@ pub struct ActuatorOutput {
     pub v: f64,
     /// Torque on the hub `D(v)`, or `v` without a dead zone.
     pub tau: f64,
+}
+
+/// A look at the chain's response to one command (see [`ActuatorChain::peek`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Peek {
+    pub out: ActuatorOutput,
+    pub lo: f64,
+    pub hi: f64,
+}
+
+impl Peek {
+    /// Whether the torque is constant on an interval of commands around u_d.
+    pub fn is_flat(&self) -> bool {
+        self.lo < self.hi
+    }
 }
 
 /// The actuator chain `tau = D(Q(u_d))`, eqs. (5)-(6), either stage optional.
@@ -88,6 +103,32 @@ impl ActuatorChain {
             None => v,
         };
         ActuatorOutput { u_d, v, tau }
+    }
+
+    /// What [`ActuatorChain::apply`] would return for `u_d`, without changing
+    /// the quantizer's memory, with the interval `[lo, hi]` around `u_d` of
+    /// commands that give the same torque from the current state. Where the
+    /// torque varies continuously with the command, `lo = hi = u_d`.
+    pub fn peek(&self, u_d: f64) -> Peek {
+        let (v, lo, hi) = match &self.quantizer {
+            Some(q) => {
+                let f = q.flat(u_d);
+                (f.out, f.lo, f.hi)
+            }
+            None => match &self.dead_zone {
+                Some(d) if u_d >= d.l2() && u_d <= d.l1() => (u_d, d.l2(), d.l1()),
+                _ => (u_d, u_d, u_d),
+            },
+        };
+        let tau = match self.dead_zone.as_ref() {
+            Some(d) => d.apply(v),
+            None => v,
+        };
+        Peek {
+            out: ActuatorOutput { u_d, v, tau },
+            lo,
+            hi,
+        }
     }
 
     /// Back to the initial state (the quantizer's memory is cleared).

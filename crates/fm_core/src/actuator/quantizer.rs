@@ -119,6 +119,25 @@ impl Quantizer {
         }
     }
 
+    /// What [`Quantizer::apply`] would return for `u`, without changing the
+    /// state, and the interval `[lo, hi]` around `u` of inputs that would
+    /// return the same output from the current state (the quantizer is a
+    /// staircase in its input for a fixed state). NaN gives `(NaN, u, u)`.
+    pub fn flat(&self, u: f64) -> Flat {
+        if u.is_nan() {
+            return Flat {
+                out: f64::NAN,
+                lo: u,
+                hi: u,
+            };
+        }
+        match self {
+            Quantizer::Hysteresis(q) => q.flat(u),
+            Quantizer::Logarithmic(q) => q.flat(u),
+            Quantizer::Uniform(q) => q.flat(u),
+        }
+    }
+
     /// Back to the initial state (output 0, previous input 0).
     pub fn reset(&mut self) {
         if let Quantizer::Hysteresis(q) = self {
@@ -154,7 +173,13 @@ struct Levels {
     /// `ln(1+delta) / ln(1/eps)` in (0, 1): where `u_i/(1+delta)` sits below
     /// `u_i` on the log scale.
     c_down: f64,
+    /// `u_1 .. u_TABLE`, the same numbers [`Levels::u`] computes, looked up
+    /// instead of raised to a power on every threshold test.
+    table: [f64; TABLE],
 }
+
+/// Levels kept in [`Levels::table`]; with eps = 0.5 they reach 2^63 u_min.
+const TABLE: usize = 64;
 
 impl Levels {
     /// Assumes validated parameters: `u_min > 0` finite, `0 < eps < 1`.
@@ -167,7 +192,7 @@ impl Levels {
         } else {
             -(eps - 1.0).ln_1p()
         };
-        Levels {
+        let mut levels = Levels {
             u_min,
             eps,
             delta,
@@ -175,20 +200,32 @@ impl Levels {
             ln_r,
             c_up: -(-delta).ln_1p() / ln_r,
             c_down: delta.ln_1p() / ln_r,
+            table: [0.0; TABLE],
+        };
+        for (k, x) in levels.table.iter_mut().enumerate() {
+            *x = Self::compute(u_min, eps, ln_r, k as i64);
         }
+        levels
     }
 
     /// `u_i = eps^(1-i) u_min` for `i >= 1`; may be `+inf` when the true value
     /// exceeds `f64::MAX`.
     fn u(&self, i: i64) -> f64 {
-        let k = i - 1;
+        match usize::try_from(i - 1) {
+            Ok(k) if k < TABLE => self.table[k],
+            _ => Self::compute(self.u_min, self.eps, self.ln_r, i - 1),
+        }
+    }
+
+    /// `u_min eps^-k`, `k >= 0`.
+    fn compute(u_min: f64, eps: f64, ln_r: f64, k: i64) -> f64 {
         if k < EXACT_INT {
-            let p = self.eps.powf(-(k as f64));
+            let p = eps.powf(-(k as f64));
             if p.is_finite() {
-                return self.u_min * p;
+                return u_min * p;
             }
         }
-        self.u_by_parts(k)
+        Self::u_by_parts(u_min, eps, ln_r, k)
     }
 
     /// `u_min eps^-k` as `u_min` divided by a few factors `eps^n`, each at
@@ -202,15 +239,15 @@ impl Levels {
     /// is that close to 1. A finite level has `k ln(1/eps) <= ln(f64::MAX /
     /// 5e-324) ~ 1420`, so this takes about a dozen factors at most, each
     /// within an ulp or two.
-    fn u_by_parts(&self, k: i64) -> f64 {
+    fn u_by_parts(u_min: f64, eps: f64, ln_r: f64, k: i64) -> f64 {
         // Largest exponent per factor: eps^per >= e^-177 ~ 2^-256, a normal
         // number; at least 1 (then the factor is eps, exact even if subnormal).
-        let per = (177.0 / self.ln_r).floor().clamp(1.0, INDEX_CAP as f64) as i64;
-        let mut x = self.u_min;
+        let per = (177.0 / ln_r).floor().clamp(1.0, INDEX_CAP as f64) as i64;
+        let mut x = u_min;
         let mut left = k;
         while left > 0 && x.is_finite() {
             let n = exact_part(left.min(per));
-            x /= self.eps.powf(n as f64);
+            x /= eps.powf(n as f64);
             left -= n;
         }
         x
@@ -296,6 +333,23 @@ fn first_false(lo: i64, hi: i64, guess: i64, pred: impl Fn(i64) -> bool) -> i64 
         }
     }
     a
+}
+
+/// An output and the interval of inputs that give it (see [`Quantizer::flat`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Flat {
+    pub out: f64,
+    pub lo: f64,
+    pub hi: f64,
+}
+
+/// The signed interval of `|u|` in `[a_lo, a_hi]` on the side `sign`.
+fn signed(sign: f64, a_lo: f64, a_hi: f64) -> (f64, f64) {
+    if sign > 0.0 {
+        (a_lo, a_hi)
+    } else {
+        (-a_hi, -a_lo)
+    }
 }
 
 /// Hysteresis quantizer of eq. (5) (after Zhou, Wen & Yang).
@@ -458,30 +512,78 @@ impl HysteresisQuantizer {
         first_false(1, s, guess, |x| a >= self.down_threshold(x)) - 1
     }
 
+    /// State and sign an update with a non-NaN `u` moves to, and whether it
+    /// entered its side from 0 (`u = 0`, a sign reversal, or state 0).
+    fn next(&self, u: f64) -> (i64, f64, bool) {
+        let a = u.abs();
+        let sign = if u > 0.0 { 1.0 } else { -1.0 };
+        if u == 0.0 {
+            (0, self.sign, true)
+        } else if self.state == 0 || sign != self.sign {
+            // Sign reversal: pass through 0, enter the new sign's levels from
+            // below (from state 0 rising and falling both give rise(0, a)
+            // because its previous input lies below u_min).
+            (self.rise(0, a), sign, true)
+        } else if a > self.prev_abs {
+            (self.rise(self.state, a), sign, false)
+        } else if a < self.prev_abs {
+            (self.fall(self.state, a), sign, false)
+        } else {
+            // a == prev_abs: held, as eq. (5) holds the output for u_dot = 0.
+            (self.state, sign, false)
+        }
+    }
+
     /// One control update, eq. (5).
     pub fn apply(&mut self, u: f64) -> f64 {
         if u.is_nan() {
             return f64::NAN;
         }
-        let a = u.abs();
-        let sign = if u > 0.0 { 1.0 } else { -1.0 };
-        if u == 0.0 {
-            self.state = 0;
-        } else if self.state != 0 && sign != self.sign {
-            // Sign reversal: pass through 0, enter the new sign's levels from below.
+        let (state, sign, _) = self.next(u);
+        self.state = state;
+        if state != 0 {
             self.sign = sign;
-            self.state = self.rise(0, a);
-        } else {
-            self.sign = sign;
-            if a > self.prev_abs {
-                self.state = self.rise(self.state, a);
-            } else if a < self.prev_abs {
-                self.state = self.fall(self.state, a);
-            }
-            // a == prev_abs: held, as eq. (5) holds the output for u_dot = 0.
         }
-        self.prev_abs = a;
+        self.prev_abs = u.abs();
         self.output()
+    }
+
+    /// See [`Quantizer::flat`]. From a state `s > 0` of sign `+`, the output is
+    /// a staircase in `u`: 0 on `(-u_min, u_1/(1+delta))`, the levels of
+    /// `rise(0, |u|)` below that, and on the `+` side the held state on
+    /// `[down(s), up(s)]`, the states above it between consecutive
+    /// up-thresholds and the states below it between consecutive
+    /// down-thresholds.
+    fn flat(&self, u: f64) -> Flat {
+        let (s1, sign, from_zero) = self.next(u);
+        let out = if s1 == 0 { 0.0 } else { sign * self.level(s1) };
+        let u_min = self.levels.u_min;
+        let (lo, hi) = if s1 == 0 {
+            // The zero band: |u| < u_min on a side entered from 0; below the
+            // first down-threshold on the side of a non-zero state.
+            let (minus, plus) = if self.state == 0 {
+                (u_min, u_min)
+            } else if self.sign > 0.0 {
+                (u_min, self.down_threshold(1))
+            } else {
+                (self.down_threshold(1), u_min)
+            };
+            (-minus, plus)
+        } else if from_zero || s1 > self.state {
+            // Reached by rising: between the up-thresholds around s1.
+            let below = if s1 == 1 {
+                u_min
+            } else {
+                self.up_threshold(s1 - 1)
+            };
+            signed(sign, below, self.up_threshold(s1))
+        } else if s1 == self.state {
+            signed(sign, self.down_threshold(s1), self.up_threshold(s1))
+        } else {
+            // Reached by falling: between the down-thresholds around s1.
+            signed(sign, self.down_threshold(s1), self.down_threshold(s1 + 1))
+        };
+        Flat { out, lo, hi }
     }
 
     /// Current output `Q(u)`.
@@ -521,19 +623,50 @@ impl LogarithmicQuantizer {
         if u.is_nan() {
             return f64::NAN;
         }
-        let a = u.abs();
+        match self.band(u.abs()) {
+            None => 0.0,
+            Some(i) => u.signum() * self.levels.u(i).min(f64::MAX),
+        }
+    }
+
+    /// The level index i whose band `(u_i/(1+delta), u_i/(1-delta)]` holds
+    /// `a >= 0`, or None inside the zero band.
+    fn band(&self, a: f64) -> Option<i64> {
         let delta = self.levels.delta;
         if a <= self.levels.u_min / (1.0 + delta) {
-            return 0.0;
+            return None;
         }
-        // The bands (u_i/(1+delta), u_i/(1-delta)] tile (u_min/(1+delta), inf)
-        // because u_{i+1}/(1+delta) = u_i/(1-delta); i is the first level whose
-        // band top reaches a. Band tops sit at i - 1 + c_up on the log scale.
+        // The bands tile (u_min/(1+delta), inf) because u_{i+1}/(1+delta) =
+        // u_i/(1-delta); i is the first level whose band top reaches a. Band
+        // tops sit at i - 1 + c_up on the log scale.
         let above = |i: i64| a > self.levels.u(i) / (1.0 - delta);
         let t = self.levels.log_position(a);
         let guess = clamp_index((t - self.levels.c_up).ceil() + 1.0, 1, INDEX_CAP);
-        let i = first_false(1, INDEX_CAP, guess, above);
-        u.signum() * self.levels.u(i).min(f64::MAX)
+        Some(first_false(1, INDEX_CAP, guess, above))
+    }
+
+    /// See [`Quantizer::flat`]: the band of `u`.
+    fn flat(&self, u: f64) -> Flat {
+        let delta = self.levels.delta;
+        match self.band(u.abs()) {
+            None => {
+                let a = self.levels.u_min / (1.0 + delta);
+                Flat {
+                    out: 0.0,
+                    lo: -a,
+                    hi: a,
+                }
+            }
+            Some(i) => {
+                let u_i = self.levels.u(i);
+                let (lo, hi) = signed(u.signum(), u_i / (1.0 + delta), u_i / (1.0 - delta));
+                Flat {
+                    out: u.signum() * u_i.min(f64::MAX),
+                    lo,
+                    hi,
+                }
+            }
+        }
     }
 }
 
@@ -570,6 +703,22 @@ impl UniformQuantizer {
         // between the two and keeps the half-step bound.
         (self.step * q.round()).clamp(-f64::MAX, f64::MAX)
     }
+
+    /// See [`Quantizer::flat`]: the cell of `u`, or `[u, u]` where the grid
+    /// is finer than the float resolution.
+    fn flat(&self, u: f64) -> Flat {
+        let out = self.apply(u);
+        let q = u / self.step;
+        if q.abs() >= 4_503_599_627_370_496.0 {
+            return Flat { out, lo: u, hi: u };
+        }
+        let k = q.round();
+        Flat {
+            out,
+            lo: (k - 0.5) * self.step,
+            hi: (k + 0.5) * self.step,
+        }
+    }
 }
 
 #[cfg(test)]
@@ -590,6 +739,63 @@ mod tests {
         fn unit(&mut self) -> f64 {
             (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
         }
+    }
+
+    /// `flat(u)` is what `apply(u)` would return from the same state, and the
+    /// interval it gives is exactly the set of inputs with that output:
+    /// inputs inside give it, inputs just outside do not. For all three
+    /// kinds, from states reached by random input histories.
+    #[test]
+    fn flat_is_the_output_and_its_input_interval() -> Result<(), FmError> {
+        let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+        let configs = [
+            QuantizerConfig::Hysteresis {
+                u_min: 0.02,
+                eps: 0.5,
+            },
+            QuantizerConfig::Hysteresis {
+                u_min: 1e-3,
+                eps: 0.9,
+            },
+            QuantizerConfig::Logarithmic {
+                u_min: 0.02,
+                eps: 0.5,
+            },
+            QuantizerConfig::Uniform { step: 0.05 },
+        ];
+        for cfg in configs {
+            let mut q = cfg.build("q")?;
+            for _ in 0..3000 {
+                // Log-uniform magnitudes over 1e-4..1e2, random sign.
+                let mag = 10f64.powf(-4.0 + 6.0 * rng.unit());
+                let u = if rng.unit() < 0.5 { -mag } else { mag };
+                let f = q.flat(u);
+                assert_eq!(f.out, q.clone().apply(u), "{cfg:?} u = {u}");
+                assert!(
+                    f.lo <= u && u <= f.hi,
+                    "{cfg:?} u = {u} not in [{}, {}]",
+                    f.lo,
+                    f.hi
+                );
+                for r in [0.001, 0.3, 0.999] {
+                    let x = f.lo + r * (f.hi - f.lo);
+                    if x.is_finite() {
+                        assert_eq!(q.clone().apply(x), f.out, "{cfg:?} inside at {x} (u = {u})");
+                    }
+                }
+                for x in [f.lo - 1e-9 * f.lo.abs(), f.hi + 1e-9 * f.hi.abs()] {
+                    if x.is_finite() && x != 0.0 {
+                        assert_ne!(
+                            q.clone().apply(x),
+                            f.out,
+                            "{cfg:?} outside at {x} (u = {u})"
+                        );
+                    }
+                }
+                q.apply(u);
+            }
+        }
+        Ok(())
     }
 
     fn hyst(u_min: f64, eps: f64) -> Result<HysteresisQuantizer, FmError> {

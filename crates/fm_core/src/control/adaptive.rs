@@ -33,6 +33,19 @@ impl AdaptiveController {
             i_hat: p.i_hat0,
         }
     }
+
+    /// (u_d, u_a) at the current estimates.
+    fn law(&self, m: &Measurement) -> (f64, f64) {
+        let p = &self.p;
+        let theta_n = tracking_error(m);
+        // This controller's own beta (0.02 in the paper, not the proposed 0.18).
+        let u_a = m.theta_dot + p.beta * theta_n;
+        let u_d = -p.k * u_a
+            - (p.k1 + self.t_hat) * m.tip
+            - self.i_hat * p.beta * m.theta_dot
+            - p.k_theta * theta_n;
+        (u_d, u_a)
+    }
 }
 
 impl Controller for AdaptiveController {
@@ -40,14 +53,8 @@ impl Controller for AdaptiveController {
         let ts = check_ts(ts)?;
         let p = &self.p;
         let (t_hat, i_hat) = (self.t_hat, self.i_hat);
-        let theta_n = tracking_error(m);
-        // This controller's own beta (0.02 in the paper, not the proposed 0.18).
-        let u_a = m.theta_dot + p.beta * theta_n;
+        let (u_d, u_a) = self.law(m);
         let alpha_l = m.tip;
-        let u_d = -p.k * u_a
-            - (p.k1 + t_hat) * alpha_l
-            - i_hat * p.beta * m.theta_dot
-            - p.k_theta * theta_n;
         let [a1, a2, a3, a4] = p.a;
         // Advance with the signals of this instant held over the period.
         self.t_hat = leakage_step(t_hat, a1, a2, alpha_l * u_a, ts);
@@ -57,6 +64,10 @@ impl Controller for AdaptiveController {
             u_a,
             estimates: [f64::NAN, i_hat, f64::NAN, t_hat],
         })
+    }
+
+    fn command(&self, m: &Measurement) -> Option<f64> {
+        Some(self.law(m).0)
     }
 
     fn reset(&mut self) {

@@ -63,6 +63,14 @@ pub trait Controller: Send {
     /// simulator checks its state); it propagates as NaN without panicking.
     fn update(&mut self, m: &Measurement, ts: f64) -> FmResult<ControlSignals>;
 
+    /// The command u_d that [`Controller::update`] would return for `m`, without
+    /// changing any state; `None` when the controller cannot be evaluated
+    /// without side effects (a callback). The simulator uses it to close the
+    /// continuous-time loop implicitly (see `sim.rs`).
+    fn command(&self, _m: &Measurement) -> Option<f64> {
+        None
+    }
+
     /// Back to the initial estimates / zero integral.
     fn reset(&mut self);
 }

@@ -22,13 +22,18 @@ impl PidController {
             integral: 0.0,
         }
     }
+
+    /// The law at the current integral.
+    fn law(&self, m: &Measurement) -> f64 {
+        -self.kp * tracking_error(m) - self.kd * m.theta_dot - self.ki * self.integral
+    }
 }
 
 impl Controller for PidController {
     fn update(&mut self, m: &Measurement, ts: f64) -> FmResult<ControlSignals> {
         let ts = check_ts(ts)?;
         let theta_n = tracking_error(m);
-        let u_d = -self.kp * theta_n - self.kd * m.theta_dot - self.ki * self.integral;
+        let u_d = self.law(m);
         // theta_n is held over the period, so the rectangle rule is its exact integral.
         self.integral += theta_n * ts;
         Ok(ControlSignals {
@@ -36,6 +41,10 @@ impl Controller for PidController {
             u_a: f64::NAN,
             estimates: [f64::NAN; 4],
         })
+    }
+
+    fn command(&self, m: &Measurement) -> Option<f64> {
+        Some(self.law(m))
     }
 
     fn reset(&mut self) {

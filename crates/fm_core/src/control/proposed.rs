@@ -51,6 +51,38 @@ impl ProposedController {
             t: p.t_hat0,
         }
     }
+
+    /// eqs. (16)-(17) at the current estimates.
+    fn law(&self, m: &Measurement) -> Law {
+        let p = &self.p;
+        let e = &self.est;
+        let theta_n = tracking_error(m);
+        let u_a = m.theta_dot + p.beta * theta_n;
+        let sat = (u_a / p.o2).tanh();
+        // eq. (16)
+        let n = p.k * u_a
+            + e.i * p.beta * m.theta_dot
+            + e.t * m.tip
+            + p.k1 * m.tip
+            + p.k_theta * theta_n
+            + sat * e.r;
+        Law {
+            u_d: designed_command(e.e1, n, u_a, p.w),
+            u_a,
+            n,
+            sat,
+        }
+    }
+}
+
+/// The law's signals at one instant.
+struct Law {
+    u_d: f64,
+    u_a: f64,
+    /// n of eq. (16).
+    n: f64,
+    /// tanh(u_a / o2).
+    sat: f64,
 }
 
 /// eq. (17): u_d = -(e1^2 n^2 u_a)/(|e1 n u_a| + w), evaluated as
@@ -74,18 +106,8 @@ impl Controller for ProposedController {
         let ts = check_ts(ts)?;
         let p = &self.p;
         let e = self.est;
-        let theta_n = tracking_error(m);
-        let u_a = m.theta_dot + p.beta * theta_n;
+        let Law { u_d, u_a, n, sat } = self.law(m);
         let alpha_l = m.tip;
-        let sat = (u_a / p.o2).tanh();
-        // eq. (16)
-        let n = p.k * u_a
-            + e.i * p.beta * m.theta_dot
-            + e.t * alpha_l
-            + p.k1 * alpha_l
-            + p.k_theta * theta_n
-            + sat * e.r;
-        let u_d = designed_command(e.e1, n, u_a, p.w);
 
         // Advance with the signals of this instant held over the period.
         let mu = &p.mu;
@@ -100,6 +122,10 @@ impl Controller for ProposedController {
             u_a,
             estimates: [e.e1, e.i, e.r, e.t],
         })
+    }
+
+    fn command(&self, m: &Measurement) -> Option<f64> {
+        Some(self.law(m).u_d)
     }
 
     fn reset(&mut self) {

@@ -15,7 +15,7 @@
 
 use crate::beam::banded::LdlBand;
 use crate::beam::Beam;
-use crate::disturbance::Disturbance;
+use crate::disturbance::{Disturbance, DisturbanceConfig};
 use crate::error::{FmError, FmResult};
 use crate::integrate::{bordered_mul, State};
 use crate::modes;
@@ -32,6 +32,10 @@ pub struct CentralDifference {
     load_theta: f64,
     kq: Vec<f64>,
     r: Vec<f64>,
+    /// End of a step from rest, unforced, under unit torque, and K q of it:
+    /// a step with torque tau is the step with torque 0 plus tau times this.
+    unit: State,
+    unit_kq: Vec<f64>,
 }
 
 impl CentralDifference {
@@ -51,7 +55,7 @@ impl CentralDifference {
         let mut g = beam.mz.clone();
         mass.solve_in_place(&mut g);
         let mz_g = beam.mz.iter().zip(&g).map(|(a, b)| a * b).sum();
-        Ok(CentralDifference {
+        let mut cd = CentralDifference {
             dt,
             mass,
             g,
@@ -61,7 +65,42 @@ impl CentralDifference {
             load_theta: 0.0,
             kq: vec![0.0; n],
             r: vec![0.0; n],
-        })
+            unit: State::zeros(n),
+            unit_kq: vec![0.0; n],
+        };
+        let quiet = Disturbance::new(&DisturbanceConfig::None, beam.n, beam.h, 0.0)?;
+        let mut unit = State::zeros(n);
+        cd.start(beam, &quiet, 0.0, &unit);
+        cd.step(beam, &quiet, 0.0, 1.0, &mut unit);
+        cd.unit_kq.copy_from_slice(&cd.kq);
+        cd.unit = unit;
+        Ok(cd)
+    }
+
+    /// Adds `tau` times the unit torque response to a state just stepped
+    /// (and to the cached K q the next step starts from).
+    pub(crate) fn add_torque(&mut self, tau: f64, s: &mut State) {
+        let u = &self.unit;
+        for (x, d) in s.alpha.iter_mut().zip(&u.alpha) {
+            *x += tau * d;
+        }
+        for (x, d) in s.alpha_dot.iter_mut().zip(&u.alpha_dot) {
+            *x += tau * d;
+        }
+        for (x, d) in self.kq.iter_mut().zip(&self.unit_kq) {
+            *x += tau * d;
+        }
+        s.theta += tau * u.theta;
+        s.theta_dot += tau * u.theta_dot;
+    }
+
+    /// (theta, theta_dot, tip) of the unit torque response.
+    pub(crate) fn unit_response(&self, beam: &Beam) -> [f64; 3] {
+        [
+            self.unit.theta,
+            self.unit.theta_dot,
+            beam.tip(&self.unit.alpha),
+        ]
     }
 
     pub fn start(&mut self, beam: &Beam, dist: &Disturbance, t0: f64, s: &State) {

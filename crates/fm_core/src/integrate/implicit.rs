@@ -83,6 +83,34 @@ impl Trapezoid {
         })
     }
 
+    /// Change of the hub angle at the end of a step per unit of the torque
+    /// held over it: the system is linear, so a step with torque tau ends at
+    /// the state of the step with torque 0 plus tau times the response
+    /// (d_theta = 2 / schur, d_alpha = -g d_theta, rates 2/dt times those).
+    pub(crate) fn unit_d_theta(&self) -> f64 {
+        2.0 / self.schur
+    }
+
+    /// Adds `tau` times the unit torque response to a state just stepped.
+    pub(crate) fn add_torque(&self, tau: f64, s: &mut State) {
+        let d_theta = tau * self.unit_d_theta();
+        let rate = 2.0 / self.dt;
+        for ((a, v), g) in s.alpha.iter_mut().zip(s.alpha_dot.iter_mut()).zip(&self.g) {
+            let da = -g * d_theta;
+            *a += da;
+            *v += rate * da;
+        }
+        s.theta += d_theta;
+        s.theta_dot += rate * d_theta;
+    }
+
+    /// (theta, theta_dot, tip) of the unit torque response.
+    pub(crate) fn unit_response(&self, beam: &Beam) -> [f64; 3] {
+        let d = self.unit_d_theta();
+        let rate = 2.0 / self.dt;
+        [d, rate * d, -beam.tip(&self.g) * d]
+    }
+
     pub fn start(&mut self, dist: &Disturbance, t0: f64) {
         dist.eval(t0, &mut self.f_now);
     }

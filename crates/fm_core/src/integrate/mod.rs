@@ -4,6 +4,7 @@
 //! stiffness (see [`crate::beam`]).
 
 pub mod explicit;
+pub mod exponential;
 pub mod implicit;
 
 use serde::{Deserialize, Serialize};
@@ -23,6 +24,9 @@ pub enum Scheme {
     /// Central differences (velocity Verlet, damping centred): second order,
     /// stable only for dt < 2 / omega_max.
     Explicit,
+    /// Exact integration over the step for a held torque (matrix exponential,
+    /// dense: O(n^2) per step, small grids only); see [`exponential`].
+    Exponential,
 }
 
 /// State of the semi-discrete system: the beam unknowns q (nodal deflections
@@ -52,6 +56,7 @@ impl State {
 pub enum Stepper {
     Implicit(implicit::Trapezoid),
     Explicit(explicit::CentralDifference),
+    Exponential(exponential::Exponential),
 }
 
 impl Stepper {
@@ -59,6 +64,7 @@ impl Stepper {
         Ok(match scheme {
             Scheme::Implicit => Stepper::Implicit(implicit::Trapezoid::new(beam, dt)?),
             Scheme::Explicit => Stepper::Explicit(explicit::CentralDifference::new(beam, dt)?),
+            Scheme::Exponential => Stepper::Exponential(exponential::Exponential::new(beam, dt)?),
         })
     }
 
@@ -67,6 +73,7 @@ impl Stepper {
         match self {
             Stepper::Implicit(s) => s.start(dist, t0),
             Stepper::Explicit(s) => s.start(beam, dist, t0, state),
+            Stepper::Exponential(s) => s.start(dist, t0),
         }
     }
 
@@ -76,6 +83,27 @@ impl Stepper {
         match self {
             Stepper::Implicit(s) => s.step(beam, dist, t, tau, state),
             Stepper::Explicit(s) => s.step(beam, dist, t, tau, state),
+            Stepper::Exponential(s) => s.step(dist, t, tau, state),
+        }
+    }
+
+    /// (theta, theta_dot, tip) at the end of a step per unit of held torque,
+    /// beyond the step with torque 0 (the system is linear in the torque).
+    pub fn unit_response(&self, beam: &Beam) -> [f64; 3] {
+        match self {
+            Stepper::Implicit(s) => s.unit_response(beam),
+            Stepper::Explicit(s) => s.unit_response(beam),
+            Stepper::Exponential(s) => s.unit_response(beam),
+        }
+    }
+
+    /// Turns the end of a step taken with torque 0 into the end of the same
+    /// step taken with torque `tau`.
+    pub fn add_torque(&mut self, tau: f64, state: &mut State) {
+        match self {
+            Stepper::Implicit(s) => s.add_torque(tau, state),
+            Stepper::Explicit(s) => s.add_torque(tau, state),
+            Stepper::Exponential(s) => s.add_torque(tau, state),
         }
     }
 
@@ -84,6 +112,7 @@ impl Stepper {
         match self {
             Stepper::Implicit(s) => &s.f_now,
             Stepper::Explicit(s) => &s.f_now,
+            Stepper::Exponential(s) => &s.f_now,
         }
     }
 }

@@ -1,0 +1,542 @@
+//! Continuous-time control closed implicitly over one plant step.
+//!
+//! The plant is linear in the torque held over a step, so the state at the
+//! end of a step with torque tau is the state of the step with torque 0 plus
+//! tau times a fixed unit response ([`crate::integrate::Stepper::unit_response`]).
+//! The controller and the actuator chain, evaluated at that end state, give
+//! back a torque Phi(tau). The step closes the loop by solving
+//!
+//! ```text
+//! tau = Phi(tau) = D(Q(u_d(x_{n+1}(tau))))
+//! ```
+//!
+//! instead of holding the torque computed from the state at the start of the
+//! step. This is backward Euler for the control: a high-gain law (the
+//! proposed law's boundary layer is a gain of about 1e5) stays stable and does
+//! not chatter at large steps, where the sampled loop needs a step of about
+//! 1e-6 s to converge.
+//!
+//! With a quantizer Phi is a staircase, and the fixed point may fall on a
+//! jump between two adjacent outputs. The solution is then the set-valued
+//! one (as in implicit discretisations of sliding-mode control): the command
+//! sits on the quantizer's threshold, and the torque is the value between the
+//! two outputs that closes the loop, i.e. the step mean of a quantizer that
+//! switches between them within the step. The reported quantizer output is
+//! the same mixture of the two levels.
+//!
+//! The solve brackets a sign change of h(tau) = tau - Phi(tau), which
+//! increases for the controllers here (their command falls as the hub turns
+//! faster), and then
+//! * on one flat of the staircase (both ends give the same torque), takes
+//!   that torque, a fixed point;
+//! * across adjacent flats, solves u_d(tau) = threshold on the smooth law,
+//!   which needs the controller only;
+//! * otherwise takes regula falsi (Illinois) steps, trying the outputs of the
+//!   bracket's ends first since each is a candidate fixed point.
+//!
+//! Typically two to five evaluations of the law per step.
+
+use crate::actuator::ActuatorChain;
+use crate::control::{Controller, Measurement};
+use crate::error::{FmError, FmResult, Num};
+
+/// Torque of a step and the quantizer output it stands for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Solution {
+    pub tau: f64,
+    pub v: f64,
+}
+
+/// One evaluation of the loop at a trial torque.
+#[derive(Debug, Clone, Copy)]
+struct Point {
+    tau: f64,
+    /// tau - Phi(tau).
+    h: f64,
+    /// Phi(tau), the chain's torque.
+    phi: f64,
+    v: f64,
+    u_d: f64,
+    /// Commands around u_d with the same torque.
+    lo: f64,
+    hi: f64,
+}
+
+impl Point {
+    fn flat(&self) -> bool {
+        self.lo < self.hi
+    }
+
+    fn done(&self) -> Solution {
+        Solution {
+            tau: self.phi,
+            v: self.v,
+        }
+    }
+}
+
+/// What a step hands the next as its starting point.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Warm {
+    pub tau: f64,
+    /// The command at the solution (a threshold when on a jump).
+    pub u_d: f64,
+    /// du_d/dtau of the law there.
+    pub slope: f64,
+    /// How far the torque moved (first bracket step of the fallback).
+    pub reach: f64,
+}
+
+impl Warm {
+    pub(crate) const NONE: Warm = Warm {
+        tau: f64::NAN,
+        u_d: f64::NAN,
+        slope: f64::NAN,
+        reach: f64::NAN,
+    };
+
+    fn at(tau: f64, u_d: f64) -> Warm {
+        Warm {
+            tau,
+            u_d,
+            ..Warm::NONE
+        }
+    }
+}
+
+/// Most trial torques per step; the bracket is far below any tolerance by then.
+const MAX_ITER: usize = 200;
+
+/// Relative tolerance on the torque at a jump: an error there moves the end
+/// state by that torque times the unit response, and the next step's solve
+/// starts from the state it produced, so it does not accumulate.
+const JUMP_TOL: f64 = 1e-10;
+
+/// Relative tolerance on tau (and on the threshold crossing) where Phi is
+/// continuous: well below anything the state can feel over one step.
+const TOL: f64 = 1e-13;
+
+pub(crate) struct Loop<'a> {
+    pub controller: &'a dyn Controller,
+    pub chain: &'a ActuatorChain,
+    /// Measurement at the end of the step taken with torque 0.
+    pub base: Measurement,
+    /// (theta, theta_dot, tip) per unit torque.
+    pub unit: [f64; 3],
+    pub step: usize,
+}
+
+/// The measurement at the end of the step with torque `tau`.
+pub(crate) fn shifted(base: &Measurement, unit: [f64; 3], tau: f64) -> Measurement {
+    Measurement {
+        theta: base.theta + tau * unit[0],
+        theta_dot: base.theta_dot + tau * unit[1],
+        tip: base.tip + tau * unit[2],
+        ..*base
+    }
+}
+
+impl Loop<'_> {
+    fn command(&self, tau: f64) -> FmResult<f64> {
+        let u = self
+            .controller
+            .command(&shifted(&self.base, self.unit, tau))
+            .unwrap_or(f64::NAN);
+        if u.is_finite() {
+            Ok(u)
+        } else {
+            Err(self.diverged(format!(
+                "the controller's command u_d = {} for a trial torque {}",
+                Num(u),
+                Num(tau)
+            )))
+        }
+    }
+
+    fn eval(&self, tau: f64) -> FmResult<Point> {
+        let u_d = self.command(tau)?;
+        let p = self.chain.peek(u_d);
+        if !p.out.tau.is_finite() {
+            return Err(self.diverged(format!(
+                "the actuator's torque tau = {} for u_d = {}",
+                Num(p.out.tau),
+                Num(u_d)
+            )));
+        }
+        Ok(Point {
+            tau,
+            h: tau - p.out.tau,
+            phi: p.out.tau,
+            v: p.out.v,
+            u_d,
+            lo: p.lo,
+            hi: p.hi,
+        })
+    }
+
+    fn diverged(&self, what: String) -> FmError {
+        FmError::Diverged {
+            t: self.base.t,
+            step: self.step,
+            what,
+        }
+    }
+
+    /// Solves tau = Phi(tau) from the previous step's solution `warm` (its
+    /// torque, its command and the law's du_d/dtau there; NaN when unknown).
+    pub(crate) fn solve(&self, warm: &Warm) -> FmResult<(Solution, Warm)> {
+        let guess = if warm.tau.is_finite() { warm.tau } else { 0.0 };
+        if self.chain.quantizer().is_some() {
+            if let Some(found) = self.track(guess, warm)? {
+                return Ok(found);
+            }
+        }
+        let a = self.eval(guess)?;
+        if a.h == 0.0 {
+            return Ok((a.done(), Warm::at(a.phi, a.u_d)));
+        }
+        let floor = 1e-9 * a.tau.abs().max(1.0);
+        let first = (warm.reach).max(floor);
+        let first = if first.is_finite() { first } else { floor };
+        let (lo, hi) = self.expand(a, first)?;
+        let sol = self.bracketed(lo, hi)?;
+        Ok((sol, Warm::at(sol.tau, self.command(sol.tau)?)))
+    }
+
+    /// The fast path with a quantizer. The fixed point is either an output
+    /// level (the law's command lands on that level's flat) or a jump, where
+    /// the command sits on the threshold e between two flats and the torque
+    /// lies between their outputs. Starting from the previous step's
+    /// threshold, solve u_d(tau) = e on the smooth law (secant steps), look
+    /// at the outputs on both sides of e, and move to the neighbouring
+    /// threshold in the direction the fixed point lies. None when that does
+    /// not settle within a few thresholds (the bracketing solve takes over).
+    fn track(&self, guess: f64, warm: &Warm) -> FmResult<Option<(Solution, Warm)>> {
+        let mut t = guess;
+        let mut u = self.command(t)?;
+        let mut s = warm.slope;
+        // The threshold to aim at: the previous solution's command, or the
+        // nearest edge of the flat the guess lands on.
+        let start = if warm.u_d.is_finite() { warm.u_d } else { u };
+        let f = self.chain.peek(start);
+        if !f.is_flat() {
+            return Ok(None);
+        }
+        let mut e = if (start - f.lo).abs() <= (f.hi - start).abs() {
+            f.lo
+        } else {
+            f.hi
+        };
+        for _ in 0..6 {
+            let Some((t1, u1, s1)) = self.hit(e, t, u, s)? else {
+                return Ok(None);
+            };
+
+            (t, u, s) = (t1, u1, s1);
+            let gap = (1e-12 * e.abs()).max(f64::MIN_POSITIVE);
+            let above = self.chain.peek(e + gap);
+            let below = self.chain.peek(e - gap);
+            let (c_hi, c_lo) = (above.out.tau, below.out.tau);
+            if !(above.is_flat() && below.is_flat() && c_lo <= c_hi) {
+                return Ok(None);
+            }
+            let warm = Warm {
+                tau: t,
+                u_d: e,
+                slope: s,
+                reach: f64::NAN,
+            };
+            if t >= c_lo && t <= c_hi {
+                // On the jump: the torque between the two outputs.
+                let lambda = if c_hi > c_lo {
+                    (t - c_lo) / (c_hi - c_lo)
+                } else {
+                    0.0
+                };
+                let v = below.out.v + lambda * (above.out.v - below.out.v);
+                return Ok(Some((Solution { tau: t, v }, warm)));
+            }
+            // Beyond the jump: the fixed point is on the flat above (t > c_hi,
+            // a smaller torque, a larger command) or below, or further on.
+            let side = if t > c_hi { above } else { below };
+            let c = side.out.tau;
+            let uc = self.command(c)?;
+            if uc >= side.lo && uc <= side.hi {
+                let p = self.chain.peek(uc);
+                if p.out.tau == c {
+                    return Ok(Some((
+                        Solution { tau: c, v: p.out.v },
+                        Warm {
+                            tau: c,
+                            u_d: uc,
+                            ..warm
+                        },
+                    )));
+                }
+            }
+            e = if t > c_hi { side.hi } else { side.lo };
+            if !e.is_finite() {
+                return Ok(None);
+            }
+        }
+        Ok(None)
+    }
+
+    /// Solves u_d(tau) = e from (t, u = u_d(t)) with slope `s` (du_d/dtau,
+    /// estimated when not negative): Newton-secant steps until the crossing
+    /// is bracketed, then Illinois inside the bracket (the law is a steep
+    /// sigmoid across its boundary layer, where plain secant steps overshoot).
+    /// Returns (tau, u_d(tau), slope), or None if no crossing is found.
+    fn hit(&self, e: f64, t: f64, u: f64, s: f64) -> FmResult<Option<(f64, f64, f64)>> {
+        let tol_u = JUMP_TOL * e.abs().max(1e-300);
+        let (mut a, mut ga) = (t, u - e);
+        if ga.abs() <= tol_u {
+            return Ok(Some((t, u, s)));
+        }
+        let mut s = s;
+        if !(s < 0.0 && s.is_finite()) {
+            let t0 = t + 1e-7 * t.abs().max(1.0);
+            s = (self.command(t0)? - u) / (t0 - t);
+            if !(s < 0.0 && s.is_finite()) {
+                return Ok(None);
+            }
+        }
+        // Bracket: g decreases with tau, so the crossing lies towards
+        // -sign(g) * sign(s) = +tau when g > 0.
+        let mut step = -ga / s;
+        let (mut b, mut gb);
+        let mut found = false;
+        (b, gb) = (a, ga);
+        for _ in 0..60 {
+            let x = a + step;
+            let gx = self.command(x)? - e;
+            if gx.abs() <= tol_u {
+                return Ok(Some((x, gx + e, s)));
+            }
+            if (gx < 0.0) != (ga < 0.0) {
+                (b, gb) = (x, gx);
+                found = true;
+                break;
+            }
+            // Still on the same side: move on from x, and farther.
+            let s1 = (gx - ga) / (x - a);
+            (a, ga) = (x, gx);
+            step = if s1 < 0.0 && s1.is_finite() && (-ga / s1 > 0.0) == (step > 0.0) {
+                (-ga / s1).abs().max(2.0 * step.abs()) * step.signum()
+            } else {
+                2.0 * step
+            };
+        }
+        if !found {
+            return Ok(None);
+        }
+        let mut side = 0_i8;
+        for _ in 0..MAX_ITER {
+            let mut x = a - ga * (b - a) / (gb - ga);
+            if !(x > a.min(b) && x < a.max(b)) {
+                x = 0.5 * (a + b);
+            }
+            let gx = self.command(x)? - e;
+            let slope = (gb - ga) / (b - a);
+            if gx.abs() <= tol_u || (b - a).abs() <= JUMP_TOL * x.abs().max(1.0) {
+                let slope = if slope < 0.0 && slope.is_finite() {
+                    slope
+                } else {
+                    s
+                };
+                return Ok(Some((x, gx + e, slope)));
+            }
+            if (gx < 0.0) == (ga < 0.0) {
+                (a, ga) = (x, gx);
+                if side == 1 {
+                    gb *= 0.5;
+                }
+                side = 1;
+            } else {
+                (b, gb) = (x, gx);
+                if side == -1 {
+                    ga *= 0.5;
+                }
+                side = -1;
+            }
+        }
+        Ok(None)
+    }
+
+    /// Walks from `p` against the sign of h in doubling steps until h
+    /// changes sign; returns (h < 0 end, h > 0 end).
+    fn expand(&self, mut p: Point, first: f64) -> FmResult<(Point, Point)> {
+        let dir = if p.h > 0.0 { -1.0 } else { 1.0 };
+        let mut step = first;
+        for _ in 0..2100 {
+            let q = self.eval(p.tau + dir * step)?;
+            if q.h == 0.0 || (q.h < 0.0) != (p.h < 0.0) {
+                return Ok(if p.h < 0.0 { (p, q) } else { (q, p) });
+            }
+            p = q;
+            step *= 2.0;
+            if !step.is_finite() {
+                break;
+            }
+        }
+        Err(self.diverged(format!(
+            "no torque closes the loop (tau - Phi(tau) keeps its sign up to tau = {})",
+            Num(p.tau)
+        )))
+    }
+
+    /// Root of h between lo.tau and hi.tau, h(lo) < 0 <= h(hi).
+    fn bracketed(&self, mut lo: Point, mut hi: Point) -> FmResult<Solution> {
+        if hi.h == 0.0 {
+            return Ok(hi.done());
+        }
+        // Illinois weights (continuous chain) and a bisection after an end
+        // is kept twice in a row (staircase).
+        let (mut w_lo, mut w_hi) = (1.0, 1.0);
+        let mut last_kept = 0_i8;
+        let mut bisect = false;
+        for _ in 0..MAX_ITER {
+            let width = (hi.tau - lo.tau).abs();
+            let scale = lo.tau.abs().max(hi.tau.abs()).max(1.0);
+            let inside = |x: f64| x > lo.tau.min(hi.tau) && x < lo.tau.max(hi.tau);
+            let mid = 0.5 * (lo.tau + hi.tau);
+            let staircase = lo.flat() && hi.flat();
+            let x = if staircase && lo.phi == hi.phi {
+                // One output at both ends: the fixed point is that output,
+                // strictly inside since lo.tau < phi < hi.tau.
+                lo.phi
+            } else if let Some(edge) = shared_edge(&lo, &hi) {
+                return self.across(&lo, &hi, edge);
+            } else if width <= TOL * scale {
+                return Ok(Solution {
+                    tau: mid,
+                    v: 0.5 * (lo.v + hi.v),
+                });
+            } else if bisect || staircase {
+                mid
+            } else {
+                let falsi = lo.tau - w_lo * lo.h * (hi.tau - lo.tau) / (w_hi * hi.h - w_lo * lo.h);
+                if inside(falsi) {
+                    falsi
+                } else {
+                    mid
+                }
+            };
+            let p = self.eval(x)?;
+            if p.h == 0.0 || (!p.flat() && p.h.abs() <= TOL * scale) {
+                return Ok(p.done_at(x));
+            }
+            let keep = if p.h < 0.0 { -1 } else { 1 };
+            bisect = staircase && !bisect && keep == last_kept;
+            if p.h < 0.0 {
+                lo = p;
+                w_lo = 1.0;
+                if last_kept == -1 {
+                    w_hi *= 0.5;
+                }
+            } else {
+                hi = p;
+                w_hi = 1.0;
+                if last_kept == 1 {
+                    w_lo *= 0.5;
+                }
+            }
+            last_kept = keep;
+        }
+        Ok(Solution {
+            tau: 0.5 * (lo.tau + hi.tau),
+            v: 0.5 * (lo.v + hi.v),
+        })
+    }
+
+    /// The bracket's ends lie on adjacent flats meeting at the command
+    /// `edge`: find where the law crosses it, and the torque there.
+    fn across(&self, lo: &Point, hi: &Point, edge: f64) -> FmResult<Solution> {
+        // Illinois on g(tau) = u_d(tau) - edge, which changes sign in the bracket.
+        let (mut a, mut ga) = (lo.tau, lo.u_d - edge);
+        let (mut b, mut gb) = (hi.tau, hi.u_d - edge);
+        let mut side = 0_i8;
+        let scale = edge.abs().max(f64::MIN_POSITIVE);
+        for _ in 0..MAX_ITER {
+            if (b - a).abs() <= TOL * a.abs().max(b.abs()).max(1.0) {
+                break;
+            }
+            let mut x = a - ga * (b - a) / (gb - ga);
+            if !(x > a.min(b) && x < a.max(b)) {
+                x = 0.5 * (a + b);
+            }
+            let gx = self.command(x)? - edge;
+            if gx == 0.0 || gx.abs() <= TOL * scale {
+                a = x;
+                b = x;
+                break;
+            }
+            if (gx < 0.0) == (ga < 0.0) {
+                a = x;
+                ga = gx;
+                if side == 1 {
+                    gb *= 0.5;
+                }
+                side = 1;
+            } else {
+                b = x;
+                gb = gx;
+                if side == -1 {
+                    ga *= 0.5;
+                }
+                side = -1;
+            }
+        }
+        let jump = 0.5 * (a + b);
+        // h = tau - phi_lo < 0 up to the jump and tau - phi_hi > 0 after it;
+        // a fixed point on either flat wins over the jump.
+        let (from, to) = (lo.tau.min(hi.tau), lo.tau.max(hi.tau));
+        let on = |p: &Point| {
+            let (a, b) = if p.tau <= jump {
+                (from, jump)
+            } else {
+                (jump, to)
+            };
+            p.phi >= a && p.phi <= b
+        };
+        if on(lo) {
+            return Ok(lo.done());
+        }
+        if on(hi) {
+            return Ok(hi.done());
+        }
+        let lambda = if hi.phi == lo.phi {
+            0.0
+        } else {
+            ((jump - lo.phi) / (hi.phi - lo.phi)).clamp(0.0, 1.0)
+        };
+        Ok(Solution {
+            tau: jump,
+            v: lo.v + lambda * (hi.v - lo.v),
+        })
+    }
+}
+
+impl Point {
+    /// A root found at trial `x` (h = 0 or within tolerance).
+    fn done_at(&self, x: f64) -> Solution {
+        Solution { tau: x, v: self.v }
+    }
+}
+
+/// The command where the flats of `p` and `q` meet, if they are adjacent
+/// (edges equal to a relative 1e-12: the logarithmic quantizer's band edges
+/// are the same number computed two ways).
+fn shared_edge(p: &Point, q: &Point) -> Option<f64> {
+    if !(p.flat() && q.flat()) || p.phi == q.phi {
+        return None;
+    }
+    let near = |x: f64, y: f64| (x - y).abs() <= 1e-12 * x.abs().max(y.abs());
+    if near(p.lo, q.hi) {
+        Some(0.5 * (p.lo + q.hi))
+    } else if near(p.hi, q.lo) {
+        Some(0.5 * (p.hi + q.lo))
+    } else {
+        None
+    }
+}

@@ -1,0 +1,181 @@
+//! The continuous-time loop closed implicitly over each plant step, and the
+//! exponential scheme: checks against properties the solution must have.
+
+use fm_core::actuator::{ActuatorConfig, DeadZoneConfig, QuantizerConfig};
+use fm_core::control::ControllerConfig;
+use fm_core::disturbance::DisturbanceConfig;
+use fm_core::{simulate, FmResult, Scheme, SimConfig};
+
+fn never() -> bool {
+    false
+}
+
+fn rms_rel(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let num: f64 = a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / n as f64;
+    let den = b.iter().fold(0.0_f64, |m, y| m.max(y.abs()));
+    num.sqrt() / den
+}
+
+/// Closed implicitly, the torque of the step ending at t is the law at the
+/// state at t: PID (ki = 0, ideal chain) gives tau(t) = -kp theta_n(t) -
+/// kd theta_t(t) at every recorded instant, to rounding, for both one-step
+/// schemes that support it. Sampled, it would be the law one step earlier.
+#[test]
+fn pid_torque_is_the_law_at_the_end_of_its_step() -> FmResult<()> {
+    for scheme in [Scheme::Implicit, Scheme::Exponential] {
+        let mut c = SimConfig::paper(
+            ControllerConfig::Pid {
+                kp: 20.0,
+                ki: 0.0,
+                kd: 5.0,
+            },
+            ActuatorConfig::default(),
+        );
+        c.scheme = scheme;
+        c.dt = 1e-3;
+        c.t_end = 2.0;
+        c.stride = 1;
+        let out = simulate(&c, &never)?;
+        let mut worst = 0.0_f64;
+        for k in 0..out.t.len() {
+            let law = -20.0 * (out.theta[k] - c.theta_d) - 5.0 * out.theta_dot[k];
+            worst = worst.max((out.tau[k] - law).abs() / law.abs().max(1.0));
+        }
+        assert!(worst < 1e-12, "{scheme:?}: |tau - law| up to {worst:e}");
+    }
+    Ok(())
+}
+
+/// With a memoryless (logarithmic) quantizer and the dead zone, every step's
+/// torque is a fixed point of tau = D(Q(u_d)): either the chain's output at
+/// the recorded command, or, with the command on a band edge, a value
+/// between the outputs on the two sides of that edge. Both kinds occur in the
+/// proposed law's sliding phase.
+#[test]
+fn quantized_torque_is_a_fixed_point_of_the_chain() -> FmResult<()> {
+    let chain = ActuatorConfig {
+        quantizer: Some(QuantizerConfig::Logarithmic {
+            u_min: 0.02,
+            eps: 0.5,
+        }),
+        dead_zone: Some(DeadZoneConfig::SIMULATION),
+    };
+    // The same chain, applied by hand (no memory, so no state to replay).
+    let q = chain.quantizer.map(|q| q.build("q")).transpose()?;
+    let d = fm_core::actuator::DeadZone::new(&DeadZoneConfig::SIMULATION, "d")?;
+    let apply = |u: f64| {
+        let mut q = q.clone().expect("a quantizer");
+        d.apply(q.apply(u))
+    };
+    let mut c = SimConfig::paper(ControllerConfig::paper_proposed(), chain);
+    c.scheme = Scheme::Exponential;
+    c.dt = 1e-3;
+    c.t_end = 3.0;
+    c.stride = 1;
+    let out = simulate(&c, &never)?;
+    let (mut flats, mut jumps) = (0, 0);
+    for k in 1..out.t.len() {
+        let (u, tau) = (out.u_d[k], out.tau[k]);
+        let side = 1e-7 * u.abs();
+        let (a, b) = (apply(u - side), apply(u + side));
+        let (lo, hi) = (a.min(b), a.max(b));
+        assert!(
+            tau >= lo - 1e-12 && tau <= hi + 1e-12,
+            "t = {}: tau = {tau} outside [{lo}, {hi}] at u_d = {u}",
+            out.t[k]
+        );
+        if lo == hi {
+            flats += 1;
+        } else {
+            jumps += 1;
+        }
+    }
+    assert!(flats > 0 && jumps > 100, "flats {flats}, jumps {jumps}");
+    Ok(())
+}
+
+/// The implicit loop converges to the same trajectory as the loop sampled
+/// every step, which needs far smaller steps: the proposed law on the
+/// paper's chain over 1 s, implicit at dt = 1e-4 against sampled at
+/// dt = 2.5e-6 (their difference is dominated by the sampled run's own
+/// O(dt) chattering error, about 0.3% of max |tip| at that step over 10 s).
+#[test]
+fn implicit_and_finely_sampled_loops_agree() -> FmResult<()> {
+    let chain = ActuatorConfig {
+        quantizer: Some(QuantizerConfig::Hysteresis {
+            u_min: 0.02,
+            eps: 0.5,
+        }),
+        dead_zone: Some(DeadZoneConfig::SIMULATION),
+    };
+    let mut c = SimConfig::paper(ControllerConfig::paper_proposed(), chain);
+    c.t_end = 1.0;
+    c.store_profile = false;
+    let mut fine = c.clone();
+    fine.dt = 2.5e-6;
+    fine.ts = Some(2.5e-6);
+    fine.stride = 400;
+    let mut coarse = c.clone();
+    coarse.dt = 1e-4;
+    coarse.stride = 10;
+    let f = simulate(&fine, &never)?;
+    let g = simulate(&coarse, &never)?;
+    assert_eq!(f.t.len(), g.t.len());
+    let e = rms_rel(&g.tip, &f.tip);
+    assert!(e < 5e-3, "tip differs by {e:e} of max |tip|");
+    let mut sampled = c.clone();
+    sampled.dt = 1e-4;
+    sampled.ts = Some(1e-4);
+    sampled.stride = 10;
+    // Sampled at the same coarse step the loop chatters at the step rate
+    // (the boundary layer's gain times dt / I is far above 2): measured 8.6
+    // times the implicit loop's difference.
+    let s = simulate(&sampled, &never)?;
+    let e_s = rms_rel(&s.tip, &f.tip);
+    assert!(e_s > 4.0 * e, "sampled {e_s:e} vs implicit {e:e}");
+    Ok(())
+}
+
+/// The exponential scheme has no time-step error for a held torque and a
+/// disturbance linear in time between steps: a separable F whose series is
+/// sampled every 10 ms gives the same states at dt = 10 ms, 5 ms and 1 ms,
+/// up to the accuracy of the matrix exponentials (Pade with scaling and
+/// squaring; 4e-10 of max |tip| measured after 500 steps of 1 ms).
+#[test]
+fn exponential_scheme_is_exact_for_piecewise_linear_loads() -> FmResult<()> {
+    let n = 8;
+    let mut c = SimConfig::paper(ControllerConfig::None, ActuatorConfig::default());
+    c.n_nodes = n;
+    c.initial = fm_core::sim::InitialState::paper(&c.plant, n);
+    c.scheme = Scheme::Exponential;
+    c.t_end = 0.5;
+    c.disturbance = DisturbanceConfig::Separable {
+        profile: (0..=n).map(|i| (i as f64 / n as f64).powi(2)).collect(),
+        dt: 0.01,
+        series: (0..=60).map(|k| (0.7 * k as f64).sin()).collect(),
+    };
+    let run = |dt: f64| -> FmResult<fm_core::SimOutput> {
+        let mut c = c.clone();
+        c.dt = dt;
+        c.stride = (0.01 / dt).round() as usize;
+        simulate(&c, &never)
+    };
+    let a = run(0.01)?;
+    let scale = a.tip.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+    for dt in [0.005, 0.001] {
+        let b = run(dt)?;
+        assert_eq!(a.t.len(), b.t.len());
+        for k in 0..a.t.len() {
+            assert!(
+                (a.tip[k] - b.tip[k]).abs() <= 1e-8 * scale,
+                "dt = {dt}, t = {}: tip {} vs {}",
+                a.t[k],
+                a.tip[k],
+                b.tip[k]
+            );
+            assert!((a.theta[k] - b.theta[k]).abs() <= 1e-8 * a.theta[k].abs().max(1e-6));
+        }
+    }
+    Ok(())
+}
