@@ -57,7 +57,7 @@ fn main() {
     let name = args.next().unwrap_or_else(|| "default".to_string());
     let repeats: usize = args.next().map_or(1, |r| r.parse().expect("repeat count"));
     let mut cfg = config(&name);
-    // Optional overrides: FQ_SCHEME (implicit, explicit, exponential), FQ_DT, FQ_STRIDE.
+    // Optional overrides: FQ_SCHEME (implicit, explicit, exponential), FQ_DT, FQ_STRIDE, FQ_T_END.
     if let Ok(v) = std::env::var("FQ_SCHEME") {
         cfg.scheme = serde_json_free_scheme(&v);
     }
@@ -66,6 +66,9 @@ fn main() {
     }
     if let Ok(v) = std::env::var("FQ_STRIDE") {
         cfg.stride = v.parse().expect("FQ_STRIDE");
+    }
+    if let Ok(v) = std::env::var("FQ_T_END") {
+        cfg.t_end = v.parse().expect("FQ_T_END");
     }
     for _ in 0..repeats {
         let t0 = Instant::now();

@@ -85,6 +85,8 @@ pub(crate) struct Warm {
     pub slope: f64,
     /// How far the torque moved (first bracket step of the fallback).
     pub reach: f64,
+    /// theta_dot at the ends of the last two steps, older first.
+    pub rates: [f64; 2],
 }
 
 impl Warm {
@@ -93,6 +95,7 @@ impl Warm {
         u_d: f64::NAN,
         slope: f64::NAN,
         reach: f64::NAN,
+        rates: [f64::NAN; 2],
     };
 
     fn at(tau: f64, u_d: f64) -> Warm {
@@ -110,7 +113,7 @@ const MAX_ITER: usize = 200;
 /// Relative tolerance on the torque at a jump: an error there moves the end
 /// state by that torque times the unit response, and the next step's solve
 /// starts from the state it produced, so it does not accumulate.
-const JUMP_TOL: f64 = 1e-10;
+const JUMP_TOL: f64 = 1e-9;
 
 /// Relative tolerance on tau (and on the threshold crossing) where Phi is
 /// continuous: well below anything the state can feel over one step.
@@ -185,7 +188,19 @@ impl Loop<'_> {
     /// Solves tau = Phi(tau) from the previous step's solution `warm` (its
     /// torque, its command and the law's du_d/dtau there; NaN when unknown).
     pub(crate) fn solve(&self, warm: &Warm) -> FmResult<(Solution, Warm)> {
-        let guess = if warm.tau.is_finite() { warm.tau } else { 0.0 };
+        // The hub rate at the end of a step is affine in the torque and
+        // smooth in time along the solution (also while the law slides), so
+        // extrapolating it from the last two steps predicts the torque to
+        // O(dt^2); the previous torque is the fallback.
+        let [r0, r1] = warm.rates;
+        let predicted = (2.0 * r1 - r0 - self.base.theta_dot) / self.unit[1];
+        let guess = if predicted.is_finite() {
+            predicted
+        } else if warm.tau.is_finite() {
+            warm.tau
+        } else {
+            0.0
+        };
         if self.chain.quantizer().is_some() {
             if let Some(found) = self.track(guess, warm)? {
                 return Ok(found);
@@ -244,7 +259,7 @@ impl Loop<'_> {
                 tau: t,
                 u_d: e,
                 slope: s,
-                reach: f64::NAN,
+                ..Warm::NONE
             };
             if t >= c_lo && t <= c_hi {
                 // On the jump: the torque between the two outputs.
@@ -260,23 +275,34 @@ impl Loop<'_> {
             // a smaller torque, a larger command) or below, or further on.
             let side = if t > c_hi { above } else { below };
             let c = side.out.tau;
+            // Phi(c) = c makes c itself the fixed point (several flats may
+            // share one torque, as the dead band does).
             let uc = self.command(c)?;
-            if uc >= side.lo && uc <= side.hi {
-                let p = self.chain.peek(uc);
-                if p.out.tau == c {
-                    return Ok(Some((
-                        Solution { tau: c, v: p.out.v },
-                        Warm {
-                            tau: c,
-                            u_d: uc,
-                            ..warm
-                        },
-                    )));
-                }
+            let p = self.chain.peek(uc);
+            if p.out.tau == c {
+                return Ok(Some((
+                    Solution { tau: c, v: p.out.v },
+                    Warm {
+                        tau: c,
+                        u_d: uc,
+                        ..warm
+                    },
+                )));
             }
-            e = if t > c_hi { side.hi } else { side.lo };
-            if !e.is_finite() {
-                return Ok(None);
+            let up = t > c_hi;
+            e = if up { side.hi } else { side.lo };
+            // Edges where the torque does not change (quantizer levels inside
+            // the dead band) are no fixed points: pass them by chain lookups.
+            for _ in 0..64 {
+                if !e.is_finite() {
+                    return Ok(None);
+                }
+                let gap = (1e-12 * e.abs()).max(f64::MIN_POSITIVE);
+                let (a, b) = (self.chain.peek(e - gap), self.chain.peek(e + gap));
+                if a.out.tau != b.out.tau {
+                    break;
+                }
+                e = if up { b.hi } else { a.lo };
             }
         }
         Ok(None)
@@ -301,8 +327,9 @@ impl Loop<'_> {
                 return Ok(None);
             }
         }
-        // Bracket: g decreases with tau, so the crossing lies towards
-        // -sign(g) * sign(s) = +tau when g > 0.
+        // Secant steps while they converge (the law is smooth and, inside
+        // its boundary layer, nearly linear); the first step that does not
+        // halve |g| without crossing starts the bracketing search.
         let mut step = -ga / s;
         let (mut b, mut gb);
         let mut found = false;
@@ -311,18 +338,34 @@ impl Loop<'_> {
             let x = a + step;
             let gx = self.command(x)? - e;
             if gx.abs() <= tol_u {
-                return Ok(Some((x, gx + e, s)));
+                let s1 = (gx - ga) / (x - a);
+                let s1 = if s1 < 0.0 && s1.is_finite() { s1 } else { s };
+                return Ok(Some((x, gx + e, s1)));
             }
+            let s1 = (gx - ga) / (x - a);
             if (gx < 0.0) != (ga < 0.0) {
                 (b, gb) = (x, gx);
                 found = true;
+                if gx.abs() < 0.5 * ga.abs() && s1 < 0.0 && s1.is_finite() {
+                    // Crossed and converging: keep taking secant steps from x.
+                    let t_next = x - gx / s1;
+                    if t_next > a.min(x) && t_next < a.max(x) {
+                        (a, ga) = (x, gx);
+                        (b, gb) = (x, gx);
+                        step = t_next - x;
+                        found = false;
+                        continue;
+                    }
+                }
                 break;
             }
-            // Still on the same side: move on from x, and farther.
-            let s1 = (gx - ga) / (x - a);
             (a, ga) = (x, gx);
             step = if s1 < 0.0 && s1.is_finite() && (-ga / s1 > 0.0) == (step > 0.0) {
-                (-ga / s1).abs().max(2.0 * step.abs()) * step.signum()
+                (-ga / s1).abs().max(if gx.abs() < 0.5 * ga.abs() {
+                    0.0
+                } else {
+                    2.0 * step.abs()
+                }) * step.signum()
             } else {
                 2.0 * step
             };

@@ -517,13 +517,13 @@ impl Simulation {
                     step: step + 1,
                 }
                 .solve(&warm)?;
-                let sol = {
-                    let (sol, mut next) = sol;
-                    next.reach = 2.0 * (sol.tau - act.tau).abs();
-                    warm = next;
-                    sol
-                };
+                let (sol, next) = sol;
                 self.stepper.add_torque(sol.tau, &mut s);
+                warm = coupling::Warm {
+                    reach: 2.0 * (sol.tau - act.tau).abs(),
+                    rates: [warm.rates[1], s.theta_dot],
+                    ..next
+                };
                 signals = self.controller.update(&self.measure(&s, t + dt), dt)?;
                 let committed = self.chain.apply(signals.u_d);
                 if committed.v != last_v {

@@ -137,34 +137,41 @@ fn implicit_and_finely_sampled_loops_agree() -> FmResult<()> {
     Ok(())
 }
 
-/// The exponential scheme has no time-step error for a held torque and a
-/// disturbance linear in time between steps: a separable F whose series is
-/// sampled every 10 ms gives the same states at dt = 10 ms, 5 ms and 1 ms,
-/// up to the accuracy of the matrix exponentials (Pade with scaling and
-/// squaring; 4e-10 of max |tip| measured after 500 steps of 1 ms).
+/// The exponential scheme has no time-step error for a held torque and a load
+/// constant in time: a constant separable F and a constant open-loop torque
+/// give the same states at dt = 10 ms, 5 ms and 1 ms, up to the accuracy of
+/// the matrix exponentials (Pade with scaling and squaring; about 4e-10 of
+/// max |tip| measured after 500 steps of 1 ms). A load varying in time is
+/// taken at the mean of its end values, which converges at second order.
 #[test]
-fn exponential_scheme_is_exact_for_piecewise_linear_loads() -> FmResult<()> {
+fn exponential_scheme_is_exact_for_held_inputs() -> FmResult<()> {
     let n = 8;
-    let mut c = SimConfig::paper(ControllerConfig::None, ActuatorConfig::default());
+    let mut c = SimConfig::paper(
+        ControllerConfig::OpenLoop {
+            torque: fm_core::control::TorqueSource::Constant { value: 0.05 },
+        },
+        ActuatorConfig::default(),
+    );
     c.n_nodes = n;
     c.initial = fm_core::sim::InitialState::paper(&c.plant, n);
     c.scheme = Scheme::Exponential;
     c.t_end = 0.5;
+    let profile: Vec<f64> = (0..=n).map(|i| (i as f64 / n as f64).powi(2)).collect();
     c.disturbance = DisturbanceConfig::Separable {
-        profile: (0..=n).map(|i| (i as f64 / n as f64).powi(2)).collect(),
+        profile: profile.clone(),
         dt: 0.01,
-        series: (0..=60).map(|k| (0.7 * k as f64).sin()).collect(),
+        series: vec![0.3; 61],
     };
-    let run = |dt: f64| -> FmResult<fm_core::SimOutput> {
+    let run = |c: &SimConfig, dt: f64| -> FmResult<fm_core::SimOutput> {
         let mut c = c.clone();
         c.dt = dt;
         c.stride = (0.01 / dt).round() as usize;
         simulate(&c, &never)
     };
-    let a = run(0.01)?;
+    let a = run(&c, 0.01)?;
     let scale = a.tip.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
     for dt in [0.005, 0.001] {
-        let b = run(dt)?;
+        let b = run(&c, dt)?;
         assert_eq!(a.t.len(), b.t.len());
         for k in 0..a.t.len() {
             assert!(
@@ -177,5 +184,19 @@ fn exponential_scheme_is_exact_for_piecewise_linear_loads() -> FmResult<()> {
             assert!((a.theta[k] - b.theta[k]).abs() <= 1e-8 * a.theta[k].abs().max(1e-6));
         }
     }
+    // F(z, t) = profile * sin(20 t): second order against dt = 1e-4.
+    c.disturbance = DisturbanceConfig::Separable {
+        profile,
+        dt: 1e-4,
+        series: (0..=5001).map(|k| (20.0 * k as f64 * 1e-4).sin()).collect(),
+    };
+    let fine = run(&c, 1e-4)?;
+    let e1 = rms_rel(&run(&c, 0.01)?.tip, &fine.tip);
+    let e2 = rms_rel(&run(&c, 0.005)?.tip, &fine.tip);
+    let order = (e1 / e2).log2();
+    assert!(
+        (1.7..2.4).contains(&order),
+        "order {order} ({e1:e}, {e2:e})"
+    );
     Ok(())
 }

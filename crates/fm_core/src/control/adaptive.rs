@@ -2,7 +2,7 @@
 //! u = -k*u_a - (k1 + T_hat)*alpha_L - I_hat*beta*theta_dot - k_theta*theta_n,
 //! T_hat' = a1*alpha_L*u_a - a1*a2*T_hat, I_hat' = a3*beta*theta_dot*u_a - a3*a4*I_hat.
 
-use super::{check_ts, leakage_step, tracking_error, ControlSignals, Controller, Measurement};
+use super::{check_ts, tracking_error, ControlSignals, Controller, Leakage, Measurement};
 use crate::error::FmResult;
 
 /// Gains and initial estimates (validated by `ControllerConfig::validate`).
@@ -23,6 +23,8 @@ pub(crate) struct AdaptiveController {
     p: AdaptiveParams,
     t_hat: f64,
     i_hat: f64,
+    /// The T_hat and I_hat laws.
+    laws: [Leakage; 2],
 }
 
 impl AdaptiveController {
@@ -31,6 +33,7 @@ impl AdaptiveController {
             p,
             t_hat: p.t_hat0,
             i_hat: p.i_hat0,
+            laws: [Leakage::new(p.a[0], p.a[1]), Leakage::new(p.a[2], p.a[3])],
         }
     }
 
@@ -55,10 +58,10 @@ impl Controller for AdaptiveController {
         let (t_hat, i_hat) = (self.t_hat, self.i_hat);
         let (u_d, u_a) = self.law(m);
         let alpha_l = m.tip;
-        let [a1, a2, a3, a4] = p.a;
         // Advance with the signals of this instant held over the period.
-        self.t_hat = leakage_step(t_hat, a1, a2, alpha_l * u_a, ts);
-        self.i_hat = leakage_step(i_hat, a3, a4, p.beta * m.theta_dot * u_a, ts);
+        let [lt, li] = &mut self.laws;
+        self.t_hat = lt.step(t_hat, alpha_l * u_a, ts);
+        self.i_hat = li.step(i_hat, p.beta * m.theta_dot * u_a, ts);
         Ok(ControlSignals {
             u_d,
             u_a,

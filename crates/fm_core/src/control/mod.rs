@@ -421,8 +421,42 @@ fn phi(c: f64, ts: f64) -> f64 {
 /// `exp_m1` so it is accurate for small `c*ts`. Never panics; non-finite
 /// inputs give non-finite output.
 pub fn leakage_step(x: f64, a: f64, b: f64, s: f64, ts: f64) -> f64 {
-    let c = a * b;
-    x * (-c * ts).exp() + a * s * phi(c, ts)
+    Leakage::new(a, b).step(x, s, ts)
+}
+
+/// The exact ZOH step of a leakage law (see [`leakage_step`]) with its
+/// decay and gain kept for the last period: a controller updated at a fixed
+/// period pays the exponentials once, not at every update.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Leakage {
+    a: f64,
+    b: f64,
+    ts: f64,
+    decay: f64,
+    gain: f64,
+}
+
+impl Leakage {
+    pub(crate) fn new(a: f64, b: f64) -> Self {
+        Leakage {
+            a,
+            b,
+            ts: f64::NAN,
+            decay: f64::NAN,
+            gain: f64::NAN,
+        }
+    }
+
+    /// x advanced over `ts` with `s` held.
+    pub(crate) fn step(&mut self, x: f64, s: f64, ts: f64) -> f64 {
+        if ts != self.ts {
+            let c = self.a * self.b;
+            self.ts = ts;
+            self.decay = (-c * ts).exp();
+            self.gain = self.a * phi(c, ts);
+        }
+        x * self.decay + self.gain * s
+    }
 }
 
 /// theta_n = theta - theta_d (the tracking error of eq. (16)).

@@ -1,6 +1,6 @@
 //! Proposed adaptive robust quantized control, eqs. (16)-(21).
 
-use super::{check_ts, leakage_step, tracking_error, ControlSignals, Controller, Measurement};
+use super::{check_ts, tracking_error, ControlSignals, Controller, Leakage, Measurement};
 use crate::error::FmResult;
 
 /// Gains and initial estimates (validated by `ControllerConfig::validate`).
@@ -33,13 +33,17 @@ struct Estimates {
 pub(crate) struct ProposedController {
     p: ProposedParams,
     est: Estimates,
+    /// The laws (18)-(21).
+    laws: [Leakage; 4],
 }
 
 impl ProposedController {
     pub(crate) fn new(p: ProposedParams) -> Self {
+        let mu = p.mu;
         Self {
             p,
             est: Self::initial(&p),
+            laws: [0, 2, 4, 6].map(|i| Leakage::new(mu[i], mu[i + 1])),
         }
     }
 
@@ -110,12 +114,12 @@ impl Controller for ProposedController {
         let alpha_l = m.tip;
 
         // Advance with the signals of this instant held over the period.
-        let mu = &p.mu;
+        let [l1, l2, l3, l4] = &mut self.laws;
         self.est = Estimates {
-            e1: leakage_step(e.e1, mu[0], mu[1], u_a * n, ts), // eq. (18)
-            i: leakage_step(e.i, mu[2], mu[3], u_a * p.beta * m.theta_dot, ts), // eq. (19)
-            r: leakage_step(e.r, mu[4], mu[5], u_a * sat, ts), // eq. (20)
-            t: leakage_step(e.t, mu[6], mu[7], u_a * alpha_l, ts), // eq. (21)
+            e1: l1.step(e.e1, u_a * n, ts),                  // eq. (18)
+            i: l2.step(e.i, u_a * p.beta * m.theta_dot, ts), // eq. (19)
+            r: l3.step(e.r, u_a * sat, ts),                  // eq. (20)
+            t: l4.step(e.t, u_a * alpha_l, ts),              // eq. (21)
         };
         Ok(ControlSignals {
             u_d,

@@ -10,20 +10,23 @@
 //!
 //! L the work-consistent load map from the nodal disturbance F(z_0..z_N, t)
 //! to the generalised forces ([`Beam::load`]). With the torque held and F
-//! linear in time over the step, the step is exact:
+//! held at the mean of its values at the two ends of the step (the load the
+//! trapezoidal rule uses), the step is
 //!
 //! ```text
-//! y_{n+1} = Phi y_n + G0 F_n + G1 F_{n+1} + g_tau tau,
+//! y_{n+1} = Phi y_n + G (F_n + F_{n+1})/2 + g_tau tau,
 //! ```
 //!
-//! where Phi = e^{A dt}, G0 + G1 = Int_0^dt e^{A s} ds B_F, G1 = Int_0^dt
-//! e^{A (dt - s)} (s/dt) ds B_F and g_tau = Int_0^dt e^{A s} ds B_tau. All
-//! four come from one matrix exponential of Van Loan's block matrix, computed
-//! once per (grid, dt). The plant then has no time-step error at all for a
-//! held torque; the only step error left is the linear interpolation of F in
-//! time. The price is a dense step: O(n^2) per step for n unknowns, so the
-//! scheme is meant for the small grids that Hermite elements make accurate
-//! (its size is capped by [`MAX_UNKNOWNS`]).
+//! with Phi = e^{A dt}, G = Int_0^dt e^{A s} ds B_F and g_tau = Int_0^dt
+//! e^{A s} ds B_tau, all from one matrix exponential of Van Loan's block
+//! matrix [[A dt, B dt], [0, 0]], computed once per (grid, dt). The plant has
+//! no time-step error for a held torque and a load constant over the step;
+//! the only step error left is that of the mean load, second order in dt
+//! with the small constant of F's slow variation in time. The price is a
+//! dense step: O(n^2) per step for n unknowns, so the scheme is meant for the
+//! small grids that Hermite elements make accurate (its size is capped by
+//! [`MAX_UNKNOWNS`]). The product runs in the widest SIMD the processor has
+//! (`pulp`, chosen at run time).
 
 use nalgebra::{DMatrix, DVector};
 
@@ -38,6 +41,7 @@ pub const MAX_UNKNOWNS: usize = 128;
 
 #[derive(Debug, Clone)]
 pub struct Exponential {
+    arch: pulp::Arch,
     dt: f64,
     /// Beam unknowns plus the hub.
     n1: usize,
@@ -49,6 +53,7 @@ pub struct Exponential {
     out: DVector<f64>,
     /// F at the nodes z_0..z_N at the current time of the state.
     pub(crate) f_now: Vec<f64>,
+    f_next: Vec<f64>,
 }
 
 impl Exponential {
@@ -100,11 +105,10 @@ impl Exponential {
         e_theta[(n, 0)] = 1.0;
         let minv_e = chol.solve(&e_theta);
 
-        // Van Loan: Z = [[A dt, B dt, 0], [0, 0, I], [0, 0, 0]] with the inputs
-        // (F, tau); the top blocks of e^Z are [Phi, Int_0^1 e^{A dt (1-u)} B dt du,
-        // Int_0^1 e^{A dt (1-u)} B dt u du].
+        // Van Loan: Z = [[A dt, B dt], [0, 0]] with the inputs (F, tau); the
+        // top blocks of e^Z are [Phi, Int_0^dt e^{A s} ds B].
         let ni = nf + 1;
-        let nz = ns + 2 * ni;
+        let nz = ns + ni;
         let mut z = DMatrix::zeros(nz, nz);
         for i in 0..n1 {
             z[(i, n1 + i)] = dt;
@@ -114,9 +118,6 @@ impl Exponential {
         z.view_mut((n1, ns), (n1, nf)).copy_from(&(&minv_l * dt));
         z.view_mut((n1, ns + nf), (n1, 1))
             .copy_from(&(&minv_e * dt));
-        for i in 0..ni {
-            z[(ns + i, ns + ni + i)] = 1.0;
-        }
         let ez = z.exp();
         if ez.iter().any(|x| !x.is_finite()) {
             return Err(FmError::invalid(
@@ -127,21 +128,19 @@ impl Exponential {
         }
         let phi = ez.view((0, 0), (ns, ns));
         let psi1 = ez.view((0, ns), (ns, ni));
-        let psi2 = ez.view((0, ns + ni), (ns, ni));
-        // Input F(s) = F_n + (s/dt)(F_{n+1} - F_n): G0 = Psi1 - Psi2, G1 = Psi2.
-        let mut pm = DMatrix::zeros(ns, ns + 2 * nf);
+        let mut pm = DMatrix::zeros(ns, ns + nf);
         pm.view_mut((0, 0), (ns, ns)).copy_from(&phi);
         pm.view_mut((0, ns), (ns, nf))
-            .copy_from(&(psi1.columns(0, nf) - psi2.columns(0, nf)));
-        pm.view_mut((0, ns + nf), (ns, nf))
-            .copy_from(&psi2.columns(0, nf));
+            .copy_from(&psi1.columns(0, nf));
         let g_tau = DVector::from_column_slice(psi1.column(nf).as_slice());
         Ok(Exponential {
+            arch: pulp::Arch::new(),
             dt,
             n1,
             p: pm,
             g_tau,
-            w: DVector::zeros(ns + 2 * nf),
+            w: DVector::zeros(ns + nf),
+            f_next: vec![0.0; nf],
             out: DVector::zeros(ns),
             f_now: vec![0.0; nf],
         })
@@ -164,15 +163,24 @@ impl Exponential {
         let cols = if dist.is_zero() {
             ns
         } else {
-            w[ns..ns + nf].copy_from_slice(&self.f_now);
-            dist.eval(t + dt, &mut w[ns + nf..]);
-            self.f_now.copy_from_slice(&w[ns + nf..]);
-            ns + 2 * nf
+            // F held at the mean of its values at the two ends of the step,
+            // as the trapezoidal rule takes it: second order in dt.
+            dist.eval(t + dt, &mut self.f_next);
+            for ((m, a), b) in w[ns..].iter_mut().zip(&self.f_now).zip(&self.f_next) {
+                *m = 0.5 * (a + b);
+            }
+            std::mem::swap(&mut self.f_now, &mut self.f_next);
+            ns + nf
         };
         let o = self.out.as_mut_slice();
         o.copy_from_slice(self.g_tau.as_slice());
         o.iter_mut().for_each(|x| *x *= tau);
-        dense_mul_add(self.p.as_slice(), ns, &w[..cols], o);
+        self.arch.dispatch(MulAdd {
+            p: self.p.as_slice(),
+            rows: ns,
+            w: &w[..cols],
+            out: o,
+        });
         let o = self.out.as_slice();
         s.alpha.copy_from_slice(&o[..n1 - 1]);
         s.theta = o[n1 - 1];
@@ -202,24 +210,53 @@ impl Exponential {
     }
 }
 
-/// out += P w for a column-major P with `rows` rows, four columns at a time
-/// (each pass over `out` then carries four products; the loops vectorise).
-#[inline]
-fn dense_mul_add(p: &[f64], rows: usize, w: &[f64], out: &mut [f64]) {
-    let p = &p[..rows * w.len()];
-    let mut cols = p.chunks_exact(4 * rows);
-    let mut ws = w.chunks_exact(4);
-    for (block, x) in (&mut cols).zip(&mut ws) {
-        let (c0, rest) = block.split_at(rows);
-        let (c1, rest) = rest.split_at(rows);
-        let (c2, c3) = rest.split_at(rows);
-        for ((((o, a), b), c), d) in out.iter_mut().zip(c0).zip(c1).zip(c2).zip(c3) {
-            *o += a * x[0] + b * x[1] + c * x[2] + d * x[3];
+/// out += P w for a column-major P with `rows` rows, four columns per pass
+/// over `out`, in the widest SIMD the processor has (chosen at run time).
+struct MulAdd<'a> {
+    p: &'a [f64],
+    rows: usize,
+    w: &'a [f64],
+    out: &'a mut [f64],
+}
+
+impl pulp::WithSimd for MulAdd<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, simd: S) {
+        let rows = self.rows;
+        let p = &self.p[..rows * self.w.len()];
+        let (out_v, out_t) = S::as_mut_simd_f64s(self.out);
+        let mut cols = p.chunks_exact(4 * rows);
+        let mut ws = self.w.chunks_exact(4);
+        for (block, x) in (&mut cols).zip(&mut ws) {
+            let (c0, rest) = block.split_at(rows);
+            let (c1, rest) = rest.split_at(rows);
+            let (c2, c3) = rest.split_at(rows);
+            let [x0, x1, x2, x3] = [x[0], x[1], x[2], x[3]].map(|v| simd.splat_f64s(v));
+            let (v0, t0) = S::as_simd_f64s(c0);
+            let (v1, t1) = S::as_simd_f64s(c1);
+            let (v2, t2) = S::as_simd_f64s(c2);
+            let (v3, t3) = S::as_simd_f64s(c3);
+            for ((((o, a), b), c), d) in out_v.iter_mut().zip(v0).zip(v1).zip(v2).zip(v3) {
+                let acc = simd.mul_add_e_f64s(*a, x0, *o);
+                let acc = simd.mul_add_e_f64s(*b, x1, acc);
+                let acc = simd.mul_add_e_f64s(*c, x2, acc);
+                *o = simd.mul_add_e_f64s(*d, x3, acc);
+            }
+            for ((((o, a), b), c), d) in out_t.iter_mut().zip(t0).zip(t1).zip(t2).zip(t3) {
+                *o += a * x[0] + b * x[1] + c * x[2] + d * x[3];
+            }
         }
-    }
-    for (col, x) in cols.remainder().chunks_exact(rows).zip(ws.remainder()) {
-        for (o, a) in out.iter_mut().zip(col) {
-            *o += a * x;
+        for (col, &x) in cols.remainder().chunks_exact(rows).zip(ws.remainder()) {
+            let xs = simd.splat_f64s(x);
+            let (v, t) = S::as_simd_f64s(col);
+            for (o, a) in out_v.iter_mut().zip(v) {
+                *o = simd.mul_add_e_f64s(*a, xs, *o);
+            }
+            for (o, a) in out_t.iter_mut().zip(t) {
+                *o += a * x;
+            }
         }
     }
 }
