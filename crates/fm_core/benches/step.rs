@@ -58,7 +58,11 @@ fn bench_steps(c: &mut Criterion) {
                 0.5 * fm_core::integrate::explicit::CentralDifference::dt_max(&beam)
                     .expect("eigen"),
             ),
-        ] {
+        ]
+        .into_iter()
+        // The exact step is dense (O(N^2)) and capped at 128 beam unknowns.
+        .chain((beam.ndof <= 128).then_some(("exponential", Scheme::Exponential, 1e-3)))
+        {
             let mut st = Stepper::new(scheme, &beam, dt).expect("stepper");
             let mut s = s0.clone();
             st.start(&beam, &dist, 0.0, &s);

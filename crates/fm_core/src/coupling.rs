@@ -237,20 +237,17 @@ impl Loop<'_> {
         if !f.is_flat() {
             return Ok(None);
         }
-        let mut e = if (start - f.lo).abs() <= (f.hi - start).abs() {
-            f.lo
+        // e and the flats just below and above it.
+        let (mut e, mut below, mut above) = if (start - f.lo).abs() <= (f.hi - start).abs() {
+            (f.lo, self.chain.peek(beside(f.lo, -1.0)), f)
         } else {
-            f.hi
+            (f.hi, f, self.chain.peek(beside(f.hi, 1.0)))
         };
         for _ in 0..6 {
             let Some((t1, u1, s1)) = self.hit(e, t, u, s)? else {
                 return Ok(None);
             };
-
             (t, u, s) = (t1, u1, s1);
-            let gap = (1e-12 * e.abs()).max(f64::MIN_POSITIVE);
-            let above = self.chain.peek(e + gap);
-            let below = self.chain.peek(e - gap);
             let (c_hi, c_lo) = (above.out.tau, below.out.tau);
             if !(above.is_flat() && below.is_flat() && c_lo <= c_hi) {
                 return Ok(None);
@@ -273,7 +270,8 @@ impl Loop<'_> {
             }
             // Beyond the jump: the fixed point is on the flat above (t > c_hi,
             // a smaller torque, a larger command) or below, or further on.
-            let side = if t > c_hi { above } else { below };
+            let up = t > c_hi;
+            let mut side = if up { above } else { below };
             let c = side.out.tau;
             // Phi(c) = c makes c itself the fixed point (several flats may
             // share one torque, as the dead band does).
@@ -289,20 +287,26 @@ impl Loop<'_> {
                     },
                 )));
             }
-            let up = t > c_hi;
-            e = if up { side.hi } else { side.lo };
-            // Edges where the torque does not change (quantizer levels inside
-            // the dead band) are no fixed points: pass them by chain lookups.
+            // On to the next edge where the torque changes: edges between
+            // flats of one torque (quantizer levels inside the dead band) are
+            // no fixed points, and are passed by chain lookups alone.
+            let dir = if up { 1.0 } else { -1.0 };
+            let mut moved = false;
             for _ in 0..64 {
+                e = if up { side.hi } else { side.lo };
                 if !e.is_finite() {
                     return Ok(None);
                 }
-                let gap = (1e-12 * e.abs()).max(f64::MIN_POSITIVE);
-                let (a, b) = (self.chain.peek(e - gap), self.chain.peek(e + gap));
-                if a.out.tau != b.out.tau {
+                let next = self.chain.peek(beside(e, dir));
+                if next.out.tau != side.out.tau {
+                    (below, above) = if up { (side, next) } else { (next, side) };
+                    moved = true;
                     break;
                 }
-                e = if up { b.hi } else { a.lo };
+                side = next;
+            }
+            if !moved {
+                return Ok(None);
             }
         }
         Ok(None)
@@ -565,6 +569,11 @@ impl Point {
     fn done_at(&self, x: f64) -> Solution {
         Solution { tau: x, v: self.v }
     }
+}
+
+/// A command just past the edge `e` on the side `dir` (+1 above, -1 below).
+fn beside(e: f64, dir: f64) -> f64 {
+    e + dir * (1e-12 * e.abs()).max(f64::MIN_POSITIVE)
 }
 
 /// The command where the flats of `p` and `q` meet, if they are adjacent

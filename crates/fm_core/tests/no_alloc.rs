@@ -101,7 +101,7 @@ fn run_loop_allocates_nothing_per_step() {
     let kinds = [Discretization::FiniteDifference, Discretization::Hermite];
     for (kind, scheme) in kinds
         .into_iter()
-        .flat_map(|k| [Scheme::Implicit, Scheme::Explicit].map(|s| (k, s)))
+        .flat_map(|k| [Scheme::Implicit, Scheme::Explicit, Scheme::Exponential].map(|s| (k, s)))
     {
         for (name, ctl) in &controllers {
             for (store_profile, energy_balance) in [(false, false), (true, false), (true, true)] {

@@ -337,7 +337,7 @@ fn case(tame: bool) -> BoxedStrategy<Case> {
         tame,
         4,
         Just(Scheme::Implicit).boxed(),
-        Just(Scheme::Explicit).boxed(),
+        prop_oneof![Just(Scheme::Explicit), Just(Scheme::Exponential)].boxed(),
     );
     let theta_d = pick(
         tame,

@@ -126,15 +126,46 @@ impl SymBand {
 
     /// x^T A x.
     pub fn quad(&self, x: &[f64]) -> f64 {
+        match self.p {
+            0 => self.quad_p::<0>(x),
+            2 => self.quad_p::<2>(x),
+            3 => self.quad_p::<3>(x),
+            _ => self.quad_rows(0, x),
+        }
+    }
+
+    /// x^T A x with the rows whose band is whole done in a loop of constant
+    /// length (the hot bandwidths), the last P rows by [`Self::quad_rows`].
+    fn quad_p<const P: usize>(&self, x: &[f64]) -> f64 {
+        let n = self.n;
+        if n <= P {
+            return self.quad_rows(0, x);
+        }
+        let w = P + 1;
+        let mut s = 0.0;
+        for j in 0..n - P {
+            let row = &self.a[j * w..j * w + w];
+            let xs = &x[j..j + w];
+            let mut off = 0.0;
+            for k in 1..=P {
+                off += row[k] * xs[k];
+            }
+            s += xs[0] * (row[0] * xs[0] + 2.0 * off);
+        }
+        s + self.quad_rows(n - P, x)
+    }
+
+    /// The part of x^T A x from the upper band of rows `from..n`.
+    fn quad_rows(&self, from: usize, x: &[f64]) -> f64 {
         let (n, p) = (self.n, self.p);
         let mut s = 0.0;
-        for j in 0..n {
+        for j in from..n {
             let row = &self.a[j * (p + 1)..(j + 1) * (p + 1)];
-            let mut r = 0.5 * row[0] * x[j];
+            let mut off = 0.0;
             for k in 1..=p.min(n - 1 - j) {
-                r += row[k] * x[j + k];
+                off += row[k] * x[j + k];
             }
-            s += 2.0 * r * x[j];
+            s += x[j] * (row[0] * x[j] + 2.0 * off);
         }
         s
     }

@@ -28,6 +28,8 @@
 //! [`MAX_UNKNOWNS`]). The product runs in the widest SIMD the processor has
 //! (`pulp`, chosen at run time).
 
+use std::sync::{Arc, Mutex};
+
 use nalgebra::{DMatrix, DVector};
 
 use crate::beam::Beam;
@@ -45,10 +47,8 @@ pub struct Exponential {
     dt: f64,
     /// Beam unknowns plus the hub.
     n1: usize,
-    /// [Phi | G0 | G1]: 2 n1 rows, 2 n1 + 2 (N+1) columns.
-    p: DMatrix<f64>,
-    g_tau: DVector<f64>,
-    /// [y; F_n; F_{n+1}] and the product.
+    ops: Arc<Operators>,
+    /// [y; mean F] and the product.
     w: DVector<f64>,
     out: DVector<f64>,
     /// F at the nodes z_0..z_N at the current time of the state.
@@ -58,6 +58,134 @@ pub struct Exponential {
 
 impl Exponential {
     pub fn new(beam: &Beam, dt: f64) -> FmResult<Self> {
+        let n1 = beam.ndof + 1;
+        let nf = beam.n + 1;
+        let ops = cached(beam, dt)?;
+        Ok(Exponential {
+            arch: pulp::Arch::new(),
+            dt,
+            n1,
+            ops,
+            w: DVector::zeros(2 * n1 + nf),
+            f_next: vec![0.0; nf],
+            out: DVector::zeros(2 * n1),
+            f_now: vec![0.0; nf],
+        })
+    }
+
+    pub fn start(&mut self, dist: &Disturbance, t0: f64) {
+        dist.eval(t0, &mut self.f_now);
+    }
+
+    pub fn step(&mut self, dist: &Disturbance, t: f64, tau: f64, s: &mut State) {
+        let dt = self.dt;
+        let n1 = self.n1;
+        let ns = 2 * n1;
+        let nf = self.f_now.len();
+        let w = self.w.as_mut_slice();
+        w[..n1 - 1].copy_from_slice(&s.alpha);
+        w[n1 - 1] = s.theta;
+        w[n1..ns - 1].copy_from_slice(&s.alpha_dot);
+        w[ns - 1] = s.theta_dot;
+        let cols = if dist.is_zero() {
+            ns
+        } else {
+            // F held at the mean of its values at the two ends of the step,
+            // as the trapezoidal rule takes it: second order in dt.
+            dist.eval(t + dt, &mut self.f_next);
+            for ((m, a), b) in w[ns..].iter_mut().zip(&self.f_now).zip(&self.f_next) {
+                *m = 0.5 * (a + b);
+            }
+            std::mem::swap(&mut self.f_now, &mut self.f_next);
+            ns + nf
+        };
+        let o = self.out.as_mut_slice();
+        o.copy_from_slice(self.ops.g_tau.as_slice());
+        o.iter_mut().for_each(|x| *x *= tau);
+        self.arch.dispatch(MulAdd {
+            p: self.ops.p.as_slice(),
+            rows: ns,
+            w: &w[..cols],
+            out: o,
+        });
+        let o = self.out.as_slice();
+        s.alpha.copy_from_slice(&o[..n1 - 1]);
+        s.theta = o[n1 - 1];
+        s.alpha_dot.copy_from_slice(&o[n1..ns - 1]);
+        s.theta_dot = o[ns - 1];
+    }
+
+    /// Adds `tau` times the unit torque response to a state just stepped.
+    pub(crate) fn add_torque(&self, tau: f64, s: &mut State) {
+        let n1 = self.n1;
+        let g = self.ops.g_tau.as_slice();
+        for (x, d) in s.alpha.iter_mut().zip(&g[..n1 - 1]) {
+            *x += tau * d;
+        }
+        s.theta += tau * g[n1 - 1];
+        for (x, d) in s.alpha_dot.iter_mut().zip(&g[n1..2 * n1 - 1]) {
+            *x += tau * d;
+        }
+        s.theta_dot += tau * g[2 * n1 - 1];
+    }
+
+    /// (theta, theta_dot, tip) of the unit torque response.
+    pub(crate) fn unit_response(&self, beam: &Beam) -> [f64; 3] {
+        let n1 = self.n1;
+        let g = self.ops.g_tau.as_slice();
+        [g[n1 - 1], g[2 * n1 - 1], beam.tip(&g[..n1 - 1])]
+    }
+}
+
+/// The step's matrices for one (grid, dt): [Phi | G] and g_tau.
+#[derive(Debug)]
+struct Operators {
+    /// [Phi | G]: 2 n1 rows, 2 n1 + N + 1 columns, column-major.
+    p: DMatrix<f64>,
+    g_tau: DVector<f64>,
+}
+
+/// What identifies a set of operators: the plant's parameters, the grid and
+/// dt, bit for bit.
+type Key = ([u64; 6], usize, crate::beam::Discretization, u64);
+
+/// Operators of the most recent grids and steps. Setting one up is a matrix
+/// exponential (milliseconds for the default grid, more than a whole short
+/// run); sweeps over gains and repeated runs reuse it. The numbers do not
+/// depend on whether they came from the cache.
+static CACHE: Mutex<Vec<(Key, Arc<Operators>)>> = Mutex::new(Vec::new());
+
+/// Entries kept in [`CACHE`] (the oldest is dropped first).
+const CACHE_ENTRIES: usize = 8;
+
+fn cached(beam: &Beam, dt: f64) -> FmResult<Arc<Operators>> {
+    let p = &beam.plant;
+    let key: Key = (
+        [p.length, p.ei, p.tension, p.hub_inertia, p.c, p.rho].map(f64::to_bits),
+        beam.n,
+        beam.kind,
+        dt.to_bits(),
+    );
+    if let Ok(cache) = CACHE.lock() {
+        if let Some((_, ops)) = cache.iter().find(|(k, _)| *k == key) {
+            return Ok(Arc::clone(ops));
+        }
+    }
+    // Built outside the lock: a slow set-up does not stall other threads.
+    let ops = Arc::new(Operators::new(beam, dt)?);
+    if let Ok(mut cache) = CACHE.lock() {
+        if !cache.iter().any(|(k, _)| *k == key) {
+            if cache.len() >= CACHE_ENTRIES {
+                cache.remove(0);
+            }
+            cache.push((key, Arc::clone(&ops)));
+        }
+    }
+    Ok(ops)
+}
+
+impl Operators {
+    fn new(beam: &Beam, dt: f64) -> FmResult<Self> {
         let n = beam.ndof;
         let n1 = n + 1;
         let ns = 2 * n1;
@@ -133,80 +261,7 @@ impl Exponential {
         pm.view_mut((0, ns), (ns, nf))
             .copy_from(&psi1.columns(0, nf));
         let g_tau = DVector::from_column_slice(psi1.column(nf).as_slice());
-        Ok(Exponential {
-            arch: pulp::Arch::new(),
-            dt,
-            n1,
-            p: pm,
-            g_tau,
-            w: DVector::zeros(ns + nf),
-            f_next: vec![0.0; nf],
-            out: DVector::zeros(ns),
-            f_now: vec![0.0; nf],
-        })
-    }
-
-    pub fn start(&mut self, dist: &Disturbance, t0: f64) {
-        dist.eval(t0, &mut self.f_now);
-    }
-
-    pub fn step(&mut self, dist: &Disturbance, t: f64, tau: f64, s: &mut State) {
-        let dt = self.dt;
-        let n1 = self.n1;
-        let ns = 2 * n1;
-        let nf = self.f_now.len();
-        let w = self.w.as_mut_slice();
-        w[..n1 - 1].copy_from_slice(&s.alpha);
-        w[n1 - 1] = s.theta;
-        w[n1..ns - 1].copy_from_slice(&s.alpha_dot);
-        w[ns - 1] = s.theta_dot;
-        let cols = if dist.is_zero() {
-            ns
-        } else {
-            // F held at the mean of its values at the two ends of the step,
-            // as the trapezoidal rule takes it: second order in dt.
-            dist.eval(t + dt, &mut self.f_next);
-            for ((m, a), b) in w[ns..].iter_mut().zip(&self.f_now).zip(&self.f_next) {
-                *m = 0.5 * (a + b);
-            }
-            std::mem::swap(&mut self.f_now, &mut self.f_next);
-            ns + nf
-        };
-        let o = self.out.as_mut_slice();
-        o.copy_from_slice(self.g_tau.as_slice());
-        o.iter_mut().for_each(|x| *x *= tau);
-        self.arch.dispatch(MulAdd {
-            p: self.p.as_slice(),
-            rows: ns,
-            w: &w[..cols],
-            out: o,
-        });
-        let o = self.out.as_slice();
-        s.alpha.copy_from_slice(&o[..n1 - 1]);
-        s.theta = o[n1 - 1];
-        s.alpha_dot.copy_from_slice(&o[n1..ns - 1]);
-        s.theta_dot = o[ns - 1];
-    }
-
-    /// Adds `tau` times the unit torque response to a state just stepped.
-    pub(crate) fn add_torque(&self, tau: f64, s: &mut State) {
-        let n1 = self.n1;
-        let g = self.g_tau.as_slice();
-        for (x, d) in s.alpha.iter_mut().zip(&g[..n1 - 1]) {
-            *x += tau * d;
-        }
-        s.theta += tau * g[n1 - 1];
-        for (x, d) in s.alpha_dot.iter_mut().zip(&g[n1..2 * n1 - 1]) {
-            *x += tau * d;
-        }
-        s.theta_dot += tau * g[2 * n1 - 1];
-    }
-
-    /// (theta, theta_dot, tip) of the unit torque response.
-    pub(crate) fn unit_response(&self, beam: &Beam) -> [f64; 3] {
-        let n1 = self.n1;
-        let g = self.g_tau.as_slice();
-        [g[n1 - 1], g[2 * n1 - 1], beam.tip(&g[..n1 - 1])]
+        Ok(Operators { p: pm, g_tau })
     }
 }
 
