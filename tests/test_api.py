@@ -167,7 +167,7 @@ def test_dotted_paths_change_one_field():
 
 @pytest.mark.parametrize("sampled", [False, True])
 def test_interval_means_are_the_means_of_the_applied_commands(sampled):
-    sc = fq.scenarios.paper("proposed").replace(t_end=0.05, stride=1)
+    sc = fq.scenarios.paper("proposed").replace(t_end=0.05, dt=1e-5, stride=1)
     if sampled:
         sc = sc.replace(ts=sc.dt)
     fine = fq.simulate(sc)

@@ -128,7 +128,9 @@ def test_agrees_with_fine_finite_differences():
     """Two independent discretisations converge to the same trajectory: the
     paper's uncontrolled run on 32 elements against N = 256 finite differences
     (whose own tip error is about 0.4%, dominated by its O(h^2) mode drift)."""
-    base = fq.scenarios.paper("none").replace(dt=2e-5, stride=50, store_profile=False)
+    base = fq.scenarios.paper("none").replace(
+        scheme="implicit", dt=2e-5, stride=50, store_profile=False
+    )
     herm = fq.simulate(base.replace(discretization=H, n_nodes=32))
     fd = fq.simulate(base.replace(n_nodes=256))
     rms = np.sqrt(np.mean((herm.tip - fd.tip) ** 2)) / np.max(np.abs(fd.tip))

@@ -28,12 +28,21 @@ METHODS = ("proposed", "pid", "adaptive", "none")
 
 THETA_D = math.radians(15.0)
 
-#: Plant step (and control period) of the paper presets. The proposed law's
-#: boundary layer |e1_hat n u_a| < w is a gain of order 1e5 on u_a; with the
-#: control sampled every step its trajectory changes with dt down to about
-#: 1e-5 s, where the Table I metrics agree with dt = 2.5e-6 s to 2% (steady
-#: error) and 12% (steady tip). See REPRODUCTION.md.
-PAPER_DT = 1e-5
+#: Plant step of the paper presets. They use the exponential scheme, which
+#: integrates the linear plant exactly over a step, and the continuous-time
+#: loop closed implicitly at every step (``ts=None``), so the step is limited
+#: neither by the beam's stiffness nor by the proposed law's boundary layer
+#: (a gain of order 1e5 on u_a). At 2 ms the tip trajectory is within 0.4% of
+#: max |alpha(L, t)| of the converged one for every method; see
+#: REPRODUCTION.md and benches/README.md.
+PAPER_DT = 2e-3
+
+#: Recording stride of the paper presets (every step, i.e. every 2 ms).
+PAPER_STRIDE = 1
+
+#: Control period of the Quanser-like presets (1 kHz); their plant step is
+#: the same, so the digital loop is simulated exactly under zero-order hold.
+QUANSER_TS = 1e-3
 
 
 def _controller(method: str):
@@ -68,8 +77,9 @@ def paper(method: str = "proposed") -> Scenario:
         dead_zone=DeadZone(g=1.0, l1=0.2, l2=-0.2),
         theta_d=THETA_D,
         t_end=10.0,
+        scheme="exponential",
         dt=PAPER_DT,
-        stride=100,
+        stride=PAPER_STRIDE,
         name=f"paper-{method}",
     )
 
@@ -85,5 +95,8 @@ def quanser(method: str = "proposed") -> Scenario:
     to be matched.
     """
     return paper(method).replace(
-        dead_zone=DeadZone(g=1.0, l1=0.1, l2=-0.2), ts=1e-3, name=f"quanser-{method}"
+        dead_zone=DeadZone(g=1.0, l1=0.1, l2=-0.2),
+        dt=QUANSER_TS,
+        ts=QUANSER_TS,
+        name=f"quanser-{method}",
     )

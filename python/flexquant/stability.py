@@ -53,7 +53,7 @@ mu1, mu3, mu5, mu7 must be > 0 for eta (26) to be defined; the report lists
 that as the condition "mu_rates".
 
 The proof treats the controller as continuous in time; a sampled controller
-(``scenario.ts`` > ``dt``) is outside it, and the report says so.
+(``scenario.ts`` set) is outside it, and the report says so.
 """
 
 from __future__ import annotations
@@ -958,11 +958,11 @@ def check(
     else:
         a_b = t_b = math.inf
     notes = []
-    if scenario.ts is not None and scenario.ts > scenario.dt * (1 + 1e-9):
+    if scenario.ts is not None:
         notes.append(
-            f"the controller is sampled (ts = {scenario.ts:g} s > dt); Theorem 1 "
-            "treats it as continuous in time, so the certificate does not cover "
-            "the sampled loop"
+            f"the controller is sampled (ts = {scenario.ts:g} s, zero-order hold); "
+            "Theorem 1 treats it as continuous in time, so the certificate does not "
+            "cover the sampled loop"
         )
     if variant == "paper":
         notes.append(

@@ -143,9 +143,8 @@ impl SymBand {
         }
         let w = P + 1;
         let mut s = 0.0;
-        for j in 0..n - P {
-            let row = &self.a[j * w..j * w + w];
-            let xs = &x[j..j + w];
+        // Rows 0..n-P pair with the windows x[j..=j+P].
+        for (row, xs) in self.a.chunks_exact(w).zip(x[..n].windows(w)) {
             let mut off = 0.0;
             for k in 1..=P {
                 off += row[k] * xs[k];
