@@ -206,7 +206,9 @@ def test_python_controller_is_sampled_every_step_when_ts_is_none():
     runs = []
     for ts in (None, sc.dt):
         pid = PyPID(KP, KI, KD)
-        runs.append(fq.simulate(sc, ts=ts, controller=fq.PythonController(pid.law, reset=pid.reset)))
+        runs.append(
+            fq.simulate(sc, ts=ts, controller=fq.PythonController(pid.law, reset=pid.reset))
+        )
     a, b = runs
     for name in SERIES:
         assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
