@@ -1,0 +1,93 @@
+"""The continuous-time loop closed implicitly over each step, the exponential
+scheme, and the accuracy of the paper presets that use both."""
+
+import flexquant as fq
+import numpy as np
+import pytest
+from flexquant import scenarios
+
+
+def rel_rms(a: np.ndarray, ref: np.ndarray) -> float:
+    return float(np.sqrt(np.mean((a - ref) ** 2)) / np.max(np.abs(ref)))
+
+
+@pytest.mark.parametrize("method", ["none", "pid", "adaptive", "proposed"])
+def test_paper_presets_are_within_one_percent_of_the_converged_trajectory(method):
+    # The preset (exponential scheme, dt = 2 ms, implicit loop) against the
+    # same model at dt = 1e-4 s. At that step the exponential scheme's tip
+    # trajectory agrees with dt = 1e-5 s to better than 0.03% for every
+    # method (measured), so this reference is converged in time; the grid is
+    # the same 16 elements (its own error, 0.3% against 48 elements, is in
+    # README). Measured tip RMS errors: < 0.001% (none), 0.37% (PID), 0.29%
+    # (adaptive), 0.36% (proposed); largest hub-angle errors 0.45%, 1.7% and
+    # 0.03% of theta_d (the adaptive baseline's first-order loop error while
+    # it crosses the dead zone).
+    sc = scenarios.paper(method).replace(store_profile=False)
+    ref = fq.simulate(sc, dt=1e-4, stride=20)
+    res = fq.simulate(sc)
+    assert np.allclose(res.t, ref.t)
+    assert rel_rms(res.tip, ref.tip) < 0.01
+    assert np.max(np.abs(res.theta - ref.theta)) < 0.03 * max(abs(sc.theta_d), 1e-3)
+
+
+def test_implicit_loop_converges_to_the_finely_sampled_loop():
+    # The sampled loop converges (at first order, through its chattering) to
+    # the same solution as the implicit one; at a step 1/800 of the preset's
+    # it is within 0.1% of max |tip| of the preset over 2 s.
+    sc = scenarios.paper("proposed").replace(t_end=2.0, store_profile=False)
+    fine = fq.simulate(sc, scheme="implicit", dt=2.5e-6, ts=2.5e-6, stride=800)
+    res = fq.simulate(sc)
+    assert rel_rms(res.tip, fine.tip) < 0.005
+
+
+def test_quantized_signal_of_the_implicit_loop_is_a_mixture_of_adjacent_levels():
+    # On a jump of the staircase the torque of a step lies between two
+    # adjacent outputs, and v is the same mixture of the two levels: every
+    # recorded v is a level or lies between two consecutive levels, and the
+    # torque is D(v) for the dead zone's map on the levels around it.
+    sc = scenarios.paper("proposed").replace(t_end=3.0, stride=1)
+    res = fq.simulate(sc)
+    q = sc.quantizer
+    levels = [0.0]
+    for i in range(1, 30):
+        u_i = q.u_min * q.eps ** (1 - i)
+        levels += [u_i, u_i * (1 + q.delta)]
+    levels = np.array(sorted(set(levels)))
+    v = np.abs(res.v[1:])
+    on_level = np.isclose(v[:, None], levels[None, :], rtol=1e-12, atol=1e-15).any(axis=1)
+    assert on_level.any() and (~on_level).any()
+    assert np.all(v <= levels[-1])
+    dz = sc.dead_zone
+    d = np.where(
+        res.v > dz.l1, dz.g * (res.v - dz.l1), np.where(res.v < dz.l2, dz.g * (res.v - dz.l2), 0.0)
+    )
+    # Where both neighbouring levels lie on one side of the band, D is affine
+    # between them and the mixture's torque is D(v) exactly.
+    outside = (np.abs(res.v) > 0.22)[1:]
+    np.testing.assert_allclose(res.tau[1:][outside], d[1:][outside], rtol=1e-9, atol=1e-12)
+
+
+def test_exponential_scheme_refuses_large_grids_by_name():
+    with pytest.raises(fq.errors.InvalidParameterError) as e:
+        fq.simulate(fq.Scenario(scheme="exponential", n_nodes=65, t_end=0.01))
+    assert e.value.name == "scheme"
+    assert "128 beam unknowns" in str(e.value) and "implicit" in str(e.value)
+    # 64 Hermite elements (128 unknowns) are the largest accepted grid.
+    fq.simulate(fq.Scenario(scheme="exponential", n_nodes=64, t_end=0.002, dt=1e-3))
+
+
+def test_exponential_and_trapezoidal_schemes_agree_as_dt_shrinks():
+    # Same grid, same loop: the trapezoidal rule's difference from the exact
+    # step falls as dt shrinks (measured 0.31% at 1e-4 s and 0.18% at 5e-5 s
+    # over 1 s: slower than second order, because the grid's stiffest modes,
+    # unresolved by the trapezoidal rule at these steps, add their own part).
+    sc = scenarios.paper("pid").replace(
+        t_end=1.0, store_profile=False, quantizer=None, dead_zone=None
+    )
+    exact = fq.simulate(sc, dt=1e-4, stride=10)
+    errs = [
+        rel_rms(fq.simulate(sc, scheme="implicit", dt=dt, stride=round(1e-3 / dt)).tip, exact.tip)
+        for dt in (1e-4, 5e-5)
+    ]
+    assert errs[1] < 0.7 * errs[0], errs
+    assert errs[0] < 0.005
