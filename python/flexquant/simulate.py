@@ -43,8 +43,13 @@ class SimResult:
     Shape convention: time on axis 0, grid nodes i = 0..N on axis 1. Every
     time series has one entry per recorded instant ``t`` (every ``stride``
     plant steps and the last). ``tau``, ``u_d``, ``v`` and the controller
-    signals at instant t are those applied from t onward (held since the last
-    control update at or before t).
+    signals at instant t are the controller's at the state at t. With a
+    control period (``ts`` set) that command is held from t on, until the
+    next update. In the continuous-time loop (``ts=None``) it is the command
+    of the plant step ending at t, solved together with that step. There,
+    when the command sits on a quantizer threshold, ``tau`` lies between the
+    chain's two outputs on either side, and ``v`` is the same mixture of the
+    two levels (the step mean of a quantizer switching between them).
 
     Attributes
     ----------
@@ -69,7 +74,8 @@ class SimResult:
         torque, dissipation c Int kappa_t^2 and disturbance power (only with
         ``energy_balance=True``; else empty)
     scenario : the :class:`Scenario` that produced it
-    n_switches : number of control updates at which the quantizer output changed
+    n_switches : number of control updates at which the quantizer's state
+        (its output level) changed
     """
 
     t: np.ndarray

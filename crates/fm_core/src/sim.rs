@@ -1,15 +1,26 @@
-//! One closed-loop run: plant stepping, control updates every Ts with
-//! zero-order hold, actuator chain, decimated recording.
+//! One closed-loop run: plant stepping, the control loop (continuous-time,
+//! closed implicitly, or sampled every Ts with zero-order hold), actuator
+//! chain, decimated recording.
 //!
-//! Loop order at plant step n (time t_n = n dt):
-//! 1. if n is a multiple of m = Ts/dt: the controller reads theta, theta_t,
-//!    alpha(L) at t_n, its command u_d passes the actuator chain, and the
-//!    resulting tau is held over [t_n, t_n + Ts);
+//! Loop order at plant step n (time t_n = n dt), with a control period
+//! (`ts` set, m = Ts/dt):
+//! 1. if n is a multiple of m: the controller reads theta, theta_t, alpha(L)
+//!    at t_n, its command u_d passes the actuator chain, and the resulting
+//!    tau is held over [t_n, t_n + Ts);
 //! 2. if n is a multiple of the stride (or n is the last step): record;
 //! 3. advance the plant by dt.
 //!
-//! So a recorded tau(t) is the torque applied from t onward, and the recorded
-//! controller signals are those of the last update at or before t.
+//! Without a period (`ts = None`, the paper's continuous-time loop) and a
+//! controller that can be evaluated without side effects (every built-in
+//! one), step 1 happens only at n = 0, and step 3 closes the loop: the plant
+//! is stepped with torque 0, and the torque of the step is solved so that it
+//! is the chain's response to the law at the state it produces
+//! ([`crate::coupling`]); the controller's state then advances from that
+//! state. A Python callback controller is sampled every step instead.
+//!
+//! So a recorded tau(t) is the torque the controller gives at the state at
+//! t: held from t onward when sampled, the torque of the step ending at t
+//! when closed implicitly.
 
 use serde::{Deserialize, Serialize};
 
@@ -83,7 +94,8 @@ pub struct SimConfig {
     /// Desired hub angle theta_d [rad].
     #[serde(default)]
     pub theta_d: f64,
-    /// Control period Ts [s], a multiple of dt; None means Ts = dt.
+    /// Control period Ts [s] of a digital controller, a multiple of dt; None
+    /// is the continuous-time loop, closed implicitly at every plant step.
     #[serde(default)]
     pub ts: Option<f64>,
     /// Accumulate the work terms of the energy balance (O(N) extra per step).

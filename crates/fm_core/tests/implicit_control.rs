@@ -2,6 +2,7 @@
 //! exponential scheme: checks against properties the solution must have.
 
 use fm_core::actuator::{ActuatorConfig, DeadZoneConfig, QuantizerConfig};
+use fm_core::beam::Discretization;
 use fm_core::control::ControllerConfig;
 use fm_core::disturbance::DisturbanceConfig;
 use fm_core::{simulate, FmResult, Scheme, SimConfig};
@@ -19,11 +20,17 @@ fn rms_rel(a: &[f64], b: &[f64]) -> f64 {
 
 /// Closed implicitly, the torque of the step ending at t is the law at the
 /// state at t: PID (ki = 0, ideal chain) gives tau(t) = -kp theta_n(t) -
-/// kd theta_t(t) at every recorded instant, to rounding, for both one-step
-/// schemes that support it. Sampled, it would be the law one step earlier.
+/// kd theta_t(t) at every recorded instant, to rounding, for all three
+/// schemes. Sampled, it would be the law one step earlier.
 #[test]
 fn pid_torque_is_the_law_at_the_end_of_its_step() -> FmResult<()> {
-    for scheme in [Scheme::Implicit, Scheme::Exponential] {
+    // The explicit scheme on 16 finite-difference nodes, below its limit.
+    let cases = [
+        (Scheme::Implicit, Discretization::Hermite, 1e-3),
+        (Scheme::Exponential, Discretization::Hermite, 1e-3),
+        (Scheme::Explicit, Discretization::FiniteDifference, 1e-4),
+    ];
+    for (scheme, kind, dt) in cases {
         let mut c = SimConfig::paper(
             ControllerConfig::Pid {
                 kp: 20.0,
@@ -33,7 +40,8 @@ fn pid_torque_is_the_law_at_the_end_of_its_step() -> FmResult<()> {
             ActuatorConfig::default(),
         );
         c.scheme = scheme;
-        c.dt = 1e-3;
+        c.discretization = kind;
+        c.dt = dt;
         c.t_end = 2.0;
         c.stride = 1;
         let out = simulate(&c, &never)?;
