@@ -1,8 +1,9 @@
 """Where Theorem 1 certifies the proposed controller's gains, against where the
 simulated loop is stable: a (k, beta) grid around the paper's (10, 0.18).
 
-Each cell is one 10 s run of the paper's proposed-controller scenario (dt = Ts =
-1e-5 s, the paper preset) with k and beta changed; `certify=True` adds the
+Each cell is one 10 s run of the paper's proposed-controller scenario (the
+paper preset: exponential scheme, dt = 2 ms, the loop closed implicitly) with
+k and beta changed; `certify=True` adds the
 closed-form certificate of each cell. "Stable" here means the run went to the
 end without the divergence stop and its final hub error is below the initial
 one (|theta_n| over the last second < 15 deg). The map shades that share, and
@@ -31,11 +32,13 @@ BETA = [0.02, 0.05, 0.1, 0.15, 0.18, 0.19, 0.3, 1.0, 3.0, 10.0]
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--t-end", type=float, default=10.0, help="horizon [s]")
-    ap.add_argument("--dt", type=float, default=1e-5, help="plant step = control period [s]")
+    ap.add_argument("--dt", type=float, default=None, help="plant step [s] (default: the preset's)")
     ap.add_argument("--out", default="certified_region.png", help="PNG of the map")
     args = ap.parse_args()
 
-    sc = fq.scenarios.paper("proposed").replace(t_end=args.t_end, dt=args.dt, stride=1000)
+    sc = fq.scenarios.paper("proposed").replace(t_end=args.t_end, stride=50)
+    if args.dt is not None:
+        sc = sc.replace(dt=args.dt, stride=max(1, round(0.1 / args.dt)))
     start = time.perf_counter()
     df = fq.sweep(sc, {"controller.k": K, "controller.beta": BETA}, certify=True)
     wall = time.perf_counter() - start
