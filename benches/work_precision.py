@@ -211,6 +211,15 @@ def run_flexquant(ctl: str, ref: np.ndarray, quick: bool) -> list[Point]:
                   rel_rms(tip, ref))
         )  # fmt: skip
         log(f"  flexquant Hermite {ctl} N={n} dt={dt:g}: {wall:.3f} s, err {pts[-1].err:.2e}")
+    # The exact step (matrix exponential): no time-step error in the plant,
+    # a dense O(N^2) product per step.
+    for n, dt in [(8, 1e-3), (16, 1e-3), (16, 5e-4), (16, 2e-4), (32, 1e-3), (32, 5e-4)]:
+        tip, wall = timed_simulate(scenario(ctl, n, dt, "exponential", disc=HERMITE))
+        pts.append(
+            Point("flexquant exponential Hermite", ctl, n, f"dt={dt:g}", round(T_END / dt), wall,
+                  rel_rms(tip, ref))
+        )  # fmt: skip
+        log(f"  flexquant exponential {ctl} N={n} dt={dt:g}: {wall:.3f} s, err {pts[-1].err:.2e}")
     grids = (32, 64, 128, 256) if quick else (32, 64, 128, 256, 512)
     cases = [(n, 1e-4) for n in grids]
     cases += [(n, dt) for n in (64, 128, 256) for dt in (2e-4, 5e-4)]
@@ -417,30 +426,47 @@ def plot(points: list[Point], path: Path) -> None:
 
 
 def presets(quick: bool) -> list[dict]:
-    """The paper presets as shipped (chain included): time, and the grid error
-    of their 16 elements against 64 elements at the same dt."""
+    """The paper presets as shipped (chain included): the first run's time
+    (it sets up the step's operators) and the best of five later ones, beside
+    the default `flexquant.simulate` run timed in the same process; the tip
+    error against the same model converged in time (dt = 1e-4 s) and against
+    64 elements at the preset's dt."""
     rows = []
-    for ctl in ("none", "pid", "proposed"):
-        sc = fq.scenarios.paper(ctl)
+    default = fq.Scenario()
+    default_wall = timed_simulate(default, repeats=3)[1]
+    for ctl in ("none", "pid", "adaptive", "proposed"):
+        sc = fq.scenarios.paper(ctl).replace(store_profile=False)
         t0 = time.perf_counter()
         res = fq.simulate(sc)
-        wall = time.perf_counter() - t0
+        first = time.perf_counter() - t0
+        best = math.inf
+        for _ in range(5):
+            t0 = time.perf_counter()
+            fq.simulate(sc)
+            best = min(best, time.perf_counter() - t0)
+        conv = fq.simulate(sc.replace(dt=1e-4, stride=round(sc.dt / 1e-4) * sc.stride))
         fine_n = 32 if quick else 64
         fine = fq.simulate(sc.replace(n_nodes=fine_n, discretization=HERMITE))
         rows.append(
             {
                 "preset": ctl,
                 "N": sc.n_nodes,
+                "scheme": sc.scheme,
                 "dt": sc.dt,
                 "steps": res.n_steps,
-                "wall": wall,
-                "us_per_step": 1e6 * wall / res.n_steps,
+                "wall_first": first,
+                "wall": best,
+                "default_wall": default_wall,
+                "us_per_step": 1e6 * best / res.n_steps,
+                "err_vs_converged": rel_rms(res.tip, conv.tip),
                 "fine_N": fine_n,
                 "err_vs_fine": rel_rms(res.tip, fine.tip),
             }
         )
-        log(f"  preset {ctl}: {wall:.3f} s, {rows[-1]['us_per_step']:.2f} us/step, "
-            f"err vs N={fine_n}: {rows[-1]['err_vs_fine']:.2e}")  # fmt: skip
+        r = rows[-1]
+        log(f"  preset {ctl}: first {first * 1e3:.1f} ms, best {best * 1e3:.1f} ms "
+            f"(default run {default_wall * 1e3:.1f} ms), err vs dt=1e-4 "
+            f"{r['err_vs_converged']:.2e}, vs N={fine_n} {r['err_vs_fine']:.2e}")  # fmt: skip
     return rows
 
 
@@ -512,12 +538,17 @@ def main() -> None:
             md.append(f"| {ctl} | {m} | {w:.3g} | {how} | {w / base:.3g}x |")
     if preset_rows:
         md += ["", "## Paper presets as shipped", ""]
-        md.append("| preset | N | dt | steps | wall [s] | us/step | tip RMS vs N_fine |")
-        md.append("|---|---|---|---|---|---|---|")
+        md.append(
+            "| preset | N | scheme | dt | steps | first run [ms] | best of 5 [ms] "
+            "| default run, same process [ms] | tip RMS vs dt = 1e-4 | tip RMS vs N_fine |"
+        )
+        md.append("|---|---|---|---|---|---|---|---|---|---|")
         for r in preset_rows:
             md.append(
-                f"| {r['preset']} | {r['N']} | {r['dt']:g} | {r['steps']} | {r['wall']:.3g} | "
-                f"{r['us_per_step']:.3g} | {100 * r['err_vs_fine']:.3g}% (N={r['fine_N']}) |"
+                f"| {r['preset']} | {r['N']} | {r['scheme']} | {r['dt']:g} | {r['steps']} | "
+                f"{1e3 * r['wall_first']:.3g} | {1e3 * r['wall']:.3g} | "
+                f"{1e3 * r['default_wall']:.3g} | {100 * r['err_vs_converged']:.3g}% | "
+                f"{100 * r['err_vs_fine']:.3g}% (N={r['fine_N']}) |"
             )
     text = "\n".join(md) + "\n"
     (args.out / "table.md").write_text(text)

@@ -24,17 +24,27 @@
 //! switches between them within the step. The reported quantizer output is
 //! the same mixture of the two levels.
 //!
-//! The solve brackets a sign change of h(tau) = tau - Phi(tau), which
-//! increases for the controllers here (their command falls as the hub turns
-//! faster), and then
-//! * on one flat of the staircase (both ends give the same torque), takes
-//!   that torque, a fixed point;
-//! * across adjacent flats, solves u_d(tau) = threshold on the smooth law,
-//!   which needs the controller only;
-//! * otherwise takes regula falsi (Illinois) steps, trying the outputs of the
-//!   bracket's ends first since each is a candidate fixed point.
-//!
-//! Typically two to five evaluations of the law per step.
+//! How the fixed point is found, per step:
+//! * **Prediction.** The hub rate at the end of a step is affine in the torque
+//!   (its slope is the unit response) and smooth in time along the solution,
+//!   also while the law slides; extrapolating it from the last two steps
+//!   gives a first torque to O(dt^2).
+//! * **With a quantizer** ([`Loop::track`]). The fixed point is an output
+//!   level, or a jump where the command sits on a threshold e. Secant steps
+//!   on the smooth law put u_d(tau) on the previous step's threshold; the
+//!   outputs on the two sides of e (the chain's `peek`, which also gives the
+//!   interval of commands with the same output) tell whether tau lies between
+//!   them (done: the set-valued solution), or on which side to look. The walk
+//!   then moves threshold by threshold, testing each output level as a fixed
+//!   point, and passes thresholds where the torque does not change (levels
+//!   inside the dead band) by lookups alone. Typically five to ten
+//!   evaluations of the law per step.
+//! * **Otherwise, or when that does not settle** ([`Loop::bracketed`]). A
+//!   sign change of h(tau) = tau - Phi(tau) is bracketed from the prediction
+//!   (h increases for the controllers here: their command falls as the hub
+//!   turns faster) and closed by regula falsi (Illinois) where Phi is
+//!   continuous, by bisection on a staircase, and by the secant solve of the
+//!   threshold crossing once the bracket's ends lie on adjacent flats.
 
 use crate::actuator::ActuatorChain;
 use crate::control::{Controller, Measurement};
@@ -119,6 +129,8 @@ const JUMP_TOL: f64 = 1e-9;
 /// continuous: well below anything the state can feel over one step.
 const TOL: f64 = 1e-13;
 
+/// One step's loop: the law and the chain, and the end of the step taken
+/// with torque 0 with its sensitivity to the torque.
 pub(crate) struct Loop<'a> {
     pub controller: &'a dyn Controller,
     pub chain: &'a ActuatorChain,
@@ -126,6 +138,7 @@ pub(crate) struct Loop<'a> {
     pub base: Measurement,
     /// (theta, theta_dot, tip) per unit torque.
     pub unit: [f64; 3],
+    /// The step number, for errors.
     pub step: usize,
 }
 
