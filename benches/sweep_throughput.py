@@ -1,13 +1,13 @@
 """Throughput of flexquant.sweep on the paper's proposed-controller scenario.
 
 N samples (``--n``, default 2000) of ``scenarios.paper("proposed")`` (10 s
-simulated, the preset's dt = 1e-5 unless ``--dt``) with the gains k and
+simulated, the preset's exponential scheme at dt = 2 ms unless ``--dt``) with the gains k and
 k_theta drawn uniformly within +-20% of the paper's (10, 90). The same
 samples run with threads=1 and threads=2 in one process; prints runs/s,
 the parallel efficiency (speed-up / 2) and the time 10,000 runs would take.
 
-At the preset's dt a run costs ~2 s, so the default N takes hours; use
-``--n 20`` for a quick reading, or ``--dt 1e-4`` (10x fewer steps).
+At the preset's dt a run costs about 10 ms on one core, so the default N
+takes well under a minute per thread setting.
 
 Run:  python benches/sweep_throughput.py [--n 2000] [--dt 1e-4] [--t-end 10]
 """
@@ -64,7 +64,7 @@ def main() -> None:
     print(f"parallel efficiency (2 threads): {100 * eff:.0f}%  (speed-up {rate[2] / rate[1]:.2f}x)")
     print(f"threads=1 and threads=2 frames identical: {same}")
     best = max(rate.values())
-    print(f"estimate for 10,000 runs at {best:.3f} runs/s: {1e4 / best / 3600:.2f} h")
+    print(f"estimate for 10,000 runs at {best:.3f} runs/s: {1e4 / best:.0f} s")
 
 
 if __name__ == "__main__":

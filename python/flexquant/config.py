@@ -552,6 +552,14 @@ class Scenario:
         Python callback controller is sampled every step instead.
     quantizer, dead_zone : optional
         Stages of the actuator chain; None leaves a stage out.
+    energy_balance : bool
+        Record the cumulative works of the torque, the damping and the
+        disturbance. They are summed with the step-mean velocity, the one in
+        the trapezoidal rule's discrete energy identity: with the implicit
+        scheme E(t) - E(0) equals their sum to rounding; with the explicit
+        and exponential schemes they are a quadrature of the works with an
+        error of the order of the step (2% of E(0) at dt = 1 ms for the
+        exponential scheme).
     """
 
     plant: PlantParams = field(default_factory=PlantParams)

@@ -521,7 +521,7 @@ impl Simulation {
             if implicit {
                 self.stepper.step(&self.beam, &self.dist, t, 0.0, &mut s);
                 let base = self.measure(&s, t + dt);
-                let sol = coupling::Loop {
+                let (sol, next) = coupling::Loop {
                     controller: &*self.controller,
                     chain: &self.chain,
                     base,
@@ -529,7 +529,6 @@ impl Simulation {
                     step: step + 1,
                 }
                 .solve(&warm)?;
-                let (sol, next) = sol;
                 self.stepper.add_torque(sol.tau, &mut s);
                 warm = coupling::Warm {
                     reach: 2.0 * (sol.tau - act.tau).abs(),
