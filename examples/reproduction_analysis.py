@@ -60,11 +60,13 @@ def main() -> None:
         print(f"\n### {method}\n")
         header("reading")
         print(paper_row(method))
-        print(safe_row("paper chain, dt = Ts = 1e-5 (preset)", sc))
-        print(safe_row("ideal chain, dt = Ts = 1e-5", sc.replace(quantizer=None, dead_zone=None)))
-        print(safe_row("paper chain, Ts = 1e-3", sc.replace(ts=1e-3)))
+        fine = sc.replace(dt=1e-5, stride=100)
+        print(safe_row("paper chain, continuous loop (preset)", sc))
+        print(safe_row("ideal chain, continuous loop", sc.replace(quantizer=None, dead_zone=None)))
+        print(safe_row("paper chain, sampled, Ts = 1e-5", fine.replace(ts=1e-5)))
+        print(safe_row("paper chain, sampled, Ts = 1e-3", fine.replace(ts=1e-3)))
         if method == "proposed":
-            best = sc.replace(**SEARCH_BEST)
+            best = fine.replace(**SEARCH_BEST)
             print(safe_row("search's best, Ts = 1e-3, plant dt = 1e-4", best.replace(dt=1e-4)))
             print(safe_row("search's best, Ts = 1e-3, plant dt = 1e-5", best))
 
@@ -72,9 +74,10 @@ def main() -> None:
     print("| Ts | " + " | ".join(KEYS) + " | theta_n decay rate 2-8 s | switches |")
     print("|---|" + "---|" * (len(KEYS) + 2))
     sc = fq.scenarios.paper("proposed")
+    fine = sc.replace(dt=1e-5, stride=100)
     for ts in (1e-3, 5e-4, 2e-4, 1e-4, 5e-5, 2e-5, 1e-5):
         try:
-            res = fq.simulate(sc.replace(ts=ts))
+            res = fq.simulate(fine.replace(ts=ts))
         except fq.errors.DivergedError as e:
             print(f"| {ts:g} | diverged at t = {e.t:.4f} s |" + " |" * (len(KEYS) + 1))
             continue
@@ -85,10 +88,10 @@ def main() -> None:
     print("\n## Converged reading: the sliding surface u_a = 0\n")
     for label, s in (("ideal chain", sc.replace(quantizer=None, dead_zone=None)),
                      ("paper chain", sc)):  # fmt: skip
-        for dt in (1e-5, 5e-6):
-            res = fq.simulate(s.replace(dt=dt, stride=round(1e-3 / dt)))
+        for dt in (2e-3, 1e-4):
+            res = fq.simulate(s.replace(dt=dt, stride=max(1, round(1e-3 / dt))))
             i = res.t > 1.0
-            print(f"- {label}, dt = Ts = {dt:g}: theta_n decay rate over 2-8 s "
+            print(f"- {label}, continuous loop, dt = {dt:g}: theta_n decay rate over 2-8 s "
                   f"{decay_rate(res):.4f} 1/s (beta = 0.18); median |u_a| after 1 s "
                   f"{np.median(np.abs(res.u_a[i])):.2e} rad/s; theta_n(10 s) = "
                   f"{res.theta_n[-1]:.4f} rad; max |tip| over 9-10 s "

@@ -91,3 +91,11 @@ def test_exponential_and_trapezoidal_schemes_agree_as_dt_shrinks():
     ]
     assert errs[1] < 0.7 * errs[0], errs
     assert errs[0] < 0.005
+
+
+def test_exponential_scheme_refuses_an_absurdly_long_step_by_name():
+    # Its set-up would need hundreds of squarings only to overflow.
+    with pytest.raises(fq.errors.InvalidParameterError) as e:
+        fq.simulate(fq.Scenario(scheme="exponential", dt=100.0, t_end=100.0))
+    assert e.value.name == "dt" and "use dt below" in str(e.value)
+    fq.simulate(fq.Scenario(scheme="exponential", dt=0.05, t_end=0.1))

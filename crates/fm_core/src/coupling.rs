@@ -37,8 +37,8 @@
 //!   them (done: the set-valued solution), or on which side to look. The walk
 //!   then moves threshold by threshold, testing each output level as a fixed
 //!   point, and passes thresholds where the torque does not change (levels
-//!   inside the dead band) by lookups alone. Typically five to ten
-//!   evaluations of the law per step.
+//!   inside the dead band) by lookups alone. About ten evaluations of the
+//!   law per step (10.9 measured on the proposed preset).
 //! * **Otherwise, or when that does not settle** ([`Loop::bracketed`]). A
 //!   sign change of h(tau) = tau - Phi(tau) is bracketed from the prediction
 //!   (h increases for the controllers here: their command falls as the hub

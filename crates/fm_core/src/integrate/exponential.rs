@@ -37,6 +37,10 @@ use crate::disturbance::Disturbance;
 use crate::error::{FmError, FmResult, Num};
 use crate::integrate::State;
 
+/// Most squarings the step's set-up may take (dt up to about 5 s on the
+/// default grid).
+const MAX_SQUARINGS: i32 = 40;
+
 /// Most beam unknowns the dense step accepts (64 Hermite elements); its
 /// set-up is a matrix exponential of order 2 (ndof + 1) + 2 (N + 2).
 pub const MAX_UNKNOWNS: usize = 128;
@@ -246,6 +250,26 @@ impl Operators {
         z.view_mut((n1, ns), (n1, nf)).copy_from(&(&minv_l * dt));
         z.view_mut((n1, ns + nf), (n1, 1))
             .copy_from(&(&minv_e * dt));
+        // The scaling and squaring takes about log2(|Z|_1 / 5.4) squarings:
+        // refuse a step so long that this would be absurd (it would only
+        // overflow), rather than spend minutes finding out.
+        let norm = z
+            .column_iter()
+            .map(|c| c.iter().map(|x| x.abs()).sum::<f64>())
+            .fold(0.0, f64::max);
+        let limit = 5.4 * 2f64.powi(MAX_SQUARINGS);
+        if !(norm <= limit) {
+            return Err(FmError::invalid(
+                "dt",
+                Num(dt),
+                format!(
+                    "too long for the exponential scheme on this grid (|A dt|_1 = {}); \
+                     use dt below {} s",
+                    Num(norm),
+                    Num(dt * limit / norm)
+                ),
+            ));
+        }
         let ez = z.exp();
         if ez.iter().any(|x| !x.is_finite()) {
             return Err(FmError::invalid(
