@@ -258,7 +258,7 @@ impl Operators {
             .map(|c| c.iter().map(|x| x.abs()).sum::<f64>())
             .fold(0.0, f64::max);
         let limit = 5.4 * 2f64.powi(MAX_SQUARINGS);
-        if !(norm <= limit) {
+        if norm.is_nan() || norm > limit {
             return Err(FmError::invalid(
                 "dt",
                 Num(dt),
