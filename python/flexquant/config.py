@@ -468,7 +468,9 @@ class InitialState:
             if coeffs.size == 0:
                 return [0.0] * z.size
             with np.errstate(all="ignore"):
-                return np.polynomial.polynomial.polyval(z, coeffs).tolist()
+                # Horner, highest order first (np.polyval; numpy.polynomial
+                # would cost its import, milliseconds, on the first run).
+                return np.polyval(coeffs[::-1], z).tolist()
 
         def slopes(poly: Any, nodes: Any, name: str) -> list[float] | None:
             # Exact nodal slopes of a polynomial (Hermite elements use them);
@@ -487,8 +489,8 @@ class InitialState:
                     name=name,
                 )
             with np.errstate(all="ignore"):
-                d = np.polynomial.polynomial.polyder(coeffs)
-                return np.polynomial.polynomial.polyval(z, d).tolist()
+                d = coeffs[1:] * np.arange(1, coeffs.size)
+                return np.polyval(d[::-1], z).tolist()
 
         return {
             "alpha": nodal(self.alpha_poly, self.alpha_nodes, "initial.alpha_nodes"),

@@ -37,8 +37,8 @@
 //!   them (done: the set-valued solution), or on which side to look. The walk
 //!   then moves threshold by threshold, testing each output level as a fixed
 //!   point, and passes thresholds where the torque does not change (levels
-//!   inside the dead band) by lookups alone. About ten evaluations of the
-//!   law per step (10.9 measured on the proposed preset).
+//!   inside the dead band) by lookups alone. About nine evaluations of the
+//!   law per step (8.6 measured on the proposed preset).
 //! * **Otherwise, or when that does not settle** ([`Loop::bracketed`]). A
 //!   sign change of h(tau) = tau - Phi(tau) is bracketed from the prediction
 //!   (h increases for the controllers here: their command falls as the hub
@@ -326,99 +326,79 @@ impl Loop<'_> {
     }
 
     /// Solves u_d(tau) = e from (t, u = u_d(t)) with slope `s` (du_d/dtau,
-    /// estimated when not negative): Newton-secant steps until the crossing
-    /// is bracketed, then Illinois inside the bracket (the law is a steep
-    /// sigmoid across its boundary layer, where plain secant steps overshoot).
-    /// Returns (tau, u_d(tau), slope), or None if no crossing is found.
+    /// estimated when not negative). Secant steps, superlinear where the
+    /// law is smooth; once the crossing is bracketed, a step that leaves the
+    /// bracket is replaced by an Illinois step inside it, and without a
+    /// bracket a step that does not halve |g| is doubled (the law is a steep
+    /// sigmoid across its boundary layer, flat outside it). Returns
+    /// (tau, u_d(tau), slope), or None if no crossing is found.
     fn hit(&self, e: f64, t: f64, u: f64, s: f64) -> FmResult<Option<(f64, f64, f64)>> {
         let tol_u = JUMP_TOL * e.abs().max(1e-300);
-        let (mut a, mut ga) = (t, u - e);
-        if ga.abs() <= tol_u {
+        let (mut x0, mut g0) = (t, u - e);
+        if g0.abs() <= tol_u {
             return Ok(Some((t, u, s)));
         }
         let mut s = s;
         if !(s < 0.0 && s.is_finite()) {
-            let t0 = t + 1e-7 * t.abs().max(1.0);
-            s = (self.command(t0)? - u) / (t0 - t);
+            let t1 = t + 1e-7 * t.abs().max(1.0);
+            s = (self.command(t1)? - u) / (t1 - t);
             if !(s < 0.0 && s.is_finite()) {
                 return Ok(None);
             }
         }
-        // Secant steps while they converge (the law is smooth and, inside
-        // its boundary layer, nearly linear); the first step that does not
-        // halve |g| without crossing starts the bracketing search.
-        let mut step = -ga / s;
-        let (mut b, mut gb);
-        let mut found = false;
-        (b, gb) = (a, ga);
-        for _ in 0..60 {
-            let x = a + step;
-            let gx = self.command(x)? - e;
-            if gx.abs() <= tol_u {
-                let s1 = (gx - ga) / (x - a);
-                let s1 = if s1 < 0.0 && s1.is_finite() { s1 } else { s };
-                return Ok(Some((x, gx + e, s1)));
-            }
-            let s1 = (gx - ga) / (x - a);
-            if (gx < 0.0) != (ga < 0.0) {
-                (b, gb) = (x, gx);
-                found = true;
-                if gx.abs() < 0.5 * ga.abs() && s1 < 0.0 && s1.is_finite() {
-                    // Crossed and converging: keep taking secant steps from x.
-                    let t_next = x - gx / s1;
-                    if t_next > a.min(x) && t_next < a.max(x) {
-                        (a, ga) = (x, gx);
-                        (b, gb) = (x, gx);
-                        step = t_next - x;
-                        found = false;
-                        continue;
-                    }
-                }
-                break;
-            }
-            (a, ga) = (x, gx);
-            step = if s1 < 0.0 && s1.is_finite() && (-ga / s1 > 0.0) == (step > 0.0) {
-                (-ga / s1).abs().max(if gx.abs() < 0.5 * ga.abs() {
-                    0.0
-                } else {
-                    2.0 * step.abs()
-                }) * step.signum()
-            } else {
-                2.0 * step
-            };
-        }
-        if !found {
-            return Ok(None);
-        }
-        let mut side = 0_i8;
+        let mut x1 = x0 - g0 / s;
+        let mut g1 = self.command(x1)? - e;
+        // The bracket (a, ga) / (b, gb) once g has changed sign, with the
+        // Illinois weights of its ends.
+        let mut bracket: Option<(f64, f64, f64, f64)> = None;
+        let mut kept = 0_i8;
         for _ in 0..MAX_ITER {
-            let mut x = a - ga * (b - a) / (gb - ga);
-            if !(x > a.min(b) && x < a.max(b)) {
-                x = 0.5 * (a + b);
+            if (g1 < 0.0) != (g0 < 0.0) {
+                bracket = Some((x0, g0, x1, g1));
+                kept = 0;
+            } else if let Some((a, ga, b, gb)) = bracket {
+                // x1 replaced the end of its own sign; halve the other's g
+                // when that end stays twice in a row (Illinois).
+                let side = if (g1 < 0.0) == (ga < 0.0) { 1 } else { -1 };
+                bracket = Some(if side == 1 {
+                    (x1, g1, b, if kept == 1 { 0.5 * gb } else { gb })
+                } else {
+                    (a, if kept == -1 { 0.5 * ga } else { ga }, x1, g1)
+                });
+                kept = side;
             }
-            let gx = self.command(x)? - e;
-            let slope = (gb - ga) / (b - a);
-            if gx.abs() <= tol_u || (b - a).abs() <= JUMP_TOL * x.abs().max(1.0) {
+            if g1.abs() <= tol_u {
+                let slope = (g1 - g0) / (x1 - x0);
                 let slope = if slope < 0.0 && slope.is_finite() {
                     slope
                 } else {
                     s
                 };
-                return Ok(Some((x, gx + e, slope)));
+                return Ok(Some((x1, g1 + e, slope)));
             }
-            if (gx < 0.0) == (ga < 0.0) {
-                (a, ga) = (x, gx);
-                if side == 1 {
-                    gb *= 0.5;
+            let secant = x1 - g1 * (x1 - x0) / (g1 - g0);
+            let x2 = match bracket {
+                Some((a, ga, b, gb)) => {
+                    if (b - a).abs() <= JUMP_TOL * a.abs().max(b.abs()).max(1.0) {
+                        return Ok(Some((x1, g1 + e, s)));
+                    }
+                    let inside = |x: f64| x > a.min(b) && x < a.max(b);
+                    if secant.is_finite() && inside(secant) {
+                        secant
+                    } else {
+                        let falsi = a - ga * (b - a) / (gb - ga);
+                        if inside(falsi) {
+                            falsi
+                        } else {
+                            0.5 * (a + b)
+                        }
+                    }
                 }
-                side = 1;
-            } else {
-                (b, gb) = (x, gx);
-                if side == -1 {
-                    ga *= 0.5;
-                }
-                side = -1;
-            }
+                None if secant.is_finite() && g1.abs() < 0.5 * g0.abs() => secant,
+                None => x1 + 2.0 * (x1 - x0),
+            };
+            let g2 = self.command(x2)? - e;
+            (x0, g0, x1, g1) = (x1, g1, x2, g2);
         }
         Ok(None)
     }

@@ -496,6 +496,10 @@ impl HysteresisQuantizer {
         if s >= INDEX_CAP || !self.crosses_up(s, a) {
             return s;
         }
+        // One level up, the common small move, without the logarithm.
+        if s + 1 >= INDEX_CAP || !self.crosses_up(s + 1, a) {
+            return s + 1;
+        }
         let guess = clamp_index(self.rise_estimate(a), s + 1, INDEX_CAP);
         first_false(s + 1, INDEX_CAP, guess, |x| self.crosses_up(x, a))
     }
@@ -505,6 +509,10 @@ impl HysteresisQuantizer {
     fn fall(&self, s: i64, a: f64) -> i64 {
         if s <= 0 || a >= self.down_threshold(s) {
             return s;
+        }
+        // One level down, the common small move, without the logarithm.
+        if s == 1 || a >= self.down_threshold(s - 1) {
+            return s - 1;
         }
         // first_false finds M(a) + 1: the lowest state whose down-threshold
         // exceeds a. State s is such a state, so the search range ends there.
