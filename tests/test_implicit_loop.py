@@ -11,6 +11,19 @@ def rel_rms(a: np.ndarray, ref: np.ndarray) -> float:
     return float(np.sqrt(np.mean((a - ref) ** 2)) / np.max(np.abs(ref)))
 
 
+def rest_set_half_width(sc: fq.Scenario) -> float:
+    """How far from theta_d a loop through the dead zone can come to rest:
+    the command stays inside the band |u| <= l1 for |theta_n| up to l1 over
+    the law's position gain (PID kp; adaptive k_theta + k beta). A continuum
+    of rest points, so where the hub stops depends on the last approach."""
+    c, dz = sc.controller, sc.dead_zone
+    if isinstance(c, fq.PIDController):
+        return dz.l1 / c.kp
+    if isinstance(c, fq.AdaptiveController):
+        return dz.l1 / (c.k_theta + c.k * c.beta)
+    return 0.0
+
+
 @pytest.mark.parametrize("method", ["none", "pid", "adaptive", "proposed"])
 def test_paper_presets_are_within_one_percent_of_the_converged_trajectory(method):
     # The preset (exponential scheme, dt = 2 ms, implicit loop) against the
@@ -18,16 +31,19 @@ def test_paper_presets_are_within_one_percent_of_the_converged_trajectory(method
     # trajectory agrees with dt = 1e-5 s to better than 0.03% for every
     # method (measured), so this reference is converged in time; the grid is
     # the same 16 elements (its own error, 0.3% against 48 elements, is in
-    # README). Measured tip RMS errors: < 0.001% (none), 0.37% (PID), 0.29%
-    # (adaptive), 0.36% (proposed); largest hub-angle errors 0.45%, 1.7% and
-    # 0.03% of theta_d (the adaptive baseline's first-order loop error while
-    # it crosses the dead zone).
+    # README). Measured tip RMS errors: < 0.001% (none), 0.52% (PID), 0.39%
+    # (adaptive), 0.36% (proposed).
     sc = scenarios.paper(method).replace(store_profile=False)
     ref = fq.simulate(sc, dt=1e-4, stride=20)
     res = fq.simulate(sc)
     assert np.allclose(res.t, ref.t)
     assert rel_rms(res.tip, ref.tip) < 0.01
-    assert np.max(np.abs(res.theta - ref.theta)) < 0.03 * max(abs(sc.theta_d), 1e-3)
+    # The hub angle: within 1% of theta_d, plus, through the dead zone, the
+    # rest set's half-width (measured differences: 1e-4 rad for the
+    # proposed law, 0.0018 rad for PID against a bound of 0.010, 0.0084 rad
+    # for the adaptive baseline against 0.042).
+    bound = 0.01 * abs(sc.theta_d) + rest_set_half_width(sc)
+    assert np.max(np.abs(res.theta - ref.theta)) <= max(bound, 1e-6)
 
 
 def test_implicit_loop_converges_to_the_finely_sampled_loop():

@@ -55,6 +55,10 @@ use crate::error::{FmError, FmResult, Num};
 pub(crate) struct Solution {
     pub tau: f64,
     pub v: f64,
+    /// On a jump: the threshold the command sits on. The quantizer's state
+    /// machine takes exactly this command, so its next state does not hang
+    /// on which side of the threshold the solve's last iterate fell.
+    pub threshold: Option<f64>,
 }
 
 /// One evaluation of the loop at a trial torque.
@@ -81,6 +85,7 @@ impl Point {
         Solution {
             tau: self.phi,
             v: self.v,
+            threshold: None,
         }
     }
 }
@@ -279,7 +284,12 @@ impl Loop<'_> {
                     0.0
                 };
                 let v = below.out.v + lambda * (above.out.v - below.out.v);
-                return Ok(Some((Solution { tau: t, v }, warm)));
+                let sol = Solution {
+                    tau: t,
+                    v,
+                    threshold: Some(e),
+                };
+                return Ok(Some((sol, warm)));
             }
             // Beyond the jump: the fixed point is on the flat above (t > c_hi,
             // a smaller torque, a larger command) or below, or further on.
@@ -292,7 +302,11 @@ impl Loop<'_> {
             let p = self.chain.peek(uc);
             if p.out.tau == c {
                 return Ok(Some((
-                    Solution { tau: c, v: p.out.v },
+                    Solution {
+                        tau: c,
+                        v: p.out.v,
+                        threshold: None,
+                    },
                     Warm {
                         tau: c,
                         u_d: uc,
@@ -451,6 +465,7 @@ impl Loop<'_> {
                 return Ok(Solution {
                     tau: mid,
                     v: 0.5 * (lo.v + hi.v),
+                    threshold: None,
                 });
             } else if bisect || staircase {
                 mid
@@ -486,6 +501,7 @@ impl Loop<'_> {
         Ok(Solution {
             tau: 0.5 * (lo.tau + hi.tau),
             v: 0.5 * (lo.v + hi.v),
+            threshold: None,
         })
     }
 
@@ -553,6 +569,7 @@ impl Loop<'_> {
         Ok(Solution {
             tau: jump,
             v: lo.v + lambda * (hi.v - lo.v),
+            threshold: Some(edge),
         })
     }
 }
@@ -560,7 +577,11 @@ impl Loop<'_> {
 impl Point {
     /// A root found at trial `x` (h = 0 or within tolerance).
     fn done_at(&self, x: f64) -> Solution {
-        Solution { tau: x, v: self.v }
+        Solution {
+            tau: x,
+            v: self.v,
+            threshold: None,
+        }
     }
 }
 

@@ -536,7 +536,7 @@ impl Simulation {
                     ..next
                 };
                 signals = self.controller.update(&self.measure(&s, t + dt), dt)?;
-                let committed = self.chain.apply(signals.u_d);
+                let committed = self.chain.apply(sol.threshold.unwrap_or(signals.u_d));
                 if committed.v != last_v {
                     out.n_switches += 1;
                     last_v = committed.v;
