@@ -32,8 +32,8 @@ THETA_D = math.radians(15.0)
 #: integrates the linear plant exactly over a step, and the continuous-time
 #: loop closed implicitly at every step (``ts=None``), so the step is limited
 #: neither by the beam's stiffness nor by the proposed law's boundary layer
-#: (a gain of order 1e5 on u_a). At 2 ms the tip trajectory is within 0.4% of
-#: max |alpha(L, t)| of the converged one for every method; see
+#: (a gain of order 1e5 on u_a). At 2 ms the tip trajectory is within 0.53%
+#: of max |alpha(L, t)| of the converged one for every method; see
 #: REPRODUCTION.md and benches/README.md.
 PAPER_DT = 2e-3
 
