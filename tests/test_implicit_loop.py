@@ -115,3 +115,18 @@ def test_exponential_scheme_refuses_an_absurdly_long_step_by_name():
         fq.simulate(fq.Scenario(scheme="exponential", dt=100.0, t_end=100.0))
     assert e.value.name == "dt" and "use dt below" in str(e.value)
     fq.simulate(fq.Scenario(scheme="exponential", dt=0.05, t_end=0.1))
+
+
+def test_open_loop_series_holds_each_sample_over_its_own_step():
+    # An open-loop torque ignores the state, so it is sampled every step even
+    # with ts=None: sample k acts over [k dt, (k+1) dt). A unit impulse in the
+    # first sample must reach the hub in the first step, as with ts=dt.
+    dt = 1e-3
+    values = [1.0] + [0.0] * 20
+    sc = fq.Scenario(controller=fq.OpenLoop(torque=values, dt=dt), dt=dt, t_end=0.02, stride=1)
+    a = fq.simulate(sc)
+    b = fq.simulate(sc, ts=dt)
+    assert np.array_equal(a.theta_dot, b.theta_dot)
+    assert np.array_equal(a.tau, b.tau)
+    assert a.tau[0] == 1.0 and a.tau[1] == 0.0
+    assert a.theta_dot[1] > 0.1  # the impulse dt * 1 N m over I ~ 0.006 kg m^2

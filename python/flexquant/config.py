@@ -551,7 +551,8 @@ class Scenario:
         controllers are then closed implicitly over every plant step (the
         torque of a step is solved together with the state it produces), so
         the stiff proposed law neither chatters nor limits the step. A
-        Python callback controller is sampled every step instead.
+        Python callback controller is sampled every step instead, and so are
+        no control and open-loop torques (exact for them).
     quantizer, dead_zone : optional
         Stages of the actuator chain; None leaves a stage out.
     energy_balance : bool

@@ -16,7 +16,10 @@
 //! is stepped with torque 0, and the torque of the step is solved so that it
 //! is the chain's response to the law at the state it produces
 //! ([`crate::coupling`]); the controller's state then advances from that
-//! state. A Python callback controller is sampled every step instead.
+//! state. A Python callback controller is sampled every step instead, and
+//! so are the controllers that ignore the state (no control, open loop),
+//! for which that is exact: an open-loop series sample holds over
+//! [k dt, (k+1) dt) as documented.
 //!
 //! So a recorded tau(t) is the torque the controller gives at the state at
 //! t: held from t onward when sampled, the torque of the step ending at t

@@ -64,9 +64,11 @@ pub trait Controller: Send {
     fn update(&mut self, m: &Measurement, ts: f64) -> FmResult<ControlSignals>;
 
     /// The command u_d that [`Controller::update`] would return for `m`, without
-    /// changing any state; `None` when the controller cannot be evaluated
-    /// without side effects (a callback). The simulator uses it to close the
-    /// continuous-time loop implicitly (see `sim.rs`).
+    /// changing any state, for a command that depends on the state. `None`
+    /// when the controller cannot be evaluated without side effects (a
+    /// callback) or ignores the state (no control, open loop): those are
+    /// sampled every step, which is exact for the latter. The simulator uses
+    /// it to close the continuous-time loop implicitly (see `sim.rs`).
     fn command(&self, _m: &Measurement) -> Option<f64> {
         None
     }

@@ -23,10 +23,6 @@ impl Controller for ZeroController {
         Ok(plain(0.0))
     }
 
-    fn command(&self, _m: &Measurement) -> Option<f64> {
-        Some(0.0)
-    }
-
     fn reset(&mut self) {}
 }
 
@@ -46,10 +42,6 @@ impl Controller for OpenLoopController {
     fn update(&mut self, m: &Measurement, ts: f64) -> FmResult<ControlSignals> {
         check_ts(ts)?;
         Ok(plain(self.torque.value_at(m.t)))
-    }
-
-    fn command(&self, m: &Measurement) -> Option<f64> {
-        Some(self.torque.value_at(m.t))
     }
 
     fn reset(&mut self) {}

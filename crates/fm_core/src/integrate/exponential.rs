@@ -290,7 +290,8 @@ impl Operators {
 }
 
 /// out += P w for a column-major P with `rows` rows, four columns per pass
-/// over `out`, in the widest SIMD the processor has (chosen at run time).
+/// over `out`, in the widest SIMD the processor has (chosen at run time),
+/// with the same rounding on every processor.
 struct MulAdd<'a> {
     p: &'a [f64],
     rows: usize,
@@ -317,25 +318,83 @@ impl pulp::WithSimd for MulAdd<'_> {
             let (v1, t1) = S::as_simd_f64s(c1);
             let (v2, t2) = S::as_simd_f64s(c2);
             let (v3, t3) = S::as_simd_f64s(c3);
+            // Every element, in a vector lane or in the scalar tail, is
+            // ((((o + a x0) + b x1) + c x2) + d x3) with each product rounded
+            // (no fused multiply-add): the same numbers whatever SIMD width
+            // the processor has, so runs agree bit for bit across machines.
+            let mad = |o: S::f64s, a: S::f64s, x: S::f64s| simd.add_f64s(o, simd.mul_f64s(a, x));
             for ((((o, a), b), c), d) in out_v.iter_mut().zip(v0).zip(v1).zip(v2).zip(v3) {
-                let acc = simd.mul_add_e_f64s(*a, x0, *o);
-                let acc = simd.mul_add_e_f64s(*b, x1, acc);
-                let acc = simd.mul_add_e_f64s(*c, x2, acc);
-                *o = simd.mul_add_e_f64s(*d, x3, acc);
+                *o = mad(mad(mad(mad(*o, *a, x0), *b, x1), *c, x2), *d, x3);
             }
             for ((((o, a), b), c), d) in out_t.iter_mut().zip(t0).zip(t1).zip(t2).zip(t3) {
-                *o += a * x[0] + b * x[1] + c * x[2] + d * x[3];
+                *o = (((*o + a * x[0]) + b * x[1]) + c * x[2]) + d * x[3];
             }
         }
         for (col, &x) in cols.remainder().chunks_exact(rows).zip(ws.remainder()) {
             let xs = simd.splat_f64s(x);
             let (v, t) = S::as_simd_f64s(col);
             for (o, a) in out_v.iter_mut().zip(v) {
-                *o = simd.mul_add_e_f64s(*a, xs, *o);
+                *o = simd.add_f64s(*o, simd.mul_f64s(*a, xs));
             }
             for (o, a) in out_t.iter_mut().zip(t) {
                 *o += a * x;
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pulp::WithSimd;
+
+    /// The product gives the same bits in the widest SIMD of this processor,
+    /// in plain scalar code, and in the 128- and 256-bit scalar emulations:
+    /// so a run does not depend on the machine it runs on.
+    #[test]
+    fn product_is_the_same_on_every_simd_width() {
+        let rows = 66;
+        let cols = 83;
+        let mut seed = 0x2545_F491_4F6C_DD1D_u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let p: Vec<f64> = (0..rows * cols).map(|_| next()).collect();
+        let w: Vec<f64> = (0..cols).map(|_| next() * 1e3).collect();
+        let start: Vec<f64> = (0..rows).map(|_| next()).collect();
+        let run = |which: u8| {
+            let mut out = start.clone();
+            let op = MulAdd {
+                p: &p,
+                rows,
+                w: &w,
+                out: &mut out,
+            };
+            match which {
+                0 => pulp::Arch::new().dispatch(op),
+                1 => op.with_simd(pulp::Scalar::new()),
+                2 => op.with_simd(pulp::Scalar128b),
+                _ => op.with_simd(pulp::Scalar256b),
+            }
+            out
+        };
+        let reference = run(1);
+        for which in [0, 2, 3] {
+            let got = run(which);
+            assert!(
+                got.iter()
+                    .zip(&reference)
+                    .all(|(a, b)| a.to_bits() == b.to_bits()),
+                "width {which} differs"
+            );
+        }
+        // And it is the product: against a plain sum to rounding.
+        for (i, r) in reference.iter().enumerate() {
+            let exact: f64 = start[i] + (0..cols).map(|j| p[j * rows + i] * w[j]).sum::<f64>();
+            assert!((r - exact).abs() <= 1e-9 * exact.abs().max(1.0), "row {i}");
         }
     }
 }
