@@ -462,11 +462,7 @@ impl Loop<'_> {
             } else if let Some(edge) = shared_edge(&lo, &hi) {
                 return self.across(&lo, &hi, edge);
             } else if width <= TOL * scale {
-                return Ok(Solution {
-                    tau: mid,
-                    v: 0.5 * (lo.v + hi.v),
-                    threshold: None,
-                });
+                return Ok(between(&lo, &hi, mid));
             } else if bisect || staircase {
                 mid
             } else {
@@ -498,11 +494,7 @@ impl Loop<'_> {
             }
             last_kept = keep;
         }
-        Ok(Solution {
-            tau: 0.5 * (lo.tau + hi.tau),
-            v: 0.5 * (lo.v + hi.v),
-            threshold: None,
-        })
+        Ok(between(&lo, &hi, 0.5 * (lo.tau + hi.tau)))
     }
 
     /// The bracket's ends lie on adjacent flats meeting at the command
@@ -582,6 +574,22 @@ impl Point {
             v: self.v,
             threshold: None,
         }
+    }
+}
+
+/// A torque `tau` inside a bracket that has shrunk below the tolerance
+/// without a fixed point being identified: `v` mixes the ends' outputs in
+/// the proportion tau takes between their torques (as on a jump).
+fn between(lo: &Point, hi: &Point, tau: f64) -> Solution {
+    let lambda = if hi.phi == lo.phi {
+        0.5
+    } else {
+        ((tau - lo.phi) / (hi.phi - lo.phi)).clamp(0.0, 1.0)
+    };
+    Solution {
+        tau,
+        v: lo.v + lambda * (hi.v - lo.v),
+        threshold: None,
     }
 }
 

@@ -120,9 +120,13 @@ impl Quantizer {
     }
 
     /// What [`Quantizer::apply`] would return for `u`, without changing the
-    /// state, and the interval `[lo, hi]` around `u` of inputs that would
-    /// return the same output from the current state (the quantizer is a
-    /// staircase in its input for a fixed state). NaN gives `(NaN, u, u)`.
+    /// state, and the interval from `lo` to `hi` around `u` of inputs that
+    /// would return the same output from the current state (the quantizer is
+    /// a staircase in its input for a fixed state). Each end is open or
+    /// closed as the threshold comparisons make it (a flat reached by rising
+    /// is (lo, hi], by falling [lo, hi)); the uniform and logarithmic edges
+    /// can be a few ulps off the ones `apply` compares with. NaN gives
+    /// `(NaN, u, u)`.
     pub fn flat(&self, u: f64) -> Flat {
         if u.is_nan() {
             return Flat {
