@@ -49,7 +49,9 @@ class SimResult:
     of the plant step ending at t, solved together with that step. There,
     when the command sits on a quantizer threshold, ``tau`` lies between the
     chain's two outputs on either side, and ``v`` is the same mixture of the
-    two levels (the step mean of a quantizer switching between them).
+    two levels (the step mean of a quantizer switching between them); so
+    ``tau`` is the mean of D over the two levels, which differs from D(v)
+    when they lie on either side of a dead-zone edge.
 
     Attributes
     ----------
