@@ -148,7 +148,7 @@ pub(crate) struct Loop<'a> {
 }
 
 /// The measurement at the end of the step with torque `tau`.
-pub(crate) fn shifted(base: &Measurement, unit: [f64; 3], tau: f64) -> Measurement {
+fn shifted(base: &Measurement, unit: [f64; 3], tau: f64) -> Measurement {
     Measurement {
         theta: base.theta + tau * unit[0],
         theta_dot: base.theta_dot + tau * unit[1],

@@ -98,10 +98,7 @@ impl ActuatorChain {
             Some(q) => q.apply(u_d),
             None => u_d,
         };
-        let tau = match self.dead_zone.as_ref() {
-            Some(d) => d.apply(v),
-            None => v,
-        };
+        let tau = self.torque(v);
         ActuatorOutput { u_d, v, tau }
     }
 
@@ -120,14 +117,19 @@ impl ActuatorChain {
                 _ => (u_d, u_d, u_d),
             },
         };
-        let tau = match self.dead_zone.as_ref() {
-            Some(d) => d.apply(v),
-            None => v,
-        };
+        let tau = self.torque(v);
         Peek {
             out: ActuatorOutput { u_d, v, tau },
             lo,
             hi,
+        }
+    }
+
+    /// The dead-zone stage: D(v), or v without a dead zone.
+    fn torque(&self, v: f64) -> f64 {
+        match self.dead_zone.as_ref() {
+            Some(d) => d.apply(v),
+            None => v,
         }
     }
 

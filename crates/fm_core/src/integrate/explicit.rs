@@ -34,7 +34,7 @@ pub struct CentralDifference {
     r: Vec<f64>,
     /// End of a step from rest, unforced, under unit torque, and K q of it:
     /// a step with torque tau is the step with torque 0 plus tau times this.
-    unit: State,
+    pub(crate) unit: State,
     unit_kq: Vec<f64>,
 }
 
@@ -77,30 +77,12 @@ impl CentralDifference {
         Ok(cd)
     }
 
-    /// Adds `tau` times the unit torque response to a state just stepped
-    /// (and to the cached K q the next step starts from).
-    pub(crate) fn add_torque(&mut self, tau: f64, s: &mut State) {
-        let u = &self.unit;
-        for (x, d) in s.alpha.iter_mut().zip(&u.alpha) {
-            *x += tau * d;
-        }
-        for (x, d) in s.alpha_dot.iter_mut().zip(&u.alpha_dot) {
-            *x += tau * d;
-        }
+    /// Adds `tau` times K q of the unit torque response to the cached K q
+    /// (the state itself is corrected by `Stepper::add_torque`).
+    pub(crate) fn add_torque_kq(&mut self, tau: f64) {
         for (x, d) in self.kq.iter_mut().zip(&self.unit_kq) {
             *x += tau * d;
         }
-        s.theta += tau * u.theta;
-        s.theta_dot += tau * u.theta_dot;
-    }
-
-    /// (theta, theta_dot, tip) of the unit torque response.
-    pub(crate) fn unit_response(&self, beam: &Beam) -> [f64; 3] {
-        [
-            self.unit.theta,
-            self.unit.theta_dot,
-            beam.tip(&self.unit.alpha),
-        ]
     }
 
     pub fn start(&mut self, beam: &Beam, dist: &Disturbance, t0: f64, s: &State) {

@@ -52,6 +52,8 @@ pub struct Exponential {
     /// Beam unknowns plus the hub.
     n1: usize,
     ops: Arc<Operators>,
+    /// g_tau as a state: the end of a step from rest, unforced, under unit torque.
+    pub(crate) unit: State,
     /// [y; mean F] and the product.
     w: DVector<f64>,
     out: DVector<f64>,
@@ -65,11 +67,19 @@ impl Exponential {
         let n1 = beam.ndof + 1;
         let nf = beam.n + 1;
         let ops = cached(beam, dt)?;
+        let g = ops.g_tau.as_slice();
+        let unit = State {
+            alpha: g[..n1 - 1].to_vec(),
+            theta: g[n1 - 1],
+            alpha_dot: g[n1..2 * n1 - 1].to_vec(),
+            theta_dot: g[2 * n1 - 1],
+        };
         Ok(Exponential {
             arch: pulp::Arch::new(),
             dt,
             n1,
             ops,
+            unit,
             w: DVector::zeros(2 * n1 + nf),
             f_next: vec![0.0; nf],
             out: DVector::zeros(2 * n1),
@@ -117,27 +127,6 @@ impl Exponential {
         s.theta = o[n1 - 1];
         s.alpha_dot.copy_from_slice(&o[n1..ns - 1]);
         s.theta_dot = o[ns - 1];
-    }
-
-    /// Adds `tau` times the unit torque response to a state just stepped.
-    pub(crate) fn add_torque(&self, tau: f64, s: &mut State) {
-        let n1 = self.n1;
-        let g = self.ops.g_tau.as_slice();
-        for (x, d) in s.alpha.iter_mut().zip(&g[..n1 - 1]) {
-            *x += tau * d;
-        }
-        s.theta += tau * g[n1 - 1];
-        for (x, d) in s.alpha_dot.iter_mut().zip(&g[n1..2 * n1 - 1]) {
-            *x += tau * d;
-        }
-        s.theta_dot += tau * g[2 * n1 - 1];
-    }
-
-    /// (theta, theta_dot, tip) of the unit torque response.
-    pub(crate) fn unit_response(&self, beam: &Beam) -> [f64; 3] {
-        let n1 = self.n1;
-        let g = self.ops.g_tau.as_slice();
-        [g[n1 - 1], g[2 * n1 - 1], beam.tip(&g[..n1 - 1])]
     }
 }
 

@@ -34,6 +34,9 @@ pub struct Trapezoid {
     load: Vec<f64>,
     r: Vec<f64>,
     kq: Vec<f64>,
+    /// End of a step from rest, unforced, under unit torque: d_theta =
+    /// 2 / schur, d_alpha = -g d_theta, the rates 2/dt times those.
+    pub(crate) unit: State,
 }
 
 impl Trapezoid {
@@ -68,6 +71,15 @@ impl Trapezoid {
             ));
         }
         let nodes = beam.n + 1;
+        let d_theta = 2.0 / schur;
+        let rate = 2.0 / dt;
+        let alpha: Vec<f64> = g.iter().map(|g| -g * d_theta).collect();
+        let unit = State {
+            alpha_dot: alpha.iter().map(|a| rate * a).collect(),
+            alpha,
+            theta: d_theta,
+            theta_dot: rate * d_theta,
+        };
         Ok(Trapezoid {
             dt,
             ldl,
@@ -80,35 +92,8 @@ impl Trapezoid {
             load: vec![0.0; n],
             r: vec![0.0; n],
             kq: vec![0.0; n],
+            unit,
         })
-    }
-
-    /// Change of the hub angle at the end of a step per unit of the torque
-    /// held over it: the system is linear, so a step with torque tau ends at
-    /// the state of the step with torque 0 plus tau times the response
-    /// (d_theta = 2 / schur, d_alpha = -g d_theta, rates 2/dt times those).
-    pub(crate) fn unit_d_theta(&self) -> f64 {
-        2.0 / self.schur
-    }
-
-    /// Adds `tau` times the unit torque response to a state just stepped.
-    pub(crate) fn add_torque(&self, tau: f64, s: &mut State) {
-        let d_theta = tau * self.unit_d_theta();
-        let rate = 2.0 / self.dt;
-        for ((a, v), g) in s.alpha.iter_mut().zip(s.alpha_dot.iter_mut()).zip(&self.g) {
-            let da = -g * d_theta;
-            *a += da;
-            *v += rate * da;
-        }
-        s.theta += d_theta;
-        s.theta_dot += rate * d_theta;
-    }
-
-    /// (theta, theta_dot, tip) of the unit torque response.
-    pub(crate) fn unit_response(&self, beam: &Beam) -> [f64; 3] {
-        let d = self.unit_d_theta();
-        let rate = 2.0 / self.dt;
-        [d, rate * d, -beam.tip(&self.g) * d]
     }
 
     pub fn start(&mut self, dist: &Disturbance, t0: f64) {

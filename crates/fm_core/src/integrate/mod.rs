@@ -41,6 +41,18 @@ pub struct State {
 }
 
 impl State {
+    /// self += k * d, every component.
+    pub(crate) fn add_scaled(&mut self, k: f64, d: &State) {
+        for (x, y) in self.alpha.iter_mut().zip(&d.alpha) {
+            *x += k * y;
+        }
+        for (x, y) in self.alpha_dot.iter_mut().zip(&d.alpha_dot) {
+            *x += k * y;
+        }
+        self.theta += k * d.theta;
+        self.theta_dot += k * d.theta_dot;
+    }
+
     pub fn zeros(ndof: usize) -> Self {
         State {
             alpha: vec![0.0; ndof],
@@ -87,23 +99,30 @@ impl Stepper {
         }
     }
 
-    /// (theta, theta_dot, tip) at the end of a step per unit of held torque,
-    /// beyond the step with torque 0 (the system is linear in the torque).
-    pub fn unit_response(&self, beam: &Beam) -> [f64; 3] {
+    /// The end of a step from rest, unforced, under unit torque: the system
+    /// is linear, so the end of a step taken with torque tau is the end of
+    /// the same step taken with torque 0 plus tau times this.
+    fn unit(&self) -> &State {
         match self {
-            Stepper::Implicit(s) => s.unit_response(beam),
-            Stepper::Explicit(s) => s.unit_response(beam),
-            Stepper::Exponential(s) => s.unit_response(beam),
+            Stepper::Implicit(s) => &s.unit,
+            Stepper::Explicit(s) => &s.unit,
+            Stepper::Exponential(s) => &s.unit,
         }
+    }
+
+    /// (theta, theta_dot, tip) of the unit torque response.
+    pub fn unit_response(&self, beam: &Beam) -> [f64; 3] {
+        let u = self.unit();
+        [u.theta, u.theta_dot, beam.tip(&u.alpha)]
     }
 
     /// Turns the end of a step taken with torque 0 into the end of the same
     /// step taken with torque `tau`.
     pub fn add_torque(&mut self, tau: f64, state: &mut State) {
-        match self {
-            Stepper::Implicit(s) => s.add_torque(tau, state),
-            Stepper::Explicit(s) => s.add_torque(tau, state),
-            Stepper::Exponential(s) => s.add_torque(tau, state),
+        state.add_scaled(tau, self.unit());
+        if let Stepper::Explicit(s) = self {
+            // The next step starts from the cached K q of this one's end.
+            s.add_torque_kq(tau);
         }
     }
 
