@@ -33,7 +33,7 @@ fn config(name: &str) -> SimConfig {
     };
     match name {
         "default" => {
-            let mut c = SimConfig::paper(ControllerConfig::None, ActuatorConfig::default());
+            let mut c = SimConfig::paper(ControllerConfig::None(Default::default()), ActuatorConfig::default());
             c.theta_d = 0.0;
             c
         }

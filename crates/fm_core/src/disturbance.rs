@@ -1,44 +1,97 @@
 //! Distributed disturbance F(z, t), evaluated at the grid nodes z_0..z_N
 //! inside the step loop (no callback into the caller per step).
 
-use serde::{Deserialize, Serialize};
+use crate::error::{FmError, FmResult, Num};
+use crate::schema::{join, Rule};
+use crate::{kinds, params};
 
-use crate::error::{check, FmError, FmResult, Num};
+kinds! {
+    /// How F(z, t) is given; at `disturbance` in a scenario.
+    pub enum DisturbanceConfig {
+        None(NoDisturbance) = "none",
+        SineSeries(SineSeries) = "sine_series",
+        Separable(Separable) = "separable",
+        Field(Field) = "field",
+    }
+}
 
-/// How F(z, t) is given. Dict form: {"kind": "sine_series", ...}.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum DisturbanceConfig {
-    /// F = 0.
-    None,
-    /// F(z,t) = scale * z * (offset + sum_k a_k sin(k omega z t)), k = 1..K.
-    /// The paper's F is offset 0.6, a = [1, 1, 1], omega = pi, scale = 1/100.
-    SineSeries {
-        offset: f64,
-        amplitudes: Vec<f64>,
-        omega: f64,
-        scale: f64,
-    },
-    /// F(z_i, t) = profile_i * s(t): nodal profile (N+1 values, node 0 first)
-    /// times a series sampled every `dt`, linearly interpolated.
-    Separable {
-        profile: Vec<f64>,
-        dt: f64,
-        series: Vec<f64>,
-    },
-    /// Tabulated field: `values` holds rows of N+1 nodal values, one row every
-    /// `dt` from t = 0, linearly interpolated in time.
-    Field { dt: f64, values: Vec<f64> },
+/// Most harmonics a sine series may have.
+pub const MAX_HARMONICS: usize = 64;
+
+params! {
+    /// F(z, t) = 0.
+    pub struct NoDisturbance {}
+}
+
+params! {
+    /// F(z, t) = scale z (offset + sum_k a_k sin(k omega z t)), k = 1..K.
+    /// The defaults are the paper's F = [0.6 + sin(pi z t) + sin(2 pi z t)
+    /// + sin(3 pi z t)] z / 100. Evaluated with one sin/cos pair per step
+    /// (node angles by rotation, harmonics by recurrence).
+    pub struct SineSeries {
+        /// Constant part of the bracket.
+        pub offset: f64 = 0.6, Rule::Finite;
+        /// Amplitudes a_1..a_K of the harmonics (at most 64).
+        pub amplitudes: Vec<f64> = vec![1.0, 1.0, 1.0], Rule::Finite;
+        /// Base frequency omega [rad/(m s)].
+        pub omega: f64 = std::f64::consts::PI, Rule::Finite;
+        /// Overall scale [N/m^2].
+        pub scale: f64 = 0.01, Rule::Finite;
+    }
+    check(p, path) {
+        if p.amplitudes.len() > MAX_HARMONICS {
+            return Err(FmError::invalid(
+                join(path, "amplitudes"),
+                format!("{} values", p.amplitudes.len()),
+                format!("at most {MAX_HARMONICS} harmonics"),
+            ));
+        }
+        Ok(())
+    }
+}
+
+params! {
+    /// F(z_i, t) = profile_i s(t): a nodal profile (n_nodes + 1 values, node
+    /// 0 first) times a series sampled every `dt` from t = 0, linearly
+    /// interpolated; the series must cover the run.
+    pub struct Separable {
+        /// Nodal values of the profile [N/m].
+        pub profile: Vec<f64> = Vec::new(), Rule::Finite;
+        /// Sample period of the series [s].
+        pub dt: f64 = 1.0, Rule::Positive;
+        /// The time factor s(k dt).
+        pub series: Vec<f64> = Vec::new(), Rule::Finite;
+    }
+    check(p, path) {
+        if p.series.is_empty() {
+            return Err(FmError::invalid(join(path, "series"), "[]", "must not be empty"));
+        }
+        Ok(())
+    }
+}
+
+params! {
+    /// Tabulated F: `values[k][i]` = F(z_i, k dt), one row of n_nodes + 1
+    /// nodal values every `dt` from t = 0, linearly interpolated in time; must
+    /// cover the run.
+    pub struct Field {
+        /// Sample period of the rows [s].
+        pub dt: f64 = 1.0, Rule::Positive;
+        /// Rows of nodal values [N/m].
+        pub values: Vec<Vec<f64>> = Vec::new(), Rule::Finite;
+    }
+    check(p, path) {
+        if p.values.is_empty() {
+            return Err(FmError::invalid(join(path, "values"), "[]", "must not be empty"));
+        }
+        Ok(())
+    }
 }
 
 impl DisturbanceConfig {
+    /// The paper's F(z, t) (Section IV).
     pub fn paper() -> Self {
-        DisturbanceConfig::SineSeries {
-            offset: 0.6,
-            amplitudes: vec![1.0, 1.0, 1.0],
-            omega: std::f64::consts::PI,
-            scale: 0.01,
-        }
+        DisturbanceConfig::SineSeries(SineSeries::default())
     }
 }
 
@@ -101,78 +154,45 @@ fn locate(t: f64, dt: f64, samples: usize) -> (usize, f64) {
 impl Disturbance {
     /// Validates `cfg` for a grid of `n` intervals of width `h` and a run to `t_end`.
     pub fn new(cfg: &DisturbanceConfig, n: usize, h: f64, t_end: f64) -> FmResult<Self> {
+        cfg.validate("disturbance")?;
         let nodes = n + 1;
         let kind = match cfg {
-            DisturbanceConfig::None => Kind::Zero,
-            DisturbanceConfig::SineSeries {
-                offset,
-                amplitudes,
-                omega,
-                scale,
-            } => {
-                check::finite("disturbance.offset", *offset)?;
-                check::all_finite("disturbance.amplitudes", amplitudes)?;
-                check::finite("disturbance.omega", *omega)?;
-                check::finite("disturbance.scale", *scale)?;
-                if amplitudes.len() > 64 {
-                    return Err(FmError::invalid(
-                        "disturbance.amplitudes",
-                        amplitudes.len(),
-                        "at most 64 harmonics",
-                    ));
-                }
-                Kind::Sines {
-                    offset: *offset,
-                    amps: amplitudes.clone(),
-                    omega: *omega,
-                    scale: *scale,
-                }
-            }
-            DisturbanceConfig::Separable {
-                profile,
-                dt,
-                series,
-            } => {
-                if profile.len() != nodes {
+            DisturbanceConfig::None(_) => Kind::Zero,
+            DisturbanceConfig::SineSeries(p) => Kind::Sines {
+                offset: p.offset,
+                amps: p.amplitudes.clone(),
+                omega: p.omega,
+                scale: p.scale,
+            },
+            DisturbanceConfig::Separable(p) => {
+                if p.profile.len() != nodes {
                     return Err(FmError::invalid(
                         "disturbance.profile",
-                        format!("{} values", profile.len()),
+                        format!("{} values", p.profile.len()),
                         format!("must have n_nodes + 1 = {nodes} nodal values"),
                     ));
                 }
-                check::all_finite("disturbance.profile", profile)?;
-                check::positive("disturbance.dt", *dt)?;
-                if series.is_empty() {
-                    return Err(FmError::invalid(
-                        "disturbance.series",
-                        "[]",
-                        "must not be empty",
-                    ));
-                }
-                check::all_finite("disturbance.series", series)?;
-                covers("disturbance.series", series.len(), *dt, t_end)?;
+                covers("disturbance.series", p.series.len(), p.dt, t_end)?;
                 Kind::Separable {
-                    profile: profile.clone(),
-                    dt: *dt,
-                    series: series.clone(),
+                    profile: p.profile.clone(),
+                    dt: p.dt,
+                    series: p.series.clone(),
                 }
             }
-            DisturbanceConfig::Field { dt, values } => {
-                check::positive("disturbance.dt", *dt)?;
-                if values.is_empty() || values.len() % nodes != 0 {
+            DisturbanceConfig::Field(p) => {
+                if let Some(k) = p.values.iter().position(|row| row.len() != nodes) {
                     return Err(FmError::invalid(
-                        "disturbance.values",
-                        format!("{} values", values.len()),
-                        format!("must hold whole rows of n_nodes + 1 = {nodes} nodal values"),
+                        format!("disturbance.values.{}", k + 1),
+                        format!("{} values", p.values[k].len()),
+                        format!("each row must have n_nodes + 1 = {nodes} nodal values"),
                     ));
                 }
-                check::all_finite("disturbance.values", values)?;
-                let rows = values.len() / nodes;
-                covers("disturbance.values", rows, *dt, t_end)?;
+                let rows = p.values.len();
+                covers("disturbance.values", rows, p.dt, t_end)?;
                 Kind::Field {
-                    dt: *dt,
+                    dt: p.dt,
                     rows,
-                    values: values.clone(),
+                    values: p.values.concat(),
                 }
             }
         };
@@ -283,11 +303,11 @@ mod tests {
         let h = 0.25;
         let profile = vec![0.0, 1.0, 2.0, 3.0, 4.0];
         let d = Disturbance::new(
-            &DisturbanceConfig::Separable {
+            &DisturbanceConfig::Separable(Separable {
                 profile: profile.clone(),
                 dt: 0.5,
                 series: vec![0.0, 1.0, 3.0],
-            },
+            }),
             n,
             h,
             1.0,
@@ -296,10 +316,10 @@ mod tests {
         let mut f = vec![0.0; n + 1];
         d.eval(0.75, &mut f);
         assert_eq!(f, vec![0.0, 2.0, 4.0, 6.0, 8.0]);
-        let values: Vec<f64> = (0..2)
-            .flat_map(|r| (0..5).map(move |i| (r * 10 + i) as f64))
+        let values: Vec<Vec<f64>> = (0..2)
+            .map(|r| (0..5).map(move |i| (r * 10 + i) as f64).collect())
             .collect();
-        let d = Disturbance::new(&DisturbanceConfig::Field { dt: 1.0, values }, n, h, 1.0).unwrap();
+        let d = Disturbance::new(&DisturbanceConfig::Field(Field { dt: 1.0, values }), n, h, 1.0).unwrap();
         d.eval(0.5, &mut f);
         assert_eq!(f, vec![5.0, 6.0, 7.0, 8.0, 9.0]);
     }
@@ -307,11 +327,11 @@ mod tests {
     #[test]
     fn short_or_mis_sized_data_is_refused() {
         let e = Disturbance::new(
-            &DisturbanceConfig::Separable {
+            &DisturbanceConfig::Separable(Separable {
                 profile: vec![0.0; 5],
                 dt: 0.1,
                 series: vec![1.0; 5],
-            },
+            }),
             4,
             0.25,
             1.0,
@@ -319,15 +339,16 @@ mod tests {
         .unwrap_err();
         assert!(e.to_string().contains("disturbance.series"));
         let e = Disturbance::new(
-            &DisturbanceConfig::Field {
+            &DisturbanceConfig::Field(Field {
                 dt: 0.1,
-                values: vec![0.0; 7],
-            },
+                values: vec![vec![0.0; 5], vec![0.0; 2]],
+            }),
             4,
             0.25,
             0.0,
         )
         .unwrap_err();
-        assert!(e.to_string().contains("disturbance.values"));
+        // The short row is named (1-based), not silently reshaped.
+        assert!(e.to_string().contains("disturbance.values.2"), "{e}");
     }
 }

@@ -14,10 +14,12 @@ pub mod error;
 pub use error::{FmError, FmResult};
 pub mod beam;
 pub mod disturbance;
+pub mod initial;
 pub mod integrate;
 pub mod metrics;
 pub mod modes;
 pub mod plant;
+pub mod schema;
 pub mod sim;
 pub mod sweep;
 

@@ -1,8 +1,8 @@
 //! Physical parameters of the link (paper Section IV, from the Quanser manual).
 
-use serde::{Deserialize, Serialize};
-
-use crate::error::{check, FmResult};
+use crate::error::FmResult;
+use crate::params;
+use crate::schema::{Params, Rule};
 
 /// Allowed link length L [m]: from a millimetre to a kilometre. Beyond these
 /// the grid operators (EI N^3/L^3, rho L/N, the paper's initial shape
@@ -15,71 +15,55 @@ pub const LENGTH_RANGE: (f64, f64) = (1e-3, 1e3);
 /// that the stiffness, mass and step matrices stay finite on any accepted grid.
 pub const COEFF_RANGE: (f64, f64) = (1e-12, 1e12);
 
-/// Plant of eqs. (1)-(4). Field names follow the paper's symbols.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Plant {
-    /// Link length L [m].
-    #[serde(rename = "L")]
-    pub length: f64,
-    /// Bending stiffness EI [N m^2].
-    #[serde(rename = "EI")]
-    pub ei: f64,
-    /// Axial tension T [N].
-    #[serde(rename = "T")]
-    pub tension: f64,
-    /// Hub inertia I [kg m^2].
-    #[serde(rename = "I")]
-    pub hub_inertia: f64,
-    /// Viscous damping c [N s/m^2] acting on kappa_t.
-    pub c: f64,
-    /// Linear density rho [kg/m].
-    pub rho: f64,
+const L_RULE: Rule = Rule::Range {
+    lo: LENGTH_RANGE.0,
+    hi: LENGTH_RANGE.1,
+    zero_ok: false,
+    unit: "m (a link from 1 mm to 1 km)",
+};
+
+const fn coeff(zero_ok: bool) -> Rule {
+    Rule::Range {
+        lo: COEFF_RANGE.0,
+        hi: COEFF_RANGE.1,
+        zero_ok,
+        unit: "(SI units)",
+    }
+}
+
+params! {
+    /// Physical parameters of the link, eqs. (1)-(4), named by the paper's
+    /// symbols. The defaults are the paper's Section IV (Quanser manual).
+    pub struct Plant: Copy {
+        /// Length L [m].
+        #[key = "L"]
+        pub length: f64 = 0.419, L_RULE;
+        /// Bending stiffness EI [N m^2].
+        #[key = "EI"]
+        pub ei: f64 = 0.157, coeff(false);
+        /// Axial tension T [N].
+        #[key = "T"]
+        pub tension: f64 = 0.01, coeff(true);
+        /// Hub inertia I [kg m^2].
+        #[key = "I"]
+        pub hub_inertia: f64 = 0.0038, coeff(false);
+        /// Viscous damping c on kappa_t [N s/m^2].
+        pub c: f64 = 0.02, coeff(true);
+        /// Linear density rho [kg/m].
+        pub rho: f64 = 0.1, coeff(false);
+    }
 }
 
 impl Plant {
     /// The values of the paper's Section IV.
     pub fn paper() -> Self {
-        Plant {
-            length: 0.419,
-            ei: 0.157,
-            tension: 0.01,
-            hub_inertia: 0.0038,
-            c: 0.02,
-            rho: 0.1,
-        }
+        Plant::default()
     }
 
     /// Checks every parameter against its physical range (see [`LENGTH_RANGE`]
     /// and [`COEFF_RANGE`]); errors name `{prefix}.L` etc.
     pub fn validate(&self, prefix: &str) -> FmResult<()> {
-        let p = |s: &str| format!("{prefix}.{s}");
-        let (l_lo, l_hi) = LENGTH_RANGE;
-        check::in_range(
-            &p("L"),
-            self.length,
-            l_lo,
-            l_hi,
-            "m (a link from 1 mm to 1 km)",
-        )?;
-        let (lo, hi) = COEFF_RANGE;
-        let coeff = |name: &str, x: f64, zero_ok: bool| -> FmResult<()> {
-            if zero_ok && x == 0.0 {
-                return Ok(());
-            }
-            let what = if zero_ok {
-                "(SI units), or 0"
-            } else {
-                "(SI units)"
-            };
-            check::in_range(&p(name), x, lo, hi, what).map(|_| ())
-        };
-        coeff("EI", self.ei, false)?;
-        coeff("T", self.tension, true)?;
-        coeff("I", self.hub_inertia, false)?;
-        coeff("c", self.c, true)?;
-        coeff("rho", self.rho, false)?;
-        Ok(())
+        Params::validate(self, prefix)
     }
 
     /// Inertia of the rigid arm about the hub, I + rho L^3 / 3.

@@ -25,119 +25,89 @@
 //! t: held from t onward when sampled, the torque of the step ending at t
 //! when closed implicitly.
 
-use serde::{Deserialize, Serialize};
-
-use crate::actuator::{ActuatorChain, ActuatorConfig, ActuatorOutput};
-use crate::beam::{Beam, Discretization};
+use crate::actuator::{
+    ActuatorChain, ActuatorConfig, ActuatorOutput, DeadZoneConfig, QuantizerConfig,
+};
+use crate::beam::{Beam, Discretization, DISCRETIZATIONS, MAX_NODES, MIN_NODES};
 use crate::control::{ControlSignals, Controller, ControllerConfig, Measurement};
 use crate::coupling;
 use crate::disturbance::{Disturbance, DisturbanceConfig};
 use crate::error::{check, FmError, FmResult, Num};
-use crate::integrate::{Scheme, State, Stepper};
+use crate::integrate::{Scheme, State, Stepper, SCHEMES};
+use crate::params;
 use crate::plant::Plant;
+use crate::schema::{Params, Rule};
 
-/// Initial state on the grid: nodal values at z_0..z_N (node 0 must be 0: the clamp).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct InitialState {
-    pub alpha: Vec<f64>,
-    pub alpha_dot: Vec<f64>,
-    pub theta: f64,
-    pub theta_dot: f64,
-    /// Nodal slopes alpha_z and alpha_z_t (N+1 values each), used by Hermite
-    /// elements; estimated from the nodal values by differences when absent.
-    #[serde(default)]
-    pub alpha_z: Option<Vec<f64>>,
-    #[serde(default)]
-    pub alpha_dot_z: Option<Vec<f64>>,
-}
+pub use crate::initial::{InitialConfig, InitialState, NodalState, PolynomialState};
 
-impl InitialState {
-    /// The paper's alpha(z, 0) = 0.5 z^2, at rest, theta = 0.
-    pub fn paper(plant: &Plant, n: usize) -> Self {
-        let h = plant.length / n as f64;
-        InitialState {
-            alpha: (0..=n).map(|i| 0.5 * (i as f64 * h).powi(2)).collect(),
-            alpha_dot: vec![0.0; n + 1],
-            theta: 0.0,
-            theta_dot: 0.0,
-            alpha_z: Some((0..=n).map(|i| i as f64 * h).collect()),
-            alpha_dot_z: None,
-        }
+/// Default budget of the recorded output [bytes] (2 GiB).
+pub const DEFAULT_MAX_OUTPUT_BYTES: u64 = 2 << 30;
+
+params! {
+    /// One complete run: plant, grid, step, horizon, initial state,
+    /// disturbance, controller, actuator chain and recording. The defaults
+    /// are the paper's plant, initial shape and disturbance with no control
+    /// and the ideal actuator, on the default grid and step (see README
+    /// "Accuracy of the defaults").
+    pub struct SimConfig {
+        /// The link's physical parameters.
+        pub plant: Plant = Plant::paper(), Rule::Any;
+        /// Grid intervals N; nodes z_i = i L / N, i = 0..N.
+        pub n_nodes: usize = 16, Rule::Int { lo: MIN_NODES as u64, hi: MAX_NODES as u64 };
+        /// Plant step [s].
+        pub dt: f64 = 1e-4, Rule::Positive;
+        /// Horizon [s]; the run takes ceil(t_end / dt) steps.
+        pub t_end: f64 = 10.0, Rule::NonNegative;
+        /// Time-stepping scheme.
+        pub scheme: Scheme = Scheme::Implicit, Rule::OneOf { names: SCHEMES };
+        /// Spatial discretisation.
+        pub discretization: Discretization = Discretization::Hermite,
+            Rule::OneOf { names: DISCRETIZATIONS };
+        /// Record every `stride` plant steps (and the last step).
+        pub stride: usize = 10, Rule::Int { lo: 1, hi: u64::MAX };
+        /// Initial state of the link.
+        pub initial: InitialConfig = InitialConfig::paper(), Rule::Any;
+        /// Distributed disturbance F(z, t).
+        pub disturbance: DisturbanceConfig = DisturbanceConfig::paper(), Rule::Any;
+        /// The boundary controller.
+        pub controller: ControllerConfig = ControllerConfig::None(Default::default()), Rule::Any;
+        /// Quantizer stage of the actuator chain; absent: none.
+        pub quantizer: Option<QuantizerConfig> = None, Rule::Any;
+        /// Dead-zone stage of the actuator chain; absent: none.
+        pub dead_zone: Option<DeadZoneConfig> = None, Rule::Any;
+        /// Desired hub angle theta_d [rad].
+        pub theta_d: f64 = 0.0, Rule::Finite;
+        /// Control period Ts [s] of a digital controller, a multiple of dt;
+        /// absent: the continuous-time loop, closed implicitly every step.
+        pub ts: Option<f64> = None, Rule::Positive;
+        /// Accumulate the work terms of the energy balance (O(N) per step).
+        pub energy_balance: bool = false, Rule::Any;
+        /// Store the deflection profile alpha(z, t) at the recorded instants.
+        pub store_profile: bool = true, Rule::Any;
+        /// Refuse runs whose recorded output would exceed this many bytes.
+        pub max_output_bytes: u64 = DEFAULT_MAX_OUTPUT_BYTES, Rule::Any;
+        /// A label for the run (not used by the simulation).
+        pub name: String = String::new(), Rule::Any;
     }
-}
-
-fn default_max_output_bytes() -> u64 {
-    2 << 30
-}
-
-/// Everything one run needs. Dict form mirrors these field names.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SimConfig {
-    pub plant: Plant,
-    /// Number of grid intervals N (nodes z_i = i L / N, i = 0..N).
-    pub n_nodes: usize,
-    /// Plant step [s].
-    pub dt: f64,
-    /// Horizon [s]; the run takes ceil(t_end/dt) steps.
-    pub t_end: f64,
-    #[serde(default)]
-    pub scheme: Scheme,
-    /// Spatial discretisation (finite differences or Hermite elements).
-    #[serde(default)]
-    pub discretization: Discretization,
-    /// Record every `stride` plant steps (and the last step).
-    pub stride: usize,
-    pub initial: InitialState,
-    pub disturbance: DisturbanceConfig,
-    pub controller: ControllerConfig,
-    #[serde(default)]
-    pub actuator: ActuatorConfig,
-    /// Desired hub angle theta_d [rad].
-    #[serde(default)]
-    pub theta_d: f64,
-    /// Control period Ts [s] of a digital controller, a multiple of dt; None
-    /// is the continuous-time loop, closed implicitly at every plant step.
-    #[serde(default)]
-    pub ts: Option<f64>,
-    /// Accumulate the work terms of the energy balance (O(N) extra per step).
-    #[serde(default)]
-    pub energy_balance: bool,
-    /// Store the deflection profile alpha(z, t) at the recorded instants.
-    #[serde(default = "yes")]
-    pub store_profile: bool,
-    /// Refuse runs whose recorded output would exceed this many bytes.
-    #[serde(default = "default_max_output_bytes")]
-    pub max_output_bytes: u64,
-}
-
-fn yes() -> bool {
-    true
 }
 
 impl SimConfig {
     /// The paper's Section IV set-up with the given controller.
     pub fn paper(controller: ControllerConfig, actuator: ActuatorConfig) -> Self {
-        let plant = Plant::paper();
-        let n = 16;
         SimConfig {
-            plant,
-            n_nodes: n,
-            dt: 1e-4,
-            t_end: 10.0,
-            scheme: Scheme::Implicit,
-            discretization: Discretization::Hermite,
-            stride: 10,
-            initial: InitialState::paper(&plant, n),
-            disturbance: DisturbanceConfig::paper(),
             controller,
-            actuator,
+            quantizer: actuator.quantizer,
+            dead_zone: actuator.dead_zone,
             theta_d: 15f64.to_radians(),
-            ts: None,
-            energy_balance: false,
-            store_profile: true,
-            max_output_bytes: default_max_output_bytes(),
+            ..Default::default()
+        }
+    }
+
+    /// The actuator chain's stages.
+    pub fn actuator(&self) -> ActuatorConfig {
+        ActuatorConfig {
+            quantizer: self.quantizer,
+            dead_zone: self.dead_zone,
         }
     }
 }
@@ -195,6 +165,8 @@ pub struct Simulation {
     stepper: Stepper,
     controller: Box<dyn Controller>,
     chain: ActuatorChain,
+    /// The initial state on the grid.
+    init: InitialState,
     n_steps: usize,
     m: usize,
 }
@@ -230,28 +202,11 @@ impl Simulation {
     /// Like [`Simulation::new`] with a caller-provided controller (the config's
     /// `controller` field is then ignored).
     pub fn with_controller(cfg: &SimConfig, controller: Box<dyn Controller>) -> FmResult<Self> {
+        Params::validate(cfg, "")?;
         let beam = Beam::new(&cfg.plant, cfg.n_nodes, cfg.discretization)?;
-        check::positive("dt", cfg.dt)?;
-        check::non_negative("t_end", cfg.t_end)?;
-        check::finite("theta_d", cfg.theta_d)?;
-        if cfg.stride == 0 {
-            return Err(FmError::invalid("stride", 0, "must be >= 1"));
-        }
         let n = cfg.n_nodes;
-        let init = &cfg.initial;
-        for (name, v) in [
-            ("initial.alpha", Some(&init.alpha)),
-            ("initial.alpha_dot", Some(&init.alpha_dot)),
-            ("initial.alpha_z", init.alpha_z.as_ref()),
-            ("initial.alpha_dot_z", init.alpha_dot_z.as_ref()),
-        ] {
-            if let Some(v) = v {
-                check_clamped_nodal(name, v, n)?;
-            }
-        }
-        check::finite("initial.theta", init.theta)?;
-        check::finite("initial.theta_dot", init.theta_dot)?;
-        check_initial_energy(&beam, init)?;
+        let init = cfg.initial.on_grid(n, cfg.plant.length)?;
+        check_initial_energy(&beam, &init)?;
         if !(init.theta - cfg.theta_d).is_finite() {
             return Err(FmError::invalid(
                 "theta_d",
@@ -282,8 +237,9 @@ impl Simulation {
                 m as usize
             }
         };
-        if let ControllerConfig::OpenLoop { torque } = &cfg.controller {
-            torque.covers(n_steps as f64 * cfg.dt, "controller.torque")?;
+        if let ControllerConfig::OpenLoop(p) = &cfg.controller {
+            p.source()
+                .covers(n_steps as f64 * cfg.dt, "controller.torque")?;
         }
         let records = n_steps / cfg.stride + 2;
         let per_record =
@@ -296,7 +252,7 @@ impl Simulation {
             });
         }
         let dist = Disturbance::new(&cfg.disturbance, n, beam.h, n_steps as f64 * cfg.dt)?;
-        let chain = ActuatorChain::new(&cfg.actuator)?;
+        let chain = ActuatorChain::new(&cfg.actuator())?;
         let stepper = Stepper::new(cfg.scheme, &beam, cfg.dt)?;
         Ok(Simulation {
             cfg: cfg.clone(),
@@ -305,6 +261,7 @@ impl Simulation {
             stepper,
             controller,
             chain,
+            init,
             n_steps,
             m,
         })
@@ -352,7 +309,7 @@ impl Simulation {
         let cfg = &self.cfg;
         let n = cfg.n_nodes;
         let dt = cfg.dt;
-        let init = &cfg.initial;
+        let init = &self.init;
         let mut s = State {
             alpha: self.beam.unknowns(&init.alpha, init.alpha_z.as_deref()),
             theta: init.theta,
@@ -654,25 +611,6 @@ impl PrevStep {
 /// Names the part whose energy overflows.
 /// A nodal field of the initial state (values or slopes, z_0..z_N): N + 1
 /// finite values, 0 at the clamp (alpha(0) = alpha_z(0) = 0).
-fn check_clamped_nodal(name: &str, v: &[f64], n: usize) -> FmResult<()> {
-    if v.len() != n + 1 {
-        return Err(FmError::invalid(
-            name,
-            format!("{} values", v.len()),
-            format!("must have n_nodes + 1 = {} nodal values", n + 1),
-        ));
-    }
-    check::all_finite(name, v)?;
-    if v[0] != 0.0 {
-        return Err(FmError::invalid(
-            format!("{name}[0]"),
-            Num(v[0]),
-            "must be 0: the link is clamped to the hub at z = 0",
-        ));
-    }
-    Ok(())
-}
-
 fn check_initial_energy(beam: &Beam, init: &InitialState) -> FmResult<()> {
     let alpha = &beam.unknowns(&init.alpha, init.alpha_z.as_deref());
     let alpha_dot = &beam.unknowns(&init.alpha_dot, init.alpha_dot_z.as_deref());
@@ -708,16 +646,24 @@ pub fn simulate(cfg: &SimConfig, cancel: &dyn Fn() -> bool) -> FmResult<SimOutpu
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::TorqueSource;
+    use crate::control::{OpenLoopParams, PidParams, Torque};
 
     fn never() -> bool {
         false
     }
 
+    /// The nodal initial state of a config built by `short`.
+    fn nodal(c: &mut SimConfig) -> &mut NodalState {
+        match &mut c.initial {
+            InitialConfig::Nodal(p) => p,
+            other => panic!("not nodal: {other:?}"),
+        }
+    }
+
     fn short() -> SimConfig {
-        let mut c = SimConfig::paper(ControllerConfig::None, ActuatorConfig::default());
+        let mut c = SimConfig::paper(ControllerConfig::None(Default::default()), ActuatorConfig::default());
         c.n_nodes = 8;
-        c.initial = InitialState::paper(&c.plant, 8);
+        c.initial = InitialState::paper(&c.plant, 8).into();
         c.t_end = 0.01;
         c
     }
@@ -755,11 +701,11 @@ mod tests {
     #[test]
     fn parameter_values_are_printed_compactly() {
         let mut c = short();
-        c.controller = ControllerConfig::Pid {
+        c.controller = ControllerConfig::Pid(PidParams {
             kp: -2.8e-200,
             ki: 0.0,
             kd: 0.0,
-        };
+        });
         let (name, msg) = invalid(&c);
         assert_eq!(name, "controller.kp");
         assert!(msg.contains("= -2.8e-200: must be >= 0"), "{msg}");
@@ -775,7 +721,7 @@ mod tests {
         for l in [1e200, 5e-324, 1e-4, 2e3] {
             let mut c = short();
             c.plant.length = l;
-            c.initial = InitialState::paper(&c.plant, c.n_nodes);
+            c.initial = InitialState::paper(&c.plant, c.n_nodes).into();
             let (name, msg) = invalid(&c);
             assert_eq!(name, "plant.L", "{msg}");
             assert!(msg.contains("[0.001, 1000] m"), "{msg}");
@@ -794,16 +740,16 @@ mod tests {
         // Was accepted, and with t_end = 0 returned Ok with energy[0] = inf.
         let mut c = short();
         c.t_end = 0.0;
-        c.initial.theta_dot = 1e300;
+        nodal(&mut c).theta_dot = 1e300;
         assert_eq!(invalid(&c).0, "initial.theta_dot");
         let mut c = short();
-        c.initial.alpha_dot[3] = 1e200;
+        nodal(&mut c).alpha_dot[3] = 1e200;
         assert_eq!(invalid(&c).0, "initial.alpha_dot");
         let mut c = short();
-        c.initial.alpha[3] = 1e200;
+        nodal(&mut c).alpha[3] = 1e200;
         assert_eq!(invalid(&c).0, "initial.alpha");
         let mut c = short();
-        c.initial.theta = f64::MAX;
+        nodal(&mut c).theta = f64::MAX;
         c.theta_d = -f64::MAX;
         assert_eq!(invalid(&c).0, "theta_d");
     }
@@ -813,10 +759,11 @@ mod tests {
         // g * v overflows in the dead zone: tau = inf was recorded before the
         // state check caught it one step later.
         let mut c = short();
-        c.controller = ControllerConfig::OpenLoop {
-            torque: TorqueSource::Constant { value: 1e10 },
-        };
-        c.actuator.dead_zone = Some(crate::actuator::DeadZoneConfig {
+        c.controller = ControllerConfig::OpenLoop(OpenLoopParams {
+            torque: Torque::Constant(1e10),
+            dt: None,
+        });
+        c.dead_zone = Some(crate::actuator::DeadZoneConfig {
             g: 1e300,
             l1: 0.1,
             l2: -0.1,

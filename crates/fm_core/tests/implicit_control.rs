@@ -3,8 +3,8 @@
 
 use fm_core::actuator::{ActuatorConfig, DeadZoneConfig, QuantizerConfig};
 use fm_core::beam::Discretization;
-use fm_core::control::ControllerConfig;
-use fm_core::disturbance::DisturbanceConfig;
+use fm_core::control::{ControllerConfig, OpenLoopParams, PidParams, Torque};
+use fm_core::disturbance::{DisturbanceConfig, Separable};
 use fm_core::{simulate, FmResult, Scheme, SimConfig};
 
 fn never() -> bool {
@@ -32,11 +32,11 @@ fn pid_torque_is_the_law_at_the_end_of_its_step() -> FmResult<()> {
     ];
     for (scheme, kind, dt) in cases {
         let mut c = SimConfig::paper(
-            ControllerConfig::Pid {
+            ControllerConfig::Pid(PidParams {
                 kp: 20.0,
                 ki: 0.0,
                 kd: 5.0,
-            },
+            }),
             ActuatorConfig::default(),
         );
         c.scheme = scheme;
@@ -155,21 +155,22 @@ fn implicit_and_finely_sampled_loops_agree() -> FmResult<()> {
 fn exponential_scheme_is_exact_for_held_inputs() -> FmResult<()> {
     let n = 8;
     let mut c = SimConfig::paper(
-        ControllerConfig::OpenLoop {
-            torque: fm_core::control::TorqueSource::Constant { value: 0.05 },
-        },
+        ControllerConfig::OpenLoop(OpenLoopParams {
+            torque: Torque::Constant(0.05),
+            dt: None,
+        }),
         ActuatorConfig::default(),
     );
     c.n_nodes = n;
-    c.initial = fm_core::sim::InitialState::paper(&c.plant, n);
+    c.initial = fm_core::sim::InitialConfig::paper();
     c.scheme = Scheme::Exponential;
     c.t_end = 0.5;
     let profile: Vec<f64> = (0..=n).map(|i| (i as f64 / n as f64).powi(2)).collect();
-    c.disturbance = DisturbanceConfig::Separable {
+    c.disturbance = DisturbanceConfig::Separable(Separable {
         profile: profile.clone(),
         dt: 0.01,
         series: vec![0.3; 61],
-    };
+    });
     let run = |c: &SimConfig, dt: f64| -> FmResult<fm_core::SimOutput> {
         let mut c = c.clone();
         c.dt = dt;
@@ -193,11 +194,11 @@ fn exponential_scheme_is_exact_for_held_inputs() -> FmResult<()> {
         }
     }
     // F(z, t) = profile * sin(20 t): second order against dt = 1e-4.
-    c.disturbance = DisturbanceConfig::Separable {
+    c.disturbance = DisturbanceConfig::Separable(Separable {
         profile,
         dt: 1e-4,
         series: (0..=5001).map(|k| (20.0 * k as f64 * 1e-4).sin()).collect(),
-    };
+    });
     let fine = run(&c, 1e-4)?;
     let e1 = rms_rel(&run(&c, 0.01)?.tip, &fine.tip);
     let e2 = rms_rel(&run(&c, 0.005)?.tip, &fine.tip);

@@ -19,7 +19,7 @@ use std::alloc::System;
 use fm_core::actuator::{ActuatorConfig, DeadZoneConfig, QuantizerConfig};
 use fm_core::beam::Discretization;
 use fm_core::control::ControllerConfig;
-use fm_core::sim::InitialState;
+use fm_core::sim::InitialConfig;
 use fm_core::{Scheme, SimConfig, Simulation};
 use stats_alloc::{Region, Stats, StatsAlloc, INSTRUMENTED_SYSTEM};
 
@@ -55,7 +55,7 @@ fn config(
         Discretization::FiniteDifference => 64,
         Discretization::Hermite => 16,
     };
-    c.initial = InitialState::paper(&c.plant, c.n_nodes);
+    c.initial = InitialConfig::paper();
     c.dt = 1e-5;
     c.t_end = steps as f64 * c.dt;
     c.stride = 10;
@@ -92,7 +92,7 @@ fn run_stats(cfg: &SimConfig) -> (Stats, usize) {
 #[test]
 fn run_loop_allocates_nothing_per_step() {
     let controllers = [
-        ("none", ControllerConfig::None),
+        ("none", ControllerConfig::None(Default::default())),
         ("pid", ControllerConfig::paper_pid()),
         ("adaptive", ControllerConfig::paper_adaptive()),
         ("proposed", ControllerConfig::paper_proposed()),

@@ -16,8 +16,11 @@
 
 use fm_core::actuator::{ActuatorConfig, DeadZoneConfig, QuantizerConfig};
 use fm_core::beam::Discretization;
-use fm_core::control::{ControllerConfig, TorqueSource};
+use fm_core::control::{
+    AdaptiveParams, ControllerConfig, OpenLoopParams, PidParams, ProposedParams, Torque,
+};
 use fm_core::disturbance::DisturbanceConfig;
+use fm_core::disturbance::{Separable, SineSeries};
 use fm_core::sim::InitialState;
 use fm_core::{FmError, Plant, Scheme, SimConfig, SimOutput, Simulation};
 mod common;
@@ -136,17 +139,17 @@ fn controller(tame: bool) -> BoxedStrategy<(ControllerConfig, bool)> {
     let g = |x| gain(tame, x);
     let pid = (g(20.0), g(0.01), g(5.0))
         .prop_map(|(kp, ki, kd)| {
-            let c = ControllerConfig::Pid {
+            let c = ControllerConfig::Pid(PidParams {
                 kp: kp.0,
                 ki: ki.0,
                 kd: kd.0,
-            };
+            });
             (c, kp.1 && ki.1 && kd.1)
         })
         .boxed();
     let adaptive = (g(1.8), g(0.01), g(0.02), g(4.7), g(0.1), g(0.1))
         .prop_map(|(k, k1, beta, k_theta, a, t0)| {
-            let c = ControllerConfig::Adaptive {
+            let c = ControllerConfig::Adaptive(AdaptiveParams {
                 k: k.0,
                 k1: k1.0,
                 beta: beta.0,
@@ -157,13 +160,13 @@ fn controller(tame: bool) -> BoxedStrategy<(ControllerConfig, bool)> {
                 a4: 0.1,
                 t_hat0: t0.0,
                 i_hat0: 0.0,
-            };
+            });
             (c, k.1 && k1.1 && beta.1 && k_theta.1 && a.1 && t0.1)
         })
         .boxed();
     let proposed = (g(10.0), g(90.0), g(0.18), g(0.01), g(0.01), g(0.1), g(1.0))
         .prop_map(|(k, k_theta, beta, o2, w, mu, e1)| {
-            let c = ControllerConfig::Proposed {
+            let c = ControllerConfig::Proposed(ProposedParams {
                 k: k.0,
                 k_theta: k_theta.0,
                 beta: beta.0,
@@ -175,18 +178,21 @@ fn controller(tame: bool) -> BoxedStrategy<(ControllerConfig, bool)> {
                 i_hat0: 0.0,
                 r_hat0: 0.0,
                 t_hat0: 0.0,
-            };
+            });
             (c, k.1 && k_theta.1 && beta.1 && o2.1 && w.1 && mu.1 && e1.1)
         })
         .boxed();
     let constant = g(0.5)
         .prop_map(|v| {
-            let torque = TorqueSource::Constant { value: v.0 };
-            (ControllerConfig::OpenLoop { torque }, v.1)
+            let torque = Torque::Constant(v.0);
+            (
+                ControllerConfig::OpenLoop(OpenLoopParams { torque, dt: None }),
+                v.1,
+            )
         })
         .boxed();
     let good = prop_oneof![
-        Just((ControllerConfig::None, true)),
+        Just((ControllerConfig::None(Default::default()), true)),
         pid,
         adaptive,
         proposed,
@@ -197,8 +203,14 @@ fn controller(tame: bool) -> BoxedStrategy<(ControllerConfig, bool)> {
     // so never plausible.
     let samples = (g(1e-3), prop::collection::vec(-1.0..1.0f64, 0..40))
         .prop_map(|(dt, values)| {
-            let torque = TorqueSource::Samples { dt: dt.0, values };
-            (ControllerConfig::OpenLoop { torque }, false)
+            let torque = Torque::Samples(values);
+            (
+                ControllerConfig::OpenLoop(OpenLoopParams {
+                    torque,
+                    dt: Some(dt.0),
+                }),
+                false,
+            )
         })
         .boxed();
     pick(tame, 5, good, samples)
@@ -246,27 +258,27 @@ fn actuator(tame: bool) -> BoxedStrategy<(ActuatorConfig, bool)> {
 fn disturbance(tame: bool) -> BoxedStrategy<(DisturbanceConfig, bool)> {
     let good = prop_oneof![
         2 => Just((DisturbanceConfig::paper(), true)),
-        1 => Just((DisturbanceConfig::None, true)),
+        1 => Just((DisturbanceConfig::None(Default::default()), true)),
     ]
     .boxed();
     let sines = (wild(), wild(), wild()).prop_map(|(offset, omega, scale)| {
         let amplitudes = vec![1.0, omega];
-        let d = DisturbanceConfig::SineSeries {
+        let d = DisturbanceConfig::SineSeries(SineSeries {
             offset,
             amplitudes,
             omega,
             scale,
-        };
+        });
         (d, false)
     });
     let series = || prop::collection::vec(-1.0..1.0f64, 0..30);
     let separable = (series(), gain(false, 1e-3), series()).prop_map(|(profile, dt, series)| {
         (
-            DisturbanceConfig::Separable {
+            DisturbanceConfig::Separable(Separable {
                 profile,
                 dt: dt.0,
                 series,
-            },
+            }),
             false,
         )
     });
@@ -401,15 +413,17 @@ fn case(tame: bool) -> BoxedStrategy<Case> {
                         Discretization::FiniteDifference
                     },
                     stride,
-                    initial: init.0,
+                    initial: init.0.into(),
                     disturbance: dist.0,
                     controller: ctl.0,
-                    actuator: act.0,
+                    quantizer: act.0.quantizer,
+                    dead_zone: act.0.dead_zone,
                     theta_d: theta_d.0,
                     ts: ts_value,
                     energy_balance,
                     store_profile,
                     max_output_bytes,
+                    name: String::new(),
                 };
                 Case {
                     cfg,

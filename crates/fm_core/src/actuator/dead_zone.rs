@@ -1,24 +1,46 @@
 //! Dead zone of the actuator, eq. (6).
 
-use serde::{Deserialize, Serialize};
-
 use crate::error::{check, FmError, FmResult, Num};
+use crate::params;
+use crate::schema::{Params, Rule};
 
 use super::param_name;
 
-/// Dead-zone parameters of eq. (6): slope `g` outside the band `[l2, l1]`.
-///
-/// Two-sided (default): `l1 > 0 > l2`, as in the paper. One-sided
-/// (`one_sided: true`): `l1 >= 0 >= l2`, where a side whose width is 0 is off.
-/// The band may be asymmetric (`l1 != -l2`), as found on the Quanser rig.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DeadZoneConfig {
-    pub g: f64,
-    pub l1: f64,
-    pub l2: f64,
-    #[serde(default)]
-    pub one_sided: bool,
+params! {
+    /// Actuator dead zone of eq. (6): D(v) = g (v - l1) above l1, 0 on
+    /// [l2, l1], g (v - l2) below l2. Requires g > 0 and l1 > 0 > l2; with
+    /// `one_sided = true` a side may be switched off by a zero width. The
+    /// defaults are the paper's simulation (g = 1, l1 = 0.2, l2 = -0.2).
+    pub struct DeadZoneConfig: Copy {
+        /// Slope g outside the band.
+        pub g: f64 = 1.0, Rule::Positive;
+        /// Upper edge l1 of the band (> 0; >= 0 when one-sided).
+        pub l1: f64 = 0.2, Rule::Finite;
+        /// Lower edge l2 of the band (< 0; <= 0 when one-sided).
+        pub l2: f64 = -0.2, Rule::Finite;
+        /// Admit a zero width on either side.
+        pub one_sided: bool = false, Rule::Any;
+    }
+    check(d, path) {
+        let l1_name = param_name(path, "l1");
+        let l2_name = param_name(path, "l2");
+        if d.one_sided {
+            check::non_negative(&l1_name, d.l1)?;
+            if d.l2 > 0.0 {
+                return Err(FmError::invalid(l2_name, Num(d.l2), "must be <= 0"));
+            }
+        } else {
+            check::positive(&l1_name, d.l1)?;
+            if d.l2 >= 0.0 {
+                return Err(FmError::invalid(
+                    l2_name,
+                    Num(d.l2),
+                    "must be < 0 (set one_sided = true to switch this side off with l2 = 0)",
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 impl DeadZoneConfig {
@@ -40,27 +62,7 @@ impl DeadZoneConfig {
 
     /// Checks the parameter ranges; errors name `"{prefix}.g"` etc.
     pub fn validate(&self, prefix: &str) -> FmResult<()> {
-        check::positive(&param_name(prefix, "g"), self.g)?;
-        let l1_name = param_name(prefix, "l1");
-        let l2_name = param_name(prefix, "l2");
-        if self.one_sided {
-            check::non_negative(&l1_name, self.l1)?;
-            check::finite(&l2_name, self.l2)?;
-            if self.l2 > 0.0 {
-                return Err(FmError::invalid(l2_name, Num(self.l2), "must be <= 0"));
-            }
-        } else {
-            check::positive(&l1_name, self.l1)?;
-            check::finite(&l2_name, self.l2)?;
-            if self.l2 >= 0.0 {
-                return Err(FmError::invalid(
-                    l2_name,
-                    Num(self.l2),
-                    "must be < 0 (set one_sided = true to switch this side off with l2 = 0)",
-                ));
-            }
-        }
-        Ok(())
+        Params::validate(self, prefix)
     }
 }
 

@@ -27,6 +27,12 @@ pub(crate) fn param_name(prefix: &str, name: &str) -> String {
     }
 }
 
+impl crate::schema::Checked for QuantizerConfig {
+    fn check(&self, name: &str, _: &crate::schema::Rule) -> FmResult<()> {
+        self.validate(name)
+    }
+}
+
 /// Which stages the chain has. Dict form:
 /// `{"quantizer": {"kind": "hysteresis", ...}, "dead_zone": {"g": 1, "l1": 0.2, "l2": -0.2}}`;
 /// a missing key means that stage is absent (the default is the ideal actuator).

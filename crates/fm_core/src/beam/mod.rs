@@ -61,6 +61,24 @@ pub const MIN_NODES: usize = 4;
 /// Largest admissible number of grid intervals.
 pub const MAX_NODES: usize = 1_000_000;
 
+/// Node coordinates z_i = i L / N, i = 0..N, with z_N = L exactly (numpy's
+/// `linspace`, to the bit).
+pub fn grid(n: usize, length: f64) -> Vec<f64> {
+    let h = length / n as f64;
+    (0..=n)
+        .map(|i| if i == n { length } else { i as f64 * h })
+        .collect()
+}
+
+/// The names of the discretisations, as configs write them.
+pub const DISCRETIZATIONS: &[&str] = &["finite_difference", "hermite"];
+
+impl crate::schema::Checked for Discretization {
+    fn check(&self, _: &str, _: &crate::schema::Rule) -> FmResult<()> {
+        Ok(())
+    }
+}
+
 /// How the beam is discretised in space (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]

@@ -4,18 +4,37 @@
 
 use super::{check_ts, tracking_error, ControlSignals, Controller, Leakage, Measurement};
 use crate::error::FmResult;
+use crate::params;
+use crate::schema::Rule;
 
-/// Gains and initial estimates (validated by `ControllerConfig::validate`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct AdaptiveParams {
-    pub k: f64,
-    pub k1: f64,
-    pub beta: f64,
-    pub k_theta: f64,
-    /// `[a1, a2, a3, a4]`.
-    pub a: [f64; 4],
-    pub t_hat0: f64,
-    pub i_hat0: f64,
+params! {
+    /// Adaptive baseline of the paper's ref. [32]:
+    /// u = -k u_a - (k1 + T_hat) alpha_L - I_hat beta theta_t - k_theta theta_n,
+    /// T_hat' = a1 alpha_L u_a - a1 a2 T_hat, I_hat' = a3 beta theta_t u_a - a3 a4 I_hat.
+    /// k, k1, beta, k_theta are the paper's; a1..a4 and the initial
+    /// estimates are not given there and are chosen here.
+    pub struct AdaptiveParams: Copy {
+        /// Gain on u_a = theta_t + beta theta_n.
+        pub k: f64 = 1.8, Rule::Positive;
+        /// Gain on the tip deflection.
+        pub k1: f64 = 0.01, Rule::NonNegative;
+        /// Weight of theta_n in u_a [1/s].
+        pub beta: f64 = 0.02, Rule::Positive;
+        /// Gain on theta_n.
+        pub k_theta: f64 = 4.7, Rule::Positive;
+        /// Rate of the T_hat law.
+        pub a1: f64 = 0.1, Rule::Positive;
+        /// Leakage of the T_hat law.
+        pub a2: f64 = 0.1, Rule::Positive;
+        /// Rate of the I_hat law.
+        pub a3: f64 = 0.1, Rule::Positive;
+        /// Leakage of the I_hat law.
+        pub a4: f64 = 0.1, Rule::Positive;
+        /// Initial tension estimate T_hat(0) [N].
+        pub t_hat0: f64 = 0.0, Rule::Finite;
+        /// Initial inertia estimate I_hat(0) [kg m^2].
+        pub i_hat0: f64 = 0.0, Rule::Finite;
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -28,12 +47,12 @@ pub(crate) struct AdaptiveController {
 }
 
 impl AdaptiveController {
-    pub(crate) fn new(p: AdaptiveParams) -> Self {
+    pub(crate) fn new(p: &AdaptiveParams) -> Self {
         Self {
-            p,
+            p: p.clone(),
             t_hat: p.t_hat0,
             i_hat: p.i_hat0,
-            laws: [Leakage::new(p.a[0], p.a[1]), Leakage::new(p.a[2], p.a[3])],
+            laws: [Leakage::new(p.a1, p.a2), Leakage::new(p.a3, p.a4)],
         }
     }
 
@@ -92,7 +111,10 @@ mod tests {
             k1: 0.25,
             beta: 0.5,
             k_theta: 3.0,
-            a: [0.5, 0.2, 0.4, 0.1],
+            a1: 0.5,
+            a2: 0.2,
+            a3: 0.4,
+            a4: 0.1,
             t_hat0: 0.5,
             i_hat0: 4.0,
         }
@@ -100,7 +122,7 @@ mod tests {
 
     #[test]
     fn law_matches_hand_computation() {
-        let mut c = AdaptiveController::new(params());
+        let mut c = AdaptiveController::new(&params());
         let m = meas(0.5, 0.1, 0.2, 0.3);
         let s = c.update(&m, 0.1).unwrap();
         // theta_n = 0.2; u_a = 0.1 + 0.5*0.2 = 0.2
@@ -137,14 +159,14 @@ mod tests {
         // Each step multiplies by the rounded exp(-a*b*ts), so n steps carry up
         // to ~n*eps/2 relative error: 5000 steps at ts = 1e-4 stay below 1e-12.
         let mut p = params();
-        p.a = [1.0, 2.0, 1.5, 1.0];
+        (p.a1, p.a2, p.a3, p.a4) = (1.0, 2.0, 1.5, 1.0);
         let m = meas(0.5, 0.0, 0.3, 0.3);
         let u_a = p.beta * (0.5 - 0.3);
         let t_end = 0.5;
-        let want_t = closed(p.t_hat0, p.a[0], p.a[1], 0.3 * u_a, t_end);
-        let want_i = closed(p.i_hat0, p.a[2], p.a[3], 0.0, t_end);
+        let want_t = closed(p.t_hat0, p.a1, p.a2, 0.3 * u_a, t_end);
+        let want_i = closed(p.i_hat0, p.a3, p.a4, 0.0, t_end);
         for ts in [1e-4, 1e-2] {
-            let mut c = AdaptiveController::new(p);
+            let mut c = AdaptiveController::new(&p);
             for _ in 0..(t_end / ts).round() as usize {
                 c.update(&m, ts).unwrap();
             }

@@ -12,16 +12,21 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{check, FmError, FmResult, Num};
+use crate::schema::{join, Rule};
+use crate::{kinds, params};
 
 mod adaptive;
 mod open_loop;
 mod pid;
 mod proposed;
 
-use adaptive::{AdaptiveController, AdaptiveParams};
+use adaptive::AdaptiveController;
+pub use adaptive::AdaptiveParams;
 use open_loop::{OpenLoopController, ZeroController};
 use pid::PidController;
-use proposed::{ProposedController, ProposedParams};
+pub use pid::PidParams;
+use proposed::ProposedController;
+pub use proposed::ProposedParams;
 
 /// What the controller measures at a control instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -77,51 +82,113 @@ pub trait Controller: Send {
     fn reset(&mut self);
 }
 
-/// Which controller to run, with its gains. The `prefix` given to
-/// [`ControllerConfig::validate`] names the fields in errors
-/// (`{prefix}.kp`, `{prefix}.mu3`, `{prefix}.torque.dt`, ...).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum ControllerConfig {
-    /// No control: u_d = 0.
-    None,
-    /// u_d = torque(t); ignores the measurement.
-    OpenLoop { torque: TorqueSource },
-    /// u = -kp*theta_n - kd*theta_dot - ki*Int theta_n (paper Section IV).
-    Pid { kp: f64, ki: f64, kd: f64 },
-    /// Adaptive baseline of ref. [32] (paper Section IV).
-    Adaptive {
-        k: f64,
-        k1: f64,
-        beta: f64,
-        k_theta: f64,
-        a1: f64,
-        a2: f64,
-        a3: f64,
-        a4: f64,
-        t_hat0: f64,
-        i_hat0: f64,
-    },
-    /// Proposed adaptive robust quantized control, eqs. (16)-(21).
-    /// `mu[i-1]` is the paper's mu_i.
-    Proposed {
-        k: f64,
-        k_theta: f64,
-        beta: f64,
-        k1: f64,
-        o2: f64,
-        w: f64,
-        mu: [f64; 8],
-        e1_hat0: f64,
-        i_hat0: f64,
-        r_hat0: f64,
-        t_hat0: f64,
-    },
+kinds! {
+    /// Which controller to run, with its gains; at `controller` in a
+    /// scenario, e.g. `{kind = "pid", kp = 20.0}`.
+    pub enum ControllerConfig {
+        None(NoControlParams) = "none",
+        OpenLoop(OpenLoopParams) = "open_loop",
+        Pid(PidParams) = "pid",
+        Adaptive(AdaptiveParams) = "adaptive",
+        Proposed(ProposedParams) = "proposed",
+    }
 }
 
-/// An open-loop torque profile.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+/// An open-loop torque: one value for all times, or a series.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum Torque {
+    Constant(f64),
+    Samples(Vec<f64>),
+}
+
+impl<'de> Deserialize<'de> for Torque {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Torque;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a number or a list of numbers")
+            }
+            fn visit_f64<E>(self, x: f64) -> Result<Torque, E> {
+                Ok(Torque::Constant(x))
+            }
+            fn visit_i64<E>(self, x: i64) -> Result<Torque, E> {
+                Ok(Torque::Constant(x as f64))
+            }
+            fn visit_u64<E>(self, x: u64) -> Result<Torque, E> {
+                Ok(Torque::Constant(x as f64))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut a: A) -> Result<Torque, A::Error> {
+                let mut v = Vec::with_capacity(a.size_hint().unwrap_or(0));
+                while let Some(x) = a.next_element::<f64>()? {
+                    v.push(x);
+                }
+                Ok(Torque::Samples(v))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+impl crate::schema::Checked for Torque {
+    fn check(&self, name: &str, rule: &Rule) -> FmResult<()> {
+        match self {
+            Torque::Constant(x) => rule.check(name, *x),
+            Torque::Samples(v) => v.check(name, rule),
+        }
+    }
+}
+
+params! {
+    /// No control: u_d = 0.
+    pub struct NoControlParams {}
+}
+
+params! {
+    /// Open-loop command u_d = torque(t), ignoring the measurement: a
+    /// constant, or samples every `dt` held (zero-order hold) over
+    /// [k dt, (k+1) dt), which must cover the run.
+    pub struct OpenLoopParams {
+        /// The command [N m]: one number, or one sample per `dt`.
+        pub torque: Torque = Torque::Constant(0.0), Rule::Finite;
+        /// Sample period of a series [s]; absent for a constant.
+        pub dt: Option<f64> = None, Rule::Positive;
+    }
+    check(p, path) {
+        if let (Torque::Samples(v), None) = (&p.torque, p.dt) {
+            return Err(FmError::invalid(
+                join(path, "dt"),
+                "(absent)",
+                format!("must be given with a series of {} torque samples", v.len()),
+            ));
+        }
+        if matches!(&p.torque, Torque::Samples(v) if v.is_empty()) {
+            return Err(FmError::invalid(join(path, "torque"), "[]", "must not be empty"));
+        }
+        Ok(())
+    }
+}
+
+impl OpenLoopParams {
+    /// The profile as the controller evaluates it.
+    pub fn source(&self) -> TorqueSource {
+        match (&self.torque, self.dt) {
+            (Torque::Constant(x), None) => TorqueSource::Constant { value: *x },
+            (Torque::Constant(x), Some(dt)) => TorqueSource::Samples {
+                dt,
+                values: vec![*x],
+            },
+            (Torque::Samples(v), dt) => TorqueSource::Samples {
+                dt: dt.unwrap_or(f64::NAN),
+                values: v.clone(),
+            },
+        }
+    }
+}
+
+/// An open-loop torque profile as evaluated in a run.
+#[derive(Debug, Clone, PartialEq)]
 pub enum TorqueSource {
     /// The same torque at all times.
     Constant { value: f64 },
@@ -151,7 +218,7 @@ impl TorqueSource {
     /// `[i*dt, (i+1)*dt)`; times before 0 use the first sample and times past
     /// the end hold the last one (so a query at exactly the covered `t_end` is
     /// still defined). NaN for a NaN `t` or an empty series (which
-    /// [`TorqueSource::validate`] rejects).
+    /// [`OpenLoopParams`] rejects).
     pub fn value_at(&self, t: f64) -> f64 {
         match self {
             TorqueSource::Constant { value } => *value,
@@ -172,39 +239,18 @@ impl TorqueSource {
         }
     }
 
-    /// Check the source itself. `prefix` is the path of this source, e.g.
-    /// `"controller.torque"`, so errors name `controller.torque.dt`.
-    pub fn validate(&self, prefix: &str) -> FmResult<()> {
-        match self {
-            TorqueSource::Constant { value } => {
-                check::finite(&format!("{prefix}.value"), *value)?;
-            }
-            TorqueSource::Samples { dt, values } => {
-                check::positive(&format!("{prefix}.dt"), *dt)?;
-                let name = format!("{prefix}.values");
-                if values.is_empty() {
-                    return Err(FmError::invalid(name, "[]", "must not be empty"));
-                }
-                check::all_finite(&name, values)?;
-            }
-        }
-        Ok(())
-    }
-
     /// Check that the series defines the torque over the whole run `[0, t_end)`,
-    /// i.e. `values.len()*dt >= t_end` (up to [`GRID_SNAP`]). `prefix` is the
-    /// path of this source, e.g. `"controller.torque"`; a short series is
-    /// reported as `{prefix}.values`. Also validates the source.
-    pub fn covers(&self, t_end: f64, prefix: &str) -> FmResult<()> {
+    /// i.e. `values.len()*dt >= t_end` (up to [`GRID_SNAP`]); a short series
+    /// is reported under `name` (`"controller.torque"`).
+    pub fn covers(&self, t_end: f64, name: &str) -> FmResult<()> {
         check::non_negative("t_end", t_end)?;
-        self.validate(prefix)?;
         if let TorqueSource::Samples { dt, values } = self {
             let needed = grid_position(t_end, *dt).ceil();
             // Exact in f64 up to 2^53 samples, far beyond any series in memory.
             let have = values.len() as f64;
             if have < needed {
                 return Err(FmError::invalid(
-                    format!("{prefix}.values"),
+                    name,
                     format!("{} samples", values.len()),
                     format!(
                         "cover only {:.6e} s at dt = {dt:e} s, but the run lasts \
@@ -220,182 +266,30 @@ impl TorqueSource {
 }
 
 impl ControllerConfig {
-    /// Proposed control with the paper's gains (Section IV): k = 10,
-    /// k_theta = 90, beta = 0.18, k1 = 0.1, o2 = 0.01, w = 0.01.
-    ///
-    /// The adaptation gains mu1..mu8 and the initial estimates are not given
-    /// by the paper; chosen here: mu = [1.0, 0.01, 0.1, 0.1, 0.1, 0.1, 0.1,
-    /// 0.1], e1_hat0 = 1.0 (so the command is not identically zero at start,
-    /// since u_d is proportional to e1_hat^2, eq. (17)), I_hat0 = r_hat0 =
-    /// T_hat0 = 0.
+    /// Proposed control with the paper's gains ([`ProposedParams`] defaults).
     pub fn paper_proposed() -> Self {
-        ControllerConfig::Proposed {
-            k: 10.0,
-            k_theta: 90.0,
-            beta: 0.18,
-            k1: 0.1,
-            o2: 0.01,
-            w: 0.01,
-            mu: [1.0, 0.01, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1],
-            e1_hat0: 1.0,
-            i_hat0: 0.0,
-            r_hat0: 0.0,
-            t_hat0: 0.0,
-        }
+        ControllerConfig::Proposed(ProposedParams::default())
     }
 
-    /// PID baseline with the paper's gains (Section IV): kp = 20, ki = 0.01, kd = 5.
+    /// PID baseline with the paper's gains ([`PidParams`] defaults).
     pub fn paper_pid() -> Self {
-        ControllerConfig::Pid {
-            kp: 20.0,
-            ki: 0.01,
-            kd: 5.0,
-        }
+        ControllerConfig::Pid(PidParams::default())
     }
 
-    /// Adaptive baseline (ref. [32]) with the paper's gains (Section IV):
-    /// k = 1.8, k1 = 0.01, beta = 0.02, k_theta = 4.7.
-    ///
-    /// The adaptation gains a1..a4 and the initial estimates are not given by
-    /// the paper; chosen here: a1 = a2 = a3 = a4 = 0.1, T_hat0 = I_hat0 = 0.
+    /// Adaptive baseline with the paper's gains ([`AdaptiveParams`] defaults).
     pub fn paper_adaptive() -> Self {
-        ControllerConfig::Adaptive {
-            k: 1.8,
-            k1: 0.01,
-            beta: 0.02,
-            k_theta: 4.7,
-            a1: 0.1,
-            a2: 0.1,
-            a3: 0.1,
-            a4: 0.1,
-            t_hat0: 0.0,
-            i_hat0: 0.0,
-        }
-    }
-
-    /// Check every field; errors name `{prefix}.{field}` (`{prefix}.mu3` for
-    /// the paper's mu_3, `{prefix}.torque.dt` for an open-loop series).
-    pub fn validate(&self, prefix: &str) -> FmResult<()> {
-        let name = |field: &str| format!("{prefix}.{field}");
-        match self {
-            ControllerConfig::None => {}
-            ControllerConfig::OpenLoop { torque } => torque.validate(&name("torque"))?,
-            ControllerConfig::Pid { kp, ki, kd } => {
-                check::non_negative(&name("kp"), *kp)?;
-                check::non_negative(&name("ki"), *ki)?;
-                check::non_negative(&name("kd"), *kd)?;
-            }
-            ControllerConfig::Adaptive {
-                k,
-                k1,
-                beta,
-                k_theta,
-                a1,
-                a2,
-                a3,
-                a4,
-                t_hat0,
-                i_hat0,
-            } => {
-                check::positive(&name("k"), *k)?;
-                check::non_negative(&name("k1"), *k1)?;
-                check::positive(&name("beta"), *beta)?;
-                check::positive(&name("k_theta"), *k_theta)?;
-                check::positive(&name("a1"), *a1)?;
-                check::positive(&name("a2"), *a2)?;
-                check::positive(&name("a3"), *a3)?;
-                check::positive(&name("a4"), *a4)?;
-                check::finite(&name("t_hat0"), *t_hat0)?;
-                check::finite(&name("i_hat0"), *i_hat0)?;
-            }
-            ControllerConfig::Proposed {
-                k,
-                k_theta,
-                beta,
-                k1,
-                o2,
-                w,
-                mu,
-                e1_hat0,
-                i_hat0,
-                r_hat0,
-                t_hat0,
-            } => {
-                check::positive(&name("k"), *k)?;
-                check::positive(&name("k_theta"), *k_theta)?;
-                check::positive(&name("beta"), *beta)?;
-                check::non_negative(&name("k1"), *k1)?;
-                // o2 > 0 keeps tanh(u_a/o2) defined; w > 0 keeps the
-                // denominator of eq. (17) away from zero.
-                check::positive(&name("o2"), *o2)?;
-                check::positive(&name("w"), *w)?;
-                // "mu_i > 0, i = 1, 2, ..., 8" (below eq. (21)); 1-based names.
-                for (i, m) in mu.iter().enumerate() {
-                    check::positive(&name(&format!("mu{}", i + 1)), *m)?;
-                }
-                check::finite(&name("e1_hat0"), *e1_hat0)?;
-                check::finite(&name("i_hat0"), *i_hat0)?;
-                check::finite(&name("r_hat0"), *r_hat0)?;
-                check::finite(&name("t_hat0"), *t_hat0)?;
-            }
-        }
-        Ok(())
+        ControllerConfig::Adaptive(AdaptiveParams::default())
     }
 
     /// Validate, then build the controller in its initial state.
     pub fn build(&self, prefix: &str) -> FmResult<Box<dyn Controller>> {
         self.validate(prefix)?;
         Ok(match self {
-            ControllerConfig::None => Box::new(ZeroController),
-            ControllerConfig::OpenLoop { torque } => {
-                Box::new(OpenLoopController::new(torque.clone()))
-            }
-            ControllerConfig::Pid { kp, ki, kd } => Box::new(PidController::new(*kp, *ki, *kd)),
-            ControllerConfig::Adaptive {
-                k,
-                k1,
-                beta,
-                k_theta,
-                a1,
-                a2,
-                a3,
-                a4,
-                t_hat0,
-                i_hat0,
-            } => Box::new(AdaptiveController::new(AdaptiveParams {
-                k: *k,
-                k1: *k1,
-                beta: *beta,
-                k_theta: *k_theta,
-                a: [*a1, *a2, *a3, *a4],
-                t_hat0: *t_hat0,
-                i_hat0: *i_hat0,
-            })),
-            ControllerConfig::Proposed {
-                k,
-                k_theta,
-                beta,
-                k1,
-                o2,
-                w,
-                mu,
-                e1_hat0,
-                i_hat0,
-                r_hat0,
-                t_hat0,
-            } => Box::new(ProposedController::new(ProposedParams {
-                k: *k,
-                k_theta: *k_theta,
-                beta: *beta,
-                k1: *k1,
-                o2: *o2,
-                w: *w,
-                mu: *mu,
-                e1_hat0: *e1_hat0,
-                i_hat0: *i_hat0,
-                r_hat0: *r_hat0,
-                t_hat0: *t_hat0,
-            })),
+            ControllerConfig::None(_) => Box::new(ZeroController),
+            ControllerConfig::OpenLoop(p) => Box::new(OpenLoopController::new(p.source())),
+            ControllerConfig::Pid(p) => Box::new(PidController::new(p)),
+            ControllerConfig::Adaptive(p) => Box::new(AdaptiveController::new(p)),
+            ControllerConfig::Proposed(p) => Box::new(ProposedController::new(p)),
         })
     }
 }
@@ -511,6 +405,7 @@ mod tests {
 
     use super::test_util::{assert_rel, expect_invalid};
     use super::*;
+    use crate::schema::Params;
 
     /// Closed form of x' = a*s - a*b*x with s constant.
     fn closed(x0: f64, a: f64, b: f64, s: f64, t: f64) -> f64 {
@@ -608,37 +503,42 @@ mod tests {
         src.covers(0.3, "controller.torque").unwrap();
         src.covers(0.25, "controller.torque").unwrap();
         src.covers(0.0, "controller.torque").unwrap();
-        expect_invalid(
-            src.covers(0.31, "controller.torque"),
-            "controller.torque.values",
-        );
+        expect_invalid(src.covers(0.31, "controller.torque"), "controller.torque");
         expect_invalid(src.covers(-1.0, "controller.torque"), "t_end");
         TorqueSource::Constant { value: 1.0 }
             .covers(1e9, "controller.torque")
             .unwrap();
-        let bad_dt = TorqueSource::Samples {
-            dt: 0.0,
-            values: vec![1.0],
+        let series = |dt: Option<f64>, v: Vec<f64>| OpenLoopParams {
+            torque: Torque::Samples(v),
+            dt,
         };
         expect_invalid(
-            bad_dt.covers(0.0, "controller.torque"),
-            "controller.torque.dt",
+            series(Some(0.0), vec![1.0]).validate("controller"),
+            "controller.dt",
         );
-        let nan = TorqueSource::Samples {
-            dt: 0.1,
-            values: vec![1.0, f64::NAN],
-        };
         expect_invalid(
-            nan.validate("controller.torque"),
-            "controller.torque.values[1]",
+            series(None, vec![1.0]).validate("controller"),
+            "controller.dt",
         );
-        let empty = TorqueSource::Samples {
-            dt: 0.1,
-            values: vec![],
-        };
         expect_invalid(
-            empty.validate("controller.torque"),
-            "controller.torque.values",
+            series(Some(0.1), vec![1.0, f64::NAN]).validate("controller"),
+            "controller.torque.2",
+        );
+        expect_invalid(
+            series(Some(0.1), vec![]).validate("controller"),
+            "controller.torque",
+        );
+        // A constant with a period is a one-sample series.
+        let one = OpenLoopParams {
+            torque: Torque::Constant(2.0),
+            dt: Some(0.5),
+        };
+        assert_eq!(
+            one.source(),
+            TorqueSource::Samples {
+                dt: 0.5,
+                values: vec![2.0]
+            }
         );
     }
 
@@ -648,10 +548,11 @@ mod tests {
             ControllerConfig::paper_proposed(),
             ControllerConfig::paper_pid(),
             ControllerConfig::paper_adaptive(),
-            ControllerConfig::None,
-            ControllerConfig::OpenLoop {
-                torque: TorqueSource::Constant { value: 1.0 },
-            },
+            ControllerConfig::None(NoControlParams {}),
+            ControllerConfig::OpenLoop(OpenLoopParams {
+                torque: Torque::Constant(1.0),
+                dt: None,
+            }),
         ] {
             c.validate("controller").unwrap();
             let mut ctl = c.build("controller").unwrap();
@@ -672,130 +573,36 @@ mod tests {
     #[test]
     fn validation_names_the_parameter() {
         let p = "controller";
+        let pid = |kp, ki| ControllerConfig::Pid(PidParams { kp, ki, kd: 0.0 });
+        expect_invalid(pid(-1.0, 0.0).validate(p), "controller.kp");
+        expect_invalid(pid(1.0, f64::NAN).build(p), "controller.ki");
+        let proposed = |f: &dyn Fn(&mut ProposedParams)| {
+            let mut q = ProposedParams::default();
+            f(&mut q);
+            ControllerConfig::Proposed(q)
+        };
+        // mu_3 of the paper is the third element, named 1-based as Scenario.set takes it.
         expect_invalid(
-            ControllerConfig::Pid {
-                kp: -1.0,
-                ki: 0.0,
-                kd: 0.0,
-            }
-            .validate(p),
-            "controller.kp",
+            proposed(&|q| q.mu[2] = 0.0).validate(p),
+            "controller.mu.3",
         );
+        expect_invalid(proposed(&|q| q.w = 0.0).build(p), "controller.w");
+        expect_invalid(proposed(&|q| q.k1 = -0.1).validate(p), "controller.k1");
         expect_invalid(
-            ControllerConfig::Pid {
-                kp: 1.0,
-                ki: f64::NAN,
-                kd: 0.0,
-            }
-            .build(p),
-            "controller.ki",
+            proposed(&|q| q.e1_hat0 = f64::INFINITY).validate(p),
+            "controller.e1_hat0",
         );
-        let ControllerConfig::Proposed {
-            k,
-            k_theta,
-            beta,
-            k1,
-            o2,
-            w,
-            mu,
-            e1_hat0,
-            i_hat0,
-            r_hat0,
-            t_hat0,
-        } = ControllerConfig::paper_proposed()
-        else {
-            panic!("paper_proposed is Proposed");
+        let adaptive = |f: &dyn Fn(&mut AdaptiveParams)| {
+            let mut q = AdaptiveParams::default();
+            f(&mut q);
+            ControllerConfig::Adaptive(q)
         };
-        let mut bad_mu = mu;
-        bad_mu[2] = 0.0;
-        let bad = ControllerConfig::Proposed {
-            k,
-            k_theta,
-            beta,
-            k1,
-            o2,
-            w,
-            mu: bad_mu,
-            e1_hat0,
-            i_hat0,
-            r_hat0,
-            t_hat0,
-        };
-        expect_invalid(bad.validate(p), "controller.mu3");
-        let bad = ControllerConfig::Proposed {
-            k,
-            k_theta,
-            beta,
-            k1,
-            o2,
-            w: 0.0,
-            mu,
-            e1_hat0,
-            i_hat0,
-            r_hat0,
-            t_hat0,
-        };
-        expect_invalid(bad.build(p), "controller.w");
-        let bad = ControllerConfig::Proposed {
-            k,
-            k_theta,
-            beta,
-            k1: -0.1,
-            o2,
-            w,
-            mu,
-            e1_hat0,
-            i_hat0,
-            r_hat0,
-            t_hat0,
-        };
-        expect_invalid(bad.validate(p), "controller.k1");
-        let bad = ControllerConfig::Proposed {
-            k,
-            k_theta,
-            beta,
-            k1,
-            o2,
-            w,
-            mu,
-            e1_hat0: f64::INFINITY,
-            i_hat0,
-            r_hat0,
-            t_hat0,
-        };
-        expect_invalid(bad.validate(p), "controller.e1_hat0");
-        let bad = ControllerConfig::Adaptive {
-            k: 1.8,
-            k1: 0.01,
-            beta: 0.02,
-            k_theta: 4.7,
-            a1: 0.1,
-            a2: 0.1,
-            a3: -0.1,
-            a4: 0.1,
-            t_hat0: 0.0,
-            i_hat0: 0.0,
-        };
-        expect_invalid(bad.validate(p), "controller.a3");
-        let bad = ControllerConfig::Adaptive {
-            k: 1.8,
-            k1: 0.01,
-            beta: 0.0,
-            k_theta: 4.7,
-            a1: 0.1,
-            a2: 0.1,
-            a3: 0.1,
-            a4: 0.1,
-            t_hat0: 0.0,
-            i_hat0: 0.0,
-        };
-        expect_invalid(bad.validate(p), "controller.beta");
-        let bad = ControllerConfig::OpenLoop {
-            torque: TorqueSource::Samples {
-                dt: -0.1,
-                values: vec![1.0],
-            },
-        };
-        expect_invalid(bad.validate(p), "controller.torque.dt");
+        expect_invalid(adaptive(&|q| q.a3 = -0.1).validate(p), "controller.a3");
+        expect_invalid(adaptive(&|q| q.beta = 0.0).validate(p), "controller.beta");
+        let bad = ControllerConfig::OpenLoop(OpenLoopParams {
+            torque: Torque::Samples(vec![1.0]),
+            dt: Some(-0.1),
+        });
+        expect_invalid(bad.validate(p), "controller.dt");
     }
 }

@@ -12,7 +12,7 @@ fn plain(u_d: f64) -> ControlSignals {
     }
 }
 
-/// `ControllerConfig::None`: u_d = 0.
+/// `ControllerConfig::None(Default::default())`: u_d = 0.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct ZeroController;
 

@@ -3,6 +3,21 @@
 
 use super::{check_ts, tracking_error, ControlSignals, Controller, Measurement};
 use crate::error::FmResult;
+use crate::params;
+use crate::schema::Rule;
+
+params! {
+    /// PID baseline (paper Section IV): u = -kp theta_n - kd theta_t - ki Int theta_n.
+    /// The defaults are the paper's gains.
+    pub struct PidParams: Copy {
+        /// Proportional gain [N m/rad].
+        pub kp: f64 = 20.0, Rule::NonNegative;
+        /// Integral gain [N m/(rad s)].
+        pub ki: f64 = 0.01, Rule::NonNegative;
+        /// Derivative gain [N m s/rad].
+        pub kd: f64 = 5.0, Rule::NonNegative;
+    }
+}
 
 #[derive(Debug, Clone)]
 pub(crate) struct PidController {
@@ -14,11 +29,11 @@ pub(crate) struct PidController {
 }
 
 impl PidController {
-    pub(crate) fn new(kp: f64, ki: f64, kd: f64) -> Self {
+    pub(crate) fn new(p: &PidParams) -> Self {
         Self {
-            kp,
-            ki,
-            kd,
+            kp: p.kp,
+            ki: p.ki,
+            kd: p.kd,
             integral: 0.0,
         }
     }
@@ -65,7 +80,7 @@ mod tests {
 
     #[test]
     fn law_and_integral_match_hand_computation() {
-        let mut c = PidController::new(20.0, 0.5, 5.0);
+        let mut c = PidController::new(&PidParams { kp: 20.0, ki: 0.5, kd: 5.0 });
         let m = meas(0.25, 0.5, 1.0); // theta_n = -0.75
                                       // First instant, integral 0: u = -20*(-0.75) - 5*0.5 - 0 = 15 - 2.5 = 12.5
         let s = c.update(&m, 0.1).unwrap();
@@ -84,7 +99,7 @@ mod tests {
 
     #[test]
     fn rejects_bad_ts() {
-        let mut c = PidController::new(1.0, 1.0, 1.0);
+        let mut c = PidController::new(&PidParams { kp: 1.0, ki: 1.0, kd: 1.0 });
         assert!(c.update(&meas(0.0, 0.0, 0.0), -1.0).is_err());
         assert_eq!(c.integral, 0.0);
     }

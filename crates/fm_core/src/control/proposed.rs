@@ -2,22 +2,43 @@
 
 use super::{check_ts, tracking_error, ControlSignals, Controller, Leakage, Measurement};
 use crate::error::FmResult;
+use crate::params;
+use crate::schema::Rule;
 
-/// Gains and initial estimates (validated by `ControllerConfig::validate`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct ProposedParams {
-    pub k: f64,
-    pub k_theta: f64,
-    pub beta: f64,
-    pub k1: f64,
-    pub o2: f64,
-    pub w: f64,
-    /// `mu[i-1]` is the paper's mu_i.
-    pub mu: [f64; 8],
-    pub e1_hat0: f64,
-    pub i_hat0: f64,
-    pub r_hat0: f64,
-    pub t_hat0: f64,
+params! {
+    /// Adaptive robust quantized control, eqs. (16)-(21):
+    /// n = k u_a + I_hat beta theta_t + T_hat alpha_L + k1 alpha_L + k_theta theta_n
+    /// + tanh(u_a / o2) r_hat, u_d = -e1_hat^2 n^2 u_a / (|e1_hat n u_a| + w),
+    /// with the leakage laws (18)-(21) for e1_hat, I_hat, r_hat, T_hat
+    /// (rates mu1, mu3, mu5, mu7; leakages mu2, mu4, mu6, mu8).
+    /// k, k_theta, beta, k1, o2, w are the paper's (Section IV); mu1..mu8
+    /// and the initial estimates are not given by the paper and are chosen
+    /// here (e1_hat0 = 1 so that the command, proportional to e1_hat^2, is
+    /// not identically zero; see REPRODUCTION.md).
+    pub struct ProposedParams: Copy {
+        /// Gain on u_a = theta_t + beta theta_n.
+        pub k: f64 = 10.0, Rule::Positive;
+        /// Gain on theta_n.
+        pub k_theta: f64 = 90.0, Rule::Positive;
+        /// Weight of theta_n in u_a [1/s].
+        pub beta: f64 = 0.18, Rule::Positive;
+        /// Gain on the tip deflection.
+        pub k1: f64 = 0.1, Rule::NonNegative;
+        /// Width of tanh(u_a / o2), > 0 so that it is defined.
+        pub o2: f64 = 0.01, Rule::Positive;
+        /// Offset in the denominator of eq. (17), > 0 to keep it from 0.
+        pub w: f64 = 0.01, Rule::Positive;
+        /// The adaptation rates and leakages mu_1..mu_8 (all > 0, below eq. (21)).
+        pub mu: [f64; 8] = [1.0, 0.01, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1], Rule::Positive;
+        /// Initial e1_hat(0).
+        pub e1_hat0: f64 = 1.0, Rule::Finite;
+        /// Initial inertia estimate I_hat(0) [kg m^2].
+        pub i_hat0: f64 = 0.0, Rule::Finite;
+        /// Initial r_hat(0).
+        pub r_hat0: f64 = 0.0, Rule::Finite;
+        /// Initial tension estimate T_hat(0) [N].
+        pub t_hat0: f64 = 0.0, Rule::Finite;
+    }
 }
 
 /// The estimates, in the order reported by [`ControlSignals::estimates`].
@@ -38,11 +59,11 @@ pub(crate) struct ProposedController {
 }
 
 impl ProposedController {
-    pub(crate) fn new(p: ProposedParams) -> Self {
+    pub(crate) fn new(p: &ProposedParams) -> Self {
         let mu = p.mu;
         Self {
-            p,
-            est: Self::initial(&p),
+            p: p.clone(),
+            est: Self::initial(p),
             laws: [0, 2, 4, 6].map(|i| Leakage::new(mu[i], mu[i + 1])),
         }
     }
@@ -162,7 +183,7 @@ mod tests {
 
     #[test]
     fn law_matches_hand_computation() {
-        let mut c = ProposedController::new(params());
+        let mut c = ProposedController::new(&params());
         let s = c.update(&meas(0.5, 0.1, 0.2, 0.3), 0.1).unwrap();
         // theta_n = 0.5 - 0.3 = 0.2; u_a = 0.1 + 0.5*0.2 = 0.2
         assert_rel(s.u_a, 0.2, 1e-12, "u_a");
@@ -230,7 +251,7 @@ mod tests {
     /// Run `t_end/ts` updates at a constant measurement; return the estimates
     /// reached at t_end (reported by the update at t_end).
     fn estimates_at(p: ProposedParams, m: Measurement, ts: f64, t_end: f64) -> [f64; 4] {
-        let mut c = ProposedController::new(p);
+        let mut c = ProposedController::new(&p);
         let n = (t_end / ts).round() as usize;
         for _ in 0..n {
             c.update(&m, ts).unwrap();
@@ -288,7 +309,7 @@ mod tests {
 
     #[test]
     fn never_panics_on_non_finite_measurement() {
-        let mut c = ProposedController::new(params());
+        let mut c = ProposedController::new(&params());
         let s = c
             .update(&meas(f64::NAN, f64::INFINITY, 0.0, 0.0), 0.01)
             .unwrap();

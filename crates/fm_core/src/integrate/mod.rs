@@ -13,6 +13,15 @@ use crate::beam::Beam;
 use crate::disturbance::Disturbance;
 use crate::error::FmResult;
 
+/// The names of the schemes, as configs write them.
+pub const SCHEMES: &[&str] = &["implicit", "explicit", "exponential"];
+
+impl crate::schema::Checked for Scheme {
+    fn check(&self, _: &str, _: &crate::schema::Rule) -> FmResult<()> {
+        Ok(())
+    }
+}
+
 /// Time-stepping scheme.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
