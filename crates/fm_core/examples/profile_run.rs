@@ -12,17 +12,17 @@
 //! The optional second argument repeats the run (for sampling profilers).
 #![allow(clippy::expect_used)] // a developer tool with fixed, valid inputs
 
-use fm_core::actuator::{ActuatorConfig, DeadZoneConfig, QuantizerConfig};
+use fm_core::actuator::{ActuatorConfig, DeadZoneConfig, LogLevels, QuantizerConfig};
 use fm_core::control::ControllerConfig;
 use fm_core::{SimConfig, Simulation};
 use std::time::Instant;
 
 fn config(name: &str) -> SimConfig {
     let chain = ActuatorConfig {
-        quantizer: Some(QuantizerConfig::Hysteresis {
+        quantizer: Some(QuantizerConfig::Hysteresis(LogLevels {
             u_min: 0.02,
             eps: 0.5,
-        }),
+        })),
         dead_zone: Some(DeadZoneConfig::SIMULATION),
     };
     let paper_preset = |ctl| {
@@ -33,7 +33,10 @@ fn config(name: &str) -> SimConfig {
     };
     match name {
         "default" => {
-            let mut c = SimConfig::paper(ControllerConfig::None(Default::default()), ActuatorConfig::default());
+            let mut c = SimConfig::paper(
+                ControllerConfig::None(Default::default()),
+                ActuatorConfig::default(),
+            );
             c.theta_d = 0.0;
             c
         }

@@ -319,7 +319,13 @@ mod tests {
         let values: Vec<Vec<f64>> = (0..2)
             .map(|r| (0..5).map(move |i| (r * 10 + i) as f64).collect())
             .collect();
-        let d = Disturbance::new(&DisturbanceConfig::Field(Field { dt: 1.0, values }), n, h, 1.0).unwrap();
+        let d = Disturbance::new(
+            &DisturbanceConfig::Field(Field { dt: 1.0, values }),
+            n,
+            h,
+            1.0,
+        )
+        .unwrap();
         d.eval(0.5, &mut f);
         assert_eq!(f, vec![5.0, 6.0, 7.0, 8.0, 9.0]);
     }

@@ -319,12 +319,12 @@ pub struct KindInfo<C> {
 macro_rules! kinds {
     (
         $(#[doc = $edoc:literal])*
-        pub enum $name:ident {
+        pub enum $name:ident $(: $extra:ident)* {
             $( $variant:ident($params:ty) = $tag:literal, )*
         }
     ) => {
         $(#[doc = $edoc])*
-        #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+        #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize $(, $extra)*)]
         #[serde(tag = "kind", deny_unknown_fields)]
         pub enum $name {
             $( #[serde(rename = $tag)] $variant($params), )*

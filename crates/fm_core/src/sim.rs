@@ -112,6 +112,84 @@ impl SimConfig {
     }
 }
 
+/// One entry of the schema: a kind of component in a slot of the scenario
+/// (`slot = ""` is the scenario's own fields; `kind = ""` a slot with one
+/// kind), its doc and fields, and a [`SimConfig`] whose slot holds the
+/// kind's defaults (so that a caller can serialise any entry alike).
+#[derive(Debug, Clone)]
+pub struct SlotKind {
+    pub slot: &'static str,
+    pub kind: &'static str,
+    pub doc: &'static str,
+    pub fields: &'static [crate::schema::FieldInfo],
+    pub default: SimConfig,
+}
+
+/// Every slot of the scenario and every kind it takes: the one registry of
+/// components. A new kind joins through its slot's [`crate::kinds!`] enum.
+pub fn catalog() -> Vec<SlotKind> {
+    let base = SimConfig::default;
+    let plain = |slot, doc, fields, default| SlotKind {
+        slot,
+        kind: "",
+        doc,
+        fields,
+        default,
+    };
+    let mut out = vec![
+        plain("", SimConfig::DOC, SimConfig::FIELDS, base()),
+        plain("plant", Plant::DOC, Plant::FIELDS, base()),
+        plain(
+            "dead_zone",
+            DeadZoneConfig::DOC,
+            DeadZoneConfig::FIELDS,
+            SimConfig {
+                dead_zone: Some(DeadZoneConfig::default()),
+                ..base()
+            },
+        ),
+    ];
+    macro_rules! slot {
+        ($slot:literal, $enum:ty, |$k:ident| $set:expr) => {
+            for info in <$enum>::catalog() {
+                let $k = info.default;
+                out.push(SlotKind {
+                    slot: $slot,
+                    kind: info.kind,
+                    doc: info.doc,
+                    fields: info.fields,
+                    default: $set,
+                });
+            }
+        };
+    }
+    slot!("initial", InitialConfig, |k| SimConfig {
+        initial: k,
+        ..base()
+    });
+    slot!("disturbance", DisturbanceConfig, |k| SimConfig {
+        disturbance: k,
+        ..base()
+    });
+    slot!("controller", ControllerConfig, |k| SimConfig {
+        controller: k,
+        ..base()
+    });
+    slot!("quantizer", QuantizerConfig, |k| SimConfig {
+        quantizer: Some(k),
+        ..base()
+    });
+    out
+}
+
+/// The fields of a kind in a slot (see [`catalog`]).
+pub fn fields_of(slot: &str, kind: &str) -> Option<&'static [crate::schema::FieldInfo]> {
+    catalog()
+        .into_iter()
+        .find(|e| e.slot == slot && e.kind == kind)
+        .map(|e| e.fields)
+}
+
 /// Recorded signals; every vector has one entry per recorded instant.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct SimOutput {
@@ -661,7 +739,10 @@ mod tests {
     }
 
     fn short() -> SimConfig {
-        let mut c = SimConfig::paper(ControllerConfig::None(Default::default()), ActuatorConfig::default());
+        let mut c = SimConfig::paper(
+            ControllerConfig::None(Default::default()),
+            ActuatorConfig::default(),
+        );
         c.n_nodes = 8;
         c.initial = InitialState::paper(&c.plant, 8).into();
         c.t_end = 0.01;

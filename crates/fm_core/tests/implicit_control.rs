@@ -1,7 +1,7 @@
 //! The continuous-time loop closed implicitly over each plant step, and the
 //! exponential scheme: checks against properties the solution must have.
 
-use fm_core::actuator::{ActuatorConfig, DeadZoneConfig, QuantizerConfig};
+use fm_core::actuator::{ActuatorConfig, DeadZoneConfig, LogLevels, QuantizerConfig};
 use fm_core::beam::Discretization;
 use fm_core::control::{ControllerConfig, OpenLoopParams, PidParams, Torque};
 use fm_core::disturbance::{DisturbanceConfig, Separable};
@@ -63,10 +63,10 @@ fn pid_torque_is_the_law_at_the_end_of_its_step() -> FmResult<()> {
 #[test]
 fn quantized_torque_is_a_fixed_point_of_the_chain() -> FmResult<()> {
     let chain = ActuatorConfig {
-        quantizer: Some(QuantizerConfig::Logarithmic {
+        quantizer: Some(QuantizerConfig::Logarithmic(LogLevels {
             u_min: 0.02,
             eps: 0.5,
-        }),
+        })),
         dead_zone: Some(DeadZoneConfig::SIMULATION),
     };
     // The same chain, applied by hand (no memory, so no state to replay).
@@ -111,10 +111,10 @@ fn quantized_torque_is_a_fixed_point_of_the_chain() -> FmResult<()> {
 #[test]
 fn implicit_and_finely_sampled_loops_agree() -> FmResult<()> {
     let chain = ActuatorConfig {
-        quantizer: Some(QuantizerConfig::Hysteresis {
+        quantizer: Some(QuantizerConfig::Hysteresis(LogLevels {
             u_min: 0.02,
             eps: 0.5,
-        }),
+        })),
         dead_zone: Some(DeadZoneConfig::SIMULATION),
     };
     let mut c = SimConfig::paper(ControllerConfig::paper_proposed(), chain);

@@ -16,7 +16,7 @@
 
 use std::alloc::System;
 
-use fm_core::actuator::{ActuatorConfig, DeadZoneConfig, QuantizerConfig};
+use fm_core::actuator::{ActuatorConfig, DeadZoneConfig, LogLevels, QuantizerConfig};
 use fm_core::beam::Discretization;
 use fm_core::control::ControllerConfig;
 use fm_core::sim::InitialConfig;
@@ -42,10 +42,10 @@ fn config(
     steps: usize,
 ) -> SimConfig {
     let actuator = ActuatorConfig {
-        quantizer: Some(QuantizerConfig::Hysteresis {
+        quantizer: Some(QuantizerConfig::Hysteresis(LogLevels {
             u_min: 0.02,
             eps: 0.5,
-        }),
+        })),
         dead_zone: Some(DeadZoneConfig::SIMULATION),
     };
     let mut c = SimConfig::paper(controller, actuator);

@@ -21,8 +21,8 @@ use std::thread;
 use std::time::Duration;
 
 use fm_core::actuator::{
-    ActuatorChain, ActuatorConfig, DeadZone, DeadZoneConfig, HysteresisQuantizer, Quantizer,
-    QuantizerConfig, MAX_EPS,
+    ActuatorChain, ActuatorConfig, DeadZone, DeadZoneConfig, HysteresisQuantizer, LogLevels,
+    Quantizer, QuantizerConfig, UniformParams, MAX_EPS,
 };
 use fm_core::FmError;
 mod common;
@@ -234,7 +234,7 @@ fn trace(q: HysteresisQuantizer, us: Vec<f64>) -> Result<Vec<Obs>, TestCaseError
 }
 
 fn build_hysteresis(u_min: f64, eps: f64) -> Result<Option<HysteresisQuantizer>, TestCaseError> {
-    let r = (QuantizerConfig::Hysteresis { u_min, eps }).build("q");
+    let r = (QuantizerConfig::Hysteresis(LogLevels { u_min, eps })).build("q");
     check_construction(&r, expected_level_error(u_min, eps))?;
     Ok(match r {
         Ok(Quantizer::Hysteresis(q)) => Some(q),
@@ -443,7 +443,7 @@ proptest! {
         eps in eps(),
         seq in inputs(),
     ) {
-        let r = (QuantizerConfig::Logarithmic { u_min, eps }).build("q");
+        let r = (QuantizerConfig::Logarithmic(LogLevels { u_min, eps })).build("q");
         check_construction(&r, expected_level_error(u_min, eps))?;
         let Ok(mut q) = r else { return Ok(()) };
         let delta = delta_of(eps);
@@ -492,7 +492,7 @@ proptest! {
         step in prop_oneof![2 => 1e-4..10.0f64, 3 => wild()],
         seq in inputs(),
     ) {
-        let r = (QuantizerConfig::Uniform { step }).build("q");
+        let r = (QuantizerConfig::Uniform(UniformParams { step })).build("q");
         let expected = (!(step.is_finite() && step > 0.0)).then_some("q.step");
         check_construction(&r, expected)?;
         let Ok(q) = r else { return Ok(()) };
@@ -624,9 +624,9 @@ proptest! {
         seq in inputs(),
     ) {
         let qcfg = q.map(|(u_min, eps, kind)| match kind {
-            0 => QuantizerConfig::Hysteresis { u_min, eps },
-            1 => QuantizerConfig::Logarithmic { u_min, eps },
-            _ => QuantizerConfig::Uniform { step: u_min },
+            0 => QuantizerConfig::Hysteresis(LogLevels { u_min, eps }),
+            1 => QuantizerConfig::Logarithmic(LogLevels { u_min, eps }),
+            _ => QuantizerConfig::Uniform(UniformParams { step: u_min }),
         });
         let cfg = ActuatorConfig { quantizer: qcfg, dead_zone: dz };
         let chain = ActuatorChain::new(&cfg);

@@ -14,7 +14,9 @@
 //! build; runs that would take more than a bounded number of node-steps are
 //! only constructed, not run.
 
-use fm_core::actuator::{ActuatorConfig, DeadZoneConfig, QuantizerConfig};
+use fm_core::actuator::{
+    ActuatorConfig, DeadZoneConfig, LogLevels, QuantizerConfig, UniformParams,
+};
 use fm_core::beam::Discretization;
 use fm_core::control::{
     AdaptiveParams, ControllerConfig, OpenLoopParams, PidParams, ProposedParams, Torque,
@@ -226,14 +228,14 @@ fn actuator(tame: bool) -> BoxedStrategy<(ActuatorConfig, bool)> {
     let quantizer = prop_oneof![
         2 => Just((None, true)),
         2 => (around(tame, 0.02, 6), eps).prop_map(|(u, e)| {
-            let q = QuantizerConfig::Hysteresis { u_min: u.0, eps: e.0 };
+            let q = QuantizerConfig::Hysteresis(LogLevels { u_min: u.0, eps: e.0 });
             (Some(q), u.1 && e.1)
         }),
         1 => (around(tame, 0.02, 6), 0.05..0.95f64).prop_map(|(u, eps)| {
-            (Some(QuantizerConfig::Logarithmic { u_min: u.0, eps }), u.1)
+            (Some(QuantizerConfig::Logarithmic(LogLevels { u_min: u.0, eps })), u.1)
         }),
         1 => around(tame, 0.01, 6)
-            .prop_map(|s| (Some(QuantizerConfig::Uniform { step: s.0 }), s.1)),
+            .prop_map(|s| (Some(QuantizerConfig::Uniform(UniformParams { step: s.0 })), s.1)),
     ];
     let dead_zone = prop_oneof![
         2 => Just((None, true)),

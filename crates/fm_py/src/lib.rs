@@ -46,21 +46,362 @@ fn from_py<T: serde::de::DeserializeOwned>(
 }
 
 /// Like [`from_py`], but hands back the [`FmError`] instead of raising it.
+/// `what` is where the value sits in a scenario (`""` for a whole one).
 fn from_py_fm<T: serde::de::DeserializeOwned>(
     obj: &Bound<'_, PyAny>,
     what: &str,
 ) -> Result<T, FmError> {
-    let mut de = pythonize::Depythonizer::from_object(obj);
-    serde_path_to_error::deserialize(&mut de).map_err(|e| {
-        let path = e.path().to_string();
-        let name = if path == "." {
-            what.to_string()
+    let value = strict::value(obj, what)?;
+    strict::deserialize(&value, what)
+}
+
+/// Python values to serde's data model without coercion: a bool is not a
+/// number, a number not a bool, a string neither. Errors name the user's
+/// dotted path (sequence elements 1-based, as `Scenario.set` takes them).
+mod strict {
+    use fm_core::schema::{join, Rule};
+    use fm_core::FmError;
+    use pyo3::prelude::*;
+    use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+    use serde_json::{Map, Number, Value};
+
+    pub fn value(obj: &Bound<'_, PyAny>, path: &str) -> Result<Value, FmError> {
+        if obj.is_none() {
+            return Ok(Value::Null);
+        }
+        if obj.is_instance_of::<PyBool>() {
+            return Ok(Value::Bool(obj.is_truthy().unwrap_or(false)));
+        }
+        if obj.is_instance_of::<PyInt>() {
+            if let Ok(i) = obj.extract::<i64>() {
+                return Ok(Value::from(i));
+            }
+            if let Ok(u) = obj.extract::<u64>() {
+                return Ok(Value::from(u));
+            }
+            return Err(FmError::invalid(
+                path,
+                short_repr(obj),
+                "is too large an integer",
+            ));
+        }
+        if obj.is_instance_of::<PyFloat>() {
+            let x: f64 = obj.extract().unwrap_or(f64::NAN);
+            // JSON numbers have no NaN or infinity: such values travel as a
+            // tagged string and come back through `deserialize` below.
+            return Ok(Number::from_f64(x).map_or_else(|| non_finite(x), Value::Number));
+        }
+        if obj.is_instance_of::<PyString>() {
+            return Ok(Value::String(obj.extract().unwrap_or_default()));
+        }
+        if let Ok(d) = obj.cast::<PyDict>() {
+            let mut m = Map::new();
+            for (k, v) in d.iter() {
+                let Ok(key) = k.extract::<String>() else {
+                    return Err(FmError::invalid(
+                        path,
+                        short_repr(&k),
+                        "keys must be strings",
+                    ));
+                };
+                let sub = join(path, &key);
+                m.insert(key, value(&v, &sub)?);
+            }
+            return Ok(Value::Object(m));
+        }
+        if obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>() {
+            let mut out = Vec::new();
+            for (i, v) in obj.try_iter().map_err(|_| bad_type(obj, path))?.enumerate() {
+                let v = v.map_err(|_| bad_type(obj, path))?;
+                out.push(value(&v, &format!("{path}.{}", i + 1))?);
+            }
+            return Ok(Value::Array(out));
+        }
+        Err(bad_type(obj, path))
+    }
+
+    fn bad_type(obj: &Bound<'_, PyAny>, path: &str) -> FmError {
+        let ty = obj
+            .get_type()
+            .name()
+            .map(|n| n.to_string())
+            .unwrap_or_else(|_| "?".into());
+        FmError::invalid(
+            path,
+            short_repr(obj),
+            format!(
+                "has an unsupported type ({ty}); use numbers, booleans, strings, lists or tables"
+            ),
+        )
+    }
+
+    fn short_repr(obj: &Bound<'_, PyAny>) -> String {
+        let r = obj
+            .repr()
+            .map(|r| r.to_string())
+            .unwrap_or_else(|_| "?".into());
+        if r.chars().count() > 60 {
+            format!("{}...", r.chars().take(57).collect::<String>())
         } else {
-            format!("{what}.{path}")
+            r
+        }
+    }
+
+    /// Marker for non-finite floats inside a [`Value`] (JSON has none).
+    const NON_FINITE: &str = "\u{0}nonfinite:";
+
+    fn non_finite(x: f64) -> Value {
+        Value::String(format!("{NON_FINITE}{x}"))
+    }
+
+    /// Puts the non-finite floats back: a config field of type f64 then
+    /// receives NaN or infinity and its rule names it.
+    fn restore(v: Value) -> NumOrValue {
+        NumOrValue(v)
+    }
+
+    /// A [`Value`] whose marked strings deserialise as the floats they stand for.
+    struct NumOrValue(Value);
+
+    impl<'de> serde::Deserializer<'de> for NumOrValue {
+        type Error = serde_json::Error;
+        fn deserialize_any<V: serde::de::Visitor<'de>>(
+            self,
+            v: V,
+        ) -> Result<V::Value, Self::Error> {
+            match self.0 {
+                Value::String(s) if s.starts_with(NON_FINITE) => {
+                    let x: f64 = s[NON_FINITE.len()..].parse().unwrap_or(f64::NAN);
+                    v.visit_f64(x)
+                }
+                Value::Array(a) => v.visit_seq(Seq(a.into_iter())),
+                Value::Object(m) => v.visit_map(MapAccess(m.into_iter(), None)),
+                other => other.deserialize_any(v),
+            }
+        }
+        fn deserialize_option<V: serde::de::Visitor<'de>>(
+            self,
+            v: V,
+        ) -> Result<V::Value, Self::Error> {
+            match self.0 {
+                Value::Null => v.visit_none(),
+                other => v.visit_some(NumOrValue(other)),
+            }
+        }
+        fn deserialize_enum<V: serde::de::Visitor<'de>>(
+            self,
+            name: &'static str,
+            variants: &'static [&'static str],
+            v: V,
+        ) -> Result<V::Value, Self::Error> {
+            serde::Deserializer::deserialize_enum(self.0, name, variants, v)
+        }
+        serde::forward_to_deserialize_any! {
+            bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string
+            bytes byte_buf unit unit_struct newtype_struct seq tuple
+            tuple_struct map struct identifier ignored_any
+        }
+    }
+
+    struct Seq(std::vec::IntoIter<Value>);
+
+    impl<'de> serde::de::SeqAccess<'de> for Seq {
+        type Error = serde_json::Error;
+        fn next_element_seed<T: serde::de::DeserializeSeed<'de>>(
+            &mut self,
+            seed: T,
+        ) -> Result<Option<T::Value>, Self::Error> {
+            self.0
+                .next()
+                .map(|v| seed.deserialize(NumOrValue(v)))
+                .transpose()
+        }
+        fn size_hint(&self) -> Option<usize> {
+            Some(self.0.len())
+        }
+    }
+
+    struct MapAccess(serde_json::map::IntoIter, Option<Value>);
+
+    impl<'de> serde::de::MapAccess<'de> for MapAccess {
+        type Error = serde_json::Error;
+        fn next_key_seed<K: serde::de::DeserializeSeed<'de>>(
+            &mut self,
+            seed: K,
+        ) -> Result<Option<K::Value>, Self::Error> {
+            match self.0.next() {
+                Some((k, v)) => {
+                    self.1 = Some(v);
+                    seed.deserialize(Value::String(k)).map(Some)
+                }
+                None => Ok(None),
+            }
+        }
+        fn next_value_seed<V: serde::de::DeserializeSeed<'de>>(
+            &mut self,
+            seed: V,
+        ) -> Result<V::Value, Self::Error> {
+            seed.deserialize(NumOrValue(self.1.take().unwrap_or(Value::Null)))
+        }
+    }
+
+    /// Deserialises `T` from `v`; a failure is an `InvalidParameter` naming
+    /// the dotted path, the value given and what is allowed there.
+    pub fn deserialize<T: serde::de::DeserializeOwned>(
+        v: &Value,
+        what: &str,
+    ) -> Result<T, FmError> {
+        serde_path_to_error::deserialize(restore(v.clone())).map_err(|e| {
+            let mut keys: Vec<String> = Vec::new();
+            for seg in e.path().iter() {
+                match seg {
+                    serde_path_to_error::Segment::Map { key } => keys.push(key.clone()),
+                    serde_path_to_error::Segment::Seq { index } => {
+                        keys.push((index + 1).to_string())
+                    }
+                    _ => {}
+                }
+            }
+            let msg = e.into_inner().to_string();
+            explain(v, what, &keys, &msg)
+        })
+    }
+
+    fn explain(root: &Value, what: &str, keys: &[String], msg: &str) -> FmError {
+        let mut name = what.to_string();
+        for k in keys {
+            name = join(&name, k);
+        }
+        let at = keys.iter().try_fold(root, |node, k| match node {
+            Value::Object(m) => m.get(k),
+            Value::Array(a) => k
+                .parse::<usize>()
+                .ok()
+                .and_then(|i| a.get(i.checked_sub(1)?)),
+            _ => None,
+        });
+        let given = at.map_or_else(|| "(absent)".to_string(), show);
+        // serde's words, in the user's terms.
+        let msg = msg.split(" at line ").next().unwrap_or(msg);
+        if let Some(rest) = msg.strip_prefix("unknown field `") {
+            let (field, known) = rest.split_once('`').unwrap_or((rest, ""));
+            let known = known
+                .trim_start_matches(", expected one of ")
+                .trim_start_matches(", expected ")
+                .replace('`', "");
+            let known = if known.contains("there are no fields") || known.is_empty() {
+                "none".to_string()
+            } else {
+                known
+            };
+            return FmError::invalid(
+                join(&name, field),
+                "(given)",
+                format!("is not a known field (known: {known})"),
+            );
+        }
+        if let Some(rest) = msg.strip_prefix("unknown variant `") {
+            let (kind, known) = rest.split_once('`').unwrap_or((rest, ""));
+            let known = known
+                .trim_start_matches(", expected one of ")
+                .replace('`', "");
+            let known = known.trim_start_matches(", expected ");
+            return FmError::invalid(
+                join(&name, "kind"),
+                format!("{kind:?}"),
+                format!("must be one of {known}"),
+            );
+        }
+        if msg.starts_with("missing field `kind`") {
+            return FmError::invalid(
+                join(&name, "kind"),
+                "(absent)",
+                "a table here needs a `kind`",
+            );
+        }
+        if let Some(rest) = msg.strip_prefix("invalid type: ") {
+            let expected = rest.split_once(", expected ").map_or("", |(_, e)| e);
+            let mut reason = format!("must be {}", in_words(expected));
+            if let Some(rule) = rule_at(root, what, keys) {
+                if !matches!(rule, Rule::Any | Rule::OneOf { .. }) {
+                    reason.push_str("; ");
+                    reason.push_str(&rule.describe());
+                }
+            }
+            return FmError::invalid(name, given, reason);
+        }
+        if let Some(rest) = msg.strip_prefix("invalid length ") {
+            return FmError::invalid(name, given, format!("has the wrong length ({rest})"));
+        }
+        if let Some(rest) = msg.strip_prefix("invalid value: ") {
+            let expected = rest.split_once(", expected ").map_or(rest, |(_, e)| e);
+            return FmError::invalid(name, given, format!("must be {}", in_words(expected)));
+        }
+        FmError::invalid(name, given, msg.to_string())
+    }
+
+    fn in_words(expected: &str) -> String {
+        match expected {
+            "f64" | "f32" => "a number".into(),
+            "usize" | "u64" | "u32" => "a whole number >= 0".into(),
+            "i64" | "i32" => "a whole number".into(),
+            "a boolean" => "true or false".into(),
+            "a sequence" => "a list".into(),
+            "a string" => "a string".into(),
+            e if e.starts_with("struct ")
+                || e.starts_with("internally tagged")
+                || e.starts_with("map") =>
+            {
+                "a table".into()
+            }
+            e if e.starts_with("an array of length ") => format!("a list of {}", &e[19..]),
+            e => e.to_string(),
+        }
+    }
+
+    /// The rule of the field at `keys`, found through the schema's catalogue
+    /// (the kind of a slot read from the value).
+    fn rule_at(root: &Value, what: &str, keys: &[String]) -> Option<Rule> {
+        let mut path: Vec<String> = what
+            .split('.')
+            .filter(|s| !s.is_empty())
+            .map(String::from)
+            .collect();
+        path.extend(keys.iter().cloned());
+        let (slot, field) = match path.as_slice() {
+            [f, ..] if path.len() == 1 || f.parse::<usize>().is_ok() => (String::new(), f.clone()),
+            [s, f, ..] if !f.chars().all(|c| c.is_ascii_digit()) => (s.clone(), f.clone()),
+            [f, ..] => (String::new(), f.clone()),
+            [] => return None,
         };
-        let name = name.trim_start_matches("config.").to_string();
-        FmError::invalid(name, "(given)", e.into_inner().to_string())
-    })
+        let slot_value = if what.is_empty() {
+            root.get(&slot)
+        } else if what == slot {
+            Some(root)
+        } else {
+            None
+        };
+        let kind = slot_value
+            .and_then(|v| v.get("kind"))
+            .and_then(Value::as_str)
+            .unwrap_or("");
+        fm_core::sim::fields_of(&slot, kind)
+            .or_else(|| fm_core::sim::fields_of("", ""))
+            .and_then(|fs| fs.iter().find(|f| f.name == field))
+            .map(|f| f.rule)
+    }
+
+    fn show(v: &Value) -> String {
+        match v {
+            Value::String(s) if s.starts_with(NON_FINITE) => s[NON_FINITE.len()..].to_string(),
+            Value::String(s) => format!("{s:?}"),
+            Value::Bool(b) => if *b { "True" } else { "False" }.to_string(),
+            Value::Null => "None".to_string(),
+            Value::Array(a) => format!("[{} values]", a.len()),
+            Value::Object(_) => "(a table)".to_string(),
+            Value::Number(n) => n.to_string(),
+        }
+    }
 }
 
 /// The one place where fm_core errors become Python exceptions. The classes
@@ -255,7 +596,7 @@ fn simulate<'py>(
     callback: Option<Py<PyAny>>,
     reset: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let cfg: SimConfig = from_py(py, config, "config")?;
+    let cfg: SimConfig = from_py(py, config, "")?;
     let cb_error = std::sync::Arc::new(Mutex::new(None));
     let mut sim = match callback {
         Some(callback) => {
@@ -376,37 +717,57 @@ fn dead_zone<'py>(
     Ok(out.into_pyarray(py).into_any())
 }
 
-/// The paper's defaults as fm_core holds them (used to check the Python layer agrees).
+/// The configuration schema (`fm_core::sim::catalog`): for every slot of a
+/// scenario and every kind it takes, the doc, the fields (name, doc, rule)
+/// and the defaults as a dict.
 #[pyfunction]
-fn paper_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
-    use fm_core::control::ControllerConfig as C;
-    let d = PyDict::new(py);
-    let put = |k: &str, v: &dyn erased::Ser| -> PyResult<()> { d.set_item(k, v.to_py(py)?) };
-    put("plant", &Plant::paper())?;
-    put("proposed", &C::paper_proposed())?;
-    put("pid", &C::paper_pid())?;
-    put("adaptive", &C::paper_adaptive())?;
-    put(
-        "disturbance",
-        &fm_core::disturbance::DisturbanceConfig::paper(),
-    )?;
-    put("quantizer", &QuantizerConfig::default())?;
-    put("dead_zone", &DeadZoneConfig::SIMULATION)?;
-    Ok(d)
+fn schema(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
+    let out = PyList::empty(py);
+    for e in fm_core::sim::catalog() {
+        let d = PyDict::new(py);
+        d.set_item("slot", e.slot)?;
+        d.set_item("kind", e.kind)?;
+        d.set_item("doc", e.doc)?;
+        let fields = PyList::empty(py);
+        for f in e.fields {
+            let fd = PyDict::new(py);
+            fd.set_item("name", f.name)?;
+            fd.set_item("doc", f.doc)?;
+            fd.set_item("rule", ser(py, &f.rule)?)?;
+            fd.set_item("allowed", f.rule.describe())?;
+            fields.append(fd)?;
+        }
+        d.set_item("fields", fields)?;
+        let all = ser(py, &e.default)?;
+        let default = if e.slot.is_empty() {
+            all
+        } else {
+            all.get_item(e.slot)?
+        };
+        d.set_item("default", default)?;
+        out.append(d)?;
+    }
+    Ok(out)
 }
 
-mod erased {
-    use pyo3::prelude::*;
-    /// Object-safe "serialise to a Python object".
-    pub trait Ser {
-        fn to_py<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>>;
-    }
-    impl<T: serde::Serialize> Ser for T {
-        fn to_py<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-            pythonize::pythonize(py, self)
-                .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))
-        }
-    }
+/// Validates a (possibly partial) scenario dict, missing keys at their
+/// defaults, and returns it complete and normalised; errors name the
+/// user's dotted path.
+#[pyfunction]
+fn check<'py>(py: Python<'py>, config: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+    let cfg: SimConfig = from_py(py, config, "")?;
+    fm_core::schema::Params::validate(&cfg, "").map_err(|e| to_pyerr(py, e.into()))?;
+    ser(py, &cfg)
+}
+
+/// Node coordinates z_i = i L / N of the grid (`fm_core::beam::grid`).
+#[pyfunction]
+fn grid(py: Python<'_>, n_nodes: usize, length: f64) -> Bound<'_, PyAny> {
+    vec1(py, fm_core::beam::grid(n_nodes, length))
+}
+
+fn ser<'py, T: serde::Serialize>(py: Python<'py>, v: &T) -> PyResult<Bound<'py, PyAny>> {
+    pythonize::pythonize(py, v).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }
 
 fn put_metrics(d: &Bound<'_, PyDict>, m: &StepMetrics) -> PyResult<()> {
@@ -525,8 +886,7 @@ fn simulate_batch<'py>(
             FmError::invalid("threads", 0, "must be >= 1 (or None for all cores)").into(),
         ));
     }
-    let cfgs: Vec<Result<SimConfig, FmError>> =
-        configs.iter().map(|c| from_py_fm(c, "config")).collect();
+    let cfgs: Vec<Result<SimConfig, FmError>> = configs.iter().map(|c| from_py_fm(c, "")).collect();
     let watch = SignalWatch::new();
     let cancel = AtomicBool::new(false);
     let results = py.detach(|| {
@@ -571,11 +931,15 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(explicit_dt_max, m)?)?;
     m.add_function(wrap_pyfunction!(quantize, m)?)?;
     m.add_function(wrap_pyfunction!(dead_zone, m)?)?;
-    m.add_function(wrap_pyfunction!(paper_defaults, m)?)?;
+    m.add_function(wrap_pyfunction!(schema, m)?)?;
+    m.add_function(wrap_pyfunction!(check, m)?)?;
+    m.add_function(wrap_pyfunction!(grid, m)?)?;
     m.add_function(wrap_pyfunction!(step_metrics, m)?)?;
     m.add_function(wrap_pyfunction!(settling_time, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_batch, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("TABLE1_KEYS", StepMetrics::KEYS.to_vec())?;
+    m.add("MIN_NODES", fm_core::beam::MIN_NODES)?;
+    m.add("MAX_NODES", fm_core::beam::MAX_NODES)?;
     Ok(())
 }

@@ -13,8 +13,8 @@ use crate::error::FmResult;
 
 pub use dead_zone::{DeadZone, DeadZoneConfig};
 pub use quantizer::{
-    Flat, HysteresisQuantizer, LogarithmicQuantizer, Quantizer, QuantizerConfig, UniformQuantizer,
-    DEFAULT_EPS, DEFAULT_U_MIN, MAX_EPS,
+    Flat, HysteresisQuantizer, LogLevels, LogarithmicQuantizer, Quantizer, QuantizerConfig,
+    UniformParams, UniformQuantizer, DEFAULT_EPS, DEFAULT_U_MIN, MAX_EPS,
 };
 
 /// `"prefix.name"`, or `"name"` for an empty prefix: errors name the parameter
@@ -24,12 +24,6 @@ pub(crate) fn param_name(prefix: &str, name: &str) -> String {
         name.to_string()
     } else {
         format!("{prefix}.{name}")
-    }
-}
-
-impl crate::schema::Checked for QuantizerConfig {
-    fn check(&self, name: &str, _: &crate::schema::Rule) -> FmResult<()> {
-        self.validate(name)
     }
 }
 
@@ -162,10 +156,10 @@ mod tests {
     use super::*;
     use crate::error::FmError;
 
-    const Q: QuantizerConfig = QuantizerConfig::Hysteresis {
+    const Q: QuantizerConfig = QuantizerConfig::Hysteresis(LogLevels {
         u_min: 0.02,
         eps: 0.5,
-    };
+    });
 
     #[test]
     fn ideal_chain_passes_through() -> FmResult<()> {
@@ -235,10 +229,10 @@ mod tests {
         };
         assert_eq!(
             name(ActuatorConfig {
-                quantizer: Some(QuantizerConfig::Hysteresis {
+                quantizer: Some(QuantizerConfig::Hysteresis(LogLevels {
                     u_min: 0.02,
                     eps: 1.5
-                }),
+                })),
                 dead_zone: None,
             }),
             "quantizer.eps"

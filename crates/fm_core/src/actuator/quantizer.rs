@@ -7,11 +7,9 @@
 //! logarithm and then confirmed against the exact threshold comparisons, so the
 //! cost per update does not depend on how many levels an input step crosses.
 
-use serde::{Deserialize, Serialize};
-
-use crate::error::{check, FmError, FmResult, Num};
-
-use super::param_name;
+use crate::error::FmResult;
+use crate::schema::Rule;
+use crate::{kinds, params};
 
 /// Default smallest quantization level `u_min` (N·m). The paper gives no value;
 /// 0.02 keeps the quantizer dead band well inside the dead zone of the
@@ -34,69 +32,62 @@ pub const MAX_EPS: f64 = 1.0 - 1e-12;
 /// With `eps <= MAX_EPS` the levels overflow to infinity long before it.
 const INDEX_CAP: i64 = 1 << 62;
 
-/// Quantizer configurations. Dict form: `{"kind": "hysteresis", "u_min": 0.02, "eps": 0.5}`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum QuantizerConfig {
-    /// Hysteresis quantizer of eq. (5).
-    Hysteresis { u_min: f64, eps: f64 },
-    /// Memoryless logarithmic quantizer with the same levels and sector.
-    Logarithmic { u_min: f64, eps: f64 },
-    /// Midtread uniform quantizer with resolution `step`.
-    Uniform { step: f64 },
+kinds! {
+    /// Which quantizer the chain has; at `quantizer` in a scenario, e.g.
+    /// `{kind = "hysteresis", u_min = 0.02, eps = 0.5}`.
+    pub enum QuantizerConfig: Copy {
+        Hysteresis(LogLevels) = "hysteresis",
+        Logarithmic(LogLevels) = "logarithmic",
+        Uniform(UniformParams) = "uniform",
+    }
+}
+
+params! {
+    /// Logarithmic levels u_i = eps^(1-i) u_min and u_i (1 + delta), delta =
+    /// (1 - eps)/(1 + eps), sign kept: the hysteresis quantizer of eq. (5)
+    /// holds its output while the input stays within a level's band and
+    /// switches only when |u| crosses a threshold in the direction it moves
+    /// (a sign reversal passes through 0); the logarithmic one is memoryless,
+    /// with the same sector |Q(u) - u| <= delta |u| (0 for |u| <= u_min /
+    /// (1 + delta)). The paper gives neither value.
+    pub struct LogLevels: Copy {
+        /// Smallest level u_min [N m], the quantizer's dead band.
+        pub u_min: f64 = DEFAULT_U_MIN, Rule::Positive;
+        /// Level ratio eps (eps = 1 would be no quantization, and closer to 1
+        /// than 1e-12 the levels are finer than the float grid).
+        pub eps: f64 = DEFAULT_EPS, Rule::AboveUpTo { lo: 0.0, hi: MAX_EPS };
+    }
+}
+
+params! {
+    /// Mid-tread uniform quantizer Q(u) = step round(u / step), |Q(u) - u| <= step / 2.
+    pub struct UniformParams: Copy {
+        /// Resolution [N m].
+        pub step: f64 = 0.01, Rule::Positive;
+    }
 }
 
 impl Default for QuantizerConfig {
     /// The hysteresis quantizer of the paper with the documented defaults
     /// [`DEFAULT_U_MIN`] and [`DEFAULT_EPS`].
     fn default() -> Self {
-        QuantizerConfig::Hysteresis {
-            u_min: DEFAULT_U_MIN,
-            eps: DEFAULT_EPS,
-        }
+        QuantizerConfig::Hysteresis(LogLevels::default())
     }
 }
 
 impl QuantizerConfig {
-    /// Checks the parameter ranges. `prefix` is prepended to the parameter
-    /// names in errors, e.g. `"quantizer"` gives `"quantizer.u_min"`.
-    pub fn validate(&self, prefix: &str) -> FmResult<()> {
-        match *self {
-            QuantizerConfig::Hysteresis { u_min, eps }
-            | QuantizerConfig::Logarithmic { u_min, eps } => {
-                check::positive(&param_name(prefix, "u_min"), u_min)?;
-                // eps = 1 would make every level equal (delta = 0, no quantization
-                // grid); eps = 0 would put all levels but u_1 at infinity.
-                let name = param_name(prefix, "eps");
-                check::open_interval(&name, eps, 0.0, 1.0)?;
-                if eps > MAX_EPS {
-                    return Err(FmError::invalid(
-                        name,
-                        Num(eps),
-                        "must be <= 1 - 1e-12: closer to 1 the levels are finer than the \
-                         float resolution of the level grid",
-                    ));
-                }
-            }
-            QuantizerConfig::Uniform { step } => {
-                check::positive(&param_name(prefix, "step"), step)?;
-            }
-        }
-        Ok(())
-    }
-
     /// Validates and builds the quantizer in its initial state (output 0,
     /// previous input 0).
     pub fn build(&self, prefix: &str) -> FmResult<Quantizer> {
         self.validate(prefix)?;
         Ok(match *self {
-            QuantizerConfig::Hysteresis { u_min, eps } => {
-                Quantizer::Hysteresis(HysteresisQuantizer::new(u_min, eps))
+            QuantizerConfig::Hysteresis(p) => {
+                Quantizer::Hysteresis(HysteresisQuantizer::new(p.u_min, p.eps))
             }
-            QuantizerConfig::Logarithmic { u_min, eps } => {
-                Quantizer::Logarithmic(LogarithmicQuantizer::new(u_min, eps))
+            QuantizerConfig::Logarithmic(p) => {
+                Quantizer::Logarithmic(LogarithmicQuantizer::new(p.u_min, p.eps))
             }
-            QuantizerConfig::Uniform { step } => Quantizer::Uniform(UniformQuantizer::new(step)),
+            QuantizerConfig::Uniform(p) => Quantizer::Uniform(UniformQuantizer::new(p.step)),
         })
     }
 }
@@ -761,19 +752,19 @@ mod tests {
     fn flat_is_the_output_and_its_input_interval() -> Result<(), FmError> {
         let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
         let configs = [
-            QuantizerConfig::Hysteresis {
+            QuantizerConfig::Hysteresis(LogLevels {
                 u_min: 0.02,
                 eps: 0.5,
-            },
-            QuantizerConfig::Hysteresis {
+            }),
+            QuantizerConfig::Hysteresis(LogLevels {
                 u_min: 1e-3,
                 eps: 0.9,
-            },
-            QuantizerConfig::Logarithmic {
+            }),
+            QuantizerConfig::Logarithmic(LogLevels {
                 u_min: 0.02,
                 eps: 0.5,
-            },
-            QuantizerConfig::Uniform { step: 0.05 },
+            }),
+            QuantizerConfig::Uniform(UniformParams { step: 0.05 }),
         ];
         for cfg in configs {
             let mut q = cfg.build("q")?;
@@ -811,7 +802,7 @@ mod tests {
     }
 
     fn hyst(u_min: f64, eps: f64) -> Result<HysteresisQuantizer, FmError> {
-        match (QuantizerConfig::Hysteresis { u_min, eps }).build("quantizer")? {
+        match (QuantizerConfig::Hysteresis(LogLevels { u_min, eps })).build("quantizer")? {
             Quantizer::Hysteresis(q) => Ok(q),
             other => Err(FmError::invalid(
                 "kind",
@@ -1211,10 +1202,10 @@ mod tests {
 
     #[test]
     fn logarithmic_levels_and_sector() -> Result<(), FmError> {
-        let mut q = (QuantizerConfig::Logarithmic {
+        let mut q = (QuantizerConfig::Logarithmic(LogLevels {
             u_min: UM,
             eps: EPS,
-        })
+        }))
         .build("q")?;
         let delta = q.delta().unwrap_or(f64::NAN);
         assert!(close(delta, 1.0 / 3.0));
@@ -1227,7 +1218,7 @@ mod tests {
         assert_eq!(q.apply(0.0), 0.0);
         let mut rng = Rng(99);
         for &(u_min, eps) in &[(0.02, 0.5), (1e-3, 0.9), (0.3, 0.1)] {
-            let mut q = (QuantizerConfig::Logarithmic { u_min, eps }).build("q")?;
+            let mut q = (QuantizerConfig::Logarithmic(LogLevels { u_min, eps })).build("q")?;
             let delta = q.delta().unwrap_or(f64::NAN);
             for _ in 0..20_000 {
                 let u = (if rng.unit() < 0.5 { -1.0 } else { 1.0 })
@@ -1252,14 +1243,14 @@ mod tests {
 
     #[test]
     fn uniform_grid_and_error_bound() -> Result<(), FmError> {
-        let mut q = (QuantizerConfig::Uniform { step: 0.1 }).build("q")?;
+        let mut q = (QuantizerConfig::Uniform(UniformParams { step: 0.1 })).build("q")?;
         assert_eq!(q.delta(), None);
         assert_eq!(q.apply(0.0), 0.0);
         assert_eq!(q.apply(0.04), 0.0);
         assert!(close(q.apply(0.06), 0.1));
         assert!(close(q.apply(-0.26), -0.3));
         // round half away from zero: 0.25/0.25-grid
-        let mut h = (QuantizerConfig::Uniform { step: 0.5 }).build("q")?;
+        let mut h = (QuantizerConfig::Uniform(UniformParams { step: 0.5 })).build("q")?;
         assert_eq!(h.apply(0.25), 0.5);
         assert_eq!(h.apply(-0.25), -0.5);
         let mut rng = Rng(5);
@@ -1270,7 +1261,7 @@ mod tests {
             let k = (y / 0.1).round();
             assert!(close(y, k * 0.1) || y == 0.0);
         }
-        let mut tiny = (QuantizerConfig::Uniform { step: 1e-300 }).build("q")?;
+        let mut tiny = (QuantizerConfig::Uniform(UniformParams { step: 1e-300 })).build("q")?;
         assert_eq!(tiny.apply(1e300), 1e300);
         assert_eq!(tiny.apply(f64::MAX), f64::MAX);
         assert!(tiny.apply(f64::NAN).is_nan());
@@ -1284,46 +1275,46 @@ mod tests {
             _ => String::new(),
         };
         assert_eq!(
-            err(QuantizerConfig::Hysteresis {
+            err(QuantizerConfig::Hysteresis(LogLevels {
                 u_min: 0.0,
                 eps: 0.5
-            }),
+            })),
             "quantizer.u_min"
         );
         assert_eq!(
-            err(QuantizerConfig::Hysteresis {
+            err(QuantizerConfig::Hysteresis(LogLevels {
                 u_min: f64::INFINITY,
                 eps: 0.5
-            }),
+            })),
             "quantizer.u_min"
         );
         assert_eq!(
-            err(QuantizerConfig::Hysteresis {
+            err(QuantizerConfig::Hysteresis(LogLevels {
                 u_min: 0.1,
                 eps: 1.0
-            }),
+            })),
             "quantizer.eps"
         );
         assert_eq!(
-            err(QuantizerConfig::Logarithmic {
+            err(QuantizerConfig::Logarithmic(LogLevels {
                 u_min: 0.1,
                 eps: 0.0
-            }),
+            })),
             "quantizer.eps"
         );
         assert_eq!(
-            err(QuantizerConfig::Logarithmic {
+            err(QuantizerConfig::Logarithmic(LogLevels {
                 u_min: f64::NAN,
                 eps: 0.5
-            }),
+            })),
             "quantizer.u_min"
         );
         assert_eq!(
-            err(QuantizerConfig::Uniform { step: -1.0 }),
+            err(QuantizerConfig::Uniform(UniformParams { step: -1.0 })),
             "quantizer.step"
         );
         assert!(QuantizerConfig::default().validate("").is_ok());
-        match (QuantizerConfig::Uniform { step: 0.0 }).validate("") {
+        match (QuantizerConfig::Uniform(UniformParams { step: 0.0 })).validate("") {
             Err(FmError::InvalidParameter { name, .. }) => assert_eq!(name, "step"),
             other => panic!("unexpected {other:?}"),
         }
@@ -1383,8 +1374,8 @@ mod tests {
             1.0 - 1e-13,
         ] {
             for cfg in [
-                QuantizerConfig::Hysteresis { u_min: 1e-4, eps },
-                QuantizerConfig::Logarithmic { u_min: 1e-4, eps },
+                QuantizerConfig::Hysteresis(LogLevels { u_min: 1e-4, eps }),
+                QuantizerConfig::Logarithmic(LogLevels { u_min: 1e-4, eps }),
             ] {
                 match cfg.build("q") {
                     Err(FmError::InvalidParameter { name, reason, .. }) => {
@@ -1395,10 +1386,10 @@ mod tests {
                 }
             }
         }
-        assert!((QuantizerConfig::Hysteresis {
+        assert!((QuantizerConfig::Hysteresis(LogLevels {
             u_min: 1e-4,
             eps: MAX_EPS
-        })
+        }))
         .validate("q")
         .is_ok());
     }
@@ -1430,7 +1421,7 @@ mod tests {
     fn uniform_grid_value_past_max_saturates() -> Result<(), FmError> {
         // Was inf: round(MAX / 2.58e295) * 2.58e295 > f64::MAX.
         let step = 2.582_980_637_258_741_5e295;
-        let mut q = (QuantizerConfig::Uniform { step }).build("q")?;
+        let mut q = (QuantizerConfig::Uniform(UniformParams { step })).build("q")?;
         for u in [f64::MAX, -f64::MAX, 0.999_999 * f64::MAX] {
             let y = q.apply(u);
             assert!(

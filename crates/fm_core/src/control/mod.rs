@@ -582,10 +582,7 @@ mod tests {
             ControllerConfig::Proposed(q)
         };
         // mu_3 of the paper is the third element, named 1-based as Scenario.set takes it.
-        expect_invalid(
-            proposed(&|q| q.mu[2] = 0.0).validate(p),
-            "controller.mu.3",
-        );
+        expect_invalid(proposed(&|q| q.mu[2] = 0.0).validate(p), "controller.mu.3");
         expect_invalid(proposed(&|q| q.w = 0.0).build(p), "controller.w");
         expect_invalid(proposed(&|q| q.k1 = -0.1).validate(p), "controller.k1");
         expect_invalid(

@@ -80,7 +80,11 @@ mod tests {
 
     #[test]
     fn law_and_integral_match_hand_computation() {
-        let mut c = PidController::new(&PidParams { kp: 20.0, ki: 0.5, kd: 5.0 });
+        let mut c = PidController::new(&PidParams {
+            kp: 20.0,
+            ki: 0.5,
+            kd: 5.0,
+        });
         let m = meas(0.25, 0.5, 1.0); // theta_n = -0.75
                                       // First instant, integral 0: u = -20*(-0.75) - 5*0.5 - 0 = 15 - 2.5 = 12.5
         let s = c.update(&m, 0.1).unwrap();
@@ -99,7 +103,11 @@ mod tests {
 
     #[test]
     fn rejects_bad_ts() {
-        let mut c = PidController::new(&PidParams { kp: 1.0, ki: 1.0, kd: 1.0 });
+        let mut c = PidController::new(&PidParams {
+            kp: 1.0,
+            ki: 1.0,
+            kd: 1.0,
+        });
         assert!(c.update(&meas(0.0, 0.0, 0.0), -1.0).is_err());
         assert_eq!(c.integral, 0.0);
     }

@@ -68,7 +68,12 @@ impl CentralDifference {
             unit: State::zeros(n),
             unit_kq: vec![0.0; n],
         };
-        let quiet = Disturbance::new(&DisturbanceConfig::None(Default::default()), beam.n, beam.h, 0.0)?;
+        let quiet = Disturbance::new(
+            &DisturbanceConfig::None(Default::default()),
+            beam.n,
+            beam.h,
+            0.0,
+        )?;
         let mut unit = State::zeros(n);
         cd.start(beam, &quiet, 0.0, &unit);
         cd.step(beam, &quiet, 0.0, 1.0, &mut unit);
