@@ -39,8 +39,14 @@ pub enum Rule {
         zero_ok: bool,
         unit: &'static str,
     },
-    /// A number in the half-open interval (lo, hi].
-    AboveUpTo { lo: f64, hi: f64 },
+    /// A number in the half-open interval (lo, hi]; `hi_text` is hi as
+    /// messages print it (`"1 - 1e-12"`), `why` the reason for the bound.
+    AboveUpTo {
+        lo: f64,
+        hi: f64,
+        hi_text: &'static str,
+        why: &'static str,
+    },
     /// An integer in [lo, hi].
     Int { lo: u64, hi: u64 },
     /// One of these names (checked when deserialised).
@@ -71,7 +77,9 @@ impl Rule {
                 }
                 s
             }
-            Rule::AboveUpTo { lo, hi } => format!("must lie in ({}, {}]", Num(lo), Num(hi)),
+            Rule::AboveUpTo {
+                lo, hi_text, why, ..
+            } => format!("must lie in ({}, {hi_text}]{why}", Num(lo)),
             Rule::Int { lo, hi } => format!("must be an integer in [{lo}, {hi}]"),
             Rule::OneOf { names } => format!("must be one of {}", names.join(", ")),
         }
@@ -87,7 +95,7 @@ impl Rule {
             Rule::Range {
                 lo, hi, zero_ok, ..
             } => x.is_finite() && ((lo..=hi).contains(&x) || (zero_ok && x == 0.0)),
-            Rule::AboveUpTo { lo, hi } => x.is_finite() && x > lo && x <= hi,
+            Rule::AboveUpTo { lo, hi, .. } => x.is_finite() && x > lo && x <= hi,
             Rule::Int { lo, hi } => x >= lo as f64 && x <= hi as f64 && x.fract() == 0.0,
         };
         if ok {
