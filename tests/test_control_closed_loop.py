@@ -312,19 +312,19 @@ _NAN = math.nan
         ({"controller": fq.ProposedController(k_theta=_NAN)}, "controller.k_theta"),
         (
             {"controller": fq.ProposedController(mu=(_NAN, 0.01, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1))},
-            "controller.mu1",
+            "controller.mu.1",
         ),
         (
             {"controller": fq.ProposedController(mu=(1.0, 0.01, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1))},
-            "controller.mu3",
+            "controller.mu.3",
         ),
         (
             {"controller": fq.ProposedController(mu=(1.0, 0.01, 0.1, 0.1, 0.1, 0.1, 0.1, -0.1))},
-            "controller.mu8",
+            "controller.mu.8",
         ),
         (
             {"controller": fq.ProposedController(mu=(1.0, 0.01, 0.1, 0.1, _NAN, 0.1, 0.1, 0.1))},
-            "controller.mu5",
+            "controller.mu.5",
         ),
         ({"controller": fq.AdaptiveController(k=_NAN)}, "controller.k"),
         ({"controller": fq.AdaptiveController(a3=0.0)}, "controller.a3"),

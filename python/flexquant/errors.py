@@ -2,7 +2,7 @@
 
 Every error is a :class:`FlexquantError`. Errors caused by a parameter are also
 :class:`ValueError` and carry the offending parameter's dotted name in
-``.name`` (for example ``"plant.EI"`` or ``"controller.mu3"``).
+``.name`` (for example ``"plant.EI"`` or ``"controller.mu.3"``).
 """
 
 from __future__ import annotations
@@ -22,6 +22,15 @@ class FlexquantError(Exception):
 
 class InvalidParameterError(FlexquantError, ValueError):
     """A parameter is outside its allowed range; ``.name`` names it."""
+
+
+def invalid(name: str, value: str, reason: str) -> InvalidParameterError:
+    """The one way Python builds a parameter error, worded as the core's:
+    ``invalid parameter `name` = value: reason``. ``name`` is the dotted
+    path that :meth:`~flexquant.Scenario.set` and a TOML file accept."""
+    return InvalidParameterError(
+        f"invalid parameter `{name}` = {value}: {reason}", name=name, value=value, reason=reason
+    )
 
 
 class UnstableStepError(FlexquantError, ValueError):

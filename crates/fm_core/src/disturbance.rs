@@ -56,7 +56,7 @@ params! {
     /// interpolated; the series must cover the run.
     pub struct Separable {
         /// Nodal values of the profile [N/m].
-        pub profile: Vec<f64> = Vec::new(), Rule::Finite;
+        pub profile: Vec<f64> = Vec::new(), Rule::Nodal;
         /// Sample period of the series [s].
         pub dt: f64 = 1.0, Rule::Positive;
         /// The time factor s(k dt).

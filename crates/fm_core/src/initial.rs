@@ -55,17 +55,17 @@ params! {
     /// `alpha_z`, `alpha_dot_z` if given, else estimate them by differences.
     pub struct NodalState {
         /// alpha(z_i, 0) [m].
-        pub alpha: Vec<f64> = Vec::new(), Rule::Finite;
+        pub alpha: Vec<f64> = Vec::new(), Rule::Nodal;
         /// alpha_t(z_i, 0) [m/s].
-        pub alpha_dot: Vec<f64> = Vec::new(), Rule::Finite;
+        pub alpha_dot: Vec<f64> = Vec::new(), Rule::Nodal;
         /// Hub angle theta(0) [rad].
         pub theta: f64 = 0.0, Rule::Finite;
         /// Hub rate theta_t(0) [rad/s].
         pub theta_dot: f64 = 0.0, Rule::Finite;
         /// Nodal slopes alpha_z(z_i, 0), for Hermite elements.
-        pub alpha_z: Option<Vec<f64>> = None, Rule::Finite;
+        pub alpha_z: Option<Vec<f64>> = None, Rule::Nodal;
         /// Nodal slopes alpha_zt(z_i, 0), for Hermite elements.
-        pub alpha_dot_z: Option<Vec<f64>> = None, Rule::Finite;
+        pub alpha_dot_z: Option<Vec<f64>> = None, Rule::Nodal;
     }
 }
 

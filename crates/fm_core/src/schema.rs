@@ -51,6 +51,10 @@ pub enum Rule {
     Int { lo: u64, hi: u64 },
     /// One of these names (checked when deserialised).
     OneOf { names: &'static [&'static str] },
+    /// Finite values, one per grid node z_0..z_N (the length is checked
+    /// against the grid when a run is built). The Python layer also takes a
+    /// constant or a function of z here and evaluates it on the grid.
+    Nodal,
 }
 
 impl Rule {
@@ -82,6 +86,7 @@ impl Rule {
             } => format!("must lie in ({}, {hi_text}]{why}", Num(lo)),
             Rule::Int { lo, hi } => format!("must be an integer in [{lo}, {hi}]"),
             Rule::OneOf { names } => format!("must be one of {}", names.join(", ")),
+            Rule::Nodal => "must be finite numbers, one per node z_0..z_N".into(),
         }
     }
 
@@ -89,7 +94,7 @@ impl Rule {
     pub fn check(&self, name: &str, x: f64) -> FmResult<()> {
         let ok = match *self {
             Rule::Any | Rule::OneOf { .. } => true,
-            Rule::Finite => x.is_finite(),
+            Rule::Finite | Rule::Nodal => x.is_finite(),
             Rule::Positive => x.is_finite() && x > 0.0,
             Rule::NonNegative => x.is_finite() && x >= 0.0,
             Rule::Range {
@@ -332,10 +337,43 @@ macro_rules! kinds {
         }
     ) => {
         $(#[doc = $edoc])*
-        #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize $(, $extra)*)]
-        #[serde(tag = "kind", deny_unknown_fields)]
+        #[derive(Debug, Clone, PartialEq, serde::Serialize $(, $extra)*)]
+        #[serde(tag = "kind")]
         pub enum $name {
             $( #[serde(rename = $tag)] $variant($params), )*
+        }
+
+        /// A table whose first key is `kind`; the rest are the kind's fields,
+        /// read in place (so errors inside keep their path).
+        impl<'de> serde::Deserialize<'de> for $name {
+            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                struct V;
+                impl<'de> serde::de::Visitor<'de> for V {
+                    type Value = $name;
+                    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                        f.write_str("a table whose first key is `kind`")
+                    }
+                    fn visit_map<A: serde::de::MapAccess<'de>>(
+                        self,
+                        mut map: A,
+                    ) -> Result<$name, A::Error> {
+                        use serde::de::Error;
+                        const KINDS: &[&str] = &[$($tag),*];
+                        let key: Option<String> = map.next_key()?;
+                        if key.as_deref() != Some("kind") {
+                            return Err(A::Error::missing_field("kind"));
+                        }
+                        let kind: String = map.next_value()?;
+                        let rest = serde::de::value::MapAccessDeserializer::new(map);
+                        match kind.as_str() {
+                            $( $tag => <$params as serde::Deserialize>::deserialize(rest)
+                                .map($name::$variant), )*
+                            other => Err(A::Error::unknown_variant(other, KINDS)),
+                        }
+                    }
+                }
+                d.deserialize_map(V)
+            }
         }
 
         impl $name {

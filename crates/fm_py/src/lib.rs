@@ -96,6 +96,10 @@ mod strict {
         }
         if let Ok(d) = obj.cast::<PyDict>() {
             let mut m = Map::new();
+            // A component's `kind` leads its table (see fm_core's `kinds!`).
+            if let Ok(Some(kind)) = d.get_item("kind") {
+                m.insert("kind".into(), value(&kind, &join(path, "kind"))?);
+            }
             for (k, v) in d.iter() {
                 let Ok(key) = k.extract::<String>() else {
                     return Err(FmError::invalid(
@@ -104,6 +108,9 @@ mod strict {
                         "keys must be strings",
                     ));
                 };
+                if key == "kind" {
+                    continue;
+                }
                 let sub = join(path, &key);
                 m.insert(key, value(&v, &sub)?);
             }
@@ -750,13 +757,21 @@ fn schema(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
     Ok(out)
 }
 
-/// Validates a (possibly partial) scenario dict, missing keys at their
-/// defaults, and returns it complete and normalised; errors name the
-/// user's dotted path.
+/// Reads a (possibly partial) scenario dict, missing keys at their
+/// defaults, and returns it complete and normalised: every value of the
+/// type its field takes (or an error naming the user's dotted path). With
+/// `ranges`, also checks every field's allowed values.
 #[pyfunction]
-fn check<'py>(py: Python<'py>, config: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+#[pyo3(signature = (config, ranges=false))]
+fn check<'py>(
+    py: Python<'py>,
+    config: &Bound<'py, PyAny>,
+    ranges: bool,
+) -> PyResult<Bound<'py, PyAny>> {
     let cfg: SimConfig = from_py(py, config, "")?;
-    fm_core::schema::Params::validate(&cfg, "").map_err(|e| to_pyerr(py, e.into()))?;
+    if ranges {
+        fm_core::schema::Params::validate(&cfg, "").map_err(|e| to_pyerr(py, e.into()))?;
+    }
     ser(py, &cfg)
 }
 

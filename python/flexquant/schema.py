@@ -1,0 +1,315 @@
+"""The configuration schema as Python sees it: typed mirrors of the core's.
+
+The Rust core owns every component's fields, defaults, allowed values and
+docs (``fm_core::schema``). A Python class mirrors one core component by
+subclassing its slot's base with the core's ``kind``::
+
+    class PIDController(Controller, kind="pid"):
+        kp: float = CORE
+        ki: float = CORE
+        kd: float = CORE
+
+and is then a frozen dataclass whose defaults (``CORE``), docstring section
+"Parameters" and checks come from the core: construction reads every field there, so
+``PIDController(kp="abc")`` raises
+:class:`~flexquant.errors.InvalidParameterError` naming ``controller.kp``;
+allowed values are checked by :meth:`Component.validate` and by every run.
+Converting to and from the dict/TOML layout is generic (:func:`to_dict`,
+:func:`from_dict`), as are dotted-path edits (:func:`set_path`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping
+from typing import Any, ClassVar, TypeVar, dataclass_transform
+
+import numpy as np
+
+from . import _core
+from .errors import InvalidParameterError, invalid
+
+#: The core's catalogue: (slot, kind) -> {doc, fields, default}.
+CATALOG: dict[tuple[str, str], dict[str, Any]] = {
+    (e["slot"], e["kind"]): e for e in _core.schema()
+}
+
+
+class _CoreDefault:
+    """Marks a field whose default the core holds."""
+
+    def __repr__(self) -> str:
+        return "CORE"
+
+
+#: Default of a mirrored field: filled in from the core's catalogue.
+CORE: Any = _CoreDefault()
+
+C = TypeVar("C", bound="Component")
+
+
+def frozen(v: Any) -> Any:
+    """A plain value as a component stores it: lists and arrays as tuples
+    (so that configs are hashable and compare equal), numpy scalars as
+    Python numbers; callables and other objects as they are."""
+    if isinstance(v, np.ndarray):
+        v = v.tolist()
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, list | tuple):
+        return tuple(frozen(x) for x in v)
+    return v
+
+
+def plain(v: Any, path: str, resolve: Callable[[str, Any], Any] | None = None) -> Any:
+    """A field value in the dict/TOML layout. Callables go through
+    ``resolve`` (which evaluates them on the grid for a run), or are refused:
+    they cannot be written to a file."""
+    if isinstance(v, Component):
+        return v.to_dict(resolve)
+    if callable(v):
+        if resolve is None:
+            raise invalid(path, "(a function)", "a callable cannot be written to a file")
+        return resolve(path, v)
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, list | tuple):
+        return [plain(x, f"{path}.{i + 1}", resolve) for i, x in enumerate(v)]
+    return v
+
+
+def _parameters_doc(entry: dict[str, Any]) -> str:
+    lines = ["", "Parameters", "----------"]
+    for f in entry["fields"]:
+        lines.append(f"{f['name']}")
+        text = f["doc"].strip()
+        allowed = f["allowed"]
+        if f["rule"]["rule"] not in ("any",):
+            text = f"{text} Allowed: {allowed.removeprefix('must ')}."
+        lines.append(f"    {text} Default: {entry['default'][f['name']]!r}.")
+    return "\n".join(lines)
+
+
+@dataclass_transform(frozen_default=True, field_specifiers=(dataclasses.field,))
+class Component:
+    """Base of every configuration class. Subclass a slot's base with
+    ``kind=...`` (the core's tag) to mirror a core component; see the module
+    docs."""
+
+    slot: ClassVar[str] = ""
+    kind: ClassVar[str | None] = None
+    #: slot -> kind -> class, for every mirrored component.
+    registry: ClassVar[dict[str, dict[str, type[Component]]]] = {}
+
+    def __init_subclass__(cls, slot: str | None = None, kind: str | None = None, **kw: Any):
+        super().__init_subclass__(**kw)
+        if slot is not None:
+            cls.slot = slot
+        if kind is None:
+            return
+        cls.kind = kind
+        entry = CATALOG.get((cls.slot, kind))
+        if entry is None:
+            raise TypeError(f"{cls.__name__}: the core has no kind {kind!r} in slot {cls.slot!r}")
+        core_names = [f["name"] for f in entry["fields"]]
+        own = [
+            n
+            for n, t in cls.__dict__.get("__annotations__", {}).items()
+            if "ClassVar" not in str(t)
+        ]
+        if sorted(own) != sorted(core_names):
+            raise TypeError(
+                f"{cls.__name__} mirrors {cls.slot}.{kind} of the core, whose fields are "
+                f"{core_names}; the class declares {own}"
+            )
+        for name in core_names:
+            if cls.__dict__.get(name) is CORE:
+                default = frozen(entry["default"][name])
+                if isinstance(default, dict):
+                    slot_name = name
+                    value = default
+                    setattr(
+                        cls,
+                        name,
+                        dataclasses.field(
+                            default_factory=lambda s=slot_name, v=value: from_dict(s, v)
+                        ),
+                    )
+                else:
+                    setattr(cls, name, default)
+        cls.__doc__ = (cls.__doc__ or entry["doc"]).rstrip() + "\n" + _parameters_doc(entry)
+        dataclasses.dataclass(frozen=True)(cls)
+        Component.registry.setdefault(cls.slot, {})[kind] = cls
+
+    # ------------------------------------------------------------ checking
+
+    def __post_init__(self) -> None:
+        if self.kind is None:
+            raise TypeError(f"{type(self).__name__} is a slot base; use one of its kinds")
+        self._normalise()
+
+    def _core_fields(self) -> list[str]:
+        return [f["name"] for f in CATALOG[(self.slot, str(self.kind))]["fields"]]
+
+    def _deferred(self, name: str, v: Any) -> bool:
+        """A nodal field given as a function of z or a constant: evaluated
+        on the grid when the scenario runs."""
+        if not (callable(v) or isinstance(v, int | float | np.number)) or isinstance(v, bool):
+            return False
+        return any(
+            f["name"] == name and f["rule"]["rule"] == "nodal"
+            for f in CATALOG[(self.slot, str(self.kind))]["fields"]
+        )
+
+    def _normalise(self, ranges: bool = False) -> None:
+        """Reads every field in the core (types; with ``ranges`` also the
+        allowed values) and stores the normalised values."""
+        names = self._core_fields()
+        given: dict[str, Any] = {}
+        for name in names:
+            v = getattr(self, name)
+            if isinstance(v, Component) or v is None or self._deferred(name, v):
+                continue  # checked by its own class, absent, or on the grid
+            given[name] = plain(v, self._path(name))
+        if self.slot == "":
+            out = _core.check(given, ranges)
+        else:
+            table = dict(given)
+            if self.kind:
+                table["kind"] = self.kind
+            out = _core.check({self.slot: table}, ranges)[self.slot]
+        for name in given:
+            object.__setattr__(self, name, frozen(out[name]))
+
+    def _path(self, name: str) -> str:
+        return f"{self.slot}.{name}" if self.slot else name
+
+    def validate(self: C) -> C:
+        """Checks every field against its allowed values in the core (a run
+        does this too); returns self. Types are checked when the object is
+        built."""
+        self._normalise(ranges=True)
+        return self
+
+    # ------------------------------------------------------------ dict form
+
+    def to_dict(self, resolve: Callable[[str, Any], Any] | None = None) -> dict[str, Any]:
+        """The dict/TOML layout: fields by name (absent ones omitted), the
+        ``kind`` first for a slot of several kinds."""
+        out: dict[str, Any] = {}
+        if self.kind:
+            out["kind"] = self.kind
+        for name in self._core_fields():
+            v = getattr(self, name)
+            if v is None:
+                continue
+            if self._deferred(name, v) and (resolve is not None or not callable(v)):
+                out[name] = resolve(self._path(name), v) if resolve is not None else v
+            else:
+                out[name] = plain(v, self._path(name), resolve)
+        return out
+
+    def replace(self: C, **changes: Any) -> C:
+        """A copy with fields changed."""
+        return dataclasses.replace(self, **changes)
+
+
+def kinds_of(slot: str) -> dict[str, type[Component]]:
+    """The mirrored kinds of a slot."""
+    return Component.registry.get(slot, {})
+
+
+def from_dict(slot: str, d: Any) -> Any:
+    """The component at ``slot`` from its dict/TOML form; unknown kinds and
+    fields are refused naming the dotted path."""
+    if not isinstance(d, Mapping):
+        raise invalid(slot or "scenario", repr(d), "must be a table")
+    kinds = kinds_of(slot)
+    if "" in kinds:
+        cls = kinds[""]
+        body = dict(d)
+    else:
+        if "kind" not in d:
+            raise invalid(f"{slot}.kind", "(absent)", f"must be one of {', '.join(kinds)}")
+        kind = d["kind"]
+        if kind not in kinds:
+            raise invalid(f"{slot}.kind", repr(kind), f"must be one of {', '.join(kinds)}")
+        cls = kinds[kind]
+        body = {k: v for k, v in d.items() if k != "kind"}
+    known = [f.name for f in dataclasses.fields(cls)]
+    for key in body:
+        if key not in known:
+            path = f"{slot}.{key}" if slot else key
+            raise invalid(path, "(given)", f"is not a known field (known: {', '.join(known)})")
+    kwargs = {}
+    for key, v in body.items():
+        if key in Component.registry and isinstance(v, Mapping):
+            v = from_dict(key, v)
+        kwargs[key] = v
+    return cls(**kwargs)
+
+
+# ---------------------------------------------------------- dotted paths
+
+
+def set_path(obj: C, path: str, value: Any) -> C:
+    """A copy of ``obj`` with the field at dotted ``path`` set to ``value``
+    (``"controller.kp"``, ``"plant.EI"``, ``"controller.mu.3"`` for the
+    third element, 1-based). Setting a ``kind`` replaces the component by
+    that kind's defaults; a table (dict) given for a component is read as
+    its dict form."""
+    return _set(obj, path.split("."), value, path, [])
+
+
+def _set(node: Any, parts: list[str], value: Any, path: str, done: list[str]) -> Any:
+    here = ".".join(done)
+    head, rest = parts[0], parts[1:]
+    if isinstance(node, Component):
+        if head == "kind" and not rest and node.slot:
+            kinds = kinds_of(node.slot)
+            if value not in kinds or value == "":
+                raise invalid(path, repr(value), f"must be one of {', '.join(kinds)}")
+            return kinds[value]()
+        names = [f.name for f in dataclasses.fields(node)]
+        if head not in names:
+            raise invalid(path, repr(value), f"no such field (known: {', '.join(names)})")
+        current = getattr(node, head)
+        if rest:
+            if current is None:
+                raise invalid(path, repr(value), f"`{'.'.join([*done, head])}` is not set here")
+            new = _set(current, rest, value, path, [*done, head])
+        elif head in Component.registry and isinstance(value, Mapping):
+            new = from_dict(head, value)
+        else:
+            new = value
+        return dataclasses.replace(node, **{head: new})
+    if isinstance(node, tuple):
+        if not head.isdigit() or not 1 <= int(head) <= len(node):
+            raise invalid(path, repr(value), f"`{here}` takes an index 1..{len(node)}")
+        i = int(head) - 1
+        items = list(node)
+        items[i] = _set(items[i], rest, value, path, [*done, head]) if rest else value
+        return tuple(items)
+    raise invalid(path, repr(value), f"`{here}` has no field `{head}`")
+
+
+def choices(slot: str, kind: str, field: str) -> tuple[str, ...]:
+    """The names a field of the core admits (its rule `one_of`)."""
+    for f in CATALOG[(slot, kind)]["fields"]:
+        if f["name"] == field:
+            return tuple(f["rule"]["names"])
+    raise KeyError(f"{slot}.{kind}.{field}")
+
+
+__all__ = [
+    "CATALOG",
+    "CORE",
+    "Component",
+    "InvalidParameterError",
+    "choices",
+    "from_dict",
+    "kinds_of",
+    "set_path",
+]
