@@ -18,11 +18,13 @@ pub mod integrate;
 pub mod metrics;
 pub mod modes;
 pub mod plant;
+pub mod signals;
 pub mod sim;
 pub mod sweep;
 
 pub use integrate::Scheme;
 pub use metrics::{step_metrics, MetricSettings, StepMetrics};
 pub use plant::Plant;
+pub use signals::{Shape, Signal, SIGNALS};
 pub use sim::{simulate, SimConfig, SimOutput, Simulation};
 pub use sweep::{run_batch, SampleResult, SampleStatus, Trajectory};

@@ -35,6 +35,7 @@ use crate::disturbance::{Disturbance, DisturbanceConfig};
 use crate::error::{check, FmError, FmResult, Num};
 use crate::integrate::{Scheme, State, Stepper};
 use crate::plant::Plant;
+use crate::signals::{Layout, Record};
 
 /// Initial state on the grid: nodal values at z_0..z_N (node 0 must be 0: the clamp).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -142,43 +143,7 @@ impl SimConfig {
     }
 }
 
-/// Recorded signals; every vector has one entry per recorded instant.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct SimOutput {
-    pub t: Vec<f64>,
-    pub theta: Vec<f64>,
-    pub theta_dot: Vec<f64>,
-    pub tip: Vec<f64>,
-    pub energy: Vec<f64>,
-    pub tau: Vec<f64>,
-    /// Means of u_d, v and tau over the plant steps of the recording interval
-    /// ending at each instant (the instantaneous values at t = 0). A command
-    /// that chatters at the step rate aliases in the instantaneous samples;
-    /// these means do not.
-    pub u_d_mean: Vec<f64>,
-    pub v_mean: Vec<f64>,
-    pub tau_mean: Vec<f64>,
-    pub u_d: Vec<f64>,
-    /// Quantizer output Q(u_d) (u_d when no quantizer).
-    pub v: Vec<f64>,
-    pub theta_n: Vec<f64>,
-    pub u_a: Vec<f64>,
-    /// [e1_hat, I_hat, r_hat, T_hat] per instant.
-    pub estimates: Vec<[f64; 4]>,
-    /// Rows of N+1 nodal deflections (empty when store_profile is off).
-    pub alpha: Vec<f64>,
-    /// Cumulative Int theta_t tau dt, Int c Int kappa_t^2, Int Int kappa_t F (when energy_balance).
-    pub work_tau: Vec<f64>,
-    pub work_damping: Vec<f64>,
-    pub work_disturbance: Vec<f64>,
-    pub n_steps: usize,
-    pub n_updates: usize,
-    /// Number of control updates at which the quantizer output changed.
-    pub n_switches: usize,
-    pub dt: f64,
-    pub ts: f64,
-    pub n_nodes: usize,
-}
+pub use crate::signals::SimOutput;
 
 /// Divergence guard: |alpha(L)| beyond this many link lengths is not a
 /// deflection any Euler-Bernoulli model describes.
@@ -186,6 +151,107 @@ pub const DIVERGENCE_TIP_LENGTHS: f64 = 1e4;
 
 /// Plant steps between polls of the cancel hook.
 pub const POLL_STEPS: usize = 512;
+
+/// What the checks of a [`SimConfig`] establish for its run.
+struct Checked {
+    beam: Beam,
+    n_steps: usize,
+    /// Plant steps per control update (1 without `ts`).
+    period: usize,
+    layout: Layout,
+}
+
+impl SimConfig {
+    /// Checks the top-level fields as [`Simulation::new`] does, in its order:
+    /// the plant and grid (through [`Beam::new`]), `dt`, `t_end`, `theta_d`,
+    /// `stride`, the initial state on the grid (shapes, clamp, finite
+    /// energy), the number of steps, `ts` (a multiple of `dt`), an open-loop
+    /// series' coverage of the horizon and the output budget
+    /// `max_output_bytes`. The nested configs have their own checks
+    /// (`ControllerConfig::validate`, `Disturbance::new`, `ActuatorChain::new`),
+    /// which `Simulation::new` also runs. Errors name the field.
+    pub fn validate(&self) -> FmResult<()> {
+        self.checked().map(|_| ())
+    }
+
+    fn checked(&self) -> FmResult<Checked> {
+        let beam = Beam::new(&self.plant, self.n_nodes, self.discretization)?;
+        check::positive("dt", self.dt)?;
+        check::non_negative("t_end", self.t_end)?;
+        check::finite("theta_d", self.theta_d)?;
+        if self.stride == 0 {
+            return Err(FmError::invalid("stride", 0, "must be >= 1"));
+        }
+        let n = self.n_nodes;
+        let init = &self.initial;
+        for (name, v) in [
+            ("initial.alpha", Some(&init.alpha)),
+            ("initial.alpha_dot", Some(&init.alpha_dot)),
+            ("initial.alpha_z", init.alpha_z.as_ref()),
+            ("initial.alpha_dot_z", init.alpha_dot_z.as_ref()),
+        ] {
+            if let Some(v) = v {
+                check_clamped_nodal(name, v, n)?;
+            }
+        }
+        check::finite("initial.theta", init.theta)?;
+        check::finite("initial.theta_dot", init.theta_dot)?;
+        check_initial_energy(&beam, init)?;
+        if !(init.theta - self.theta_d).is_finite() {
+            return Err(FmError::invalid(
+                "theta_d",
+                Num(self.theta_d),
+                format!(
+                    "the tracking error initial.theta - theta_d overflows (initial.theta = {})",
+                    Num(init.theta)
+                ),
+            ));
+        }
+        let n_steps = step_count(self.t_end, self.dt)?;
+        let period = match self.ts {
+            None => 1,
+            Some(ts) => {
+                check::positive("ts", ts)?;
+                let r = ts / self.dt;
+                let m = r.round();
+                if m < 1.0 || (r - m).abs() > 1e-9 * r.max(1.0) {
+                    return Err(FmError::invalid(
+                        "ts",
+                        Num(ts),
+                        format!(
+                            "must be a positive integer multiple of dt = {} s",
+                            Num(self.dt)
+                        ),
+                    ));
+                }
+                m as usize
+            }
+        };
+        if let ControllerConfig::OpenLoop { torque } = &self.controller {
+            torque.covers(n_steps as f64 * self.dt, "controller.torque")?;
+        }
+        let layout = Layout::new(
+            n_steps,
+            self.stride,
+            n,
+            self.store_profile,
+            self.energy_balance,
+        );
+        let bytes = layout.bytes();
+        if bytes > self.max_output_bytes {
+            return Err(FmError::OutputTooLarge {
+                bytes_needed: bytes,
+                bytes_limit: self.max_output_bytes,
+            });
+        }
+        Ok(Checked {
+            beam,
+            n_steps,
+            period,
+            layout,
+        })
+    }
+}
 
 /// A validated, ready-to-run simulation.
 pub struct Simulation {
@@ -196,7 +262,8 @@ pub struct Simulation {
     controller: Box<dyn Controller>,
     chain: ActuatorChain,
     n_steps: usize,
-    m: usize,
+    period: usize,
+    layout: Layout,
 }
 
 impl std::fmt::Debug for Simulation {
@@ -221,6 +288,89 @@ fn step_count(t_end: f64, dt: f64) -> FmResult<usize> {
     Ok(n as usize)
 }
 
+/// How the control loop is closed over the plant steps (see the module docs).
+enum LoopMode {
+    /// Continuous-time (`ts = None`) with a controller that can be evaluated
+    /// without side effects: each step's torque is solved together with the
+    /// state it produces ([`coupling`]).
+    Implicit {
+        /// (theta, theta_dot, tip) at the end of a step per unit torque.
+        unit: [f64; 3],
+        /// Where the last step's solve ended (the next one's start).
+        warm: coupling::Warm,
+    },
+    /// A digital controller: updated every `period` = Ts/dt plant steps, its
+    /// torque held in between.
+    Sampled { period: usize },
+    /// Continuous-time with a controller sampled at every plant step: a
+    /// callback (which cannot be evaluated without side effects) or a
+    /// controller that ignores the state (no control, open loop), for which
+    /// that is exact.
+    EveryStep,
+}
+
+impl LoopMode {
+    /// Whether the controller is sampled at the start of plant step `step`
+    /// (before the instant is recorded). Every mode samples at step 0.
+    fn samples_at(&self, step: usize) -> bool {
+        step == 0
+            || match self {
+                LoopMode::Implicit { .. } => false,
+                LoopMode::Sampled { period } => step % period == 0,
+                LoopMode::EveryStep => true,
+            }
+    }
+}
+
+/// The controller's side of the loop: its last signals, the chain's output
+/// they gave (the torque of the next step when held) and the last quantizer
+/// output, for counting switches.
+struct Command {
+    signals: ControlSignals,
+    act: ActuatorOutput,
+    last_v: f64,
+}
+
+impl Command {
+    /// Counts one control update whose quantizer output is `v`.
+    fn count_update(&mut self, v: f64, out: &mut SimOutput) {
+        if v != self.last_v {
+            out.n_switches += 1;
+            self.last_v = v;
+        }
+        out.n_updates += 1;
+    }
+}
+
+/// Sums of the commands of the plant steps since the last record.
+struct Held {
+    sum: [f64; 3],
+    steps: usize,
+}
+
+impl Held {
+    fn add(&mut self, a: &ActuatorOutput) {
+        self.sum[0] += a.u_d;
+        self.sum[1] += a.v;
+        self.sum[2] += a.tau;
+        self.steps += 1;
+    }
+
+    /// Means of u_d, v, tau since the last record (the current values when
+    /// no step was taken since), and a fresh start.
+    fn take_means(&mut self, a: &ActuatorOutput) -> [f64; 3] {
+        if self.steps == 0 {
+            self.sum = [a.u_d, a.v, a.tau];
+            self.steps = 1;
+        }
+        let k = self.steps as f64;
+        let means = self.sum.map(|x| x / k);
+        self.sum = [0.0; 3];
+        self.steps = 0;
+        means
+    }
+}
+
 impl Simulation {
     pub fn new(cfg: &SimConfig) -> FmResult<Self> {
         let controller = cfg.controller.build("controller")?;
@@ -230,72 +380,18 @@ impl Simulation {
     /// Like [`Simulation::new`] with a caller-provided controller (the config's
     /// `controller` field is then ignored).
     pub fn with_controller(cfg: &SimConfig, controller: Box<dyn Controller>) -> FmResult<Self> {
-        let beam = Beam::new(&cfg.plant, cfg.n_nodes, cfg.discretization)?;
-        check::positive("dt", cfg.dt)?;
-        check::non_negative("t_end", cfg.t_end)?;
-        check::finite("theta_d", cfg.theta_d)?;
-        if cfg.stride == 0 {
-            return Err(FmError::invalid("stride", 0, "must be >= 1"));
-        }
-        let n = cfg.n_nodes;
-        let init = &cfg.initial;
-        for (name, v) in [
-            ("initial.alpha", Some(&init.alpha)),
-            ("initial.alpha_dot", Some(&init.alpha_dot)),
-            ("initial.alpha_z", init.alpha_z.as_ref()),
-            ("initial.alpha_dot_z", init.alpha_dot_z.as_ref()),
-        ] {
-            if let Some(v) = v {
-                check_clamped_nodal(name, v, n)?;
-            }
-        }
-        check::finite("initial.theta", init.theta)?;
-        check::finite("initial.theta_dot", init.theta_dot)?;
-        check_initial_energy(&beam, init)?;
-        if !(init.theta - cfg.theta_d).is_finite() {
-            return Err(FmError::invalid(
-                "theta_d",
-                Num(cfg.theta_d),
-                format!(
-                    "the tracking error initial.theta - theta_d overflows (initial.theta = {})",
-                    Num(init.theta)
-                ),
-            ));
-        }
-        let n_steps = step_count(cfg.t_end, cfg.dt)?;
-        let m = match cfg.ts {
-            None => 1,
-            Some(ts) => {
-                check::positive("ts", ts)?;
-                let r = ts / cfg.dt;
-                let m = r.round();
-                if m < 1.0 || (r - m).abs() > 1e-9 * r.max(1.0) {
-                    return Err(FmError::invalid(
-                        "ts",
-                        Num(ts),
-                        format!(
-                            "must be a positive integer multiple of dt = {} s",
-                            Num(cfg.dt)
-                        ),
-                    ));
-                }
-                m as usize
-            }
-        };
-        if let ControllerConfig::OpenLoop { torque } = &cfg.controller {
-            torque.covers(n_steps as f64 * cfg.dt, "controller.torque")?;
-        }
-        let records = n_steps / cfg.stride + 2;
-        let per_record =
-            19 + if cfg.store_profile { n + 1 } else { 0 } + if cfg.energy_balance { 3 } else { 0 };
-        let bytes = (records as u64).saturating_mul(per_record as u64 * 8);
-        if bytes > cfg.max_output_bytes {
-            return Err(FmError::OutputTooLarge {
-                bytes_needed: bytes,
-                bytes_limit: cfg.max_output_bytes,
-            });
-        }
-        let dist = Disturbance::new(&cfg.disturbance, n, beam.h, n_steps as f64 * cfg.dt)?;
+        let Checked {
+            beam,
+            n_steps,
+            period,
+            layout,
+        } = cfg.checked()?;
+        let dist = Disturbance::new(
+            &cfg.disturbance,
+            cfg.n_nodes,
+            beam.h,
+            n_steps as f64 * cfg.dt,
+        )?;
         let chain = ActuatorChain::new(&cfg.actuator)?;
         let stepper = Stepper::new(cfg.scheme, &beam, cfg.dt)?;
         Ok(Simulation {
@@ -306,7 +402,8 @@ impl Simulation {
             controller,
             chain,
             n_steps,
-            m,
+            period,
+            layout,
         })
     }
 
@@ -329,6 +426,12 @@ impl Simulation {
         self.n_steps
     }
 
+    /// What the run records (instants, optional signals); its
+    /// [`Layout::bytes`] is the budget checked against `max_output_bytes`.
+    pub fn layout(&self) -> Layout {
+        self.layout
+    }
+
     /// Runs to the horizon. `cancel` is polled every [`POLL_STEPS`] steps; when
     /// it returns true the run stops with [`FmError::Cancelled`].
     pub fn run(&mut self, cancel: &dyn Fn() -> bool) -> FmResult<SimOutput> {
@@ -348,11 +451,27 @@ impl Simulation {
         (out, err)
     }
 
+    /// The loop mode of this run, from the state it starts in.
+    fn loop_mode(&self, s: &State) -> LoopMode {
+        match self.cfg.ts {
+            Some(_) => LoopMode::Sampled {
+                period: self.period,
+            },
+            None if self.controller.command(&self.measure(s, 0.0)).is_some() => {
+                LoopMode::Implicit {
+                    unit: self.stepper.unit_response(&self.beam),
+                    warm: coupling::Warm::NONE,
+                }
+            }
+            None => LoopMode::EveryStep,
+        }
+    }
+
     fn run_into(&mut self, out: &mut SimOutput, cancel: &dyn Fn() -> bool) -> FmResult<()> {
-        let cfg = &self.cfg;
-        let n = cfg.n_nodes;
-        let dt = cfg.dt;
-        let init = &cfg.initial;
+        let dt = self.cfg.dt;
+        let stride = self.cfg.stride;
+        let n_steps = self.n_steps;
+        let init = &self.cfg.initial;
         let mut s = State {
             alpha: self.beam.unknowns(&init.alpha, init.alpha_z.as_deref()),
             theta: init.theta,
@@ -365,223 +484,261 @@ impl Simulation {
         self.chain.reset();
         self.stepper.start(&self.beam, &self.dist, 0.0, &s);
 
-        let records = self.n_steps / cfg.stride + 2;
         *out = SimOutput {
             dt,
-            ts: self.m as f64 * dt,
-            n_nodes: n,
-            n_steps: self.n_steps,
+            ts: self.period as f64 * dt,
+            n_nodes: self.cfg.n_nodes,
+            n_steps,
             ..Default::default()
         };
-        for v in [
-            &mut out.t,
-            &mut out.theta,
-            &mut out.theta_dot,
-            &mut out.tip,
-            &mut out.energy,
-            &mut out.tau,
-            &mut out.u_d,
-            &mut out.v,
-            &mut out.u_d_mean,
-            &mut out.v_mean,
-            &mut out.tau_mean,
-            &mut out.theta_n,
-            &mut out.u_a,
-        ] {
-            v.reserve_exact(records);
-        }
-        out.estimates.reserve_exact(records);
-        if cfg.store_profile {
-            out.alpha.reserve_exact(records * (n + 1));
-        }
-        if cfg.energy_balance {
-            out.work_tau.reserve_exact(records);
-            out.work_damping.reserve_exact(records);
-            out.work_disturbance.reserve_exact(records);
-        }
+        out.reserve(&self.layout);
 
-        let mut signals = ControlSignals {
-            u_d: 0.0,
-            u_a: f64::NAN,
-            estimates: [f64::NAN; 4],
+        let mut cmd = Command {
+            signals: ControlSignals {
+                u_d: 0.0,
+                u_a: f64::NAN,
+                estimates: [f64::NAN; 4],
+            },
+            act: self.chain.apply(0.0),
+            last_v: f64::NAN,
         };
-        let mut act = self.chain.apply(0.0);
-        let mut last_v = f64::NAN;
-        let (mut w_tau, mut w_damp, mut w_dist) = (0.0_f64, 0.0_f64, 0.0_f64);
-        // Previous deflections and load, kept only for the work terms.
-        let mut prev = if cfg.energy_balance {
-            Some(PrevStep::new(&self.beam))
-        } else {
-            None
+        let mut works = EnergyWorks::new(&self.beam, self.cfg.energy_balance);
+        let mut held = Held {
+            sum: [0.0; 3],
+            steps: 0,
         };
-
-        // Sums of the commands held over the steps since the last record.
-        let mut held_sum = [0.0_f64; 3];
-        let mut held_steps = 0_usize;
-        // Continuous-time control (no ts) is closed implicitly over each step
-        // when the controller can be evaluated without side effects.
-        let implicit =
-            cfg.ts.is_none() && self.controller.command(&self.measure(&s, 0.0)).is_some();
-        let unit = self.stepper.unit_response(&self.beam);
-        // Where the last implicit step's solve ended (the next one's start).
-        let mut warm = coupling::Warm::NONE;
-        for step in 0..=self.n_steps {
+        let mut mode = self.loop_mode(&s);
+        for step in 0..=n_steps {
             let t = step as f64 * dt;
-            if step == 0 || (!implicit && step % self.m == 0) {
-                let meas = self.measure(&s, t);
-                signals = self.controller.update(&meas, out.ts)?;
-                if !signals.u_d.is_finite() {
-                    return Err(FmError::Diverged {
-                        t,
-                        step,
-                        what: format!("the controller's command u_d = {}", Num(signals.u_d)),
-                    });
-                }
-                act = self.chain.apply(signals.u_d);
-                if !act.tau.is_finite() {
-                    return Err(FmError::Diverged {
-                        t,
-                        step,
-                        what: format!(
-                            "the actuator's torque tau = {} for u_d = {}",
-                            Num(act.tau),
-                            Num(signals.u_d)
-                        ),
-                    });
-                }
-                if act.v != last_v {
-                    out.n_switches += 1;
-                    last_v = act.v;
-                }
-                out.n_updates += 1;
+            if mode.samples_at(step) {
+                self.sample(&mut cmd, &s, step, t, out)?;
             }
-            if step % cfg.stride == 0 || step == self.n_steps {
-                let energy = self.beam.energy(&s.alpha, s.theta_dot, &s.alpha_dot);
-                let theta_n = s.theta - cfg.theta_d;
-                if held_steps == 0 {
-                    held_sum = [act.u_d, act.v, act.tau];
-                    held_steps = 1;
-                }
-                let k = held_steps as f64;
-                let means = held_sum.map(|x| x / k);
-                // The step guard below watches theta, theta_dot and the tip; a
-                // record also holds the energy (so every deflection and rate),
-                // the tracking error, the held means and the works, any of which
-                // can overflow first. A record is all finite or the run stops.
-                if !(energy.is_finite()
-                    && theta_n.is_finite()
-                    && means.iter().all(|x| x.is_finite())
-                    && [w_tau, w_damp, w_dist].iter().all(|x| x.is_finite()))
-                {
-                    return Err(FmError::Diverged {
-                        t,
-                        step,
-                        what: format!(
-                            "energy = {}, theta - theta_d = {}, mean tau = {}, works = [{}, {}, {}]",
-                            Num(energy),
-                            Num(theta_n),
-                            Num(means[2]),
-                            Num(w_tau),
-                            Num(w_damp),
-                            Num(w_dist)
-                        ),
-                    });
-                }
-                out.t.push(t);
-                out.theta.push(s.theta);
-                out.theta_dot.push(s.theta_dot);
-                out.tip.push(self.beam.tip(&s.alpha));
-                out.energy.push(energy);
-                out.tau.push(act.tau);
-                out.u_d.push(act.u_d);
-                out.v.push(act.v);
-                out.u_d_mean.push(means[0]);
-                out.v_mean.push(means[1]);
-                out.tau_mean.push(means[2]);
-                held_sum = [0.0; 3];
-                held_steps = 0;
-                out.theta_n.push(theta_n);
-                out.u_a.push(signals.u_a);
-                out.estimates.push(signals.estimates);
-                if cfg.store_profile {
-                    self.beam.push_profile(&s.alpha, &mut out.alpha);
-                }
-                if cfg.energy_balance {
-                    out.work_tau.push(w_tau);
-                    out.work_damping.push(w_damp);
-                    out.work_disturbance.push(w_dist);
-                }
+            if step % stride == 0 || step == n_steps {
+                self.record(&s, t, step, &cmd, &mut held, &works, out)?;
             }
-            if step == self.n_steps {
+            if step == n_steps {
                 break;
             }
             if step % POLL_STEPS == 0 && step > 0 && cancel() {
                 return Err(FmError::Cancelled { t });
             }
-            if let Some(p) = prev.as_mut() {
-                p.save(&s, self.stepper.f_now());
-            }
-            if implicit {
-                self.stepper.step(&self.beam, &self.dist, t, 0.0, &mut s);
-                let base = self.measure(&s, t + dt);
-                let (sol, next) = coupling::Loop {
-                    controller: &*self.controller,
-                    chain: &self.chain,
-                    base,
-                    unit,
-                    step: step + 1,
-                }
-                .solve(&warm)?;
-                self.stepper.add_torque(sol.tau, &mut s);
-                warm = coupling::Warm {
-                    reach: 2.0 * (sol.tau - act.tau).abs(),
-                    rates: [warm.rates[1], s.theta_dot],
-                    ..next
-                };
-                signals = self.controller.update(&self.measure(&s, t + dt), dt)?;
-                let committed = self.chain.apply(sol.threshold.unwrap_or(signals.u_d));
-                if committed.v != last_v {
-                    out.n_switches += 1;
-                    last_v = committed.v;
-                }
-                out.n_updates += 1;
-                act = ActuatorOutput {
-                    u_d: signals.u_d,
-                    v: sol.v,
-                    tau: sol.tau,
-                };
-            } else {
-                self.stepper
-                    .step(&self.beam, &self.dist, t, act.tau, &mut s);
-            }
-            held_sum[0] += act.u_d;
-            held_sum[1] += act.v;
-            held_sum[2] += act.tau;
-            held_steps += 1;
-            let tip = self.beam.tip(&s.alpha);
-            if !(s.theta.is_finite() && s.theta_dot.is_finite() && tip.is_finite())
-                || tip.abs() > DIVERGENCE_TIP_LENGTHS * cfg.plant.length
-            {
-                return Err(FmError::Diverged {
-                    t: t + dt,
-                    step: step + 1,
-                    what: format!(
-                        "theta = {}, theta_dot = {}, alpha(L) = {}",
-                        Num(s.theta),
-                        Num(s.theta_dot),
-                        Num(tip)
-                    ),
-                });
-            }
-            if let Some(p) = prev.as_mut() {
-                let (wt, wd, wf) = p.works(&self.beam, &s, self.stepper.f_now(), act.tau, dt);
-                w_tau += wt;
-                w_damp += wd;
-                w_dist += wf;
-            }
+            works.before_step(&s, self.stepper.f_now());
+            self.advance(&mut mode, &mut cmd, &mut s, step, t, out)?;
+            held.add(&cmd.act);
+            self.check_state(&s, step + 1, t + dt)?;
+            works.after_step(&self.beam, &s, self.stepper.f_now(), cmd.act.tau, dt);
         }
 
         Ok(())
+    }
+
+    /// A control update from the state `s` at the start of step `step`: the
+    /// command passes the chain and its torque is held over the next step(s).
+    fn sample(
+        &mut self,
+        cmd: &mut Command,
+        s: &State,
+        step: usize,
+        t: f64,
+        out: &mut SimOutput,
+    ) -> FmResult<()> {
+        let meas = self.measure(s, t);
+        cmd.signals = self.controller.update(&meas, out.ts)?;
+        let u_d = cmd.signals.u_d;
+        if !u_d.is_finite() {
+            return Err(FmError::Diverged {
+                t,
+                step,
+                what: format!("the controller's command u_d = {}", Num(u_d)),
+            });
+        }
+        cmd.act = self.chain.apply(u_d);
+        if !cmd.act.tau.is_finite() {
+            return Err(FmError::Diverged {
+                t,
+                step,
+                what: format!(
+                    "the actuator's torque tau = {} for u_d = {}",
+                    Num(cmd.act.tau),
+                    Num(u_d)
+                ),
+            });
+        }
+        cmd.count_update(cmd.act.v, out);
+        Ok(())
+    }
+
+    /// Advances the plant from t to t + dt: with the held torque, or, closed
+    /// implicitly, with the torque solved together with the state it
+    /// produces (after which the controller and the quantizer's state
+    /// advance from that state). `cmd.act` is then the step's output.
+    fn advance(
+        &mut self,
+        mode: &mut LoopMode,
+        cmd: &mut Command,
+        s: &mut State,
+        step: usize,
+        t: f64,
+        out: &mut SimOutput,
+    ) -> FmResult<()> {
+        let dt = self.cfg.dt;
+        let LoopMode::Implicit { unit, warm } = mode else {
+            self.stepper.step(&self.beam, &self.dist, t, cmd.act.tau, s);
+            return Ok(());
+        };
+        self.stepper.step(&self.beam, &self.dist, t, 0.0, s);
+        let base = self.measure(s, t + dt);
+        let (sol, next) = coupling::Loop {
+            controller: &*self.controller,
+            chain: &self.chain,
+            base,
+            unit: *unit,
+            step: step + 1,
+        }
+        .solve(warm)?;
+        self.stepper.add_torque(sol.tau, s);
+        *warm = coupling::Warm {
+            reach: 2.0 * (sol.tau - cmd.act.tau).abs(),
+            rates: [warm.rates[1], s.theta_dot],
+            ..next
+        };
+        cmd.signals = self.controller.update(&self.measure(s, t + dt), dt)?;
+        let committed = self.chain.apply(sol.threshold.unwrap_or(cmd.signals.u_d));
+        cmd.count_update(committed.v, out);
+        cmd.act = ActuatorOutput {
+            u_d: cmd.signals.u_d,
+            v: sol.v,
+            tau: sol.tau,
+        };
+        Ok(())
+    }
+
+    /// The divergence guard on the state at the end of a step.
+    fn check_state(&self, s: &State, step: usize, t: f64) -> FmResult<()> {
+        let tip = self.beam.tip(&s.alpha);
+        if !(s.theta.is_finite() && s.theta_dot.is_finite() && tip.is_finite())
+            || tip.abs() > DIVERGENCE_TIP_LENGTHS * self.cfg.plant.length
+        {
+            return Err(FmError::Diverged {
+                t,
+                step,
+                what: format!(
+                    "theta = {}, theta_dot = {}, alpha(L) = {}",
+                    Num(s.theta),
+                    Num(s.theta_dot),
+                    Num(tip)
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    /// Records the instant t (plant step `step`).
+    #[allow(clippy::too_many_arguments)]
+    fn record(
+        &self,
+        s: &State,
+        t: f64,
+        step: usize,
+        cmd: &Command,
+        held: &mut Held,
+        works: &EnergyWorks,
+        out: &mut SimOutput,
+    ) -> FmResult<()> {
+        let energy = self.beam.energy(&s.alpha, s.theta_dot, &s.alpha_dot);
+        let theta_n = s.theta - self.cfg.theta_d;
+        let act = &cmd.act;
+        let means = held.take_means(act);
+        let [w_tau, w_damp, w_dist] = works.totals();
+        // The step guard watches theta, theta_dot and the tip; a record also
+        // holds the energy (so every deflection and rate), the tracking
+        // error, the held means and the works, any of which can overflow
+        // first. A record is all finite or the run stops.
+        if !(energy.is_finite()
+            && theta_n.is_finite()
+            && means.iter().all(|x| x.is_finite())
+            && [w_tau, w_damp, w_dist].iter().all(|x| x.is_finite()))
+        {
+            return Err(FmError::Diverged {
+                t,
+                step,
+                what: format!(
+                    "energy = {}, theta - theta_d = {}, mean tau = {}, works = [{}, {}, {}]",
+                    Num(energy),
+                    Num(theta_n),
+                    Num(means[2]),
+                    Num(w_tau),
+                    Num(w_damp),
+                    Num(w_dist)
+                ),
+            });
+        }
+        let record = Record {
+            t,
+            theta: s.theta,
+            theta_dot: s.theta_dot,
+            tip: self.beam.tip(&s.alpha),
+            energy,
+            tau: act.tau,
+            u_d: act.u_d,
+            v: act.v,
+            theta_n,
+            u_a: cmd.signals.u_a,
+            u_d_mean: means[0],
+            v_mean: means[1],
+            tau_mean: means[2],
+            estimates: cmd.signals.estimates,
+            alpha: &s.alpha,
+            work_tau: w_tau,
+            work_damping: w_damp,
+            work_disturbance: w_dist,
+        };
+        out.push(&record, &self.beam, &self.layout);
+        Ok(())
+    }
+}
+
+/// The work terms of the energy balance (torque, damping, disturbance),
+/// accumulated over the run when `energy_balance` is on (all 0 otherwise).
+struct EnergyWorks {
+    /// The start of the step being taken; None when the balance is off.
+    prev: Option<PrevStep>,
+    tau: f64,
+    damping: f64,
+    disturbance: f64,
+}
+
+impl EnergyWorks {
+    fn new(beam: &Beam, on: bool) -> Self {
+        EnergyWorks {
+            prev: on.then(|| PrevStep::new(beam)),
+            tau: 0.0,
+            damping: 0.0,
+            disturbance: 0.0,
+        }
+    }
+
+    /// Keeps the state and load `f` at the start of a step.
+    fn before_step(&mut self, s: &State, f: &[f64]) {
+        if let Some(p) = self.prev.as_mut() {
+            p.save(s, f);
+        }
+    }
+
+    /// Adds the works of the step just taken, ending in `s` with load `f_new`
+    /// under the torque `tau`.
+    fn after_step(&mut self, beam: &Beam, s: &State, f_new: &[f64], tau: f64, dt: f64) {
+        if let Some(p) = self.prev.as_mut() {
+            let (wt, wd, wf) = p.works(beam, s, f_new, tau, dt);
+            self.tau += wt;
+            self.damping += wd;
+            self.disturbance += wf;
+        }
+    }
+
+    /// The cumulative works [torque, damping, disturbance].
+    fn totals(&self) -> [f64; 3] {
+        [self.tau, self.damping, self.disturbance]
     }
 }
 

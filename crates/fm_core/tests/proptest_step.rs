@@ -18,6 +18,7 @@ use fm_core::actuator::{ActuatorConfig, DeadZoneConfig, QuantizerConfig};
 use fm_core::beam::Discretization;
 use fm_core::control::{ControllerConfig, TorqueSource};
 use fm_core::disturbance::DisturbanceConfig;
+use fm_core::signals::{Layout, Signal};
 use fm_core::sim::InitialState;
 use fm_core::{FmError, Plant, Scheme, SimConfig, SimOutput, Simulation};
 mod common;
@@ -492,48 +493,40 @@ fn check_construction_error(c: &Case, e: &FmError) -> Result<(), TestCaseError> 
     Ok(())
 }
 
-/// Every recorded signal, as (name, values). The controller's `u_a` and
-/// estimates are NaN by design for controllers that have none.
-fn signals(o: &SimOutput) -> Vec<(&'static str, &[f64])> {
-    vec![
-        ("t", &o.t),
-        ("theta", &o.theta),
-        ("theta_dot", &o.theta_dot),
-        ("tip", &o.tip),
-        ("energy", &o.energy),
-        ("tau", &o.tau),
-        ("u_d_mean", &o.u_d_mean),
-        ("v_mean", &o.v_mean),
-        ("tau_mean", &o.tau_mean),
-        ("u_d", &o.u_d),
-        ("v", &o.v),
-        ("theta_n", &o.theta_n),
-        ("alpha", &o.alpha),
-        ("work_tau", &o.work_tau),
-        ("work_damping", &o.work_damping),
-        ("work_disturbance", &o.work_disturbance),
-    ]
+/// Every recorded signal of the core's table, as (signal, values), but for
+/// those NaN by design for controllers that have none (`u_a`, the estimates).
+fn signals(o: &SimOutput) -> Vec<(&'static Signal, &[f64])> {
+    o.columns()
+        .into_iter()
+        .filter(|(s, _)| !s.nan_without_controller)
+        .collect()
 }
 
 fn check_recorded(c: &Case, o: &SimOutput) -> Result<(), TestCaseError> {
-    for (name, v) in signals(o) {
+    for (s, v) in signals(o) {
         if let Some(i) = v.iter().position(|x| !x.is_finite()) {
             return Err(TestCaseError::fail(format!(
-                "recorded {name}[{i}] = {} for {:?}",
-                v[i], c.cfg
+                "recorded {}[{i}] = {} for {:?}",
+                s.name, v[i], c.cfg
             )));
         }
     }
     let rows = o.t.len();
     prop_assert!(o.t.windows(2).all(|w| w[0] < w[1]), "times not increasing");
-    for (name, v) in signals(o) {
-        let per_row = match name {
-            "alpha" if c.cfg.store_profile => c.cfg.n_nodes + 1,
-            "alpha" => 0,
-            "work_tau" | "work_damping" | "work_disturbance" if !c.cfg.energy_balance => 0,
-            _ => 1,
-        };
-        prop_assert_eq!(v.len(), rows * per_row, "{} has the wrong length", name);
+    let layout = Layout::new(
+        o.n_steps,
+        c.cfg.stride,
+        c.cfg.n_nodes,
+        c.cfg.store_profile,
+        c.cfg.energy_balance,
+    );
+    for (s, v) in o.columns() {
+        prop_assert_eq!(
+            v.len(),
+            rows * layout.width(s),
+            "{} has the wrong length",
+            s.name
+        );
     }
     Ok(())
 }

@@ -1,0 +1,276 @@
+//! The recorded signals: one table ([`SIGNALS`]) from which the output
+//! struct ([`SimOutput`]), the record of one instant, the reservation, the
+//! push and the byte budget are all generated. The Python layer reads the
+//! same table (`_core.signals()`) to build its result type.
+//!
+//! Adding a signal is one line in the `signal_table!` invocation below plus
+//! the line of the run loop that computes its value (the record is a struct
+//! literal there, so a missing value does not compile).
+
+use serde::Serialize;
+
+use crate::beam::Beam;
+
+/// How a signal is stored per recorded instant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Shape {
+    /// One value per instant.
+    Scalar,
+    /// A fixed number of values per instant, named by the signal's
+    /// `components` (a row per instant).
+    Vector,
+    /// The nodal values z_0..z_N per instant (a row of N+1 values), only
+    /// with `store_profile`.
+    Profile,
+    /// One value per instant, only with `energy_balance`.
+    EnergyBalance,
+}
+
+/// One recorded signal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Signal {
+    /// Field name in [`SimOutput`] and in the Python result.
+    pub name: &'static str,
+    pub unit: &'static str,
+    /// One line: what the signal is.
+    pub doc: &'static str,
+    pub shape: Shape,
+    /// Names of the values of a [`Shape::Vector`] row (empty otherwise).
+    pub components: &'static [&'static str],
+    /// NaN by design where the controller has no such signal.
+    pub nan_without_controller: bool,
+}
+
+/// What a run records: how many instants, and which optional signals.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Layout {
+    /// Recorded instants: every `stride` steps from step 0, and the last step.
+    pub records: usize,
+    /// Nodes of the grid, N + 1 (the width of a profile row).
+    pub nodes: usize,
+    pub store_profile: bool,
+    pub energy_balance: bool,
+}
+
+impl Layout {
+    /// The layout of a run of `n_steps` plant steps recorded every `stride`
+    /// (>= 1) steps and at the last one, on `n_intervals` grid intervals.
+    pub fn new(
+        n_steps: usize,
+        stride: usize,
+        n_intervals: usize,
+        store_profile: bool,
+        energy_balance: bool,
+    ) -> Self {
+        let stride = stride.max(1);
+        Layout {
+            records: n_steps / stride + 1 + usize::from(n_steps % stride != 0),
+            nodes: n_intervals.saturating_add(1),
+            store_profile,
+            energy_balance,
+        }
+    }
+
+    /// Values of `s` recorded per instant.
+    pub fn width(&self, s: &Signal) -> usize {
+        self.width_of(s.shape, s.components.len())
+    }
+
+    fn width_of(&self, shape: Shape, components: usize) -> usize {
+        match shape {
+            Shape::Scalar => 1,
+            Shape::Vector => components,
+            Shape::Profile if self.store_profile => self.nodes,
+            Shape::EnergyBalance if self.energy_balance => 1,
+            Shape::Profile | Shape::EnergyBalance => 0,
+        }
+    }
+
+    /// Elements of a column's vector for the whole run (a vector signal
+    /// holds one array per instant).
+    fn elements(&self, shape: Shape) -> usize {
+        let per = match shape {
+            Shape::Vector => 1,
+            _ => self.width_of(shape, 0),
+        };
+        self.records.saturating_mul(per)
+    }
+
+    /// Values recorded per instant, over every signal of [`SIGNALS`].
+    pub fn values_per_record(&self) -> usize {
+        SIGNALS.iter().map(|s| self.width(s)).sum()
+    }
+
+    /// Bytes of the recorded signals of the whole run (saturating).
+    pub fn bytes(&self) -> u64 {
+        (self.records as u64)
+            .saturating_mul(self.values_per_record() as u64)
+            .saturating_mul(std::mem::size_of::<f64>() as u64)
+    }
+}
+
+macro_rules! signal_table {
+    ($(
+        $name:ident: $shape:ident $([$($comp:literal),+])?, $unit:literal,
+        $(nan_without_controller: $nan:literal,)? $doc:literal;
+    )*) => {
+        /// Every recorded signal, in recording order.
+        pub const SIGNALS: &[Signal] = &[$(
+            Signal {
+                name: stringify!($name),
+                unit: $unit,
+                doc: $doc,
+                shape: Shape::$shape,
+                components: &[$($($comp),+)?],
+                nan_without_controller: signal_table!(@nan $($nan)?),
+            },
+        )*];
+
+        /// Recorded signals (one entry per recorded instant; see [`SIGNALS`]
+        /// for the units and shapes) and the run's counts.
+        #[derive(Debug, Clone, Default, PartialEq)]
+        pub struct SimOutput {
+            $(
+                #[doc = concat!($doc, " [", $unit, "]")]
+                pub $name: signal_table!(@column $shape $([$($comp),+])?),
+            )*
+            pub n_steps: usize,
+            pub n_updates: usize,
+            /// Number of control updates at which the quantizer output changed.
+            pub n_switches: usize,
+            pub dt: f64,
+            pub ts: f64,
+            pub n_nodes: usize,
+        }
+
+        /// The values of one recorded instant (a profile as the state's unknowns).
+        pub(crate) struct Record<'a> {
+            $( pub $name: signal_table!(@value 'a, $shape $([$($comp),+])?), )*
+        }
+
+        impl SimOutput {
+            /// Reserves every column for the whole run.
+            pub(crate) fn reserve(&mut self, layout: &Layout) {
+                $( self.$name.reserve_exact(layout.elements(Shape::$shape)); )*
+            }
+
+            /// Appends one instant: [`Layout::width`] values of every signal.
+            pub(crate) fn push(&mut self, r: &Record<'_>, beam: &Beam, layout: &Layout) {
+                $( signal_table!(@push $shape, layout, beam, self.$name, r.$name); )*
+            }
+
+            /// Every signal of [`SIGNALS`] with its values (rows flattened).
+            pub fn columns(&self) -> Vec<(&'static Signal, &[f64])> {
+                let mut signals = SIGNALS.iter();
+                let mut out = Vec::with_capacity(SIGNALS.len());
+                $(
+                    if let Some(s) = signals.next() {
+                        out.push((s, signal_table!(@slice $shape, self.$name)));
+                    }
+                )*
+                out
+            }
+
+            /// Like [`SimOutput::columns`], taking the values (no copy).
+            pub fn into_columns(self) -> Vec<(&'static Signal, Vec<f64>)> {
+                let mut signals = SIGNALS.iter();
+                let mut out = Vec::with_capacity(SIGNALS.len());
+                $(
+                    if let Some(s) = signals.next() {
+                        out.push((s, signal_table!(@flat $shape, self.$name)));
+                    }
+                )*
+                out
+            }
+        }
+    };
+    (@nan) => { false };
+    (@nan $nan:literal) => { $nan };
+    (@column Vector [$($comp:literal),+]) => { Vec<[f64; [$($comp),+].len()]> };
+    (@column $shape:ident) => { Vec<f64> };
+    (@value $lt:lifetime, Vector [$($comp:literal),+]) => { [f64; [$($comp),+].len()] };
+    (@value $lt:lifetime, Profile) => { &$lt [f64] };
+    (@value $lt:lifetime, $shape:ident) => { f64 };
+    (@push Profile, $layout:ident, $beam:ident, $col:expr, $v:expr) => {
+        if $layout.store_profile {
+            $beam.push_profile($v, &mut $col);
+        }
+    };
+    (@push EnergyBalance, $layout:ident, $beam:ident, $col:expr, $v:expr) => {
+        if $layout.energy_balance {
+            $col.push($v);
+        }
+    };
+    (@push $shape:ident, $layout:ident, $beam:ident, $col:expr, $v:expr) => {
+        $col.push($v)
+    };
+    (@slice Vector, $col:expr) => { $col.as_flattened() };
+    (@slice $shape:ident, $col:expr) => { &$col[..] };
+    (@flat Vector, $col:expr) => { $col.into_flattened() };
+    (@flat $shape:ident, $col:expr) => { $col };
+}
+
+signal_table! {
+    t: Scalar, "s", "Time of the recorded instant";
+    theta: Scalar, "rad", "Hub angle theta";
+    theta_dot: Scalar, "rad/s", "Hub rate theta_t";
+    tip: Scalar, "m", "Tip deflection alpha(L, t)";
+    energy: Scalar, "J", "Total mechanical energy E(t) of the discrete model";
+    tau: Scalar, "N m", "Hub torque applied, D(v)";
+    u_d: Scalar, "N m", "Designed command of the controller";
+    v: Scalar, "N m", "Quantizer output Q(u_d) (u_d without a quantizer)";
+    theta_n: Scalar, "rad", "Tracking error theta - theta_d";
+    u_a: Scalar, "rad/s", nan_without_controller: true,
+        "u_a = theta_t + beta theta_n (NaN for controllers without beta)";
+    u_d_mean: Scalar, "N m",
+        "Mean of u_d over the plant steps of the recording interval ending at t (u_d itself at t = 0)";
+    v_mean: Scalar, "N m",
+        "Mean of v over the plant steps of the recording interval ending at t (v itself at t = 0)";
+    tau_mean: Scalar, "N m",
+        "Mean of tau over the plant steps of the recording interval ending at t (tau itself at t = 0)";
+    estimates: Vector["e1_hat", "I_hat", "r_hat", "T_hat"], "mixed", nan_without_controller: true,
+        "Adaptive estimates [e1_hat, I_hat, r_hat, T_hat] (NaN where the controller has none)";
+    alpha: Profile, "m",
+        "Deflection profile alpha(z_i, t) at the nodes z_0..z_N (no values when store_profile is off)";
+    work_tau: EnergyBalance, "J",
+        "Cumulative work of the torque, Int theta_t tau dt (only with energy_balance)";
+    work_damping: EnergyBalance, "J",
+        "Cumulative dissipation, Int c Int kappa_t^2 dz dt (only with energy_balance)";
+    work_disturbance: EnergyBalance, "J",
+        "Cumulative work of the disturbance, Int Int kappa_t F dz dt (only with energy_balance)";
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_are_unique_and_vectors_name_their_components() {
+        for (i, s) in SIGNALS.iter().enumerate() {
+            assert!(SIGNALS[..i].iter().all(|o| o.name != s.name), "{}", s.name);
+            assert_eq!(
+                s.shape == Shape::Vector,
+                !s.components.is_empty(),
+                "{}",
+                s.name
+            );
+        }
+        let out = SimOutput::default();
+        let names: Vec<&str> = out.columns().iter().map(|(s, _)| s.name).collect();
+        let table: Vec<&str> = SIGNALS.iter().map(|s| s.name).collect();
+        assert_eq!(names, table);
+    }
+
+    #[test]
+    fn records_are_every_stride_and_the_last_step() {
+        for (n_steps, stride, want) in [(0, 1, 1), (10, 1, 11), (10, 5, 3), (11, 5, 4), (4, 10, 2)]
+        {
+            let l = Layout::new(n_steps, stride, 8, true, false);
+            let by_loop = (0..=n_steps)
+                .filter(|k| k % stride == 0 || *k == n_steps)
+                .count();
+            assert_eq!((l.records, by_loop), (want, want), "{n_steps} / {stride}");
+        }
+    }
+}
