@@ -18,6 +18,7 @@ pub mod integrate;
 pub mod metrics;
 pub mod modes;
 pub mod plant;
+pub mod presets;
 pub mod signals;
 pub mod sim;
 pub mod sweep;
