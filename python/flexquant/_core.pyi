@@ -9,6 +9,8 @@ import numpy.typing as npt
 
 __version__: str
 TABLE1_KEYS: list[str]
+PRESET_FAMILIES: list[str]
+PRESET_METHODS: list[str]
 
 def simulate(
     config: dict[str, Any],
@@ -46,3 +48,5 @@ def simulate_batch(
 def settling_time(
     t: npt.NDArray[np.float64], y: npt.NDArray[np.float64], target: float, band: float
 ) -> float: ...
+def signals() -> list[dict[str, Any]]: ...
+def preset(family: str, method: str) -> dict[str, Any]: ...

@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
@@ -36,9 +35,103 @@ class Measurement(NamedTuple):
     ts: float
 
 
-@dataclass(frozen=True, eq=False)
-class SimResult:
-    """Recorded trajectory of one run.
+class Signal(NamedTuple):
+    """One recorded signal, as the core's signal table (``_core.signals()``) gives it."""
+
+    name: str
+    unit: str
+    doc: str
+    #: "scalar" (n_t,), "vector" (n_t, len(components)), "profile" (n_t, N+1),
+    #: or "energy_balance" (n_t,), recorded only with ``energy_balance=True``.
+    shape: str
+    components: tuple[str, ...]
+    #: NaN by design where the controller has no such signal.
+    nan_without_controller: bool
+
+
+#: Every recorded signal, in the core's order (fm_core::signals::SIGNALS).
+SIGNALS: tuple[Signal, ...] = tuple(
+    Signal(**{**d, "components": tuple(d["components"])}) for d in _core.signals()
+)
+
+#: The time axis of every signal (the index of :meth:`SimResult.to_pandas`).
+_TIME = "t"
+
+_SHAPE_TEXT = {
+    "scalar": "(n_t,)",
+    "vector": "(n_t, {width})",
+    "profile": "(n_t, N+1)",
+    "energy_balance": "(n_t,)",
+}
+
+
+class _SimResultMethods:
+    """What :class:`SimResult` adds to its fields (which come from :data:`SIGNALS`)."""
+
+    #: The recorded signals, from the core's table.
+    signals: ClassVar[tuple[Signal, ...]] = SIGNALS
+
+    # Declared for the methods below; the dataclass fields define them.
+    z: np.ndarray
+    theta: np.ndarray
+    alpha: np.ndarray
+
+    @property
+    def units(self) -> dict[str, str]:
+        """Unit of each recorded signal and of each vector component, by name."""
+        units = {s.name: s.unit for s in SIGNALS}
+        units.update({c: s.unit for s in SIGNALS for c in s.components})
+        return units
+
+    @property
+    def kappa(self) -> np.ndarray:
+        """Total displacement kappa(z_i, t) = alpha + z theta, shape (n_t, N+1)."""
+        return self.alpha + self.z[None, :] * self.theta[:, None]
+
+    def metrics(self, **kwargs: Any) -> dict[str, Any]:
+        """Table I metrics; see :func:`flexquant.metrics.table1_metrics`."""
+        from .metrics import table1_metrics
+
+        return table1_metrics(self, **kwargs)
+
+    def to_pandas(self) -> Any:
+        """The per-instant series (scalar signals and the columns of vector
+        signals, in the order of :data:`SIGNALS`) as a pandas DataFrame indexed
+        by t (pandas imported lazily)."""
+        import pandas as pd
+
+        cols: dict[str, np.ndarray] = {}
+        for s in SIGNALS:
+            values = getattr(self, s.name)
+            if s.shape == "scalar" and s.name != _TIME:
+                cols[s.name] = values
+            elif s.shape == "vector":
+                for k, c in enumerate(s.components):
+                    cols[c] = values[:, k]
+        return pd.DataFrame(cols, index=pd.Index(getattr(self, _TIME), name=_TIME))
+
+    def plot(self, ax: Any = None) -> Any:
+        """Hub angle and tip deflection against time; returns (fig, axes, lines)."""
+        from .plotting import plot_result
+
+        return plot_result(self, ax=ax)
+
+
+def _component(signal: str, k: int, name: str, unit: str) -> property:
+    def get(self: Any) -> np.ndarray:
+        return getattr(self, signal)[:, k]
+
+    get.__name__ = name
+    get.__doc__ = f"(n_t,) column {k} of ``{signal}`` [{unit}]."
+    return property(get)
+
+
+def _signal_doc(s: Signal) -> str:
+    shape = _SHAPE_TEXT[s.shape].format(width=len(s.components))
+    return f"    {s.name} : {shape} {s.doc} [{s.unit}]"
+
+
+_RESULT_DOC = """Recorded trajectory of one run.
 
     Shape convention: time on axis 0, grid nodes i = 0..N on axis 1. Every
     time series has one entry per recorded instant ``t`` (every ``stride``
@@ -55,116 +148,55 @@ class SimResult:
 
     Attributes
     ----------
-    t : (n_t,) time [s]
-    theta, theta_dot : (n_t,) hub angle [rad] and rate [rad/s]
-    tip : (n_t,) tip deflection alpha(L, t) [m]
-    alpha : (n_t, N+1) deflection profile alpha(z_i, t) [m] (empty columns
-        when ``store_profile`` is off)
+    The recorded signals (from the core's table, also ``SimResult.signals``
+    and ``res.units``):
+
+{signals}
+
+    Vector columns, as properties: {components}.
+
     z : (N+1,) node coordinates [m]
-    energy : (n_t,) total mechanical energy E(t) [J] of the discrete model
-    tau : (n_t,) hub torque applied [N m]
-    u_d : (n_t,) designed command; ``v`` = Q(u_d), the quantizer output
-    u_d_mean, v_mean, tau_mean : (n_t,) means of u_d, v, tau over the plant
-        steps of the recording interval ending at t (the values themselves at
-        t = 0); a command that chatters at the step rate aliases in the
-        instantaneous samples, not in these
-    theta_n : (n_t,) theta - theta_d; ``u_a`` = theta_t + beta theta_n (NaN for
-        controllers without beta)
-    estimates : (n_t, 4) adaptive estimates [e1_hat, I_hat, r_hat, T_hat]
-        (NaN where a controller has none)
-    work_tau, work_damping, work_disturbance : (n_t,) cumulative work of the
-        torque, dissipation c Int kappa_t^2 and disturbance power (only with
-        ``energy_balance=True``; else empty)
+    kappa : (n_t, N+1) total displacement alpha + z theta [m] (property)
     scenario : the :class:`Scenario` that produced it
+    n_steps, n_updates : plant steps taken and control updates made
     n_switches : number of control updates at which the quantizer's state
         (its output level) changed
+    ts : control period [s] (dt in the continuous-time loop)
+    success, message : False and the reason for a run that stopped early
+        (the ``partial`` of its exception)
     """
 
-    t: np.ndarray
-    theta: np.ndarray
-    theta_dot: np.ndarray
-    tip: np.ndarray
-    alpha: np.ndarray
-    z: np.ndarray
-    energy: np.ndarray
-    tau: np.ndarray
-    u_d: np.ndarray
-    v: np.ndarray
-    u_d_mean: np.ndarray
-    v_mean: np.ndarray
-    tau_mean: np.ndarray
-    theta_n: np.ndarray
-    u_a: np.ndarray
-    estimates: np.ndarray
-    work_tau: np.ndarray
-    work_damping: np.ndarray
-    work_disturbance: np.ndarray
-    n_steps: int
-    n_updates: int
-    n_switches: int
-    ts: float
-    scenario: Scenario
-
-    success: bool = True
-    message: str = "completed"
-
-    @property
-    def kappa(self) -> np.ndarray:
-        """Total displacement kappa(z_i, t) = alpha + z theta, shape (n_t, N+1)."""
-        return self.alpha + self.z[None, :] * self.theta[:, None]
-
-    @property
-    def e1_hat(self) -> np.ndarray:
-        return self.estimates[:, 0]
-
-    @property
-    def I_hat(self) -> np.ndarray:  # noqa: N802 - the paper's symbol
-        return self.estimates[:, 1]
-
-    @property
-    def r_hat(self) -> np.ndarray:
-        return self.estimates[:, 2]
-
-    @property
-    def T_hat(self) -> np.ndarray:  # noqa: N802 - the paper's symbol
-        return self.estimates[:, 3]
-
-    def metrics(self, **kwargs: Any) -> dict[str, Any]:
-        """Table I metrics; see :func:`flexquant.metrics.table1_metrics`."""
-        from .metrics import table1_metrics
-
-        return table1_metrics(self, **kwargs)
-
-    def to_pandas(self) -> Any:
-        """The time series as a pandas DataFrame indexed by t (pandas imported lazily)."""
-        import pandas as pd
-
-        cols = {
-            name: getattr(self, name)
-            for name in (
-                "theta",
-                "theta_dot",
-                "tip",
-                "energy",
-                "tau",
-                "u_d",
-                "v",
-                "theta_n",
-                "u_a",
-                "u_d_mean",
-                "v_mean",
-                "tau_mean",
-            )  # fmt: skip
-        }
-        for k, name in enumerate(("e1_hat", "I_hat", "r_hat", "T_hat")):
-            cols[name] = self.estimates[:, k]
-        return pd.DataFrame(cols, index=pd.Index(self.t, name="t"))
-
-    def plot(self, ax: Any = None) -> Any:
-        """Hub angle and tip deflection against time; returns (fig, axes, lines)."""
-        from .plotting import plot_result
-
-        return plot_result(self, ax=ax)
+SimResult = dataclasses.make_dataclass(
+    "SimResult",
+    [(s.name, np.ndarray) for s in SIGNALS]
+    + [
+        ("z", np.ndarray),
+        ("n_steps", int),
+        ("n_updates", int),
+        ("n_switches", int),
+        ("ts", float),
+        ("scenario", Scenario),
+        ("success", bool, dataclasses.field(default=True)),
+        ("message", str, dataclasses.field(default="completed")),
+    ],
+    bases=(_SimResultMethods,),
+    namespace={
+        "__module__": __name__,
+        "__doc__": _RESULT_DOC.format(
+            signals="\n".join(_signal_doc(s) for s in SIGNALS),
+            components=", ".join(
+                f"``{c}`` (``{s.name}[:, {k}]``)"
+                for s in SIGNALS
+                for k, c in enumerate(s.components)
+            ),
+        ),
+        **{
+            c: _component(s.name, k, c, s.unit) for s in SIGNALS for k, c in enumerate(s.components)
+        },
+    },
+    frozen=True,
+    eq=False,
+)
 
 
 def simulate(scenario: Scenario | None = None, /, **changes: Any) -> SimResult:
@@ -212,7 +244,7 @@ def _result(
     out: dict[str, Any], sc: Scenario, success: bool = True, message: str = "completed"
 ) -> SimResult:
     z = grid(sc.n_nodes, sc.plant.L)
-    arrays = {k: out[k] for k in _ARRAY_FIELDS}
+    arrays = {s.name: out[s.name] for s in SIGNALS}
     return SimResult(
         **arrays,
         z=z,
@@ -224,13 +256,6 @@ def _result(
         success=success,
         message=message,
     )
-
-
-_ARRAY_FIELDS = (
-    "t", "theta", "theta_dot", "tip", "alpha", "energy", "tau", "u_d", "v", "theta_n", "u_a",
-    "u_d_mean", "v_mean", "tau_mean",
-    "estimates", "work_tau", "work_damping", "work_disturbance",
-)  # fmt: skip
 
 
 def _per_node(discretization: str) -> int:

@@ -11,7 +11,9 @@ use fm_core::actuator::{DeadZone, DeadZoneConfig, QuantizerConfig};
 use fm_core::beam::Discretization;
 use fm_core::control::{ControlSignals, Controller, Measurement};
 use fm_core::sweep::{run_batch, SampleResult, SampleStatus};
-use fm_core::{FmError, MetricSettings, Plant, SimConfig, SimOutput, Simulation, StepMetrics};
+use fm_core::{
+    FmError, MetricSettings, Plant, Shape, SimConfig, SimOutput, Simulation, StepMetrics,
+};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyReadonlyArray1};
 use pyo3::exceptions::PyRuntimeError;
@@ -202,47 +204,52 @@ fn vec1<'py>(py: Python<'py>, v: Vec<f64>) -> Bound<'py, PyAny> {
     v.into_pyarray(py).into_any()
 }
 
+/// The recorded signals as arrays, walking the core's signal table: a scalar
+/// signal is 1-D (n_t,), a vector signal (n_t, components), a profile
+/// (n_t, N+1) or (n_t, 0) when not stored.
 fn output_to_dict<'py>(py: Python<'py>, o: SimOutput) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let rows = o.t.len();
-    let cols = o.n_nodes + 1;
+    let nodes = o.n_nodes + 1;
     d.set_item("n_steps", o.n_steps)?;
     d.set_item("n_updates", o.n_updates)?;
     d.set_item("n_switches", o.n_switches)?;
     d.set_item("dt", o.dt)?;
     d.set_item("ts", o.ts)?;
-    let est: Vec<f64> = o.estimates.iter().flatten().copied().collect();
-    let est = Array2::from_shape_vec((rows, 4), est)
-        .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-    d.set_item("estimates", est.into_pyarray(py))?;
-    let alpha = if o.alpha.is_empty() {
-        Array2::zeros((rows, 0))
-    } else {
-        Array2::from_shape_vec((rows, cols), o.alpha)
+    let rows_of = |v: Vec<f64>, cols: usize| -> PyResult<Bound<'py, PyAny>> {
+        Ok(Array2::from_shape_vec((rows, cols), v)
             .map_err(|e| PyRuntimeError::new_err(e.to_string()))?
+            .into_pyarray(py)
+            .into_any())
     };
-    d.set_item("alpha", alpha.into_pyarray(py))?;
-    for (k, v) in [
-        ("t", o.t),
-        ("theta", o.theta),
-        ("theta_dot", o.theta_dot),
-        ("tip", o.tip),
-        ("energy", o.energy),
-        ("tau", o.tau),
-        ("u_d_mean", o.u_d_mean),
-        ("v_mean", o.v_mean),
-        ("tau_mean", o.tau_mean),
-        ("u_d", o.u_d),
-        ("v", o.v),
-        ("theta_n", o.theta_n),
-        ("u_a", o.u_a),
-        ("work_tau", o.work_tau),
-        ("work_damping", o.work_damping),
-        ("work_disturbance", o.work_disturbance),
-    ] {
-        d.set_item(k, vec1(py, v))?;
+    for (s, v) in o.into_columns() {
+        let array = match s.shape {
+            Shape::Scalar | Shape::EnergyBalance => vec1(py, v),
+            Shape::Vector => rows_of(v, s.components.len())?,
+            Shape::Profile => {
+                let cols = if v.is_empty() { 0 } else { nodes };
+                rows_of(v, cols)?
+            }
+        };
+        d.set_item(s.name, array)?;
     }
     Ok(d)
+}
+
+/// The core's table of recorded signals: a list of dicts with `name`,
+/// `unit`, `doc`, `shape` ("scalar", "vector", "profile", "energy_balance"),
+/// `components` (names of a vector's values) and `nan_without_controller`.
+#[pyfunction]
+fn signals(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
+    erased::Ser::to_py(&fm_core::SIGNALS, py)
+}
+
+/// A preset of `fm_core::presets` as the dict form of `SimConfig`: `family`
+/// "paper" or "quanser", `method` "proposed", "pid", "adaptive" or "none".
+#[pyfunction]
+fn preset<'py>(py: Python<'py>, family: &str, method: &str) -> PyResult<Bound<'py, PyAny>> {
+    let cfg = fm_core::presets::preset(family, method).map_err(|e| to_pyerr(py, e.into()))?;
+    erased::Ser::to_py(&cfg, py)
 }
 
 /// Runs one simulation. `config` is the dict form of `fm_core::SimConfig`;
@@ -575,6 +582,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(step_metrics, m)?)?;
     m.add_function(wrap_pyfunction!(settling_time, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(signals, m)?)?;
+    m.add_function(wrap_pyfunction!(preset, m)?)?;
+    m.add("PRESET_FAMILIES", fm_core::presets::FAMILIES.to_vec())?;
+    m.add("PRESET_METHODS", fm_core::presets::METHODS.to_vec())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("TABLE1_KEYS", StepMetrics::KEYS.to_vec())?;
     Ok(())

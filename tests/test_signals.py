@@ -1,0 +1,53 @@
+"""SimResult is built from the core's signal table (`_core.signals()`)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import flexquant as fq
+import numpy as np
+from flexquant import _core
+from flexquant.simulate import SIGNALS
+
+
+def test_result_fields_units_and_docs_come_from_the_core_table() -> None:
+    table = _core.signals()
+    assert [s.name for s in SIGNALS] == [d["name"] for d in table]
+    fields = {f.name for f in dataclasses.fields(fq.SimResult)}
+    assert {s.name for s in SIGNALS} <= fields
+    for s in SIGNALS:
+        assert s.shape in {"scalar", "vector", "profile", "energy_balance"}
+        assert f"{s.name} : " in fq.SimResult.__doc__
+        assert s.doc in fq.SimResult.__doc__
+        assert bool(s.components) == (s.shape == "vector")
+    assert fq.SimResult.signals == SIGNALS
+
+
+def test_shapes_units_columns_and_components() -> None:
+    sc = fq.Scenario(
+        t_end=0.05, dt=1e-3, stride=5, controller=fq.ProposedController(), energy_balance=True
+    )
+    res = fq.simulate(sc)
+    n_t = len(res.t)
+    for s in SIGNALS:
+        v = getattr(res, s.name)
+        want = {
+            "scalar": (n_t,),
+            "energy_balance": (n_t,),
+            "vector": (n_t, len(s.components)),
+            "profile": (n_t, sc.n_nodes + 1),
+        }[s.shape]
+        assert v.shape == want, s.name
+        assert res.units[s.name] == s.unit
+        for k, c in enumerate(s.components):
+            np.testing.assert_array_equal(getattr(res, c), v[:, k])
+            assert res.units[c] == s.unit
+    assert res.units["tip"] == "m"
+    np.testing.assert_array_equal(res.e1_hat, res.estimates[:, 0])
+    df = res.to_pandas()
+    want_cols = [s.name for s in SIGNALS if s.shape == "scalar" and s.name != "t"]
+    want_cols += [c for s in SIGNALS for c in s.components]
+    assert set(df.columns) == set(want_cols)
+    assert df.index.name == "t"
+    off = fq.simulate(sc.replace(store_profile=False, energy_balance=False))
+    assert off.alpha.shape == (n_t, 0) and off.work_tau.shape == (0,)
