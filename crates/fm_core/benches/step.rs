@@ -1,5 +1,6 @@
 //! One plant step of each scheme and discretisation over grid sizes, against a
-//! state-copy baseline.
+//! state-copy baseline; and one second of each paper preset
+//! (`fm_core::presets`) as users run it, closed loop and recorded.
 //! Run: `cargo bench -p fm_core --bench step`.
 #![allow(clippy::expect_used)] // fixed, known-valid inputs
 
@@ -7,7 +8,8 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use fm_core::beam::{Beam, Discretization};
 use fm_core::disturbance::{Disturbance, DisturbanceConfig};
 use fm_core::integrate::{Scheme, State, Stepper};
-use fm_core::Plant;
+use fm_core::presets::{self, Method};
+use fm_core::{Plant, Simulation};
 use std::hint::black_box;
 
 const GRIDS: [usize; 5] = [16, 32, 64, 128, 256];
@@ -82,5 +84,20 @@ fn bench_steps(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_steps);
+/// One second (500 steps) of each paper preset; the set-up (the matrix
+/// exponential, cached per plant, grid and dt) is outside the timing.
+fn bench_presets(c: &mut Criterion) {
+    let mut group = c.benchmark_group("paper_preset_1s");
+    for method in Method::ALL {
+        let mut cfg = presets::paper(method);
+        cfg.t_end = 1.0;
+        let mut sim = Simulation::new(&cfg).expect("valid preset");
+        group.bench_function(method.name(), |b| {
+            b.iter(|| black_box(sim.run(&|| false).expect("run completes")))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_steps, bench_presets);
 criterion_main!(benches);

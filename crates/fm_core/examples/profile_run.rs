@@ -7,40 +7,26 @@
 //! ```
 //!
 //! Scenarios: `default` (flexquant.simulate's defaults: uncontrolled, 16
-//! Hermite elements, dt = 1e-4, stride 10, profile stored), `pid` and
-//! `proposed` (the paper presets: quantizer and dead zone, dt = 1e-5, stride 100).
+//! Hermite elements, dt = 1e-4, stride 10, profile stored), or a preset of
+//! `fm_core::presets` as `FAMILY-METHOD` (`paper-proposed`, `quanser-pid`,
+//! ...; a bare METHOD is the paper family: `pid`, `proposed`).
 //! The optional second argument repeats the run (for sampling profilers).
 #![allow(clippy::expect_used)] // a developer tool with fixed, valid inputs
 
-use fm_core::actuator::{ActuatorConfig, DeadZoneConfig, QuantizerConfig};
+use fm_core::actuator::ActuatorConfig;
 use fm_core::control::ControllerConfig;
-use fm_core::{SimConfig, Simulation};
+use fm_core::{presets, SimConfig, Simulation};
 use std::time::Instant;
 
 fn config(name: &str) -> SimConfig {
-    let chain = ActuatorConfig {
-        quantizer: Some(QuantizerConfig::Hysteresis {
-            u_min: 0.02,
-            eps: 0.5,
-        }),
-        dead_zone: Some(DeadZoneConfig::SIMULATION),
-    };
-    let paper_preset = |ctl| {
-        let mut c = SimConfig::paper(ctl, chain);
-        c.dt = 1e-5;
-        c.stride = 100;
-        c
-    };
-    match name {
-        "default" => {
-            let mut c = SimConfig::paper(ControllerConfig::None, ActuatorConfig::default());
-            c.theta_d = 0.0;
-            c
-        }
-        "pid" => paper_preset(ControllerConfig::paper_pid()),
-        "proposed" => paper_preset(ControllerConfig::paper_proposed()),
-        other => panic!("unknown scenario {other:?}: default, pid or proposed"),
+    if name == "default" {
+        let mut c = SimConfig::paper(ControllerConfig::None, ActuatorConfig::default());
+        c.theta_d = 0.0;
+        return c;
     }
+    let (family, method) = name.split_once('-').unwrap_or(("paper", name));
+    presets::preset(family, method)
+        .unwrap_or_else(|e| panic!("unknown scenario {name:?} ({e}): default or FAMILY-METHOD"))
 }
 
 fn serde_json_free_scheme(name: &str) -> fm_core::Scheme {

@@ -5,6 +5,7 @@ use fm_core::actuator::{ActuatorConfig, DeadZoneConfig, QuantizerConfig};
 use fm_core::beam::Discretization;
 use fm_core::control::ControllerConfig;
 use fm_core::disturbance::DisturbanceConfig;
+use fm_core::presets::{self, Method};
 use fm_core::{simulate, FmResult, Scheme, SimConfig};
 
 fn never() -> bool {
@@ -76,11 +77,12 @@ fn quantized_torque_is_a_fixed_point_of_the_chain() -> FmResult<()> {
         let mut q = q.clone().expect("a quantizer");
         d.apply(q.apply(u))
     };
-    let mut c = SimConfig::paper(ControllerConfig::paper_proposed(), chain);
-    c.scheme = Scheme::Exponential;
+    // The paper preset (exponential scheme, every step recorded) with the
+    // memoryless quantizer, at 1 ms over 3 s.
+    let mut c = presets::paper(Method::Proposed);
+    c.actuator = chain;
     c.dt = 1e-3;
     c.t_end = 3.0;
-    c.stride = 1;
     let out = simulate(&c, &never)?;
     let (mut flats, mut jumps) = (0, 0);
     for k in 1..out.t.len() {

@@ -8,7 +8,8 @@
 //! more allocations than a run of n steps. The test asserts the counts are
 //! equal and that no buffer is ever reallocated (grown), for both schemes,
 //! both discretisations, every controller kind, the paper's actuator chain, with and without the
-//! stored profile and the energy-balance work terms.
+//! stored profile and the energy-balance work terms, and for the presets
+//! ([`fm_core::presets`]) as users run them.
 //!
 //! Everything runs inside one `#[test]`: the harness runs tests on parallel
 //! threads and the allocator counts globally, so a second test allocating
@@ -20,7 +21,7 @@ use fm_core::actuator::{ActuatorConfig, DeadZoneConfig, QuantizerConfig};
 use fm_core::beam::Discretization;
 use fm_core::control::ControllerConfig;
 use fm_core::sim::InitialState;
-use fm_core::{Scheme, SimConfig, Simulation};
+use fm_core::{presets, Scheme, SimConfig, Simulation};
 use stats_alloc::{Region, Stats, StatsAlloc, INSTRUMENTED_SYSTEM};
 
 #[global_allocator]
@@ -147,6 +148,26 @@ fn run_loop_allocates_nothing_per_step() {
                     2 * n
                 );
             }
+        }
+    }
+    // The presets as users run them, shortened (quanser-proposed diverges
+    // within 10 ms, as documented in REPRODUCTION.md).
+    for family in presets::FAMILIES {
+        for method in presets::METHODS {
+            if (family, method) == ("quanser", "proposed") {
+                continue;
+            }
+            let case = format!("{family}-{method}");
+            let cfg = presets::preset(family, method).unwrap_or_else(|e| panic!("{case}: {e}"));
+            let shortened = |steps: usize| SimConfig {
+                t_end: steps as f64 * cfg.dt,
+                ..cfg.clone()
+            };
+            let (a, rec_a) = run_stats(&shortened(n));
+            let (b, rec_b) = run_stats(&shortened(2 * n));
+            assert!(rec_b > rec_a, "{case}: {rec_a} vs {rec_b} records");
+            assert_eq!(a.allocations, b.allocations, "{case}");
+            assert_eq!((a.reallocations, b.reallocations), (0, 0), "{case}");
         }
     }
 }
