@@ -15,10 +15,11 @@ def test_result_fields_units_and_docs_come_from_the_core_table() -> None:
     assert [s.name for s in SIGNALS] == [d["name"] for d in table]
     fields = {f.name for f in dataclasses.fields(fq.SimResult)}
     assert {s.name for s in SIGNALS} <= fields
+    doc = " ".join(fq.SimResult.__doc__.split())
     for s in SIGNALS:
         assert s.shape in {"scalar", "vector", "profile", "energy_balance"}
-        assert f"{s.name} : " in fq.SimResult.__doc__
-        assert s.doc in fq.SimResult.__doc__
+        assert f"{s.name} : " in doc
+        assert s.doc in doc
         assert bool(s.components) == (s.shape == "vector")
     assert fq.SimResult.signals == SIGNALS
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import textwrap
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
@@ -60,8 +61,8 @@ _TIME = "t"
 _SHAPE_TEXT = {
     "scalar": "(n_t,)",
     "vector": "(n_t, {width})",
-    "profile": "(n_t, N+1)",
-    "energy_balance": "(n_t,)",
+    "profile": "(n_t, N+1) or (n_t, 0)",
+    "energy_balance": "(n_t,) or (0,)",
 }
 
 
@@ -128,7 +129,8 @@ def _component(signal: str, k: int, name: str, unit: str) -> property:
 
 def _signal_doc(s: Signal) -> str:
     shape = _SHAPE_TEXT[s.shape].format(width=len(s.components))
-    return f"    {s.name} : {shape} {s.doc} [{s.unit}]"
+    line = f"{s.name} : {shape} {s.doc} [{s.unit}]"
+    return textwrap.fill(line, 79, initial_indent="    ", subsequent_indent="        ")
 
 
 _RESULT_DOC = """Recorded trajectory of one run.
@@ -153,7 +155,8 @@ _RESULT_DOC = """Recorded trajectory of one run.
 
 {signals}
 
-    Vector columns, as properties: {components}.
+    Vector columns, as properties:
+{components}
 
     z : (N+1,) node coordinates [m]
     kappa : (n_t, N+1) total displacement alpha + z theta [m] (property)
@@ -184,8 +187,8 @@ SimResult = dataclasses.make_dataclass(
         "__module__": __name__,
         "__doc__": _RESULT_DOC.format(
             signals="\n".join(_signal_doc(s) for s in SIGNALS),
-            components=", ".join(
-                f"``{c}`` (``{s.name}[:, {k}]``)"
+            components="\n".join(
+                f"    {c} : (n_t,) ``{s.name}[:, {k}]`` [{s.unit}]"
                 for s in SIGNALS
                 for k, c in enumerate(s.components)
             ),
