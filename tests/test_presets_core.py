@@ -1,6 +1,7 @@
-"""The core's presets (fm_core::presets, `_core.preset`) against the Python
-scenarios (flexquant.scenarios) until one definition replaces the other: the
-same runs, bit for bit."""
+"""The core's presets (fm_core::presets, `_core.preset`) run directly and
+through the Python layer (flexquant.scenarios: dict -> Scenario -> core
+dict): the same runs, bit for bit, so the round trip through the typed
+mirrors loses nothing."""
 
 from __future__ import annotations
 
