@@ -21,7 +21,7 @@ import time
 import flexquant as fq
 import matplotlib
 import numpy as np
-from flexquant import _sweep_module as sw
+from flexquant.plotting import plot_certified_map
 
 matplotlib.use("Agg")
 
@@ -46,7 +46,7 @@ def main() -> None:
     df["status_raw"] = df["status"]
     stable = (df["status"] == "ok") & (df["steady_state_error_rad"] < math.radians(15.0))
     df["status"] = np.where(stable, "ok", "unstable")
-    fig, ax = sw.plot_certified_map(df, "controller.k", "controller.beta")
+    fig, ax = plot_certified_map(df, "controller.k", "controller.beta")
     fig.tight_layout()
     fig.savefig(args.out, dpi=120)
 

@@ -18,7 +18,8 @@ import time
 import flexquant as fq
 import matplotlib
 import numpy as np
-from flexquant import _sweep_module as sw
+from flexquant import sweeps as sw
+from flexquant.plotting import plot_robustness_map
 
 matplotlib.use("Agg")
 
@@ -58,7 +59,7 @@ def main() -> None:
         )
         print(f"dask result equals the local one bit for bit: {same}")
 
-    fig, ax = sw.plot_robustness_map(df, "controller.kp", "controller.kd", "settling_time_s")
+    fig, ax = plot_robustness_map(df, "controller.kp", "controller.kd", "settling_time_s")
     ax.set_title(f"PID median settling time [s], n = {args.n} (grey: not settled)", fontsize=9)
     fig.tight_layout()
     fig.savefig(args.out, dpi=110)

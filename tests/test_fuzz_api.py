@@ -416,7 +416,7 @@ SPECS = st.one_of(
 @example(space={"nope.kp": ("uniform", 1.0, 2.0)})
 @example(space={"controller.kp": ("uniform", "a", 2.0)})
 def test_sweep_space_validation(space):
-    sw = sys.modules["flexquant.sweep"]  # `fq.sweep` is the function
+    sw = fq.sweeps
 
     # The space must be validated before anything runs.
     calls = []

@@ -277,13 +277,13 @@ def test_sweep_certify_column_and_overlay_plot(tmp_path):
         for b, k in zip(df["controller.beta"], df["controller.k"], strict=True)
     ]
     assert df["certified"].any() and not df["certified"].all()
-    fig, _ = fq._sweep_module.plot_certified_map(df, "controller.k", "controller.beta")
+    fig, _ = fq.plotting.plot_certified_map(df, "controller.k", "controller.beta")
     fig.savefig(tmp_path / "cert.png")
     assert (tmp_path / "cert.png").stat().st_size > 0
     with pytest.raises(fq.InvalidParameterError, match="certify"):
         fq.sweep(fq.scenarios.paper("pid"), {"controller.kp": [1.0]}, certify=True, progress=False)
     with pytest.raises(fq.InvalidParameterError, match="certified"):
-        fq._sweep_module.plot_certified_map(
+        fq.plotting.plot_certified_map(
             df.drop(columns="certified"), "controller.k", "controller.beta"
         )
 
@@ -369,7 +369,7 @@ def test_cli_sweep_certify_key(tmp_path):
     )
     out = tmp_path / "r.parquet"
     assert cli_main(["sweep", str(cfg), "--out", str(out), "--quiet"]) == 0
-    df = fq._sweep_module.load_parquet(out)
+    df = fq.sweeps.load_parquet(out)
     # beta = 0.1 is inside the certified range (beta < 0.1823), 0.5 outside it.
     assert list(df["certified"]) == [True, False]
     assert df["certify_limit"].iloc[1] == "zeta_1"

@@ -1,4 +1,4 @@
-"""flexquant.sweep: space parsing, seeding, LHS, failure isolation, Ctrl-C,
+"""flexquant.sweeps: space parsing, seeding, LHS, failure isolation, Ctrl-C,
 Parquet, plots, the CLI and the dask backend (a real LocalCluster)."""
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ import flexquant as fq
 import numpy as np
 import pandas as pd
 import pytest
-from flexquant import _sweep_module as sw
 from flexquant import scenarios
+from flexquant import sweeps as sw
 from flexquant.cli import main as cli_main
 
 METRICS = sw.METRICS
@@ -272,11 +272,11 @@ def test_plots_return_figures():
         n=2,
         progress=False,
     )  # fmt: skip
-    fig, axes = sw.plot_histograms(df, metrics=["tip_max_m", "steady_state_error_rad"])
+    fig, axes = fq.plotting.plot_histograms(df, metrics=["tip_max_m", "steady_state_error_rad"])
     assert isinstance(fig, matplotlib.figure.Figure) and axes.size == 2
-    fig, ax = sw.plot_scatter(df, "dead_zone.l1", "steady_state_error_rad")
+    fig, ax = fq.plotting.plot_scatter(df, "dead_zone.l1", "steady_state_error_rad")
     assert isinstance(fig, matplotlib.figure.Figure) and ax.get_xlabel() == "dead_zone.l1"
-    fig, ax = sw.plot_robustness_map(df, "controller.kp", "controller.kd", "tip_max_m")
+    fig, ax = fq.plotting.plot_robustness_map(df, "controller.kp", "controller.kd", "tip_max_m")
     assert isinstance(fig, matplotlib.figure.Figure)
     assert sum(t.get_text().startswith("\u00d7") for t in ax.texts) == 2  # the kp = 1e7 column
 

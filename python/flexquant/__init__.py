@@ -9,8 +9,7 @@ Quick use::
     print(res.metrics())
 """
 
-from . import errors, scenarios, stability
-from . import sweep as _sweep_module  # noqa: F401 - the module; `sweep` is the function
+from . import errors, plotting, scenarios, stability, sweeps
 from .config import (
     AdaptiveController,
     DeadZone,
@@ -32,7 +31,7 @@ from .config import (
 )
 from .errors import FlexquantError, InvalidParameterError
 from .simulate import Measurement, SimResult, explicit_dt_max, natural_frequencies, simulate
-from .sweep import sweep
+from .sweeps import sweep
 
 __version__ = "0.1.0"
 
@@ -59,8 +58,10 @@ __all__ = [
     "SineDisturbance",
     "UniformQuantizer",
     "errors",
+    "plotting",
     "scenarios",
     "stability",
+    "sweeps",
     "explicit_dt_max",
     "natural_frequencies",
     "simulate",

@@ -113,7 +113,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     import tomllib
 
     from .errors import InvalidParameterError
-    from .sweep import DISTRIBUTIONS, save_parquet, sweep
+    from .sweeps import DISTRIBUTIONS, save_parquet, sweep
 
     cfg_path = Path(args.config)
     cfg = tomllib.loads(cfg_path.read_text())
@@ -171,7 +171,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     print("status: " + ", ".join(f"{k} {int(v)}" for k, v in counts.items()))
     ok = df[df["status"] == "ok"]
     if len(ok):
-        from .sweep import METRICS
+        from .sweeps import METRICS
 
         print(f"medians over {len(ok)} ok samples:")
         for k in METRICS:

@@ -1,12 +1,17 @@
-"""Figures: a result's quick look and the paper's Figs. 3-11."""
+"""Figures: a result's quick look, the paper's Figs. 3-11, and the plots of a
+sweep's frame (histograms, scatter, robustness and certified-region maps)."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import math
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .errors import InvalidParameterError
+from .metrics import TABLE1_KEYS
 
 METHOD_STYLE = {
     "proposed": {"color": "tab:red", "label": "proposed"},
@@ -132,3 +137,140 @@ def paper_figures(results: Mapping[str, Any], out: str | Path) -> list[Path]:
     _finish(fig, ax, p("fig11_quantized_signal.png"), xlabel="t [s]", ylabel="Q(u_d) [N m]",
             title="Fig. 11: quantized control signal")  # fmt: skip
     return paths
+
+
+# ------------------------------------------------------------ sweep frames
+
+
+def plot_histograms(df: Any, metrics: Sequence[str] | None = None, bins: int = 30) -> Any:
+    """Histograms of the metrics over the "ok" samples; returns (fig, axes)."""
+    import matplotlib.pyplot as plt
+
+    metrics = list(metrics) if metrics is not None else list(TABLE1_KEYS)
+    ok = df[df["status"] == "ok"]
+    ncol = min(3, len(metrics))
+    nrow = math.ceil(len(metrics) / ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4 * ncol, 3 * nrow), squeeze=False)
+    for ax, m in zip(axes.flat, metrics, strict=False):
+        vals = ok[m].to_numpy(dtype=float)
+        vals = vals[np.isfinite(vals)]
+        if vals.size:
+            ax.hist(vals, bins=bins)
+        ax.set_xlabel(m)
+        ax.set_ylabel("samples")
+        ax.set_title(f"{m} ({vals.size} of {len(df)})", fontsize=9)
+    for ax in list(axes.flat)[len(metrics) :]:
+        ax.set_visible(False)
+    fig.tight_layout()
+    return fig, axes
+
+
+def plot_scatter(df: Any, param: str, metric: str, ax: Any = None) -> Any:
+    """``metric`` against ``param`` for ok samples; non-ok ones as red crosses on
+    the x axis. Returns (fig, ax)."""
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(5, 3.5))
+    else:
+        fig = ax.figure
+    ok = df["status"] == "ok"
+    ax.scatter(df.loc[ok, param], df.loc[ok, metric], s=10, label="ok")
+    if (~ok).any():
+        y0 = np.nanmin(df.loc[ok, metric]) if ok.any() else 0.0
+        ax.scatter(df.loc[~ok, param], np.full((~ok).sum(), y0), marker="x", c="r",
+                   label="diverged / invalid / failed")  # fmt: skip
+    ax.set_xlabel(param)
+    ax.set_ylabel(metric)
+    ax.legend(fontsize=8)
+    return fig, ax
+
+
+def plot_robustness_map(
+    df: Any, x: str, y: str, metric: str = "settling_time_s", ax: Any = None
+) -> Any:
+    """Median ``metric`` over the ok samples of each (x, y) grid cell; cells
+    with any non-ok sample are marked (x: some diverged/invalid/failed, grey:
+    none ok). Returns (fig, ax)."""
+    import matplotlib.pyplot as plt
+
+    xs = sorted(df[x].unique())
+    ys = sorted(df[y].unique())
+    okm = df[metric].where(df["status"] == "ok")
+    g = df.assign(_m=okm, _bad=(df["status"] != "ok").astype(float))
+    med = g.pivot_table(index=y, columns=x, values="_m", aggfunc="median", dropna=False)
+    bad = g.pivot_table(index=y, columns=x, values="_bad", aggfunc="mean", dropna=False)
+    med = med.reindex(index=ys, columns=xs)
+    bad = bad.reindex(index=ys, columns=xs)
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    else:
+        fig = ax.figure
+    data = np.ma.masked_invalid(med.to_numpy(dtype=float))
+    cmap = plt.get_cmap("viridis").with_extremes(bad="0.8")
+    im = ax.imshow(data, origin="lower", aspect="auto", cmap=cmap)
+    fig.colorbar(im, ax=ax, label=f"median {metric}")
+    frac = bad.to_numpy(dtype=float)
+    for (r, c), f in np.ndenumerate(frac):
+        if f > 0:
+            ax.text(c, r, "\u00d7" if f >= 1 else f"\u00d7{f:.0%}", ha="center", va="center",
+                    color="red", fontsize=8)  # fmt: skip
+    ax.set_xticks(range(len(xs)), [f"{v:g}" if isinstance(v, float) else str(v) for v in xs])
+    ax.set_yticks(range(len(ys)), [f"{v:g}" if isinstance(v, float) else str(v) for v in ys])
+    ax.set_xlabel(x)
+    ax.set_ylabel(y)
+    ax.set_title(f"{metric} (\u00d7: diverged/invalid share)", fontsize=9)
+    return fig, ax
+
+
+def plot_certified_map(df: Any, x: str, y: str, ax: Any = None) -> Any:
+    """Overlays the certified region on the empirical robustness map of a
+    two-gain grid sweep run with ``certify=True``: cells coloured by the share
+    of samples with status "ok" (set "status" to your own stability verdict
+    first for a stricter criterion), the uncertified cells hatched and the
+    certified region outlined. Returns (fig, ax)."""
+    import matplotlib.pyplot as plt
+
+    if "certified" not in df.columns:
+        raise InvalidParameterError(
+            "invalid parameter `df`: no 'certified' column; run the sweep with certify=True",
+            name="df",
+        )
+    xs = sorted(df[x].unique())
+    ys = sorted(df[y].unique())
+    g = df.assign(_ok=(df["status"] == "ok").astype(float), _cert=df["certified"].astype(float))
+    ok = g.pivot_table(index=y, columns=x, values="_ok", aggfunc="mean", dropna=False)
+    cert = g.pivot_table(index=y, columns=x, values="_cert", aggfunc="mean", dropna=False)
+    ok = ok.reindex(index=ys, columns=xs).to_numpy(dtype=float)
+    cert = cert.reindex(index=ys, columns=xs).to_numpy(dtype=float)
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    else:
+        fig = ax.figure
+    im = ax.imshow(ok, origin="lower", aspect="auto", cmap="RdYlGn", vmin=0.0, vmax=1.0)
+    fig.colorbar(im, ax=ax, label='share of samples with status "ok"')
+    from matplotlib.patches import Rectangle
+
+    inside = cert > 0.5
+    for (r, c), v in np.ndenumerate(inside):
+        if not v:
+            ax.add_patch(Rectangle((c - 0.5, r - 0.5), 1, 1, fill=False, hatch="//",
+                                   edgecolor="0.3", linewidth=0))  # fmt: skip
+    # The certified region's outline along cell edges.
+    pad = np.pad(inside, 1, constant_values=False)
+    for r in range(pad.shape[0] - 1):
+        for c in range(pad.shape[1] - 1):
+            if pad[r, c + 1] != pad[r + 1, c + 1]:  # horizontal edge below cell (r, c)
+                ax.plot([c - 0.5, c + 0.5], [r - 0.5, r - 0.5], "k", lw=2)
+            if pad[r + 1, c] != pad[r + 1, c + 1]:  # vertical edge left of cell (r, c)
+                ax.plot([c - 0.5, c - 0.5], [r - 0.5, r + 0.5], "k", lw=2)
+    ax.set_xticks(range(len(xs)), [f"{v:g}" if isinstance(v, float) else str(v) for v in xs])
+    ax.set_yticks(range(len(ys)), [f"{v:g}" if isinstance(v, float) else str(v) for v in ys])
+    ax.set_xlabel(x)
+    ax.set_ylabel(y)
+    n_c, n_ok = int(np.nansum(cert > 0.5)), int(np.nansum(ok >= 1.0))
+    ax.set_xlim(-0.5, len(xs) - 0.5)
+    ax.set_ylim(-0.5, len(ys) - 0.5)
+    ax.set_title(f"certified (outlined, unhatched): {n_c} cells; all samples ok: {n_ok} "
+                 f"of {ok.size}", fontsize=9)  # fmt: skip
+    return fig, ax
