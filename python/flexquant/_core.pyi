@@ -9,6 +9,8 @@ import numpy.typing as npt
 
 __version__: str
 TABLE1_KEYS: list[str]
+#: fm_core::MetricSettings::DEFAULT: {"settle_band": ..., "steady_window_s": ...}.
+METRIC_DEFAULTS: dict[str, float]
 
 def simulate(
     config: dict[str, Any],
@@ -33,16 +35,18 @@ def step_metrics(
     theta: npt.NDArray[np.float64],
     tip: npt.NDArray[np.float64],
     theta_d: float,
-    settle_band: float = 0.02,
-    steady_window_s: float = 1.0,
+    settle_band: float = ...,
+    steady_window_s: float = ...,
 ) -> dict[str, float]: ...
 def simulate_batch(
     configs: list[dict[str, Any]],
-    settle_band: float = 0.02,
-    steady_window_s: float = 1.0,
+    settle_band: float = ...,
+    steady_window_s: float = ...,
     keep_trajectory: bool = False,
     threads: int | None = None,
 ) -> list[dict[str, Any]]: ...
 def settling_time(
     t: npt.NDArray[np.float64], y: npt.NDArray[np.float64], target: float, band: float
 ) -> float: ...
+def validate_controller(config: dict[str, Any]) -> None: ...
+def validate_plant(config: dict[str, float]) -> None: ...

@@ -34,14 +34,18 @@ pub struct MetricSettings {
 
 impl Default for MetricSettings {
     fn default() -> Self {
-        MetricSettings {
-            settle_band: 0.02,
-            steady_window_s: 1.0,
-        }
+        MetricSettings::DEFAULT
     }
 }
 
 impl MetricSettings {
+    /// The defaults (a 2% band, a 1 s window); the Python layer takes them
+    /// from here (`_core.METRIC_DEFAULTS`).
+    pub const DEFAULT: MetricSettings = MetricSettings {
+        settle_band: 0.02,
+        steady_window_s: 1.0,
+    };
+
     /// Checks both settings; the error names the offending one.
     pub fn validate(&self) -> FmResult<()> {
         // Same acceptance as the Python reference: NaN fails both, +inf is a valid window.

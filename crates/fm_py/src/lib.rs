@@ -418,7 +418,14 @@ fn put_metrics(d: &Bound<'_, PyDict>, m: &StepMetrics) -> PyResult<()> {
 
 /// Table I metrics of recorded signals (`fm_core::metrics::step_metrics`).
 #[pyfunction]
-#[pyo3(signature = (t, theta, tip, theta_d, settle_band=0.02, steady_window_s=1.0))]
+#[pyo3(signature = (
+    t,
+    theta,
+    tip,
+    theta_d,
+    settle_band = MetricSettings::DEFAULT.settle_band,
+    steady_window_s = MetricSettings::DEFAULT.steady_window_s,
+))]
 fn step_metrics<'py>(
     py: Python<'py>,
     t: PyReadonlyArray1<'py, f64>,
@@ -443,6 +450,23 @@ fn step_metrics<'py>(
     d.set_item("settle_band", settle_band)?;
     d.set_item("steady_window_s", steady_window_s)?;
     Ok(d)
+}
+
+/// Checks a controller config (the dict form of `fm_core::control::ControllerConfig`)
+/// as a simulation would; raises the mapped error naming `controller.<field>`.
+#[pyfunction]
+fn validate_controller(py: Python<'_>, config: &Bound<'_, PyAny>) -> PyResult<()> {
+    let cfg: fm_core::control::ControllerConfig = from_py(py, config, "controller")?;
+    cfg.validate("controller")
+        .map_err(|e| to_pyerr(py, e.into()))
+}
+
+/// Checks a plant config (the dict form of `fm_core::Plant`) as a simulation
+/// would; raises the mapped error naming `plant.<field>`.
+#[pyfunction]
+fn validate_plant(py: Python<'_>, config: &Bound<'_, PyAny>) -> PyResult<()> {
+    let plant: Plant = from_py(py, config, "plant")?;
+    plant.validate("plant").map_err(|e| to_pyerr(py, e.into()))
 }
 
 /// First recorded time after which |y - target| <= band |target| holds to the end
@@ -505,7 +529,13 @@ fn sample_to_dict<'py>(
 /// KeyboardInterrupt with `.partial` = the per-sample dicts (unfinished ones
 /// with status "cancelled").
 #[pyfunction]
-#[pyo3(signature = (configs, settle_band=0.02, steady_window_s=1.0, keep_trajectory=false, threads=None))]
+#[pyo3(signature = (
+    configs,
+    settle_band = MetricSettings::DEFAULT.settle_band,
+    steady_window_s = MetricSettings::DEFAULT.steady_window_s,
+    keep_trajectory = false,
+    threads = None,
+))]
 fn simulate_batch<'py>(
     py: Python<'py>,
     configs: Vec<Bound<'py, PyAny>>,
@@ -575,7 +605,13 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(step_metrics, m)?)?;
     m.add_function(wrap_pyfunction!(settling_time, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(validate_controller, m)?)?;
+    m.add_function(wrap_pyfunction!(validate_plant, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("TABLE1_KEYS", StepMetrics::KEYS.to_vec())?;
+    m.add(
+        "METRIC_DEFAULTS",
+        erased::Ser::to_py(&MetricSettings::DEFAULT, m.py())?,
+    )?;
     Ok(())
 }
