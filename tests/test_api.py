@@ -121,6 +121,21 @@ def test_python_defaults_agree_with_the_core():
     assert fq.DeadZone().to_dict() == core["dead_zone"]
 
 
+def test_metric_defaults_come_from_the_core():
+    import inspect
+
+    from flexquant.reproduce import reproduce
+
+    want = dict(_core.METRIC_DEFAULTS)
+    assert set(want) == {"settle_band", "steady_window_s"}
+    for f in (fq.metrics.step_metrics, fq.sweep, reproduce):
+        params = inspect.signature(f).parameters
+        assert {k: params[k].default for k in want} == want, f.__name__
+    t = np.linspace(0.0, 3.0, 31)
+    m = fq.metrics.step_metrics(t, np.ones_like(t), np.zeros_like(t), 1.0)
+    assert {k: m[k] for k in want} == want
+
+
 def test_readme_python_example_runs():
     text = (ROOT / "README.md").read_text()
     blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)

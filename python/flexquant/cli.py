@@ -113,6 +113,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     import tomllib
 
     from .errors import InvalidParameterError
+    from .metrics import SETTLE_BAND, STEADY_WINDOW_S
     from .sweeps import DISTRIBUTIONS, save_parquet, sweep
 
     cfg_path = Path(args.config)
@@ -156,8 +157,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             client=client,
             threads=args.threads or cfg.get("threads"),
             progress=not args.quiet,
-            settle_band=cfg.get("settle_band", 0.02),
-            steady_window_s=cfg.get("steady_window_s", 1.0),
+            settle_band=cfg.get("settle_band", SETTLE_BAND),
+            steady_window_s=cfg.get("steady_window_s", STEADY_WINDOW_S),
             certify=cfg.get("certify", False),
         )
     finally:
@@ -210,6 +211,8 @@ def _cmd_check_gains(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .metrics import SETTLE_BAND, STEADY_WINDOW_S
+
     p = argparse.ArgumentParser(
         prog="flexquant",
         description=(
@@ -228,9 +231,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--out", default="out", help="output folder (default: out)")
     r.add_argument("--t-end", type=float, default=None, help="horizon in s (default: 10)")
-    r.add_argument("--settle-band", type=float, default=0.02, help="settling band (default 0.02)")
     r.add_argument(
-        "--steady-window", type=float, default=1.0, help="steady-state window in s (default 1)"
+        "--settle-band",
+        type=float,
+        default=SETTLE_BAND,
+        help="settling band (default %(default)g)",
+    )
+    r.add_argument(
+        "--steady-window",
+        type=float,
+        default=STEADY_WINDOW_S,
+        help="steady-state window in s (default %(default)g)",
     )
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=_cmd_reproduce)

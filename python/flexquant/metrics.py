@@ -16,6 +16,7 @@ choices here are explicit arguments with documented defaults:
 
 from __future__ import annotations
 
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -24,6 +25,10 @@ from . import _core
 
 #: Keys of the Table I columns, in the paper's order (defined by fm_core::metrics).
 TABLE1_KEYS: tuple[str, ...] = tuple(_core.TABLE1_KEYS)
+#: The default metric settings, as the core defines them (``MetricSettings::DEFAULT``).
+METRIC_DEFAULTS = MappingProxyType(dict(_core.METRIC_DEFAULTS))
+SETTLE_BAND: float = METRIC_DEFAULTS["settle_band"]
+STEADY_WINDOW_S: float = METRIC_DEFAULTS["steady_window_s"]
 
 
 def settling_time(t: Any, y: Any, target: float, band: float) -> float:
@@ -38,16 +43,16 @@ def step_metrics(
     tip: np.ndarray,
     theta_d: float,
     *,
-    settle_band: float = 0.02,
-    steady_window_s: float = 1.0,
+    settle_band: float = SETTLE_BAND,
+    steady_window_s: float = STEADY_WINDOW_S,
 ) -> dict[str, Any]:
     """Table I metrics of raw signals (see the module docstring).
 
     Computed by the Rust core (``fm_core::metrics``), the same code the batch
-    runner uses. Invalid settings raise
+    runner uses; the result carries the settings used. Invalid settings raise
     :class:`~flexquant.errors.InvalidParameterError` naming the setting.
     """
-    m = _core.step_metrics(
+    return _core.step_metrics(
         _vector(t),
         _vector(theta),
         _vector(tip),
@@ -55,9 +60,6 @@ def step_metrics(
         settle_band=float(settle_band),
         steady_window_s=float(steady_window_s),
     )
-    m["settle_band"] = settle_band
-    m["steady_window_s"] = steady_window_s
-    return m
 
 
 def _vector(x: Any) -> np.ndarray:

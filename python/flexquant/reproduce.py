@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from . import scenarios
-from .metrics import TABLE1_KEYS
+from .metrics import SETTLE_BAND, STEADY_WINDOW_S, TABLE1_KEYS
 from .plotting import paper_figures
 from .simulate import SimResult, simulate
 
@@ -130,8 +130,8 @@ def reproduce(
     out: str | Path,
     t_end: float | None = None,
     progress: Callable[[str], None] | None = None,
-    settle_band: float = 0.02,
-    steady_window_s: float = 1.0,
+    settle_band: float = SETTLE_BAND,
+    steady_window_s: float = STEADY_WINDOW_S,
 ) -> dict[str, Any]:
     """Runs the reproduction and writes table1.csv, table1.md and Figs. 3-11
     into ``out``. Returns the results, the table rows and the files written."""

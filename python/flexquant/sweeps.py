@@ -42,7 +42,7 @@ from .config import Scenario
 from .errors import (
     InvalidParameterError,
 )
-from .metrics import TABLE1_KEYS
+from .metrics import SETTLE_BAND, STEADY_WINDOW_S, TABLE1_KEYS
 from .serialize import scenario_to_dict, set_paths
 
 #: Distribution kinds accepted in a space spec.
@@ -346,8 +346,8 @@ def sweep(
     keep_trajectory: bool = False,
     certify: bool = False,
     progress: bool = True,
-    settle_band: float = 0.02,
-    steady_window_s: float = 1.0,
+    settle_band: float = SETTLE_BAND,
+    steady_window_s: float = STEADY_WINDOW_S,
 ) -> Any:
     """Runs ``scenario`` over a parameter space; returns a pandas DataFrame.
 
@@ -419,16 +419,9 @@ def sweep(
             f"invalid parameter `threads` = {threads!r}: must be a positive integer or None",
             name="threads",
         )
-    if not 0.0 < settle_band < 1.0:
-        raise InvalidParameterError(
-            f"invalid parameter `settle_band` = {settle_band!r}: must lie in (0, 1)",
-            name="settle_band",
-        )
-    if not steady_window_s > 0.0:
-        raise InvalidParameterError(
-            f"invalid parameter `steady_window_s` = {steady_window_s!r}: must be > 0",
-            name="steady_window_s",
-        )
+    # An empty batch: the core checks the metric settings before anything runs
+    # (a dask run would otherwise report them in every sample's status).
+    _core.simulate_batch([], settle_band=settle_band, steady_window_s=steady_window_s)
     axes = parse_space(space, scenario)
     design = _Design(axes, n, seed, method)
     run_args = (float(settle_band), float(steady_window_s), bool(keep_trajectory))
