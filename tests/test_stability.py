@@ -39,6 +39,33 @@ def hand_scenario(**ctl) -> fq.Scenario:
     )
 
 
+def test_formula_notation():
+    from flexquant.stability.formula import Formula
+
+    f = Formula("beta c L^2/s4 - s6 |T+k1| L")
+    v = {"beta": 2.0, "c": 3.0, "L": 0.5, "s4": 4.0, "s6": 1.5, "T": 1.0, "k1": -3.0}
+    assert f(v) == 2.0 * 3.0 * 0.5**2 / 4.0 - 1.5 * abs(1.0 - 3.0) * 0.5
+    assert str(f) == "beta c L^2/s4 - s6 |T+k1| L"
+    assert str(f.lead) == "beta c L^2/s4"
+    assert Formula("mu2/(2 e1)")({"mu2": 1.0, "e1": 4.0}) == 0.125
+    assert Formula("beta max(rho(1+L), 2)")({"beta": 2.0, "rho": 0.5, "L": 1.0}) == 4.0
+    for bad in ("(a", "a)", "|a", "a $ b"):
+        with pytest.raises(ValueError, match="formula"):
+            Formula(bad)
+
+
+def test_report_prints_the_formula_it_evaluates():
+    for name in st.VARIANTS:
+        pr = st._problem(hand_scenario(), name)
+        rep = st.check(hand_scenario(), sigmas=SIGMAS, variant=name)
+        shown = {c.name: c.expression for c in rep.conditions}
+        for req in pr.variant.requirements:
+            assert shown[req.name] == str(req.formula)
+        values = pr.with_sigmas(np.array(SIGMAS))
+        for req, c in zip(pr.variant.zetas, rep.conditions, strict=False):
+            assert c.value == req.formula(values)
+
+
 def test_constants_by_hand():
     c = st.proof_constants(hand_scenario())
     # q1 >= 1 - delta = 2/3, q_min = g q1_min = 4/3, e1 = 3/4; q2_bar = u_min,
