@@ -281,6 +281,15 @@ def test_bad_input_is_named():
         st.check(fq.scenarios.paper("pid"))
     with pytest.raises(fq.InvalidParameterError, match="controller.beta"):
         st.check(sc.set("controller.beta", -0.1))
+    # The core's rules for the controller and the plant apply here too.
+    with pytest.raises(fq.InvalidParameterError, match="controller.w"):
+        st.check(sc.set("controller.w", 0.0))
+    with pytest.raises(fq.InvalidParameterError, match="controller.e1_hat0"):
+        st.check(sc.set("controller.e1_hat0", math.nan))
+    with pytest.raises(fq.InvalidParameterError, match="plant.T"):
+        st.check(sc.set("plant.T", -1.0))
+    with pytest.raises(fq.InvalidParameterError, match="controller.mu"):
+        st.check(sc.set("controller.mu", (1.0, -1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)))
 
 
 def test_sampled_controller_is_flagged():

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import _core
 from ..config import ProposedController, Scenario
 from ..errors import InvalidParameterError
 from .constants import ProofConstants, proof_constants
@@ -139,8 +140,45 @@ def _real(v: Any) -> bool:
     return isinstance(v, numbers.Real) and not isinstance(v, bool | np.bool_)
 
 
+def _plain(v: Any) -> Any:
+    """A NumPy scalar as the Python number the core's deserialiser reads."""
+    return v.item() if isinstance(v, np.generic) else v
+
+
+#: The gains Theorem 1 is evaluated for beyond the simulator's range, with a
+#: stand-in value the core accepts. The core needs k, k_theta > 0, k1 >= 0 and
+#: mu_i > 0 to run the law; the proof's report is defined for any finite
+#: values, and outside that range names the condition that fails (zeta_4,
+#: zeta_5, chi_1, mu_rates, zeta_6..zeta_9; for k1 < -T the |T + k1| of the
+#: corrected (47)-(48)) instead of raising.
+_PROOF_RANGE = {"k": 1.0, "k_theta": 1.0, "k1": 0.0, "mu": [1.0] * 8}
+
+
+def _check_gains(ctl: ProposedController) -> tuple[float, ...]:
+    """Validates the controller: the core's rules, except for the gains in
+    ``_PROOF_RANGE``, which need only be finite (mu_i >= 0). Returns mu."""
+    d = {key: _plain(v) for key, v in ctl.to_dict().items()}
+    _core.validate_controller({**d, **_PROOF_RANGE})
+    for name in ("k", "k_theta", "k1"):
+        v = getattr(ctl, name)
+        if not (_real(v) and math.isfinite(v)):
+            raise InvalidParameterError(
+                f"invalid parameter `controller.{name}` = {v!r}: must be finite",
+                name=f"controller.{name}",
+            )
+    mu = tuple(ctl.mu)
+    if len(mu) != 8 or not all(_real(m) and math.isfinite(m) and m >= 0 for m in mu):
+        raise InvalidParameterError(
+            f"invalid parameter `controller.mu` = {ctl.mu!r}: needs 8 finite values >= 0",
+            name="controller.mu",
+        )
+    return tuple(float(m) for m in mu)
+
+
 def build_problem(scenario: Scenario, variant_name: str) -> Problem:
-    """The scalars of ``scenario`` read by the variant called ``variant_name``."""
+    """The scalars of ``scenario`` read by the variant called ``variant_name``.
+    The plant and the controller are validated by the core (see
+    ``_PROOF_RANGE`` for the gains the proof takes beyond it)."""
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario must be a flexquant.Scenario, got {type(scenario).__name__}")
     var = variant(variant_name)
@@ -152,38 +190,8 @@ def build_problem(scenario: Scenario, variant_name: str) -> Problem:
             name="controller",
         )
     p = scenario.plant
-    vals = {
-        "plant.L": p.L,
-        "plant.EI": p.EI,
-        "plant.I": p.I,
-        "plant.rho": p.rho,
-        "controller.beta": ctl.beta,
-        "controller.w": ctl.w,
-        "controller.o2": ctl.o2,
-    }
-    for name, v in vals.items():
-        if not (_real(v) and math.isfinite(v) and v > 0):
-            raise InvalidParameterError(
-                f"invalid parameter `{name}` = {v!r}: must be finite and > 0", name=name
-            )
-    others = {
-        "plant.T": p.T,
-        "plant.c": p.c,
-        "controller.k": ctl.k,
-        "controller.k_theta": ctl.k_theta,
-        "controller.k1": ctl.k1,
-    }
-    for name, v in others.items():
-        if not (_real(v) and math.isfinite(v)):
-            raise InvalidParameterError(
-                f"invalid parameter `{name}` = {v!r}: must be finite", name=name
-            )
-    mu = tuple(float(m) for m in ctl.mu)
-    if len(mu) != 8 or not all(math.isfinite(m) and m >= 0 for m in mu):
-        raise InvalidParameterError(
-            f"invalid parameter `controller.mu` = {ctl.mu!r}: needs 8 finite values >= 0",
-            name="controller.mu",
-        )
+    _core.validate_plant({key: _plain(v) for key, v in p.to_dict().items()})
+    mu = _check_gains(ctl)
     return Problem(
         L=float(p.L),
         EI=float(p.EI),
