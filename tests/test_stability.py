@@ -39,6 +39,33 @@ def hand_scenario(**ctl) -> fq.Scenario:
     )
 
 
+def test_formula_notation():
+    from flexquant.stability.formula import Formula
+
+    f = Formula("beta c L^2/s4 - s6 |T+k1| L")
+    v = {"beta": 2.0, "c": 3.0, "L": 0.5, "s4": 4.0, "s6": 1.5, "T": 1.0, "k1": -3.0}
+    assert f(v) == 2.0 * 3.0 * 0.5**2 / 4.0 - 1.5 * abs(1.0 - 3.0) * 0.5
+    assert str(f) == "beta c L^2/s4 - s6 |T+k1| L"
+    assert str(f.lead) == "beta c L^2/s4"
+    assert Formula("mu2/(2 e1)")({"mu2": 1.0, "e1": 4.0}) == 0.125
+    assert Formula("beta max(rho(1+L), 2)")({"beta": 2.0, "rho": 0.5, "L": 1.0}) == 4.0
+    for bad in ("(a", "a)", "|a", "a $ b"):
+        with pytest.raises(ValueError, match="formula"):
+            Formula(bad)
+
+
+def test_report_prints_the_formula_it_evaluates():
+    for name in st.VARIANTS:
+        pr = st._problem(hand_scenario(), name)
+        rep = st.check(hand_scenario(), sigmas=SIGMAS, variant=name)
+        shown = {c.name: c.expression for c in rep.conditions}
+        for req in pr.variant.requirements:
+            assert shown[req.name] == str(req.formula)
+        values = pr.with_sigmas(np.array(SIGMAS))
+        for req, c in zip(pr.variant.zetas, rep.conditions, strict=False):
+            assert c.value == req.formula(values)
+
+
 def test_constants_by_hand():
     c = st.proof_constants(hand_scenario())
     # q1 >= 1 - delta = 2/3, q_min = g q1_min = 4/3, e1 = 3/4; q2_bar = u_min,
@@ -254,6 +281,15 @@ def test_bad_input_is_named():
         st.check(fq.scenarios.paper("pid"))
     with pytest.raises(fq.InvalidParameterError, match="controller.beta"):
         st.check(sc.set("controller.beta", -0.1))
+    # The core's rules for the controller and the plant apply here too.
+    with pytest.raises(fq.InvalidParameterError, match="controller.w"):
+        st.check(sc.set("controller.w", 0.0))
+    with pytest.raises(fq.InvalidParameterError, match="controller.e1_hat0"):
+        st.check(sc.set("controller.e1_hat0", math.nan))
+    with pytest.raises(fq.InvalidParameterError, match="plant.T"):
+        st.check(sc.set("plant.T", -1.0))
+    with pytest.raises(fq.InvalidParameterError, match="controller.mu"):
+        st.check(sc.set("controller.mu", (1.0, -1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)))
 
 
 def test_sampled_controller_is_flagged():
@@ -277,13 +313,13 @@ def test_sweep_certify_column_and_overlay_plot(tmp_path):
         for b, k in zip(df["controller.beta"], df["controller.k"], strict=True)
     ]
     assert df["certified"].any() and not df["certified"].all()
-    fig, _ = fq._sweep_module.plot_certified_map(df, "controller.k", "controller.beta")
+    fig, _ = fq.plotting.plot_certified_map(df, "controller.k", "controller.beta")
     fig.savefig(tmp_path / "cert.png")
     assert (tmp_path / "cert.png").stat().st_size > 0
     with pytest.raises(fq.InvalidParameterError, match="certify"):
         fq.sweep(fq.scenarios.paper("pid"), {"controller.kp": [1.0]}, certify=True, progress=False)
     with pytest.raises(fq.InvalidParameterError, match="certified"):
-        fq._sweep_module.plot_certified_map(
+        fq.plotting.plot_certified_map(
             df.drop(columns="certified"), "controller.k", "controller.beta"
         )
 
@@ -369,7 +405,7 @@ def test_cli_sweep_certify_key(tmp_path):
     )
     out = tmp_path / "r.parquet"
     assert cli_main(["sweep", str(cfg), "--out", str(out), "--quiet"]) == 0
-    df = fq._sweep_module.load_parquet(out)
+    df = fq.sweeps.load_parquet(out)
     # beta = 0.1 is inside the certified range (beta < 0.1823), 0.5 outside it.
     assert list(df["certified"]) == [True, False]
     assert df["certify_limit"].iloc[1] == "zeta_1"

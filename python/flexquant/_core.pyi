@@ -11,6 +11,8 @@ __version__: str
 TABLE1_KEYS: list[str]
 PRESET_FAMILIES: list[str]
 PRESET_METHODS: list[str]
+#: fm_core::MetricSettings::DEFAULT: {"settle_band": ..., "steady_window_s": ...}.
+METRIC_DEFAULTS: dict[str, float]
 
 def simulate(
     config: dict[str, Any],
@@ -35,13 +37,13 @@ def step_metrics(
     theta: npt.NDArray[np.float64],
     tip: npt.NDArray[np.float64],
     theta_d: float,
-    settle_band: float = 0.02,
-    steady_window_s: float = 1.0,
+    settle_band: float = ...,
+    steady_window_s: float = ...,
 ) -> dict[str, float]: ...
 def simulate_batch(
     configs: list[dict[str, Any]],
-    settle_band: float = 0.02,
-    steady_window_s: float = 1.0,
+    settle_band: float = ...,
+    steady_window_s: float = ...,
     keep_trajectory: bool = False,
     threads: int | None = None,
 ) -> list[dict[str, Any]]: ...

@@ -288,7 +288,9 @@ class PythonController(Controller):
 
     def to_dict(self, resolve: Callable[[str, Any], Any] | None = None) -> dict[str, Any]:
         if resolve is None:
-            raise invalid("controller", "PythonController", "a Python law cannot be written to a file")
+            raise invalid(
+                "controller", "PythonController", "a Python law cannot be written to a file"
+            )
         return {"kind": "none"}  # the law runs through the callback, not the core's config
 
 
@@ -310,6 +312,7 @@ def check_int(name: str, value: Any, lo: int, hi: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or not lo <= value <= hi:
         raise invalid(name, repr(value), f"must be an integer in [{lo}, {hi}]")
     return int(value)
+
 
 _SLOT_BASES: dict[str, type[Component]] = {
     "plant": PlantParams,
@@ -364,7 +367,9 @@ class Scenario(Component, kind=""):
                 continue
             if not isinstance(v, base):
                 kinds = ", ".join(sorted(c.__name__ for c in Component.registry[slot].values()))
-                allowed = f"one of {kinds}" + (" or None" if slot in ("quantizer", "dead_zone") else "")
+                allowed = f"one of {kinds}" + (
+                    " or None" if slot in ("quantizer", "dead_zone") else ""
+                )
                 raise invalid(slot, _short(v), f"must be {allowed}")
         super()._normalise()
 

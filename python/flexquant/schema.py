@@ -30,9 +30,7 @@ from . import _core
 from .errors import InvalidParameterError, invalid
 
 #: The core's catalogue: (slot, kind) -> {doc, fields, default}.
-CATALOG: dict[tuple[str, str], dict[str, Any]] = {
-    (e["slot"], e["kind"]): e for e in _core.schema()
-}
+CATALOG: dict[tuple[str, str], dict[str, Any]] = {(e["slot"], e["kind"]): e for e in _core.schema()}
 
 
 class _CoreDefault:

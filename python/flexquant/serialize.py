@@ -59,4 +59,11 @@ def set_paths(sc: c.Scenario, changes: dict[str, Any]) -> c.Scenario:
     return sc
 
 
-__all__ = ["load_toml", "migrate", "save_toml", "scenario_from_dict", "scenario_to_dict", "set_paths"]
+__all__ = [
+    "load_toml",
+    "migrate",
+    "save_toml",
+    "scenario_from_dict",
+    "scenario_to_dict",
+    "set_paths",
+]

@@ -801,7 +801,14 @@ fn put_metrics(d: &Bound<'_, PyDict>, m: &StepMetrics) -> PyResult<()> {
 
 /// Table I metrics of recorded signals (`fm_core::metrics::step_metrics`).
 #[pyfunction]
-#[pyo3(signature = (t, theta, tip, theta_d, settle_band=0.02, steady_window_s=1.0))]
+#[pyo3(signature = (
+    t,
+    theta,
+    tip,
+    theta_d,
+    settle_band = MetricSettings::DEFAULT.settle_band,
+    steady_window_s = MetricSettings::DEFAULT.steady_window_s,
+))]
 fn step_metrics<'py>(
     py: Python<'py>,
     t: PyReadonlyArray1<'py, f64>,
@@ -888,7 +895,13 @@ fn sample_to_dict<'py>(
 /// KeyboardInterrupt with `.partial` = the per-sample dicts (unfinished ones
 /// with status "cancelled").
 #[pyfunction]
-#[pyo3(signature = (configs, settle_band=0.02, steady_window_s=1.0, keep_trajectory=false, threads=None))]
+#[pyo3(signature = (
+    configs,
+    settle_band = MetricSettings::DEFAULT.settle_band,
+    steady_window_s = MetricSettings::DEFAULT.steady_window_s,
+    keep_trajectory = false,
+    threads = None,
+))]
 fn simulate_batch<'py>(
     py: Python<'py>,
     configs: Vec<Bound<'py, PyAny>>,
@@ -959,6 +972,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(step_metrics, m)?)?;
     m.add_function(wrap_pyfunction!(settling_time, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_batch, m)?)?;
+    m.add(
+        "METRIC_DEFAULTS",
+        ser(m.py(), &MetricSettings::DEFAULT)?,
+    )?;
     m.add_function(wrap_pyfunction!(signals, m)?)?;
     m.add_function(wrap_pyfunction!(preset, m)?)?;
     m.add("PRESET_FAMILIES", fm_core::presets::FAMILIES.to_vec())?;
