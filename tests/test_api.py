@@ -105,20 +105,26 @@ def test_stub_lists_exactly_the_extension_functions():
     assert stub == real
 
 
-def test_python_defaults_agree_with_the_core():
-    core = _core.paper_defaults()
-    assert fq.PlantParams().to_dict() == core["plant"]
-    for py, key in [
-        (fq.ProposedController(), "proposed"),
-        (fq.PIDController(), "pid"),
-        (fq.AdaptiveController(), "adaptive"),
-        (fq.SineDisturbance(), "disturbance"),
-        (fq.HysteresisQuantizer(), "quantizer"),
-    ]:
-        got = py.to_dict()
-        want = {k: (list(v) if isinstance(v, tuple) else v) for k, v in core[key].items()}
+def test_every_core_kind_has_one_python_mirror_with_the_cores_fields_and_defaults():
+    catalog = {(e["slot"], e["kind"]): e for e in _core.schema()}
+    mirrored = {
+        (slot, kind): cls
+        for slot, kinds in fq.schema.Component.registry.items()
+        for kind, cls in kinds.items()
+    }
+    assert set(mirrored) == set(catalog)
+    for key, cls in mirrored.items():
+        entry = catalog[key]
+        assert {f.name for f in dataclasses.fields(cls)} == {f["name"] for f in entry["fields"]}
+        # A default instance writes out exactly the core's defaults.
+        got = cls().to_dict()
+        got.pop("kind", None)
+        want = {
+            k: fq.schema.plain(v, k)
+            for k, v in entry["default"].items()
+            if v is not None and k != "kind"
+        }
         assert got == want, key
-    assert fq.DeadZone().to_dict() == core["dead_zone"]
 
 
 def test_metric_defaults_come_from_the_core():

@@ -162,7 +162,7 @@ def test_bad_discretization_is_named():
 
 
 def test_initial_slope_at_the_clamp_is_refused():
-    with pytest.raises(fq.InvalidParameterError, match="initial.alpha_poly"):
+    with pytest.raises(fq.InvalidParameterError, match=r"initial\.alpha\.2"):
         fq.simulate(initial=fq.InitialState(alpha_poly=(0.0, 0.1)), t_end=0.01)
-    with pytest.raises(fq.InvalidParameterError, match="initial.alpha_dot_poly"):
+    with pytest.raises(fq.InvalidParameterError, match=r"initial\.alpha_dot\.2"):
         fq.simulate(initial=fq.InitialState(alpha_dot_poly=(0.0, 0.1)), t_end=0.01)

@@ -81,7 +81,7 @@ def test_bad_run_setting_is_named(name, changes):
             {"disturbance": fq.FieldDisturbance(values=np.ones((10, 17)), dt=1e-3)},
         ),
         # Zero-order hold: 9 samples hold the torque over [0, 9e-3) only.
-        ("controller.torque.values", {"controller": fq.OpenLoop([0.1] * 9, dt=1e-3)}),
+        ("controller.torque", {"controller": fq.OpenLoop([0.1] * 9, dt=1e-3)}),
     ],
     ids=["separable", "field", "open_loop"],
 )
@@ -128,17 +128,17 @@ Z_WRONG = np.linspace(0.0, 0.419, N)  # N values instead of N + 1
             },
         ),
         (
-            "disturbance.values",
+            "disturbance.values.1",  # the first short row
             {"disturbance": fq.FieldDisturbance(values=np.ones((11, N)), dt=1e-3)},
         ),
         (
-            "initial.alpha_nodes",
+            "initial.alpha",
             {"initial": fq.InitialState(alpha_nodes=lambda z: 0.5 * z[1:] ** 2)},
         ),
-        ("initial.alpha_dot_nodes", {"initial": fq.InitialState(alpha_dot_nodes=lambda z: z[:-1])}),
-        ("initial.alpha_nodes", {"initial": fq.InitialState(alpha_nodes=0.5 * Z_WRONG**2)}),
+        ("initial.alpha_dot", {"initial": fq.InitialState(alpha_dot_nodes=lambda z: z[:-1])}),
+        ("initial.alpha", {"initial": fq.InitialState(alpha_nodes=0.5 * Z_WRONG**2)}),
         (
-            "initial.alpha_nodes",
+            "initial.alpha",
             {"initial": fq.InitialState(alpha_nodes=0.5 * np.linspace(0.0, 0.419, N + 2) ** 2)},
         ),
     ],
@@ -158,7 +158,8 @@ def test_nodal_array_of_wrong_length(name, changes):
 
 @pytest.mark.parametrize("key", ["alpha", "alpha_dot"])
 def test_core_refuses_wrong_length_initial_state(key):
-    cfg = fq.Scenario(**SHORT).to_core()
+    nodal = fq.NodalState(alpha=lambda z: 0.5 * z**2, alpha_dot=lambda z: 0.0 * z)
+    cfg = fq.Scenario(**SHORT, initial=nodal).to_core()
     cfg["initial"][key] = cfg["initial"][key][:-1]
     with pytest.raises(InvalidParameterError) as info:
         fq._core.simulate(cfg)

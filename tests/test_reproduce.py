@@ -33,7 +33,7 @@ def test_paper_presets_hold_the_papers_numbers(method):
     assert isinstance(sc.quantizer, fq.HysteresisQuantizer)
     assert sc.disturbance == fq.SineDisturbance(offset=0.6, amplitudes=(1.0, 1.0, 1.0),
                                                 omega=math.pi, scale=0.01)  # fmt: skip
-    assert sc.initial.alpha_poly == (0.0, 0.0, 0.5) and sc.initial.theta == 0.0
+    assert sc.initial == fq.PolynomialState(alpha=(0.0, 0.0, 0.5), alpha_dot=(), theta=0.0)
     assert sc.t_end == 10.0
 
 

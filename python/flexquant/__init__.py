@@ -9,7 +9,7 @@ Quick use::
     print(res.metrics())
 """
 
-from . import errors, plotting, scenarios, stability, sweeps
+from . import errors, plotting, scenarios, schema, stability, sweeps
 from .config import (
     AdaptiveController,
     DeadZone,
@@ -19,9 +19,11 @@ from .config import (
     LogarithmicQuantizer,
     NoControl,
     NoDisturbance,
+    NodalState,
     OpenLoop,
     PIDController,
     PlantParams,
+    PolynomialState,
     ProposedController,
     PythonController,
     Scenario,
@@ -47,9 +49,11 @@ __all__ = [
     "Measurement",
     "NoControl",
     "NoDisturbance",
+    "NodalState",
     "OpenLoop",
     "PIDController",
     "PlantParams",
+    "PolynomialState",
     "ProposedController",
     "PythonController",
     "Scenario",
@@ -60,6 +64,7 @@ __all__ = [
     "errors",
     "plotting",
     "scenarios",
+    "schema",
     "stability",
     "sweeps",
     "explicit_dt_max",

@@ -151,15 +151,15 @@ class SeparableDisturbance(Disturbance, kind="separable"):
     scenario's grid."""
 
     profile: Any = CORE
-    dt: float = CORE
     series: tuple[float, ...] = CORE
+    dt: float = CORE
 
 
 class FieldDisturbance(Disturbance, kind="field"):
     """``values`` has shape (samples, n_nodes + 1)."""
 
-    dt: float = CORE
     values: Any = CORE
+    dt: float = CORE
 
 
 # --------------------------------------------------------- actuator chain

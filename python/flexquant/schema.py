@@ -168,8 +168,8 @@ class Component:
         given: dict[str, Any] = {}
         for name in names:
             v = getattr(self, name)
-            if isinstance(v, Component) or v is None or self._deferred(name, v):
-                continue  # checked by its own class, absent, or on the grid
+            if isinstance(v, Component) or self._deferred(name, v):
+                continue  # checked by its own class, or on the grid
             given[name] = plain(v, self._path(name))
         if self.slot == "":
             out = _core.check(given, ranges)

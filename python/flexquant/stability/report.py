@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import Scenario, grid
+from ..config import PolynomialState, Scenario, grid
 from ..errors import InvalidParameterError
 from .constants import ProofConstants
 from .feasibility import Certifiability
@@ -195,10 +195,10 @@ def _omega0(sc: Scenario, pr: Problem) -> float:
     th_n = float(ini.theta) - float(sc.theta_d)
     th_dot = float(ini.theta_dot)
     L = pr.L
-    if ini.alpha_nodes is None and ini.alpha_dot_nodes is None:
+    if isinstance(ini, PolynomialState):
         P = np.polynomial.Polynomial
-        a = P(np.asarray(ini.alpha_poly, dtype=float) if len(ini.alpha_poly) else [0.0])
-        ad = P(np.asarray(ini.alpha_dot_poly, dtype=float) if len(ini.alpha_dot_poly) else [0.0])
+        a = P(np.asarray(ini.alpha, dtype=float) if len(ini.alpha) else [0.0])
+        ad = P(np.asarray(ini.alpha_dot, dtype=float) if len(ini.alpha_dot) else [0.0])
         zpoly = P([0.0, 1.0])
         kd = ad + th_dot * zpoly
         ke = a + th_n * zpoly
@@ -211,8 +211,10 @@ def _omega0(sc: Scenario, pr: Problem) -> float:
         i_cross = integ(kd * ke)
     else:
         z = grid(sc.n_nodes, L)
-        nd = ini.to_dict(sc.n_nodes, L)
+        nd = sc.to_core()["initial"]
         a, ad = np.asarray(nd["alpha"]), np.asarray(nd["alpha_dot"])
+        a = a if a.size else np.zeros_like(z)
+        ad = ad if ad.size else np.zeros_like(z)
         a1 = np.gradient(a, z, edge_order=2)
         a2 = np.gradient(a1, z, edge_order=2)
         kd, ke = ad + th_dot * z, a + th_n * z
