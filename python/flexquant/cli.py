@@ -103,7 +103,7 @@ def _sweep_scenario(cfg: dict, base: Path):
         )
     overrides = cfg.get("overrides", {})
     if overrides:
-        from .serialize import set_paths
+        from .schema import set_paths
 
         sc = set_paths(sc, dict(overrides))
     return sc

@@ -380,23 +380,26 @@ class Scenario(Component, kind=""):
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Scenario:
-        """Inverse of :meth:`to_dict`; unknown fields and kinds raise."""
-        from .serialize import migrate
-
-        return from_dict("", migrate(d))
+        """Inverse of :meth:`to_dict`; unknown fields and kinds raise. A dict
+        of the layout before the initial state had kinds (``initial`` with
+        ``alpha_poly``, ...) is read as the :class:`InitialState` it was."""
+        init = d.get("initial")
+        if isinstance(init, dict) and "kind" not in init:
+            d = {**d, "initial": InitialState(**init)}
+        return from_dict("", d)
 
     def save(self, path: str | Path) -> None:
         """Writes the scenario to a TOML file."""
-        from .serialize import save_toml
+        import tomli_w
 
-        save_toml(self, path)
+        Path(path).write_text(tomli_w.dumps(self.to_dict()))
 
     @classmethod
     def load(cls, path: str | Path) -> Scenario:
         """Reads a scenario from a TOML file."""
-        from .serialize import load_toml
+        import tomllib
 
-        return load_toml(path)
+        return cls.from_dict(tomllib.loads(Path(path).read_text()))
 
     def to_core(self) -> dict[str, Any]:
         """The dict the Rust core runs: :meth:`to_dict` with callables

@@ -261,6 +261,13 @@ def set_path(obj: C, path: str, value: Any) -> C:
     return _set(obj, path.split("."), value, path, [])
 
 
+def set_paths(obj: C, changes: Mapping[str, Any]) -> C:
+    """Several dotted-path changes at once, in order (see :func:`set_path`)."""
+    for path, value in changes.items():
+        obj = set_path(obj, path, value)
+    return obj
+
+
 def _set(node: Any, parts: list[str], value: Any, path: str, done: list[str]) -> Any:
     here = ".".join(done)
     head, rest = parts[0], parts[1:]
@@ -310,4 +317,5 @@ __all__ = [
     "from_dict",
     "kinds_of",
     "set_path",
+    "set_paths",
 ]

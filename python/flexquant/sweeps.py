@@ -43,7 +43,7 @@ from .errors import (
     InvalidParameterError,
 )
 from .metrics import SETTLE_BAND, STEADY_WINDOW_S, TABLE1_KEYS
-from .serialize import scenario_to_dict, set_paths
+from .schema import set_paths
 
 #: Distribution kinds accepted in a space spec.
 DISTRIBUTIONS = ("uniform", "normal", "loguniform", "choice")
@@ -467,7 +467,7 @@ def sweep(
         interrupted=interrupted,
     )
     try:
-        df.attrs["scenario"] = json.loads(json.dumps(scenario_to_dict(scenario)))
+        df.attrs["scenario"] = json.loads(json.dumps(scenario.to_dict()))
     except Exception:  # a scenario with callables or non-JSON values is left out
         pass
     if interrupted:
