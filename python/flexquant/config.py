@@ -360,7 +360,7 @@ class Scenario(Component, kind=""):
     max_output_bytes: int = CORE
     name: str = CORE
 
-    def _normalise(self) -> None:
+    def _normalise(self, ranges: bool = False) -> None:
         for slot, base in _SLOT_BASES.items():
             v = getattr(self, slot)
             if v is None and slot in ("quantizer", "dead_zone"):
@@ -371,7 +371,9 @@ class Scenario(Component, kind=""):
                     " or None" if slot in ("quantizer", "dead_zone") else ""
                 )
                 raise invalid(slot, _short(v), f"must be {allowed}")
-        super()._normalise()
+            if ranges and v is not None:
+                v.validate()
+        super()._normalise(ranges)
 
     def set(self, path: str, value: Any) -> Scenario:
         """A copy with the field at a dotted path changed:

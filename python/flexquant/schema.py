@@ -75,6 +75,8 @@ def plain(v: Any, path: str, resolve: Callable[[str, Any], Any] | None = None) -
         return v.item()
     if isinstance(v, list | tuple):
         return [plain(x, f"{path}.{i + 1}", resolve) for i, x in enumerate(v)]
+    if isinstance(v, Mapping):
+        return {k: plain(x, f"{path}.{k}" if path else k, resolve) for k, x in v.items()}
     return v
 
 

@@ -368,7 +368,10 @@ macro_rules! kinds {
                         match kind.as_str() {
                             $( $tag => <$params as serde::Deserialize>::deserialize(rest)
                                 .map($name::$variant), )*
-                            other => Err(A::Error::unknown_variant(other, KINDS)),
+                            other => Err(A::Error::custom(format!(
+                                "unknown kind `{other}`, expected one of {}",
+                                KINDS.join(", ")
+                            ))),
                         }
                     }
                 }

@@ -303,23 +303,35 @@ mod strict {
             } else {
                 known
             };
+            // The path already ends at the unknown key.
+            let name = if keys.last().map(String::as_str) == Some(field) {
+                name.clone()
+            } else {
+                join(&name, field)
+            };
             return FmError::invalid(
-                join(&name, field),
+                name,
                 "(given)",
                 format!("is not a known field (known: {known})"),
             );
         }
-        if let Some(rest) = msg.strip_prefix("unknown variant `") {
-            let (kind, known) = rest.split_once('`').unwrap_or((rest, ""));
-            let known = known
-                .trim_start_matches(", expected one of ")
-                .replace('`', "");
-            let known = known.trim_start_matches(", expected ");
-            return FmError::invalid(
-                join(&name, "kind"),
-                format!("{kind:?}"),
-                format!("must be one of {known}"),
-            );
+        for (prefix, field) in [
+            ("unknown kind `", Some("kind")),
+            ("unknown variant `", None),
+        ] {
+            if let Some(rest) = msg.strip_prefix(prefix) {
+                let (given, known) = rest.split_once('`').unwrap_or((rest, ""));
+                let known = known
+                    .trim_start_matches(", expected one of ")
+                    .replace('`', "");
+                let known = known.trim_start_matches(", expected ");
+                let name = field.map_or_else(|| name.clone(), |f| join(&name, f));
+                return FmError::invalid(
+                    name,
+                    format!("{given:?}"),
+                    format!("must be one of {known}"),
+                );
+            }
         }
         if msg.starts_with("missing field `kind`") {
             return FmError::invalid(
@@ -972,10 +984,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(step_metrics, m)?)?;
     m.add_function(wrap_pyfunction!(settling_time, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_batch, m)?)?;
-    m.add(
-        "METRIC_DEFAULTS",
-        ser(m.py(), &MetricSettings::DEFAULT)?,
-    )?;
+    m.add("METRIC_DEFAULTS", ser(m.py(), &MetricSettings::DEFAULT)?)?;
     m.add_function(wrap_pyfunction!(signals, m)?)?;
     m.add_function(wrap_pyfunction!(preset, m)?)?;
     m.add("PRESET_FAMILIES", fm_core::presets::FAMILIES.to_vec())?;
