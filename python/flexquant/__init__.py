@@ -13,6 +13,7 @@ from . import errors, plotting, scenarios, schema, stability, sweeps
 from .config import (
     AdaptiveController,
     DeadZone,
+    DirectDrive,
     FieldDisturbance,
     HysteresisQuantizer,
     InitialState,
@@ -40,6 +41,7 @@ __version__ = "0.1.0"
 __all__ = [
     "AdaptiveController",
     "DeadZone",
+    "DirectDrive",
     "FieldDisturbance",
     "FlexquantError",
     "HysteresisQuantizer",

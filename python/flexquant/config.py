@@ -216,6 +216,14 @@ class DeadZone(Component, slot="dead_zone", kind=""):
         return _core.dead_zone(self.to_dict(), _as_1d(v, "v"))
 
 
+class Drive(Component, slot="drive"):
+    """Base of the drive stages: from the dead zone's output to the hub torque."""
+
+
+class DirectDrive(Drive, kind="direct"):
+    pass
+
+
 # ------------------------------------------------------------ controllers
 
 
@@ -321,6 +329,7 @@ _SLOT_BASES: dict[str, type[Component]] = {
     "controller": Controller,
     "quantizer": Quantizer,
     "dead_zone": DeadZone,
+    "drive": Drive,
 }
 
 
@@ -353,6 +362,7 @@ class Scenario(Component, kind=""):
     controller: Controller = CORE
     quantizer: Quantizer | None = CORE
     dead_zone: DeadZone | None = CORE
+    drive: Drive = CORE
     theta_d: float = CORE
     ts: float | None = CORE
     energy_balance: bool = CORE
@@ -432,7 +442,9 @@ __all__ = [
     "AdaptiveController",
     "Controller",
     "DeadZone",
+    "DirectDrive",
     "Disturbance",
+    "Drive",
     "FieldDisturbance",
     "HysteresisQuantizer",
     "InitialCondition",

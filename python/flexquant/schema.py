@@ -81,6 +81,8 @@ def plain(v: Any, path: str, resolve: Callable[[str, Any], Any] | None = None) -
 
 
 def _parameters_doc(entry: dict[str, Any]) -> str:
+    if not entry["fields"]:
+        return ""
     lines = ["", "Parameters", "----------"]
     for f in entry["fields"]:
         lines.append(f"{f['name']}")

@@ -110,6 +110,7 @@ pub fn paper(method: Method) -> SimConfig {
         ActuatorConfig {
             quantizer: Some(QuantizerConfig::default()),
             dead_zone: Some(DeadZoneConfig::SIMULATION),
+            ..Default::default()
         },
     );
     c.n_nodes = N_NODES;

@@ -327,9 +327,31 @@ pub struct KindInfo<C> {
 }
 
 /// Gathers the params structs of one slot into an enum tagged by `kind`,
-/// with `validate`, `kind()` and the catalogue of kinds.
+/// with `validate`, `kind()` and the catalogue of kinds. With `=> dyn
+/// Trait`, every params struct implements `Trait` and `as_dyn()` hands out
+/// the value as one, so a new kind is its struct, its impl and its line here.
 #[macro_export]
 macro_rules! kinds {
+    (
+        $(#[doc = $edoc:literal])*
+        pub enum $name:ident $(: $extra:ident)* => dyn $tr:path {
+            $( $variant:ident($params:ty) = $tag:literal, )*
+        }
+    ) => {
+        $crate::kinds! {
+            $(#[doc = $edoc])*
+            pub enum $name $(: $extra)* {
+                $( $variant($params) = $tag, )*
+            }
+        }
+
+        impl $name {
+            /// The kind's own behaviour.
+            pub fn as_dyn(&self) -> &dyn $tr {
+                match self { $( $name::$variant(p) => p, )* }
+            }
+        }
+    };
     (
         $(#[doc = $edoc:literal])*
         pub enum $name:ident $(: $extra:ident)* {

@@ -26,7 +26,7 @@
 //! when closed implicitly.
 
 use crate::actuator::{
-    ActuatorChain, ActuatorConfig, ActuatorOutput, DeadZoneConfig, QuantizerConfig,
+    ActuatorChain, ActuatorConfig, ActuatorOutput, DeadZoneConfig, DriveConfig, QuantizerConfig,
 };
 use crate::beam::{Beam, Discretization, DISCRETIZATIONS, MAX_NODES, MIN_NODES};
 use crate::control::{ControlSignals, Controller, ControllerConfig, Measurement};
@@ -76,6 +76,9 @@ params! {
         pub quantizer: Option<QuantizerConfig> = None, Rule::Any;
         /// Dead-zone stage of the actuator chain; absent: none.
         pub dead_zone: Option<DeadZoneConfig> = None, Rule::Any;
+        /// Drive stage of the actuator chain, from the dead zone's output to
+        /// the hub torque.
+        pub drive: DriveConfig = DriveConfig::default(), Rule::Any;
         /// Desired hub angle theta_d [rad].
         pub theta_d: f64 = 0.0, Rule::Finite;
         /// Control period Ts [s] of a digital controller, a multiple of dt;
@@ -99,6 +102,7 @@ impl SimConfig {
             controller,
             quantizer: actuator.quantizer,
             dead_zone: actuator.dead_zone,
+            drive: actuator.drive,
             theta_d: 15f64.to_radians(),
             ..Default::default()
         }
@@ -109,6 +113,7 @@ impl SimConfig {
         ActuatorConfig {
             quantizer: self.quantizer,
             dead_zone: self.dead_zone,
+            drive: self.drive,
         }
     }
 }
@@ -180,6 +185,7 @@ pub fn catalog() -> Vec<SlotKind> {
         quantizer: Some(k),
         ..base()
     });
+    slot!("drive", DriveConfig, |k| SimConfig { drive: k, ..base() });
     out
 }
 

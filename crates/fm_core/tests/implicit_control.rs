@@ -69,6 +69,7 @@ fn quantized_torque_is_a_fixed_point_of_the_chain() -> FmResult<()> {
             eps: 0.5,
         })),
         dead_zone: Some(DeadZoneConfig::SIMULATION),
+        ..Default::default()
     };
     // The same chain, applied by hand (no memory, so no state to replay).
     let q = chain.quantizer.map(|q| q.build("q")).transpose()?;
@@ -118,6 +119,7 @@ fn implicit_and_finely_sampled_loops_agree() -> FmResult<()> {
             eps: 0.5,
         })),
         dead_zone: Some(DeadZoneConfig::SIMULATION),
+        ..Default::default()
     };
     let mut c = SimConfig::paper(ControllerConfig::paper_proposed(), chain);
     c.t_end = 1.0;

@@ -48,6 +48,7 @@ fn config(
             eps: 0.5,
         })),
         dead_zone: Some(DeadZoneConfig::SIMULATION),
+        ..Default::default()
     };
     let mut c = SimConfig::paper(controller, actuator);
     c.scheme = scheme;

@@ -628,7 +628,7 @@ proptest! {
             1 => QuantizerConfig::Logarithmic(LogLevels { u_min, eps }),
             _ => QuantizerConfig::Uniform(UniformParams { step: u_min }),
         });
-        let cfg = ActuatorConfig { quantizer: qcfg, dead_zone: dz };
+        let cfg = ActuatorConfig { quantizer: qcfg, dead_zone: dz, ..Default::default() };
         let chain = ActuatorChain::new(&cfg);
         let qs = qcfg.map(|c| c.build("quantizer")).transpose();
         let ds = dz.map(|c| DeadZone::new(&c, "dead_zone")).transpose();

@@ -252,6 +252,7 @@ fn actuator(tame: bool) -> BoxedStrategy<(ActuatorConfig, bool)> {
             let a = ActuatorConfig {
                 quantizer: q.0,
                 dead_zone: d.0,
+                ..Default::default()
             };
             (a, q.1 && d.1)
         })
@@ -421,6 +422,7 @@ fn case(tame: bool) -> BoxedStrategy<Case> {
                     controller: ctl.0,
                     quantizer: act.0.quantizer,
                     dead_zone: act.0.dead_zone,
+                    drive: act.0.drive,
                     theta_d: theta_d.0,
                     ts: ts_value,
                     energy_balance,

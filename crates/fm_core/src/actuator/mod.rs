@@ -1,10 +1,11 @@
-//! Actuator chain: u_d -> quantizer -> v -> dead zone -> tau.
+//! Actuator chain: u_d -> quantizer -> v -> dead zone -> drive -> tau.
 //!
 //! Every controller acts through the same chain (model.md section 2); each
 //! stage may be absent so that the ideal actuator, either nonlinearity alone,
 //! or both can be simulated.
 
 mod dead_zone;
+mod drive;
 mod quantizer;
 
 use serde::{Deserialize, Serialize};
@@ -12,6 +13,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::FmResult;
 
 pub use dead_zone::{DeadZone, DeadZoneConfig};
+pub use drive::{DirectDrive, DriveConfig, DriveStage};
 pub use quantizer::{
     Flat, HysteresisQuantizer, LogLevels, LogarithmicQuantizer, Quantizer, QuantizerConfig,
     UniformParams, UniformQuantizer, DEFAULT_EPS, DEFAULT_U_MIN, MAX_EPS,
@@ -37,6 +39,8 @@ pub struct ActuatorConfig {
     pub quantizer: Option<QuantizerConfig>,
     #[serde(default)]
     pub dead_zone: Option<DeadZoneConfig>,
+    #[serde(default)]
+    pub drive: DriveConfig,
 }
 
 /// Signals of one pass through the chain.
@@ -70,6 +74,7 @@ impl Peek {
 pub struct ActuatorChain {
     quantizer: Option<Quantizer>,
     dead_zone: Option<DeadZone>,
+    drive: DriveConfig,
 }
 
 impl ActuatorChain {
@@ -86,9 +91,11 @@ impl ActuatorChain {
             .as_ref()
             .map(|d| DeadZone::new(d, "dead_zone"))
             .transpose()?;
+        cfg.drive.validate("drive")?;
         Ok(ActuatorChain {
             quantizer,
             dead_zone,
+            drive: cfg.drive,
         })
     }
 
@@ -125,12 +132,13 @@ impl ActuatorChain {
         }
     }
 
-    /// The dead-zone stage: D(v), or v without a dead zone.
+    /// The dead-zone stage, D(v) or v without a dead zone, then the drive.
     fn torque(&self, v: f64) -> f64 {
-        match self.dead_zone.as_ref() {
+        let x = match self.dead_zone.as_ref() {
             Some(d) => d.apply(v),
             None => v,
-        }
+        };
+        self.drive.as_dyn().torque(x)
     }
 
     /// Back to the initial state (the quantizer's memory is cleared).
@@ -182,6 +190,7 @@ mod tests {
         let mut c = ActuatorChain::new(&ActuatorConfig {
             quantizer: Some(Q),
             dead_zone: None,
+            ..Default::default()
         })?;
         let out = c.apply(0.025);
         assert_eq!(out.v, 0.02);
@@ -195,6 +204,7 @@ mod tests {
         let mut c = ActuatorChain::new(&ActuatorConfig {
             quantizer: None,
             dead_zone: Some(DeadZoneConfig::SIMULATION),
+            ..Default::default()
         })?;
         let out = c.apply(0.5);
         assert_eq!(out.v, 0.5);
@@ -208,6 +218,7 @@ mod tests {
         let mut c = ActuatorChain::new(&ActuatorConfig {
             quantizer: Some(Q),
             dead_zone: Some(DeadZoneConfig::SIMULATION),
+            ..Default::default()
         })?;
         // 0.5 in (u_5/(1-delta), u_6] = (0.48, 0.64]: v = u_5 (1+delta) = 0.32 * 4/3
         let out = c.apply(0.5);
@@ -234,6 +245,7 @@ mod tests {
                     eps: 1.5
                 })),
                 dead_zone: None,
+                ..Default::default()
             }),
             "quantizer.eps"
         );
@@ -246,6 +258,7 @@ mod tests {
                     l2: -0.2,
                     one_sided: false
                 }),
+                ..Default::default()
             }),
             "dead_zone.l1"
         );

@@ -37,6 +37,12 @@ params! {
     }
 }
 
+impl super::ControllerKind for AdaptiveParams {
+    fn build(&self) -> Box<dyn Controller> {
+        Box::new(AdaptiveController::new(self))
+    }
+}
+
 #[derive(Debug, Clone)]
 pub(crate) struct AdaptiveController {
     p: AdaptiveParams,

@@ -20,12 +20,9 @@ mod open_loop;
 mod pid;
 mod proposed;
 
-use adaptive::AdaptiveController;
 pub use adaptive::AdaptiveParams;
 use open_loop::{OpenLoopController, ZeroController};
-use pid::PidController;
 pub use pid::PidParams;
-use proposed::ProposedController;
 pub use proposed::ProposedParams;
 
 /// What the controller measures at a control instant.
@@ -82,10 +79,16 @@ pub trait Controller: Send {
     fn reset(&mut self);
 }
 
+/// What every controller's params struct does: build the controller.
+pub trait ControllerKind {
+    /// The controller in its initial state (the params are validated).
+    fn build(&self) -> Box<dyn Controller>;
+}
+
 kinds! {
     /// Which controller to run, with its gains; at `controller` in a
     /// scenario, e.g. `{kind = "pid", kp = 20.0}`.
-    pub enum ControllerConfig {
+    pub enum ControllerConfig => dyn ControllerKind {
         None(NoControlParams) = "none",
         OpenLoop(OpenLoopParams) = "open_loop",
         Pid(PidParams) = "pid",
@@ -167,6 +170,18 @@ params! {
             return Err(FmError::invalid(join(path, "torque"), "[]", "must not be empty"));
         }
         Ok(())
+    }
+}
+
+impl ControllerKind for NoControlParams {
+    fn build(&self) -> Box<dyn Controller> {
+        Box::new(ZeroController)
+    }
+}
+
+impl ControllerKind for OpenLoopParams {
+    fn build(&self) -> Box<dyn Controller> {
+        Box::new(OpenLoopController::new(self.source()))
     }
 }
 
@@ -284,13 +299,7 @@ impl ControllerConfig {
     /// Validate, then build the controller in its initial state.
     pub fn build(&self, prefix: &str) -> FmResult<Box<dyn Controller>> {
         self.validate(prefix)?;
-        Ok(match self {
-            ControllerConfig::None(_) => Box::new(ZeroController),
-            ControllerConfig::OpenLoop(p) => Box::new(OpenLoopController::new(p.source())),
-            ControllerConfig::Pid(p) => Box::new(PidController::new(p)),
-            ControllerConfig::Adaptive(p) => Box::new(AdaptiveController::new(p)),
-            ControllerConfig::Proposed(p) => Box::new(ProposedController::new(p)),
-        })
+        Ok(self.as_dyn().build())
     }
 }
 

@@ -19,6 +19,12 @@ params! {
     }
 }
 
+impl super::ControllerKind for PidParams {
+    fn build(&self) -> Box<dyn Controller> {
+        Box::new(PidController::new(self))
+    }
+}
+
 #[derive(Debug, Clone)]
 pub(crate) struct PidController {
     kp: f64,

@@ -50,6 +50,12 @@ struct Estimates {
     t: f64,
 }
 
+impl super::ControllerKind for ProposedParams {
+    fn build(&self) -> Box<dyn Controller> {
+        Box::new(ProposedController::new(self))
+    }
+}
+
 #[derive(Debug, Clone)]
 pub(crate) struct ProposedController {
     p: ProposedParams,
