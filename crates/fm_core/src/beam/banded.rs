@@ -221,6 +221,57 @@ impl SymBand {
     }
 }
 
+/// Whether the symmetric matrix of size `n` and half-bandwidth `p` with
+/// entries `entry(i, j)` (i <= j, j - i <= p) is positive definite: all pivots
+/// of its LDL^T positive (Sylvester's law of inertia). The factor is computed
+/// row by row and only its last p rows are kept, O(p^2) memory. With `b`, also
+/// returns b^T A^{-1} b = sum_i (L^{-1} b)_i^2 / d_i (the term the last pivot of
+/// A bordered by b subtracts); without, `Some(0.0)`. `None`: not positive
+/// definite (a pivot <= 0 or not finite).
+pub fn positive_definite_quad(
+    n: usize,
+    p: usize,
+    entry: impl Fn(usize, usize) -> f64,
+    b: Option<&[f64]>,
+) -> Option<f64> {
+    let w = p + 1;
+    // Row i of L in slot i % w: l[(i % w) * p + (i - k - 1)] = L[i][k].
+    let mut l = vec![0.0; w * p];
+    let mut d = vec![0.0; w];
+    let mut y = vec![0.0; w];
+    let mut acc = 0.0;
+    for i in 0..n {
+        let ri = i % w;
+        let lo = i.saturating_sub(p);
+        for m in lo..i {
+            let rm = m % w;
+            let mut s = entry(m, i);
+            for k in lo..m {
+                s -= l[ri * p + (i - k - 1)] * l[rm * p + (m - k - 1)] * d[k % w];
+            }
+            l[ri * p + (i - m - 1)] = s / d[rm];
+        }
+        let mut di = entry(i, i);
+        for m in lo..i {
+            let v = l[ri * p + (i - m - 1)];
+            di -= v * v * d[m % w];
+        }
+        if !(di > 0.0 && di.is_finite()) {
+            return None;
+        }
+        d[ri] = di;
+        if let Some(b) = b {
+            let mut yi = b[i];
+            for m in lo..i {
+                yi -= l[ri * p + (i - m - 1)] * y[m % w];
+            }
+            y[ri] = yi;
+            acc += yi * yi / di;
+        }
+    }
+    acc.is_finite().then_some(acc)
+}
+
 /// Factors of a [`SymBand`]: A = L D L^T, L unit lower triangular.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LdlBand {
@@ -242,6 +293,16 @@ impl LdlBand {
             3 => self.solve_3(b),
             _ => self.solve_any(b),
         }
+    }
+
+    /// b^T A^{-1} b, as the sum of (L^{-1} b)_i^2 / d_i: every term is
+    /// non-negative, so it has no cancellation (this is what the last pivot of
+    /// the factorisation of A bordered by b subtracts).
+    pub fn inv_quad(&self, b: &[f64]) -> f64 {
+        debug_assert_eq!(b.len(), self.dinv.len());
+        let mut y = b.to_vec();
+        self.forward_rows(0..y.len(), &mut y);
+        y.iter().zip(&self.dinv).map(|(y, d)| y * y * d).sum()
     }
 
     /// b <- D^{-1} b.
@@ -414,6 +475,27 @@ mod tests {
         assert_eq!(w.to_dense(), a.to_dense());
         w.add_scaled(2.0, &a);
         assert_eq!(w.to_dense(), a.to_dense() * 3.0);
+    }
+
+    #[test]
+    fn positive_definite_quad_matches_the_factorisation() {
+        for p in 0..=4 {
+            for n in [1, 2, 5, 17] {
+                let a = sample(n, p);
+                let b: Vec<f64> = (0..n).map(|j| (j as f64 * 0.37).cos()).collect();
+                let mut x = b.clone();
+                let f = a.factor().unwrap();
+                f.solve_in_place(&mut x);
+                let exact: f64 = b.iter().zip(&x).map(|(a, b)| a * b).sum();
+                let q = positive_definite_quad(n, p, |i, j| a.get(i, j), Some(&b)).unwrap();
+                assert!((q - exact).abs() < 1e-13 * exact.abs(), "p={p} n={n}");
+                assert!((f.inv_quad(&b) - exact).abs() < 1e-13 * exact.abs());
+                // Shifted past its smallest eigenvalue it is indefinite.
+                let shift = a.get(0, 0) + 10.0 * (p as f64 + 1.0);
+                let e = |i: usize, j: usize| a.get(i, j) - if i == j { shift } else { 0.0 };
+                assert_eq!(positive_definite_quad(n, p, e, None), None);
+            }
+        }
     }
 
     #[test]
