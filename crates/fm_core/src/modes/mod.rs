@@ -83,9 +83,10 @@ pub fn omega_max(beam: &Beam) -> FmResult<f64> {
 }
 
 /// Systems with at most this many unknowns (beam unknowns + hub) take the
-/// dense path in [`natural_frequencies`]; it is faster there than the
-/// shift-invert Lanczos (see benches/README.md).
-pub const DENSE_MAX_UNKNOWNS: usize = 64;
+/// dense path in [`natural_frequencies`]: measured faster there than the
+/// shift-invert Lanczos for 5 modes (16 unknowns: 0.015 ms dense, 0.024 ms
+/// Lanczos; 32: 0.067 and 0.029 ms; benches/README.md).
+pub const DENSE_MAX_UNKNOWNS: usize = 24;
 
 /// Values (vectors times unknowns) the Lanczos basis of
 /// [`natural_frequencies`] may hold on a large grid: 2^26 f64, 512 MiB.
@@ -104,6 +105,14 @@ pub const MAX_LANCZOS_VALUES: usize = 1 << 26;
 /// the grid). Any grid up to [`crate::beam::MAX_NODES`]; on grids whose
 /// basis cannot hold every vector (more than 8192 unknowns), `count` is
 /// limited by [`MAX_LANCZOS_VALUES`].
+///
+/// Rounding, whatever the solver: the assembled K_b has a condition that
+/// grows like N^4, and floating point fixes omega_i^2 only to about
+/// eps omega_max^2 / omega_i^2 relative (the dense solve's error, and the
+/// content of the operators themselves): 5e-6 on omega_1 at 1000
+/// finite-difference intervals (the dense and iterative solves differ by
+/// that much there), 1e-4 at 2000, no digits at 20000. Where K_b's LDL^T
+/// meets a non-positive pivot the call fails naming `n_nodes`.
 pub fn natural_frequencies(
     plant: &Plant,
     n: usize,
@@ -146,7 +155,19 @@ pub fn natural_frequencies(
             ),
         ));
     }
-    let pencil = lanczos::Pencil::new(&beam, clamped_hub)?;
+    iterative_frequencies(&beam, count, clamped_hub, max_basis)
+}
+
+/// The first `count` flexible-mode frequencies (rad/s) of a grid by
+/// shift-invert Lanczos with at most `max_basis` vectors, whatever the grid's
+/// size (the iterative path of [`natural_frequencies`], for benchmarks).
+pub fn iterative_frequencies(
+    beam: &Beam,
+    count: usize,
+    clamped_hub: bool,
+    max_basis: usize,
+) -> FmResult<Vec<f64>> {
+    let pencil = lanczos::Pencil::new(beam, clamped_hub)?;
     let ev = lanczos::lowest(&pencil, count, max_basis)?;
     Ok(ev.iter().map(|l| l.max(0.0).sqrt()).collect())
 }
