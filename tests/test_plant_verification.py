@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import re
 import sys
+import time
 from pathlib import Path
 
 import flexquant as fq
 import numpy as np
 import pytest
-from flexquant.errors import UnstableStepError
+from flexquant.errors import InvalidParameterError, UnstableStepError
 from scipy.optimize import least_squares
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -417,6 +418,38 @@ def test_explicit_refuses_unstable_step(factor):
     printed = [float(x) for x in re.findall(r"=\s*([-+]?\d\.\d+e[-+]?\d+)", str(e))]
     for value in (dt, dt_max):
         assert any(abs(x / value - 1) < 1e-6 for x in printed), (value, str(e))
+
+
+def test_explicit_limit_on_a_grid_beyond_the_dense_solve():
+    """The limit comes from Lanczos on the banded operators: no node cap short
+    of the core's MAX_NODES, and a 20000-node grid takes milliseconds (a dense
+    solve of 20001 unknowns would take hours). omega_max = 2 / dt_max is within
+    a few percent of the interior stencil's bound 4 sqrt(EI / rho) / h^2 (the
+    boundary rows move it slightly)."""
+    n = 20_000
+    t0 = time.perf_counter()
+    dt_max = fq.explicit_dt_max(PAPER, n, discretization=FD)
+    assert time.perf_counter() - t0 < 1.0
+    h = PAPER.L / n
+    symbol = 4.0 * np.sqrt(PAPER.EI / PAPER.rho) / h**2
+    np.testing.assert_allclose(2.0 / dt_max, symbol, rtol=0.05)
+    # Halving h quarters the limit (h^2 scaling), to the boundary rows' O(h) share.
+    dt_fine = fq.explicit_dt_max(PAPER, 2 * n, discretization=FD)
+    np.testing.assert_allclose(dt_fine, dt_max / 4, rtol=1e-3)
+
+
+def test_eigen_solves_take_the_core_grid_limit():
+    """The only node limit is the core's (exported as ``_core.MAX_NODES``)."""
+    top = fq._core.MAX_NODES
+    for f in (fq.explicit_dt_max, fq.natural_frequencies):
+        with pytest.raises(InvalidParameterError, match=rf"`n_nodes`.*\[4, {top}\]"):
+            f(PAPER, top + 1, discretization=FD)
+    # Beyond the old dense cap of 2000 intervals: the first mode agrees with the
+    # converged Hermite value to the rounding level of a 2500-interval grid
+    # (eps (omega_max / omega_1)^2, a few 1e-4; see natural_frequencies).
+    w_fd = fq.natural_frequencies(PAPER, 2500, 2, discretization=FD)
+    w_ref = fq.natural_frequencies(PAPER, 64, 2, discretization="hermite")
+    np.testing.assert_allclose(w_fd, w_ref, rtol=2e-3)
 
 
 def test_explicit_runs_just_below_the_limit():

@@ -9,6 +9,7 @@ import numpy.typing as npt
 
 __version__: str
 TABLE1_KEYS: list[str]
+MAX_NODES: int
 
 def simulate(
     config: dict[str, Any],

@@ -21,9 +21,6 @@ from .config import (
 )
 from .errors import InvalidParameterError
 
-#: Largest grid of the dense eigenvalue solves (fm_core::modes::MAX_EIGEN_NODES).
-MAX_EIGEN_NODES = 2000
-
 
 class Measurement(NamedTuple):
     """What a :class:`~flexquant.PythonController` law receives at each update."""
@@ -254,11 +251,18 @@ def natural_frequencies(
     discretised, undamped model on ``n_nodes`` grid intervals, ascending; the
     rigid-body mode of the free hub is excluded. ``clamped_hub=True`` holds
     theta = 0 (a cantilever with tension). ``discretization`` is "hermite"
-    (the default of :class:`Scenario`; 2 N unknowns, at most 1000 elements) or
-    "finite_difference" (N unknowns, at most 2000 intervals)."""
+    (the default of :class:`Scenario`; 2 N unknowns) or "finite_difference"
+    (N unknowns). Small grids are solved densely, larger ones by shift-invert
+    Lanczos on the banded operators, any ``n_nodes`` up to the core's
+    ``MAX_NODES``; on grids above 8192 unknowns ``count`` is limited by the
+    Lanczos basis's memory (the error says how far).
+
+    In floating point the assembled operators fix omega_1 only to about
+    eps (omega_max / omega_1)^2 relative (the stiffness's condition grows like
+    N^4): about 1e-5 at 1000 finite-difference intervals, 1e-4 at 2000."""
     plant = plant if plant is not None else PlantParams()
     per = _per_node(discretization)
-    n = check_int("n_nodes", n_nodes, 4, MAX_EIGEN_NODES // per)
+    n = check_int("n_nodes", n_nodes, 4, _core.MAX_NODES)
     k = check_int("count", count, 1, per * n)
     return _core.natural_frequencies(plant.to_dict(), n, k, bool(clamped_hub), discretization)
 
@@ -269,10 +273,14 @@ def explicit_dt_max(
     discretization: str = DEFAULT_DISCRETIZATION,
 ) -> float:
     """Largest stable step 2 / omega_max of the explicit scheme on a grid of
-    ``n_nodes`` intervals with the given ``discretization``. It is the limit
-    of the plant alone: a stiff feedback law (large kd) can make the sampled
-    closed loop unstable below it."""
+    ``n_nodes`` intervals with the given ``discretization``, any grid up to
+    the core's ``MAX_NODES``. omega_max comes from Lanczos on the banded
+    operators and a certificate (positive pivots of the LDL^T of
+    sigma M - K), so the value returned is never above the true limit and
+    below it by at most 5e-11 relative. It is the limit of the plant alone: a
+    stiff feedback law (large kd) can make the sampled closed loop unstable
+    below it."""
     plant = plant if plant is not None else PlantParams()
-    per = _per_node(discretization)
-    n = check_int("n_nodes", n_nodes, 4, MAX_EIGEN_NODES // per)
+    _per_node(discretization)
+    n = check_int("n_nodes", n_nodes, 4, _core.MAX_NODES)
     return _core.explicit_dt_max(plant.to_dict(), n, discretization)

@@ -285,7 +285,9 @@ fn simulate<'py>(
     Err(err)
 }
 
-/// First `count` flexible-mode angular frequencies (rad/s) of the grid.
+/// First `count` flexible-mode angular frequencies (rad/s) of the grid
+/// (dense solve on small grids, shift-invert Lanczos on the banded operators
+/// otherwise; see `fm_core::modes::natural_frequencies`).
 #[pyfunction]
 #[pyo3(signature = (plant, n_nodes, count=5, clamped_hub=false, discretization=None))]
 fn natural_frequencies<'py>(
@@ -310,7 +312,9 @@ fn natural_frequencies<'py>(
     Ok(vec1(py, w))
 }
 
-/// Stability limit 2/omega_max of the explicit scheme on a grid.
+/// Stability limit 2/omega_max of the explicit scheme on a grid, from the
+/// certified upper bound of omega_max (`fm_core::modes::omega_max`): never
+/// above the true limit, below it by at most 5e-11 relative.
 #[pyfunction]
 #[pyo3(signature = (plant, n_nodes, discretization=None))]
 fn explicit_dt_max(
@@ -577,5 +581,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate_batch, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("TABLE1_KEYS", StepMetrics::KEYS.to_vec())?;
+    // Largest grid (intervals) of every entry point, eigen-solves included.
+    m.add("MAX_NODES", fm_core::beam::MAX_NODES)?;
     Ok(())
 }
