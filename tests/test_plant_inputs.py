@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import flexquant as fq
 import numpy as np
@@ -269,11 +270,19 @@ def test_output_that_would_not_fit_is_refused_up_front():
     assert str(e.value.bytes_needed) in str(e.value)
 
 
-def test_explicit_scheme_on_a_huge_grid_is_refused_not_attempted():
-    # The dense eigen-solve for the stability limit would take hours at this size.
-    with pytest.raises(InvalidParameterError) as e:
-        fq.simulate(n_nodes=50_000, scheme="explicit", dt=1e-12, t_end=0.0)
-    assert e.value.name == "n_nodes"
+def test_explicit_scheme_on_a_huge_grid_checks_its_limit_quickly():
+    # The stability limit comes from Lanczos on the banded operators (a dense
+    # eigen-solve would take hours at this size): a step above it is refused
+    # as unstable, one below it is accepted, both within a few seconds.
+    n = 50_000
+    dt_max = fq.explicit_dt_max(n_nodes=n)
+    t0 = time.perf_counter()
+    with pytest.raises(fq.errors.UnstableStepError) as e:
+        fq.simulate(n_nodes=n, scheme="explicit", dt=1.01 * dt_max, t_end=0.0)
+    assert e.value.dt_max == dt_max
+    res = fq.simulate(n_nodes=n, scheme="explicit", dt=0.99 * dt_max, t_end=0.0)
+    assert res.t.size == 1
+    assert time.perf_counter() - t0 < 5.0
 
 
 def test_a_diverging_loop_stops_quickly_with_the_time():

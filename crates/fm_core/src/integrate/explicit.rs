@@ -39,7 +39,9 @@ pub struct CentralDifference {
 }
 
 impl CentralDifference {
-    /// Largest stable step 2 / omega_max of a grid.
+    /// Largest stable step 2 / omega_max of a grid, from the certified upper
+    /// bound of omega_max ([`modes::omega_max`]): never above the true limit
+    /// (up to rounding), below it by at most 5e-11 relative; O(N) on any grid.
     pub fn dt_max(beam: &Beam) -> FmResult<f64> {
         let w = modes::omega_max(beam)?;
         Ok(2.0 / w)
