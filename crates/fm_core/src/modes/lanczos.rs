@@ -188,7 +188,7 @@ const STALL: f64 = 1e-4;
 const MAX_STEPS: usize = 400;
 
 /// Largest Ritz value of the pencil from plain Lanczos on S^{-1} K_b in the S
-/// inner product (three vectors, no reorthogonalisation: loss of
+/// inner product (four vectors, no reorthogonalisation: loss of
 /// orthogonality only repeats converged Ritz values). A Ritz value is a
 /// Rayleigh quotient, so it never exceeds lambda_max (up to rounding).
 fn lanczos_top(p: &Pencil) -> f64 {
