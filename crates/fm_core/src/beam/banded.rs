@@ -234,12 +234,36 @@ pub fn positive_definite_quad(
     entry: impl Fn(usize, usize) -> f64,
     b: Option<&[f64]>,
 ) -> Option<f64> {
+    banded_ldl_scan(n, p, entry, b, true).map(|(_, q)| q)
+}
+
+/// The inertia count of a symmetric banded matrix (as in
+/// [`positive_definite_quad`]): the number of negative pivots of its LDL^T
+/// without pivoting, which by Sylvester's law is its number of negative
+/// eigenvalues, and b^T A^{-1} b. `None` if a pivot is 0 or not finite.
+pub fn negative_pivots_quad(
+    n: usize,
+    p: usize,
+    entry: impl Fn(usize, usize) -> f64,
+    b: Option<&[f64]>,
+) -> Option<(usize, f64)> {
+    banded_ldl_scan(n, p, entry, b, false)
+}
+
+fn banded_ldl_scan(
+    n: usize,
+    p: usize,
+    entry: impl Fn(usize, usize) -> f64,
+    b: Option<&[f64]>,
+    positive: bool,
+) -> Option<(usize, f64)> {
     let w = p + 1;
     // Row i of L in slot i % w: l[(i % w) * p + (i - k - 1)] = L[i][k].
     let mut l = vec![0.0; w * p];
     let mut d = vec![0.0; w];
     let mut y = vec![0.0; w];
     let mut acc = 0.0;
+    let mut negative = 0;
     for i in 0..n {
         let ri = i % w;
         let lo = i.saturating_sub(p);
@@ -256,8 +280,11 @@ pub fn positive_definite_quad(
             let v = l[ri * p + (i - m - 1)];
             di -= v * v * d[m % w];
         }
-        if !(di > 0.0 && di.is_finite()) {
+        if di == 0.0 || !di.is_finite() || (positive && di < 0.0) {
             return None;
+        }
+        if di < 0.0 {
+            negative += 1;
         }
         d[ri] = di;
         if let Some(b) = b {
@@ -269,7 +296,7 @@ pub fn positive_definite_quad(
             acc += yi * yi / di;
         }
     }
-    acc.is_finite().then_some(acc)
+    acc.is_finite().then_some((negative, acc))
 }
 
 /// Factors of a [`SymBand`]: A = L D L^T, L unit lower triangular.
@@ -494,6 +521,22 @@ mod tests {
                 let shift = a.get(0, 0) + 10.0 * (p as f64 + 1.0);
                 let e = |i: usize, j: usize| a.get(i, j) - if i == j { shift } else { 0.0 };
                 assert_eq!(positive_definite_quad(n, p, e, None), None);
+                // The inertia at shifts between the eigenvalues: the number
+                // of eigenvalues below the shift.
+                let mut ev: Vec<f64> = a
+                    .to_dense()
+                    .symmetric_eigenvalues()
+                    .iter()
+                    .copied()
+                    .collect();
+                ev.sort_by(f64::total_cmp);
+                ev.push(ev[ev.len() - 1] + 1.0);
+                for i in 0..n {
+                    let mid = 0.5 * (ev[i] + ev[i + 1]);
+                    let e = |r: usize, c: usize| a.get(r, c) - if r == c { mid } else { 0.0 };
+                    let (neg, _) = negative_pivots_quad(n, p, e, None).unwrap();
+                    assert_eq!(neg, i + 1, "p={p} n={n} shift {mid}");
+                }
             }
         }
     }

@@ -16,7 +16,7 @@
 
 use nalgebra::{DMatrix, SymmetricEigen};
 
-use crate::beam::banded::{positive_definite_quad, LdlBand};
+use crate::beam::banded::{negative_pivots_quad, positive_definite_quad, LdlBand};
 use crate::beam::Beam;
 use crate::error::{FmError, FmResult};
 
@@ -115,6 +115,30 @@ impl<'a> Pencil<'a> {
                     }
                     None => false,
                 }
+            }
+        }
+    }
+}
+
+impl Pencil<'_> {
+    /// The number of eigenvalues of the pencil below sigma > 0 (Sylvester's
+    /// law: the negative pivots of the LDL^T, without pivoting, of
+    /// K - sigma M, the hub last, less the rigid-body mode of a free hub).
+    /// `None` if a pivot is 0 or not finite.
+    pub(crate) fn count_below(&self, sigma: f64) -> Option<usize> {
+        let b = self.beam;
+        let entry = |i: usize, j: usize| b.k.get(i, j) - sigma * b.m.get(i, j);
+        let p = b.m.p().max(b.k.p());
+        match &self.hub {
+            None => negative_pivots_quad(b.ndof, p, entry, None).map(|(n, _)| n),
+            Some(h) => {
+                let border: Vec<f64> = b.mz.iter().map(|m| -sigma * m).collect();
+                let (neg, q) = negative_pivots_quad(b.ndof, p, entry, Some(&border))?;
+                let last = -sigma * h.j - q;
+                if last == 0.0 || !last.is_finite() {
+                    return None;
+                }
+                (neg + usize::from(last < 0.0)).checked_sub(1)
             }
         }
     }
@@ -289,7 +313,8 @@ pub const MODE_RTOL: f64 = 1e-10;
 /// Stops when each wanted Ritz value mu_i has a residual bound beta |s_i| (the
 /// last component of its eigenvector of the tridiagonal matrix times the
 /// next Lanczos norm) below `MODE_RTOL mu_i`: the interval mu_i +- that bound
-/// then holds an eigenvalue of K_b^{-1} S (Krylov-Weinstein).
+/// then holds an eigenvalue of K_b^{-1} S (Krylov-Weinstein). That they are
+/// the lowest ones is then checked by an inertia count ([`check_none_missed`]).
 pub(crate) fn lowest(p: &Pencil, count: usize, max_basis: usize) -> FmResult<Vec<f64>> {
     let n = p.unknowns();
     // K_b's condition grows like N^4: on very fine grids its LDL^T meets a
@@ -370,6 +395,7 @@ pub(crate) fn lowest(p: &Pencil, count: usize, max_basis: usize) -> FmResult<Vec
                 let mut lambdas: Vec<f64> =
                     wanted.iter().map(|&i| 1.0 / eig.eigenvalues[i]).collect();
                 lambdas.sort_by(f64::total_cmp);
+                check_none_missed(p, &lambdas)?;
                 return Ok(lambdas);
             }
             if exhausted {
@@ -390,9 +416,85 @@ pub(crate) fn lowest(p: &Pencil, count: usize, max_basis: usize) -> FmResult<Vec
     }
 }
 
+/// Verifies with an inertia count that no eigenvalue below the largest
+/// returned one was skipped (a start vector nearly orthogonal to a mode would
+/// do that): below lambda_count (1 - delta) there must be at most count - 1
+/// eigenvalues. delta leaves room for rounding, which perturbs lambda_i by
+/// about eps lambda_max (estimated by max_j K_jj / M_jj); one-sided, so a
+/// double eigenvalue at lambda_count is no false alarm.
+fn check_none_missed(p: &Pencil, lambdas: &[f64]) -> FmResult<()> {
+    let b = p.beam;
+    let count = lambdas.len();
+    let top = lambdas[count - 1];
+    let scale = (0..b.ndof)
+        .map(|j| b.k.get(j, j) / b.m.get(j, j))
+        .fold(0.0, f64::max);
+    let delta = 1e-6 + 256.0 * f64::EPSILON * scale / top;
+    if delta >= 0.5 {
+        // Rounding swamps the modes themselves: nothing to resolve.
+        return Ok(());
+    }
+    match p.count_below(top * (1.0 - delta)) {
+        Some(below) if below >= count => Err(FmError::invalid(
+            "count",
+            count,
+            format!(
+                "the Lanczos iteration skipped {} mode(s) below omega^2 = {top:e} \
+                 (n_nodes = {})",
+                below + 1 - count,
+                b.n
+            ),
+        )),
+        _ => Ok(()),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The inertia count of the pencil equals the number of dense
+    /// eigenvalues below the shift, free hub (rigid mode excluded) and clamped.
+    #[test]
+    fn count_below_matches_the_dense_spectrum() {
+        use crate::beam::Discretization;
+        use crate::modes::dense_omega_squared;
+        let plant = crate::plant::Plant::paper();
+        for kind in [Discretization::FiniteDifference, Discretization::Hermite] {
+            let beam = Beam::new(&plant, 12, kind).unwrap();
+            for clamped in [false, true] {
+                let mut ev = dense_omega_squared(&beam, clamped).unwrap();
+                if !clamped {
+                    ev.remove(0);
+                }
+                let pencil = Pencil::new(&beam, clamped).unwrap();
+                for i in [0, 1, 5, ev.len() - 2] {
+                    let mid = (ev[i] * ev[i + 1]).sqrt();
+                    assert_eq!(
+                        pencil.count_below(mid),
+                        Some(i + 1),
+                        "{kind:?} {clamped} {i}"
+                    );
+                }
+                assert_eq!(pencil.count_below(0.5 * ev[0]), Some(0));
+            }
+        }
+    }
+
+    /// A list of modes with one skipped is caught; the true list passes.
+    #[test]
+    fn a_skipped_mode_is_reported() {
+        use crate::beam::Discretization;
+        let beam = Beam::new(&crate::plant::Plant::paper(), 12, Discretization::Hermite).unwrap();
+        let ev = crate::modes::dense_omega_squared(&beam, false).unwrap();
+        let pencil = Pencil::new(&beam, false).unwrap();
+        assert!(check_none_missed(&pencil, &ev[1..5]).is_ok());
+        let skipped = [ev[1], ev[3], ev[4]];
+        let e = check_none_missed(&pencil, &skipped)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("skipped 1 mode(s)"), "{e}");
+    }
 
     #[test]
     fn tridiagonal_sturm_count_and_max() {

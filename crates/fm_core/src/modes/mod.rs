@@ -102,7 +102,9 @@ pub const MAX_LANCZOS_VALUES: usize = 1 << 26;
 /// ones by shift-invert Lanczos on the banded pencil, which stops when every
 /// returned omega^2 has a residual bound below
 /// [`lanczos::MODE_RTOL`] of itself (an interval that holds an eigenvalue of
-/// the grid). Any grid up to [`crate::beam::MAX_NODES`]; on grids whose
+/// the grid), and then checks by an inertia count (negative pivots of the
+/// banded LDL^T of K - sigma M) that no mode below the last one returned was
+/// skipped. Any grid up to [`crate::beam::MAX_NODES`]; on grids whose
 /// basis cannot hold every vector (more than 8192 unknowns), `count` is
 /// limited by [`MAX_LANCZOS_VALUES`].
 ///
