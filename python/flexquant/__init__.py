@@ -9,29 +9,8 @@ Quick use::
     print(res.metrics())
 """
 
-from . import errors, plotting, scenarios, schema, stability, sweeps
-from .config import (
-    AdaptiveController,
-    DeadZone,
-    DirectDrive,
-    FieldDisturbance,
-    HysteresisQuantizer,
-    InitialState,
-    LogarithmicQuantizer,
-    NoControl,
-    NodalState,
-    NoDisturbance,
-    OpenLoop,
-    PIDController,
-    PlantParams,
-    PolynomialState,
-    ProposedController,
-    PythonController,
-    Scenario,
-    SeparableDisturbance,
-    SineDisturbance,
-    UniformQuantizer,
-)
+from . import config, errors, plotting, scenarios, schema, stability, sweeps
+from .config import *  # noqa: F403 - every configuration class, listed in config.__all__
 from .errors import FlexquantError, InvalidParameterError
 from .simulate import Measurement, SimResult, explicit_dt_max, natural_frequencies, simulate
 from .sweeps import sweep
@@ -39,30 +18,11 @@ from .sweeps import sweep
 __version__ = "0.1.0"
 
 __all__ = [
-    "AdaptiveController",
-    "DeadZone",
-    "DirectDrive",
-    "FieldDisturbance",
     "FlexquantError",
-    "HysteresisQuantizer",
-    "InitialState",
     "InvalidParameterError",
-    "LogarithmicQuantizer",
     "Measurement",
-    "NoControl",
-    "NoDisturbance",
-    "NodalState",
-    "OpenLoop",
-    "PIDController",
-    "PlantParams",
-    "PolynomialState",
-    "ProposedController",
-    "PythonController",
-    "Scenario",
-    "SeparableDisturbance",
     "SimResult",
-    "SineDisturbance",
-    "UniformQuantizer",
+    "config",
     "errors",
     "plotting",
     "scenarios",
@@ -74,3 +34,4 @@ __all__ = [
     "simulate",
     "sweep",
 ]
+__all__ += config.__all__

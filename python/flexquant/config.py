@@ -19,7 +19,7 @@ import numpy as np
 
 from . import _core
 from .errors import invalid
-from .schema import CATALOG, CORE, Component, choices, from_dict, plain, set_path
+from .schema import CATALOG, CORE, Component, choices, from_dict, set_path
 
 # ------------------------------------------------------------------ plant
 
@@ -464,6 +464,4 @@ __all__ = [
     "SeparableDisturbance",
     "SineDisturbance",
     "UniformQuantizer",
-    "grid",
-    "plain",
 ]
