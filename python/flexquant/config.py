@@ -224,6 +224,10 @@ class DirectDrive(Drive, kind="direct"):
     pass
 
 
+class GainDrive(Drive, kind="gain"):
+    k: float = CORE
+
+
 # ------------------------------------------------------------ controllers
 
 
@@ -445,6 +449,7 @@ __all__ = [
     "DirectDrive",
     "Disturbance",
     "Drive",
+    "GainDrive",
     "FieldDisturbance",
     "HysteresisQuantizer",
     "InitialCondition",

@@ -89,7 +89,9 @@ def _parameters_doc(entry: dict[str, Any]) -> str:
         text = f["doc"].strip()
         allowed = f["allowed"]
         if f["rule"]["rule"] not in ("any",):
-            text = f"{text} Allowed: {allowed.removeprefix('must ')}."
+            for words in ("must be ", "must lie in ", "must "):
+                allowed = allowed.removeprefix(words)
+            text = f"{text} Allowed: {allowed}."
         lines.append(f"    {text} Default: {entry['default'][f['name']]!r}.")
     return "\n".join(lines)
 

@@ -21,6 +21,7 @@ kinds! {
     /// The drive stage; at `drive` in a scenario, e.g. `{kind = "direct"}`.
     pub enum DriveConfig: Copy => dyn DriveStage {
         Direct(DirectDrive) = "direct",
+        Gain(GainDrive) = "gain",
     }
 }
 
@@ -42,5 +43,37 @@ impl DriveStage for DirectDrive {
     }
 }
 
-/// Keeps `Rule` in scope for the kinds declared here.
-const _: Rule = Rule::Any;
+params! {
+    /// A linear drive: the hub torque is k times the dead zone's output
+    /// (an amplifier and motor torque constant lumped into one gain).
+    pub struct GainDrive: Copy {
+        /// Gain k from the dead zone's output to the hub torque, > 0.
+        pub k: f64 = 1.0, Rule::Positive;
+    }
+}
+
+impl DriveStage for GainDrive {
+    fn torque(&self, x: f64) -> f64 {
+        self.k * x
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::FmError;
+
+    #[test]
+    fn gain_scales_the_torque_and_names_its_parameter() {
+        let d = DriveConfig::Gain(GainDrive { k: 2.5 });
+        assert_eq!(d.as_dyn().torque(0.4), 1.0);
+        assert_eq!(d.as_dyn().torque(-2.0), -5.0);
+        for k in [0.0, -1.0, f64::NAN] {
+            let bad = DriveConfig::Gain(GainDrive { k });
+            assert!(matches!(
+                bad.validate("drive"),
+                Err(FmError::InvalidParameter { name, .. }) if name == "drive.k"
+            ));
+        }
+    }
+}
