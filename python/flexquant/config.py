@@ -178,7 +178,7 @@ class Quantizer(Component, slot="quantizer"):
     def apply(self, u: Any) -> np.ndarray:
         """Runs the quantizer over a 1-D sequence in the core (for the
         hysteresis quantizer starting from output 0, its state carried along)."""
-        return _core.quantize(self.to_dict(), _as_1d(u, "u"))
+        return _core.actuate({"quantizer": self.to_dict()}, _as_1d(u, "u"))[0]
 
 
 class _LogLevels:
@@ -213,7 +213,7 @@ class DeadZone(Component, slot="dead_zone", kind=""):
 
     def apply(self, v: Any) -> np.ndarray:
         """Applies the dead zone elementwise to a 1-D sequence."""
-        return _core.dead_zone(self.to_dict(), _as_1d(v, "v"))
+        return _core.actuate({"dead_zone": self.to_dict()}, _as_1d(v, "v"), "v")[1]
 
 
 class Drive(Component, slot="drive"):

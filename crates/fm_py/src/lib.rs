@@ -7,14 +7,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 use std::time::Duration;
 
-use fm_core::actuator::{DeadZone, DeadZoneConfig, QuantizerConfig};
 use fm_core::beam::Discretization;
 use fm_core::control::{ControlSignals, Controller, Measurement};
 use fm_core::sweep::{run_batch, SampleResult, SampleStatus};
 use fm_core::{
     FmError, MetricSettings, Plant, Shape, SimConfig, SimOutput, Simulation, StepMetrics,
 };
-use numpy::ndarray::{Array1, Array2};
+use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyReadonlyArray1};
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
@@ -719,32 +718,31 @@ fn checked_input(py: Python<'_>, u: &PyReadonlyArray1<'_, f64>, name: &str) -> P
     Ok(v)
 }
 
-/// Runs a quantizer over a sequence (state carried along, starting from output 0).
+/// Runs the actuator chain of a (partial) scenario dict over a sequence of
+/// commands, state carried along from the chain's initial state; returns the
+/// quantizer outputs v and the hub torques tau. Errors name the stage's
+/// fields (`quantizer.u_min`, `dead_zone.l2`, ...); a non-finite input is
+/// named `name`.
 #[pyfunction]
-fn quantize<'py>(
+#[pyo3(signature = (config, u, name="u"))]
+fn actuate<'py>(
     py: Python<'py>,
     config: &Bound<'py, PyAny>,
     u: PyReadonlyArray1<'py, f64>,
-) -> PyResult<Bound<'py, PyAny>> {
-    let cfg: QuantizerConfig = from_py(py, config, "quantizer")?;
-    let mut q = cfg.build("quantizer").map_err(|e| to_pyerr(py, e.into()))?;
-    let u = checked_input(py, &u, "u")?;
-    let out: Array1<f64> = u.iter().map(|&x| q.apply(x)).collect();
-    Ok(out.into_pyarray(py).into_any())
-}
-
-/// Applies a dead zone elementwise.
-#[pyfunction]
-fn dead_zone<'py>(
-    py: Python<'py>,
-    config: &Bound<'py, PyAny>,
-    v: PyReadonlyArray1<'py, f64>,
-) -> PyResult<Bound<'py, PyAny>> {
-    let cfg: DeadZoneConfig = from_py(py, config, "dead_zone")?;
-    let dz = DeadZone::new(&cfg, "dead_zone").map_err(|e| to_pyerr(py, e.into()))?;
-    let v = checked_input(py, &v, "v")?;
-    let out: Array1<f64> = v.iter().map(|&x| dz.apply(x)).collect();
-    Ok(out.into_pyarray(py).into_any())
+    name: &str,
+) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+    let cfg: SimConfig = from_py(py, config, "")?;
+    let mut chain = fm_core::actuator::ActuatorChain::new(&cfg.actuator())
+        .map_err(|e| to_pyerr(py, e.into()))?;
+    let u = checked_input(py, &u, name)?;
+    let (v, tau): (Vec<f64>, Vec<f64>) = u
+        .iter()
+        .map(|&x| {
+            let o = chain.apply(x);
+            (o.v, o.tau)
+        })
+        .unzip();
+    Ok((vec1(py, v), vec1(py, tau)))
 }
 
 /// The configuration schema (`fm_core::sim::catalog`): for every slot of a
@@ -980,8 +978,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(natural_frequencies, m)?)?;
     m.add_function(wrap_pyfunction!(explicit_dt_max, m)?)?;
-    m.add_function(wrap_pyfunction!(quantize, m)?)?;
-    m.add_function(wrap_pyfunction!(dead_zone, m)?)?;
+    m.add_function(wrap_pyfunction!(actuate, m)?)?;
     m.add_function(wrap_pyfunction!(schema, m)?)?;
     m.add_function(wrap_pyfunction!(check, m)?)?;
     m.add_function(wrap_pyfunction!(grid, m)?)?;
