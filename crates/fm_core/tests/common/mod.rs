@@ -1,4 +1,13 @@
-//! Shared by the proptest targets.
+//! Shared by the integration tests: the proptest configuration here, the
+//! physics tests' configs ([`sim`], the only place they build a `SimConfig`),
+//! the exact continuum frequencies ([`exact`]) and signal analysis ([`fit`]).
+
+// Each test target uses a different subset of these helpers.
+#![allow(dead_code)]
+
+pub mod exact;
+pub mod fit;
+pub mod sim;
 
 use proptest::prelude::ProptestConfig;
 
