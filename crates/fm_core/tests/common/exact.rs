@@ -33,8 +33,9 @@
 //! then columns, are scaled to unit max-abs entry by positive factors that
 //! depend continuously on w, which keeps the determinant's sign and its zeros.
 
-// Each test target uses a different subset of these helpers.
-#![allow(dead_code)]
+// Each test target uses a different subset of these helpers; a failed
+// factorisation here is a failed test, reported by its message.
+#![allow(dead_code, clippy::expect_used)]
 
 use fm_core::Plant;
 use nalgebra::{DMatrix, SymmetricEigen};

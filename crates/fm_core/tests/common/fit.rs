@@ -1,8 +1,9 @@
 //! Signal analysis for the physics tests: spectrum peak, least-squares
 //! cosine fit, polynomial fit, interpolation, norms.
 
-// Each test target uses a different subset of these helpers.
-#![allow(dead_code)]
+// Each test target uses a different subset of these helpers; a failed
+// factorisation here is a failed test, reported by its message.
+#![allow(dead_code, clippy::expect_used)]
 
 use nalgebra::{DMatrix, DVector};
 use std::f64::consts::PI;
@@ -92,25 +93,23 @@ pub fn fit_cosines(t: &[f64], y: &[f64], w0: &[f64]) -> (Vec<f64>, f64) {
     let m = t.len();
     let k = w0.len();
     let yv = DVector::from_column_slice(y);
-    let basis = |w: &[f64]| DMatrix::from_fn(m, k, |i, j| (w[j] * t[i]).cos());
-    // Residual and amplitudes at w.
+    // Residual C a - y at w with the least-squares amplitudes a, and the
+    // thin Q of C = Q R (for the projection I - Q Q^T onto C's complement).
     let resid = |w: &[f64]| {
-        let c = basis(w);
-        let a = lstsq(&c, &yv);
-        (&c * &a - &yv, a, c)
+        let qr = DMatrix::from_fn(m, k, |i, j| (w[j] * t[i]).cos()).qr();
+        let (q, r) = (qr.q(), qr.r());
+        let qty = q.transpose() * &yv;
+        let a = r.solve_upper_triangular(&qty).expect("full column rank");
+        (&q * qty - &yv, a, q)
     };
     let mut w = w0.to_vec();
-    let (mut r, mut a, mut c) = resid(&w);
+    let (mut r, mut a, mut q) = resid(&w);
     let mut cost = r.norm_squared();
     let mut lambda = 1e-3;
     for _ in 0..200 {
         // d r / d w_j = (I - P) dC/dw_j a, dC/dw_j = -t sin(w_j t) e_j^T.
-        let mut jac = DMatrix::from_fn(m, k, |i, j| -a[j] * t[i] * (w[j] * t[i]).sin());
-        for j in 0..k {
-            let d = jac.column(j).into_owned();
-            let proj = &c * lstsq(&c, &d);
-            jac.set_column(j, &(d - proj));
-        }
+        let d = DMatrix::from_fn(m, k, |i, j| -a[j] * t[i] * (w[j] * t[i]).sin());
+        let jac = &d - &q * (q.transpose() * &d);
         let jtj = jac.transpose() * &jac;
         let jtr = jac.transpose() * &r;
         let mut improved = false;
@@ -124,7 +123,7 @@ pub fn fit_cosines(t: &[f64], y: &[f64], w0: &[f64]) -> (Vec<f64>, f64) {
                 continue;
             };
             let trial: Vec<f64> = w.iter().zip(step.iter()).map(|(x, s)| x + s).collect();
-            let (r2, a2, c2) = resid(&trial);
+            let (r2, a2, q2) = resid(&trial);
             let cost2 = r2.norm_squared();
             if cost2 <= cost {
                 let rel_step = step
@@ -132,9 +131,9 @@ pub fn fit_cosines(t: &[f64], y: &[f64], w0: &[f64]) -> (Vec<f64>, f64) {
                     .zip(&w)
                     .map(|(s, x)| (s / x).abs())
                     .fold(0.0, f64::max);
-                (w, r, a, c, cost) = (trial, r2, a2, c2, cost2);
+                (w, r, a, q, cost) = (trial, r2, a2, q2, cost2);
                 lambda = (lambda * 0.1).max(1e-12);
-                improved = rel_step > 1e-15;
+                improved = rel_step > 1e-12;
                 break;
             }
             lambda *= 10.0;
