@@ -119,6 +119,14 @@ def test_python_defaults_agree_with_the_core():
         want = {k: (list(v) if isinstance(v, tuple) else v) for k, v in core[key].items()}
         assert got == want, key
     assert fq.DeadZone().to_dict() == core["dead_zone"]
+    # The default grid is the one whose mode accuracy the core verifies
+    # (first_mode_on_the_default_grid in crates/fm_core/tests/physics_modes.rs).
+    sc = fq.Scenario()
+    assert (sc.n_nodes, sc.discretization, sc.dt) == (
+        core["n_nodes"],
+        core["discretization"],
+        core["dt"],
+    )
 
 
 def test_readme_python_example_runs():

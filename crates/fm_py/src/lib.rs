@@ -392,6 +392,12 @@ fn paper_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     )?;
     put("quantizer", &QuantizerConfig::default())?;
     put("dead_zone", &DeadZoneConfig::SIMULATION)?;
+    // The default grid and step, whose accuracy the core's tests verify
+    // (crates/fm_core/tests/physics_modes.rs).
+    let run = SimConfig::paper(C::None, Default::default());
+    put("n_nodes", &run.n_nodes)?;
+    put("discretization", &run.discretization)?;
+    put("dt", &run.dt)?;
     Ok(d)
 }
 
