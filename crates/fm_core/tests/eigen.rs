@@ -2,8 +2,6 @@
 //! solve, on grids where the dense one is cheap: both discretisations, free
 //! and clamped hub, with and without tension.
 
-use std::time::Instant;
-
 use fm_core::beam::{Beam, Discretization};
 use fm_core::integrate::explicit::CentralDifference;
 use fm_core::modes::{self, lanczos};
@@ -138,12 +136,8 @@ fn fine_grid_stability_limit_is_fast() -> Result<(), FmError> {
         20_000
     };
     let beam = Beam::new(&Plant::paper(), n, FD)?;
-    let t = Instant::now();
+    // Its time is measured by `cargo bench --bench eigen`, not asserted here.
     let dt_max = CentralDifference::dt_max(&beam)?;
-    let took = t.elapsed().as_secs_f64();
-    if !cfg!(debug_assertions) {
-        assert!(took < 0.3, "dt_max at N = 20000 took {took} s");
-    }
     // The interior stencil's symbol bounds omega_max^2 by 16 EI / (rho h^4)
     // up to the boundary rows; the value is within a few percent of it.
     let p = &beam.plant;

@@ -14,23 +14,26 @@ params! {
     pub struct DeadZoneConfig: Copy {
         /// Slope g outside the band.
         pub g: f64 = 1.0, Rule::Positive;
-        /// Upper edge l1 of the band (> 0; >= 0 when one-sided).
-        pub l1: f64 = 0.2, Rule::Finite;
-        /// Lower edge l2 of the band (< 0; <= 0 when one-sided).
-        pub l2: f64 = -0.2, Rule::Finite;
+        /// Upper edge l1 of the band: finite, > 0 (>= 0 when one-sided).
+        pub l1: f64 = 0.2, Rule::Any;
+        /// Lower edge l2 of the band: finite, < 0 (<= 0 when one-sided).
+        pub l2: f64 = -0.2, Rule::Any;
         /// Admit a zero width on either side.
         pub one_sided: bool = false, Rule::Any;
     }
+    // l1 and l2 are checked here, in order, as their sides depend on one_sided.
     check(d, path) {
         let l1_name = param_name(path, "l1");
         let l2_name = param_name(path, "l2");
         if d.one_sided {
             check::non_negative(&l1_name, d.l1)?;
+            check::finite(&l2_name, d.l2)?;
             if d.l2 > 0.0 {
                 return Err(FmError::invalid(l2_name, Num(d.l2), "must be <= 0"));
             }
         } else {
             check::positive(&l1_name, d.l1)?;
+            check::finite(&l2_name, d.l2)?;
             if d.l2 >= 0.0 {
                 return Err(FmError::invalid(
                     l2_name,
