@@ -342,8 +342,11 @@ mod strict {
         if let Some(rest) = msg.strip_prefix("invalid type: ") {
             let expected = rest.split_once(", expected ").map_or("", |(_, e)| e);
             let mut reason = format!("must be {}", in_words(expected));
-            if let Some(rule) = rule_at(root, what, keys) {
-                if !matches!(rule, Rule::Any | Rule::OneOf { .. }) {
+            match rule_at(root, what, keys) {
+                // "an integer in [lo, hi]" says the type too.
+                Some(rule @ Rule::Int { .. }) => reason = rule.describe(),
+                Some(Rule::Any | Rule::OneOf { .. }) | None => {}
+                Some(rule) => {
                     reason.push_str("; ");
                     reason.push_str(&rule.describe());
                 }
