@@ -55,7 +55,7 @@ pub(crate) struct AdaptiveController {
 impl AdaptiveController {
     pub(crate) fn new(p: &AdaptiveParams) -> Self {
         Self {
-            p: p.clone(),
+            p: *p,
             t_hat: p.t_hat0,
             i_hat: p.i_hat0,
             laws: [Leakage::new(p.a1, p.a2), Leakage::new(p.a3, p.a4)],

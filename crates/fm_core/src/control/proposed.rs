@@ -68,7 +68,7 @@ impl ProposedController {
     pub(crate) fn new(p: &ProposedParams) -> Self {
         let mu = p.mu;
         Self {
-            p: p.clone(),
+            p: *p,
             est: Self::initial(p),
             laws: [0, 2, 4, 6].map(|i| Leakage::new(mu[i], mu[i + 1])),
         }
