@@ -13,9 +13,10 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, ClassVar, Literal
+from typing import Any, ClassVar, Literal, cast
 
 import numpy as np
+import numpy.typing as npt
 
 from . import _core
 from .errors import invalid
@@ -46,7 +47,7 @@ class PlantParams(Component, slot="plant", kind=""):
         return self.I + self.rho * self.L**3 / 3.0
 
 
-def grid(n_nodes: int, L: float) -> np.ndarray:
+def grid(n_nodes: int, L: float) -> npt.NDArray[np.float64]:
     """Node coordinates z_i = i L / N, i = 0..N (the core's grid)."""
     return _core.grid(n_nodes, L)
 
@@ -98,8 +99,12 @@ class InitialState:
         alpha_dot_nodes: Any = None,
     ) -> InitialCondition:
         if alpha_nodes is None and alpha_dot_nodes is None:
+            # Any sequence is accepted; the core's check stores it as a tuple.
             return PolynomialState(
-                alpha=alpha_poly, alpha_dot=alpha_dot_poly, theta=theta, theta_dot=theta_dot
+                alpha=cast(tuple[float, ...], alpha_poly),
+                alpha_dot=cast(tuple[float, ...], alpha_dot_poly),
+                theta=theta,
+                theta_dot=theta_dot,
             )
 
         def at_nodes(poly: Sequence[float]) -> Callable[[np.ndarray], np.ndarray]:
@@ -165,7 +170,7 @@ class FieldDisturbance(Disturbance, kind="field"):
 # --------------------------------------------------------- actuator chain
 
 
-def _as_1d(u: Any, name: str) -> np.ndarray:
+def _as_1d(u: Any, name: str) -> npt.NDArray[np.float64]:
     arr = np.asarray(u, dtype=float)
     if arr.ndim != 1:
         raise invalid(name, f"(shape {arr.shape})", "must be a 1-D sequence")
@@ -175,7 +180,7 @@ def _as_1d(u: Any, name: str) -> np.ndarray:
 class Quantizer(Component, slot="quantizer"):
     """Base of the quantizers."""
 
-    def apply(self, u: Any) -> np.ndarray:
+    def apply(self, u: Any) -> npt.NDArray[np.float64]:
         """Runs the quantizer over a 1-D sequence in the core (for the
         hysteresis quantizer starting from output 0, its state carried along)."""
         return _core.quantize(self.to_dict(), _as_1d(u, "u"))
@@ -211,7 +216,7 @@ class DeadZone(Component, slot="dead_zone", kind=""):
     l2: float = CORE
     one_sided: bool = CORE
 
-    def apply(self, v: Any) -> np.ndarray:
+    def apply(self, v: Any) -> npt.NDArray[np.float64]:
         """Applies the dead zone elementwise to a 1-D sequence."""
         return _core.dead_zone(self.to_dict(), _as_1d(v, "v"))
 
@@ -402,7 +407,8 @@ class Scenario(Component, kind=""):
         init = d.get("initial")
         if isinstance(init, dict) and "kind" not in init:
             d = {**d, "initial": InitialState(**init)}
-        return from_dict("", d)
+        # The one kind of the top-level slot "" is Scenario.
+        return cast(Scenario, from_dict("", d))
 
     def save(self, path: str | Path) -> None:
         """Writes the scenario to a TOML file."""

@@ -13,7 +13,7 @@ import numpy as np
 from .errors import InvalidParameterError
 from .metrics import TABLE1_KEYS
 
-METHOD_STYLE = {
+METHOD_STYLE: dict[str, dict[str, Any]] = {
     "proposed": {"color": "tab:red", "label": "proposed"},
     "pid": {"color": "tab:green", "label": "PID"},
     "adaptive": {"color": "tab:blue", "label": "adaptive [32]"},

@@ -21,8 +21,9 @@ Converting to and from the dict/TOML layout is generic (:func:`to_dict`,
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable, Mapping
-from typing import Any, ClassVar, TypeVar, dataclass_transform
+from typing import TYPE_CHECKING, Any, ClassVar, TypeVar, cast, dataclass_transform
 
 import numpy as np
 
@@ -107,7 +108,12 @@ class Component:
     #: slot -> kind -> class, for every mirrored component.
     registry: ClassVar[dict[str, dict[str, type[Component]]]] = {}
 
-    def __init_subclass__(cls, slot: str | None = None, kind: str | None = None, **kw: Any):
+    if TYPE_CHECKING:
+        # Each mirror is made a dataclass by __init_subclass__ (and
+        # PythonController by its decorator): dataclasses.fields/replace apply.
+        __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]
+
+    def __init_subclass__(cls, slot: str | None = None, kind: str | None = None, **kw: Any) -> None:
         super().__init_subclass__(**kw)
         if slot is not None:
             cls.slot = slot
@@ -132,15 +138,8 @@ class Component:
             if cls.__dict__.get(name) is CORE:
                 default = frozen(entry["default"][name])
                 if isinstance(default, dict):
-                    slot_name = name
-                    value = default
-                    setattr(
-                        cls,
-                        name,
-                        dataclasses.field(
-                            default_factory=lambda s=slot_name, v=value: from_dict(s, v)
-                        ),
-                    )
+                    factory = functools.partial(from_dict, name, default)
+                    setattr(cls, name, dataclasses.field(default_factory=factory))
                 else:
                     setattr(cls, name, default)
         cls.__doc__ = (cls.__doc__ or entry["doc"]).rstrip() + "\n" + _parameters_doc(entry)
@@ -264,7 +263,9 @@ def set_path(obj: C, path: str, value: Any) -> C:
     third element, 1-based). Setting a ``kind`` replaces the component by
     that kind's defaults; a table (dict) given for a component is read as
     its dict form."""
-    return _set(obj, path.split("."), value, path, [])
+    # _set rebuilds obj's own class, except that a top-level "kind" of a slot
+    # component gives that slot's other kind.
+    return cast(C, _set(obj, path.split("."), value, path, []))
 
 
 def set_paths(obj: C, changes: Mapping[str, Any]) -> C:
