@@ -5,7 +5,12 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .config import Scenario
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
@@ -73,7 +78,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _sweep_scenario(cfg: dict, base: Path):
+def _sweep_scenario(cfg: Mapping[str, Any], base: Path) -> Scenario:
     from . import scenarios
     from .config import Scenario
     from .errors import InvalidParameterError
@@ -134,7 +139,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             space[path] = tuple(spec)
         else:
             space[path] = spec
-    client = None
+    client: Any = None  # a scheduler address, or the client of a local cluster
     cluster = None
     if args.scheduler:
         client = args.scheduler

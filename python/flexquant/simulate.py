@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import dataclasses
 import textwrap
-from typing import Any, ClassVar, NamedTuple
+from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 
 from . import _core
 from .config import (
@@ -70,9 +71,9 @@ class _SimResultMethods:
     signals: ClassVar[tuple[Signal, ...]] = SIGNALS
 
     # Declared for the methods below; the dataclass fields define them.
-    z: np.ndarray
-    theta: np.ndarray
-    alpha: np.ndarray
+    z: npt.NDArray[np.float64]
+    theta: npt.NDArray[np.float64]
+    alpha: npt.NDArray[np.float64]
 
     @property
     def units(self) -> dict[str, str]:
@@ -82,7 +83,7 @@ class _SimResultMethods:
         return units
 
     @property
-    def kappa(self) -> np.ndarray:
+    def kappa(self) -> npt.NDArray[np.float64]:
         """Total displacement kappa(z_i, t) = alpha + z theta, shape (n_t, N+1)."""
         return self.alpha + self.z[None, :] * self.theta[:, None]
 
@@ -116,8 +117,9 @@ class _SimResultMethods:
 
 
 def _component(signal: str, k: int, name: str, unit: str) -> property:
-    def get(self: Any) -> np.ndarray:
-        return getattr(self, signal)[:, k]
+    def get(self: Any) -> npt.NDArray[np.float64]:
+        column: npt.NDArray[np.float64] = getattr(self, signal)[:, k]
+        return column
 
     get.__name__ = name
     get.__doc__ = f"(n_t,) column {k} of ``{signal}`` [{unit}]."
@@ -166,37 +168,57 @@ _RESULT_DOC = """Recorded trajectory of one run.
         (the ``partial`` of its exception)
     """
 
-SimResult = dataclasses.make_dataclass(
-    "SimResult",
-    [(s.name, np.ndarray) for s in SIGNALS]
-    + [
-        ("z", np.ndarray),
-        ("n_steps", int),
-        ("n_updates", int),
-        ("n_switches", int),
-        ("ts", float),
-        ("scenario", Scenario),
-        ("success", bool, dataclasses.field(default=True)),
-        ("message", str, dataclasses.field(default="completed")),
-    ],
-    bases=(_SimResultMethods,),
-    namespace={
-        "__module__": __name__,
-        "__doc__": _RESULT_DOC.format(
-            signals="\n".join(_signal_doc(s) for s in SIGNALS),
-            components="\n".join(
-                f"    {c} : (n_t,) ``{s.name}[:, {k}]`` [{s.unit}]"
+if TYPE_CHECKING:
+
+    class SimResult(_SimResultMethods):
+        """The fields of the class made below, as the type checker sees them;
+        the signals (names from the core's table) are arrays."""
+
+        n_steps: int
+        n_updates: int
+        n_switches: int
+        ts: float
+        scenario: Scenario
+        success: bool
+        message: str
+
+        def __init__(self, **fields: Any) -> None: ...
+        def __getattr__(self, signal: str) -> npt.NDArray[np.float64]: ...
+
+else:
+    SimResult = dataclasses.make_dataclass(
+        "SimResult",
+        [(s.name, np.ndarray) for s in SIGNALS]
+        + [
+            ("z", np.ndarray),
+            ("n_steps", int),
+            ("n_updates", int),
+            ("n_switches", int),
+            ("ts", float),
+            ("scenario", Scenario),
+            ("success", bool, dataclasses.field(default=True)),
+            ("message", str, dataclasses.field(default="completed")),
+        ],
+        bases=(_SimResultMethods,),
+        namespace={
+            "__module__": __name__,
+            "__doc__": _RESULT_DOC.format(
+                signals="\n".join(_signal_doc(s) for s in SIGNALS),
+                components="\n".join(
+                    f"    {c} : (n_t,) ``{s.name}[:, {k}]`` [{s.unit}]"
+                    for s in SIGNALS
+                    for k, c in enumerate(s.components)
+                ),
+            ),
+            **{
+                c: _component(s.name, k, c, s.unit)
                 for s in SIGNALS
                 for k, c in enumerate(s.components)
-            ),
-        ),
-        **{
-            c: _component(s.name, k, c, s.unit) for s in SIGNALS for k, c in enumerate(s.components)
+            },
         },
-    },
-    frozen=True,
-    eq=False,
-)
+        frozen=True,
+        eq=False,
+    )
 
 
 def simulate(scenario: Scenario | None = None, /, **changes: Any) -> SimResult:
@@ -235,7 +257,8 @@ def simulate(scenario: Scenario | None = None, /, **changes: Any) -> SimResult:
         # A run that stopped early hands back what it recorded as `exc.partial`.
         partial = getattr(exc, "partial", None)
         if isinstance(partial, dict):
-            exc.partial = _result(partial, sc, success=False, message=str(exc))
+            # An attribute the core's exceptions carry, not declared on them.
+            exc.partial = _result(partial, sc, success=False, message=str(exc))  # type: ignore[attr-defined]
         raise
     return _result(out, sc)
 
@@ -274,7 +297,7 @@ def natural_frequencies(
     count: int = 5,
     clamped_hub: bool = False,
     discretization: str = DEFAULT_DISCRETIZATION,
-) -> np.ndarray:
+) -> npt.NDArray[np.float64]:
     """First ``count`` flexible-mode angular frequencies [rad/s] of the
     discretised, undamped model on ``n_nodes`` grid intervals, ascending; the
     rigid-body mode of the free hub is excluded. ``clamped_hub=True`` holds

@@ -36,6 +36,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from . import _core
 from .config import Scenario
@@ -71,11 +72,23 @@ class Axis:
 
     __slots__ = ("path", "kind", "params", "values")
 
-    def __init__(self, path: str, kind: str, params: tuple[float, ...] = (), values=None):
+    def __init__(
+        self,
+        path: str,
+        kind: str,
+        params: tuple[float, ...] = (),
+        values: list[Any] | None = None,
+    ) -> None:
         self.path = path
         self.kind = kind
         self.params = params
         self.values = values
+
+    def _values(self) -> list[Any]:
+        """The values of a grid or "choice" axis."""
+        if self.values is None:
+            raise TypeError(f"axis {self.path!r} ({self.kind}) has no values")
+        return self.values
 
     @property
     def is_grid(self) -> bool:
@@ -84,7 +97,7 @@ class Axis:
     def representatives(self) -> list[Any]:
         """Values to try when checking that the path exists."""
         if self.kind in ("grid", "choice"):
-            return list(self.values)
+            return list(self._values())
         a, b = self.params
         if self.kind == "loguniform":  # lo > 0 here; the other kinds may straddle 0
             return [math.sqrt(a * b)]
@@ -98,7 +111,8 @@ class Axis:
             return float(rng.normal(a, b))
         if self.kind == "loguniform":
             return float(math.exp(rng.uniform(math.log(a), math.log(b))))
-        return _plain(self.values[int(rng.integers(len(self.values)))])
+        values = self._values()
+        return _plain(values[int(rng.integers(len(values)))])
 
     def ppf(self, u: float) -> Any:
         """Inverse CDF at u in [0, 1) (for Latin hypercube designs)."""
@@ -111,16 +125,17 @@ class Axis:
             return float(norm.ppf(u, loc=a, scale=b))
         if self.kind == "loguniform":
             return float(math.exp(math.log(a) + (math.log(b) - math.log(a)) * u))
-        k = min(int(math.floor(u * len(self.values))), len(self.values) - 1)
-        return _plain(self.values[k])
+        values = self._values()
+        k = min(int(math.floor(u * len(values))), len(values) - 1)
+        return _plain(values[k])
 
     def to_json(self) -> dict[str, Any]:
         if self.kind in ("grid", "choice"):
-            return {"kind": self.kind, "values": [_plain(v) for v in self.values]}
+            return {"kind": self.kind, "values": [_plain(v) for v in self._values()]}
         return {"kind": self.kind, "params": list(self.params)}
 
     def __repr__(self) -> str:
-        return f"Axis({self.path!r}, {self.kind!r}, {self.params or list(self.values)!r})"
+        return f"Axis({self.path!r}, {self.kind!r}, {self.params or self._values()!r})"
 
 
 def _plain(v: Any) -> Any:
@@ -135,10 +150,10 @@ def _bad(path: str, why: str) -> InvalidParameterError:
 def _number(path: str, x: Any, what: str) -> float:
     if isinstance(x, bool) or not isinstance(x, int | float | np.integer | np.floating):
         raise _bad(path, f"{what} must be a number, got {x!r}")
-    x = float(x)
-    if not math.isfinite(x):
-        raise _bad(path, f"{what} must be finite, got {x!r}")
-    return x
+    value = float(x)
+    if not math.isfinite(value):
+        raise _bad(path, f"{what} must be finite, got {value!r}")
+    return value
 
 
 def _parse_axis(path: Any, spec: Any) -> Axis:
@@ -250,9 +265,9 @@ class _Design:
         self.n = int(n)
         self.seed = int(seed)
         self.method = method
-        self.grid_points = list(itertools.product(*(a.values for a in self.grid_axes)))
+        self.grid_points = list(itertools.product(*(a._values() for a in self.grid_axes)))
         self.size = len(self.grid_points) * self.n
-        self.lhs = None
+        self.lhs: npt.NDArray[np.float64] | None = None
         if method == "lhs" and self.rand_axes:
             from scipy.stats import qmc
 
@@ -480,7 +495,16 @@ def sweep(
     return df
 
 
-def _run_local(sc, design, chunks, run_args, threads, params, results, bar) -> bool:
+def _run_local(
+    sc: Scenario,
+    design: _Design,
+    chunks: list[range],
+    run_args: tuple[float, float, bool],
+    threads: int | None,
+    params: dict[int, dict[str, Any]],
+    results: dict[int, dict[str, Any]],
+    bar: Any,
+) -> bool:
     try:
         for idx in chunks:
             configs, ids, p, invalid = _build_chunk(sc, design, idx)
@@ -508,7 +532,17 @@ def _run_local(sc, design, chunks, run_args, threads, params, results, bar) -> b
     return False
 
 
-def _run_dask(sc, design, chunks, run_args, threads, client, params, results, bar) -> bool:
+def _run_dask(
+    sc: Scenario,
+    design: _Design,
+    chunks: list[range],
+    run_args: tuple[float, float, bool],
+    threads: int | None,
+    client: Any,
+    params: dict[int, dict[str, Any]],
+    results: dict[int, dict[str, Any]],
+    bar: Any,
+) -> bool:
     from dask.distributed import Client, as_completed
 
     own = isinstance(client, str)
@@ -555,7 +589,12 @@ def _run_dask(sc, design, chunks, run_args, threads, client, params, results, ba
     return interrupted
 
 
-def _frame(axes, params, results, keep_trajectory) -> Any:
+def _frame(
+    axes: list[Axis],
+    params: dict[int, dict[str, Any]],
+    results: dict[int, dict[str, Any]],
+    keep_trajectory: bool,
+) -> Any:
     import pandas as pd
 
     order = sorted(results)
