@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from .formula import Formula
 from .search import SIGMA_MAX, SIGMA_MIN
@@ -54,7 +55,7 @@ class ClosedForm:
 
     decide: Callable[[Problem], Certifiability]
     sigmas_exist: Callable[[Problem], Certifiability]
-    feasible_start: Callable[[Problem], np.ndarray]
+    feasible_start: Callable[[Problem], npt.NDArray[np.float64]]
 
 
 def _decide(pr: Problem) -> Certifiability:
@@ -114,7 +115,7 @@ def _sigmas_exist(pr: Problem) -> Certifiability:
     )
 
 
-def _feasible_start(pr: Problem) -> np.ndarray:
+def _feasible_start(pr: Problem) -> npt.NDArray[np.float64]:
     """A strictly feasible sigma built from the closed-form construction."""
     L, T, c, b, k, kt = pr.L, pr.T, pr.c, pr.beta, pr.k, pr.k_theta
     a = abs(T + pr.k1)
@@ -131,7 +132,10 @@ def _feasible_start(pr: Problem) -> np.ndarray:
         s6, s7 = 1.0, 0.5 * k
     s2 = 0.5 * pr.EI / L**4
     s3 = 0.5 * (kt - c * L * L / s5) * 3.0 / L**3
-    return np.clip(np.array([s1, s2, s3, s4, s5, s6, s7]), SIGMA_MIN, SIGMA_MAX)
+    sigmas: npt.NDArray[np.float64] = np.clip(
+        np.array([s1, s2, s3, s4, s5, s6, s7]), SIGMA_MIN, SIGMA_MAX
+    )
+    return sigmas
 
 
 #: The closed form of the corrected conditions.

@@ -57,18 +57,21 @@ def _translate(text: str) -> tuple[str, int | None]:
             if text[pos:].strip() == "":
                 break
             raise ValueError(f"formula {text!r}: cannot read {text[pos:]!r}")
-        start, pos = m.start(m.lastgroup), m.end()
-        tok = m.group(m.lastgroup)
+        group = m.lastgroup
+        if group is None:  # every match has one of the three groups
+            raise ValueError(f"formula {text!r}: cannot read {text[pos:]!r}")
+        start, pos = m.start(group), m.end()
+        tok = m.group(group)
         # A bar closes the open |...| when an operand ends before it (|x| does
         # not nest here); otherwise it opens one.
         closing_bar = tok == "|" and bars > 0 and prev_ends_operand
-        opens = m.lastgroup in ("num", "name") or tok == "(" or (tok == "|" and not closing_bar)
+        opens = group in ("num", "name") or tok == "(" or (tok == "|" and not closing_bar)
         if opens and prev_ends_operand:
             out.append("*")  # juxtaposition
-        if m.lastgroup == "num":
+        if group == "num":
             out.append(tok)
             prev_ends_operand = True
-        elif m.lastgroup == "name":
+        elif group == "name":
             out.append(tok)
             prev_ends_operand = tok not in _FUNCTIONS
         elif tok in "(|" and opens:

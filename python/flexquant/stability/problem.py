@@ -7,16 +7,21 @@ import math
 import numbers
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any
+from typing import Any, TypeAlias
 
 import numpy as np
+import numpy.typing as npt
 
 from ..config import ProposedController, Scenario
 from ..errors import InvalidParameterError
 from .constants import ProofConstants, proof_constants
 from .variants import Variant, variant
 
-__all__ = ["LAMBDA", "Problem", "build_problem"]
+__all__ = ["LAMBDA", "PerSigma", "Problem", "build_problem"]
+
+#: A quantity at sigma s: a scalar for one s of shape (7,), an array over the
+#: last axes of s of shape (7, ...).
+PerSigma: TypeAlias = np.float64 | npt.NDArray[np.float64]
 
 #: Lemma 3's constant: 0 <= |x| - x tanh(x/psi) <= LAMBDA psi.
 LAMBDA = 0.2785
@@ -70,21 +75,21 @@ class Problem:
         v["gamma_1"], v["gamma_2"] = min(1.0 - chi, 1.0), max(1.0 + chi, 1.0)
         return v
 
-    def with_sigmas(self, s: np.ndarray) -> dict[str, Any]:
+    def with_sigmas(self, s: npt.NDArray[np.float64]) -> dict[str, Any]:
         """The symbols with s1..s7 = s[0..6] (each an array over the last axes)."""
         return {**self.fixed, **{f"s{i + 1}": s[i] for i in range(7)}}
 
     # --- the sigma-dependent parts, vectorised over the last axis of s (7, ...)
-    def zetas(self, s: np.ndarray) -> np.ndarray:
+    def zetas(self, s: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         v = self.with_sigmas(s)
         with np.errstate(divide="ignore", invalid="ignore"):
-            return np.array([req.formula(v) for req in self.variant.zetas])
+            return np.array([req.formula(v) for req in self.variant.zetas], dtype=float)
 
-    def zeta_rest(self) -> np.ndarray:
+    def zeta_rest(self) -> npt.NDArray[np.float64]:
         """zeta_6..zeta_9."""
         return np.array([self.fixed[req.name] for req in self.variant.leakages])
 
-    def rates(self, s: np.ndarray) -> np.ndarray:
+    def rates(self, s: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """The five sigma-dependent candidates of gamma_3."""
         z = self.zetas(s)
         w = np.array([self.rho, self.EI, self.T, self.I, self.k_theta])
@@ -98,7 +103,7 @@ class Problem:
         """The sigma-free candidates of gamma_3 (the adaptive-estimate terms)."""
         return float(self.variant.rate_cap(self.fixed))
 
-    def epsilon(self, s: np.ndarray) -> np.ndarray:
+    def epsilon(self, s: npt.NDArray[np.float64]) -> PerSigma:
         s1, s2, s3, _, _, _, s7 = s
         C, m, b = self.const, self.mu, self.beta
         fixed = (
@@ -110,7 +115,10 @@ class Problem:
             + m[7] / 2.0 * self.T**2
         )
         with np.errstate(divide="ignore", invalid="ignore"):
-            return fixed + C.e2**2 / s7 + (1.0 / s1 + b / s2 + b / s3) * self.L * C.F_bar**2
+            eps: PerSigma = (
+                fixed + C.e2**2 / s7 + (1.0 / s1 + b / s2 + b / s3) * self.L * C.F_bar**2
+            )
+        return eps
 
     def chi1(self) -> float:
         return self.fixed["chi_1"]
@@ -118,12 +126,14 @@ class Problem:
     def gammas(self) -> tuple[float, float]:
         return self.fixed["gamma_1"], self.fixed["gamma_2"]
 
-    def gamma3(self, s: np.ndarray) -> np.ndarray:
-        return np.minimum(np.min(self.rates(s), axis=0), self.rate_cap())
+    def gamma3(self, s: npt.NDArray[np.float64]) -> PerSigma:
+        g3: PerSigma = np.minimum(np.min(self.rates(s), axis=0), self.rate_cap())
+        return g3
 
-    def gamma(self, s: np.ndarray) -> np.ndarray:
+    def gamma(self, s: npt.NDArray[np.float64]) -> PerSigma:
         """The rate of dOmega/dt <= -gamma Omega + epsilon (the variant's formula)."""
-        return self.variant.gamma({**self.fixed, "gamma_3": self.gamma3(s)})
+        g: PerSigma = self.variant.gamma({**self.fixed, "gamma_3": self.gamma3(s)})
+        return g
 
     def bound_factor(self) -> float:
         """alpha_inf^2 = bound_factor * epsilon / gamma (eq. 29); inf when the

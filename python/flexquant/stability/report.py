@@ -7,11 +7,12 @@ import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
+import numpy.typing as npt
 
-from ..config import PolynomialState, Scenario, grid
+from ..config import NodalState, PolynomialState, ProposedController, Scenario, grid
 from ..errors import InvalidParameterError
 from .constants import ProofConstants
 from .feasibility import Certifiability
@@ -19,7 +20,7 @@ from .problem import Problem, build_problem
 from .search import OBJECTIVES, search
 from .variants import CORRECTED, Requirement
 
-__all__ = ["Condition", "StabilityReport", "certifiable", "check"]
+__all__ = ["BoundComparison", "Condition", "StabilityReport", "certifiable", "check"]
 
 
 @dataclass(frozen=True)
@@ -43,6 +44,22 @@ class Condition:
     @property
     def passed(self) -> bool:
         return bool(self.margin > 0.0) and math.isfinite(self.margin)
+
+
+class BoundComparison(TypedDict):
+    """What :meth:`StabilityReport.compare` returns."""
+
+    window_s: float
+    alpha_max: float
+    #: "profile" (max over the nodes) or "tip" (a run that stored no profile).
+    alpha_from: str
+    alpha_bound_window: float
+    alpha_bound_ultimate: float
+    alpha_factor: float
+    theta_n_max: float
+    theta_n_bound_window: float
+    theta_n_bound_ultimate: float
+    theta_n_factor: float
 
 
 @dataclass(frozen=True)
@@ -89,20 +106,20 @@ class StabilityReport:
                 return c
         raise KeyError(name)
 
-    def omega_bound(self, t: Any) -> np.ndarray:
+    def omega_bound(self, t: Any) -> npt.NDArray[np.float64]:
         """Omega(t) <= (Omega(0) - epsilon/gamma) e^(-gamma t) + epsilon/gamma (eq. 53)."""
-        t = np.asarray(t, dtype=float)
+        times = np.asarray(t, dtype=float)
         if not self.certified:
-            return np.full(t.shape, math.inf)
+            return np.full(times.shape, math.inf)
         ss = self.epsilon / self.gamma
-        return (self.omega0 - ss) * np.exp(-self.gamma * t) + ss
+        return (self.omega0 - ss) * np.exp(-self.gamma * times) + ss
 
-    def bounds_at(self, t: Any) -> tuple[np.ndarray, np.ndarray]:
+    def bounds_at(self, t: Any) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         """(sup_z |alpha(z, t)|, |theta_n(t)|) guaranteed at time t, from (53)-(57)."""
         om = self.omega_bound(t)
         return np.sqrt(self._bound_factor * om), np.sqrt(2.0 * om / (self._k_theta * self.gamma1))
 
-    def compare(self, result: Any, window_s: float = 2.0) -> dict[str, float]:
+    def compare(self, result: Any, window_s: float = 2.0) -> BoundComparison:
         """Simulated max |alpha| and max |theta_n| over the last ``window_s``
         seconds of ``result`` against the bounds guaranteed at those times.
         ``*_factor`` = bound / simulated (> 1: the simulation is inside)."""
@@ -192,6 +209,9 @@ class StabilityReport:
 def _omega0(sc: Scenario, pr: Problem) -> float:
     """Omega(0) of (22) for the initial state and initial estimates."""
     ini, ctl, C = sc.initial, sc.controller, pr.const
+    # build_problem has refused any other controller; the slot has these two kinds.
+    assert isinstance(ctl, ProposedController)
+    assert isinstance(ini, PolynomialState | NodalState)
     th_n = float(ini.theta) - float(sc.theta_d)
     th_dot = float(ini.theta_dot)
     L = pr.L
@@ -212,16 +232,16 @@ def _omega0(sc: Scenario, pr: Problem) -> float:
     else:
         z = grid(sc.n_nodes, L)
         nd = sc.to_core()["initial"]
-        a, ad = np.asarray(nd["alpha"]), np.asarray(nd["alpha_dot"])
-        a = a if a.size else np.zeros_like(z)
-        ad = ad if ad.size else np.zeros_like(z)
-        a1 = np.gradient(a, z, edge_order=2)
+        a_n, ad_n = np.asarray(nd["alpha"]), np.asarray(nd["alpha_dot"])
+        a_n = a_n if a_n.size else np.zeros_like(z)
+        ad_n = ad_n if ad_n.size else np.zeros_like(z)
+        a1 = np.gradient(a_n, z, edge_order=2)
         a2 = np.gradient(a1, z, edge_order=2)
-        kd, ke = ad + th_dot * z, a + th_n * z
-        i_kd2 = float(np.trapezoid(kd**2, z))
+        kd_n, ke_n = ad_n + th_dot * z, a_n + th_n * z
+        i_kd2 = float(np.trapezoid(kd_n**2, z))
         i_a2dd = float(np.trapezoid(a2**2, z))
         i_a1d = float(np.trapezoid(a1**2, z))
-        i_cross = float(np.trapezoid(kd * ke, z))
+        i_cross = float(np.trapezoid(kd_n * ke_n, z))
     om1 = 0.5 * pr.rho * i_kd2 + 0.5 * pr.EI * i_a2dd + 0.5 * pr.T * i_a1d
     u_a = th_dot + pr.beta * th_n
     om2 = 0.5 * pr.I * u_a**2 + 0.5 * pr.k_theta * th_n**2
@@ -357,4 +377,6 @@ def certifiable(scenario: Scenario) -> Certifiability:
     """Closed-form decision of whether the (corrected) proof certifies the
     scenario's gains for some choice of sigma; see :class:`Certifiability`."""
     pr = build_problem(scenario, CORRECTED.name)
-    return CORRECTED.closed_form.decide(pr)
+    closed = CORRECTED.closed_form
+    assert closed is not None  # the corrected proof has its closed form
+    return closed.decide(pr)

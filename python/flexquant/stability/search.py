@@ -6,6 +6,7 @@ import math
 from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 if TYPE_CHECKING:
     from .problem import Problem
@@ -17,7 +18,7 @@ OBJECTIVES = ("bound", "rate")
 SIGMA_MIN, SIGMA_MAX = 1e-12, 1e12
 
 
-def search(pr: Problem, objective: str) -> np.ndarray:
+def search(pr: Problem, objective: str) -> npt.NDArray[np.float64]:
     """sigma maximising gamma ("rate": then the smallest epsilon among the
     sigma within 0.1% of the best gamma) or minimising epsilon/gamma, the
     square of both ultimate bounds ("bound"). Log-sigma variables, SLSQP on
@@ -39,10 +40,10 @@ def search(pr: Problem, objective: str) -> np.ndarray:
         # for the other conditions alone, so the report blames the mu.
         cap = math.inf
 
-    def g3(x: np.ndarray) -> float:
+    def g3(x: npt.NDArray[np.float64]) -> float:
         return float(min(np.min(pr.rates(np.exp(x))), cap))
 
-    def maximise_rate(x0: np.ndarray) -> np.ndarray:
+    def maximise_rate(x0: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         # Phase 1: maximise the smallest rate; s is a scaled epigraph variable.
         ref = max(abs(g3(x0)), 1e-300)
         y0 = np.append(x0, g3(x0) / ref)
@@ -67,10 +68,10 @@ def search(pr: Problem, objective: str) -> np.ndarray:
 
     floor = (1.0 - 1e-3) * g_best if objective == "rate" else 0.0
 
-    def log_eps(x: np.ndarray) -> float:
+    def log_eps(x: npt.NDArray[np.float64]) -> float:
         return float(np.log(pr.epsilon(np.exp(x))))
 
-    def obj(y: np.ndarray) -> float:
+    def obj(y: npt.NDArray[np.float64]) -> float:
         # "bound": log(epsilon / gamma_3); "rate": log epsilon at gamma_3 >= floor.
         return log_eps(y[:7]) - (y[7] if objective == "bound" else 0.0)
 
@@ -96,7 +97,7 @@ def search(pr: Problem, objective: str) -> np.ndarray:
         )
         candidates.append(np.clip(r.x[:7], lo, hi))
 
-    def score(x: np.ndarray) -> float:
+    def score(x: npt.NDArray[np.float64]) -> float:
         g = g3(x)
         if not g > 0 or g < floor * (1 - 1e-6) or not np.all(pr.zetas(np.exp(x)) > 0):
             return math.inf
