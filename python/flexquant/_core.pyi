@@ -7,6 +7,29 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+__all__ = [
+    "METRIC_DEFAULTS",
+    "MAX_NODES",
+    "MIN_NODES",
+    "PRESET_FAMILIES",
+    "PRESET_METHODS",
+    "TABLE1_KEYS",
+    "__version__",
+    "check",
+    "dead_zone",
+    "explicit_dt_max",
+    "grid",
+    "natural_frequencies",
+    "preset",
+    "quantize",
+    "schema",
+    "settling_time",
+    "signals",
+    "simulate",
+    "simulate_batch",
+    "step_metrics",
+]
+
 __version__: str
 TABLE1_KEYS: list[str]
 MIN_NODES: int
@@ -14,6 +37,8 @@ MAX_NODES: int
 PRESET_FAMILIES: list[str]
 PRESET_METHODS: list[str]
 #: fm_core::MetricSettings::DEFAULT: {"settle_band": ..., "steady_window_s": ...}.
+#: The ``settle_band`` and ``steady_window_s`` defaults below are these values
+#: (the extension's signatures show them as ``...``).
 METRIC_DEFAULTS: dict[str, float]
 
 def simulate(
