@@ -1,4 +1,5 @@
-# Developer loop. CI runs .ci/run, which runs the README's test command.
+# Developer loop. CI runs .ci/run: the README's test command, with the checks
+# of `lint` between the install and the tests.
 .PHONY: build-dev test test-rust test-py lint fmt bench reproduce
 
 build-dev:
@@ -17,6 +18,8 @@ lint:
 	cargo clippy --all-targets -- -D warnings
 	ruff check python tests benches examples
 	ruff format --check python tests benches examples
+	mypy --strict python/flexquant
+	python -m mypy.stubtest flexquant._core
 
 fmt:
 	cargo fmt --all
