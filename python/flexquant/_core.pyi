@@ -2,7 +2,7 @@
 produced by the ``to_dict``/``to_core`` methods of :mod:`flexquant.config`."""
 
 from collections.abc import Callable
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 import numpy.typing as npt
@@ -41,6 +41,30 @@ PRESET_METHODS: list[str]
 #: (the extension's signatures show them as ``...``).
 METRIC_DEFAULTS: dict[str, float]
 
+# The shapes of the core's tables (no such classes exist at run time: the
+# extension returns plain dicts).
+class _FieldEntry(TypedDict):
+    name: str
+    doc: str
+    #: The field's rule: {"rule": "finite" | "nodal" | "one_of" | ..., ...}.
+    rule: dict[str, Any]
+    allowed: str
+
+class _SchemaEntry(TypedDict):
+    slot: str
+    kind: str
+    doc: str
+    fields: list[_FieldEntry]
+    default: dict[str, Any]
+
+class _SignalEntry(TypedDict):
+    name: str
+    unit: str
+    doc: str
+    shape: str
+    components: list[str]
+    nan_without_controller: bool
+
 def simulate(
     config: dict[str, Any],
     callback: Callable[[float, float, float, float, float, float], float] | None = None,
@@ -58,7 +82,7 @@ def explicit_dt_max(
 ) -> float: ...
 def quantize(config: dict[str, Any], u: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
 def dead_zone(config: dict[str, Any], v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
-def schema() -> list[dict[str, Any]]: ...
+def schema() -> list[_SchemaEntry]: ...
 def check(config: dict[str, Any], ranges: bool = False) -> dict[str, Any]: ...
 def grid(n_nodes: int, length: float) -> npt.NDArray[np.float64]: ...
 def step_metrics(
@@ -79,5 +103,5 @@ def simulate_batch(
 def settling_time(
     t: npt.NDArray[np.float64], y: npt.NDArray[np.float64], target: float, band: float
 ) -> float: ...
-def signals() -> list[dict[str, Any]]: ...
+def signals() -> list[_SignalEntry]: ...
 def preset(family: str, method: str) -> dict[str, Any]: ...

@@ -30,8 +30,11 @@ import numpy as np
 from . import _core
 from .errors import InvalidParameterError, invalid
 
-#: The core's catalogue: (slot, kind) -> {doc, fields, default}.
-CATALOG: dict[tuple[str, str], dict[str, Any]] = {(e["slot"], e["kind"]): e for e in _core.schema()}
+if TYPE_CHECKING:
+    from ._core import _SchemaEntry
+
+#: The core's catalogue: (slot, kind) -> {slot, kind, doc, fields, default}.
+CATALOG: dict[tuple[str, str], _SchemaEntry] = {(e["slot"], e["kind"]): e for e in _core.schema()}
 
 
 class _CoreDefault:
@@ -81,7 +84,7 @@ def plain(v: Any, path: str, resolve: Callable[[str, Any], Any] | None = None) -
     return v
 
 
-def _parameters_doc(entry: dict[str, Any]) -> str:
+def _parameters_doc(entry: _SchemaEntry) -> str:
     if not entry["fields"]:
         return ""
     lines = ["", "Parameters", "----------"]

@@ -50,7 +50,15 @@ class Signal(NamedTuple):
 
 #: Every recorded signal, in the core's order (fm_core::signals::SIGNALS).
 SIGNALS: tuple[Signal, ...] = tuple(
-    Signal(**{**d, "components": tuple(d["components"])}) for d in _core.signals()
+    Signal(
+        name=d["name"],
+        unit=d["unit"],
+        doc=d["doc"],
+        shape=d["shape"],
+        components=tuple(d["components"]),
+        nan_without_controller=d["nan_without_controller"],
+    )
+    for d in _core.signals()
 )
 
 #: The time axis of every signal (the index of :meth:`SimResult.to_pandas`).
