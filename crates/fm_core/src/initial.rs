@@ -258,21 +258,18 @@ mod tests {
 
     #[test]
     fn nodal_length_and_clamp_are_checked() {
-        let short = InitialConfig::Nodal(NodalState {
-            alpha: vec![0.0; 3],
-            ..Default::default()
-        });
-        assert!(matches!(
-            short.on_grid(4, 1.0),
-            Err(FmError::InvalidParameter { name, .. }) if name == "initial.alpha"
-        ));
-        let unclamped = InitialConfig::Nodal(NodalState {
-            alpha: vec![1.0; 5],
-            ..Default::default()
-        });
-        assert!(matches!(
-            unclamped.on_grid(4, 1.0),
-            Err(FmError::InvalidParameter { name, .. }) if name == "initial.alpha.1"
-        ));
+        for (alpha, name) in [
+            (vec![0.0; 3], "initial.alpha"),
+            (vec![1.0; 5], "initial.alpha.1"),
+        ] {
+            let bad = InitialConfig::Nodal(NodalState {
+                alpha,
+                ..Default::default()
+            });
+            assert!(matches!(
+                bad.on_grid(4, 1.0),
+                Err(FmError::InvalidParameter { name: n, .. }) if n == name
+            ));
+        }
     }
 }

@@ -37,11 +37,7 @@ params! {
     }
 }
 
-impl super::ControllerKind for AdaptiveParams {
-    fn build(&self) -> Box<dyn Controller> {
-        Box::new(AdaptiveController::new(self))
-    }
-}
+builds!(AdaptiveParams => AdaptiveController);
 
 #[derive(Debug, Clone)]
 pub(crate) struct AdaptiveController {

@@ -15,6 +15,17 @@ use crate::error::{check, FmError, FmResult, Num};
 use crate::schema::{join, Rule};
 use crate::{kinds, params};
 
+/// `$params` builds `$controller::new(&params)`.
+macro_rules! builds {
+    ($params:ty => $controller:ident) => {
+        impl super::ControllerKind for $params {
+            fn build(&self) -> Box<dyn Controller> {
+                Box::new($controller::new(self))
+            }
+        }
+    };
+}
+
 mod adaptive;
 mod open_loop;
 mod pid;

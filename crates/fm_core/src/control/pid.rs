@@ -19,11 +19,7 @@ params! {
     }
 }
 
-impl super::ControllerKind for PidParams {
-    fn build(&self) -> Box<dyn Controller> {
-        Box::new(PidController::new(self))
-    }
-}
+builds!(PidParams => PidController);
 
 #[derive(Debug, Clone)]
 pub(crate) struct PidController {

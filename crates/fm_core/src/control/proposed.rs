@@ -50,11 +50,7 @@ struct Estimates {
     t: f64,
 }
 
-impl super::ControllerKind for ProposedParams {
-    fn build(&self) -> Box<dyn Controller> {
-        Box::new(ProposedController::new(self))
-    }
-}
+builds!(ProposedParams => ProposedController);
 
 #[derive(Debug, Clone)]
 pub(crate) struct ProposedController {

@@ -356,45 +356,21 @@ mod tests {
             Err(FmError::InvalidParameter { name, .. }) => name,
             _ => String::new(),
         };
-        assert_eq!(
-            err(QuantizerConfig::Hysteresis(LogLevels {
-                u_min: 0.0,
-                eps: 0.5
-            })),
-            "quantizer.u_min"
-        );
-        assert_eq!(
-            err(QuantizerConfig::Hysteresis(LogLevels {
-                u_min: f64::INFINITY,
-                eps: 0.5
-            })),
-            "quantizer.u_min"
-        );
-        assert_eq!(
-            err(QuantizerConfig::Hysteresis(LogLevels {
-                u_min: 0.1,
-                eps: 1.0
-            })),
-            "quantizer.eps"
-        );
-        assert_eq!(
-            err(QuantizerConfig::Logarithmic(LogLevels {
-                u_min: 0.1,
-                eps: 0.0
-            })),
-            "quantizer.eps"
-        );
-        assert_eq!(
-            err(QuantizerConfig::Logarithmic(LogLevels {
-                u_min: f64::NAN,
-                eps: 0.5
-            })),
-            "quantizer.u_min"
-        );
-        assert_eq!(
-            err(QuantizerConfig::Uniform(UniformParams { step: -1.0 })),
-            "quantizer.step"
-        );
+        let hyst = |u_min, eps| QuantizerConfig::Hysteresis(LogLevels { u_min, eps });
+        let log = |u_min, eps| QuantizerConfig::Logarithmic(LogLevels { u_min, eps });
+        for (cfg, name) in [
+            (hyst(0.0, 0.5), "quantizer.u_min"),
+            (hyst(f64::INFINITY, 0.5), "quantizer.u_min"),
+            (hyst(0.1, 1.0), "quantizer.eps"),
+            (log(0.1, 0.0), "quantizer.eps"),
+            (log(f64::NAN, 0.5), "quantizer.u_min"),
+            (
+                QuantizerConfig::Uniform(UniformParams { step: -1.0 }),
+                "quantizer.step",
+            ),
+        ] {
+            assert_eq!(err(cfg), name, "{cfg:?}");
+        }
         assert!(QuantizerConfig::default().validate("").is_ok());
         match (QuantizerConfig::Uniform(UniformParams { step: 0.0 })).validate("") {
             Err(FmError::InvalidParameter { name, .. }) => assert_eq!(name, "step"),
