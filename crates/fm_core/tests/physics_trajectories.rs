@@ -284,30 +284,26 @@ fn fd_schemes_agree_on_the_paper_free_response() -> FmResult<()> {
     Ok(())
 }
 
-#[test]
-fn fd_schemes_agree_to_second_order_for_smooth_motion() -> FmResult<()> {
-    let gaps = scheme_gaps(FD, 32, Start::Rest)?;
-    // From rest under the smooth paper F both schemes are second order: ~4x
-    // per halving, 3x asked; 1e-5 of the tip amplitude at the coarser pair.
+/// From rest under the smooth paper F both schemes are second order: ~4x
+/// per halving, 3x asked; 1e-5 of the tip amplitude at the coarser pair.
+fn schemes_agree_to_second_order(kind: Discretization, n: usize) -> FmResult<()> {
+    let gaps = scheme_gaps(kind, n, Start::Rest)?;
     assert!(
         gaps[0] < 1e-5 && gaps[1] < gaps[0] / 3.0,
-        "gaps {}",
+        "{kind:?}: gaps {}",
         sci(&gaps)
     );
     Ok(())
 }
 
 #[test]
+fn fd_schemes_agree_to_second_order_for_smooth_motion() -> FmResult<()> {
+    schemes_agree_to_second_order(FD, 32)
+}
+
+#[test]
 fn hermite_schemes_agree_to_second_order_for_smooth_motion() -> FmResult<()> {
-    let gaps = scheme_gaps(HERMITE, 8, Start::Rest)?;
-    // As for the finite differences: second order in dt, 3x per halving
-    // asked, 1e-5 at the coarser pair.
-    assert!(
-        gaps[0] < 1e-5 && gaps[1] < gaps[0] / 3.0,
-        "gaps {}",
-        sci(&gaps)
-    );
-    Ok(())
+    schemes_agree_to_second_order(HERMITE, 8)
 }
 
 // ------------------------------------------------ explicit stability limit
