@@ -83,6 +83,19 @@ def test_ranges_are_checked_by_validate_and_by_every_run():
     assert fq.PIDController(kp=1.0).validate() == fq.PIDController(kp=1.0)
 
 
+def test_scenario_validate_checks_what_a_run_checks_without_running():
+    sc = fq.scenarios.paper("pid")
+    assert sc.validate() is sc
+    named("ts", lambda: sc.replace(ts=3e-3).validate())  # not a multiple of dt = 2 ms
+    nodal = fq.NodalState(alpha=lambda z: 0.5 * z[1:] ** 2)  # one value short
+    named("initial.alpha", lambda: sc.replace(initial=nodal).validate())
+    named("controller.kp", lambda: sc.set("controller.kp", -1.0).validate())
+    short = fq.OpenLoop(torque=(0.1,) * 3, dt=1e-3)
+    named("controller.torque", lambda: sc.replace(controller=short).validate())
+    law = fq.PythonController(lambda m: 0.0)
+    assert sc.replace(controller=law).validate().controller is law
+
+
 def test_an_error_name_is_a_path_that_set_accepts():
     sc = fq.scenarios.paper("proposed").replace(t_end=0.01)
     bad = sc.set("controller.mu.3", -1.0)

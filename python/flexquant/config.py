@@ -390,9 +390,18 @@ class Scenario(Component, kind=""):
                     " or None" if slot in ("quantizer", "dead_zone") else ""
                 )
                 raise invalid(slot, _short(v), f"must be {allowed}")
-            if ranges and v is not None:
-                v.validate()
         super()._normalise(ranges)
+
+    def validate(self) -> Scenario:
+        """Checks the whole scenario as a run would before it starts: every
+        field's allowed values, the initial state on the grid, the step
+        count, ``ts``, an open-loop series' coverage and the output budget;
+        returns self."""
+        if isinstance(self.controller, PythonController):
+            self.replace(controller=NoControl()).validate()
+        else:
+            _core.validate(self.to_core())
+        return self
 
     def set(self, path: str, value: Any) -> Scenario:
         """A copy with the field at a dotted path changed:

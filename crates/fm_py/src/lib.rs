@@ -429,6 +429,16 @@ fn check<'py>(
     ser(py, &cfg)
 }
 
+/// Checks a whole scenario dict as a run would before it starts
+/// (`SimConfig::validate`: every field's rule, the initial state on the grid,
+/// the step count, `ts`, an open-loop series' coverage, the output budget),
+/// without running it.
+#[pyfunction]
+fn validate(py: Python<'_>, config: &Bound<'_, PyAny>) -> PyResult<()> {
+    let cfg: SimConfig = from_py(py, config, "")?;
+    cfg.validate().map_err(|e| to_pyerr(py, e.into()))
+}
+
 /// Node coordinates z_i = i L / N of the grid (`fm_core::beam::grid`).
 #[pyfunction]
 fn grid(py: Python<'_>, n_nodes: usize, length: f64) -> Bound<'_, PyAny> {
@@ -614,6 +624,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(actuate, m)?)?;
     m.add_function(wrap_pyfunction!(schema, m)?)?;
     m.add_function(wrap_pyfunction!(check, m)?)?;
+    m.add_function(wrap_pyfunction!(validate, m)?)?;
     m.add_function(wrap_pyfunction!(grid, m)?)?;
     m.add_function(wrap_pyfunction!(step_metrics, m)?)?;
     m.add_function(wrap_pyfunction!(settling_time, m)?)?;
