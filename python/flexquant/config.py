@@ -331,17 +331,6 @@ def check_int(name: str, value: Any, lo: int, hi: int) -> int:
     return int(value)
 
 
-_SLOT_BASES: dict[str, type[Component]] = {
-    "plant": PlantParams,
-    "initial": InitialCondition,
-    "disturbance": Disturbance,
-    "controller": Controller,
-    "quantizer": Quantizer,
-    "dead_zone": DeadZone,
-    "drive": Drive,
-}
-
-
 class Scenario(Component, kind=""):
     """One complete run: plant, grid, step, horizon, initial state,
     disturbance, controller, actuator chain and recording. Change fields with
@@ -380,16 +369,19 @@ class Scenario(Component, kind=""):
     name: str = CORE
 
     def _normalise(self, ranges: bool = False) -> None:
-        for slot, base in _SLOT_BASES.items():
-            v = getattr(self, slot)
-            if v is None and slot in ("quantizer", "dead_zone"):
+        for slot, kinds in Component.registry.items():
+            if not slot:
                 continue
-            if not isinstance(v, base):
-                kinds = ", ".join(sorted(c.__name__ for c in Component.registry[slot].values()))
-                allowed = f"one of {kinds}" + (
-                    " or None" if slot in ("quantizer", "dead_zone") else ""
+            v = getattr(self, slot)
+            # A stage whose core default is absent may be left out.
+            optional = _SCENARIO_DEFAULTS[slot] is None
+            if v is None and optional:
+                continue
+            if not (isinstance(v, Component) and v.slot == slot):
+                names = ", ".join(sorted(c.__name__ for c in kinds.values()))
+                raise invalid(
+                    slot, _short(v), f"must be one of {names}" + (" or None" if optional else "")
                 )
-                raise invalid(slot, _short(v), f"must be {allowed}")
         super()._normalise(ranges)
 
     def validate(self) -> Scenario:
