@@ -242,12 +242,27 @@ impl Operators {
         // The scaling and squaring takes about log2(|Z|_1 / 5.4) squarings:
         // refuse a step so long that this would be absurd (it would only
         // overflow), rather than spend minutes finding out.
-        let norm = z
-            .column_iter()
-            .map(|c| c.iter().map(|x| x.abs()).sum::<f64>())
-            .fold(0.0, f64::max);
+        let norm_1 = |cols: &mut dyn Iterator<Item = f64>| cols.fold(0.0, f64::max);
+        let norm = norm_1(
+            &mut z
+                .column_iter()
+                .map(|c| c.iter().map(|x| x.abs()).sum::<f64>()),
+        );
         let limit = 5.4 * 2f64.powi(MAX_SQUARINGS);
         if norm.is_nan() || norm > limit {
+            // The bound from the norm per second of step (Z / dt, finite on
+            // every plant), not from Z's, which overflows for a huge dt.
+            let col_norm = |b: &DMatrix<f64>| {
+                norm_1(&mut b.column_iter().map(|c| c.iter().map(|x| x.abs()).sum()))
+            };
+            let per_s = [
+                col_norm(&minv_k),
+                1.0 + col_norm(&minv_c),
+                col_norm(&minv_l),
+                col_norm(&minv_e),
+            ]
+            .into_iter()
+            .fold(0.0, f64::max);
             return Err(FmError::invalid(
                 "dt",
                 Num(dt),
@@ -255,7 +270,7 @@ impl Operators {
                     "too long for the exponential scheme on this grid (|A dt|_1 = {}); \
                      use dt below {} s",
                     Num(norm),
-                    Num(dt * limit / norm)
+                    Num(limit / per_s)
                 ),
             ));
         }
@@ -385,5 +400,44 @@ mod tests {
             let exact: f64 = start[i] + (0..cols).map(|j| p[j * rows + i] * w[j]).sum::<f64>();
             assert!((r - exact).abs() <= 1e-9 * exact.abs().max(1.0), "row {i}");
         }
+    }
+
+    /// The bound a too-long step is told to stay below, as a number.
+    fn suggested_dt(beam: &Beam, dt: f64) -> f64 {
+        let msg = match Operators::new(beam, dt) {
+            Err(e @ FmError::InvalidParameter { .. }) => e.to_string(),
+            other => panic!("dt = {dt}: expected InvalidParameter, got {other:?}"),
+        };
+        assert!(msg.starts_with("invalid parameter `dt`"), "{msg}");
+        let bound = msg
+            .rsplit("use dt below ")
+            .next()
+            .and_then(|t| t.strip_suffix(" s"))
+            .and_then(|t| t.parse::<f64>().ok());
+        bound.unwrap_or_else(|| panic!("no bound in: {msg}"))
+    }
+
+    #[test]
+    fn a_too_long_step_is_told_a_finite_bound_that_holds() {
+        // Was "use dt below NaN s" for dt = 1e308 (Z's norm overflowed).
+        let beam = Beam::new(
+            &crate::plant::Plant::paper(),
+            8,
+            crate::beam::Discretization::Hermite,
+        )
+        .unwrap();
+        let bounds: Vec<f64> = [1e308, f64::MAX, 1e6, 1e3]
+            .iter()
+            .map(|&dt| suggested_dt(&beam, dt))
+            .collect();
+        let b = bounds[0];
+        assert!(b.is_finite() && b > 0.0, "{bounds:?}");
+        // The bound is the grid's, whatever the dt refused.
+        assert!(
+            bounds.iter().all(|x| (x - b).abs() <= 1e-12 * b),
+            "{bounds:?}"
+        );
+        assert!(Operators::new(&beam, 0.9 * b).is_ok());
+        suggested_dt(&beam, 1.1 * b);
     }
 }
