@@ -252,7 +252,9 @@ impl SimConfig {
                 check::positive("ts", ts)?;
                 let r = ts / self.dt;
                 let m = r.round();
-                if m < 1.0 || (r - m).abs() > 1e-9 * r.max(1.0) {
+                // ts / dt overflowing is no multiple either (and would
+                // pass the tolerance test as NaN).
+                if !r.is_finite() || m < 1.0 || (r - m).abs() > 1e-9 * r.max(1.0) {
                     return Err(FmError::invalid(
                         "ts",
                         Num(ts),
@@ -316,15 +318,31 @@ impl std::fmt::Debug for Simulation {
     }
 }
 
-/// Number of steps of a horizon: ceil(t_end/dt), tolerant to rounding.
+/// Most plant steps of a run.
+pub const MAX_STEPS: f64 = 1e12;
+
+/// Number of steps of a horizon: ceil(t_end/dt), tolerant to rounding; at
+/// most [`MAX_STEPS`], which also refuses a t_end / dt that overflows (or is
+/// not a number) instead of reading it as no step.
 fn step_count(t_end: f64, dt: f64) -> FmResult<usize> {
     let x = t_end / dt;
-    let n = (x - 1e-9 * x.max(1.0)).ceil().max(0.0);
-    if n > 1e12 {
+    // The tolerance is capped below one step: 1e-9 x alone would drop up
+    // to 1000 steps of a 1e12-step horizon.
+    let n = (x - (1e-9 * x.max(1.0)).min(1e-3)).ceil().max(0.0);
+    // Not `n > MAX_STEPS`: for x = inf, n is inf - 1e-3 = inf, but for NaN
+    // it would be 0.
+    if !(x.is_finite() && n <= MAX_STEPS) {
+        let needs = if x.is_finite() {
+            format!("{n:.3e}")
+        } else if x.is_nan() {
+            "an undefined number of".to_string()
+        } else {
+            "more than 1e308".to_string()
+        };
         return Err(FmError::invalid(
             "t_end",
             Num(t_end),
-            format!("needs {n:.3e} steps of dt = {} s; at most 1e12", Num(dt)),
+            format!("needs {needs} steps of dt = {} s; at most 1e12", Num(dt)),
         ));
     }
     Ok(n as usize)
@@ -943,6 +961,47 @@ mod tests {
             "{msg}"
         );
         assert!(msg.len() < 120, "{msg}");
+    }
+
+    #[test]
+    fn a_horizon_whose_step_count_overflows_is_refused_not_run_empty() {
+        // Was Ok with n_steps = 0 (t_end / dt = inf gave a NaN count, read
+        // as no step), while t_end = 1e13 was refused.
+        for (t_end, dt, needs) in [
+            (1e308, 2e-3, "more than 1e308 steps"),
+            (f64::MAX, 1e-4, "more than 1e308 steps"),
+            (10.0, 5e-324, "more than 1e308 steps"),
+            (1e13, 2e-3, "5.000e15 steps"),
+            (1.0, 1e-300, "1.000e300 steps"),
+        ] {
+            let mut c = short();
+            c.t_end = t_end;
+            c.dt = dt;
+            let (name, msg) = invalid(&c);
+            assert_eq!(name, "t_end", "{msg}");
+            assert!(msg.contains(&format!("needs {needs} of dt = ")), "{msg}");
+            assert!(msg.ends_with("; at most 1e12"), "{msg}");
+        }
+        assert_eq!(step_count(0.0, 5e-324), Ok(0));
+        assert_eq!(step_count(1.0, 1e-12), Ok(1_000_000_000_000));
+        assert_eq!(step_count(1e6, 1e-4), Ok(10_000_000_000));
+        assert_eq!(step_count(0.3, 0.1), Ok(3));
+        assert_eq!(step_count(0.30001, 0.1), Ok(4));
+        assert!(step_count(1.0, 0.99e-12).is_err());
+        assert!(step_count(f64::INFINITY, 1.0).is_err());
+        assert!(step_count(f64::NAN, 1.0).is_err());
+        assert!(step_count(0.0, 0.0).is_err());
+    }
+
+    #[test]
+    fn a_control_period_whose_ratio_to_dt_overflows_is_refused() {
+        let mut c = short();
+        c.dt = 1e-300;
+        c.t_end = 1e-299;
+        c.ts = Some(1e300);
+        let (name, msg) = invalid(&c);
+        assert_eq!(name, "ts", "{msg}");
+        assert!(msg.contains("integer multiple of dt"), "{msg}");
     }
 
     #[test]
