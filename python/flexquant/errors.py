@@ -41,6 +41,11 @@ class OutputTooLargeError(FlexquantError, ValueError):
     """The recorded output would exceed ``bytes_limit``; ``bytes_needed`` says by how much."""
 
 
+class OutOfMemoryError(OutputTooLargeError, MemoryError):
+    """The recorded output is within ``bytes_limit`` but ``bytes_needed`` could
+    not be allocated; ``.what`` says which buffer. Refused before running."""
+
+
 class DivergedError(FlexquantError, ArithmeticError):
     """The state went non-finite or beyond the divergence guard at time ``.t``."""
 
@@ -59,6 +64,7 @@ __all__ = [
     "DivergedError",
     "FlexquantError",
     "InvalidParameterError",
+    "OutOfMemoryError",
     "OutputTooLargeError",
     "UnstableStepError",
 ]

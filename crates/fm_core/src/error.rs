@@ -28,6 +28,18 @@ pub enum FmError {
          raise the stride, shorten the horizon, coarsen the grid or raise max_output_bytes"
     )]
     OutputTooLarge { bytes_needed: u64, bytes_limit: u64 },
+    /// A buffer whose size the configuration sets (the recorded output)
+    /// could not be allocated, although within `max_output_bytes`.
+    #[error(
+        "could not allocate {bytes_needed} bytes for {what}: not enough memory \
+         (max_output_bytes = {bytes_limit} allows it); {remedy}"
+    )]
+    OutOfMemory {
+        what: &'static str,
+        bytes_needed: u64,
+        bytes_limit: u64,
+        remedy: &'static str,
+    },
     /// A user-provided controller (for example a Python callback) failed.
     #[error("controller failed at t = {t:.6} s: {message}")]
     ControllerFailed { t: f64, message: String },

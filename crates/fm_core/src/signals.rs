@@ -150,9 +150,21 @@ macro_rules! signal_table {
         }
 
         impl SimOutput {
-            /// Reserves every column for the whole run.
-            pub(crate) fn reserve(&mut self, layout: &Layout) {
-                $( self.$name.reserve_exact(layout.elements(Shape::$shape)); )*
+            /// Reserves every column for the whole run; an allocation that
+            /// fails (or whose size overflows) is an error, not an abort.
+            /// On error no column holds any memory.
+            pub(crate) fn try_reserve(
+                &mut self,
+                layout: &Layout,
+            ) -> Result<(), std::collections::TryReserveError> {
+                let reserved = (|| -> Result<(), std::collections::TryReserveError> {
+                    $( self.$name.try_reserve_exact(layout.elements(Shape::$shape))?; )*
+                    Ok(())
+                })();
+                if reserved.is_err() {
+                    $( self.$name = Default::default(); )*
+                }
+                reserved
             }
 
             /// Appends one instant: [`Layout::width`] values of every signal.

@@ -553,7 +553,15 @@ impl Simulation {
             n_steps,
             ..Default::default()
         };
-        out.reserve(&self.layout);
+        if out.try_reserve(&self.layout).is_err() {
+            return Err(FmError::OutOfMemory {
+                what: "the recorded output",
+                bytes_needed: self.layout.bytes(),
+                bytes_limit: self.cfg.max_output_bytes,
+                remedy: "raise the stride, shorten the horizon, coarsen the grid \
+                         or turn off store_profile",
+            });
+        }
 
         let mut cmd = Command {
             signals: ControlSignals {
@@ -1002,6 +1010,34 @@ mod tests {
         let (name, msg) = invalid(&c);
         assert_eq!(name, "ts", "{msg}");
         assert!(msg.contains("integer multiple of dt"), "{msg}");
+    }
+
+    #[test]
+    fn an_output_that_cannot_be_allocated_is_an_error_not_an_abort() {
+        // Was "memory allocation of ... bytes failed" and SIGABRT: the
+        // recorder's columns were reserved infallibly.
+        // 1e12 steps recorded every one on 1e5 intervals: the profile alone
+        // is 8e17 bytes, beyond any address space (so no overcommit can
+        // grant it and start the run).
+        let mut c = short();
+        c.n_nodes = 100_000;
+        c.initial = InitialConfig::paper();
+        c.dt = 1e-4;
+        c.t_end = 1e8;
+        c.stride = 1;
+        c.max_output_bytes = u64::MAX;
+        let mut sim = Simulation::new(&c).unwrap();
+        let (out, err) = sim.run_keep(&never);
+        match err {
+            Some(e @ FmError::OutOfMemory { .. }) => {
+                let msg = e.to_string();
+                assert!(msg.contains("the recorded output"), "{msg}");
+                assert!(msg.contains("raise the stride"), "{msg}");
+                assert!(msg.contains(&sim.layout().bytes().to_string()), "{msg}");
+            }
+            other => panic!("expected OutOfMemory, got {other:?}"),
+        }
+        assert!(out.t.is_empty() && out.t.capacity() == 0);
     }
 
     #[test]

@@ -25,7 +25,8 @@ pub enum SampleStatus {
     Ok,
     /// The state diverged at time `t` [s].
     Diverged { t: f64 },
-    /// The configuration was rejected before running (malformed or out of range).
+    /// The configuration was rejected before running (malformed, out of
+    /// range, or its output too large for the budget or for the memory).
     Invalid { reason: String },
     /// The run (or its metrics) failed otherwise; `reason == CANCELLED` when the
     /// batch was cancelled before the sample finished.
@@ -155,6 +156,12 @@ fn run_sample(
         },
         Some(FmError::Cancelled { .. }) => SampleResult::cancelled(index),
         Some(FmError::Diverged { t, .. }) => result(SampleStatus::Diverged { t }, None, trajectory),
+        // Refused before its first step for its size, as a config over
+        // `max_output_bytes` is; the other samples are unaffected.
+        Some(e @ FmError::OutOfMemory { .. }) => {
+            let reason = e.to_string();
+            result(SampleStatus::Invalid { reason }, None, None)
+        }
         Some(e) => {
             let reason = e.to_string();
             result(SampleStatus::Failed { reason }, None, trajectory)

@@ -98,6 +98,17 @@ fn to_pyerr(py: Python<'_>, e: PyFmError) -> PyErr {
                 info.set_item("bytes_limit", bytes_limit)?;
                 "OutputTooLargeError"
             }
+            FmError::OutOfMemory {
+                what,
+                bytes_needed,
+                bytes_limit,
+                ..
+            } => {
+                info.set_item("what", what)?;
+                info.set_item("bytes_needed", bytes_needed)?;
+                info.set_item("bytes_limit", bytes_limit)?;
+                "OutOfMemoryError"
+            }
             FmError::ControllerFailed { t, .. } => {
                 info.set_item("t", t)?;
                 "ControllerError"
