@@ -203,8 +203,58 @@ pub use crate::signals::SimOutput;
 /// deflection any Euler-Bernoulli model describes.
 pub const DIVERGENCE_TIP_LENGTHS: f64 = 1e4;
 
-/// Plant steps between polls of the cancel hook.
+/// Most plant steps between polls of the cancel hook.
 pub const POLL_STEPS: usize = 512;
+
+/// Grid unknowns times plant steps between polls of the cancel hook at the
+/// start of a run: [`POLL_STEPS`] on grids of up to 32 unknowns (the paper's
+/// 16 Hermite elements), every step from 16384 unknowns on.
+pub const POLL_WORK: usize = 1 << 14;
+
+/// Wall time aimed at between polls of the cancel hook; the step budget
+/// between polls adapts to it, whatever the cost of a step.
+pub const POLL_INTERVAL: std::time::Duration = std::time::Duration::from_millis(10);
+
+/// When the run loop polls its cancel hook: every `every` steps, a budget
+/// that starts from the grid's size ([`POLL_WORK`]) and is rescaled at each
+/// poll from the wall time the last budget took, so that polls come about
+/// every [`POLL_INTERVAL`] (at most every [`POLL_STEPS`] steps, at least
+/// every step). The clock is read only at the polls.
+struct Poll {
+    every: usize,
+    next: usize,
+    last: std::time::Instant,
+}
+
+impl Poll {
+    fn new(unknowns: usize) -> Self {
+        let every = (POLL_WORK / unknowns.max(1)).clamp(1, POLL_STEPS);
+        Poll {
+            every,
+            next: every,
+            last: std::time::Instant::now(),
+        }
+    }
+
+    /// Whether `step` is a poll point; if so, the next budget is set.
+    #[inline]
+    fn due(&mut self, step: usize) -> bool {
+        if step < self.next {
+            return false;
+        }
+        let now = std::time::Instant::now();
+        let took = now.duration_since(self.last).as_secs_f64();
+        self.last = now;
+        let target = POLL_INTERVAL.as_secs_f64();
+        if took > target {
+            self.every = ((self.every as f64 * target / took) as usize).max(1);
+        } else if took < 0.25 * target {
+            self.every = (self.every * 2).min(POLL_STEPS);
+        }
+        self.next = step + self.every;
+        true
+    }
+}
 
 /// What the checks of a [`SimConfig`] establish for its run.
 struct Checked {
@@ -494,8 +544,9 @@ impl Simulation {
         self.layout
     }
 
-    /// Runs to the horizon. `cancel` is polled every [`POLL_STEPS`] steps; when
-    /// it returns true the run stops with [`FmError::Cancelled`].
+    /// Runs to the horizon. `cancel` is polled about every [`POLL_INTERVAL`]
+    /// of stepping (see `Poll`), whatever the grid; when it returns true the
+    /// run stops with [`FmError::Cancelled`].
     pub fn run(&mut self, cancel: &dyn Fn() -> bool) -> FmResult<SimOutput> {
         let (out, err) = self.run_keep(cancel);
         match err {
@@ -578,6 +629,7 @@ impl Simulation {
             steps: 0,
         };
         let mut mode = self.loop_mode(&s);
+        let mut poll = Poll::new(self.beam.ndof);
         for step in 0..=n_steps {
             let t = step as f64 * dt;
             if mode.samples_at(step) {
@@ -589,7 +641,7 @@ impl Simulation {
             if step == n_steps {
                 break;
             }
-            if step % POLL_STEPS == 0 && step > 0 && cancel() {
+            if poll.due(step) && cancel() {
                 return Err(FmError::Cancelled { t });
             }
             works.before_step(&s, self.stepper.f_now());
@@ -1038,6 +1090,24 @@ mod tests {
             other => panic!("expected OutOfMemory, got {other:?}"),
         }
         assert!(out.t.is_empty() && out.t.capacity() == 0);
+    }
+
+    #[test]
+    fn the_poll_budget_follows_the_grid_and_the_clock() {
+        assert_eq!(Poll::new(32).every, POLL_STEPS);
+        assert_eq!(Poll::new(1).every, POLL_STEPS);
+        assert_eq!(Poll::new(2_000_000).every, 1);
+        assert_eq!(Poll::new(4096).every, 4);
+        // A budget that took 10x the interval is cut 10x; a fast one doubles.
+        let mut p = Poll::new(32);
+        p.last -= POLL_INTERVAL * 10;
+        assert!(p.due(POLL_STEPS));
+        assert!(p.every <= POLL_STEPS / 10 + 1, "{}", p.every);
+        assert_eq!(p.next, POLL_STEPS + p.every);
+        assert!(!p.due(POLL_STEPS + p.every - 1));
+        let before = p.every;
+        assert!(p.due(POLL_STEPS + before));
+        assert_eq!(p.every, (2 * before).min(POLL_STEPS));
     }
 
     #[test]

@@ -174,8 +174,8 @@ fn run_sample(
 ///
 /// - `threads`: `Some(n)` runs on a local pool of `n` threads (`n = 0`: rayon's
 ///   default count), `None` on rayon's global pool.
-/// - `cancel` is polled before every sample and every [`crate::sim::POLL_STEPS`]
-///   steps inside runs. Once it returns true, finished samples keep their
+/// - `cancel` is polled before every sample and inside runs about every
+///   [`crate::sim::POLL_INTERVAL`] of stepping. Once it returns true, finished samples keep their
 ///   results and the others are reported as `Failed { reason: CANCELLED }`.
 /// - Only metrics (and, with `keep_trajectory`, t/theta/tip) outlive a sample.
 ///
