@@ -243,16 +243,20 @@ impl Poll {
             return false;
         }
         let now = std::time::Instant::now();
-        let took = now.duration_since(self.last).as_secs_f64();
+        self.rescale(now.duration_since(self.last).as_secs_f64());
         self.last = now;
+        self.next = step + self.every;
+        true
+    }
+
+    /// The next budget, from the `took` seconds the last one took.
+    fn rescale(&mut self, took: f64) {
         let target = POLL_INTERVAL.as_secs_f64();
         if took > target {
             self.every = ((self.every as f64 * target / took) as usize).max(1);
         } else if took < 0.25 * target {
             self.every = (self.every * 2).min(POLL_STEPS);
         }
-        self.next = step + self.every;
-        true
     }
 }
 
@@ -1098,16 +1102,27 @@ mod tests {
         assert_eq!(Poll::new(1).every, POLL_STEPS);
         assert_eq!(Poll::new(2_000_000).every, 1);
         assert_eq!(Poll::new(4096).every, 4);
-        // A budget that took 10x the interval is cut 10x; a fast one doubles.
+        // A budget that took 10x the interval is cut 10x, one that took
+        // 1000x to one step; a fast one doubles, up to POLL_STEPS.
+        let target = POLL_INTERVAL.as_secs_f64();
         let mut p = Poll::new(32);
-        p.last -= POLL_INTERVAL * 10;
+        p.rescale(10.0 * target);
+        assert_eq!(p.every, POLL_STEPS / 10);
+        p.rescale(0.5 * target);
+        assert_eq!(p.every, POLL_STEPS / 10);
+        p.rescale(0.1 * target);
+        assert_eq!(p.every, POLL_STEPS / 5);
+        p.rescale(1000.0 * target);
+        assert_eq!(p.every, 1);
+        for _ in 0..20 {
+            p.rescale(0.0);
+        }
+        assert_eq!(p.every, POLL_STEPS);
+        // The poll points: every `every` steps from the last one.
+        assert!(!p.due(POLL_STEPS - 1));
         assert!(p.due(POLL_STEPS));
-        assert!(p.every <= POLL_STEPS / 10 + 1, "{}", p.every);
         assert_eq!(p.next, POLL_STEPS + p.every);
-        assert!(!p.due(POLL_STEPS + p.every - 1));
-        let before = p.every;
-        assert!(p.due(POLL_STEPS + before));
-        assert_eq!(p.every, (2 * before).min(POLL_STEPS));
+        assert!(!p.due(p.next - 1));
     }
 
     #[test]
