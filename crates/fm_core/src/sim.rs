@@ -203,8 +203,62 @@ pub use crate::signals::SimOutput;
 /// deflection any Euler-Bernoulli model describes.
 pub const DIVERGENCE_TIP_LENGTHS: f64 = 1e4;
 
-/// Plant steps between polls of the cancel hook.
+/// Most plant steps between polls of the cancel hook.
 pub const POLL_STEPS: usize = 512;
+
+/// Grid unknowns times plant steps between polls of the cancel hook at the
+/// start of a run: [`POLL_STEPS`] on grids of up to 32 unknowns (the paper's
+/// 16 Hermite elements), every step from 16384 unknowns on.
+pub const POLL_WORK: usize = 1 << 14;
+
+/// Wall time aimed at between polls of the cancel hook; the step budget
+/// between polls adapts to it, whatever the cost of a step.
+pub const POLL_INTERVAL: std::time::Duration = std::time::Duration::from_millis(10);
+
+/// When the run loop polls its cancel hook: every `every` steps, a budget
+/// that starts from the grid's size ([`POLL_WORK`]) and is rescaled at each
+/// poll from the wall time the last budget took, so that polls come about
+/// every [`POLL_INTERVAL`] (at most every [`POLL_STEPS`] steps, at least
+/// every step). The clock is read only at the polls.
+struct Poll {
+    every: usize,
+    next: usize,
+    last: std::time::Instant,
+}
+
+impl Poll {
+    fn new(unknowns: usize) -> Self {
+        let every = (POLL_WORK / unknowns.max(1)).clamp(1, POLL_STEPS);
+        Poll {
+            every,
+            next: every,
+            last: std::time::Instant::now(),
+        }
+    }
+
+    /// Whether `step` is a poll point; if so, the next budget is set.
+    #[inline]
+    fn due(&mut self, step: usize) -> bool {
+        if step < self.next {
+            return false;
+        }
+        let now = std::time::Instant::now();
+        self.rescale(now.duration_since(self.last).as_secs_f64());
+        self.last = now;
+        self.next = step + self.every;
+        true
+    }
+
+    /// The next budget, from the `took` seconds the last one took.
+    fn rescale(&mut self, took: f64) {
+        let target = POLL_INTERVAL.as_secs_f64();
+        if took > target {
+            self.every = ((self.every as f64 * target / took) as usize).max(1);
+        } else if took < 0.25 * target {
+            self.every = (self.every * 2).min(POLL_STEPS);
+        }
+    }
+}
 
 /// What the checks of a [`SimConfig`] establish for its run.
 struct Checked {
@@ -252,7 +306,9 @@ impl SimConfig {
                 check::positive("ts", ts)?;
                 let r = ts / self.dt;
                 let m = r.round();
-                if m < 1.0 || (r - m).abs() > 1e-9 * r.max(1.0) {
+                // ts / dt overflowing is no multiple either (and would
+                // pass the tolerance test as NaN).
+                if !r.is_finite() || m < 1.0 || (r - m).abs() > 1e-9 * r.max(1.0) {
                     return Err(FmError::invalid(
                         "ts",
                         Num(ts),
@@ -316,15 +372,31 @@ impl std::fmt::Debug for Simulation {
     }
 }
 
-/// Number of steps of a horizon: ceil(t_end/dt), tolerant to rounding.
+/// Most plant steps of a run.
+pub const MAX_STEPS: f64 = 1e12;
+
+/// Number of steps of a horizon: ceil(t_end/dt), tolerant to rounding; at
+/// most [`MAX_STEPS`], which also refuses a t_end / dt that overflows (or is
+/// not a number) instead of reading it as no step.
 fn step_count(t_end: f64, dt: f64) -> FmResult<usize> {
     let x = t_end / dt;
-    let n = (x - 1e-9 * x.max(1.0)).ceil().max(0.0);
-    if n > 1e12 {
+    // The tolerance is capped below one step: 1e-9 x alone would drop up
+    // to 1000 steps of a 1e12-step horizon.
+    let n = (x - (1e-9 * x.max(1.0)).min(1e-3)).ceil().max(0.0);
+    // Not `n > MAX_STEPS`: for x = inf, n is inf - 1e-3 = inf, but for NaN
+    // it would be 0.
+    if !(x.is_finite() && n <= MAX_STEPS) {
+        let needs = if x.is_finite() {
+            format!("{n:.3e}")
+        } else if x.is_nan() {
+            "an undefined number of".to_string()
+        } else {
+            "more than 1e308".to_string()
+        };
         return Err(FmError::invalid(
             "t_end",
             Num(t_end),
-            format!("needs {n:.3e} steps of dt = {} s; at most 1e12", Num(dt)),
+            format!("needs {needs} steps of dt = {} s; at most 1e12", Num(dt)),
         ));
     }
     Ok(n as usize)
@@ -476,8 +548,9 @@ impl Simulation {
         self.layout
     }
 
-    /// Runs to the horizon. `cancel` is polled every [`POLL_STEPS`] steps; when
-    /// it returns true the run stops with [`FmError::Cancelled`].
+    /// Runs to the horizon. `cancel` is polled about every [`POLL_INTERVAL`]
+    /// of stepping (see `Poll`), whatever the grid; when it returns true the
+    /// run stops with [`FmError::Cancelled`].
     pub fn run(&mut self, cancel: &dyn Fn() -> bool) -> FmResult<SimOutput> {
         let (out, err) = self.run_keep(cancel);
         match err {
@@ -535,7 +608,15 @@ impl Simulation {
             n_steps,
             ..Default::default()
         };
-        out.reserve(&self.layout);
+        if out.try_reserve(&self.layout).is_err() {
+            return Err(FmError::OutOfMemory {
+                what: "the recorded output",
+                bytes_needed: self.layout.bytes(),
+                bytes_limit: self.cfg.max_output_bytes,
+                remedy: "raise the stride, shorten the horizon, coarsen the grid \
+                         or turn off store_profile",
+            });
+        }
 
         let mut cmd = Command {
             signals: ControlSignals {
@@ -552,6 +633,7 @@ impl Simulation {
             steps: 0,
         };
         let mut mode = self.loop_mode(&s);
+        let mut poll = Poll::new(self.beam.ndof);
         for step in 0..=n_steps {
             let t = step as f64 * dt;
             if mode.samples_at(step) {
@@ -563,7 +645,7 @@ impl Simulation {
             if step == n_steps {
                 break;
             }
-            if step % POLL_STEPS == 0 && step > 0 && cancel() {
+            if poll.due(step) && cancel() {
                 return Err(FmError::Cancelled { t });
             }
             works.before_step(&s, self.stepper.f_now());
@@ -943,6 +1025,104 @@ mod tests {
             "{msg}"
         );
         assert!(msg.len() < 120, "{msg}");
+    }
+
+    #[test]
+    fn a_horizon_whose_step_count_overflows_is_refused_not_run_empty() {
+        // Was Ok with n_steps = 0 (t_end / dt = inf gave a NaN count, read
+        // as no step), while t_end = 1e13 was refused.
+        for (t_end, dt, needs) in [
+            (1e308, 2e-3, "more than 1e308 steps"),
+            (f64::MAX, 1e-4, "more than 1e308 steps"),
+            (10.0, 5e-324, "more than 1e308 steps"),
+            (1e13, 2e-3, "5.000e15 steps"),
+            (1.0, 1e-300, "1.000e300 steps"),
+        ] {
+            let mut c = short();
+            c.t_end = t_end;
+            c.dt = dt;
+            let (name, msg) = invalid(&c);
+            assert_eq!(name, "t_end", "{msg}");
+            assert!(msg.contains(&format!("needs {needs} of dt = ")), "{msg}");
+            assert!(msg.ends_with("; at most 1e12"), "{msg}");
+        }
+        assert_eq!(step_count(0.0, 5e-324), Ok(0));
+        assert_eq!(step_count(1.0, 1e-12), Ok(1_000_000_000_000));
+        assert_eq!(step_count(1e6, 1e-4), Ok(10_000_000_000));
+        assert_eq!(step_count(0.3, 0.1), Ok(3));
+        assert_eq!(step_count(0.30001, 0.1), Ok(4));
+        assert!(step_count(1.0, 0.99e-12).is_err());
+        assert!(step_count(f64::INFINITY, 1.0).is_err());
+        assert!(step_count(f64::NAN, 1.0).is_err());
+        assert!(step_count(0.0, 0.0).is_err());
+    }
+
+    #[test]
+    fn a_control_period_whose_ratio_to_dt_overflows_is_refused() {
+        let mut c = short();
+        c.dt = 1e-300;
+        c.t_end = 1e-299;
+        c.ts = Some(1e300);
+        let (name, msg) = invalid(&c);
+        assert_eq!(name, "ts", "{msg}");
+        assert!(msg.contains("integer multiple of dt"), "{msg}");
+    }
+
+    #[test]
+    fn an_output_that_cannot_be_allocated_is_an_error_not_an_abort() {
+        // Was "memory allocation of ... bytes failed" and SIGABRT: the
+        // recorder's columns were reserved infallibly.
+        // 1e12 steps recorded every one on 1e5 intervals: the profile alone
+        // is 8e17 bytes, beyond any address space (so no overcommit can
+        // grant it and start the run).
+        let mut c = short();
+        c.n_nodes = 100_000;
+        c.initial = InitialConfig::paper();
+        c.dt = 1e-4;
+        c.t_end = 1e8;
+        c.stride = 1;
+        c.max_output_bytes = u64::MAX;
+        let mut sim = Simulation::new(&c).unwrap();
+        let (out, err) = sim.run_keep(&never);
+        match err {
+            Some(e @ FmError::OutOfMemory { .. }) => {
+                let msg = e.to_string();
+                assert!(msg.contains("the recorded output"), "{msg}");
+                assert!(msg.contains("raise the stride"), "{msg}");
+                assert!(msg.contains(&sim.layout().bytes().to_string()), "{msg}");
+            }
+            other => panic!("expected OutOfMemory, got {other:?}"),
+        }
+        assert!(out.t.is_empty() && out.t.capacity() == 0);
+    }
+
+    #[test]
+    fn the_poll_budget_follows_the_grid_and_the_clock() {
+        assert_eq!(Poll::new(32).every, POLL_STEPS);
+        assert_eq!(Poll::new(1).every, POLL_STEPS);
+        assert_eq!(Poll::new(2_000_000).every, 1);
+        assert_eq!(Poll::new(4096).every, 4);
+        // A budget that took 10x the interval is cut 10x, one that took
+        // 1000x to one step; a fast one doubles, up to POLL_STEPS.
+        let target = POLL_INTERVAL.as_secs_f64();
+        let mut p = Poll::new(32);
+        p.rescale(10.0 * target);
+        assert_eq!(p.every, POLL_STEPS / 10);
+        p.rescale(0.5 * target);
+        assert_eq!(p.every, POLL_STEPS / 10);
+        p.rescale(0.1 * target);
+        assert_eq!(p.every, POLL_STEPS / 5);
+        p.rescale(1000.0 * target);
+        assert_eq!(p.every, 1);
+        for _ in 0..20 {
+            p.rescale(0.0);
+        }
+        assert_eq!(p.every, POLL_STEPS);
+        // The poll points: every `every` steps from the last one.
+        assert!(!p.due(POLL_STEPS - 1));
+        assert!(p.due(POLL_STEPS));
+        assert_eq!(p.next, POLL_STEPS + p.every);
+        assert!(!p.due(p.next - 1));
     }
 
     #[test]
