@@ -258,7 +258,12 @@ def simulate(scenario: Scenario | None = None, /, **changes: Any) -> SimResult:
             ) -> float:
                 return float(law(Measurement(t, th, thd, tip, th_d, ts)))
 
-            out = _core.simulate(cfg, callback, ctl.reset)
+            # reset() runs here, not from the core, so that an exception it
+            # raises reaches the caller unchanged (the core's controller reset
+            # has no error to return).
+            if ctl.reset is not None:
+                ctl.reset()
+            out = _core.simulate(cfg, callback)
         else:
             out = _core.simulate(cfg)
     except BaseException as exc:
