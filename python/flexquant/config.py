@@ -411,17 +411,24 @@ class Scenario(Component, kind=""):
         return cast(Scenario, from_dict("", d))
 
     def save(self, path: str | Path) -> None:
-        """Writes the scenario to a TOML file."""
+        """Writes the scenario to a TOML file, atomically: a reader of ``path``
+        sees the previous file or the new one, never a part
+        (:func:`flexquant.files.atomic_write`)."""
         import tomli_w
 
-        Path(path).write_text(tomli_w.dumps(self.to_dict()))
+        from .files import atomic_write
+
+        text = tomli_w.dumps(self.to_dict())
+        with atomic_write(path) as fh:
+            fh.write(text.encode("utf-8"))
 
     @classmethod
     def load(cls, path: str | Path) -> Scenario:
-        """Reads a scenario from a TOML file."""
-        import tomllib
+        """Reads a scenario from a TOML file. A file that is not UTF-8 TOML or
+        is empty raises :class:`~flexquant.errors.ConfigFileError`."""
+        from .files import read_toml
 
-        return cls.from_dict(tomllib.loads(Path(path).read_text()))
+        return cls.from_dict(read_toml(path, "scenario"))
 
     def to_core(self) -> dict[str, Any]:
         """The dict the Rust core runs: :meth:`to_dict` with callables

@@ -33,6 +33,11 @@ def invalid(name: str, value: str, reason: str) -> InvalidParameterError:
     )
 
 
+class ConfigFileError(FlexquantError, ValueError):
+    """A configuration file is not a non-empty UTF-8 TOML document; ``.path``
+    names the file, ``.reason`` says what is wrong."""
+
+
 class UnstableStepError(FlexquantError, ValueError):
     """The explicit scheme was given ``dt`` at or above ``dt_max``."""
 
@@ -55,6 +60,7 @@ class CancelledError(FlexquantError):
 
 __all__ = [
     "CancelledError",
+    "ConfigFileError",
     "ControllerError",
     "DivergedError",
     "FlexquantError",

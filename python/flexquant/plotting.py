@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from .errors import InvalidParameterError
+from .files import save_figure
 from .metrics import TABLE1_KEYS
 
 METHOD_STYLE: dict[str, dict[str, Any]] = {
@@ -50,7 +51,7 @@ def _finish(fig: Any, ax: Any, path: Path, legend: bool = True, **labels: str) -
     if legend:
         ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path)
     plt.close(fig)
 
 
@@ -70,7 +71,7 @@ def _surface(path: Path, result: Any, field: np.ndarray, title: str, zlabel: str
     ax.set_zlabel(zlabel)
     ax.set_title(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path)
     plt.close(fig)
 
 

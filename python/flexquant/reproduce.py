@@ -4,12 +4,15 @@ Table I, write the figures."""
 from __future__ import annotations
 
 import csv
+import io
 import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from . import scenarios
+from .errors import invalid
+from .files import atomic_write
 from .metrics import SETTLE_BAND, STEADY_WINDOW_S, TABLE1_KEYS
 from .plotting import paper_figures
 from .simulate import SimResult, simulate
@@ -97,11 +100,13 @@ def _fmt(x: float | None) -> str:
 
 def write_table1(rows: list[dict[str, Any]], out: Path, settings: dict[str, Any]) -> list[Path]:
     csv_path = out / "table1.csv"
-    with csv_path.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=["method", "metric", "ours", "paper", "rel_diff"])
-        w.writeheader()
-        for r in rows:
-            w.writerow({**r, "paper": "N/A" if r["paper"] is None else r["paper"]})
+    buf = io.StringIO(newline="")
+    w = csv.DictWriter(buf, fieldnames=["method", "metric", "ours", "paper", "rel_diff"])
+    w.writeheader()
+    for r in rows:
+        w.writerow({**r, "paper": "N/A" if r["paper"] is None else r["paper"]})
+    with atomic_write(csv_path) as fh:
+        fh.write(buf.getvalue().encode("utf-8"))
     md_path = out / "table1.md"
     lines = [
         "# Table I: flexquant vs the paper",
@@ -122,7 +127,8 @@ def write_table1(rows: list[dict[str, Any]], out: Path, settings: dict[str, Any]
         "`nan` settling time: not within the band by the end of the run. "
         "Paper N/A overshoot: the paper reports no overshoot.",
     ]
-    md_path.write_text("\n".join(lines) + "\n")
+    with atomic_write(md_path) as fh:
+        fh.write(("\n".join(lines) + "\n").encode("utf-8"))
     return [csv_path, md_path]
 
 
@@ -136,6 +142,8 @@ def reproduce(
     """Runs the reproduction and writes table1.csv, table1.md and Figs. 3-11
     into ``out``. Returns the results, the table rows and the files written."""
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise invalid("out", repr(str(out)), "is an existing file; the output is a folder")
     out.mkdir(parents=True, exist_ok=True)
     results = run_paper(t_end=t_end, progress=progress)
     metric_args = {"settle_band": settle_band, "steady_window_s": steady_window_s}
