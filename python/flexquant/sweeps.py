@@ -40,9 +40,7 @@ import numpy.typing as npt
 
 from . import _core
 from .config import Scenario
-from .errors import (
-    InvalidParameterError,
-)
+from .errors import InvalidParameterError, invalid
 from .metrics import SETTLE_BAND, STEADY_WINDOW_S, TABLE1_KEYS
 from .schema import set_paths
 
@@ -51,10 +49,17 @@ DISTRIBUTIONS = ("uniform", "normal", "loguniform", "choice")
 #: Result statuses.
 STATUSES = ("ok", "diverged", "invalid", "failed", "cancelled")
 METRICS = TABLE1_KEYS
+#: Most samples one sweep runs. Every sample's parameters and result are held
+#: in memory until the frame is built, about 1.6 kB each (measured with
+#: tracemalloc on a one-axis sweep), and the design is drawn up front (a
+#: Latin hypercube holds n x axes floats): 10**6 samples keep that near
+#: 2 GB. A larger study is several sweeps with different seeds.
+MAX_SAMPLES = 10**6
 _TRAJ = ("t", "theta", "tip")
 
 __all__ = [
     "DISTRIBUTIONS",
+    "MAX_SAMPLES",
     "METRICS",
     "STATUSES",
     "Axis",
@@ -217,6 +222,7 @@ def parse_space(space: Mapping[str, Any], scenario: Scenario | None = None) -> l
             name="space",
         )
     axes = [_parse_axis(p, s) for p, s in space.items()]
+    _check_overlaps(axes)
     if scenario is not None:
         for ax in axes:
             err: Exception | None = None
@@ -232,6 +238,35 @@ def parse_space(space: Mapping[str, Any], scenario: Scenario | None = None) -> l
                     f"invalid sweep space path `{ax.path}`: {err}", name=ax.path
                 ) from err
     return axes
+
+
+def _field_of(path: str) -> tuple[str, ...]:
+    """The field a dotted path sets, spelled one way: indices as plain
+    integers ("01" is "1"), and "x.kind" as "x" (it replaces all of x)."""
+    parts = [str(int(p)) if p.isdigit() else p for p in path.split(".")]
+    if parts and parts[-1] == "kind":
+        parts = parts[:-1]
+    return tuple(parts)
+
+
+def _check_overlaps(axes: list[Axis]) -> None:
+    """Refuses two axes that set the same field (``disturbance.amplitudes.1``
+    and ``disturbance.amplitudes.01``), and an axis that replaces a whole
+    component or sequence after an axis inside it, which it would overwrite:
+    each row must report the values that ran."""
+    seen: list[tuple[tuple[str, ...], str]] = []
+    for ax in axes:
+        field = _field_of(ax.path)
+        for other_field, other in seen:
+            if field == other_field:
+                raise _bad(ax.path, f"sets the same field as `{other}`; give each field once")
+            if other_field[: len(field)] == field:
+                raise _bad(
+                    ax.path,
+                    f"replaces `{other}`, listed before it, so `{other}` would not run as "
+                    f"reported; list `{ax.path}` first",
+                )
+        seen.append((field, ax.path))
 
 
 class _Design:
@@ -265,6 +300,17 @@ class _Design:
         self.n = int(n)
         self.seed = int(seed)
         self.method = method
+        size = math.prod(len(a._values()) for a in self.grid_axes) * self.n
+        if size > MAX_SAMPLES:
+            shape = " x ".join(str(len(a._values())) for a in self.grid_axes)
+            raise invalid(
+                "n",
+                repr(n),
+                f"the sweep would run {size} samples ({shape + ' grid points x ' if shape else ''}"
+                f"n = {self.n}), above the limit of {MAX_SAMPLES}: every sample's parameters "
+                "and result are held in memory until the frame is built (about 1.6 kB each); "
+                "run several sweeps with different seeds",
+            )
         self.grid_points = list(itertools.product(*(a._values() for a in self.grid_axes)))
         self.size = len(self.grid_points) * self.n
         self.lhs: npt.NDArray[np.float64] | None = None
@@ -396,6 +442,8 @@ def sweep(
         limiting condition) and "certify_margin" (its relative margin). The
         base scenario's controller must be the proposed one. Costs microseconds
         per sample; computed in this process from the sample's scenario.
+        Samples a Ctrl-C stopped the pass before are uncertified with
+        "certify_limit" = "not computed: interrupted".
     progress : bool
         A tqdm bar over samples.
     settle_band, steady_window_s : float
@@ -406,8 +454,15 @@ def sweep(
     DataFrame with "sample", one column per path, the six Table I metrics,
     "status", "reason", "t_diverged", in sample order. ``df.attrs`` holds the
     space (JSON form), seed, n, method, metric settings, the scenario (when
-    it can be written) and ``interrupted``. On Ctrl-C the finished samples are
-    returned with ``attrs["interrupted"] = True`` and a warning.
+    it can be written) and ``interrupted``. On Ctrl-C the finished samples
+    (runs, and samples refused as invalid) are returned with
+    ``attrs["interrupted"] = True`` and a warning.
+
+    Two axes may not set the same field (``"controller.mu.1"`` and
+    ``"controller.mu.01"``), and an axis replacing a component or a sequence
+    (``"disturbance"``, ``"controller.kind"``) must come before the axes
+    inside it. At most :data:`MAX_SAMPLES` samples (grid points times ``n``)
+    run in one sweep.
     """
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario must be a flexquant.Scenario, got {type(scenario).__name__}")
@@ -429,7 +484,15 @@ def sweep(
             f"invalid parameter `chunk_size` = {chunk_size!r}: must be a positive integer",
             name="chunk_size",
         )
-    if threads is not None and (not isinstance(threads, int) or threads < 1):
+    for flag_name, flag in (("keep_trajectory", keep_trajectory), ("progress", progress)):
+        if not isinstance(flag, bool | np.bool_):
+            raise invalid(flag_name, repr(flag), "must be True or False")
+    for num_name, num in (("settle_band", settle_band), ("steady_window_s", steady_window_s)):
+        if isinstance(num, bool) or not isinstance(num, int | float | np.integer | np.floating):
+            raise invalid(num_name, repr(num), "must be a number")
+    if threads is not None and (
+        isinstance(threads, bool) or not isinstance(threads, int) or threads < 1
+    ):
         raise InvalidParameterError(
             f"invalid parameter `threads` = {threads!r}: must be a positive integer or None",
             name="threads",
@@ -469,8 +532,8 @@ def sweep(
         if missing or len(results) != design.size:
             raise RuntimeError(f"sweep lost {len(missing)} samples (first: {min(missing)})")
     df = _frame(axes, params, results, keep_trajectory)
-    if certify:
-        _add_certificate(df, scenario, params)
+    if certify and _add_certificate(df, scenario, params):
+        interrupted = True
     df.attrs.update(
         space={a.path: a.to_json() for a in axes},
         n=design.n,
@@ -522,6 +585,9 @@ def _run_local(
                     if r.get("status") != "cancelled":
                         params[i] = p[i]
                         results[i] = r
+                for i, r in invalid.items():  # rejected while the chunk was built: final
+                    params[i] = p[i]
+                    results[i] = r
                 raise
             params.update(p)
             results.update(invalid)
@@ -621,23 +687,37 @@ def _frame(
     return df
 
 
-def _add_certificate(df: Any, sc: Scenario, params: dict[int, dict[str, Any]]) -> None:
+def _add_certificate(df: Any, sc: Scenario, params: dict[int, dict[str, Any]]) -> bool:
+    """Adds the certificate columns; True when a Ctrl-C stopped the pass (the
+    samples not reached keep their rows, uncertified, with the limit
+    "not computed: interrupted")."""
     from .stability import certifiable
 
-    ok, limit, margin = [], [], []
-    for i in df["sample"]:
-        try:
-            c = certifiable(set_paths(sc, params[int(i)]))
-            ok.append(c.certifiable)
-            limit.append(c.limiting)
-            margin.append(c.margin)
-        except Exception as e:  # a sample that cannot be built cannot be certified
-            ok.append(False)
-            limit.append(f"invalid: {e}")
-            margin.append(math.nan)
+    ok: list[bool] = []
+    limit: list[str] = []
+    margin: list[float] = []
+    samples = [int(i) for i in df["sample"]]
+    interrupted = False
+    try:
+        for i in samples:
+            try:
+                c = certifiable(set_paths(sc, params[i]))
+                entry = (bool(c.certifiable), str(c.limiting), float(c.margin))
+            except Exception as e:  # a sample that cannot be built cannot be certified
+                entry = (False, f"invalid: {e}", math.nan)
+            ok.append(entry[0])
+            limit.append(entry[1])
+            margin.append(entry[2])
+    except KeyboardInterrupt:
+        interrupted = True
+        rest = len(samples) - len(ok)
+        ok += [False] * rest
+        limit += ["not computed: interrupted"] * rest
+        margin += [math.nan] * rest
     df["certified"] = np.asarray(ok, dtype=bool)
     df["certify_limit"] = limit
     df["certify_margin"] = np.asarray(margin, dtype=float)
+    return interrupted
 
 
 # ------------------------------------------------------------------ parquet
@@ -646,14 +726,19 @@ _META_KEY = b"flexquant.attrs"
 
 
 def save_parquet(df: Any, path: Any) -> None:
-    """Writes a sweep frame to Parquet; ``df.attrs`` go into the file metadata as JSON."""
+    """Writes a sweep frame to Parquet; ``df.attrs`` go into the file metadata
+    as JSON. The file is replaced atomically (:func:`flexquant.files.atomic_write`):
+    a failed write leaves the previous results as they were."""
     import pyarrow as pa
     import pyarrow.parquet as pq
+
+    from .files import atomic_write
 
     table = pa.Table.from_pandas(df, preserve_index=False)
     meta = dict(table.schema.metadata or {})
     meta[_META_KEY] = json.dumps(df.attrs, default=_json_default).encode()
-    pq.write_table(table.replace_schema_metadata(meta), path)
+    with atomic_write(path) as fh:
+        pq.write_table(table.replace_schema_metadata(meta), fh)
 
 
 def _json_default(o: Any) -> Any:

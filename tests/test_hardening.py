@@ -1,0 +1,302 @@
+"""Regression tests of the Python API's guarantees (README "Errors and
+guarantees"): errors stay FlexquantErrors, a controller's reset() error
+surfaces, sweeps neither lose nor mislabel rows and refuse an oversized
+design up front, and files are written atomically."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import flexquant as fq
+import numpy as np
+import pytest
+from flexquant import errors, scenarios
+from flexquant import sweeps as sw
+from flexquant.files import atomic_write, read_toml, save_figure
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV = {**os.environ, "PYTHONPATH": str(ROOT / "python")}
+
+
+def _pid(t_end: float = 0.1) -> fq.Scenario:
+    return scenarios.paper("pid").replace(t_end=t_end)
+
+
+# ------------------------------------------- errors stay FlexquantErrors (5)
+
+
+@pytest.mark.parametrize(
+    ("build", "name"),
+    [
+        (lambda: _pid().replace(plant=None), "plant"),
+        (lambda: _pid().replace(quantizer="hysteresis"), "quantizer"),
+        (lambda: _pid().replace(initial=None), "initial"),
+        (lambda: fq.InitialState(theta="x"), "initial.theta"),
+        (lambda: fq.InitialState(theta=[1.0]), "initial.theta"),
+        (lambda: fq.SineDisturbance(amplitudes=None), "disturbance.amplitudes"),
+        (
+            lambda: fq.sweep(_pid(), {"controller.kp": [1.0]}, settle_band="0.1", progress=False),
+            "settle_band",
+        ),
+        (
+            lambda: fq.sweep(
+                _pid(), {"controller.kp": [1.0]}, steady_window_s=None, progress=False
+            ),
+            "steady_window_s",
+        ),
+        (
+            lambda: fq.sweep(
+                _pid(), {"controller.kp": [1.0]}, keep_trajectory="no", progress=False
+            ),
+            "keep_trajectory",
+        ),
+        (lambda: fq.sweep(_pid(), {"controller.kp": [1.0]}, threads=True), "threads"),
+    ],
+)
+def test_bad_values_raise_invalid_parameter_naming_them(build, name):
+    with pytest.raises(fq.InvalidParameterError) as ei:
+        build()
+    assert ei.value.name == name
+
+
+# -------------------------------------------------- PythonController.reset (4)
+
+
+def test_an_exception_in_reset_reaches_the_caller_unchanged():
+    calls = []
+
+    class Boom(Exception):
+        pass
+
+    def reset() -> None:
+        raise Boom("reset failed")
+
+    ctl = fq.PythonController(lambda m: calls.append(m) or 0.0, reset=reset)
+    with pytest.raises(Boom, match="reset failed"):
+        fq.simulate(_pid(0.01), controller=ctl)
+    assert calls == []  # the run did not start
+
+
+def test_reset_runs_once_before_each_run_and_a_non_callable_is_refused():
+    n = {"reset": 0}
+
+    def reset() -> None:
+        n["reset"] += 1
+
+    ctl = fq.PythonController(lambda m: 0.0, reset=reset)
+    fq.simulate(_pid(0.01), controller=ctl)
+    fq.simulate(_pid(0.01), controller=ctl)
+    assert n["reset"] == 2
+    with pytest.raises(fq.InvalidParameterError) as ei:
+        fq.PythonController(lambda m: 0.0, reset=5)
+    assert ei.value.name == "controller.reset"
+
+
+# ------------------------------------------------------ sweep size check (1)
+
+
+@pytest.mark.parametrize("method", ["random", "lhs"])
+def test_an_oversized_sweep_is_refused_before_any_bookkeeping(monkeypatch, method):
+    def boom(*a, **k):
+        raise AssertionError("ran")
+
+    monkeypatch.setattr(sw, "_run_chunk", boom)
+    with pytest.raises(fq.InvalidParameterError) as ei:
+        fq.sweep(_pid(), {"controller.kp": ("uniform", 1, 2)}, n=10**9, method=method)
+    assert ei.value.name == "n"
+    assert str(sw.MAX_SAMPLES) in str(ei.value) and "memory" in str(ei.value)
+    # a grid product is counted without being built
+    space = {"controller.kp": list(range(1, 1001)), "controller.kd": list(range(1, 1001))}
+    with pytest.raises(fq.InvalidParameterError, match="1000 x 1000"):
+        fq.sweep(_pid(), {**space, "controller.ki": [1.0, 2.0]}, progress=False)
+
+
+# ------------------------------------------------------ sweep rows (6)
+
+
+def test_aliased_axes_are_refused():
+    sc = _pid()
+    with pytest.raises(fq.InvalidParameterError) as ei:
+        fq.sweep(
+            sc,
+            {"disturbance.amplitudes.1": [0.1], "disturbance.amplitudes.01": [0.2]},
+            progress=False,
+        )
+    assert ei.value.name == "disturbance.amplitudes.01"
+    assert "disturbance.amplitudes.1" in str(ei.value)
+    # a whole sequence after one of its elements would overwrite it
+    with pytest.raises(fq.InvalidParameterError, match="list `disturbance.amplitudes` first"):
+        fq.sweep(
+            sc,
+            {"disturbance.amplitudes.1": [0.1], "disturbance.amplitudes": [[0.2, 0.2, 0.2]]},
+            progress=False,
+        )
+    with pytest.raises(fq.InvalidParameterError) as ei:
+        fq.sweep(sc, {"controller.kp": [1.0], "controller.kind": ["pid"]}, progress=False)
+    assert ei.value.name == "controller.kind"
+    # the other order runs as reported
+    df = fq.sweep(sc, {"controller.kind": ["pid"], "controller.kp": [3.0]}, progress=False)
+    assert list(df["status"]) == ["ok"] and df["controller.kp"][0] == 3.0
+
+
+def test_ctrl_c_keeps_the_chunks_samples_refused_in_python(monkeypatch):
+    real = sw._run_chunk
+
+    def interrupted(configs, *args, **kwargs):
+        out = real(configs, *args, **kwargs)
+        for r in out[1:]:
+            r.update(sw._nan_result("cancelled", "interrupted"))
+        exc = KeyboardInterrupt()
+        exc.partial = out
+        raise exc
+
+    monkeypatch.setattr(sw, "_run_chunk", interrupted)
+    # kd = "x" is refused when the sample's Scenario is built, in Python
+    space = {"controller.kd": [5.0, "x"], "controller.kp": ("uniform", 10.0, 30.0)}
+    with pytest.warns(RuntimeWarning, match="interrupted"):
+        df = fq.sweep(_pid(), space, n=2, chunk_size=4, progress=False)
+    assert df.attrs["interrupted"] is True
+    # sample 0 ran, 1 was cancelled, 2 and 3 (kd = "x") were refused in Python
+    assert list(df["sample"]) == [0, 2, 3]
+    assert list(df["status"]) == ["ok", "invalid", "invalid"]
+    assert list(df["controller.kd"]) == [5.0, "x", "x"]
+
+
+def test_ctrl_c_in_the_certificate_pass_keeps_every_finished_row(monkeypatch):
+    import flexquant.stability as stability
+
+    real = stability.certifiable
+    calls = {"n": 0}
+
+    def interrupted(sc):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt
+        return real(sc)
+
+    monkeypatch.setattr(stability, "certifiable", interrupted)
+    sc = scenarios.paper("proposed").replace(t_end=0.05)
+    with pytest.warns(RuntimeWarning, match="interrupted"):
+        df = fq.sweep(sc, {"controller.k": [10.0, 12.0, 14.0]}, certify=True, progress=False)
+    assert df.attrs["interrupted"] is True
+    assert list(df["sample"]) == [0, 1, 2] and (df["status"] == "ok").all()
+    assert list(df["certify_limit"][1:]) == ["not computed: interrupted"] * 2
+    assert not df["certified"][1:].any() and np.isnan(df["certify_margin"][1:]).all()
+    assert df["certify_limit"][0] != "not computed: interrupted"
+
+
+# ---------------------------------------------------- atomic writes (7)
+
+
+def test_atomic_write_keeps_the_old_file_on_failure(tmp_path):
+    target = tmp_path / "f.txt"
+    target.write_text("old")
+    with pytest.raises(RuntimeError), atomic_write(target) as fh:
+        fh.write(b"new, half")
+        raise RuntimeError("failed while writing")
+    assert target.read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.txt"]  # no temporary left
+    with atomic_write(target) as fh:
+        fh.write(b"new")
+    assert target.read_text() == "new"
+    with pytest.raises(IsADirectoryError):
+        with atomic_write(tmp_path):
+            pass
+
+
+def test_a_new_file_gets_the_umask_mode_and_an_old_one_keeps_its_mode(tmp_path):
+    mask = os.umask(0o022)
+    try:
+        _pid().save(tmp_path / "a.toml")
+        assert (tmp_path / "a.toml").stat().st_mode & 0o777 == 0o644
+        os.chmod(tmp_path / "a.toml", 0o600)
+        _pid().save(tmp_path / "a.toml")
+        assert (tmp_path / "a.toml").stat().st_mode & 0o777 == 0o600
+    finally:
+        os.umask(mask)
+
+
+def _limited(code: str) -> subprocess.CompletedProcess[str]:
+    """Runs ``code`` with a 1 KiB file size limit (ulimit -f 1)."""
+    import resource
+
+    def limit() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (1024, 1024))
+
+    return subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        preexec_fn=limit,
+        timeout=120,
+    )
+
+
+def test_save_under_a_file_size_limit_keeps_the_previous_scenario(tmp_path):
+    path = tmp_path / "sc.toml"
+    small = fq.Scenario(t_end=0.5)
+    small.save(path)
+    before = path.read_bytes()
+    big = 'fq.scenarios.paper("pid").replace(name="x" * 3000)'  # > 1 KiB of TOML
+    proc = _limited(
+        f"""
+        import flexquant as fq
+        try:
+            {big}.save({str(path)!r})
+        except OSError as e:
+            print("OSError", e.errno)
+        """
+    )
+    assert proc.stdout.startswith("OSError"), proc.stdout + proc.stderr
+    assert path.read_bytes() == before
+    assert fq.Scenario.load(path) == small
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sc.toml"]
+
+
+def test_parquet_rewrite_failure_keeps_the_previous_results(tmp_path, monkeypatch):
+    import pyarrow.parquet as pq
+
+    df = fq.sweep(_pid(0.05), {"controller.kp": [1.0, 2.0]}, progress=False)
+    path = tmp_path / "r.parquet"
+    sw.save_parquet(df, path)
+    before = path.read_bytes()
+
+    def failing(table, where, **kwargs):
+        where.write(b"PAR1 partial")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(pq, "write_table", failing)
+    with pytest.raises(OSError, match="No space"):
+        sw.save_parquet(df.iloc[:1], path)
+    assert path.read_bytes() == before
+    assert len(sw.load_parquet(path)) == 2
+
+
+def test_empty_and_unreadable_toml_are_refused(tmp_path):
+    for text in (b"", b"\n# only a comment\n"):
+        (tmp_path / "e.toml").write_bytes(text)
+        with pytest.raises(errors.ConfigFileError, match="empty"):
+            fq.Scenario.load(tmp_path / "e.toml")
+    (tmp_path / "u.toml").write_bytes('name = "x"\n'.encode("utf-16"))
+    with pytest.raises(errors.ConfigFileError, match="UTF-8"):
+        read_toml(tmp_path / "u.toml")
+    (tmp_path / "d.toml").write_text('name = "a"\nname = "b"\n')
+    with pytest.raises(errors.ConfigFileError, match="not valid TOML"):
+        fq.Scenario.load(tmp_path / "d.toml")
+    assert issubclass(errors.ConfigFileError, errors.FlexquantError)
+
+
+def test_save_figure_checks_the_suffix_and_writes_atomically(tmp_path):
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure()
+    with pytest.raises(fq.InvalidParameterError, match="png"):
+        save_figure(fig, tmp_path / "f.xyz")
+    assert list(tmp_path.iterdir()) == []
+    save_figure(fig, tmp_path / "f.pdf")
+    assert (tmp_path / "f.pdf").read_bytes().startswith(b"%PDF")
