@@ -1,16 +1,97 @@
-"""The ``flexquant`` command line."""
+"""The ``flexquant`` command line.
+
+Every failure is one line on stderr, ``flexquant: error: ...``, and an exit
+code that says its kind (``--debug`` adds the traceback):
+
+====  ==========================================================================
+0     success
+1     ``check-gains``: the gains are not certified
+2     usage and input errors: an option, an input file that cannot be read or
+      is not a valid TOML scenario or sweep config, an invalid parameter, an
+      output path that cannot be a file (a folder, a missing folder, an
+      image suffix matplotlib cannot write)
+3     an output could not be written (permissions, disk full, file size limit);
+      the previous file, if any, is left as it was
+4     a run failed: diverged, a controller failed
+5     the dask scheduler could not be reached, or a local cluster not started
+70    an internal error (a bug; please report it with the ``--debug`` output)
+130   interrupted (Ctrl-C); ``sweep`` first writes the samples that finished
+====  ==========================================================================
+"""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
 import time
-from collections.abc import Mapping
+import warnings
+from collections.abc import Iterator, Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NoReturn
 
 if TYPE_CHECKING:
     from .config import Scenario
+
+EXIT_OK = 0
+EXIT_NOT_CERTIFIED = 1
+EXIT_USAGE = 2
+EXIT_OUTPUT = 3
+EXIT_RUN = 4
+EXIT_SCHEDULER = 5
+EXIT_INTERNAL = 70
+EXIT_INTERRUPTED = 130
+
+#: Seconds ``sweep --scheduler`` waits for the scheduler (default of --connect-timeout).
+CONNECT_TIMEOUT_S = 5.0
+
+
+class CliError(Exception):
+    """A failure the command line reports as one line with its exit code."""
+
+    def __init__(self, code: int, message: str) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+def _why(e: OSError) -> str:
+    return (e.strerror or str(e)).lower() if e.strerror else str(e)
+
+
+def _read_scenario(path: str | Path) -> Scenario:
+    """A scenario file, an unreadable one reported as an input error."""
+    from .config import Scenario
+    from .errors import InvalidParameterError
+
+    try:
+        return Scenario.load(path)
+    except OSError as e:
+        raise CliError(EXIT_USAGE, f"cannot read scenario file {str(path)!r}: {_why(e)}") from e
+    except InvalidParameterError as e:
+        raise CliError(EXIT_USAGE, f"scenario file {str(path)!r}: {e}") from e
+
+
+def _output_file(option: str, path: str | Path) -> Path:
+    """The path of an output file, refused before anything runs when it
+    cannot be one: an existing folder, or in a folder that does not exist."""
+    text = str(path)
+    out = Path(text)
+    if out.is_dir() or text.endswith(("/", os.sep)):
+        raise CliError(EXIT_USAGE, f"{option} {text!r} is a folder; give a file name")
+    parent = out.parent
+    if not parent.is_dir():
+        raise CliError(EXIT_USAGE, f"{option} {text!r}: the folder {str(parent)!r} does not exist")
+    return out
+
+
+@contextlib.contextmanager
+def _writing(path: str | Path) -> Iterator[None]:
+    """Reports a failed write of ``path`` as an output error."""
+    try:
+        yield
+    except OSError as e:
+        raise CliError(EXIT_OUTPUT, f"cannot write {str(path)!r}: {_why(e)}") from e
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
@@ -18,6 +99,9 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     from .reproduce import reproduce
 
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise CliError(EXIT_USAGE, f"--out {args.out!r} is an existing file; give a folder")
     start = time.perf_counter()
     bar = tqdm(total=5, desc="reproduce", unit="step", disable=args.quiet)
 
@@ -47,10 +131,18 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 def _cmd_simulate(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from .config import Scenario
+    from .files import atomic_write, figure_format
     from .simulate import simulate
 
-    sc = Scenario.load(args.scenario)
+    out = None
+    if args.out:
+        out = _output_file("--out", args.out)
+        if out.suffix != ".npz":  # numpy's convention, and the name printed is the one written
+            out = out.with_name(out.name + ".npz")
+    if args.plot:
+        _output_file("--plot", args.plot)
+        figure_format(args.plot, "--plot")
+    sc = _read_scenario(args.scenario)
     if args.t_end is not None:
         sc = sc.replace(t_end=args.t_end)
     res = simulate(sc)
@@ -58,22 +150,20 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     print(f"{sc.name or args.scenario}: {res.n_steps} steps, t_end = {res.t[-1]:g} s")
     for k, v in m.items():
         print(f"  {k:<24} {v:.6g}")
-    if args.out:
-        out = Path(args.out)
-        np.savez_compressed(
-            out,
-            **{k: getattr(res, k) for k in ("t", "theta", "theta_dot", "tip", "tau", "u_d", "v")},
-            alpha=res.alpha,
-            z=res.z,
-            energy=res.energy,
-        )
+    if out is not None:
+        arrays = {k: getattr(res, k) for k in ("t", "theta", "theta_dot", "tip", "tau", "u_d", "v")}
+        with _writing(out), atomic_write(out) as fh:
+            np.savez_compressed(fh, **arrays, alpha=res.alpha, z=res.z, energy=res.energy)
         print(f"wrote {out}")
     if args.plot:
         import matplotlib
 
         matplotlib.use("Agg")
+        from .files import save_figure
+
         fig, _, _ = res.plot()
-        fig.savefig(args.plot, dpi=100)
+        with _writing(args.plot):
+            save_figure(fig, args.plot)
         print(f"wrote {args.plot}")
     return 0
 
@@ -81,7 +171,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 def _sweep_scenario(cfg: Mapping[str, Any], base: Path) -> Scenario:
     from . import scenarios
     from .config import Scenario
-    from .errors import InvalidParameterError
+    from .errors import ConfigFileError, InvalidParameterError, invalid
 
     spec = cfg.get("scenario", "paper-proposed")
     if isinstance(spec, dict):
@@ -100,13 +190,25 @@ def _sweep_scenario(cfg: Mapping[str, Any], base: Path) -> Scenario:
                     "(paper-METHOD, quanser-METHOD) nor an existing TOML file",
                     name="scenario",
                 )
-            sc = Scenario.load(path)
+            try:
+                sc = Scenario.load(path)
+            except (OSError, ConfigFileError, InvalidParameterError) as e:
+                why = _why(e) if isinstance(e, OSError) else str(e)
+                raise invalid(
+                    "scenario", repr(spec), f"{str(path)!r} is not a valid scenario file: {why}"
+                ) from e
     else:
         raise InvalidParameterError(
             "invalid parameter `scenario`: a preset name, a TOML path or a [scenario] table",
             name="scenario",
         )
     overrides = cfg.get("overrides", {})
+    if not isinstance(overrides, Mapping):
+        raise invalid(
+            "overrides",
+            repr(overrides),
+            "must be a table of dotted path = value, e.g. [overrides] t_end = 2.0",
+        )
     if overrides:
         from .schema import set_paths
 
@@ -115,14 +217,17 @@ def _sweep_scenario(cfg: Mapping[str, Any], base: Path) -> Scenario:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    import tomllib
-
-    from .errors import InvalidParameterError
+    from .errors import InvalidParameterError, invalid
+    from .files import read_toml
     from .metrics import SETTLE_BAND, STEADY_WINDOW_S
     from .sweeps import DISTRIBUTIONS, save_parquet, sweep
 
+    out = _output_file("--out", args.out)
     cfg_path = Path(args.config)
-    cfg = tomllib.loads(cfg_path.read_text())
+    try:
+        cfg = read_toml(cfg_path, "sweep config")
+    except OSError as e:
+        raise CliError(EXIT_USAGE, f"cannot read sweep config {args.config!r}: {_why(e)}") from e
     known = {"scenario", "overrides", "space", "n", "seed", "method", "chunk_size", "threads",
              "settle_band", "steady_window_s", "certify"}  # fmt: skip
     unknown = sorted(set(cfg) - known)
@@ -133,8 +238,15 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             name=unknown[0],
         )
     sc = _sweep_scenario(cfg, cfg_path.parent)
+    raw_space = cfg.get("space", {})
+    if not isinstance(raw_space, Mapping):
+        raise invalid(
+            "space",
+            repr(raw_space),
+            'must be a table of dotted path = spec, e.g. [space] "controller.kp" = [10, 20]',
+        )
     space = {}
-    for path, spec in cfg.get("space", {}).items():
+    for path, spec in raw_space.items():
         if isinstance(spec, list) and spec and spec[0] in DISTRIBUTIONS:
             space[path] = tuple(spec)
         else:
@@ -142,37 +254,45 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     client: Any = None  # a scheduler address, or the client of a local cluster
     cluster = None
     if args.scheduler:
-        client = args.scheduler
-    elif args.workers:
+        client = _connect(args.scheduler, args.connect_timeout)
+    elif args.workers is not None:
         from dask.distributed import Client, LocalCluster
 
-        cluster = LocalCluster(
-            n_workers=args.workers, threads_per_worker=1, processes=True, dashboard_address=None
-        )
-        client = Client(cluster)
+        try:
+            cluster = LocalCluster(
+                n_workers=args.workers, threads_per_worker=1, processes=True, dashboard_address=None
+            )
+            client = Client(cluster)
+        except (OSError, RuntimeError, TimeoutError) as e:
+            raise CliError(EXIT_SCHEDULER, f"cannot start a local dask cluster: {e}") from e
     start = time.perf_counter()
     try:
-        df = sweep(
+        df = _quiet_sweep(
+            sweep,
             sc,
             space,
             n=cfg.get("n"),
             seed=cfg.get("seed", 0),
             method=cfg.get("method", "random"),
-            chunk_size=args.chunk_size or cfg.get("chunk_size", 64),
+            chunk_size=args.chunk_size
+            if args.chunk_size is not None
+            else cfg.get("chunk_size", 64),
             client=client,
-            threads=args.threads or cfg.get("threads"),
+            threads=args.threads if args.threads is not None else cfg.get("threads"),
             progress=not args.quiet,
             settle_band=cfg.get("settle_band", SETTLE_BAND),
             steady_window_s=cfg.get("steady_window_s", STEADY_WINDOW_S),
             certify=cfg.get("certify", False),
         )
     finally:
-        if cluster is not None:
+        if client is not None:
             client.close()
+        if cluster is not None:
             cluster.close()
     elapsed = time.perf_counter() - start
-    save_parquet(df, args.out)
-    print(f"{sc.name or 'scenario'}: {len(df)} samples in {elapsed:.1f} s, wrote {args.out}")
+    with _writing(out):
+        save_parquet(df, out)
+    print(f"{sc.name or 'scenario'}: {len(df)} samples in {elapsed:.1f} s, wrote {out}")
     counts = df["status"].value_counts()
     print("status: " + ", ".join(f"{k} {int(v)}" for k, v in counts.items()))
     ok = df[df["status"] == "ok"]
@@ -182,7 +302,36 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         print(f"medians over {len(ok)} ok samples:")
         for k in METRICS:
             print(f"  {k:<24} {ok[k].median():.6g}")
+    if df.attrs.get("interrupted"):
+        raise CliError(
+            EXIT_INTERRUPTED,
+            f"interrupted: wrote the {len(df)} of {df.attrs['n_samples']} samples that finished "
+            f"to {str(out)!r}",
+        )
     return 0
+
+
+def _quiet_sweep(sweep: Any, *args: Any, **kwargs: Any) -> Any:
+    """The sweep, without its interruption warning: the command line says it
+    in its own line after writing the results."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="sweep interrupted", category=RuntimeWarning)
+        return sweep(*args, **kwargs)
+
+
+def _connect(address: str, timeout: float) -> Any:
+    """A dask client of the scheduler at ``address``, within ``timeout`` seconds."""
+    from dask.distributed import Client
+
+    try:
+        return Client(address, timeout=timeout)
+    except ValueError as e:
+        raise CliError(EXIT_USAGE, f"--scheduler {address!r}: {e}") from e
+    except (OSError, TimeoutError) as e:
+        raise CliError(
+            EXIT_SCHEDULER,
+            f"cannot reach the dask scheduler at {address!r} within {timeout:g} s: {e}",
+        ) from e
 
 
 def _cmd_check_gains(args: argparse.Namespace) -> int:
@@ -215,21 +364,63 @@ def _cmd_check_gains(args: argparse.Namespace) -> int:
     return 0 if rep.certified else 1
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a usage error reported as the one line of every failure."""
+
+    def error(self, message: str) -> NoReturn:
+        command = self.prog.partition(" ")[2]  # "sweep" in "flexquant sweep"
+        where = f"{command}: " if command else ""
+        raise CliError(EXIT_USAGE, f"{where}{message} (see '{self.prog} --help')")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .metrics import SETTLE_BAND, STEADY_WINDOW_S
 
-    p = argparse.ArgumentParser(
+    # --debug before or after the command; the command's default must not
+    # override a --debug given before it.
+    debug = _Parser(add_help=False)
+    debug.add_argument(
+        "--debug",
+        action="store_true",
+        default=argparse.SUPPRESS,
+        help="on failure, also print the traceback",
+    )
+    p = _Parser(
         prog="flexquant",
         description=(
             "Simulate a flexible manipulator link under quantized, dead-zone boundary control "
             "(Zhao et al., IEEE TSMC 2023) and reproduce the paper's results."
         ),
-        epilog="Run 'flexquant COMMAND --help' for the options of a command.",
+        epilog="Run 'flexquant COMMAND --help' for the options of a command. Exit codes: "
+        "0 success, 1 check-gains not certified, 2 usage or input error, 3 output not written, "
+        "4 run failed, 5 dask scheduler unreachable, 70 internal error, 130 interrupted.",
     )
+    p.add_argument("--debug", action="store_true", help="on failure, also print the traceback")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     r = sub.add_parser(
         "reproduce",
+        parents=[debug],
         help="run the paper's four scenarios; write Table I and Figs. 3-11",
         description="Runs the paper's Section IV scenarios (no control, proposed, PID, "
         "adaptive) and writes table1.csv, table1.md and fig3..fig11 PNGs into --out.",
@@ -253,18 +444,26 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser(
         "simulate",
+        parents=[debug],
         help="run one scenario from a TOML file",
         description="Runs the scenario in SCENARIO.toml (write one with "
         "flexquant.scenarios.paper('pid').save('pid.toml')) and prints its metrics.",
     )
     s.add_argument("scenario", help="scenario TOML file")
     s.add_argument("--t-end", type=float, default=None, help="override the horizon [s]")
-    s.add_argument("--out", default=None, help="write the trajectory to this .npz file")
-    s.add_argument("--plot", default=None, help="write a hub angle / tip plot to this PNG")
+    s.add_argument(
+        "--out", default=None, help="write the trajectory to this .npz file (.npz added if missing)"
+    )
+    s.add_argument(
+        "--plot",
+        default=None,
+        help="write a hub angle / tip plot to this file (format from the suffix: .png, .pdf, ...)",
+    )
     s.set_defaults(func=_cmd_simulate)
 
     w = sub.add_parser(
         "sweep",
+        parents=[debug],
         help="Monte Carlo / grid sweep of a scenario's parameters into a Parquet file",
         description="Runs the sweep described in CONFIG.toml: `scenario` (a preset such as "
         "'paper-proposed', a scenario TOML path or a [scenario] table), optional [overrides] "
@@ -274,15 +473,29 @@ def build_parser() -> argparse.ArgumentParser:
     )
     w.add_argument("config", help="sweep TOML file")
     w.add_argument("--out", required=True, help="results Parquet file")
-    w.add_argument("--workers", type=int, default=None, help="run on a local dask cluster")
-    w.add_argument("--scheduler", default=None, help="dask scheduler address")
-    w.add_argument("--threads", type=int, default=None, help="threads per batch")
-    w.add_argument("--chunk-size", type=int, default=None, help="configs per batch (default 64)")
+    w.add_argument(
+        "--workers", type=_positive_int, default=None, help="run on a local dask cluster (>= 1)"
+    )
+    w.add_argument("--scheduler", default=None, help="dask scheduler address (host:port)")
+    w.add_argument(
+        "--connect-timeout",
+        type=_positive_float,
+        default=CONNECT_TIMEOUT_S,
+        help="seconds to wait for --scheduler (default %(default)g)",
+    )
+    w.add_argument("--threads", type=_positive_int, default=None, help="threads per batch (>= 1)")
+    w.add_argument(
+        "--chunk-size",
+        type=_positive_int,
+        default=None,
+        help="configs per batch (>= 1, default 64)",
+    )
     w.add_argument("--quiet", action="store_true", help="no progress bar")
     w.set_defaults(func=_cmd_sweep)
 
     c = sub.add_parser(
         "check-gains",
+        parents=[debug],
         help="evaluate the stability conditions of Theorem 1 for a scenario's gains",
         description="Evaluates zeta_1..zeta_9, chi_1, gamma, epsilon and the ultimate bounds "
         "(29)-(30) for the proposed controller of SCENARIO (a TOML file, or a preset such as "
@@ -313,15 +526,41 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _fail(code: int, message: str, debug: bool) -> int:
+    if debug:
+        import traceback
+
+        traceback.print_exc()
+    print(f"flexquant: error: {' '.join(message.split())}", file=sys.stderr)
+    return code
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Runs the command line; returns the exit code (see the module docstring)."""
     from .errors import FlexquantError
 
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    debug = "--debug" in argv
     try:
+        args = build_parser().parse_args(argv)
+        debug = bool(getattr(args, "debug", False))
         return int(args.func(args))
-    except (FlexquantError, FileNotFoundError) as e:
-        print(f"flexquant: error: {e}", file=sys.stderr)
-        return 2
+    except CliError as e:
+        return _fail(e.code, str(e), debug)
+    except KeyboardInterrupt:
+        return _fail(EXIT_INTERRUPTED, "interrupted", debug)
+    except FlexquantError as e:
+        # parameter, file and refused-before-running errors are ValueErrors
+        return _fail(EXIT_USAGE if isinstance(e, ValueError) else EXIT_RUN, str(e), debug)
+    except OSError as e:
+        where = f" {e.filename!r}" if e.filename else ""
+        return _fail(EXIT_OUTPUT, f"i/o error{where}: {_why(e)}", debug)
+    except Exception as e:
+        return _fail(
+            EXIT_INTERNAL,
+            f"internal error: {type(e).__name__}: {e} (run with --debug for the traceback)",
+            debug,
+        )
 
 
 if __name__ == "__main__":
