@@ -100,12 +100,13 @@ def test_simulate_refuses_bad_input_files(files, name, needle):
             ["`scenario`", "unrelated.toml", "not a valid scenario file"],
         ),
         ("", [], ["empty"]),
+        ('[scenario]\n[space]\n"controller.kp" = [1.0]\n', [], ["`scenario`", "empty"]),
         (OK_SWEEP, ["--threads", "0"], ["--threads", ">= 1"]),
         (OK_SWEEP, ["--chunk-size", "0"], ["--chunk-size", ">= 1"]),
         (OK_SWEEP, ["--workers", "-1"], ["--workers", ">= 1"]),
         (OK_SWEEP, ["--workers", "0"], ["--workers", ">= 1"]),
         (OK_SWEEP, ["--scheduler", "garbage"], ["--scheduler", "garbage"]),
-        (OK_SWEEP + 'settle_band = "0.1"\n', [], ["`settle_band`"]),
+        ('settle_band = "0.1"\n' + OK_SWEEP, [], ["`settle_band`", "must be a number"]),
     ],
 )
 def test_sweep_refuses_bad_configs_and_options(files, config, args, needles):

@@ -55,6 +55,13 @@ def _pid(t_end: float = 0.1) -> fq.Scenario:
             "keep_trajectory",
         ),
         (lambda: fq.sweep(_pid(), {"controller.kp": [1.0]}, threads=True), "threads"),
+        (
+            lambda: fq.sweep(_pid(), {"controller.kp": [1.0]}, client="garbage", progress=False),
+            "client",
+        ),
+        (lambda: fq.simulate(_pid(0.02)).metrics(settle_band="0.1"), "settle_band"),
+        (lambda: fq.simulate(_pid(0.02)).metrics(steady_window_s=None), "steady_window_s"),
+        (lambda: fq.simulate(_pid(0.02)).metrics(settle_band=True), "settle_band"),
     ],
 )
 def test_bad_values_raise_invalid_parameter_naming_them(build, name):
@@ -206,6 +213,15 @@ def test_atomic_write_keeps_the_old_file_on_failure(tmp_path):
     with pytest.raises(IsADirectoryError):
         with atomic_write(tmp_path):
             pass
+
+
+def test_a_symlink_is_written_through(tmp_path):
+    real = tmp_path / "real.toml"
+    real.write_text("old")
+    (tmp_path / "link.toml").symlink_to(real)
+    _pid().save(tmp_path / "link.toml")
+    assert (tmp_path / "link.toml").is_symlink()
+    assert fq.Scenario.load(real) == _pid()
 
 
 def test_a_new_file_gets_the_umask_mode_and_an_old_one_keeps_its_mode(tmp_path):

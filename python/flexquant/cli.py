@@ -175,6 +175,10 @@ def _sweep_scenario(cfg: Mapping[str, Any], base: Path) -> Scenario:
 
     spec = cfg.get("scenario", "paper-proposed")
     if isinstance(spec, dict):
+        if not spec:
+            raise invalid(
+                "scenario", "{}", "an empty [scenario] table; name a preset or a file, or fill it"
+            )
         sc = Scenario.from_dict(spec)
     elif isinstance(spec, str):
         preset, _, method = spec.partition("-")

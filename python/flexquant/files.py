@@ -41,7 +41,8 @@ def atomic_write(path: str | os.PathLike[str]) -> Iterator[IO[bytes]]:
     fsync, rename). On an exception the temporary file is removed and
     ``path`` is left as it was. An existing directory at ``path`` raises
     ``IsADirectoryError`` before anything is written."""
-    target = Path(path)
+    # A symbolic link is written through: its target file is replaced.
+    target = Path(os.path.realpath(path)) if os.path.islink(path) else Path(path)
     if target.is_dir():
         raise IsADirectoryError(21, "Is a directory", str(target))
     folder = target.parent

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from . import _core
+from .errors import invalid
 
 #: Keys of the Table I columns, in the paper's order (defined by fm_core::metrics).
 TABLE1_KEYS: tuple[str, ...] = tuple(_core.TABLE1_KEYS)
@@ -31,10 +32,22 @@ SETTLE_BAND: float = METRIC_DEFAULTS["settle_band"]
 STEADY_WINDOW_S: float = METRIC_DEFAULTS["steady_window_s"]
 
 
+def check_number(name: str, value: Any) -> float:
+    """A real number given for a setting (int, float or a numpy scalar; a
+    bool or a string is refused, naming the setting, as the core does)."""
+    if isinstance(value, bool | np.bool_) or not isinstance(
+        value, int | float | np.integer | np.floating
+    ):
+        raise invalid(name, repr(value), "must be a number")
+    return float(value)
+
+
 def settling_time(t: Any, y: Any, target: float, band: float) -> float:
     """First time after which |y - target| <= band |target| holds to the end;
     NaN if never (computed by fm_core::metrics, as in :func:`step_metrics`)."""
-    return _core.settling_time(_vector(t), _vector(y), float(target), float(band))
+    return _core.settling_time(
+        _vector(t), _vector(y), check_number("target", target), check_number("band", band)
+    )
 
 
 def step_metrics(
@@ -56,9 +69,9 @@ def step_metrics(
         _vector(t),
         _vector(theta),
         _vector(tip),
-        float(theta_d),
-        settle_band=float(settle_band),
-        steady_window_s=float(steady_window_s),
+        check_number("theta_d", theta_d),
+        settle_band=check_number("settle_band", settle_band),
+        steady_window_s=check_number("steady_window_s", steady_window_s),
     )
 
 

@@ -41,7 +41,7 @@ import numpy.typing as npt
 from . import _core
 from .config import Scenario
 from .errors import InvalidParameterError, invalid
-from .metrics import SETTLE_BAND, STEADY_WINDOW_S, TABLE1_KEYS
+from .metrics import SETTLE_BAND, STEADY_WINDOW_S, TABLE1_KEYS, check_number
 from .schema import set_paths
 
 #: Distribution kinds accepted in a space spec.
@@ -368,18 +368,18 @@ def _build_chunk(
     configs: list[dict[str, Any]] = []
     ids: list[int] = []
     params: dict[int, dict[str, Any]] = {}
-    invalid: dict[int, dict[str, Any]] = {}
+    refused: dict[int, dict[str, Any]] = {}
     for i in indices:
         vals = design.values(i)
         params[i] = vals
         try:
             cfg = set_paths(sc, vals).to_core()
         except Exception as e:  # a sample that cannot be built is a result, not an abort
-            invalid[i] = _nan_result("invalid", str(e))
+            refused[i] = _nan_result("invalid", str(e))
             continue
         configs.append(cfg)
         ids.append(i)
-    return configs, ids, params, invalid
+    return configs, ids, params, refused
 
 
 def _take(results: list[dict[str, Any]], ids: list[int], out: dict[int, dict[str, Any]]) -> None:
@@ -487,9 +487,8 @@ def sweep(
     for flag_name, flag in (("keep_trajectory", keep_trajectory), ("progress", progress)):
         if not isinstance(flag, bool | np.bool_):
             raise invalid(flag_name, repr(flag), "must be True or False")
-    for num_name, num in (("settle_band", settle_band), ("steady_window_s", steady_window_s)):
-        if isinstance(num, bool) or not isinstance(num, int | float | np.integer | np.floating):
-            raise invalid(num_name, repr(num), "must be a number")
+    check_number("settle_band", settle_band)
+    check_number("steady_window_s", steady_window_s)
     if threads is not None and (
         isinstance(threads, bool) or not isinstance(threads, int) or threads < 1
     ):
@@ -570,7 +569,7 @@ def _run_local(
 ) -> bool:
     try:
         for idx in chunks:
-            configs, ids, p, invalid = _build_chunk(sc, design, idx)
+            configs, ids, p, refused = _build_chunk(sc, design, idx)
             got: dict[int, dict[str, Any]] = {}
             try:
                 if configs:
@@ -585,12 +584,12 @@ def _run_local(
                     if r.get("status") != "cancelled":
                         params[i] = p[i]
                         results[i] = r
-                for i, r in invalid.items():  # rejected while the chunk was built: final
+                for i, r in refused.items():  # rejected while the chunk was built: final
                     params[i] = p[i]
                     results[i] = r
                 raise
             params.update(p)
-            results.update(invalid)
+            results.update(refused)
             results.update(got)
             bar.update(len(idx))
     except KeyboardInterrupt:
@@ -613,16 +612,20 @@ def _run_dask(
 
     own = isinstance(client, str)
     if own:
-        client = Client(client)
+        address = client
+        try:
+            client = Client(address)
+        except ValueError as e:  # a malformed address (an unreachable one is an OSError)
+            raise invalid("client", repr(address), f"not a dask scheduler address: {e}") from e
     task_threads = 1 if threads is None else threads
     futures = {}
     pending: dict[Any, tuple[list[int], dict[int, dict[str, Any]], int]] = {}
     interrupted = False
     try:
         for idx in chunks:
-            configs, ids, p, invalid = _build_chunk(sc, design, idx)
+            configs, ids, p, refused = _build_chunk(sc, design, idx)
             params.update(p)
-            results.update(invalid)
+            results.update(refused)
             if not configs:
                 bar.update(len(idx))
                 continue
