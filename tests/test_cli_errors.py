@@ -179,6 +179,12 @@ def test_a_failed_write_is_an_output_error_and_keeps_the_old_file(files):
     assert sorted(p.name for p in files.iterdir() if p.name.startswith(".")) == []
 
 
+def _cpu_seconds(pid: int) -> float:
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 @pytest.mark.slow
 def test_an_interrupted_sweep_writes_what_finished_and_exits_130(tmp_path):
     if not os.path.exists("/proc/self/stat"):
@@ -188,18 +194,13 @@ def test_an_interrupted_sweep_writes_what_finished_and_exits_130(tmp_path):
         '[space]\n"controller.kp" = ["uniform", 15, 25]\n'
     )
 
-    def cpu_seconds(pid: int) -> float:
-        with open(f"/proc/{pid}/stat") as f:
-            fields = f.read().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
     cmd = [sys.executable, "-m", "flexquant.cli", "sweep", "long.toml", "--out", "r.parquet",
            "--quiet", "--chunk-size", "4000"]  # fmt: skip
     with subprocess.Popen(
         cmd, cwd=tmp_path, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     ) as p:
         deadline = time.monotonic() + 60
-        while cpu_seconds(p.pid) < 3.0 and time.monotonic() < deadline:
+        while _cpu_seconds(p.pid) < 3.0 and time.monotonic() < deadline:
             time.sleep(0.02)
         p.send_signal(signal.SIGINT)
         out, err = p.communicate(timeout=60)
@@ -208,3 +209,20 @@ def test_an_interrupted_sweep_writes_what_finished_and_exits_130(tmp_path):
     df = sw.load_parquet(tmp_path / "r.parquet")
     assert df.attrs["interrupted"] is True
     assert 0 < len(df) < 4000 and (df["status"] == "ok").all()
+
+
+def test_an_interrupted_simulate_exits_130_in_one_line(tmp_path):
+    if not os.path.exists("/proc/self/stat"):
+        pytest.skip("needs /proc to follow the child's progress")
+    sc = scenarios.paper("pid").replace(t_end=2000.0, dt=1e-4, stride=1000)  # ~30 s of work
+    sc.save(tmp_path / "long.toml")
+    cmd = [sys.executable, "-m", "flexquant.cli", "simulate", "long.toml"]
+    with subprocess.Popen(
+        cmd, cwd=tmp_path, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    ) as p:
+        deadline = time.monotonic() + 60
+        while _cpu_seconds(p.pid) < 2.0 and time.monotonic() < deadline:  # started running
+            time.sleep(0.02)
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=30)
+    one_line_error(subprocess.CompletedProcess(cmd, p.returncode, out, err), 130, "interrupted")

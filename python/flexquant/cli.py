@@ -541,10 +541,17 @@ def _fail(code: int, message: str, debug: bool) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Runs the command line; returns the exit code (see the module docstring)."""
-    from .errors import FlexquantError
-
     argv = sys.argv[1:] if argv is None else list(argv)
     debug = "--debug" in argv
+    try:
+        return _main(argv, debug)
+    except KeyboardInterrupt:  # also one that arrives while an error is reported
+        return _fail(EXIT_INTERRUPTED, "interrupted", debug)
+
+
+def _main(argv: list[str], debug: bool) -> int:
+    from .errors import FlexquantError
+
     try:
         args = build_parser().parse_args(argv)
         debug = bool(getattr(args, "debug", False))
