@@ -17,7 +17,9 @@ from flexquant import scenarios
 from flexquant import sweeps as sw
 
 ROOT = Path(__file__).resolve().parents[1]
-ENV = {**os.environ, "PYTHONPATH": str(ROOT / "python")}
+# Children import the flexquant this process imported (an editable tree or
+# the installed package, whichever the test run uses).
+ENV = {**os.environ, "PYTHONPATH": str(Path(fq.__file__).resolve().parents[1])}
 
 OK_SWEEP = (
     'scenario = "paper-pid"\n[overrides]\nt_end = 0.1\n[space]\n"controller.kp" = [10.0, 20.0]\n'

@@ -19,7 +19,9 @@ from flexquant import sweeps as sw
 from flexquant.files import atomic_write, read_toml, save_figure
 
 ROOT = Path(__file__).resolve().parents[1]
-ENV = {**os.environ, "PYTHONPATH": str(ROOT / "python")}
+# Children import the flexquant this process imported (an editable tree or
+# the installed package, whichever the test run uses).
+ENV = {**os.environ, "PYTHONPATH": str(Path(fq.__file__).resolve().parents[1])}
 
 
 def _pid(t_end: float = 0.1) -> fq.Scenario:

@@ -68,7 +68,6 @@ class _SignalEntry(TypedDict):
 def simulate(
     config: dict[str, Any],
     callback: Callable[[float, float, float, float, float, float], float] | None = None,
-    reset: Callable[[], None] | None = None,
 ) -> dict[str, Any]: ...
 def natural_frequencies(
     plant: dict[str, float],

@@ -164,10 +164,11 @@ impl SignalWatch {
 }
 
 /// A controller written in Python: `callback(t, theta, theta_dot, tip, theta_d, ts) -> float`,
-/// called once per control update with the GIL re-acquired.
+/// called once per control update with the GIL re-acquired. Its own reset,
+/// if any, is called by the Python layer before the run, where an exception
+/// it raises reaches the caller.
 struct PyController {
     callback: Py<PyAny>,
-    reset: Option<Py<PyAny>>,
     error: std::sync::Arc<Mutex<Option<PyErr>>>,
 }
 
@@ -193,14 +194,7 @@ impl Controller for PyController {
         }
     }
 
-    fn reset(&mut self) {
-        if let Some(r) = &self.reset {
-            let res = Python::attach(|py| r.bind(py).call0().map(|_| ()));
-            if let (Err(e), Ok(mut slot)) = (res, self.error.lock()) {
-                *slot = Some(e);
-            }
-        }
-    }
+    fn reset(&mut self) {}
 }
 
 fn vec1<'py>(py: Python<'py>, v: Vec<f64>) -> Bound<'py, PyAny> {
@@ -258,12 +252,11 @@ fn preset<'py>(py: Python<'py>, family: &str, method: &str) -> PyResult<Bound<'p
 /// Runs one simulation. `config` is the dict form of `fm_core::SimConfig`;
 /// `callback`, if given, replaces the configured controller (see `PyController`).
 #[pyfunction]
-#[pyo3(signature = (config, callback=None, reset=None))]
+#[pyo3(signature = (config, callback=None))]
 fn simulate<'py>(
     py: Python<'py>,
     config: &Bound<'py, PyAny>,
     callback: Option<Py<PyAny>>,
-    reset: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let cfg: SimConfig = from_py(py, config, "")?;
     let cb_error = std::sync::Arc::new(Mutex::new(None));
@@ -271,7 +264,6 @@ fn simulate<'py>(
         Some(callback) => {
             let ctl = PyController {
                 callback,
-                reset,
                 error: cb_error.clone(),
             };
             Simulation::with_controller(&cfg, Box::new(ctl))
