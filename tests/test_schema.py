@@ -277,3 +277,36 @@ def test_nan_and_infinity_reach_the_rule_that_names_them():
     e = named("plant.EI", lambda: fq.simulate(plant=fq.PlantParams(EI=math.nan), t_end=0.01))
     assert "finite" in str(e)
     named("ts", lambda: fq.Scenario(ts=math.inf).validate())
+
+
+def test_legacy_and_odd_tables_are_named_errors_or_read_as_before(tmp_path):
+    # A legacy nodal table loads, and saves again (the empty rate is the
+    # nodal form's empty list, not a function).
+    sc = fq.Scenario.from_dict({"initial": {"alpha_nodes": [0.0] * 17}})
+    assert sc.initial.alpha_dot == ()
+    sc.save(tmp_path / "s.toml")
+    assert fq.Scenario.load(tmp_path / "s.toml") == sc
+    # set() reads a legacy table as from_dict does.
+    legacy = fq.Scenario().set("initial", {"alpha_poly": [0.0, 0.0, 0.3]})
+    assert legacy.initial == fq.PolynomialState(alpha=(0.0, 0.0, 0.3))
+    named("initial.kind", lambda: fq.Scenario.from_dict({"initial": {"alpha": [0, 0, 1]}}))
+    named(
+        "initial.bogus", lambda: fq.Scenario.from_dict({"initial": {"alpha_poly": [], "bogus": 1}})
+    )
+    named("scenario", lambda: fq.Scenario.from_dict([1, 2]))  # type: ignore[arg-type]
+    named("controller.kind", lambda: fq.Scenario.from_dict({"controller": {"kind": ["pid"]}}))
+    named("controller.kind", lambda: fq.Scenario().set("controller.kind", ["pid"]))
+    named("initial.alpha.\u00b2", lambda: fq.Scenario().set("initial.alpha.\u00b2", 1.0))
+
+
+def test_an_absent_stage_can_be_set_by_path():
+    assert fq.Scenario().set("quantizer.kind", "uniform").quantizer == fq.UniformQuantizer()
+    assert fq.Scenario().set("dead_zone.g", 2.0).dead_zone == fq.DeadZone(g=2.0)
+    named("quantizer.u_min", lambda: fq.Scenario().set("quantizer.u_min", 0.1))
+
+
+def test_nodal_values_must_be_real_numbers():
+    complex_alpha = fq.NodalState(alpha=lambda z: z * 1j)
+    e = named("initial.alpha", lambda: fq.simulate(t_end=0.01, initial=complex_alpha))
+    assert "real numbers" in str(e)
+    assert type(fq.NodalState(alpha=np.float64(0.1)).alpha) is float

@@ -11,7 +11,7 @@ checks every value when the object is built. All are frozen dataclasses;
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, ClassVar, Literal, cast
 
@@ -20,7 +20,7 @@ import numpy.typing as npt
 
 from . import _core
 from .errors import invalid
-from .schema import CATALOG, CORE, Component, choices, from_dict, set_path
+from .schema import CATALOG, CORE, MIGRATIONS, Component, choices, from_dict, set_path
 
 # ------------------------------------------------------------------ plant
 
@@ -107,9 +107,11 @@ class InitialState:
                 theta_dot=theta_dot,
             )
 
-        def at_nodes(poly: Sequence[float]) -> Callable[[np.ndarray], np.ndarray]:
+        def at_nodes(poly: Sequence[float]) -> Any:
+            # No coefficients: the nodal form's empty list, a straight (or
+            # resting) link, which can be written to a file.
             c = np.asarray(poly, dtype=float)[::-1]
-            return lambda z: np.polyval(c, z) if c.size else np.zeros_like(z)
+            return (lambda z: np.polyval(c, z)) if c.size else ()
 
         return NodalState(
             alpha=alpha_nodes if alpha_nodes is not None else at_nodes(alpha_poly),
@@ -117,6 +119,27 @@ class InitialState:
             theta=theta,
             theta_dot=theta_dot,
         )
+
+    #: The keys of this earlier form, as files of that layout have them.
+    KEYS: ClassVar[frozenset[str]] = frozenset(
+        {"alpha_poly", "alpha_dot_poly", "theta", "theta_dot", "alpha_nodes", "alpha_dot_nodes"}
+    )
+
+    @staticmethod
+    def from_legacy(d: Mapping[str, Any]) -> Any:
+        """A table of the earlier layout (``alpha_poly``, ``alpha_nodes``, ...,
+        no ``kind``) as the state it stood for; any other table unchanged."""
+        legacy = {"alpha_poly", "alpha_dot_poly", "alpha_nodes", "alpha_dot_nodes"}
+        if "kind" in d or not legacy & set(d):
+            return d
+        unknown = sorted(set(d) - InitialState.KEYS)
+        if unknown:
+            raise invalid(
+                f"initial.{unknown[0]}",
+                "(given)",
+                f"is not a known field (known: {', '.join(sorted(InitialState.KEYS))})",
+            )
+        return InitialState(**d)
 
     @staticmethod
     def paper() -> PolynomialState:
@@ -128,6 +151,8 @@ class InitialState:
         """Straight and at rest."""
         return PolynomialState(alpha=())
 
+
+MIGRATIONS["initial"] = InitialState.from_legacy
 
 # ------------------------------------------------------------ disturbance
 
@@ -405,9 +430,6 @@ class Scenario(Component, kind=""):
         """Inverse of :meth:`to_dict`; unknown fields and kinds raise. A dict
         of the layout before the initial state had kinds (``initial`` with
         ``alpha_poly``, ...) is read as the :class:`InitialState` it was."""
-        init = d.get("initial")
-        if isinstance(init, dict) and "kind" not in init:
-            d = {**d, "initial": InitialState(**init)}
         # The one kind of the top-level slot "" is Scenario.
         return cast(Scenario, from_dict("", d))
 
@@ -437,7 +459,10 @@ class Scenario(Component, kind=""):
         z = grid(self.n_nodes, self.plant.L)
 
         def on_grid(path: str, f: Any) -> Any:
-            arr = np.asarray(f(z) if callable(f) else f, dtype=float)
+            arr = np.asarray(f(z) if callable(f) else f)
+            if arr.dtype.kind not in "iuf":
+                raise invalid(path, f"(values of type {arr.dtype})", "must be real numbers")
+            arr = arr.astype(float)
             if arr.shape == ():
                 arr = np.full(z.shape, float(arr))
             if arr.shape != z.shape:

@@ -49,6 +49,10 @@ CORE: Any = _CoreDefault()
 
 C = TypeVar("C", bound="Component")
 
+#: slot -> a function reading a table of an earlier layout (registered by
+#: the slot's module; tables of the present layout pass unchanged).
+MIGRATIONS: dict[str, Callable[[Mapping[str, Any]], Any]] = {}
+
 
 def frozen(v: Any) -> Any:
     """A plain value as a component stores it: lists and arrays as tuples
@@ -176,8 +180,12 @@ class Component:
         given: dict[str, Any] = {}
         for name in names:
             v = getattr(self, name)
-            if isinstance(v, Component) or self._deferred(name, v):
-                continue  # checked by its own class, or on the grid
+            if isinstance(v, Component):
+                continue  # checked by its own class
+            if self._deferred(name, v):
+                if not callable(v):  # a constant, evaluated on the grid
+                    object.__setattr__(self, name, frozen(v))
+                continue
             given[name] = plain(v, self._path(name))
         if self.slot == "":
             out = _core.check(given, ranges)
@@ -232,6 +240,10 @@ def from_dict(slot: str, d: Any) -> Any:
     fields are refused naming the dotted path."""
     if not isinstance(d, Mapping):
         raise invalid(slot or "scenario", repr(d), "must be a table")
+    if slot in MIGRATIONS:
+        d = MIGRATIONS[slot](d)
+        if isinstance(d, Component):
+            return d
     kinds = kinds_of(slot)
     if "" in kinds:
         cls = kinds[""]
@@ -240,7 +252,7 @@ def from_dict(slot: str, d: Any) -> Any:
         if "kind" not in d:
             raise invalid(f"{slot}.kind", "(absent)", f"must be one of {', '.join(kinds)}")
         kind = d["kind"]
-        if kind not in kinds:
+        if not isinstance(kind, str) or kind not in kinds:
             raise invalid(f"{slot}.kind", repr(kind), f"must be one of {', '.join(kinds)}")
         cls = kinds[kind]
         body = {k: v for k, v in d.items() if k != "kind"}
@@ -284,14 +296,25 @@ def _set(node: Any, parts: list[str], value: Any, path: str, done: list[str]) ->
     if isinstance(node, Component):
         if head == "kind" and not rest and node.slot:
             kinds = kinds_of(node.slot)
-            if value not in kinds or value == "":
+            if not isinstance(value, str) or value not in kinds or value == "":
                 raise invalid(path, repr(value), f"must be one of {', '.join(kinds)}")
             return kinds[value]()
         names = [f.name for f in dataclasses.fields(node)]
         if head not in names:
             raise invalid(path, repr(value), f"no such field (known: {', '.join(names)})")
         current = getattr(node, head)
-        if rest:
+        if rest and current is None and head in Component.registry:
+            # An absent stage: set its kind, or a field of its only kind.
+            kinds = kinds_of(head)
+            if rest == ["kind"]:
+                new = _set(next(iter(kinds.values()))(), rest, value, path, [*done, head])
+            elif "" in kinds:
+                new = _set(kinds[""](), rest, value, path, [*done, head])
+            else:
+                raise invalid(
+                    path, repr(value), f"`{'.'.join([*done, head])}` is not set: set its kind first"
+                )
+        elif rest:
             if current is None:
                 raise invalid(path, repr(value), f"`{'.'.join([*done, head])}` is not set here")
             new = _set(current, rest, value, path, [*done, head])
@@ -301,7 +324,7 @@ def _set(node: Any, parts: list[str], value: Any, path: str, done: list[str]) ->
             new = value
         return dataclasses.replace(node, **{head: new})
     if isinstance(node, tuple):
-        if not head.isdigit() or not 1 <= int(head) <= len(node):
+        if not (head.isascii() and head.isdigit()) or not 1 <= int(head) <= len(node):
             raise invalid(path, repr(value), f"`{here}` takes an index 1..{len(node)}")
         i = int(head) - 1
         items = list(node)

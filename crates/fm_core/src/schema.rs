@@ -84,6 +84,7 @@ impl Rule {
             Rule::AboveUpTo {
                 lo, hi_text, why, ..
             } => format!("must lie in ({}, {hi_text}]{why}", Num(lo)),
+            Rule::Int { lo, hi: u64::MAX } => format!("must be an integer >= {lo}"),
             Rule::Int { lo, hi } => format!("must be an integer in [{lo}, {hi}]"),
             Rule::OneOf { names } => format!("must be one of {}", names.join(", ")),
             Rule::Nodal => "must be finite numbers, one per node z_0..z_N".into(),

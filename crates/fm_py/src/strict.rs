@@ -295,7 +295,12 @@ fn explain(root: &Bound<'_, PyAny>, what: &str, keys: &[String], msg: &str) -> F
     }
     if let Some(rest) = msg.strip_prefix("invalid value: ") {
         let expected = rest.split_once(", expected ").map_or(rest, |(_, e)| e);
-        return FmError::invalid(name, given, format!("must be {}", in_words(expected)));
+        let reason = match rule_at(root, what, keys) {
+            // A negative integer for a count: its range says it all.
+            Some(rule @ Rule::Int { .. }) => rule.describe(),
+            _ => format!("must be {}", in_words(expected)),
+        };
+        return FmError::invalid(name, given, reason);
     }
     FmError::invalid(name, given, msg.to_string())
 }
