@@ -32,7 +32,7 @@ use crate::beam::{Beam, Discretization, DISCRETIZATIONS, MAX_NODES, MIN_NODES};
 use crate::control::{ControlSignals, Controller, ControllerConfig, Measurement};
 use crate::coupling;
 use crate::disturbance::{Disturbance, DisturbanceConfig};
-use crate::error::{check, FmError, FmResult, Num};
+use crate::error::{FmError, FmResult, Num};
 use crate::integrate::{Scheme, State, Stepper, SCHEMES};
 use crate::params;
 use crate::plant::Plant;
@@ -303,7 +303,6 @@ impl SimConfig {
         let period = match self.ts {
             None => 1,
             Some(ts) => {
-                check::positive("ts", ts)?;
                 let r = ts / self.dt;
                 let m = r.round();
                 // ts / dt overflowing is no multiple either (and would
@@ -935,8 +934,6 @@ impl PrevStep {
 /// The initial state must have a finite energy: a deflection or rate so large
 /// that E overflows would only be reported later as a divergence at t = 0.
 /// Names the part whose energy overflows.
-/// A nodal field of the initial state (values or slopes, z_0..z_N): N + 1
-/// finite values, 0 at the clamp (alpha(0) = alpha_z(0) = 0).
 fn check_initial_energy(beam: &Beam, init: &InitialState) -> FmResult<()> {
     let alpha = &beam.unknowns(&init.alpha, init.alpha_z.as_deref());
     let alpha_dot = &beam.unknowns(&init.alpha_dot, init.alpha_dot_z.as_deref());
