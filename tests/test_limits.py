@@ -7,17 +7,16 @@ from __future__ import annotations
 import math
 import os
 import re
-import signal
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import flexquant as fq
 import pytest
 from flexquant import _core
 from flexquant.errors import InvalidParameterError
+from interrupt import interrupt_after_cpu
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -159,11 +158,6 @@ def test_ctrl_c_stops_a_run_on_the_largest_grid_promptly():
         """
     )
 
-    def cpu_seconds(pid: int) -> float:
-        with open(f"/proc/{pid}/stat") as f:
-            fields = f.read().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
     with subprocess.Popen(
         [sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, cwd=ROOT
     ) as proc:
@@ -171,11 +165,7 @@ def test_ctrl_c_stops_a_run_on_the_largest_grid_promptly():
         assert proc.stdout.readline().strip() == "ready"
         # Past the set-up (about 1 s of CPU) and well inside the stepping
         # (some 1000 s), whatever the machine's load.
-        deadline = time.monotonic() + 60
-        while cpu_seconds(proc.pid) < 4.0 and time.monotonic() < deadline:
-            time.sleep(0.02)
-        sent = time.perf_counter()
-        proc.send_signal(signal.SIGINT)
+        sent = interrupt_after_cpu(proc, 4.0)
         line = proc.stdout.readline().split()
         proc.wait(timeout=20)
     assert line and line[0] == "interrupted", line

@@ -16,6 +16,7 @@ import pytest
 from flexquant import scenarios
 from flexquant import sweeps as sw
 from flexquant.cli import main as cli_main
+from interrupt import interrupt_after_cpu
 
 METRICS = sw.METRICS
 
@@ -420,11 +421,9 @@ def test_dask_killed_worker_loses_and_duplicates_nothing():
 def test_real_ctrl_c_stops_a_sweep_and_keeps_finished_rows():
     """SIGINT during a Rust batch: the sweep returns within half a second with the
     samples that finished, marked interrupted."""
-    import signal
     import subprocess
     import sys
     import textwrap
-    import time
 
     if not os.path.exists("/proc/self/stat"):
         pytest.skip("needs /proc to follow the child's progress")
@@ -442,22 +441,13 @@ def test_real_ctrl_c_stops_a_sweep_and_keeps_finished_rows():
         """
     )
 
-    def cpu_seconds(pid: int) -> float:
-        with open(f"/proc/{pid}/stat") as f:
-            fields = f.read().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
     with subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True) as p:
         assert p.stdout is not None
         assert p.stdout.readline().strip() == "ready"
         # Interrupt once the child has done ~2 s of work (building the configs
         # takes ~0.3 s, a sample ~0.05 s), not after 2 s of wall time: on a
         # loaded machine that may fall before the first sample has finished.
-        deadline = time.monotonic() + 60
-        while cpu_seconds(p.pid) < 2.5 and time.monotonic() < deadline:
-            time.sleep(0.02)
-        sent = time.perf_counter()
-        p.send_signal(signal.SIGINT)
+        sent = interrupt_after_cpu(p, 2.5)
         line = p.stdout.readline().split()
         p.wait(timeout=20)
     assert line and line[0] == "returned", line
