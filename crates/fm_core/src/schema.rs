@@ -443,3 +443,14 @@ macro_rules! kinds {
         }
     };
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn join_names_nested_parameters_as_users_write_them() {
+        assert_eq!(join("", "g"), "g");
+        assert_eq!(join("dead_zone", "g"), "dead_zone.g");
+    }
+}

@@ -2,9 +2,7 @@
 
 use crate::error::{check, FmError, FmResult, Num};
 use crate::params;
-use crate::schema::{Params, Rule};
-
-use super::param_name;
+use crate::schema::{join, Params, Rule};
 
 params! {
     /// Actuator dead zone of eq. (6): D(v) = g (v - l1) above l1, 0 on
@@ -23,8 +21,8 @@ params! {
     }
     // l1 and l2 are checked here, in order, as their sides depend on one_sided.
     check(d, path) {
-        let l1_name = param_name(path, "l1");
-        let l2_name = param_name(path, "l2");
+        let l1_name = join(path, "l1");
+        let l2_name = join(path, "l2");
         if d.one_sided {
             check::non_negative(&l1_name, d.l1)?;
             check::finite(&l2_name, d.l2)?;

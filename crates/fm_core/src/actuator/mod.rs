@@ -19,16 +19,6 @@ pub use quantizer::{
     UniformParams, UniformQuantizer, DEFAULT_EPS, DEFAULT_U_MIN, MAX_EPS,
 };
 
-/// `"prefix.name"`, or `"name"` for an empty prefix: errors name the parameter
-/// as the user wrote it in the nested config.
-pub(crate) fn param_name(prefix: &str, name: &str) -> String {
-    if prefix.is_empty() {
-        name.to_string()
-    } else {
-        format!("{prefix}.{name}")
-    }
-}
-
 /// Which stages the chain has. Dict form:
 /// `{"quantizer": {"kind": "hysteresis", ...}, "dead_zone": {"g": 1, "l1": 0.2, "l2": -0.2}}`;
 /// a missing key means that stage is absent (the default is the ideal actuator).
@@ -261,15 +251,6 @@ mod tests {
                 ..Default::default()
             }),
             "dead_zone.l1"
-        );
-    }
-
-    #[test]
-    fn param_names() {
-        assert_eq!(param_name("", "g"), "g");
-        assert_eq!(
-            param_name("actuator.dead_zone", "g"),
-            "actuator.dead_zone.g"
         );
     }
 }
