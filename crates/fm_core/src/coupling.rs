@@ -2,7 +2,7 @@
 //!
 //! The plant is linear in the torque held over a step, so the state at the
 //! end of a step with torque tau is the state of the step with torque 0 plus
-//! tau times a fixed unit response ([`crate::integrate::Stepper::unit_response`]).
+//! tau times a fixed unit response ([`crate::integrate::Stepper::unit`]).
 //! The controller and the actuator chain, evaluated at that end state, give
 //! back a torque Phi(tau). The step closes the loop by solving
 //!
@@ -141,27 +141,17 @@ pub(crate) struct Loop<'a> {
     pub chain: &'a ActuatorChain,
     /// Measurement at the end of the step taken with torque 0.
     pub base: Measurement,
-    /// (theta, theta_dot, tip) per unit torque.
-    pub unit: [f64; 3],
+    /// The measurement's change per unit torque.
+    pub unit: Measurement,
     /// The step number, for errors.
     pub step: usize,
-}
-
-/// The measurement at the end of the step with torque `tau`.
-fn shifted(base: &Measurement, unit: [f64; 3], tau: f64) -> Measurement {
-    Measurement {
-        theta: base.theta + tau * unit[0],
-        theta_dot: base.theta_dot + tau * unit[1],
-        tip: base.tip + tau * unit[2],
-        ..*base
-    }
 }
 
 impl Loop<'_> {
     fn command(&self, tau: f64) -> FmResult<f64> {
         let u = self
             .controller
-            .command(&shifted(&self.base, self.unit, tau))
+            .command(&self.base.shifted(&self.unit, tau))
             .unwrap_or(f64::NAN);
         if u.is_finite() {
             Ok(u)
@@ -211,7 +201,7 @@ impl Loop<'_> {
         // extrapolating it from the last two steps predicts the torque to
         // O(dt^2); the previous torque is the fallback.
         let [r0, r1] = warm.rates;
-        let predicted = (2.0 * r1 - r0 - self.base.theta_dot) / self.unit[1];
+        let predicted = (2.0 * r1 - r0 - self.base.theta_dot) / self.unit.theta_dot;
         let guess = if predicted.is_finite() {
             predicted
         } else if warm.tau.is_finite() {

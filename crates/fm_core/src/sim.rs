@@ -407,8 +407,8 @@ enum LoopMode {
     /// without side effects: each step's torque is solved together with the
     /// state it produces ([`coupling`]).
     Implicit {
-        /// (theta, theta_dot, tip) at the end of a step per unit torque.
-        unit: [f64; 3],
+        /// The measurement's change per unit torque held over a step.
+        unit: Measurement,
         /// Where the last step's solve ended (the next one's start).
         warm: coupling::Warm,
     },
@@ -524,13 +524,7 @@ impl Simulation {
 
     /// What the controller measures in state `s` at time `t`.
     fn measure(&self, s: &State, t: f64) -> Measurement {
-        Measurement {
-            t,
-            theta: s.theta,
-            theta_dot: s.theta_dot,
-            tip: self.beam.tip(&s.alpha),
-            theta_d: self.cfg.theta_d,
-        }
+        Measurement::of_state(&self.beam, s, t, self.cfg.theta_d)
     }
 
     pub fn beam(&self) -> &Beam {
@@ -575,7 +569,7 @@ impl Simulation {
             },
             None if self.controller.command(&self.measure(s, 0.0)).is_some() => {
                 LoopMode::Implicit {
-                    unit: self.stepper.unit_response(&self.beam),
+                    unit: Measurement::of_state(&self.beam, self.stepper.unit(), 0.0, 0.0),
                     warm: coupling::Warm::NONE,
                 }
             }

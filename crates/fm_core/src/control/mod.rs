@@ -27,29 +27,16 @@ macro_rules! builds {
 }
 
 mod adaptive;
+mod measurement;
 mod open_loop;
 mod pid;
 mod proposed;
 
 pub use adaptive::AdaptiveParams;
+pub use measurement::{MeasuredInfo, Measurement, MEASURED};
 use open_loop::{OpenLoopController, ZeroController};
 pub use pid::PidParams;
 pub use proposed::ProposedParams;
-
-/// What the controller measures at a control instant.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Measurement {
-    /// Time of the control instant [s].
-    pub t: f64,
-    /// Hub angle theta(t) [rad].
-    pub theta: f64,
-    /// Hub angular velocity theta_t(t) [rad/s].
-    pub theta_dot: f64,
-    /// Tip deflection alpha(L, t) [m].
-    pub tip: f64,
-    /// Desired hub angle theta_d [rad].
-    pub theta_d: f64,
-}
 
 /// What a controller reports at a control instant.
 #[derive(Debug, Clone, Copy, PartialEq)]

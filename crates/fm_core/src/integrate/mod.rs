@@ -111,18 +111,13 @@ impl Stepper {
     /// The end of a step from rest, unforced, under unit torque: the system
     /// is linear, so the end of a step taken with torque tau is the end of
     /// the same step taken with torque 0 plus tau times this.
-    fn unit(&self) -> &State {
+    /// The change of a step's end state per unit torque held over it.
+    pub fn unit(&self) -> &State {
         match self {
             Stepper::Implicit(s) => &s.unit,
             Stepper::Explicit(s) => &s.unit,
             Stepper::Exponential(s) => &s.unit,
         }
-    }
-
-    /// (theta, theta_dot, tip) of the unit torque response.
-    pub fn unit_response(&self, beam: &Beam) -> [f64; 3] {
-        let u = self.unit();
-        [u.theta, u.theta_dot, beam.tip(&u.alpha)]
     }
 
     /// Turns the end of a step taken with torque 0 into the end of the same
