@@ -39,11 +39,17 @@ def test_shapes_units_columns_and_components() -> None:
             "profile": (n_t, sc.n_nodes + 1),
         }[s.shape]
         assert v.shape == want, s.name
-        assert res.units[s.name] == s.unit
+        unit = res.command_unit if s.unit == "command" else s.unit
+        assert res.units[s.name] == unit
         for k, c in enumerate(s.components):
             np.testing.assert_array_equal(getattr(res, c), v[:, k])
-            assert res.units[c] == s.unit
+            assert res.units[c] == unit
     assert res.units["tip"] == "m"
+    # The commands are in the drive's input unit: N m here, volts on a motor.
+    assert res.command_unit == "N m" and res.units["u_d"] == "N m"
+    motor = fq.simulate(sc.replace(drive=fq.MotorDrive()))
+    assert motor.units["u_d"] == motor.units["v_mean"] == "V"
+    assert motor.units["tau"] == "N m"
     np.testing.assert_array_equal(res.e1_hat, res.estimates[:, 0])
     df = res.to_pandas()
     want_cols = [s.name for s in SIGNALS if s.shape == "scalar" and s.name != "t"]

@@ -8,6 +8,7 @@ import numpy as np
 import numpy.typing as npt
 
 __all__ = [
+    "COMMAND_UNIT",
     "METRIC_DEFAULTS",
     "MAX_NODES",
     "MIN_NODES",
@@ -34,6 +35,8 @@ __version__: str
 TABLE1_KEYS: list[str]
 MIN_NODES: int
 MAX_NODES: int
+#: The unit a signal of the core's table has when it is in the run's command unit.
+COMMAND_UNIT: str
 PRESET_FAMILIES: list[str]
 PRESET_METHODS: list[str]
 #: fm_core::MetricSettings::DEFAULT: {"settle_band": ..., "steady_window_s": ...}.
@@ -64,6 +67,7 @@ class _SignalEntry(TypedDict):
     shape: str
     components: list[str]
     nan_without_controller: bool
+    nan_without_sensors: bool
 
 def simulate(
     config: dict[str, Any],

@@ -246,6 +246,11 @@ class DeadZone(Component, slot="dead_zone", kind=""):
         return _core.actuate({"dead_zone": self.to_dict()}, _as_1d(v, "v"), "v")[1]
 
 
+class Saturation(Component, slot="saturation", kind=""):
+    lo: float = CORE
+    hi: float = CORE
+
+
 class Drive(Component, slot="drive"):
     """Base of the drive stages: from the dead zone's output to the hub torque."""
 
@@ -256,6 +261,30 @@ class DirectDrive(Drive, kind="direct"):
 
 class GainDrive(Drive, kind="gain"):
     k: float = CORE
+
+
+class MotorDrive(Drive, kind="motor"):
+    rm: float = CORE
+    kt: float = CORE
+    km: float = CORE
+    kg: float = CORE
+    eta_g: float = CORE
+    eta_m: float = CORE
+    beq: float = CORE
+    amp_gain: float = CORE
+    v_max: float = CORE
+    i_max: float = CORE
+
+
+class Sensors(Component, slot="sensors", kind=""):
+    encoder_counts: int = CORE
+    gauge_rad_per_volt: float = CORE
+    gauge_range: float = CORE
+    gauge_bits: int = CORE
+    gauge_noise: float = CORE
+    seed: int | None = CORE
+    rate_cutoff: float = CORE
+    rate_damping: float = CORE
 
 
 # ------------------------------------------------------------ controllers
@@ -383,9 +412,12 @@ class Scenario(Component, kind=""):
     initial: InitialCondition = CORE
     disturbance: Disturbance = CORE
     controller: Controller = CORE
+    command_gain: float = CORE
+    saturation: Saturation | None = CORE
     quantizer: Quantizer | None = CORE
     dead_zone: DeadZone | None = CORE
     drive: Drive = CORE
+    sensors: Sensors | None = CORE
     theta_d: float = CORE
     ts: float | None = CORE
     energy_balance: bool = CORE
@@ -494,6 +526,7 @@ __all__ = [
     "InitialCondition",
     "InitialState",
     "LogarithmicQuantizer",
+    "MotorDrive",
     "NoControl",
     "NoDisturbance",
     "NodalState",
@@ -504,7 +537,9 @@ __all__ = [
     "ProposedController",
     "PythonController",
     "Quantizer",
+    "Saturation",
     "Scenario",
+    "Sensors",
     "SeparableDisturbance",
     "SineDisturbance",
     "UniformQuantizer",

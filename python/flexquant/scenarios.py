@@ -68,3 +68,20 @@ PAPER_STRIDE: int = _PAPER.stride
 THETA_D: float = _PAPER.theta_d
 #: Control period (and plant step) of the Quanser-like presets (1 kHz).
 QUANSER_TS: float = float(quanser("none").ts or 0.0)
+
+
+def rig(method: str = "proposed") -> Scenario:
+    """A model of the paper's Section V experiment, the Quanser SRV02 with the
+    rotary flexible link, for ``method`` (``fm_core::presets::rig``).
+
+    The link from its physical properties (EI set to the measured 2.94 Hz free
+    oscillation with the hub held, damping from its measured 0.034 ratio),
+    straight and at rest, no disturbance; the SRV02 hub; the chain of the rig:
+    command [V] -> +-10 V DAC -> hysteresis quantizer -> the measured dead zone
+    (-0.2 V to 0.1 V) -> amplifier and DC motor with back-EMF
+    (:class:`~flexquant.MotorDrive`); the paper's gains (in N m) carried to
+    volts by ``command_gain`` = 1 / 0.1284 V/(N m); encoder, strain gauge and
+    rate filter (:class:`~flexquant.Sensors`) read at 1 kHz. See
+    REPRODUCTION.md for Table II.
+    """
+    return preset("rig", method)

@@ -46,6 +46,8 @@ class Signal(NamedTuple):
     components: tuple[str, ...]
     #: NaN by design where the controller has no such signal.
     nan_without_controller: bool
+    #: NaN by design in a run without sensors.
+    nan_without_sensors: bool
 
 
 #: Every recorded signal, in the core's order (fm_core::signals::SIGNALS).
@@ -57,6 +59,7 @@ SIGNALS: tuple[Signal, ...] = tuple(
         shape=d["shape"],
         components=tuple(d["components"]),
         nan_without_controller=d["nan_without_controller"],
+        nan_without_sensors=d["nan_without_sensors"],
     )
     for d in _core.signals()
 )
@@ -79,15 +82,21 @@ class _SimResultMethods:
     signals: ClassVar[tuple[Signal, ...]] = SIGNALS
 
     # Declared for the methods below; the dataclass fields define them.
+    command_unit: str
     z: npt.NDArray[np.float64]
     theta: npt.NDArray[np.float64]
     alpha: npt.NDArray[np.float64]
 
     @property
     def units(self) -> dict[str, str]:
-        """Unit of each recorded signal and of each vector component, by name."""
-        units = {s.name: s.unit for s in SIGNALS}
-        units.update({c: s.unit for s in SIGNALS for c in s.components})
+        """Unit of each recorded signal and of each vector component, by name
+        (the commands' in this run's :attr:`command_unit`)."""
+
+        def unit(s: Signal) -> str:
+            return self.command_unit if s.unit == _core.COMMAND_UNIT else s.unit
+
+        units = {s.name: unit(s) for s in SIGNALS}
+        units.update({c: unit(s) for s in SIGNALS for c in s.components})
         return units
 
     @property
@@ -172,6 +181,9 @@ _RESULT_DOC = """Recorded trajectory of one run.
     n_switches : number of control updates at which the quantizer's state
         (its output level) changed
     ts : control period [s] (dt in the continuous-time loop)
+    command_unit : unit of the commands u_d, v and their means: the drive's
+        input, "N m" (the paper's chain) or "V" (a motor drive); signals
+        listed in unit "command" above are in it
     success, message : False and the reason for a run that stopped early
         (the ``partial`` of its exception)
     """
@@ -186,6 +198,7 @@ if TYPE_CHECKING:
         n_updates: int
         n_switches: int
         ts: float
+        command_unit: str
         scenario: Scenario
         success: bool
         message: str
@@ -203,6 +216,7 @@ else:
             ("n_updates", int),
             ("n_switches", int),
             ("ts", float),
+            ("command_unit", str),
             ("scenario", Scenario),
             ("success", bool, dataclasses.field(default=True)),
             ("message", str, dataclasses.field(default="completed")),
@@ -288,6 +302,7 @@ def _result(
         n_updates=out["n_updates"],
         n_switches=out["n_switches"],
         ts=out["ts"],
+        command_unit=out["command_unit"],
         scenario=sc,
         success=success,
         message=message,

@@ -360,6 +360,17 @@ def _run_chunk(
     )
 
 
+def noise_seed(seed: int, i: int) -> int:
+    """The sensor-noise seed of sample ``i`` of a sweep seeded ``seed``: a
+    sweep of a scenario with sensors gives each sample its own noise
+    realisation (unless ``sensors.seed`` is an axis of the space), from
+    ``SeedSequence([seed, i, 1])``, a stream apart from the sample's parameter
+    draws. ``scenario.set("sensors.seed", noise_seed(seed, i))`` rebuilds
+    the sample's run."""
+    state = np.random.SeedSequence([seed, i, 1]).generate_state(1, np.uint64)
+    return int(state[0])
+
+
 def _build_chunk(
     sc: Scenario, design: _Design, indices: range
 ) -> tuple[list[dict[str, Any]], list[int], dict[int, dict[str, Any]], dict[int, dict[str, Any]]]:
@@ -377,6 +388,8 @@ def _build_chunk(
         except Exception as e:  # a sample that cannot be built is a result, not an abort
             refused[i] = _nan_result("invalid", str(e))
             continue
+        if cfg.get("sensors") is not None and "sensors.seed" not in vals:
+            cfg["sensors"]["seed"] = noise_seed(design.seed, i)
         configs.append(cfg)
         ids.append(i)
     return configs, ids, params, refused

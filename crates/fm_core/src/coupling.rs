@@ -595,7 +595,7 @@ fn shared_edge(p: &Point, q: &Point) -> Option<f64> {
     if !(p.flat() && q.flat()) || p.phi == q.phi {
         return None;
     }
-    let near = |x: f64, y: f64| (x - y).abs() <= 1e-12 * x.abs().max(y.abs());
+    let near = |x: f64, y: f64| x.is_finite() && (x - y).abs() <= 1e-12 * x.abs().max(y.abs());
     if near(p.lo, q.hi) {
         Some(0.5 * (p.lo + q.hi))
     } else if near(p.hi, q.lo) {

@@ -21,6 +21,7 @@ pub mod modes;
 pub mod plant;
 pub mod presets;
 pub mod schema;
+pub mod sensors;
 pub mod signals;
 pub mod sim;
 pub mod sweep;

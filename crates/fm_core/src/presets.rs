@@ -7,11 +7,16 @@
 //! and each controller's gains); what it does not state takes the documented
 //! defaults of the config types (see REPRODUCTION.md).
 
-use crate::actuator::{ActuatorConfig, DeadZoneConfig, QuantizerConfig};
+use crate::actuator::{
+    ActuatorConfig, DeadZoneConfig, DriveConfig, MotorDrive, QuantizerConfig, SaturationConfig,
+};
 use crate::beam::Discretization;
 use crate::control::ControllerConfig;
+use crate::disturbance::DisturbanceConfig;
 use crate::error::{FmError, FmResult};
 use crate::integrate::Scheme;
+use crate::plant::Plant;
+use crate::sensors::SensorsConfig;
 use crate::sim::{InitialConfig, SimConfig};
 
 /// Plant step of the paper presets [s]. The exponential scheme integrates
@@ -91,7 +96,7 @@ impl Method {
 pub const METHODS: [&str; 4] = ["proposed", "pid", "adaptive", "none"];
 
 /// Names of the preset families of [`preset`].
-pub const FAMILIES: [&str; 2] = ["paper", "quanser"];
+pub const FAMILIES: [&str; 3] = ["paper", "quanser", "rig"];
 
 fn one_of(names: &[&str]) -> String {
     format!("must be one of {}", names.join(", "))
@@ -139,12 +144,134 @@ pub fn quanser(method: Method) -> SimConfig {
     c
 }
 
+/// The link of the Quanser rotary flexible link on the SRV02's hub
+/// (`../shared/spec/rig.md`), from its physical properties:
+/// * L = 0.419 m and rho = 0.065 kg / L = 0.155 kg/m, as measured;
+/// * EI set so that the first frequency with the hub held is the measured
+///   free oscillation, 18.49 rad/s (2.94 Hz): EI = 0.1321 N m^2. The
+///   cross-section's EI = 0.186 N m^2 gives 3.49 Hz, 19% above it; the
+///   clamp, the gauge and the link's mounting make the real link softer,
+///   and the law acts on the real link;
+/// * c from the measured damping ratio 0.034 of that oscillation: mass-
+///   proportional damping has zeta_i = c / (2 rho omega_i), so
+///   c = 2 rho omega_1 zeta_1 = 0.1949 N s/m^2 (the higher modes are then
+///   damped less, as measured on such links);
+/// * no tension; the hub inertia Jeq = 2.08e-3 kg m^2 of the SRV02 in high
+///   gear (the value of Quanser's lumped model).
+pub fn rig_plant() -> Plant {
+    let rho = 0.155;
+    let omega_1 = 18.49;
+    Plant {
+        length: 0.419,
+        ei: RIG_EI,
+        tension: 0.0,
+        hub_inertia: 2.08e-3,
+        c: 2.0 * rho * omega_1 * 0.034,
+        rho,
+    }
+}
+
+/// EI of [`rig_plant`] [N m^2]: the first clamped-hub frequency of the link
+/// on 16 Hermite elements (converged to 1e-8) is 18.49 rad/s.
+pub const RIG_EI: f64 = 0.132_117;
+
+/// Plant step of the rig presets [s]: ten per control period. The motor's
+/// back-EMF sees each step's mean hub rate (a second-order rule), and the
+/// voltage is held over the period; at 0.1 ms the trajectories are within
+/// REPRODUCTION.md's stated tolerance of those at 25 us.
+pub const RIG_DT: f64 = 1e-4;
+
+/// The largest gain from the estimated hub rate to the torque [N m s/rad]
+/// that the rig's rate loop carries with a gain margin of 2: half of the
+/// 1.144 N m s/rad at which the loop of the SRV02 hub alone (Jeq, the
+/// motor's damping 0.084 N m s/rad, the 50 Hz rate filter, the 1 ms hold)
+/// becomes unstable. Above the link's first mode the hub turns without the
+/// link, so the hub's inertia, not the whole arm's, sets the limit
+/// (REPRODUCTION.md; `tests/test_rig.py` recomputes it).
+pub const RIG_RATE_GAIN: f64 = 0.572;
+
+/// The paper's controller for `method`, with the one change the rig's
+/// 1 kHz loop needs: each law's gain on the hub rate is beyond what the
+/// sampled loop with its rate filter carries (PID kd = 5, the adaptive
+/// baseline's k = 1.8, the proposed law's k = 10 and its boundary layer),
+/// so it chatters at the DAC's limits. That gain is set to
+/// [`RIG_RATE_GAIN`]; the proposed law's command
+/// -e1^2 n^2 u_a / (|e1 n u_a| + w) has slope e1^2 n^2 / w in u_a at
+/// u_a = 0, which at the start (e1 = 1, n = k_theta theta_d) is held to
+/// the same bound by w = (k_theta theta_d)^2 / RIG_RATE_GAIN. Every other
+/// gain is the paper's.
+pub fn rig_controller(method: Method) -> ControllerConfig {
+    match method.controller() {
+        ControllerConfig::Pid(p) => ControllerConfig::Pid(crate::control::PidParams {
+            kd: RIG_RATE_GAIN,
+            ..p
+        }),
+        ControllerConfig::Adaptive(p) => {
+            ControllerConfig::Adaptive(crate::control::AdaptiveParams {
+                k: RIG_RATE_GAIN,
+                ..p
+            })
+        }
+        ControllerConfig::Proposed(p) => {
+            let n0 = p.k_theta * theta_d();
+            ControllerConfig::Proposed(crate::control::ProposedParams {
+                k: RIG_RATE_GAIN,
+                w: n0 * n0 / RIG_RATE_GAIN,
+                ..p
+            })
+        }
+        other => other,
+    }
+}
+
+/// A model of the paper's Section V experiment, the Quanser SRV02 with the
+/// rotary flexible link (`../shared/spec/rig.md`), with `method`'s law:
+/// * the link of [`rig_plant`], straight and at rest, no disturbance;
+/// * the chain command [V] -> +-10 V DAC -> the paper's hysteresis quantizer
+///   -> the dead zone measured on the rig (-0.2 V to 0.1 V) -> amplifier and
+///   motor with back-EMF ([`MotorDrive`]'s defaults);
+/// * the paper's gains, designed in N m, carried to volts by
+///   `command_gain` = 1 / (the drive's torque per volt, 0.1284 N m/V): the
+///   law asks for a torque, the software sends the voltage that gives it
+///   at rest; the one gain of each law that the 1 kHz loop cannot carry
+///   is lowered to [`RIG_RATE_GAIN`] ([`rig_controller`]);
+/// * the encoder, strain gauge and rate filter of the rig ([`SensorsConfig`]
+///   defaults), read at 1 kHz; the voltage held between updates;
+/// * theta_d = 15 degrees, as in the paper's simulation (the paper does not
+///   give the experiment's).
+pub fn rig(method: Method) -> SimConfig {
+    let motor = MotorDrive::default();
+    SimConfig {
+        plant: rig_plant(),
+        n_nodes: N_NODES,
+        discretization: Discretization::Hermite,
+        scheme: Scheme::Exponential,
+        dt: RIG_DT,
+        t_end: T_END,
+        stride: (QUANSER_TS / RIG_DT).round() as usize,
+        initial: InitialConfig::rest(),
+        disturbance: DisturbanceConfig::None(Default::default()),
+        controller: rig_controller(method),
+        command_gain: 1.0 / motor.torque_per_volt(),
+        saturation: Some(SaturationConfig::default()),
+        quantizer: Some(QuantizerConfig::default()),
+        dead_zone: Some(DeadZoneConfig::EXPERIMENT),
+        drive: DriveConfig::Motor(motor),
+        sensors: Some(SensorsConfig::default()),
+        theta_d: theta_d(),
+        ts: Some(QUANSER_TS),
+        name: format!("rig-{}", method.name()),
+        ..Default::default()
+    }
+}
+
 /// The preset of `family` ([`FAMILIES`]) for the method named `method`
 /// ([`METHODS`]); errors name `family` or `method` with the allowed names.
 pub fn preset(family: &str, method: &str) -> FmResult<SimConfig> {
     let build = match family {
         "paper" => paper,
         "quanser" => quanser,
+        "rig" => rig,
         _ => {
             return Err(FmError::invalid(
                 "family",

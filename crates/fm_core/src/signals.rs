@@ -11,6 +11,10 @@ use serde::Serialize;
 
 use crate::beam::Beam;
 
+/// The unit of the signals in the chain's command unit: the run's
+/// [`SimOutput::command_unit`] ("N m" for a torque drive, "V" for a motor).
+pub const COMMAND_UNIT: &str = "command";
+
 /// How a signal is stored per recorded instant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -40,6 +44,8 @@ pub struct Signal {
     pub components: &'static [&'static str],
     /// NaN by design where the controller has no such signal.
     pub nan_without_controller: bool,
+    /// NaN by design in a run without sensors.
+    pub nan_without_sensors: bool,
 }
 
 /// What a run records: how many instants, and which optional signals.
@@ -113,7 +119,7 @@ impl Layout {
 macro_rules! signal_table {
     ($(
         $name:ident: $shape:ident $([$($comp:literal),+])?, $unit:literal,
-        $(nan_without_controller: $nan:literal,)? $doc:literal;
+        $(nan_without_controller: $nan:literal,)? $(nan_without_sensors: $nans:literal,)? $doc:literal;
     )*) => {
         /// Every recorded signal, in recording order.
         pub const SIGNALS: &[Signal] = &[$(
@@ -124,6 +130,7 @@ macro_rules! signal_table {
                 shape: Shape::$shape,
                 components: &[$($($comp),+)?],
                 nan_without_controller: signal_table!(@nan $($nan)?),
+                nan_without_sensors: signal_table!(@nan $($nans)?),
             },
         )*];
 
@@ -142,6 +149,9 @@ macro_rules! signal_table {
             pub dt: f64,
             pub ts: f64,
             pub n_nodes: usize,
+            /// Unit of the commands u_d and v (and their means): the drive's
+            /// input unit, "N m" or "V".
+            pub command_unit: &'static str,
         }
 
         /// The values of one recorded instant (a profile as the state's unknowns).
@@ -229,20 +239,26 @@ signal_table! {
     theta_dot: Scalar, "rad/s", "Hub rate theta_t";
     tip: Scalar, "m", "Tip deflection alpha(L, t)";
     energy: Scalar, "J", "Total mechanical energy E(t) of the discrete model";
-    tau: Scalar, "N m", "Hub torque applied, D(v)";
-    u_d: Scalar, "N m", "Designed command of the controller";
-    v: Scalar, "N m", "Quantizer output Q(u_d) (u_d without a quantizer)";
+    tau: Scalar, "N m", "Hub torque applied: the drive's torque for D(v)";
+    u_d: Scalar, "command", "Command at the chain's input (the law's output times command_gain)";
+    v: Scalar, "command", "Command after the saturation and the quantizer, Q(sat(u_d))";
     theta_n: Scalar, "rad", "Tracking error theta - theta_d";
     u_a: Scalar, "rad/s", nan_without_controller: true,
         "u_a = theta_t + beta theta_n (NaN for controllers without beta)";
-    u_d_mean: Scalar, "N m",
+    u_d_mean: Scalar, "command",
         "Mean of u_d over the plant steps of the recording interval ending at t (u_d itself at t = 0)";
-    v_mean: Scalar, "N m",
+    v_mean: Scalar, "command",
         "Mean of v over the plant steps of the recording interval ending at t (v itself at t = 0)";
     tau_mean: Scalar, "N m",
         "Mean of tau over the plant steps of the recording interval ending at t (tau itself at t = 0)";
     estimates: Vector["e1_hat", "I_hat", "r_hat", "T_hat"], "mixed", nan_without_controller: true,
         "Adaptive estimates [e1_hat, I_hat, r_hat, T_hat] (NaN where the controller has none)";
+    theta_measured: Scalar, "rad", nan_without_sensors: true,
+        "Hub angle the controller read at the last control instant: the encoder's (NaN without sensors)";
+    theta_dot_estimated: Scalar, "rad/s", nan_without_sensors: true,
+        "Hub rate the controller read at the last control instant: the rate filter's (NaN without sensors)";
+    tip_measured: Scalar, "m", nan_without_sensors: true,
+        "Tip deflection the controller read at the last control instant: the strain gauge's (NaN without sensors)";
     alpha: Profile, "m",
         "Deflection profile alpha(z_i, t) at the nodes z_0..z_N (no values when store_profile is off)";
     work_tau: EnergyBalance, "J",

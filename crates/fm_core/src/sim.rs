@@ -27,9 +27,10 @@
 
 use crate::actuator::{
     ActuatorChain, ActuatorConfig, ActuatorOutput, DeadZoneConfig, DriveConfig, QuantizerConfig,
+    SaturationConfig,
 };
 use crate::beam::{Beam, Discretization, DISCRETIZATIONS, MAX_NODES, MIN_NODES};
-use crate::control::{ControlSignals, Controller, ControllerConfig, Measurement};
+use crate::control::{scaled, ControlSignals, Controller, ControllerConfig, Measurement};
 use crate::coupling;
 use crate::disturbance::{Disturbance, DisturbanceConfig};
 use crate::error::{FmError, FmResult, Num};
@@ -37,6 +38,7 @@ use crate::integrate::{Scheme, State, Stepper, SCHEMES};
 use crate::params;
 use crate::plant::Plant;
 use crate::schema::{Params, Rule};
+use crate::sensors::{Sensors, SensorsConfig};
 use crate::signals::{Layout, Record};
 
 pub use crate::initial::{InitialConfig, InitialState, NodalState, PolynomialState};
@@ -72,6 +74,13 @@ params! {
         pub disturbance: DisturbanceConfig = DisturbanceConfig::paper(), Rule::Any;
         /// The boundary controller.
         pub controller: ControllerConfig = ControllerConfig::None(Default::default()), Rule::Any;
+        /// Factor from the law's output to the chain's command (u_d = factor
+        /// times the law's output): 1 / (the drive's torque per volt) runs a
+        /// law designed in N m on a voltage-driven motor.
+        pub command_gain: f64 = 1.0, Rule::Positive;
+        /// Saturation of the command, the chain's first stage (a DAC's
+        /// range); absent: none.
+        pub saturation: Option<SaturationConfig> = None, Rule::Any;
         /// Quantizer stage of the actuator chain; absent: none.
         pub quantizer: Option<QuantizerConfig> = None, Rule::Any;
         /// Dead-zone stage of the actuator chain; absent: none.
@@ -79,6 +88,10 @@ params! {
         /// Drive stage of the actuator chain, from the dead zone's output to
         /// the hub torque.
         pub drive: DriveConfig = DriveConfig::default(), Rule::Any;
+        /// Sensors of a digital loop (encoder, strain gauge, rate filter): the
+        /// controller reads them instead of the exact state; needs `ts`.
+        /// Absent: the exact state.
+        pub sensors: Option<SensorsConfig> = None, Rule::Any;
         /// Desired hub angle theta_d [rad].
         pub theta_d: f64 = 0.0, Rule::Finite;
         /// Control period Ts [s] of a digital controller, a multiple of dt;
@@ -100,6 +113,7 @@ impl SimConfig {
     pub fn paper(controller: ControllerConfig, actuator: ActuatorConfig) -> Self {
         SimConfig {
             controller,
+            saturation: actuator.saturation,
             quantizer: actuator.quantizer,
             dead_zone: actuator.dead_zone,
             drive: actuator.drive,
@@ -111,6 +125,7 @@ impl SimConfig {
     /// The actuator chain's stages.
     pub fn actuator(&self) -> ActuatorConfig {
         ActuatorConfig {
+            saturation: self.saturation,
             quantizer: self.quantizer,
             dead_zone: self.dead_zone,
             drive: self.drive,
@@ -145,6 +160,26 @@ pub fn catalog() -> Vec<SlotKind> {
     let mut out = vec![
         plain("", SimConfig::DOC, SimConfig::FIELDS, base()),
         plain("plant", Plant::DOC, Plant::FIELDS, base()),
+        plain(
+            "saturation",
+            SaturationConfig::DOC,
+            SaturationConfig::FIELDS,
+            SimConfig {
+                saturation: Some(SaturationConfig::default()),
+                ..base()
+            },
+        ),
+        plain(
+            "sensors",
+            SensorsConfig::DOC,
+            SensorsConfig::FIELDS,
+            SimConfig {
+                sensors: Some(SensorsConfig::default()),
+                ts: Some(1e-3),
+                dt: 1e-3,
+                ..base()
+            },
+        ),
         plain(
             "dead_zone",
             DeadZoneConfig::DOC,
@@ -320,6 +355,9 @@ impl SimConfig {
                 m as usize
             }
         };
+        if let Some(c) = &self.sensors {
+            c.check_loop("sensors", self.ts)?;
+        }
         if let ControllerConfig::OpenLoop(p) = &self.controller {
             p.source()
                 .covers(n_steps as f64 * self.dt, "controller.torque")?;
@@ -356,6 +394,7 @@ pub struct Simulation {
     stepper: Stepper,
     controller: Box<dyn Controller>,
     chain: ActuatorChain,
+    sensors: Option<Sensors>,
     /// The initial state on the grid.
     init: InitialState,
     n_steps: usize,
@@ -442,6 +481,9 @@ struct Command {
     signals: ControlSignals,
     act: ActuatorOutput,
     last_v: f64,
+    /// (theta, theta_dot, tip) the sensors gave at the last control
+    /// instant; NaN without sensors.
+    read: [f64; 3],
 }
 
 impl Command {
@@ -508,6 +550,11 @@ impl Simulation {
         )?;
         let chain = ActuatorChain::new(&cfg.actuator())?;
         let stepper = Stepper::new(cfg.scheme, &beam, cfg.dt)?;
+        let sensors = cfg
+            .sensors
+            .as_ref()
+            .map(|c| Sensors::new(c, period as f64 * cfg.dt, cfg.plant.length));
+        let controller = scaled(controller, cfg.command_gain);
         Ok(Simulation {
             cfg: cfg.clone(),
             beam,
@@ -515,6 +562,7 @@ impl Simulation {
             stepper,
             controller,
             chain,
+            sensors,
             init,
             n_steps,
             period,
@@ -592,6 +640,10 @@ impl Simulation {
         };
         self.controller.reset();
         self.chain.reset();
+        self.chain.set_rate(s.theta_dot, 0.0);
+        if let Some(sensors) = self.sensors.as_mut() {
+            sensors.reset();
+        }
         self.stepper.start(&self.beam, &self.dist, 0.0, &s);
 
         *out = SimOutput {
@@ -599,6 +651,7 @@ impl Simulation {
             ts: self.period as f64 * dt,
             n_nodes: self.cfg.n_nodes,
             n_steps,
+            command_unit: self.chain.command_unit(),
             ..Default::default()
         };
         if out.try_reserve(&self.layout).is_err() {
@@ -619,6 +672,7 @@ impl Simulation {
             },
             act: self.chain.apply(0.0),
             last_v: f64::NAN,
+            read: [f64::NAN; 3],
         };
         let mut works = EnergyWorks::new(&self.beam, self.cfg.energy_balance);
         let mut held = Held {
@@ -661,7 +715,15 @@ impl Simulation {
         t: f64,
         out: &mut SimOutput,
     ) -> FmResult<()> {
-        let meas = self.measure(s, t);
+        let exact = self.measure(s, t);
+        let meas = match self.sensors.as_mut() {
+            Some(sensors) => {
+                let m = sensors.read(&exact);
+                cmd.read = [m.theta, m.theta_dot, m.tip];
+                m
+            }
+            None => exact,
+        };
         cmd.signals = self.controller.update(&meas, out.ts)?;
         let u_d = cmd.signals.u_d;
         if !u_d.is_finite() {
@@ -671,6 +733,8 @@ impl Simulation {
                 what: format!("the controller's command u_d = {}", Num(u_d)),
             });
         }
+        // The torque at this instant, at its hub rate.
+        self.chain.set_rate(s.theta_dot, 0.0);
         cmd.act = self.chain.apply(u_d);
         if !cmd.act.tau.is_finite() {
             return Err(FmError::Diverged {
@@ -691,6 +755,12 @@ impl Simulation {
     /// implicitly, with the torque solved together with the state it
     /// produces (after which the controller and the quantizer's state
     /// advance from that state). `cmd.act` is then the step's output.
+    ///
+    /// A rate-dependent drive (a motor's back-EMF) sees the step's mean hub
+    /// rate, (w_n + w_{n+1}) / 2, which is affine in the step's torque: the
+    /// held command then fixes the voltage, and the step's torque is solved
+    /// with the rate it produces ([`ActuatorChain::set_rate`]); in the
+    /// implicit loop the same rate enters the solve of the law's torque.
     fn advance(
         &mut self,
         mode: &mut LoopMode,
@@ -701,12 +771,27 @@ impl Simulation {
         out: &mut SimOutput,
     ) -> FmResult<()> {
         let dt = self.cfg.dt;
+        let rate_dependent = self.chain.rate_dependent();
         let LoopMode::Implicit { unit, warm } = mode else {
-            self.stepper.step(&self.beam, &self.dist, t, cmd.act.tau, s);
+            if !rate_dependent {
+                self.stepper.step(&self.beam, &self.dist, t, cmd.act.tau, s);
+                return Ok(());
+            }
+            let w_start = s.theta_dot;
+            self.stepper.step(&self.beam, &self.dist, t, 0.0, s);
+            let w1 = self.stepper.unit().theta_dot;
+            self.chain.set_rate(0.5 * (w_start + s.theta_dot), 0.5 * w1);
+            cmd.act.tau = self.chain.torque(cmd.act.v);
+            self.stepper.add_torque(cmd.act.tau, s);
             return Ok(());
         };
+        let w_start = s.theta_dot;
         self.stepper.step(&self.beam, &self.dist, t, 0.0, s);
         let base = self.measure(s, t + dt);
+        if rate_dependent {
+            self.chain
+                .set_rate(0.5 * (w_start + base.theta_dot), 0.5 * unit.theta_dot);
+        }
         let (sol, next) = coupling::Loop {
             controller: &*self.controller,
             chain: &self.chain,
@@ -807,6 +892,9 @@ impl Simulation {
             v_mean: means[1],
             tau_mean: means[2],
             estimates: cmd.signals.estimates,
+            theta_measured: cmd.read[0],
+            theta_dot_estimated: cmd.read[1],
+            tip_measured: cmd.read[2],
             alpha: &s.alpha,
             work_tau: w_tau,
             work_damping: w_damp,

@@ -420,6 +420,11 @@ fn case(tame: bool) -> BoxedStrategy<Case> {
                     initial: init.0.into(),
                     disturbance: dist.0,
                     controller: ctl.0,
+                    // The rig's stages are checked by their own tests
+                    // (sensors.rs, drive.rs, saturation.rs, tests/test_rig.py).
+                    command_gain: 1.0,
+                    saturation: None,
+                    sensors: None,
                     quantizer: act.0.quantizer,
                     dead_zone: act.0.dead_zone,
                     drive: act.0.drive,
@@ -516,7 +521,7 @@ fn check_construction_error(c: &Case, e: &FmError) -> Result<(), TestCaseError> 
 fn signals(o: &SimOutput) -> Vec<(&'static Signal, &[f64])> {
     o.columns()
         .into_iter()
-        .filter(|(s, _)| !s.nan_without_controller)
+        .filter(|(s, _)| !(s.nan_without_controller || s.nan_without_sensors))
         .collect()
 }
 

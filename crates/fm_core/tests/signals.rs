@@ -45,9 +45,9 @@ fn byte_budget_is_the_bytes_pushed() -> FmResult<()> {
                     );
                 }
                 let alpha = c.n_nodes + 1;
-                // 13 scalars and the 4 estimates, then the optional signals.
+                // 16 scalars and the 4 estimates, then the optional signals.
                 let per_record =
-                    17 + if store_profile { alpha } else { 0 } + if energy_balance { 3 } else { 0 };
+                    20 + if store_profile { alpha } else { 0 } + if energy_balance { 3 } else { 0 };
                 assert_eq!(layout.values_per_record(), per_record, "{case}");
 
                 // The budget is the limit: at it the run is accepted, a byte below refused.

@@ -213,6 +213,7 @@ fn output_to_dict<'py>(py: Python<'py>, o: SimOutput) -> PyResult<Bound<'py, PyD
     d.set_item("n_switches", o.n_switches)?;
     d.set_item("dt", o.dt)?;
     d.set_item("ts", o.ts)?;
+    d.set_item("command_unit", o.command_unit)?;
     let rows_of = |v: Vec<f64>, cols: usize| -> PyResult<Bound<'py, PyAny>> {
         Ok(Array2::from_shape_vec((rows, cols), v)
             .map_err(|e| PyRuntimeError::new_err(e.to_string()))?
@@ -235,7 +236,8 @@ fn output_to_dict<'py>(py: Python<'py>, o: SimOutput) -> PyResult<Bound<'py, PyD
 
 /// The core's table of recorded signals: a list of dicts with `name`,
 /// `unit`, `doc`, `shape` ("scalar", "vector", "profile", "energy_balance"),
-/// `components` (names of a vector's values) and `nan_without_controller`.
+/// `components` (names of a vector's values), `nan_without_controller` and
+/// `nan_without_sensors`.
 #[pyfunction]
 fn signals(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
     ser(py, &fm_core::SIGNALS)
@@ -640,6 +642,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("TABLE1_KEYS", StepMetrics::KEYS.to_vec())?;
     m.add("MIN_NODES", fm_core::beam::MIN_NODES)?;
+    m.add("COMMAND_UNIT", fm_core::signals::COMMAND_UNIT)?;
     // Largest grid (intervals) of every entry point, eigen-solves included.
     m.add("MAX_NODES", fm_core::beam::MAX_NODES)?;
     Ok(())

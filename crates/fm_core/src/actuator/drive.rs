@@ -1,20 +1,40 @@
 //! The drive: the last stage of the actuator chain, from the dead zone's
 //! output to the torque on the hub.
 //!
-//! A drive stage is memoryless, continuous and non-decreasing in its input
-//! and does not depend on the state, so that the implicitly closed loop
-//! (`coupling.rs`) keeps its bracket and the chain's flat intervals stay
-//! those of the quantizer and the dead zone. (A stage whose torque depends
-//! on the hub rate, like a motor with back-EMF, needs the step's solve to
-//! include that rate.)
+//! A drive stage is memoryless, continuous and non-decreasing in its input,
+//! so that the implicitly closed loop (`coupling.rs`) keeps its bracket and
+//! the chain's flat intervals stay those of the quantizer and the dead zone.
+//! Its torque may fall with the hub rate (a motor's back-EMF): a plant step's
+//! hub rate is affine in the torque held over it, w = w0 + w1 tau with
+//! w1 >= 0, so the torque of a step with input x solves
+//! tau = torque(x, w0 + w1 tau), which [`DriveStage::closed`] returns. For a
+//! fixed step that is again a memoryless non-decreasing map of x, and the
+//! loop's solve is unchanged.
 
 use crate::schema::Rule;
 use crate::{kinds, params};
 
 /// What every drive stage does: turn the dead zone's output into hub torque.
 pub trait DriveStage {
-    /// Hub torque [N m] for the dead zone's output `x`.
-    fn torque(&self, x: f64) -> f64;
+    /// Hub torque [N m] for the dead zone's output `x` at hub rate `w` [rad/s].
+    fn torque(&self, x: f64, w: f64) -> f64;
+
+    /// Whether the torque depends on the hub rate.
+    fn rate_dependent(&self) -> bool {
+        false
+    }
+
+    /// The torque tau with tau = torque(x, w0 + w1 tau), for w1 >= 0 (the
+    /// hub rate a step's torque produces). Stages whose torque does not
+    /// depend on the rate return torque(x, w0).
+    fn closed(&self, x: f64, w0: f64, _w1: f64) -> f64 {
+        self.torque(x, w0)
+    }
+
+    /// Unit of the stage's input, and so of the chain's commands.
+    fn input_unit(&self) -> &'static str {
+        "N m"
+    }
 }
 
 kinds! {
@@ -22,6 +42,7 @@ kinds! {
     pub enum DriveConfig: Copy => dyn DriveStage {
         Direct(DirectDrive) = "direct",
         Gain(GainDrive) = "gain",
+        Motor(MotorDrive) = "motor",
     }
 }
 
@@ -38,7 +59,7 @@ params! {
 }
 
 impl DriveStage for DirectDrive {
-    fn torque(&self, x: f64) -> f64 {
+    fn torque(&self, x: f64, _w: f64) -> f64 {
         x
     }
 }
@@ -53,8 +74,98 @@ params! {
 }
 
 impl DriveStage for GainDrive {
-    fn torque(&self, x: f64) -> f64 {
+    fn torque(&self, x: f64, _w: f64) -> f64 {
         self.k * x
+    }
+}
+
+params! {
+    /// A voltage amplifier driving a DC motor through a gearbox: the
+    /// amplifier's output V = clamp(amp_gain x, +-v_max), the armature current
+    /// i = clamp((V - kg km w) / rm, +-i_max) (back-EMF; the inductance is
+    /// neglected, its time constant being far below a control period), and
+    /// the hub torque tau = eta_g kg eta_m kt i - beq w. The defaults are the
+    /// Quanser SRV02 in high gear with a gain-1, 24 V / 4 A amplifier
+    /// (`../shared/spec/rig.md`): tau = 0.1284 V - 0.0840 w [N m] below the
+    /// current limit.
+    pub struct MotorDrive: Copy {
+        /// Armature resistance rm [ohm], > 0.
+        pub rm: f64 = 2.6, Rule::Positive;
+        /// Motor torque constant kt [N m/A], > 0.
+        pub kt: f64 = 7.68e-3, Rule::Positive;
+        /// Motor back-EMF constant km [V s/rad], >= 0.
+        pub km: f64 = 7.68e-3, Rule::NonNegative;
+        /// Gear ratio kg (motor turns per hub turn), > 0.
+        pub kg: f64 = 70.0, Rule::Positive;
+        /// Gearbox efficiency eta_g, in (0, 1].
+        pub eta_g: f64 = 0.9, Rule::AboveUpTo { lo: 0.0, hi: 1.0, hi_text: "1", why: " (an efficiency)" };
+        /// Motor efficiency eta_m, in (0, 1].
+        pub eta_m: f64 = 0.69, Rule::AboveUpTo { lo: 0.0, hi: 1.0, hi_text: "1", why: " (an efficiency)" };
+        /// Viscous damping at the hub beq [N m s/rad], >= 0.
+        pub beq: f64 = 0.015, Rule::NonNegative;
+        /// Amplifier voltage gain, > 0.
+        pub amp_gain: f64 = 1.0, Rule::Positive;
+        /// Amplifier output voltage limit v_max [V], > 0.
+        pub v_max: f64 = 24.0, Rule::Positive;
+        /// Amplifier current limit i_max [A], > 0.
+        pub i_max: f64 = 4.0, Rule::Positive;
+    }
+}
+
+impl MotorDrive {
+    /// Hub torque per armature ampere, eta_g kg eta_m kt [N m/A].
+    fn torque_per_amp(&self) -> f64 {
+        self.eta_g * self.kg * self.eta_m * self.kt
+    }
+
+    /// The amplifier's output for the input x [V].
+    fn amplified(&self, x: f64) -> f64 {
+        (self.amp_gain * x).clamp(-self.v_max, self.v_max)
+    }
+
+    /// The hub torque per volt at the amplifier's input below every limit,
+    /// at rest [N m/V] (the factor that carries a law in N m to volts).
+    pub fn torque_per_volt(&self) -> f64 {
+        self.torque_per_amp() * self.amp_gain / self.rm
+    }
+
+    /// The hub's viscous damping below the current limit, back-EMF and beq
+    /// [N m s/rad].
+    pub fn damping(&self) -> f64 {
+        self.torque_per_amp() * self.kg * self.km / self.rm + self.beq
+    }
+}
+
+impl DriveStage for MotorDrive {
+    fn torque(&self, x: f64, w: f64) -> f64 {
+        let i =
+            ((self.amplified(x) - self.kg * self.km * w) / self.rm).clamp(-self.i_max, self.i_max);
+        self.torque_per_amp() * i - self.beq * w
+    }
+
+    fn rate_dependent(&self) -> bool {
+        true
+    }
+
+    /// Below the current limit tau = c V / rm - b w, linear in tau once
+    /// w = w0 + w1 tau is substituted. The right-hand side falls as tau
+    /// grows, so if that solution draws more than the limit, the solution
+    /// lies further on, on the limited branch tau = c i_lim - beq w.
+    fn closed(&self, x: f64, w0: f64, w1: f64) -> f64 {
+        let c = self.torque_per_amp();
+        let v = self.amplified(x);
+        let b = self.damping();
+        let tau = (c * v / self.rm - b * w0) / (1.0 + w1 * b);
+        let i = (v - self.kg * self.km * (w0 + w1 * tau)) / self.rm;
+        if i.abs() <= self.i_max {
+            return tau;
+        }
+        let i = self.i_max.copysign(i);
+        (c * i - self.beq * w0) / (1.0 + w1 * self.beq)
+    }
+
+    fn input_unit(&self) -> &'static str {
+        "V"
     }
 }
 
@@ -66,8 +177,8 @@ mod tests {
     #[test]
     fn gain_scales_the_torque_and_names_its_parameter() {
         let d = DriveConfig::Gain(GainDrive { k: 2.5 });
-        assert_eq!(d.as_dyn().torque(0.4), 1.0);
-        assert_eq!(d.as_dyn().torque(-2.0), -5.0);
+        assert_eq!(d.as_dyn().torque(0.4, 9.0), 1.0);
+        assert_eq!(d.as_dyn().torque(-2.0, 0.0), -5.0);
         for k in [0.0, -1.0, f64::NAN] {
             let bad = DriveConfig::Gain(GainDrive { k });
             assert!(matches!(
@@ -75,5 +186,53 @@ mod tests {
                 Err(FmError::InvalidParameter { name, .. }) if name == "drive.k"
             ));
         }
+    }
+
+    #[test]
+    fn motor_matches_the_rig_arithmetic() {
+        let m = MotorDrive::default();
+        // rig.md: tau = 0.1284 V - (0.0690 + beq) w below the current limit.
+        assert!((m.torque_per_volt() - 0.12840).abs() < 5e-5);
+        assert!((m.damping() - (0.0690 + 0.015)).abs() < 5e-5);
+        // Stall at 10 V: 3.85 A, below the 4 A limit, 1.284 N m.
+        assert!((m.torque(10.0, 0.0) - 1.2840).abs() < 5e-4);
+        // No-load speed at 10 V: torque 0 at w = 0.1284 * 10 / 0.0840.
+        let w_free = 10.0 * m.torque_per_volt() / m.damping();
+        assert!(m.torque(10.0, w_free).abs() < 1e-12);
+        assert!((w_free - 15.3).abs() < 0.05);
+        // The current limit caps the stall torque of 24 V: 4 A.
+        let cap = 0.9 * 70.0 * 0.69 * 7.68e-3 * 4.0;
+        assert!((m.torque(24.0, 0.0) - cap).abs() < 1e-12);
+    }
+
+    #[test]
+    fn motor_closed_torque_solves_its_equation_on_both_branches() {
+        let m = MotorDrive::default();
+        for x in [-30.0, -10.0, -0.3, 0.0, 0.7, 10.0, 24.0, 100.0] {
+            for w0 in [-40.0, -3.0, 0.0, 2.0, 25.0] {
+                for w1 in [0.0, 0.1, 5.0, 300.0] {
+                    let tau = m.closed(x, w0, w1);
+                    let r = m.torque(x, w0 + w1 * tau);
+                    assert!((tau - r).abs() <= 1e-12 * r.abs().max(1.0), "{x} {w0} {w1}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn motor_parameters_are_named_when_out_of_range() {
+        let bad = |f: fn(&mut MotorDrive), field: &str| {
+            let mut m = MotorDrive::default();
+            f(&mut m);
+            let r = DriveConfig::Motor(m).validate("drive");
+            assert!(
+                matches!(&r, Err(FmError::InvalidParameter { name, .. }) if name == &format!("drive.{field}")),
+                "{field}: {r:?}"
+            );
+        };
+        bad(|m| m.rm = -2.6, "rm");
+        bad(|m| m.i_max = 0.0, "i_max");
+        bad(|m| m.eta_g = 1.5, "eta_g");
+        bad(|m| m.km = -1.0, "km");
     }
 }

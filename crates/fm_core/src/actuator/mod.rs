@@ -1,23 +1,28 @@
-//! Actuator chain: u_d -> quantizer -> v -> dead zone -> drive -> tau.
+//! Actuator chain: u_d -> saturation -> quantizer -> v -> dead zone -> drive
+//! -> tau.
 //!
 //! Every controller acts through the same chain (model.md section 2); each
 //! stage may be absent so that the ideal actuator, either nonlinearity alone,
-//! or both can be simulated.
+//! or both can be simulated. The order is a rig's: the command (volts on a
+//! motor drive) is limited by the DAC, quantized, passes the dead zone, and
+//! the drive turns it into hub torque.
 
 mod dead_zone;
 mod drive;
 mod quantizer;
+mod saturation;
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::FmResult;
 
 pub use dead_zone::{DeadZone, DeadZoneConfig};
-pub use drive::{DirectDrive, DriveConfig, DriveStage};
+pub use drive::{DirectDrive, DriveConfig, DriveStage, GainDrive, MotorDrive};
 pub use quantizer::{
     Flat, HysteresisQuantizer, LogLevels, LogarithmicQuantizer, Quantizer, QuantizerConfig,
     UniformParams, UniformQuantizer, DEFAULT_EPS, DEFAULT_U_MIN, MAX_EPS,
 };
+pub use saturation::SaturationConfig;
 
 /// Which stages the chain has. Dict form:
 /// `{"quantizer": {"kind": "hysteresis", ...}, "dead_zone": {"g": 1, "l1": 0.2, "l2": -0.2}}`;
@@ -25,6 +30,8 @@ pub use quantizer::{
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ActuatorConfig {
+    #[serde(default)]
+    pub saturation: Option<SaturationConfig>,
     #[serde(default)]
     pub quantizer: Option<QuantizerConfig>,
     #[serde(default)]
@@ -38,9 +45,11 @@ pub struct ActuatorConfig {
 pub struct ActuatorOutput {
     /// Command from the controller.
     pub u_d: f64,
-    /// Quantizer output `Q(u_d)`, or `u_d` without a quantizer.
+    /// Quantizer output `Q(sat(u_d))`, or `sat(u_d)` without a quantizer
+    /// (`sat` the saturation, the identity without one).
     pub v: f64,
-    /// Torque on the hub `D(v)`, or `v` without a dead zone.
+    /// Torque on the hub: the drive's torque for `D(v)` (`v` without a
+    /// dead zone).
     pub tau: f64,
 }
 
@@ -59,18 +68,26 @@ impl Peek {
     }
 }
 
-/// The actuator chain `tau = D(Q(u_d))`, eqs. (5)-(6), either stage optional.
+/// The actuator chain `tau = drive(D(Q(sat(u_d))))`, eqs. (5)-(6), each
+/// stage but the drive optional.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ActuatorChain {
+    saturation: Option<SaturationConfig>,
     quantizer: Option<Quantizer>,
     dead_zone: Option<DeadZone>,
     drive: DriveConfig,
+    /// The hub rate as a function of the torque, w0 + w1 tau, that a
+    /// rate-dependent drive sees (see [`ActuatorChain::set_rate`]).
+    rate: (f64, f64),
 }
 
 impl ActuatorChain {
     /// Validates and builds the chain. Errors name parameters as
-    /// `quantizer.*` and `dead_zone.*`.
+    /// `saturation.*`, `quantizer.*`, `dead_zone.*` and `drive.*`.
     pub fn new(cfg: &ActuatorConfig) -> FmResult<Self> {
+        if let Some(s) = &cfg.saturation {
+            crate::schema::Params::validate(s, "saturation")?;
+        }
         let quantizer = cfg
             .quantizer
             .as_ref()
@@ -83,17 +100,28 @@ impl ActuatorChain {
             .transpose()?;
         cfg.drive.validate("drive")?;
         Ok(ActuatorChain {
+            saturation: cfg.saturation,
             quantizer,
             dead_zone,
             drive: cfg.drive,
+            rate: (0.0, 0.0),
         })
+    }
+
+    /// The command after the saturation stage.
+    fn saturated(&self, u_d: f64) -> f64 {
+        match &self.saturation {
+            Some(s) => s.apply(u_d),
+            None => u_d,
+        }
     }
 
     /// One control update.
     pub fn apply(&mut self, u_d: f64) -> ActuatorOutput {
+        let u = self.saturated(u_d);
         let v = match self.quantizer.as_mut() {
-            Some(q) => q.apply(u_d),
-            None => u_d,
+            Some(q) => q.apply(u),
+            None => u,
         };
         let tau = self.torque(v);
         ActuatorOutput { u_d, v, tau }
@@ -104,15 +132,20 @@ impl ActuatorChain {
     /// commands that give the same torque from the current state. Where the
     /// torque varies continuously with the command, `lo = hi = u_d`.
     pub fn peek(&self, u_d: f64) -> Peek {
+        let u = self.saturated(u_d);
         let (v, lo, hi) = match &self.quantizer {
             Some(q) => {
-                let f = q.flat(u_d);
+                let f = q.flat(u);
                 (f.out, f.lo, f.hi)
             }
             None => match &self.dead_zone {
-                Some(d) if u_d >= d.l2() && u_d <= d.l1() => (u_d, d.l2(), d.l1()),
-                _ => (u_d, u_d, u_d),
+                Some(d) if u >= d.l2() && u <= d.l1() => (u, d.l2(), d.l1()),
+                _ => (u, u, u),
             },
+        };
+        let (lo, hi) = match &self.saturation {
+            Some(s) => s.widen((lo, hi)),
+            None => (lo, hi),
         };
         let tau = self.torque(v);
         Peek {
@@ -122,13 +155,33 @@ impl ActuatorChain {
         }
     }
 
-    /// The dead-zone stage, D(v) or v without a dead zone, then the drive.
-    fn torque(&self, v: f64) -> f64 {
+    /// The dead-zone stage, D(v) or v without a dead zone, then the drive
+    /// at the hub rate of [`ActuatorChain::set_rate`].
+    pub fn torque(&self, v: f64) -> f64 {
         let x = match self.dead_zone.as_ref() {
             Some(d) => d.apply(v),
             None => v,
         };
-        self.drive.as_dyn().torque(x)
+        let (w0, w1) = self.rate;
+        self.drive.as_dyn().closed(x, w0, w1)
+    }
+
+    /// The hub rate the drive sees, as a function of the torque it gives:
+    /// w0 + w1 tau (w1 >= 0). A plant step's mean hub rate is affine in the
+    /// torque held over it; at an instant, w1 = 0.
+    pub fn set_rate(&mut self, w0: f64, w1: f64) {
+        self.rate = (w0, w1);
+    }
+
+    /// Whether the drive's torque depends on the hub rate (then every plant
+    /// step solves its torque with the rate it produces).
+    pub fn rate_dependent(&self) -> bool {
+        self.drive.as_dyn().rate_dependent()
+    }
+
+    /// Unit of the chain's commands (u_d, v): the drive's input unit.
+    pub fn command_unit(&self) -> &'static str {
+        self.drive.as_dyn().input_unit()
     }
 
     /// Back to the initial state (the quantizer's memory is cleared).

@@ -362,6 +362,39 @@ impl Leakage {
     }
 }
 
+/// A controller whose command is `k` times `inner`'s (`inner` itself for
+/// k = 1): a law designed in one unit (N m) driving a chain in another (V).
+pub fn scaled(inner: Box<dyn Controller>, k: f64) -> Box<dyn Controller> {
+    if k == 1.0 {
+        inner
+    } else {
+        Box::new(Scaled { inner, k })
+    }
+}
+
+struct Scaled {
+    inner: Box<dyn Controller>,
+    k: f64,
+}
+
+impl Controller for Scaled {
+    fn update(&mut self, m: &Measurement, ts: f64) -> FmResult<ControlSignals> {
+        let s = self.inner.update(m, ts)?;
+        Ok(ControlSignals {
+            u_d: self.k * s.u_d,
+            ..s
+        })
+    }
+
+    fn command(&self, m: &Measurement) -> Option<f64> {
+        self.inner.command(m).map(|u| self.k * u)
+    }
+
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+}
+
 /// theta_n = theta - theta_d (the tracking error of eq. (16)).
 fn tracking_error(m: &Measurement) -> f64 {
     m.theta - m.theta_d

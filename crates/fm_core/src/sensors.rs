@@ -1,0 +1,347 @@
+//! Sensors of a digital loop: what a rig's controller reads instead of the
+//! exact state (the paper's future work: state and output quantization).
+//!
+//! At each control instant the exact [`Measurement`] is replaced by:
+//! * `theta`: the hub encoder's reading, a whole number of counts
+//!   (2 pi / counts rad each, rounded to the nearest count);
+//! * `theta_dot`: the encoder reading passed through the filtered
+//!   derivative wc^2 s / (s^2 + 2 zeta wc s + wc^2), discretised exactly
+//!   for an input held over the control period (zero-order hold), as the
+//!   rig's software estimates the rate;
+//! * `tip`: the strain gauge's reading. The gauge is calibrated to the
+//!   root deflection angle alpha(L) / L (rad per volt); its voltage, with
+//!   additive Gaussian noise from a seeded generator, is clipped to the
+//!   ADC's range and rounded to its resolution, and read back as a tip
+//!   deflection.
+//!
+//! Sensors exist only on a sampled loop (`ts` set): the continuous-time
+//! loop, closed implicitly within each step, has no instants at which a
+//! sensor is read.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::control::Measurement;
+use crate::error::{FmError, FmResult, Num};
+use crate::params;
+use crate::schema::{join, Rule};
+
+params! {
+    /// Sensors of a digital loop: hub encoder, root strain gauge and the
+    /// filtered derivative that estimates the hub rate. Needs `ts`. The
+    /// defaults are the Quanser rig's (`../shared/spec/rig.md`): 4096
+    /// counts per revolution, a gauge of 0.0606 rad/V on a +-10 V 16-bit
+    /// ADC, no noise, and wc = 2 pi 50 rad/s, zeta = 0.9.
+    pub struct SensorsConfig {
+        /// Encoder counts per revolution of the hub, >= 1.
+        pub encoder_counts: u64 = 4096, Rule::Int { lo: 1, hi: 1 << 40 };
+        /// Gauge calibration: root deflection angle alpha(L)/L per volt [rad/V], > 0.
+        pub gauge_rad_per_volt: f64 = 0.0606, Rule::Positive;
+        /// ADC input range +-gauge_range [V], > 0.
+        pub gauge_range: f64 = 10.0, Rule::Positive;
+        /// ADC resolution [bits] over the range, 1..=52.
+        pub gauge_bits: u64 = 16, Rule::Int { lo: 1, hi: 52 };
+        /// Standard deviation of the gauge's additive noise [V], >= 0.
+        pub gauge_noise: f64 = 0.0, Rule::NonNegative;
+        /// Seed of the noise generator; required when gauge_noise > 0.
+        pub seed: Option<u64> = None, Rule::Any;
+        /// Cut-off wc of the rate filter [rad/s], > 0 and below the Nyquist
+        /// frequency pi / ts.
+        pub rate_cutoff: f64 = 2.0 * std::f64::consts::PI * 50.0, Rule::Positive;
+        /// Damping ratio zeta of the rate filter, > 0.
+        pub rate_damping: f64 = 0.9, Rule::Positive;
+    }
+    check(c, path) {
+        if c.gauge_noise > 0.0 && c.seed.is_none() {
+            return Err(FmError::invalid(
+                join(path, "seed"),
+                "none",
+                format!(
+                    "must be set when {} > 0: noise is drawn from a seeded generator so that a run is reproducible",
+                    join(path, "gauge_noise")
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl SensorsConfig {
+    /// The checks that need the loop: sensors need a control period `ts`,
+    /// and the rate filter's cut-off must lie below its Nyquist frequency.
+    pub fn check_loop(&self, path: &str, ts: Option<f64>) -> FmResult<()> {
+        let Some(ts) = ts else {
+            return Err(FmError::invalid(
+                path,
+                "a sensors table",
+                "needs a sampled loop: set ts (sensors are read at the instants of a digital \
+                 controller; the continuous-time loop has none)",
+            ));
+        };
+        let nyquist = std::f64::consts::PI / ts;
+        if self.rate_cutoff >= nyquist {
+            return Err(FmError::invalid(
+                join(path, "rate_cutoff"),
+                Num(self.rate_cutoff),
+                format!(
+                    "must be < pi / ts = {} rad/s, the Nyquist frequency of the control period",
+                    Num(nyquist)
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The second-order filtered derivative, exact under zero-order hold: the
+/// state x = (x1, x2) of x1' = x2, x2' = -wc^2 x1 - 2 zeta wc x2 + u, the
+/// output wc^2 x2, advanced by x <- Ad x + Bd u once per period.
+#[derive(Debug, Clone)]
+struct RateFilter {
+    ad: [[f64; 2]; 2],
+    bd: [f64; 2],
+    wc2: f64,
+    x: [f64; 2],
+}
+
+impl RateFilter {
+    fn new(wc: f64, zeta: f64, ts: f64) -> Self {
+        // exp of the block [[A, B], [0, 0]] ts gives Ad and Bd together.
+        let m = nalgebra::Matrix3::new(
+            0.0,
+            1.0,
+            0.0,
+            -wc * wc,
+            -2.0 * zeta * wc,
+            1.0,
+            0.0,
+            0.0,
+            0.0,
+        ) * ts;
+        let e = m.exp();
+        RateFilter {
+            ad: [[e[(0, 0)], e[(0, 1)]], [e[(1, 0)], e[(1, 1)]]],
+            bd: [e[(0, 2)], e[(1, 2)]],
+            wc2: wc * wc,
+            x: [0.0; 2],
+        }
+    }
+
+    /// At rest with a constant input u: the output is 0.
+    fn settle(&mut self, u: f64) {
+        self.x = [u / self.wc2, 0.0];
+    }
+
+    /// The output at this instant, then the state advanced over a period
+    /// with `u` held.
+    fn read(&mut self, u: f64) -> f64 {
+        let y = self.wc2 * self.x[1];
+        let [x1, x2] = self.x;
+        self.x = [
+            self.ad[0][0] * x1 + self.ad[0][1] * x2 + self.bd[0] * u,
+            self.ad[1][0] * x1 + self.ad[1][1] * x2 + self.bd[1] * u,
+        ];
+        y
+    }
+}
+
+/// The sensors of a run, with their memory (the filter's state, the noise
+/// generator).
+#[derive(Debug, Clone)]
+pub struct Sensors {
+    cfg: SensorsConfig,
+    count: f64,
+    /// ADC step [V].
+    lsb: f64,
+    /// Link length L [m]: the gauge reads alpha(L) / L.
+    length: f64,
+    rate: RateFilter,
+    rng: ChaCha8Rng,
+    started: bool,
+}
+
+impl Sensors {
+    /// The sensors of a loop with period `ts` on a link of `length`
+    /// (the config is validated by the scenario).
+    pub fn new(cfg: &SensorsConfig, ts: f64, length: f64) -> Self {
+        let mut s = Sensors {
+            cfg: cfg.clone(),
+            count: 2.0 * std::f64::consts::PI / cfg.encoder_counts as f64,
+            lsb: 2.0 * cfg.gauge_range / (1u64 << cfg.gauge_bits) as f64,
+            length,
+            rate: RateFilter::new(cfg.rate_cutoff, cfg.rate_damping, ts),
+            rng: ChaCha8Rng::seed_from_u64(0),
+            started: false,
+        };
+        s.reset();
+        s
+    }
+
+    /// Back to the start of a run: the filter at rest, the noise stream
+    /// from its seed.
+    pub fn reset(&mut self) {
+        self.rng = ChaCha8Rng::seed_from_u64(self.cfg.seed.unwrap_or(0));
+        self.started = false;
+    }
+
+    /// One encoder count [rad].
+    pub fn count(&self) -> f64 {
+        self.count
+    }
+
+    /// The hub encoder's reading of `theta`.
+    fn encoder(&self, theta: f64) -> f64 {
+        (theta / self.count).round() * self.count
+    }
+
+    /// The strain gauge's reading of the tip deflection `tip`.
+    fn gauge(&mut self, tip: f64) -> f64 {
+        let c = &self.cfg;
+        let noise = if c.gauge_noise > 0.0 {
+            let z: f64 = StandardNormal.sample(&mut self.rng);
+            c.gauge_noise * z
+        } else {
+            0.0
+        };
+        let volts =
+            (tip / self.length / c.gauge_rad_per_volt + noise).clamp(-c.gauge_range, c.gauge_range);
+        (volts / self.lsb).round() * self.lsb * c.gauge_rad_per_volt * self.length
+    }
+
+    /// What the controller reads at a control instant, from the exact
+    /// measurement `m`. Called once per control instant, in order.
+    pub fn read(&mut self, m: &Measurement) -> Measurement {
+        let theta = self.encoder(m.theta);
+        if !self.started {
+            self.rate.settle(theta);
+            self.started = true;
+        }
+        Measurement {
+            theta,
+            theta_dot: self.rate.read(theta),
+            tip: self.gauge(m.tip),
+            ..*m
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+
+    fn meas(theta: f64, tip: f64) -> Measurement {
+        Measurement {
+            t: 0.0,
+            theta_d: 0.0,
+            theta,
+            theta_dot: 0.0,
+            tip,
+        }
+    }
+
+    #[test]
+    fn the_encoder_reads_whole_counts() {
+        let mut s = Sensors::new(&SensorsConfig::default(), 1e-3, 0.419);
+        let q = 2.0 * std::f64::consts::PI / 4096.0;
+        for theta in [0.0, 1e-4, 0.26, -0.7, 3.3] {
+            let r = s.read(&meas(theta, 0.0)).theta;
+            let n = r / q;
+            assert!((n - n.round()).abs() < 1e-9, "{theta}");
+            assert!((r - theta).abs() <= 0.5 * q + 1e-15);
+        }
+    }
+
+    #[test]
+    fn the_rate_filter_is_the_exact_hold_equivalent_of_the_continuous_one() {
+        // Sampled ramp theta_k = w k ts through the ZOH equivalent of
+        // H(s) = s F(s), F = wc^2 / (s^2 + 2 zeta wc s + wc^2): its z-transform
+        // is (1 - 1/z) Z{F}, so the estimate settles at w ts sum_k f(k ts),
+        // f the impulse response of F (w (1 - (wc ts)^2/12 + ...), just below
+        // w). f is known in closed form: an independent check of Ad, Bd.
+        let ts = 1e-3;
+        let (wc, zeta): (f64, f64) = (2.0 * std::f64::consts::PI * 50.0, 0.9);
+        let cfg = SensorsConfig {
+            encoder_counts: 1 << 40,
+            ..Default::default()
+        };
+        let mut s = Sensors::new(&cfg, ts, 0.419);
+        let w = 2.5;
+        let mut last = 0.0;
+        for k in 0..400 {
+            last = s.read(&meas(w * k as f64 * ts, 0.0)).theta_dot;
+        }
+        let wd = wc * (1.0 - zeta * zeta).sqrt();
+        let f = |t: f64| wc * wc / wd * (-zeta * wc * t).exp() * (wd * t).sin();
+        let want = w * ts * (0..4000).map(|k| f(k as f64 * ts)).sum::<f64>();
+        // The encoder's 2^40 counts per turn leave 6e-12 rad of rounding.
+        assert!((last - want).abs() < 1e-7 * w, "{last} vs {want}");
+        assert!((last / w - 1.0).abs() < 0.01);
+    }
+
+    #[test]
+    fn the_gauge_rounds_to_the_adc_and_clips_to_its_range() {
+        let cfg = SensorsConfig::default();
+        let mut s = Sensors::new(&cfg, 1e-3, 0.419);
+        let lsb_tip = 20.0 / 65536.0 * 0.0606 * 0.419;
+        let tip = 0.0123;
+        let r = s.read(&meas(0.0, tip)).tip;
+        assert!((r - tip).abs() <= 0.5 * lsb_tip * (1.0 + 1e-9));
+        let n = r / lsb_tip;
+        assert!((n - n.round()).abs() < 1e-6);
+        // 10 V is 0.606 rad of root angle: beyond it the reading is clipped.
+        let big = s.read(&meas(0.0, 1.0)).tip;
+        assert!((big - 10.0 * 0.0606 * 0.419).abs() < 1e-12);
+    }
+
+    #[test]
+    fn noise_is_reproducible_from_its_seed_and_needs_one() {
+        let cfg = SensorsConfig {
+            gauge_noise: 0.05,
+            seed: Some(7),
+            ..Default::default()
+        };
+        let read = |cfg: &SensorsConfig| {
+            let mut s = Sensors::new(cfg, 1e-3, 0.419);
+            (0..50)
+                .map(|_| s.read(&meas(0.0, 0.01)).tip)
+                .collect::<Vec<_>>()
+        };
+        let a = read(&cfg);
+        assert_eq!(a, read(&cfg));
+        assert_ne!(
+            a,
+            read(&SensorsConfig {
+                seed: Some(8),
+                ..cfg.clone()
+            })
+        );
+        let mut s = Sensors::new(&cfg, 1e-3, 0.419);
+        let first: Vec<_> = (0..50).map(|_| s.read(&meas(0.0, 0.01)).tip).collect();
+        s.reset();
+        let again: Vec<_> = (0..50).map(|_| s.read(&meas(0.0, 0.01)).tip).collect();
+        assert_eq!(first, again);
+        let unseeded = SensorsConfig { seed: None, ..cfg };
+        assert!(matches!(
+            crate::schema::Params::validate(&unseeded, "sensors"),
+            Err(FmError::InvalidParameter { name, .. }) if name == "sensors.seed"
+        ));
+    }
+
+    #[test]
+    fn sensors_need_a_sampled_loop_and_a_cutoff_below_nyquist() {
+        let c = SensorsConfig::default();
+        let name = |r: FmResult<()>| match r {
+            Err(FmError::InvalidParameter { name, .. }) => name,
+            _ => String::new(),
+        };
+        assert_eq!(name(c.check_loop("sensors", None)), "sensors");
+        assert!(c.check_loop("sensors", Some(1e-3)).is_ok());
+        assert_eq!(
+            name(c.check_loop("sensors", Some(0.02))),
+            "sensors.rate_cutoff"
+        );
+    }
+}
