@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from .errors import InvalidParameterError
 from .files import save_figure
@@ -17,7 +18,7 @@ from .metrics import TABLE1_KEYS
 METHOD_STYLE: dict[str, dict[str, Any]] = {
     "proposed": {"color": "tab:red", "label": "proposed"},
     "pid": {"color": "tab:green", "label": "PID"},
-    "adaptive": {"color": "tab:blue", "label": "adaptive [32]"},
+    "adaptive": {"color": "tab:blue", "label": "adaptive baseline"},
     "none": {"color": "0.4", "label": "no control"},
 }
 
@@ -55,24 +56,117 @@ def _finish(fig: Any, ax: Any, path: Path, legend: bool = True, **labels: str) -
     plt.close(fig)
 
 
-def _surface(path: Path, result: Any, field: np.ndarray, title: str, zlabel: str) -> None:
-    import matplotlib.pyplot as plt
+#: Most time rows a surface of alpha(z, t) draws; a longer record is
+#: decimated by :func:`envelope_rows`, which keeps every node's extremes.
+SURFACE_MAX_ROWS = 2000
+#: The colour map of every surface: diverging and centred on zero, so a sign
+#: has one colour in every figure.
+SURFACE_CMAP = "RdBu_r"
 
-    t_step = max(1, len(result.t) // 800)
-    z_step = max(1, len(result.z) // 64)
-    t = result.t[::t_step]
-    z = result.z[::z_step]
-    Z, T = np.meshgrid(z, t)
-    fig = plt.figure(figsize=(7, 5))
-    ax = fig.add_subplot(projection="3d")
-    ax.plot_surface(T, Z, field[::t_step, ::z_step], cmap="viridis", linewidth=0, antialiased=True)
+
+def envelope_rows(
+    t: npt.NDArray[np.float64], field: npt.NDArray[np.float64], max_rows: int = SURFACE_MAX_ROWS
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """The rows of a (t, z) field a surface draws: all of them when there are
+    at most ``max_rows``; otherwise the record is cut into ``max_rows // 2``
+    bins of consecutive instants and each bin is drawn as two rows, the
+    minimum of every node over the bin (at the bin's first instant) and its
+    maximum (at the bin's last). Every node's envelope, its recorded minimum
+    and maximum included, is kept; oscillations faster than a bin show as a
+    band between the two rows, never as slower waves that are not in the
+    data (which picking every k-th row would draw)."""
+    n = len(t)
+    if n <= max_rows:
+        return t, field
+    bins = max(1, max_rows // 2)
+    edges = np.linspace(0, n, bins + 1).astype(int)
+    ts: list[float] = []
+    rows: list[npt.NDArray[np.float64]] = []
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        if b <= a:
+            continue
+        block = field[a:b]
+        ts += [float(t[a]), float(t[b - 1])]
+        rows += [block.min(axis=0), block.max(axis=0)]
+    return np.asarray(ts), np.asarray(rows)
+
+
+def surface(
+    result: Any,
+    field: npt.NDArray[np.float64],
+    ax: Any = None,
+    zlabel: str = "",
+    max_rows: int = SURFACE_MAX_ROWS,
+) -> Any:
+    """Draws a (t, z) field of a result (``result.alpha``, ``result.kappa``)
+    as a surface over (t, z) on a 3-D ``ax`` (a new figure when None) and
+    returns the surface (a ``Poly3DCollection``).
+
+    Every recorded instant and node is a vertex (matplotlib's default of 50
+    rows would alias the tip's oscillation into slow waves); beyond
+    ``max_rows`` instants the rows are decimated by :func:`envelope_rows`.
+    Colours share one scale centred on zero (blue below, red above, the same
+    in every figure), with a colour bar."""
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import Normalize
+
+    if ax is None:
+        fig = plt.figure(figsize=(7, 5))
+        ax = fig.add_subplot(projection="3d")
+    t, f = envelope_rows(np.asarray(result.t), np.asarray(field), max_rows)
+    Z, T = np.meshgrid(np.asarray(result.z), t)
+    top = float(np.nanmax(np.abs(f))) if f.size else 1.0
+    norm = Normalize(vmin=-top, vmax=top) if top > 0 else None
+    surf = ax.plot_surface(
+        T, Z, f, rcount=f.shape[0], ccount=f.shape[1], cmap=SURFACE_CMAP, norm=norm,
+        linewidth=0, antialiased=False,
+    )  # fmt: skip
+    ax.figure.colorbar(surf, ax=ax, shrink=0.6, pad=0.1, label=zlabel)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("z [m]")
     ax.set_zlabel(zlabel)
-    ax.set_title(title)
+    return surf
+
+
+def _surface(path: Path, result: Any, field: npt.NDArray[np.float64], title: str,
+             zlabel: str) -> None:  # fmt: skip
+    import matplotlib.pyplot as plt
+
+    surf = surface(result, field, zlabel=zlabel)
+    fig = surf.axes.figure
+    surf.axes.set_title(title)
     fig.tight_layout()
     save_figure(fig, path)
     plt.close(fig)
+
+
+def _robust_ylim(ax: Any, *series: npt.NDArray[np.float64], unit: str) -> None:
+    """Sets the y range to hold every value within 3 times the 99.5th
+    percentile of |value|, so a brief spike (the proposed law's first
+    instants) does not flatten the rest; a value off that range is named in
+    the corner with its time."""
+    values = np.concatenate([np.asarray(s, dtype=float) for s in series])
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return
+    limit = 3.0 * float(np.percentile(np.abs(values), 99.5))
+    inside = values[np.abs(values) <= limit]
+    if limit <= 0 or inside.size == values.size:
+        return  # no spike worth clipping
+    full_lo, full_hi = float(values.min()), float(values.max())
+    span = float(inside.max() - inside.min()) or limit
+    lo, hi = float(inside.min()) - 0.08 * span, float(inside.max()) + 0.08 * span
+    ax.set_ylim(lo, hi)
+    off = [v for v in (full_lo, full_hi) if v < lo or v > hi]
+    if off:
+        t_all = np.concatenate([np.asarray(ln.get_xdata(), dtype=float) for ln in ax.lines])
+        y_all = np.concatenate([np.asarray(ln.get_ydata(), dtype=float) for ln in ax.lines])
+        parts = []
+        for v in off:
+            k = int(np.nanargmin(np.abs(y_all - v)))
+            parts.append(f"{v:.3g} {unit} at t = {t_all[k]:.3g} s")
+        ax.text(0.99, 0.02, "off scale: " + "; ".join(parts), transform=ax.transAxes,
+                ha="right", va="bottom", fontsize=8, color="0.3")  # fmt: skip
 
 
 def _lines(path: Path, results: Mapping[str, Any], key: str, ylabel: str, title: str,
@@ -129,12 +223,15 @@ def paper_figures(results: Mapping[str, Any], out: str | Path) -> list[Path]:
     ax.plot(
         prop.t, prop.v_mean, lw=1.0, color="tab:red", label=f"quantized Q(u_d) ({interval} mean)"
     )
+    _robust_ylim(ax, prop.u_d_mean, prop.v_mean, unit="N m")
     _finish(fig, ax, p("fig10_control_signals.png"), xlabel="t [s]", ylabel="control [N m]",
             title="Fig. 10: designed vs quantized control")  # fmt: skip
 
     fig, ax = plt.subplots(figsize=(7, 4))
-    ax.plot(prop.t, prop.v, ".", ms=1.5, color="tab:red", alpha=0.5, label="samples (levels)")
-    ax.plot(prop.t, prop.v_mean, lw=1.0, color="k", label=f"{interval} mean")
+    ax.plot(prop.t, prop.v_mean, lw=0.8, color="0.55", label=f"{interval} mean", zorder=1)
+    ax.plot(prop.t, prop.v, "o", ms=2.5, mew=0, color="tab:red", label="samples (levels)",
+            zorder=2)  # fmt: skip
+    _robust_ylim(ax, prop.v, prop.v_mean, unit="N m")
     _finish(fig, ax, p("fig11_quantized_signal.png"), xlabel="t [s]", ylabel="Q(u_d) [N m]",
             title="Fig. 11: quantized control signal")  # fmt: skip
     return paths
