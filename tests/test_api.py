@@ -162,7 +162,9 @@ def test_result_carries_its_scenario_and_shapes():
     df = res.to_pandas()
     assert list(df.index) == list(res.t)
     fig, axes, lines = res.plot()
-    assert len(axes) == 2 and len(lines) == 2
+    # angle (theta, theta_d), tip, torque, command (u_d, Q(u_d))
+    assert len(axes) == 4 and len(lines) == 6
+    assert lines[1].get_ydata()[0] == sc.theta_d and fig.texts[0].get_text() == sc.name
 
 
 def test_scenario_round_trips_through_toml(tmp_path):

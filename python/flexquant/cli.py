@@ -129,31 +129,37 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from .files import atomic_write, figure_format
+    from .animation import animation_format
+    from .export import result_format
+    from .files import figure_format
     from .simulate import simulate
 
+    # Every output name is checked before the run: a run is never lost to one.
     out = None
     if args.out:
         out = _output_file("--out", args.out)
-        if out.suffix != ".npz":  # numpy's convention, and the name printed is the one written
+        if not out.suffix:  # numpy's convention; the name printed is the one written
             out = out.with_name(out.name + ".npz")
+        result_format(out, "--out")
     if args.plot:
         _output_file("--plot", args.plot)
         figure_format(args.plot, "--plot")
+    if args.animate:
+        _output_file("--animate", args.animate)
+        animation_format(args.animate, "--animate")
     sc = _read_scenario(args.scenario)
     if args.t_end is not None:
         sc = sc.replace(t_end=args.t_end)
+    if args.animate and not sc.store_profile:
+        from .errors import invalid
+
+        raise invalid("store_profile", "false", "--animate needs the deflection profile stored")
     res = simulate(sc)
-    m = res.metrics() if sc.theta_d != 0 else {}
     print(f"{sc.name or args.scenario}: {res.n_steps} steps, t_end = {res.t[-1]:g} s")
-    for k, v in m.items():
-        print(f"  {k:<24} {v:.6g}")
+    _print_metrics(res.metrics(), sc.theta_d, float(res.theta[0]))
     if out is not None:
-        arrays = {k: getattr(res, k) for k in ("t", "theta", "theta_dot", "tip", "tau", "u_d", "v")}
-        with _writing(out), atomic_write(out) as fh:
-            np.savez_compressed(fh, **arrays, alpha=res.alpha, z=res.z, energy=res.energy)
+        with _writing(out):
+            res.save(out)
         print(f"wrote {out}")
     if args.plot:
         import matplotlib
@@ -165,7 +171,27 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         with _writing(args.plot):
             save_figure(fig, args.plot)
         print(f"wrote {args.plot}")
+    if args.animate:
+        with _writing(args.animate):
+            res.animate(args.animate)
+        print(f"wrote {args.animate}")
     return 0
+
+
+def _print_metrics(m: Mapping[str, Any], theta_d: float, theta0: float) -> None:
+    """The Table I metrics, the angle ones with what they are relative to
+    (flexquant.metrics): the step, or the largest error of a run without one."""
+    import math
+
+    from .metrics import TABLE1_KEYS
+
+    if math.isnan(m["overshoot_pct"]):
+        print(f"  angle metrics: no step (theta(0) = {theta0:g} rad at theta_d = {theta_d:g} rad);"
+              " settling within the band of the largest error")  # fmt: skip
+    else:
+        print(f"  angle metrics: step of {theta_d - theta0:g} rad")
+    for k in TABLE1_KEYS:
+        print(f"  {k:<24} {m[k]:.6g}")
 
 
 def _sweep_scenario(cfg: Mapping[str, Any], base: Path) -> Scenario:
@@ -456,12 +482,21 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("scenario", help="scenario TOML file")
     s.add_argument("--t-end", type=float, default=None, help="override the horizon [s]")
     s.add_argument(
-        "--out", default=None, help="write the trajectory to this .npz file (.npz added if missing)"
+        "--out",
+        default=None,
+        help="write the result to this file; the extension names the format: .npz (all "
+        "signals; added to a name without one), .nc (netCDF, needs xarray), .csv or "
+        ".parquet (time series)",
     )
     s.add_argument(
         "--plot",
         default=None,
         help="write a hub angle / tip plot to this file (format from the suffix: .png, .pdf, ...)",
+    )
+    s.add_argument(
+        "--animate",
+        default=None,
+        help="write an animation of the link to this .gif (or .mp4, with ffmpeg)",
     )
     s.set_defaults(func=_cmd_simulate)
 

@@ -427,28 +427,87 @@ class Scenario(Component, kind=""):
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Scenario:
-        """Inverse of :meth:`to_dict`; unknown fields and kinds raise. A dict
-        of the layout before the initial state had kinds (``initial`` with
+        """Inverse of :meth:`to_dict`; unknown fields and kinds raise. Read
+        as a file is: ``schema_version`` (at most :data:`SCHEMA_VERSION`; a
+        file without one is of the earlier layouts), ``theta_d_deg`` in
+        place of ``theta_d`` (degrees), ``"none"`` for a removed stage
+        (``quantizer = "none"``, ``dead_zone = "none"``). A dict of the
+        layout before the initial state had kinds (``initial`` with
         ``alpha_poly``, ...) is read as the :class:`InitialState` it was."""
         # The one kind of the top-level slot "" is Scenario.
-        return cast(Scenario, from_dict("", d))
+        return cast(Scenario, from_dict("", _file_layout(d)))
 
-    def save(self, path: str | Path) -> None:
-        """Writes the scenario to a TOML file, atomically: a reader of ``path``
-        sees the previous file or the new one, never a part
-        (:func:`flexquant.files.atomic_write`)."""
+    def _rows(self) -> list[tuple[str, str, str]]:
+        """(dotted path, value, doc) of every setting, for the notebook view."""
+        rows: list[tuple[str, str, str]] = []
+
+        def walk(prefix: str, slot: str, d: Mapping[str, Any]) -> None:
+            kind = str(d.get("kind", "")) if slot else ""
+            docs = _field_docs(slot, kind)
+            for k, v in d.items():
+                path = f"{prefix}{k}"
+                if isinstance(v, Mapping):
+                    walk(f"{path}.", k, v)
+                else:
+                    rows.append((path, _short(v), docs.get(k, "")))
+
+        ctl = self.controller
+        d = self.replace(controller=NoControl()).to_dict(lambda p, v: "(function of z)")
+        d["controller"] = (
+            {"kind": f"python ({_short(ctl.law)})"}
+            if isinstance(ctl, PythonController)
+            else ctl.to_dict()
+        )
+        for slot, default in _SCENARIO_DEFAULTS.items():
+            if slot in Component.registry and default is None and getattr(self, slot) is None:
+                d[slot] = NONE_STAGE
+        walk("", "", d)
+        return rows
+
+    def __repr__(self) -> str:
+        stages = [type(self.controller).__name__]
+        stages += [type(s).__name__ for s in (self.quantizer, self.dead_zone) if s is not None]
+        loop = "continuous loop" if self.ts is None else f"ts = {self.ts:g} s"
+        return (
+            f"<Scenario {self.name or 'unnamed'}: {' -> '.join(stages)}, theta_d = "
+            f"{self.theta_d:.4g} rad, t_end = {self.t_end:g} s, dt = {self.dt:g} s, {loop}, "
+            f"{self.n_nodes} intervals ({self.discretization}, {self.scheme})>"
+        )
+
+    def _repr_html_(self) -> str:
+        from .views import html_table
+
+        return html_table(repr(self), self._rows(), ("setting", "value", "meaning [unit]"))
+
+    def to_toml(self) -> str:
+        """The scenario as the text of a TOML file: ``schema_version`` first,
+        each setting after a comment with its meaning and unit (the core's
+        field docs), removed stages written as ``"none"``, ``ts`` absent
+        (the continuous-time loop) said in a comment."""
         import tomli_w
 
+        d = self.to_dict()
+        for slot, default in _SCENARIO_DEFAULTS.items():
+            if slot in Component.registry and default is None and getattr(self, slot) is None:
+                d[slot] = NONE_STAGE
+        body = tomli_w.dumps({"schema_version": SCHEMA_VERSION, **d})
+        return _commented(body, d, self.ts is None)
+
+    def save(self, path: str | Path) -> None:
+        """Writes the scenario to a TOML file (:meth:`to_toml`), atomically:
+        a reader of ``path`` sees the previous file or the new one, never a
+        part (:func:`flexquant.files.atomic_write`)."""
         from .files import atomic_write
 
-        text = tomli_w.dumps(self.to_dict())
+        text = self.to_toml()
         with atomic_write(path) as fh:
             fh.write(text.encode("utf-8"))
 
     @classmethod
     def load(cls, path: str | Path) -> Scenario:
-        """Reads a scenario from a TOML file. A file that is not UTF-8 TOML or
-        is empty raises :class:`~flexquant.errors.ConfigFileError`."""
+        """Reads a scenario from a TOML file (the layout of :meth:`from_dict`).
+        A file that is not UTF-8 TOML or is empty raises
+        :class:`~flexquant.errors.ConfigFileError`."""
         from .files import read_toml
 
         return cls.from_dict(read_toml(path, "scenario"))
@@ -476,12 +535,102 @@ class Scenario(Component, kind=""):
         return self.to_dict(on_grid)
 
 
+#: Version of the scenario file layout :meth:`Scenario.to_toml` writes. 1:
+#: ``schema_version``, removed stages written as ``"none"``, ``theta_d_deg``
+#: accepted. Files without a version are of the layouts before it and load.
+SCHEMA_VERSION = 1
+#: How a file says that an optional stage (quantizer, dead zone) is removed.
+NONE_STAGE = "none"
+
+
+def _file_layout(d: Any) -> Any:
+    """A scenario table as a file may write it, in the layout of
+    :meth:`Scenario.to_dict`: the version checked and dropped, degrees and
+    removed stages read."""
+    if not isinstance(d, Mapping):
+        return d
+    d = dict(d)
+    if "schema_version" in d:
+        v = d.pop("schema_version")
+        if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= SCHEMA_VERSION:
+            raise invalid(
+                "schema_version",
+                repr(v),
+                f"this flexquant reads scenario files of schema version 1 to {SCHEMA_VERSION}"
+                " (or without one)",
+            )
+    if "theta_d_deg" in d:
+        deg = d.pop("theta_d_deg")
+        if "theta_d" in d:
+            raise invalid("theta_d_deg", repr(deg), "give theta_d [rad] or theta_d_deg, not both")
+        if isinstance(deg, bool) or not isinstance(deg, int | float):
+            raise invalid("theta_d_deg", repr(deg), "must be a number (degrees)")
+        d["theta_d"] = float(np.deg2rad(deg))
+    for slot, default in _SCENARIO_DEFAULTS.items():
+        if slot in Component.registry and isinstance(d.get(slot), str):
+            if default is not None or d[slot] != NONE_STAGE:
+                names = ", ".join(sorted(Component.registry[slot]))
+                allowed = f"a [{slot}] table (kind: {names})"
+                if default is None:
+                    allowed += f' or "{NONE_STAGE}" (the stage removed)'
+                raise invalid(slot, repr(d[slot]), f"must be {allowed}")
+            d[slot] = None
+    return d
+
+
+def _field_docs(slot: str, kind: str) -> dict[str, str]:
+    entry = CATALOG.get((slot, kind))
+    if entry is None:
+        return {}
+    return {f["name"]: " ".join(f["doc"].split()) for f in entry["fields"]}
+
+
+def _commented(body: str, d: Mapping[str, Any], continuous: bool) -> str:
+    """TOML text with each top-level and table key preceded by its field's
+    doc (meaning and unit) as a comment."""
+    head = [
+        "# flexquant scenario. Units are SI (m, s, rad, N, kg) as each comment says.",
+        "# Load with flexquant.Scenario.load(path) or `flexquant simulate PATH`.",
+    ]
+    docs = _field_docs("", "")
+    docs["schema_version"] = "Layout of this file (flexquant.config.SCHEMA_VERSION)."
+    if "theta_d" in d:
+        docs["theta_d"] = (
+            docs["theta_d"].rstrip(".")
+            + f" (= {np.rad2deg(d['theta_d']):.6g} deg; theta_d_deg = ... may be given instead)."
+        )
+    for slot, default in _SCENARIO_DEFAULTS.items():
+        if default is None and d.get(slot) == NONE_STAGE:
+            docs[slot] = f'{docs.get(slot, slot)} "{NONE_STAGE}": the stage is removed.'
+    out = list(head)
+    table = ""
+    for line in body.splitlines():
+        if line.startswith("[") and line.rstrip().endswith("]"):
+            table = line.strip("[] ")
+            sub = d.get(table)
+            kind = sub.get("kind", "") if isinstance(sub, Mapping) else ""
+            docs = _field_docs(table, str(kind))
+            kinds = sorted(k for k in Component.registry.get(table, {}) if k)
+            if kinds and "kind" not in docs:
+                docs["kind"] = f"One of {', '.join(kinds)}."
+        elif line and not line[0].isspace() and " = " in line:
+            key = line.split(" = ", 1)[0]
+            if key == "name" and not table and continuous:
+                out.append("# ts is not set: the continuous-time control loop.")
+            doc = docs.get(key)
+            if doc:
+                out.append(f"# {doc}")
+        out.append(line)
+    return "\n".join(out) + "\n"
+
+
 def _short(v: Any) -> str:
     r = repr(v)
     return r if len(r) <= 60 else r[:57] + "..."
 
 
 __all__ = [
+    "SCHEMA_VERSION",
     "AdaptiveController",
     "Controller",
     "DeadZone",

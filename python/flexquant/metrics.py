@@ -1,17 +1,29 @@
 """Table I metrics of a hub-angle step response and its tip deflection.
 
 The paper does not define its settling band or its steady-state window; the
-choices here are explicit arguments with documented defaults:
+choices here are explicit arguments with documented defaults. The angle
+metrics are relative to the step s = theta_d - theta(t_0), the initial
+error (s = theta_d for the paper's runs, which start at theta = 0); a
+regulation run (theta_d = 0) from a nonzero angle is a step of -theta(t_0).
+An initial error within ``settle_band`` of the run's largest error
+max |theta - theta_d| counts as no step (s = 0: the run starts at its
+target, to rounding, and rejects a disturbance):
 
-- overshoot: 100 (max theta - theta_d) / |theta_d| if theta exceeds theta_d
-  (0 when it never does; the paper prints "N/A" for that case);
+- overshoot: 100 max(sign(s) (theta - theta_d)) / |s|, how far theta passes
+  the target in the step's direction (0 when it never does; the paper prints
+  "N/A" for that case); NaN when there is no step (s = 0: a run that starts
+  at its target has nothing to overshoot);
 - settling ("accommodation") time: the first recorded instant after which
-  |theta - theta_d| stays within ``settle_band`` |theta_d| (default 2%);
-  NaN when the response has not settled by the end of the run;
+  |theta - theta_d| stays within ``settle_band`` |s| (default 2%); without a
+  step, within ``settle_band`` times the largest error of the run,
+  max |theta - theta_d|; NaN when the response has not settled by the end of
+  the run;
 - steady-state error: mean |theta - theta_d| over the last ``steady_window_s``
   seconds (default 1 s);
 - tip max: max |alpha(L, t)|; tip peak-to-peak: max - min of alpha(L, t);
 - tip steady: max |alpha(L, t)| over the steady window.
+
+The definitions live in the core (``fm_core::metrics``); sweeps use the same.
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -14,6 +14,11 @@ import numpy.typing as npt
 from .errors import InvalidParameterError
 from .files import save_figure
 from .metrics import TABLE1_KEYS
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
 
 METHOD_STYLE: dict[str, dict[str, Any]] = {
     "proposed": {"color": "tab:red", "label": "proposed"},
@@ -23,24 +28,66 @@ METHOD_STYLE: dict[str, dict[str, Any]] = {
 }
 
 
-def plot_result(result: Any, ax: Any = None) -> tuple[Any, Any, list[Any]]:
-    """Hub angle and tip deflection against time. Returns (fig, axes, lines)."""
+class ResultPlot(NamedTuple):
+    """What :func:`plot_result` (``res.plot()``) returns; unpacks as
+    ``fig, axes, lines``."""
+
+    fig: Figure
+    axes: list[Axes]
+    lines: list[Line2D]
+
+
+#: The panels of :func:`plot_result`, top to bottom.
+RESULT_PANELS = ("angle", "tip", "torque", "command")
+
+
+def plot_result(result: Any, ax: Any = None) -> ResultPlot:
+    """The run at a glance, one panel each: the hub angle with theta_d, the
+    tip deflection, the hub torque, and the designed command u_d with its
+    quantized value Q(u_d); titled with the scenario's name. The control
+    signals are the means over each recording interval (what the actuator
+    delivers; with ``stride=1`` the recorded values themselves), and their
+    y range ignores a brief initial spike (named in the panel's corner).
+    ``ax``: one axes or a sequence of axes to draw the first panels into
+    (a new figure of four when None)."""
     import matplotlib.pyplot as plt
 
     if ax is None:
-        fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
+        fig, grid = plt.subplots(len(RESULT_PANELS), 1, sharex=True, figsize=(7, 8.5))
+        axes = list(grid)
     else:
-        axes = np.atleast_1d(ax)
+        axes = list(np.atleast_1d(np.asarray(ax, dtype=object)))
         fig = axes[0].figure
-    lines = list(axes[0].plot(result.t, result.theta, label="theta"))
-    if len(axes) > 1:
-        lines += axes[1].plot(result.t, result.tip, label="alpha(L, t)")
-        axes[1].set_ylabel("tip deflection [m]")
-        axes[1].set_xlabel("t [s]")
-    axes[0].set_ylabel("hub angle [rad]")
-    for a in axes:
+    t = result.t
+    lines: list[Line2D] = []
+    unit = {"angle": "rad", "tip": "m"}
+    for a, panel in zip(axes, RESULT_PANELS, strict=False):
+        if panel == "angle":
+            lines += a.plot(t, result.theta, label="theta")
+            lines += a.plot(t, np.full(len(t), result.scenario.theta_d), "k--", lw=0.8,
+                            label="theta_d")  # fmt: skip
+            a.set_ylabel(f"hub angle [{unit['angle']}]")
+        elif panel == "tip":
+            lines += a.plot(t, result.tip, color="tab:purple", label="alpha(L, t)")
+            a.set_ylabel(f"tip deflection [{unit['tip']}]")
+        elif panel == "torque":
+            lines += a.plot(t, result.tau_mean, color="tab:brown", lw=0.9, label="tau = D(v)")
+            _robust_ylim(a, result.tau_mean, unit="N m")
+            a.set_ylabel("hub torque [N m]")
+        else:
+            lines += a.plot(t, result.u_d_mean, color="tab:orange", lw=0.9, label="u_d")
+            lines += a.plot(t, result.v_mean, color="tab:red", lw=0.9, label="Q(u_d)")
+            _robust_ylim(a, result.u_d_mean, result.v_mean, unit="N m")
+            a.set_ylabel("command [N m]")
         a.grid(True, alpha=0.3)
-    return fig, axes, lines
+        a.legend(fontsize=8, loc="upper right")
+    axes[min(len(axes), len(RESULT_PANELS)) - 1].set_xlabel("t [s]")
+    name = result.scenario.name or "flexquant run"
+    status = "" if result.success else f" (stopped: {result.message})"
+    fig.suptitle(f"{name}{status}", fontsize=10)
+    if ax is None:
+        fig.tight_layout()
+    return ResultPlot(fig, axes, lines)
 
 
 def _finish(fig: Any, ax: Any, path: Path, legend: bool = True, **labels: str) -> None:

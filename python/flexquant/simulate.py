@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 import textwrap
-from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -21,6 +23,12 @@ from .config import (
     grid,
 )
 from .errors import InvalidParameterError
+
+if TYPE_CHECKING:
+    import pandas as pd
+    import xarray
+
+    from .plotting import ResultPlot
 
 
 class Measurement(NamedTuple):
@@ -79,9 +87,17 @@ class _SimResultMethods:
     signals: ClassVar[tuple[Signal, ...]] = SIGNALS
 
     # Declared for the methods below; the dataclass fields define them.
+    t: npt.NDArray[np.float64]
     z: npt.NDArray[np.float64]
     theta: npt.NDArray[np.float64]
+    tip: npt.NDArray[np.float64]
     alpha: npt.NDArray[np.float64]
+    scenario: Scenario
+    success: bool
+    message: str
+    n_steps: int
+    n_updates: int
+    n_switches: int
 
     @property
     def units(self) -> dict[str, str]:
@@ -101,10 +117,12 @@ class _SimResultMethods:
 
         return table1_metrics(self, **kwargs)
 
-    def to_pandas(self) -> Any:
+    def to_pandas(self) -> pd.DataFrame:
         """The per-instant series (scalar signals and the columns of vector
         signals, in the order of :data:`SIGNALS`) as a pandas DataFrame indexed
-        by t (pandas imported lazily)."""
+        by t (pandas imported lazily). It holds the time series only: the
+        deflection profile ``alpha`` (t, z) and the node coordinates are in
+        :meth:`to_xarray` and the .npz / .nc files."""
         import pandas as pd
 
         cols: dict[str, np.ndarray] = {}
@@ -117,11 +135,69 @@ class _SimResultMethods:
                     cols[c] = values[:, k]
         return pd.DataFrame(cols, index=pd.Index(getattr(self, _TIME), name=_TIME))
 
-    def plot(self, ax: Any = None) -> Any:
-        """Hub angle and tip deflection against time; returns (fig, axes, lines)."""
+    def plot(self, ax: Any = None) -> ResultPlot:
+        """The hub angle with theta_d, the tip, the torque, and the command
+        with its quantized value; see :func:`flexquant.plotting.plot_result`.
+        Returns a :class:`~flexquant.plotting.ResultPlot` (fig, axes, lines)."""
         from .plotting import plot_result
 
         return plot_result(self, ax=ax)
+
+    def animate(self, path: str | os.PathLike[str], **options: Any) -> Path:
+        """Writes an animation of the link to ``path`` (.gif with Pillow, .mp4
+        when ffmpeg is installed); see :func:`flexquant.animation.animate`."""
+        from .animation import animate
+
+        return animate(cast("SimResult", self), path, **options)
+
+    def to_xarray(self) -> xarray.Dataset:
+        """An ``xarray.Dataset`` with (t) and (t, z) coordinates, units as
+        attributes and the scenario as TOML text; see
+        :func:`flexquant.export.to_xarray` (needs xarray)."""
+        from .export import to_xarray
+
+        return to_xarray(cast("SimResult", self))
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Writes the result in the format of the extension of ``path``
+        (.npz, .nc, .csv, .parquet; :data:`flexquant.export.RESULT_FORMATS`),
+        atomically; returns the path."""
+        from .export import save_result
+
+        return save_result(cast("SimResult", self), path)
+
+    def _summary(self) -> list[tuple[str, str]]:
+        sc = self.scenario
+        t = self.t
+        rows = [
+            ("scenario", sc.name or "(unnamed)"),
+            ("controller", type(sc.controller).__name__),
+            ("status", "completed" if self.success else f"stopped: {self.message}"),
+            ("recorded", f"{len(t)} instants, t = {t[0]:g} .. {t[-1]:g} s" if len(t) else "none"),
+            ("grid", f"{len(self.z)} nodes ({sc.discretization}), {sc.scheme}, dt = {sc.dt:g} s"),
+            ("steps", f"{self.n_steps} plant steps, {self.n_updates} control updates"),
+            ("quantizer switches", str(self.n_switches)),
+        ]
+        if len(t):
+            tip = self.tip
+            rows.append(("final theta", f"{self.theta[-1]:.6g} rad (theta_d = {sc.theta_d:.6g})"))
+            rows.append(("max |tip|", f"{np.nanmax(np.abs(tip)):.4g} m"))
+        return rows
+
+    def __repr__(self) -> str:
+        sc = self.scenario
+        t = self.t
+        span = f"t = {t[0]:g}..{t[-1]:g} s, {len(t)} instants" if len(t) else "no instants"
+        state = "" if self.success else ", stopped early"
+        return (
+            f"<SimResult {sc.name or 'unnamed'!s}: {type(sc.controller).__name__}, "
+            f"{span}, {len(self.z)} nodes{state}>"
+        )
+
+    def _repr_html_(self) -> str:
+        from .views import html_table
+
+        return html_table(repr(self), self._summary())
 
 
 def _component(signal: str, k: int, name: str, unit: str) -> property:
@@ -226,6 +302,7 @@ else:
         },
         frozen=True,
         eq=False,
+        repr=False,
     )
 
 

@@ -3,13 +3,20 @@
 //! The one implementation behind `flexquant.metrics`, the batch runner and the
 //! Python bindings. Definitions (the paper fixes neither the band nor the window):
 //!
-//! - overshoot: `100 (max theta - theta_d) / |theta_d|` for `theta_d > 0`
-//!   (`100 (theta_d - min theta) / |theta_d|` for `theta_d < 0`), clipped at 0;
-//!   NaN when `theta_d == 0`;
+//! - the step is `s = theta_d - theta(t_0)`, the initial angle error (for the
+//!   paper's runs from theta = 0, `s = theta_d`); a regulation run
+//!   (`theta_d = 0`) from a nonzero angle is a step of `-theta(t_0)`. An
+//!   initial error within `settle_band` of the run's largest error
+//!   `max |theta - theta_d|` is no step (`s = 0`): the run starts at its
+//!   target (to rounding) and is a disturbance rejection;
+//! - overshoot: `100 max(sign(s) (theta - theta_d)) / |s|`, how far theta
+//!   passes the target in the step's direction, clipped at 0; NaN when
+//!   `s == 0` (no step, so nothing to overshoot);
 //! - settling time: the first recorded instant after which
-//!   `|theta - theta_d| <= settle_band |theta_d|` (`settle_band` itself when
-//!   `theta_d == 0`) holds to the end; `t[0]` if it always holds, NaN if the
-//!   last instant is still outside the band;
+//!   `|theta - theta_d| <= settle_band |s|` holds to the end; when `s == 0`
+//!   the band is relative to the largest error of the run,
+//!   `settle_band max |theta - theta_d|`; `t[0]` if it always holds, NaN if
+//!   the last instant is still outside the band;
 //! - steady-state error: mean `|theta - theta_d|` over the instants with
 //!   `t >= t_last - steady_window_s`;
 //! - tip max `max |tip|`, tip peak-to-peak `max tip - min tip`, tip steady
@@ -26,7 +33,7 @@ use crate::error::{FmError, FmResult, Num};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MetricSettings {
-    /// Settling band, as a fraction of |theta_d|; in (0, 1).
+    /// Settling band, as a fraction of the step |theta_d - theta(t_0)|; in (0, 1).
     pub settle_band: f64,
     /// Length of the steady-state window at the end of the run [s]; > 0.
     pub steady_window_s: f64,
@@ -145,6 +152,12 @@ pub fn settling_time(t: &[f64], y: &[f64], target: f64, band: f64) -> f64 {
     } else {
         band
     };
+    settling_within(t, y, target, tol)
+}
+
+/// First time after which `|y - target| <= tol` holds to the end; `t[0]` if
+/// it always holds, NaN if the last sample is outside.
+fn settling_within(t: &[f64], y: &[f64], target: f64, tol: f64) -> f64 {
     match y.iter().rposition(|&v| (v - target).abs() > tol) {
         None => t.first().copied().unwrap_or(f64::NAN),
         Some(last) if last + 1 >= t.len() => f64::NAN,
@@ -180,13 +193,23 @@ pub fn step_metrics(
     let t_last = t[t.len() - 1];
     let steady = |i: &usize| t[*i] >= t_last - s.steady_window_s;
 
-    let overshoot_pct = if theta_d != 0.0 {
-        let excess = if theta_d > 0.0 {
+    // A step is an initial error above the band of the run's largest error;
+    // a smaller one (a run that starts at, or within rounding of, its
+    // target) has no step to overshoot or to settle relative to.
+    let peak = nan_max(theta.iter().map(|v| (v - theta_d).abs()));
+    let initial = theta_d - theta[0];
+    let step = if initial.abs() > s.settle_band * peak {
+        initial
+    } else {
+        0.0
+    };
+    let overshoot_pct = if step != 0.0 {
+        let excess = if step > 0.0 {
             nan_max(theta.iter().copied()) - theta_d
         } else {
             theta_d - nan_min(theta.iter().copied())
         };
-        let pct = 100.0 * excess / theta_d.abs();
+        let pct = 100.0 * excess / step.abs();
         // Python's max(0.0, pct): 0 unless pct > 0 (so NaN gives 0).
         if pct > 0.0 {
             pct
@@ -196,6 +219,7 @@ pub fn step_metrics(
     } else {
         f64::NAN
     };
+    let scale = if step != 0.0 { step.abs() } else { peak };
 
     let (mut sum, mut count) = (0.0, 0usize);
     for i in (0..t.len()).filter(steady) {
@@ -210,7 +234,7 @@ pub fn step_metrics(
 
     Ok(StepMetrics {
         overshoot_pct,
-        settling_time_s: settling_time(t, theta, theta_d, s.settle_band),
+        settling_time_s: settling_within(t, theta, theta_d, s.settle_band * scale),
         steady_state_error_rad,
         tip_max_m: nan_max(tip.iter().map(|x| x.abs())),
         tip_peak_to_peak_m: nan_max(tip.iter().copied()) - nan_min(tip.iter().copied()),
@@ -298,6 +322,43 @@ mod tests {
         assert_eq!(a.settling_time_s, b.settling_time_s);
         let z = step_metrics(&t, &y, &y, 0.0, &s)?;
         assert!(z.overshoot_pct.is_nan());
+        Ok(())
+    }
+
+    #[test]
+    fn regulation_to_zero_is_the_step_from_the_initial_angle() -> FmResult<()> {
+        // theta from 0.3 to 0 is the step response to 0.3 mirrored and shifted:
+        // the same overshoot and settling time.
+        let t = linspace(0.0, 5.0, 5001);
+        let up: Vec<f64> = t
+            .iter()
+            .map(|&x| second_order_step(0.5, 10.0, x, 0.3))
+            .collect();
+        let down: Vec<f64> = up.iter().map(|v| 0.3 - v).collect();
+        let s = MetricSettings::default();
+        let a = step_metrics(&t, &up, &up, 0.3, &s)?;
+        let b = step_metrics(&t, &down, &down, 0.0, &s)?;
+        assert!(a.overshoot_pct > 10.0);
+        assert!((a.overshoot_pct - b.overshoot_pct).abs() <= 1e-9 * a.overshoot_pct);
+        assert_eq!(a.settling_time_s, b.settling_time_s);
+        Ok(())
+    }
+
+    #[test]
+    fn without_a_step_the_band_is_relative_to_the_largest_error() -> FmResult<()> {
+        // theta(0) = theta_d = 0, a decaying disturbance 0.1 e^-t sin(20 t):
+        // settled once the envelope is below 2% of the peak error.
+        let t = linspace(0.0, 10.0, 10_001);
+        let y: Vec<f64> = t.iter().map(|&x| 0.1 * (-x).exp() * (20.0 * x).sin()).collect();
+        let m = step_metrics(&t, &y, &y, 0.0, &MetricSettings::default())?;
+        assert!(m.overshoot_pct.is_nan());
+        let peak = y.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let tol = 0.02 * peak;
+        let last_out = y.iter().rposition(|v| v.abs() > tol).unwrap();
+        assert_eq!(m.settling_time_s, t[last_out + 1]);
+        // The envelope 0.1 e^-t falls below the band near t = ln(0.1 / tol).
+        let t_env = (0.1 / tol).ln();
+        assert!(m.settling_time_s <= t_env && m.settling_time_s > t_env - 0.2);
         Ok(())
     }
 

@@ -153,6 +153,30 @@ class StabilityReport:
             "theta_n_factor": t_lim / thmax if thmax > 0 else math.inf,
         }
 
+    def __repr__(self) -> str:
+        verdict = "certified" if self.certified else "not certified: " + ", ".join(self.failed)
+        return (
+            f"<StabilityReport {verdict}; gamma = {self.gamma:.4g} 1/s, |alpha| <= "
+            f"{self.alpha_bound:.4g} m, |theta_n| <= {self.theta_n_bound:.4g} rad ({self.variant})>"
+        )
+
+    def _repr_html_(self) -> str:
+        from ..views import html_table
+
+        rows = []
+        for c in self.conditions:
+            rel = f"{100 * c.relative_margin:.3g}%" if math.isfinite(c.relative_margin) else "-"
+            rows.append(
+                (c.name, c.equation, f"{c.value:.5g}", c.required, rel,
+                 "ok" if c.passed else "FAIL", c.expression)
+            )  # fmt: skip
+        rows.append(("gamma", "", f"{self.gamma:.5g}", "> 0", "", "", "decay rate [1/s]"))
+        rows.append(("epsilon", "", f"{self.epsilon:.5g}", "", "", "", "offset"))
+        rows.append(("|alpha| <=", "(29)", f"{self.alpha_bound:.5g}", "", "", "", "m"))
+        rows.append(("|theta_n| <=", "(30)", f"{self.theta_n_bound:.5g}", "", "", "", "rad"))
+        header = ("condition", "eq.", "value", "req.", "rel. margin", "", "expression")
+        return html_table(repr(self), rows, header)
+
     def table(self) -> str:
         """The report as a plain-text table."""
         lines = [

@@ -1,0 +1,213 @@
+"""An animation of the link: the beam in the rotating frame (alpha(z, t)
+against z) and in the plane (the hub turned by theta), with the time.
+
+GIFs are written with Pillow (no external program); MP4 files with ffmpeg,
+when it is on the PATH. Memory stays bounded for runs of any length: one
+figure is drawn and updated in place, at most ``max_frames`` frames are
+taken from the record (evenly spaced), a GIF keeps each frame as a 1-byte
+palette image, and an MP4 streams its frames to ffmpeg.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from .errors import invalid
+from .files import _new_file_mode
+
+if TYPE_CHECKING:
+    from .simulate import SimResult
+
+#: The animation formats, by extension.
+ANIMATION_FORMATS = (".gif", ".mp4")
+#: Default most frames of one animation (a GIF holds them all, ~0.15 MB each).
+MAX_FRAMES = 300
+
+
+def animation_format(path: str | os.PathLike[str], name: str = "path") -> str:
+    """The extension of an animation file if it can be written here: .gif
+    (Pillow) or .mp4 (needs ffmpeg on the PATH); otherwise an
+    :class:`~flexquant.errors.InvalidParameterError` naming ``name``."""
+    ext = Path(path).suffix.lower()
+    if ext not in ANIMATION_FORMATS:
+        raise invalid(
+            name,
+            repr(str(path)),
+            f"the extension names the format: one of {', '.join(ANIMATION_FORMATS)}",
+        )
+    if ext == ".mp4" and shutil.which("ffmpeg") is None:
+        raise invalid(name, repr(str(path)), "an .mp4 needs ffmpeg on the PATH; write a .gif")
+    return ext
+
+
+def frame_indices(
+    t: npt.NDArray[np.float64], fps: float, speed: float, max_frames: int
+) -> npt.NDArray[np.int64]:
+    """The recorded instants shown: ``fps`` frames per second of the
+    animation, ``speed`` seconds of the run per second of animation, at most
+    ``max_frames`` (then the whole run is shown faster)."""
+    n = len(t)
+    if n == 0:
+        return np.zeros(0, dtype=np.int64)
+    span = float(t[-1] - t[0])
+    wanted = int(math.ceil(span / speed * fps)) + 1 if span > 0 else 1
+    count = max(1, min(n, max_frames, wanted))
+    return np.unique(np.linspace(0, n - 1, count).round().astype(np.int64))
+
+
+def _check_positive(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+        raise invalid(name, repr(value), "must be a number > 0")
+    if not math.isfinite(value):
+        raise invalid(name, repr(value), "must be finite")
+    return float(value)
+
+
+def animate(
+    result: SimResult,
+    path: str | os.PathLike[str],
+    *,
+    fps: float = 25.0,
+    speed: float = 1.0,
+    max_frames: int = MAX_FRAMES,
+    dpi: int = 72,
+) -> Path:
+    """Writes an animation of ``result`` to ``path`` (.gif, or .mp4 with
+    ffmpeg) and returns the path. Left: alpha(z, t) in the frame that turns
+    with the hub. Right: the link in the plane, kappa = alpha + z theta
+    measured from the hub's rest direction, with theta_d as a dashed ray;
+    the time stamp above. The run plays at ``speed`` (seconds of the run per
+    second) and ``fps`` frames per second, faster when that would take more
+    than ``max_frames`` frames. Needs a run that stored the profile
+    (``store_profile=True``, the default). The file is written to a
+    temporary name in its folder and renamed into place."""
+    from matplotlib.figure import Figure
+
+    ext = animation_format(path)
+    fps = _check_positive("fps", fps)
+    speed = _check_positive("speed", speed)
+    if isinstance(max_frames, bool) or not isinstance(max_frames, int) or max_frames < 1:
+        raise invalid("max_frames", repr(max_frames), "must be an integer >= 1")
+    alpha = np.asarray(result.alpha)
+    if alpha.size == 0:
+        raise invalid(
+            "store_profile", "False", "an animation needs the deflection profile: run with it"
+        )
+    t = np.asarray(result.t)
+    theta = np.asarray(result.theta)
+    z = np.asarray(result.z)
+    frames = frame_indices(t, fps, speed, max_frames)
+
+    fig = Figure(figsize=(8, 3.6), dpi=dpi)
+    ax_rot, ax_plane = fig.subplots(1, 2)
+    top = float(np.nanmax(np.abs(alpha))) or 1.0
+    # The moving artists are "animated": left out of the background, which a
+    # GIF draws once and restores for every frame (blitting).
+    (beam_rot,) = ax_rot.plot(z, alpha[0], color="tab:blue", lw=2, animated=True)
+    ax_rot.axhline(0.0, color="0.6", lw=0.8)
+    ax_rot.set(xlim=(0, z[-1] * 1.02), ylim=(-1.1 * top, 1.1 * top), xlabel="z [m]",
+               ylabel="alpha [m]", title="rotating frame")  # fmt: skip
+    ax_rot.grid(True, alpha=0.3)
+    length = float(z[-1])
+    reach = 1.1 * math.hypot(length, top)
+    theta_d = float(result.scenario.theta_d)
+    ax_plane.plot([0, reach * math.cos(theta_d)], [0, reach * math.sin(theta_d)], "k--", lw=0.8,
+                  label="theta_d")  # fmt: skip
+    (beam_plane,) = ax_plane.plot([], [], color="tab:blue", lw=2, label="link", animated=True)
+    ax_plane.plot([0], [0], "o", color="0.2", ms=6)
+    ax_plane.set(xlim=(-0.2 * reach, reach), ylim=(-0.6 * reach, reach), aspect="equal",
+                 xlabel="x [m]", ylabel="y [m]", title="plane")  # fmt: skip
+    ax_plane.grid(True, alpha=0.3)
+    ax_plane.legend(fontsize=7, loc="lower right")
+    stamp = fig.suptitle(" ")
+    fig.tight_layout()
+    stamp.set_animated(True)
+    moving = [(ax_rot, beam_rot), (ax_plane, beam_plane), (fig, stamp)]
+    name = result.scenario.name or "flexquant run"
+
+    def draw(i: int) -> None:
+        a = alpha[i]
+        c, s = math.cos(theta[i]), math.sin(theta[i])
+        beam_rot.set_ydata(a)
+        beam_plane.set_data(z * c - a * s, z * s + a * c)
+        stamp.set_text(f"{name}   t = {t[i]:.3f} s   theta = {theta[i]:.4f} rad")
+
+    target = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=ext, dir=target.parent or ".")
+    os.close(fd)
+    try:
+        if ext == ".gif":
+            _write_gif(fig, frames, draw, moving, tmp, fps)
+        else:
+            _write_mp4(fig, frames, draw, tmp, fps, dpi)
+        os.chmod(tmp, _new_file_mode(target))
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    return target
+
+
+def _write_gif(
+    fig: Any,
+    frames: npt.NDArray[np.int64],
+    draw: Any,
+    moving: list[tuple[Any, Any]],
+    path: str,
+    fps: float,
+) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from PIL import Image
+
+    canvas: Any = FigureCanvasAgg(fig)
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    images: list[Any] = []
+    palette: Any = None
+    for i in frames:
+        draw(int(i))
+        canvas.restore_region(background)
+        for owner, artist in moving:
+            owner.draw_artist(artist)
+        rgb = np.asarray(canvas.buffer_rgba())[..., :3]
+        # A palette image (one byte per pixel is what each kept frame costs),
+        # on the first frame's palette: no flicker, and far quicker than
+        # choosing a palette per frame.
+        frame = Image.fromarray(np.ascontiguousarray(rgb))
+        if palette is None:
+            palette = frame.quantize(colors=64, dither=Image.Dither.NONE)
+            images.append(palette)
+        else:
+            images.append(frame.quantize(palette=palette, dither=Image.Dither.NONE))
+    images[0].save(
+        path,
+        format="GIF",
+        save_all=True,
+        append_images=images[1:],
+        duration=max(20, int(round(1000.0 / fps))),
+        loop=0,
+    )
+
+
+def _write_mp4(
+    fig: Any, frames: npt.NDArray[np.int64], draw: Any, path: str, fps: float, dpi: int
+) -> None:
+    from matplotlib.animation import FFMpegWriter
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig)
+    writer = FFMpegWriter(fps=max(1, round(fps)))
+    with writer.saving(fig, path, dpi):
+        for i in frames:
+            draw(int(i))
+            writer.grab_frame()
