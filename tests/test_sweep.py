@@ -56,6 +56,18 @@ def _same(a: pd.DataFrame, b: pd.DataFrame) -> None:
         ("controller.kp", ("uniform", "a", 2.0), "number"),
         ("controller.kp", [], "at least one"),
         ("controller.kp", 20.0, "expected a list"),
+        # a misspelt distribution is never a grid
+        ("plant.EI", ["unifrom", 0.1413, 0.1727], "did you mean 'uniform'"),
+        ("plant.EI", ["gauss", 0.1413, 0.1727], "unknown distribution 'gauss'"),
+        # every grid value must fit the field, and a column holds one type
+        ("plant.EI", ["abc", 0.4], "one type"),
+        ("plant.EI", [0.4, "abc"], "one type"),
+        ("controller.kp", ["x", "y"], "controller.kp"),
+        ("quantizer.eps", ("choice", [0.3, "x"]), "one type"),
+        # a continuous distribution on an integer field
+        ("n_nodes", ("uniform", 10, 30), "takes integers"),
+        ("n_nodes", ("normal", 16, 2), "takes integers"),
+        ("stride", ("loguniform", 1, 10), "takes integers"),
     ],
 )
 def test_bad_space_names_path_before_running(monkeypatch, path, spec, needle):
@@ -191,13 +203,13 @@ def test_failure_isolation_and_equality_with_single_runs():
 
 
 def test_python_side_build_failure_is_invalid_not_abort():
-    # n_nodes = 2 is rejected in Python by Scenario.to_core; kp = "x" by the core
+    # n_nodes = 2 is rejected in Python by Scenario.to_core; kd = -1 by the core's range
     df = fq.sweep(
-        _pid(0.2), {"n_nodes": [2, 16], "controller.kd": [5.0, "x"]}, progress=False
+        _pid(0.2), {"n_nodes": [2, 16], "controller.kd": [5.0, -1.0]}, progress=False
     )  # fmt: skip
     assert list(df["status"]) == ["invalid", "invalid", "ok", "invalid"]
     assert "n_nodes" in df["reason"][0]
-    assert df["reason"][3] != ""
+    assert "controller.kd" in df["reason"][3]
 
 
 def test_keep_trajectory():
@@ -462,3 +474,138 @@ def test_uniform_axis_across_zero_is_accepted():
     # Found by the fuzz suite: the path check evaluated sqrt(lo * hi) for every kind.
     df = fq.sweep(_pid(0.05), {"controller.ki": ("uniform", -1.0, 1.0)}, n=2, progress=False)
     assert len(df) == 2 and set(df["status"]) == {"ok"}
+
+
+# ------------------------------------------------- checked before they run
+
+
+def _no_runs(monkeypatch):
+    def boom(*a, **k):
+        raise AssertionError("a sample ran before the config was checked")
+
+    monkeypatch.setattr(sw, "_run_chunk", boom)
+
+
+def _cfg(tmp_path, space_line, extra=""):
+    cfg = tmp_path / "sweep.toml"
+    cfg.write_text(
+        f'scenario = "paper-pid"\nn = 2\n{extra}[overrides]\nt_end = 0.2\n[space]\n{space_line}\n'
+    )
+    return cfg
+
+
+@pytest.mark.parametrize(
+    ("space_line", "out", "needles"),
+    [
+        ('"plant.EI" = ["unifrom", 0.1413, 0.1727]', "r.parquet", ["plant.EI", "uniform"]),
+        ('"plant.EI" = ["abc", 0.4]', "r.parquet", ["plant.EI", "one type"]),
+        ('"n_nodes" = ["uniform", 10, 30]', "r.parquet", ["n_nodes", "takes integers"]),
+        ('"controller.kp" = [10.0, 20.0]', "missing/r.parquet", ["--out", "does not exist"]),
+        ('"controller.kp" = [10.0, 20.0]', "adir", ["--out", "folder"]),
+        ('"controller.kp" = [10.0, 20.0]', "r.xlsx", ["--out", ".parquet, .csv"]),
+    ],
+)
+def test_cli_refuses_a_bad_sweep_before_the_first_sample(
+    tmp_path, capsys, monkeypatch, space_line, out, needles
+):
+    _no_runs(monkeypatch)
+    (tmp_path / "adir").mkdir()
+    rc = cli_main(["sweep", str(_cfg(tmp_path, space_line)), "--out", str(tmp_path / out),
+                   "--quiet"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert len(err.strip().splitlines()) == 1
+    for needle in needles:
+        assert needle in err
+
+
+def test_replace_names_an_unknown_field_and_the_known_ones():
+    with pytest.raises(fq.InvalidParameterError) as e:
+        _pid().replace(t_edn=3)
+    assert e.value.name == "t_edn" and "t_end" in str(e.value)
+    with pytest.raises(fq.InvalidParameterError) as e:
+        fq.simulate(_pid(), t_edn=3)
+    assert e.value.name == "t_edn"
+    with pytest.raises(fq.InvalidParameterError) as e:
+        fq.PIDController().replace(kq=1.0)
+    assert e.value.name == "controller.kq" and "kp" in str(e.value)
+
+
+def test_sweep_writes_csv_when_asked_and_reads_it_back(tmp_path, capsys):
+    cfg = _cfg(tmp_path, '"controller.kp" = [10.0, 20.0]')
+    out = tmp_path / "r.csv"
+    assert cli_main(["sweep", str(cfg), "--out", str(out), "--quiet"]) == 0
+    assert out.read_bytes()[:7] == b"sample,"  # text, not Parquet bytes
+    back = sw.load_frame(out)
+    ref = fq.sweep(scenarios.paper("pid").replace(t_end=0.2), {"controller.kp": [10.0, 20.0]},
+                   n=2, progress=False)  # fmt: skip
+    assert list(back.columns) == list(ref.columns)
+    np.testing.assert_allclose(back[list(METRICS)].to_numpy(), ref[list(METRICS)].to_numpy(),
+                               rtol=1e-15, equal_nan=True)  # fmt: skip
+    assert list(back["status"]) == list(ref["status"])
+
+
+def test_rows_that_cannot_be_written_are_kept_and_named(tmp_path, capsys, monkeypatch):
+    def fail(df, path):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(sw, "save_frame", fail)
+    cfg = _cfg(tmp_path, '"controller.kp" = [10.0, 20.0, 30.0]')
+    out = tmp_path / "r.parquet"
+    rc = cli_main(["sweep", str(cfg), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 3
+    kept = tmp_path / "r.parquet.rows.pkl"
+    assert "no space left" in err and str(kept) in err
+    rows = pd.read_pickle(kept)
+    assert len(rows) == 6 and set(rows["status"]) == {"ok"}
+    assert rows.attrs["space"]["controller.kp"]["values"] == [10.0, 20.0, 30.0]
+    assert not out.exists()
+
+
+def test_flexquant_plot_makes_the_standard_plots_of_a_saved_sweep(tmp_path, capsys):
+    df = fq.sweep(_pid(0.3), {"controller.kp": ("uniform", 5.0, 40.0), "controller.kd": [2.0, 5.0]},
+                  n=30, seed=4, progress=False, certify=False)  # fmt: skip
+    sw.save_parquet(df, tmp_path / "r.parquet")
+    assert cli_main(["plot", str(tmp_path / "r.parquet"), "--out", str(tmp_path / "p")]) == 0
+    names = sorted(p.name for p in (tmp_path / "p").iterdir())
+    assert "histograms.png" in names and "robustness_map.png" in names
+    assert "scatter_controller_kp_settling_time_s.png" in names
+    assert cli_main(["plot", str(tmp_path / "nope.parquet"), "--out", str(tmp_path / "p")]) == 2
+    (tmp_path / "junk.parquet").write_bytes(b"not parquet")
+    assert cli_main(["plot", str(tmp_path / "junk.parquet")]) == 2
+    assert "junk.parquet" in capsys.readouterr().err
+
+
+def test_a_continuous_map_axis_is_binned_and_unsettled_runs_are_counted():
+    df = fq.sweep(_pid(0.3), {"controller.kp": ("uniform", 5.0, 40.0), "controller.kd": [2.0, 5.0]},
+                  n=40, seed=4, progress=False)  # fmt: skip
+    fig, ax = fq.plotting.plot_robustness_map(df, "controller.kp", "controller.kd")
+    n_cols = len(ax.get_xticks())
+    assert 2 <= n_cols <= fq.plotting.MAP_MAX_CELLS < df["controller.kp"].nunique()
+    unsettled = int(((df["status"] == "ok") & df["settling_time_s"].isna()).sum())
+    assert unsettled > 0  # 0.3 s is too short for the slow gains
+    shown = sum(int(t.get_text().split()[-1]) for t in ax.texts if t.get_text().startswith("n/s"))
+    assert shown == unsettled
+    fig, ax = fq.plotting.plot_scatter(df, "controller.kp", "settling_time_s")
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert any(f"not settled ({unsettled})" in lab for lab in labels)
+
+
+def test_the_certified_map_colours_by_settling_not_by_ok():
+    df = fq.sweep(scenarios.paper("proposed").replace(t_end=0.3),
+                  {"controller.k_theta": [60.0, 90.0], "controller.k": [5.0, 10.0]},
+                  certify=True, progress=False)  # fmt: skip
+    fig, ax = fq.plotting.plot_certified_map(df, "controller.k_theta", "controller.k")
+    shown = ax.images[0].get_array()
+    settled = (df["status"] == "ok") & df["settling_time_s"].notna()
+    expected = settled.groupby([df["controller.k"], df["controller.k_theta"]]).mean().unstack()
+    np.testing.assert_array_equal(np.asarray(shown), expected.to_numpy())
+
+
+def test_a_sweep_summary_is_short_and_a_table():
+    df = fq.sweep(_pid(0.2), {"controller.kp": [10.0, 1e7]}, progress=False)
+    s = sw.summary(df)
+    assert len(repr(s)) < 200 and "controller.kp" in repr(s)
+    html = s._repr_html_()
+    assert "<table>" in html and "median settling_time_s" in html

@@ -250,9 +250,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from .errors import InvalidParameterError, invalid
     from .files import read_toml
     from .metrics import SETTLE_BAND, STEADY_WINDOW_S
-    from .sweeps import DISTRIBUTIONS, save_parquet, sweep
+    from .sweeps import DISTRIBUTIONS, sweep, sweep_format
 
     out = _output_file("--out", args.out)
+    sweep_format(out, "--out")
     cfg_path = Path(args.config)
     try:
         cfg = read_toml(cfg_path, "sweep config")
@@ -320,24 +321,78 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         if cluster is not None:
             cluster.close()
     elapsed = time.perf_counter() - start
-    with _writing(out):
-        save_parquet(df, out)
+    _write_rows(df, out)
     print(f"{sc.name or 'scenario'}: {len(df)} samples in {elapsed:.1f} s, wrote {out}")
     counts = df["status"].value_counts()
     print("status: " + ", ".join(f"{k} {int(v)}" for k, v in counts.items()))
     ok = df[df["status"] == "ok"]
     if len(ok):
+        import numpy as np
+
         from .sweeps import METRICS
 
         print(f"medians over {len(ok)} ok samples:")
         for k in METRICS:
-            print(f"  {k:<24} {ok[k].median():.6g}")
+            values = ok[k].to_numpy(dtype=float)
+            missing = int(np.sum(~np.isfinite(values)))
+            what = "never settled" if k == "settling_time_s" else "without a value"
+            note = f"  ({missing} {what}, left out)" if missing else ""
+            print(f"  {k:<24} {ok[k].median():.6g}{note}")
     if df.attrs.get("interrupted"):
         raise CliError(
             EXIT_INTERRUPTED,
             f"interrupted: wrote the {len(df)} of {df.attrs['n_samples']} samples that finished "
             f"to {str(out)!r}",
         )
+    return 0
+
+
+def _write_rows(df: Any, out: Path) -> None:
+    """Writes a sweep's rows to ``out``; if that fails for any reason, keeps
+    them in a pickle (flexquant.sweeps.keep_rows) and says where."""
+    from .sweeps import keep_rows, save_frame
+
+    try:
+        save_frame(df, out)
+    except Exception as e:
+        why = _why(e) if isinstance(e, OSError) else f"{type(e).__name__}: {e}"
+        try:
+            kept = (
+                f"the {len(df)} rows were kept in {str(keep_rows(df, out))!r} (pandas.read_pickle)"
+            )
+        except Exception as e2:
+            kept = f"the rows could not be kept either ({e2})"
+        raise CliError(EXIT_OUTPUT, f"cannot write {str(out)!r}: {why}; {kept}") from e
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from .plotting import sweep_figures
+    from .sweeps import load_frame, sweep_format
+
+    sweep_format(args.results, "results")
+    folder = Path(args.out)
+    if folder.exists() and not folder.is_dir():
+        raise CliError(EXIT_USAGE, f"--out {args.out!r} is an existing file; give a folder")
+    try:
+        df = load_frame(args.results)
+    except OSError as e:
+        raise CliError(EXIT_USAGE, f"cannot read {args.results!r}: {_why(e)}") from e
+    except Exception as e:
+        raise CliError(
+            EXIT_USAGE, f"{args.results!r} is not a sweep's results file: {type(e).__name__}: {e}"
+        ) from e
+    missing = [c for c in ("status", "settling_time_s", "tip_max_m") if c not in df.columns]
+    if missing:
+        raise CliError(
+            EXIT_USAGE, f"{args.results!r} is not a sweep's results: no column {missing[0]!r}"
+        )
+    with _writing(folder):
+        paths = sweep_figures(df, folder)
+    for p in paths:
+        print(f"wrote {p}")
     return 0
 
 
@@ -503,7 +558,7 @@ def build_parser() -> argparse.ArgumentParser:
     w = sub.add_parser(
         "sweep",
         parents=[debug],
-        help="Monte Carlo / grid sweep of a scenario's parameters into a Parquet file",
+        help="Monte Carlo / grid sweep of a scenario's parameters into a Parquet or CSV file",
         description="Runs the sweep described in CONFIG.toml: `scenario` (a preset such as "
         "'paper-proposed', a scenario TOML path or a [scenario] table), optional [overrides] "
         "(dotted path = value), `n`, `seed`, `method` ('random' or 'lhs') and a [space] table, "
@@ -511,7 +566,12 @@ def build_parser() -> argparse.ArgumentParser:
         '"controller.kd" = [2.0, 5.0, 8.0] (a grid axis). Prints status counts and medians.',
     )
     w.add_argument("config", help="sweep TOML file")
-    w.add_argument("--out", required=True, help="results Parquet file")
+    w.add_argument(
+        "--out",
+        required=True,
+        help="results file; the extension names the format: .parquet (rows and the sweep's "
+        "settings) or .csv (rows)",
+    )
     w.add_argument(
         "--workers", type=_positive_int, default=None, help="run on a local dask cluster (>= 1)"
     )
@@ -531,6 +591,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     w.add_argument("--quiet", action="store_true", help="no progress bar")
     w.set_defaults(func=_cmd_sweep)
+
+    pl = sub.add_parser(
+        "plot",
+        parents=[debug],
+        help="the standard plots of a saved sweep",
+        description="Reads the results of 'flexquant sweep' (.parquet or .csv) and writes "
+        "histograms.png, scatter_AXIS_METRIC.png for every axis, robustness_map.png (first two "
+        "axes) and certified_map.png (a sweep with certify = true) into --out.",
+    )
+    pl.add_argument("results", help="sweep results file (.parquet or .csv)")
+    pl.add_argument("--out", default="plots", help="output folder (default: plots)")
+    pl.set_defaults(func=_cmd_plot)
 
     c = sub.add_parser(
         "check-gains",

@@ -16,6 +16,7 @@ from .files import save_figure
 from .metrics import TABLE1_KEYS
 
 if TYPE_CHECKING:
+    import pandas as pd
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
@@ -287,115 +288,231 @@ def paper_figures(results: Mapping[str, Any], out: str | Path) -> list[Path]:
 # ------------------------------------------------------------ sweep frames
 
 
-def plot_histograms(df: Any, metrics: Sequence[str] | None = None, bins: int = 30) -> Any:
-    """Histograms of the metrics over the "ok" samples; returns (fig, axes)."""
+#: Most distinct values of a map axis drawn one column each; a numeric axis
+#: with more (a random axis) is cut into this many equal-width bins.
+MAP_MAX_CELLS = 12
+
+
+def _ok(df: pd.DataFrame) -> Any:
+    return df["status"] == "ok"
+
+
+def plot_histograms(
+    df: pd.DataFrame, metrics: Sequence[str] | None = None, bins: int = 30
+) -> tuple[Figure, Any]:
+    """Histograms of the metrics over the "ok" samples; returns (fig, axes).
+
+    The bins span the 1st to 99th percentile, so a few far values do not
+    squeeze the rest into one bar: the samples outside are counted in the
+    title, as are the ok samples without a value (a settling time of a run
+    that never settled). A metric with one value over all samples is drawn
+    as one bar labelled with that value."""
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     metrics = list(metrics) if metrics is not None else list(TABLE1_KEYS)
-    ok = df[df["status"] == "ok"]
+    ok = df[_ok(df)]
     ncol = min(3, len(metrics))
     nrow = math.ceil(len(metrics) / ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(4 * ncol, 3 * nrow), squeeze=False)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.2 * nrow), squeeze=False)
     for ax, m in zip(axes.flat, metrics, strict=False):
         vals = ok[m].to_numpy(dtype=float)
+        missing = int(np.sum(~np.isfinite(vals)))
         vals = vals[np.isfinite(vals)]
+        notes = []
         if vals.size:
-            ax.hist(vals, bins=bins)
+            lo, hi = np.percentile(vals, [1, 99])
+            if not hi > lo:
+                lo, hi = float(vals.min()), float(vals.max())
+            if hi > lo:
+                inside = (vals >= lo) & (vals <= hi)
+                ax.hist(vals[inside], bins=bins, range=(lo, hi))
+                if (~inside).any():
+                    notes.append(f"{int((~inside).sum())} outside [{lo:.3g}, {hi:.3g}]")
+            else:
+                ax.bar([lo], [vals.size], width=max(abs(lo), 1e-12) * 0.02)
+                ax.set_xlim(lo - max(abs(lo), 1e-12) * 0.1, lo + max(abs(lo), 1e-12) * 0.1)
+                notes.append(f"all = {lo:.6g}")
+            if vals.size > 1:
+                mode, freq = np.unique(vals, return_counts=True)
+                if freq.max() > vals.size / 2 and freq.max() < vals.size:
+                    notes.append(f"{int(freq.max())} at {mode[np.argmax(freq)]:.6g}")
+        if missing:
+            notes.append(f"{missing} {'not settled' if m == 'settling_time_s' else 'NaN'}")
+        ax.xaxis.set_major_locator(MaxNLocator(4))
         ax.set_xlabel(m)
         ax.set_ylabel("samples")
-        ax.set_title(f"{m} ({vals.size} of {len(df)})", fontsize=9)
+        title = f"{m}: {vals.size} of {len(df)} samples"
+        ax.set_title(title + ("\n" + "; ".join(notes) if notes else ""), fontsize=8)
     for ax in list(axes.flat)[len(metrics) :]:
         ax.set_visible(False)
     fig.tight_layout()
     return fig, axes
 
 
-def plot_scatter(df: Any, param: str, metric: str, ax: Any = None) -> Any:
-    """``metric`` against ``param`` for ok samples; non-ok ones as red crosses on
-    the x axis. Returns (fig, ax)."""
+def plot_scatter(df: pd.DataFrame, param: str, metric: str, ax: Any = None) -> tuple[Figure, Any]:
+    """``metric`` against ``param``: ok samples as dots; ok samples without a
+    value (a run that never settled) as triangles along the top edge; samples
+    that diverged, were invalid or failed as red crosses along the bottom.
+    Returns (fig, ax)."""
     import matplotlib.pyplot as plt
 
+    own = ax is None
     if ax is None:
-        fig, ax = plt.subplots(figsize=(5, 3.5))
+        fig, ax = plt.subplots(figsize=(5.5, 4))
     else:
         fig = ax.figure
-    ok = df["status"] == "ok"
-    ax.scatter(df.loc[ok, param], df.loc[ok, metric], s=10, label="ok")
-    if (~ok).any():
-        y0 = np.nanmin(df.loc[ok, metric]) if ok.any() else 0.0
-        ax.scatter(df.loc[~ok, param], np.full((~ok).sum(), y0), marker="x", c="r",
-                   label="diverged / invalid / failed")  # fmt: skip
+    ok = _ok(df)
+    y = df[metric].to_numpy(dtype=float)
+    has = ok.to_numpy() & np.isfinite(y)
+    ax.scatter(df.loc[has, param], y[has], s=10, label=f"ok ({int(has.sum())})")
+    finite = y[has]
+    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+    pad = 0.05 * (hi - lo or abs(hi) or 1.0)
+    nan_ok = ok.to_numpy() & ~np.isfinite(y)
+    if nan_ok.any():
+        what = "not settled" if metric == "settling_time_s" else f"no {metric}"
+        ax.scatter(df.loc[nan_ok, param], np.full(int(nan_ok.sum()), hi + pad), marker="^",
+                   c="tab:orange", s=18, label=f"ok, {what} ({int(nan_ok.sum())})")  # fmt: skip
+    bad = ~ok.to_numpy()
+    if bad.any():
+        ax.scatter(df.loc[bad, param], np.full(int(bad.sum()), lo - pad), marker="x", c="r",
+                   label=f"diverged / invalid / failed ({int(bad.sum())})")  # fmt: skip
+    ax.set_ylim(lo - 2 * pad, hi + 2 * pad)
     ax.set_xlabel(param)
     ax.set_ylabel(metric)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7, loc="best")
+    ax.grid(True, alpha=0.3)
+    if own:
+        fig.tight_layout()
     return fig, ax
+
+
+def _map_axis(df: pd.DataFrame, col: str, max_cells: int) -> tuple[Any, list[str]]:
+    """The cell of every row along one map axis and the cells' labels: one
+    per distinct value, or equal-width bins of a numeric axis with more than
+    ``max_cells`` values (a random axis): about the square root of their
+    number, at most ``max_cells``."""
+    import pandas as pd
+
+    values = df[col]
+    distinct = sorted(values.unique())
+    numeric = pd.api.types.is_numeric_dtype(values) and not pd.api.types.is_bool_dtype(values)
+    if len(distinct) <= max_cells or not numeric:
+        index = {v: k for k, v in enumerate(distinct)}
+        return values.map(index), [f"{v:g}" if isinstance(v, float) else str(v) for v in distinct]
+    # About sqrt(values) bins, so that a cell holds a few samples.
+    bins = max(2, min(max_cells, round(math.sqrt(len(distinct)))))
+    edges = np.linspace(float(values.min()), float(values.max()), bins + 1)
+    cells = np.clip(np.searchsorted(edges, values.to_numpy(dtype=float), side="right") - 1,
+                    0, bins - 1)  # fmt: skip
+    labels = [f"{a:.3g}-{b:.3g}" for a, b in zip(edges[:-1], edges[1:], strict=True)]
+    return pd.Series(cells, index=df.index), labels
 
 
 def plot_robustness_map(
-    df: Any, x: str, y: str, metric: str = "settling_time_s", ax: Any = None
-) -> Any:
-    """Median ``metric`` over the ok samples of each (x, y) grid cell; cells
-    with any non-ok sample are marked (x: some diverged/invalid/failed, grey:
-    none ok). Returns (fig, ax)."""
+    df: pd.DataFrame,
+    x: str,
+    y: str,
+    metric: str = "settling_time_s",
+    ax: Any = None,
+    max_cells: int = MAP_MAX_CELLS,
+) -> tuple[Figure, Any]:
+    """Median ``metric`` over the ok samples of each (x, y) cell. An axis
+    with more than ``max_cells`` numeric values (a random axis) is binned
+    into equal-width bins (:func:`_map_axis`). Marked in each cell: the share of
+    samples that diverged, were invalid or failed (red "×"), and the ok
+    samples without a value (for settling: runs that never settled, "n/s"),
+    which the median leaves out; a cell with samples but no median is grey,
+    one without samples white.
+    Returns (fig, ax)."""
     import matplotlib.pyplot as plt
 
-    xs = sorted(df[x].unique())
-    ys = sorted(df[y].unique())
-    okm = df[metric].where(df["status"] == "ok")
-    g = df.assign(_m=okm, _bad=(df["status"] != "ok").astype(float))
-    med = g.pivot_table(index=y, columns=x, values="_m", aggfunc="median", dropna=False)
-    bad = g.pivot_table(index=y, columns=x, values="_bad", aggfunc="mean", dropna=False)
-    med = med.reindex(index=ys, columns=xs)
-    bad = bad.reindex(index=ys, columns=xs)
+    cx, xs = _map_axis(df, x, max_cells)
+    cy, ys = _map_axis(df, y, max_cells)
+    ok = _ok(df)
+    vals = df[metric].to_numpy(dtype=float)
+    med = np.full((len(ys), len(xs)), np.nan)
+    bad = np.zeros_like(med)
+    unset = np.zeros_like(med, dtype=int)
+    count = np.zeros_like(med, dtype=int)
+    for (r, c), rows in df.groupby([cy, cx]).groups.items():
+        sel = df.index.get_indexer(rows)
+        v = vals[sel]
+        good = ok.to_numpy()[sel]
+        count[r, c] = len(sel)
+        bad[r, c] = float(np.mean(~good))
+        finite = v[good & np.isfinite(v)]
+        unset[r, c] = int(np.sum(good & ~np.isfinite(v)))
+        if finite.size:
+            med[r, c] = float(np.median(finite))
+    own = ax is None
     if ax is None:
-        fig, ax = plt.subplots(figsize=(5.5, 4.5))
+        fig, ax = plt.subplots(figsize=(6, 4.8))
     else:
         fig = ax.figure
-    data = np.ma.masked_invalid(med.to_numpy(dtype=float))
-    cmap = plt.get_cmap("viridis").with_extremes(bad="0.8")
-    im = ax.imshow(data, origin="lower", aspect="auto", cmap=cmap)
-    fig.colorbar(im, ax=ax, label=f"median {metric}")
-    frac = bad.to_numpy(dtype=float)
-    for (r, c), f in np.ndenumerate(frac):
-        if f > 0:
-            ax.text(c, r, "\u00d7" if f >= 1 else f"\u00d7{f:.0%}", ha="center", va="center",
-                    color="red", fontsize=8)  # fmt: skip
-    ax.set_xticks(range(len(xs)), [f"{v:g}" if isinstance(v, float) else str(v) for v in xs])
-    ax.set_yticks(range(len(ys)), [f"{v:g}" if isinstance(v, float) else str(v) for v in ys])
+    from matplotlib.patches import Rectangle
+
+    # Masked cells are transparent (white: no samples); cells with samples
+    # but no median are grey patches.
+    cmap = plt.get_cmap("viridis").with_extremes(bad=(0, 0, 0, 0))
+    im = ax.imshow(np.ma.masked_invalid(med), origin="lower", aspect="auto", cmap=cmap)
+    fig.colorbar(im, ax=ax, label=f"median {metric} (ok samples)")
+    short = "n/s" if metric == "settling_time_s" else "NaN"
+    for (r, c), n in np.ndenumerate(count):
+        if n and not np.isfinite(med[r, c]):
+            ax.add_patch(Rectangle((c - 0.5, r - 0.5), 1, 1, color="0.75", linewidth=0))
+        marks = []
+        if n and bad[r, c] > 0:
+            marks.append("\u00d7" if bad[r, c] >= 1 else f"\u00d7{bad[r, c]:.0%}")
+        if unset[r, c] > 0:
+            marks.append(f"{short} {unset[r, c]}")
+        if marks:
+            ax.text(c, r, "\n".join(marks), ha="center", va="center", color="red", fontsize=7)
+    ax.set_xticks(range(len(xs)), xs, rotation=45 if len(xs) > 6 else 0, fontsize=7)
+    ax.set_yticks(range(len(ys)), ys, fontsize=7)
     ax.set_xlabel(x)
     ax.set_ylabel(y)
-    ax.set_title(f"{metric} (\u00d7: diverged/invalid share)", fontsize=9)
+    ax.set_title(f"{metric}; \u00d7: diverged/invalid share, {short}: ok runs without a value;\n"
+                 "grey: no median, white: no samples", fontsize=8)  # fmt: skip
+    if own:
+        fig.tight_layout()
     return fig, ax
 
 
-def plot_certified_map(df: Any, x: str, y: str, ax: Any = None) -> Any:
-    """Overlays the certified region on the empirical robustness map of a
-    two-gain grid sweep run with ``certify=True``: cells coloured by the share
-    of samples with status "ok" (set "status" to your own stability verdict
-    first for a stricter criterion), the uncertified cells hatched and the
-    certified region outlined. Returns (fig, ax)."""
+def plot_certified_map(
+    df: pd.DataFrame, x: str, y: str, ax: Any = None, max_cells: int = MAP_MAX_CELLS
+) -> tuple[Figure, Any]:
+    """The certified region over the empirical one for a sweep run with
+    ``certify=True``: cells coloured by the share of samples that settled
+    (status "ok" and a finite settling time; "ok" alone only means the run
+    did not diverge), the uncertified cells hatched and the certified region
+    outlined. Axes are binned as in :func:`plot_robustness_map`. Returns
+    (fig, ax)."""
     import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
 
     if "certified" not in df.columns:
         raise InvalidParameterError(
             "invalid parameter `df`: no 'certified' column; run the sweep with certify=True",
             name="df",
         )
-    xs = sorted(df[x].unique())
-    ys = sorted(df[y].unique())
-    g = df.assign(_ok=(df["status"] == "ok").astype(float), _cert=df["certified"].astype(float))
-    ok = g.pivot_table(index=y, columns=x, values="_ok", aggfunc="mean", dropna=False)
-    cert = g.pivot_table(index=y, columns=x, values="_cert", aggfunc="mean", dropna=False)
-    ok = ok.reindex(index=ys, columns=xs).to_numpy(dtype=float)
-    cert = cert.reindex(index=ys, columns=xs).to_numpy(dtype=float)
+    cx, xs = _map_axis(df, x, max_cells)
+    cy, ys = _map_axis(df, y, max_cells)
+    settled = (_ok(df) & np.isfinite(df["settling_time_s"].to_numpy(dtype=float))).astype(float)
+    g = df.assign(_settled=settled, _cert=df["certified"].astype(float), _cx=cx, _cy=cy)
+    share = np.full((len(ys), len(xs)), np.nan)
+    cert = np.full_like(share, np.nan)
+    for (r, c), part in g.groupby(["_cy", "_cx"]):
+        share[int(r), int(c)] = part["_settled"].mean()
+        cert[int(r), int(c)] = part["_cert"].mean()
+    own = ax is None
     if ax is None:
-        fig, ax = plt.subplots(figsize=(5.5, 4.5))
+        fig, ax = plt.subplots(figsize=(6, 4.8))
     else:
         fig = ax.figure
-    im = ax.imshow(ok, origin="lower", aspect="auto", cmap="RdYlGn", vmin=0.0, vmax=1.0)
-    fig.colorbar(im, ax=ax, label='share of samples with status "ok"')
-    from matplotlib.patches import Rectangle
-
+    im = ax.imshow(share, origin="lower", aspect="auto", cmap="RdYlGn", vmin=0.0, vmax=1.0)
+    fig.colorbar(im, ax=ax, label="share of samples that settled")
     inside = cert > 0.5
     for (r, c), v in np.ndenumerate(inside):
         if not v:
@@ -409,13 +526,52 @@ def plot_certified_map(df: Any, x: str, y: str, ax: Any = None) -> Any:
                 ax.plot([c - 0.5, c + 0.5], [r - 0.5, r - 0.5], "k", lw=2)
             if pad[r + 1, c] != pad[r + 1, c + 1]:  # vertical edge left of cell (r, c)
                 ax.plot([c - 0.5, c - 0.5], [r - 0.5, r + 0.5], "k", lw=2)
-    ax.set_xticks(range(len(xs)), [f"{v:g}" if isinstance(v, float) else str(v) for v in xs])
-    ax.set_yticks(range(len(ys)), [f"{v:g}" if isinstance(v, float) else str(v) for v in ys])
+    ax.set_xticks(range(len(xs)), xs, rotation=45 if len(xs) > 6 else 0, fontsize=7)
+    ax.set_yticks(range(len(ys)), ys, fontsize=7)
     ax.set_xlabel(x)
     ax.set_ylabel(y)
-    n_c, n_ok = int(np.nansum(cert > 0.5)), int(np.nansum(ok >= 1.0))
+    n_c = int(np.nansum(inside))
+    n_s = int(np.nansum(share >= 1.0))
     ax.set_xlim(-0.5, len(xs) - 0.5)
     ax.set_ylim(-0.5, len(ys) - 0.5)
-    ax.set_title(f"certified (outlined, unhatched): {n_c} cells; all samples ok: {n_ok} "
-                 f"of {ok.size}", fontsize=9)  # fmt: skip
+    ax.set_title(f"certified (outlined, unhatched): {n_c} cells; all samples settled: {n_s} "
+                 f"of {share.size}", fontsize=8)  # fmt: skip
+    if own:
+        fig.tight_layout()
     return fig, ax
+
+
+def sweep_figures(df: pd.DataFrame, out: str | Path) -> list[Path]:
+    """The standard plots of a sweep's frame, written as PNG files into
+    ``out`` (created if missing): the metric histograms, each axis against
+    the settling time and the tip maximum, the robustness map of the first
+    two axes and, for a sweep with ``certify=True``, its certified map.
+    Returns the paths written."""
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    axes = [a for a in df.attrs.get("space", {}) if a in df.columns]
+    if not axes:  # a frame without attrs (CSV): the columns before the metrics
+        cols = list(df.columns)
+        axes = cols[1 : cols.index(TABLE1_KEYS[0])] if TABLE1_KEYS[0] in cols else []
+    paths: list[Path] = []
+
+    def save(fig: Figure, name: str) -> None:
+        paths.append(out / name)
+        save_figure(fig, paths[-1])
+        plt.close(fig)
+
+    save(plot_histograms(df)[0], "histograms.png")
+    for a in axes:
+        for m in ("settling_time_s", "tip_max_m"):
+            save(plot_scatter(df, a, m)[0], f"scatter_{_file_part(a)}_{m}.png")
+    if len(axes) >= 2:
+        save(plot_robustness_map(df, axes[0], axes[1])[0], "robustness_map.png")
+        if "certified" in df.columns:
+            save(plot_certified_map(df, axes[0], axes[1])[0], "certified_map.png")
+    return paths
+
+
+def _file_part(path: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in path)

@@ -226,7 +226,13 @@ class Component:
         return out
 
     def replace(self: C, **changes: Any) -> C:
-        """A copy with fields changed."""
+        """A copy with fields changed; an unknown field is refused naming it
+        and the known ones."""
+        known = [f.name for f in dataclasses.fields(self)]
+        for name in changes:
+            if name not in known:
+                path = f"{self.slot}.{name}" if self.slot else name
+                raise invalid(path, "(given)", f"is not a known field (known: {', '.join(known)})")
         return dataclasses.replace(self, **changes)
 
 

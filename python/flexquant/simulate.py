@@ -323,7 +323,7 @@ def simulate(scenario: Scenario | None = None, /, **changes: Any) -> SimResult:
     if not isinstance(sc, Scenario):
         raise TypeError(f"scenario must be a flexquant.Scenario, got {type(sc).__name__}")
     if changes:
-        sc = dataclasses.replace(sc, **changes)
+        sc = sc.replace(**changes)
     cfg = sc.to_core()
     ctl = sc.controller
     try:

@@ -33,7 +33,8 @@ import json
 import math
 import warnings
 from collections.abc import Mapping, Sequence
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -43,6 +44,9 @@ from .config import Scenario
 from .errors import InvalidParameterError, invalid
 from .metrics import SETTLE_BAND, STEADY_WINDOW_S, TABLE1_KEYS, check_number
 from .schema import set_paths
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 #: Distribution kinds accepted in a space spec.
 DISTRIBUTIONS = ("uniform", "normal", "loguniform", "choice")
@@ -63,9 +67,14 @@ __all__ = [
     "METRICS",
     "STATUSES",
     "Axis",
+    "SWEEP_FORMATS",
+    "keep_rows",
+    "load_frame",
     "load_parquet",
     "parse_space",
+    "save_frame",
     "save_parquet",
+    "summary",
     "sweep",
 ]
 
@@ -177,7 +186,9 @@ def _parse_axis(path: Any, spec: Any) -> Axis:
     if isinstance(spec, list):
         if not spec:
             raise _bad(path, "a grid axis needs at least one value")
-        return Axis(path, "grid", values=[_plain(v) for v in spec])
+        values = [_plain(v) for v in spec]
+        _check_grid_values(path, values)
+        return Axis(path, "grid", values=values)
     if not isinstance(spec, tuple) or not spec:
         raise _bad(
             path,
@@ -196,6 +207,7 @@ def _parse_axis(path: Any, spec: Any) -> Axis:
         values = [_plain(v) for v in spec[1]]
         if not values:
             raise _bad(path, "'choice' needs at least one value")
+        _check_grid_values(path, values, "'choice'")
         return Axis(path, "choice", values=values)
     if len(spec) != 3:
         names = {"uniform": "lo, hi", "normal": "mean, sd", "loguniform": "lo, hi"}[kind]
@@ -209,6 +221,44 @@ def _parse_axis(path: Any, spec: Any) -> Axis:
     if kind == "normal" and not b > 0:
         raise _bad(path, f"normal needs sd > 0, got {b!r}")
     return Axis(path, kind, params=(a, b))
+
+
+def _value_type(v: Any) -> str:
+    if isinstance(v, bool):
+        return "bool"
+    if isinstance(v, int | float):
+        return "number"
+    if isinstance(v, str):
+        return "string"
+    if isinstance(v, Mapping):
+        return "table"
+    if isinstance(v, list | tuple):
+        return "list"
+    return type(v).__name__
+
+
+def _check_grid_values(path: str, values: list[Any], what: str = "a grid axis") -> None:
+    """Refuses a list that mixes kinds of values: ``["unifrom", 0.14, 0.17]``
+    (a misspelt distribution is never a grid) or ``["abc", 0.4]``. Each
+    sample's value must be of the field's one type, and a sweep's column of
+    one type (a Parquet or CSV file holds nothing else)."""
+    kinds = [_value_type(v) for v in values]
+    if len(set(kinds)) <= 1:
+        return
+    head = values[0]
+    if isinstance(head, str) and all(k == "number" for k in kinds[1:]):
+        import difflib
+
+        near = difflib.get_close_matches(head, DISTRIBUTIONS, n=1, cutoff=0.6)
+        hint = f" (did you mean {near[0]!r}?)" if near else ""
+        raise _bad(
+            path,
+            f"unknown distribution {head!r}{hint}: a distribution is one of "
+            f'{", ".join(DISTRIBUTIONS)}, e.g. ["uniform", lo, hi]; a grid axis lists '
+            "values of one type, e.g. [0.14, 0.17]",
+        )
+    mixed = ", ".join(f"{v!r} ({k})" for v, k in zip(values, kinds, strict=True))
+    raise _bad(path, f"{what} lists values of one type, got {mixed}")
 
 
 def parse_space(space: Mapping[str, Any], scenario: Scenario | None = None) -> list[Axis]:
@@ -225,19 +275,38 @@ def parse_space(space: Mapping[str, Any], scenario: Scenario | None = None) -> l
     _check_overlaps(axes)
     if scenario is not None:
         for ax in axes:
-            err: Exception | None = None
-            for v in ax.representatives():
-                try:
-                    set_paths(scenario, {ax.path: v})
-                    err = None
-                    break
-                except (InvalidParameterError, TypeError, ValueError) as e:
-                    err = e
-            if err is not None:
-                raise InvalidParameterError(
-                    f"invalid sweep space path `{ax.path}`: {err}", name=ax.path
-                ) from err
+            _check_axis_values(scenario, ax)
     return axes
+
+
+def _check_axis_values(scenario: Scenario, ax: Axis) -> None:
+    """Every value of a grid or choice axis, and a representative of a
+    distribution, set on the scenario (types and paths; the allowed ranges
+    are each sample's, reported in its row). A continuous distribution on an
+    integer field is refused naming the forms that fit."""
+    for v in ax.representatives():
+        try:
+            set_paths(scenario, {ax.path: v})
+        except (InvalidParameterError, TypeError, ValueError) as e:
+            if ax.kind in ("uniform", "normal", "loguniform") and _takes_integers(scenario, ax):
+                raise _bad(
+                    ax.path,
+                    f"takes integers, which a {ax.kind} distribution does not draw; give a "
+                    'grid axis [16, 32, 64] or ["choice", [16, 32, 64]]',
+                ) from e
+            raise InvalidParameterError(
+                f"invalid sweep space path `{ax.path}`: {e}", name=ax.path
+            ) from e
+
+
+def _takes_integers(scenario: Scenario, ax: Axis) -> bool:
+    """Whether the field at the axis' path accepts an integer where the
+    drawn float was refused."""
+    try:
+        set_paths(scenario, {ax.path: int(round(ax.representatives()[0]))})
+    except (InvalidParameterError, TypeError, ValueError):
+        return False
+    return True
 
 
 def _field_of(path: str) -> tuple[str, ...]:
@@ -409,7 +478,7 @@ def sweep(
     progress: bool = True,
     settle_band: float = SETTLE_BAND,
     steady_window_s: float = STEADY_WINDOW_S,
-) -> Any:
+) -> pd.DataFrame:
     """Runs ``scenario`` over a parameter space; returns a pandas DataFrame.
 
     Parameters
@@ -765,3 +834,130 @@ def load_parquet(path: Any) -> Any:
                 df[k] = [None if v is None else np.asarray(v, dtype=float) for v in df[k]]
     df.attrs = json.loads(meta[_META_KEY]) if _META_KEY in meta else {}
     return df
+
+
+# ------------------------------------------------------------ by extension
+
+#: The file formats of a sweep's frame, by extension.
+SWEEP_FORMATS: dict[str, str] = {
+    ".parquet": "the rows and df.attrs (space, seed, scenario, ...) in the metadata",
+    ".csv": "the rows only (array columns of keep_trajectory as text)",
+}
+
+
+def sweep_format(path: Any, name: str = "path") -> str:
+    """The extension of ``path`` if it names a sweep format
+    (:data:`SWEEP_FORMATS`); otherwise an
+    :class:`~flexquant.errors.InvalidParameterError` naming ``name``."""
+    ext = Path(path).suffix.lower()
+    if ext not in SWEEP_FORMATS:
+        raise invalid(
+            name,
+            repr(str(path)),
+            f"the extension names the format: one of {', '.join(SWEEP_FORMATS)}",
+        )
+    return ext
+
+
+def save_frame(df: pd.DataFrame, path: Any) -> None:
+    """Writes a sweep's frame in the format of the extension of ``path``
+    (.parquet with :func:`save_parquet`, .csv), atomically."""
+    from .files import atomic_write
+
+    if sweep_format(path) == ".parquet":
+        save_parquet(df, path)
+        return
+    text = df.to_csv(index=False)
+    with atomic_write(path) as fh:
+        fh.write(text.encode("utf-8"))
+
+
+def load_frame(path: Any) -> pd.DataFrame:
+    """Reads a frame written by :func:`save_frame` (a CSV file has no attrs)."""
+    if sweep_format(path) == ".parquet":
+        return load_parquet(path)
+    import pandas as pd
+
+    return pd.read_csv(path, keep_default_na=False, na_values=["", "NaN", "nan"])
+
+
+def keep_rows(df: pd.DataFrame, path: Any) -> Path:
+    """Keeps a frame that could not be written to ``path``: as a pickle
+    (``pandas.read_pickle``; any column type, attrs included) beside it,
+    ``NAME.rows.pkl``, or in the system's temporary folder when that fails.
+    Returns where the rows are."""
+    import tempfile
+
+    from .files import atomic_write
+
+    target = Path(path)
+    for folder in (target.parent, Path(tempfile.gettempdir())):
+        keep = folder / f"{target.name}.rows.pkl"
+        try:
+            with atomic_write(keep) as fh:
+                df.to_pickle(fh)
+            return keep
+        except Exception:  # the next place; the caller reports the first error
+            continue
+    raise OSError(f"could not keep the rows of {str(target)!r} anywhere")
+
+
+class SweepSummary:
+    """What a sweep's frame says about itself (``df.attrs`` and its status
+    counts), with a short ``repr`` and a notebook view; from :func:`summary`."""
+
+    def __init__(self, df: pd.DataFrame) -> None:
+        self.attrs: dict[str, Any] = dict(df.attrs)
+        self.n_rows = len(df)
+        self.status = {str(k): int(v) for k, v in df["status"].value_counts().items()}
+        ok = df[df["status"] == "ok"]
+        self.medians = (
+            {k: float(ok[k].median()) for k in METRICS if k in df.columns} if len(ok) else {}
+        )
+        settling = df["settling_time_s"].to_numpy(dtype=float) if len(df) else np.zeros(0)
+        self.not_settled = int(np.sum((df["status"] == "ok").to_numpy() & ~np.isfinite(settling)))
+
+    def _rows(self) -> list[tuple[str, str]]:
+        a = self.attrs
+        rows = [("samples", f"{self.n_rows} of {a.get('n_samples', self.n_rows)}")]
+        if a.get("interrupted"):
+            rows.append(("interrupted", "yes: the finished samples only"))
+        rows.append(("status", ", ".join(f"{k} {v}" for k, v in self.status.items())))
+        rows.append(("ok, not settled", str(self.not_settled)))
+        for path, spec in a.get("space", {}).items():
+            rows.append((f"axis {path}", _spec_text(spec)))
+        for key in ("n", "seed", "method", "settle_band", "steady_window_s"):
+            if key in a:
+                rows.append((key, str(a[key])))
+        sc = a.get("scenario")
+        if isinstance(sc, Mapping):
+            rows.append(("scenario", str(sc.get("name") or "(unnamed)")))
+        for k, v in self.medians.items():
+            rows.append((f"median {k}", f"{v:.6g}"))
+        return rows
+
+    def __repr__(self) -> str:
+        counts = ", ".join(f"{k} {v}" for k, v in self.status.items())
+        axes = ", ".join(self.attrs.get("space", {}))
+        return f"<SweepSummary {self.n_rows} samples ({counts}) over {axes or 'no axes'}>"
+
+    def _repr_html_(self) -> str:
+        from .views import html_table
+
+        return html_table(repr(self), self._rows())
+
+
+def _spec_text(spec: Any) -> str:
+    if isinstance(spec, Mapping):
+        if "values" in spec:
+            return f"{spec.get('kind')}: {spec['values']}"
+        return f"{spec.get('kind')}{tuple(spec.get('params', ()))}"
+    return str(spec)
+
+
+def summary(df: pd.DataFrame) -> SweepSummary:
+    """The frame's attributes (space, seed, method, settings, scenario,
+    interruption) and status counts as a :class:`SweepSummary`, which prints
+    short and shows as a table in a notebook. (``df.attrs`` itself stays a
+    plain dict: pandas copies it as one.)"""
+    return SweepSummary(df)
