@@ -349,7 +349,10 @@ mod tests {
         // theta(0) = theta_d = 0, a decaying disturbance 0.1 e^-t sin(20 t):
         // settled once the envelope is below 2% of the peak error.
         let t = linspace(0.0, 10.0, 10_001);
-        let y: Vec<f64> = t.iter().map(|&x| 0.1 * (-x).exp() * (20.0 * x).sin()).collect();
+        let y: Vec<f64> = t
+            .iter()
+            .map(|&x| 0.1 * (-x).exp() * (20.0 * x).sin())
+            .collect();
         let m = step_metrics(&t, &y, &y, 0.0, &MetricSettings::default())?;
         assert!(m.overshoot_pct.is_nan());
         let peak = y.iter().fold(0.0f64, |a, v| a.max(v.abs()));
