@@ -164,15 +164,18 @@ def test_ctrl_c_keeps_the_chunks_samples_refused_in_python(monkeypatch):
         raise exc
 
     monkeypatch.setattr(sw, "_run_chunk", interrupted)
-    # kd = "x" is refused when the sample's Scenario is built, in Python
-    space = {"controller.kd": [5.0, "x"], "controller.kp": ("uniform", 10.0, 30.0)}
+    # A profile function giving 17 values on 8 intervals is refused when the
+    # sample's config is built, in Python (Scenario.to_core evaluates it)
+    sc = _pid().replace(initial=fq.NodalState(alpha=lambda z: np.zeros(17)))
+    space = {"n_nodes": [16, 8], "controller.kp": ("uniform", 10.0, 30.0)}
     with pytest.warns(RuntimeWarning, match="interrupted"):
-        df = fq.sweep(_pid(), space, n=2, chunk_size=4, progress=False)
+        df = fq.sweep(sc, space, n=2, chunk_size=4, progress=False)
     assert df.attrs["interrupted"] is True
-    # sample 0 ran, 1 was cancelled, 2 and 3 (kd = "x") were refused in Python
+    # sample 0 ran, 1 was cancelled, 2 and 3 (n_nodes = 8) were refused in Python
     assert list(df["sample"]) == [0, 2, 3]
     assert list(df["status"]) == ["ok", "invalid", "invalid"]
-    assert list(df["controller.kd"]) == [5.0, "x", "x"]
+    assert list(df["n_nodes"]) == [16, 8, 8]
+    assert "initial.alpha" in df["reason"][1]
 
 
 def test_ctrl_c_in_the_certificate_pass_keeps_every_finished_row(monkeypatch):

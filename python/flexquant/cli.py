@@ -27,11 +27,14 @@ import os
 import sys
 import time
 import warnings
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
 if TYPE_CHECKING:
+    import pandas as pd
+    from distributed import Client
+
     from .config import Scenario
 
 EXIT_OK = 0
@@ -396,7 +399,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
-def _quiet_sweep(sweep: Any, *args: Any, **kwargs: Any) -> Any:
+def _quiet_sweep(sweep: Callable[..., pd.DataFrame], *args: Any, **kwargs: Any) -> pd.DataFrame:
     """The sweep, without its interruption warning: the command line says it
     in its own line after writing the results."""
     with warnings.catch_warnings():
@@ -404,7 +407,7 @@ def _quiet_sweep(sweep: Any, *args: Any, **kwargs: Any) -> Any:
         return sweep(*args, **kwargs)
 
 
-def _connect(address: str, timeout: float) -> Any:
+def _connect(address: str, timeout: float) -> Client:
     """A dask client of the scheduler at ``address``, within ``timeout`` seconds."""
     from dask.distributed import Client
 

@@ -797,7 +797,7 @@ def _add_certificate(df: Any, sc: Scenario, params: dict[int, dict[str, Any]]) -
 _META_KEY = b"flexquant.attrs"
 
 
-def save_parquet(df: Any, path: Any) -> None:
+def save_parquet(df: pd.DataFrame, path: Any) -> None:
     """Writes a sweep frame to Parquet; ``df.attrs`` go into the file metadata
     as JSON. The file is replaced atomically (:func:`flexquant.files.atomic_write`):
     a failed write leaves the previous results as they were."""
@@ -821,7 +821,7 @@ def _json_default(o: Any) -> Any:
     return str(o)
 
 
-def load_parquet(path: Any) -> Any:
+def load_parquet(path: Any) -> pd.DataFrame:
     """Reads a frame written by :func:`save_parquet`, attrs included."""
     import pyarrow.parquet as pq
 
