@@ -175,3 +175,12 @@ def test_bad_scenario_file_entries_are_named(table, name):
     with pytest.raises(InvalidParameterError) as e:
         fq.Scenario.from_dict(table)
     assert e.value.name == name
+
+
+def test_simulate_animate_writes_a_gif(tmp_path, capsys):
+    fq.scenarios.paper("pid").replace(t_end=0.3).save(tmp_path / "s.toml")
+    gif = tmp_path / "link.gif"
+    assert cli_main(["simulate", str(tmp_path / "s.toml"), "--animate", str(gif)]) == 0
+    assert f"wrote {gif}" in capsys.readouterr().out
+    with Image.open(gif) as im:
+        assert im.format == "GIF" and im.n_frames > 1

@@ -60,3 +60,27 @@ def test_a_long_record_is_decimated_keeping_every_nodes_envelope(free_run):
 def test_a_short_record_is_not_decimated(free_run):
     t, f = plotting.envelope_rows(free_run.t, free_run.alpha)
     assert t is free_run.t and f is free_run.alpha
+
+
+def test_a_brief_spike_does_not_set_the_range_and_is_named():
+    import matplotlib.pyplot as plt
+
+    t = np.linspace(0.0, 10.0, 5001)
+    y = 0.5 * np.sin(30 * t)
+    y[0] = 24.0  # the proposed law's first command
+    fig, ax = plt.subplots()
+    ax.plot(t, y)
+    plotting._robust_ylim(ax, y, unit="N m")
+    lo, hi = ax.get_ylim()
+    assert hi < 1.0 and lo < -0.5 < 0.5 < hi  # the bulk is inside, the spike is not
+    assert any("24 N m at t = 0 s" in txt.get_text() for txt in ax.texts)
+    # Without a spike the range is matplotlib's own.
+    fig, ax = plt.subplots()
+    ax.plot(t, y[1:].tolist() + [0.0])
+    before = ax.get_ylim()
+    plotting._robust_ylim(ax, np.asarray(y[1:]), unit="N m")
+    assert ax.get_ylim() == before and not ax.texts
+
+
+def test_the_baseline_is_named_without_the_paper_in_hand():
+    assert plotting.METHOD_STYLE["adaptive"]["label"] == "adaptive baseline"
