@@ -27,11 +27,14 @@ import os
 import sys
 import time
 import warnings
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
 if TYPE_CHECKING:
+    import pandas as pd
+    from distributed import Client
+
     from .config import Scenario
 
 EXIT_OK = 0
@@ -129,31 +132,37 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from .files import atomic_write, figure_format
+    from .animation import animation_format
+    from .export import result_format
+    from .files import figure_format
     from .simulate import simulate
 
+    # Every output name is checked before the run: a run is never lost to one.
     out = None
     if args.out:
         out = _output_file("--out", args.out)
-        if out.suffix != ".npz":  # numpy's convention, and the name printed is the one written
+        if not out.suffix:  # numpy's convention; the name printed is the one written
             out = out.with_name(out.name + ".npz")
+        result_format(out, "--out")
     if args.plot:
         _output_file("--plot", args.plot)
         figure_format(args.plot, "--plot")
+    if args.animate:
+        _output_file("--animate", args.animate)
+        animation_format(args.animate, "--animate")
     sc = _read_scenario(args.scenario)
     if args.t_end is not None:
         sc = sc.replace(t_end=args.t_end)
+    if args.animate and not sc.store_profile:
+        from .errors import invalid
+
+        raise invalid("store_profile", "false", "--animate needs the deflection profile stored")
     res = simulate(sc)
-    m = res.metrics() if sc.theta_d != 0 else {}
     print(f"{sc.name or args.scenario}: {res.n_steps} steps, t_end = {res.t[-1]:g} s")
-    for k, v in m.items():
-        print(f"  {k:<24} {v:.6g}")
+    _print_metrics(res.metrics(), sc.theta_d, float(res.theta[0]))
     if out is not None:
-        arrays = {k: getattr(res, k) for k in ("t", "theta", "theta_dot", "tip", "tau", "u_d", "v")}
-        with _writing(out), atomic_write(out) as fh:
-            np.savez_compressed(fh, **arrays, alpha=res.alpha, z=res.z, energy=res.energy)
+        with _writing(out):
+            res.save(out)
         print(f"wrote {out}")
     if args.plot:
         import matplotlib
@@ -165,7 +174,27 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         with _writing(args.plot):
             save_figure(fig, args.plot)
         print(f"wrote {args.plot}")
+    if args.animate:
+        with _writing(args.animate):
+            res.animate(args.animate)
+        print(f"wrote {args.animate}")
     return 0
+
+
+def _print_metrics(m: Mapping[str, Any], theta_d: float, theta0: float) -> None:
+    """The Table I metrics, the angle ones with what they are relative to
+    (flexquant.metrics): the step, or the largest error of a run without one."""
+    import math
+
+    from .metrics import TABLE1_KEYS
+
+    if math.isnan(m["overshoot_pct"]):
+        print(f"  angle metrics: no step (theta(0) = {theta0:g} rad at theta_d = {theta_d:g} rad);"
+              " settling within the band of the largest error")  # fmt: skip
+    else:
+        print(f"  angle metrics: step of {theta_d - theta0:g} rad")
+    for k in TABLE1_KEYS:
+        print(f"  {k:<24} {m[k]:.6g}")
 
 
 def _sweep_scenario(cfg: Mapping[str, Any], base: Path) -> Scenario:
@@ -224,9 +253,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from .errors import InvalidParameterError, invalid
     from .files import read_toml
     from .metrics import SETTLE_BAND, STEADY_WINDOW_S
-    from .sweeps import DISTRIBUTIONS, save_parquet, sweep
+    from .sweeps import DISTRIBUTIONS, sweep, sweep_format
 
     out = _output_file("--out", args.out)
+    sweep_format(out, "--out")
     cfg_path = Path(args.config)
     try:
         cfg = read_toml(cfg_path, "sweep config")
@@ -294,18 +324,23 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         if cluster is not None:
             cluster.close()
     elapsed = time.perf_counter() - start
-    with _writing(out):
-        save_parquet(df, out)
+    _write_rows(df, out)
     print(f"{sc.name or 'scenario'}: {len(df)} samples in {elapsed:.1f} s, wrote {out}")
     counts = df["status"].value_counts()
     print("status: " + ", ".join(f"{k} {int(v)}" for k, v in counts.items()))
     ok = df[df["status"] == "ok"]
     if len(ok):
+        import numpy as np
+
         from .sweeps import METRICS
 
         print(f"medians over {len(ok)} ok samples:")
         for k in METRICS:
-            print(f"  {k:<24} {ok[k].median():.6g}")
+            values = ok[k].to_numpy(dtype=float)
+            missing = int(np.sum(~np.isfinite(values)))
+            what = "never settled" if k == "settling_time_s" else "without a value"
+            note = f"  ({missing} {what}, left out)" if missing else ""
+            print(f"  {k:<24} {ok[k].median():.6g}{note}")
     if df.attrs.get("interrupted"):
         raise CliError(
             EXIT_INTERRUPTED,
@@ -315,7 +350,56 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
-def _quiet_sweep(sweep: Any, *args: Any, **kwargs: Any) -> Any:
+def _write_rows(df: Any, out: Path) -> None:
+    """Writes a sweep's rows to ``out``; if that fails for any reason, keeps
+    them in a pickle (flexquant.sweeps.keep_rows) and says where."""
+    from .sweeps import keep_rows, save_frame
+
+    try:
+        save_frame(df, out)
+    except Exception as e:
+        why = _why(e) if isinstance(e, OSError) else f"{type(e).__name__}: {e}"
+        try:
+            kept = (
+                f"the {len(df)} rows were kept in {str(keep_rows(df, out))!r} (pandas.read_pickle)"
+            )
+        except Exception as e2:
+            kept = f"the rows could not be kept either ({e2})"
+        raise CliError(EXIT_OUTPUT, f"cannot write {str(out)!r}: {why}; {kept}") from e
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from .plotting import sweep_figures
+    from .sweeps import load_frame, sweep_format
+
+    sweep_format(args.results, "results")
+    folder = Path(args.out)
+    if folder.exists() and not folder.is_dir():
+        raise CliError(EXIT_USAGE, f"--out {args.out!r} is an existing file; give a folder")
+    try:
+        df = load_frame(args.results)
+    except OSError as e:
+        raise CliError(EXIT_USAGE, f"cannot read {args.results!r}: {_why(e)}") from e
+    except Exception as e:
+        raise CliError(
+            EXIT_USAGE, f"{args.results!r} is not a sweep's results file: {type(e).__name__}: {e}"
+        ) from e
+    missing = [c for c in ("status", "settling_time_s", "tip_max_m") if c not in df.columns]
+    if missing:
+        raise CliError(
+            EXIT_USAGE, f"{args.results!r} is not a sweep's results: no column {missing[0]!r}"
+        )
+    with _writing(folder):
+        paths = sweep_figures(df, folder)
+    for p in paths:
+        print(f"wrote {p}")
+    return 0
+
+
+def _quiet_sweep(sweep: Callable[..., pd.DataFrame], *args: Any, **kwargs: Any) -> pd.DataFrame:
     """The sweep, without its interruption warning: the command line says it
     in its own line after writing the results."""
     with warnings.catch_warnings():
@@ -323,7 +407,7 @@ def _quiet_sweep(sweep: Any, *args: Any, **kwargs: Any) -> Any:
         return sweep(*args, **kwargs)
 
 
-def _connect(address: str, timeout: float) -> Any:
+def _connect(address: str, timeout: float) -> Client:
     """A dask client of the scheduler at ``address``, within ``timeout`` seconds."""
     from dask.distributed import Client
 
@@ -456,19 +540,28 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("scenario", help="scenario TOML file")
     s.add_argument("--t-end", type=float, default=None, help="override the horizon [s]")
     s.add_argument(
-        "--out", default=None, help="write the trajectory to this .npz file (.npz added if missing)"
+        "--out",
+        default=None,
+        help="write the result to this file; the extension names the format: .npz (all "
+        "signals; added to a name without one), .nc (netCDF, needs xarray), .csv or "
+        ".parquet (time series)",
     )
     s.add_argument(
         "--plot",
         default=None,
         help="write a hub angle / tip plot to this file (format from the suffix: .png, .pdf, ...)",
     )
+    s.add_argument(
+        "--animate",
+        default=None,
+        help="write an animation of the link to this .gif (or .mp4, with ffmpeg)",
+    )
     s.set_defaults(func=_cmd_simulate)
 
     w = sub.add_parser(
         "sweep",
         parents=[debug],
-        help="Monte Carlo / grid sweep of a scenario's parameters into a Parquet file",
+        help="Monte Carlo / grid sweep of a scenario's parameters into a Parquet or CSV file",
         description="Runs the sweep described in CONFIG.toml: `scenario` (a preset such as "
         "'paper-proposed', a scenario TOML path or a [scenario] table), optional [overrides] "
         "(dotted path = value), `n`, `seed`, `method` ('random' or 'lhs') and a [space] table, "
@@ -476,7 +569,12 @@ def build_parser() -> argparse.ArgumentParser:
         '"controller.kd" = [2.0, 5.0, 8.0] (a grid axis). Prints status counts and medians.',
     )
     w.add_argument("config", help="sweep TOML file")
-    w.add_argument("--out", required=True, help="results Parquet file")
+    w.add_argument(
+        "--out",
+        required=True,
+        help="results file; the extension names the format: .parquet (rows and the sweep's "
+        "settings) or .csv (rows)",
+    )
     w.add_argument(
         "--workers", type=_positive_int, default=None, help="run on a local dask cluster (>= 1)"
     )
@@ -496,6 +594,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     w.add_argument("--quiet", action="store_true", help="no progress bar")
     w.set_defaults(func=_cmd_sweep)
+
+    pl = sub.add_parser(
+        "plot",
+        parents=[debug],
+        help="the standard plots of a saved sweep",
+        description="Reads the results of 'flexquant sweep' (.parquet or .csv) and writes "
+        "histograms.png, scatter_AXIS_METRIC.png for every axis, robustness_map.png (first two "
+        "axes) and certified_map.png (a sweep with certify = true) into --out.",
+    )
+    pl.add_argument("results", help="sweep results file (.parquet or .csv)")
+    pl.add_argument("--out", default="plots", help="output folder (default: plots)")
+    pl.set_defaults(func=_cmd_plot)
 
     c = sub.add_parser(
         "check-gains",
