@@ -1,0 +1,290 @@
+"""The model of the paper's Section V rig (``scenarios.rig``) against what is
+known of the rig (``../shared/spec/rig.md``) and against exact solutions of
+the model: the drive's stall torque and no-load speed, the rigid-body
+voltage step, the link's free oscillation with the hub held, the limits of
+every record, the sensors' resolution, the rate-loop limit behind the
+preset's one change to the paper's gains, and the refusals of bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+import flexquant as fq
+from flexquant.errors import InvalidParameterError
+from flexquant.sweeps import noise_seed
+
+MOTOR = fq.MotorDrive()
+#: Hub torque per armature ampere and the back-EMF constant at the hub.
+C_AMP = MOTOR.eta_g * MOTOR.kg * MOTOR.eta_m * MOTOR.kt
+K_BEMF = MOTOR.kg * MOTOR.km
+TORQUE_PER_VOLT = C_AMP / MOTOR.rm
+DAMPING = C_AMP * K_BEMF / MOTOR.rm + MOTOR.beq
+
+
+def _open_loop(volts: float, **changes: object) -> fq.Scenario:
+    """The rig's link and drive driven by a constant voltage, no sensors."""
+    return fq.scenarios.rig("none").replace(
+        controller=fq.OpenLoop(torque=volts),
+        command_gain=1.0,
+        quantizer=None,
+        dead_zone=None,
+        sensors=None,
+        **changes,
+    )
+
+
+def test_drive_constants_are_the_rig_arithmetic() -> None:
+    # rig.md: tau = 0.1284 V - (0.0690 + Beq) w, Beq = 0.015.
+    assert TORQUE_PER_VOLT == pytest.approx(0.1284, abs=5e-5)
+    assert DAMPING == pytest.approx(0.0690 + 0.015, abs=5e-5)
+    assert fq.scenarios.rig("pid").command_gain == pytest.approx(1.0 / TORQUE_PER_VOLT, rel=1e-12)
+
+
+def test_stall_torque_and_no_load_speed_at_10_volts() -> None:
+    res = fq.simulate(_open_loop(10.0, t_end=10.0))
+    # At rest the torque is the stall torque: 10 V / 2.6 ohm = 3.85 A, below 4 A.
+    assert res.tau[0] == pytest.approx(10.0 * TORQUE_PER_VOLT, rel=1e-12)
+    assert res.tau[0] == pytest.approx(1.284, abs=1e-3)
+    # The motor alone turns at 10 V * 0.1284 / 0.0840 = 15.3 rad/s (rig.md).
+    assert 10.0 * TORQUE_PER_VOLT / DAMPING == pytest.approx(15.3, abs=0.05)
+    # The model's damping c acts on the absolute velocity kappa_t (eq. (1)),
+    # so a rigidly turning link is also braked, by c L^3 / 3: once the
+    # link's first mode, excited by the start, has died out (its decay time
+    # is 1 / (zeta omega) = 1.6 s) the hub turns where the motor's torque
+    # balances that drag.
+    sc = fq.scenarios.rig("none")
+    drag = sc.plant.c * sc.plant.L**3 / 3
+    w_free = 10.0 * TORQUE_PER_VOLT / (DAMPING + drag)
+    assert res.theta_dot[-1] == pytest.approx(w_free, rel=1e-5)
+    assert res.tau[-1] == pytest.approx(drag * w_free, rel=1e-3)
+
+
+def test_a_voltage_step_on_a_rigid_link_is_the_first_order_lag() -> None:
+    """With a link of negligible mass (rho and c 1e-6 of the rig's), the hub
+    is a rigid body: J w' = k V - b w with J = I + rho L^3 / 3 and b the
+    motor's damping plus the link's drag c L^3 / 3, so w(t) = w_inf (1 -
+    exp(-t b / J)) exactly. The scheme integrates the plant exactly for a
+    held torque; the back-EMF sees each step's mean rate (trapezoidal), an
+    O((dt b / J)^2) ~ 1e-5 relative error at dt = 0.1 ms."""
+    sc = _open_loop(6.0, t_end=0.3, scheme="implicit")
+    sc = sc.replace(plant=sc.plant.replace(rho=sc.plant.rho * 1e-6, c=sc.plant.c * 1e-6))
+    res = fq.simulate(sc)
+    J = sc.plant.rigid_inertia
+    b = DAMPING + sc.plant.c * sc.plant.L**3 / 3
+    w_inf = 6.0 * TORQUE_PER_VOLT / b
+    exact = w_inf * (1.0 - np.exp(-res.t * b / J))
+    assert np.max(np.abs(res.theta_dot - exact)) < 1e-4 * w_inf
+
+
+def test_the_current_limit_caps_the_torque() -> None:
+    # A gain-3 amplifier puts 24 V on the motor: 9.2 A asked, 4 A given.
+    res = fq.simulate(_open_loop(10.0, t_end=0.01, drive=fq.MotorDrive(amp_gain=3.0)))
+    assert res.tau[0] == pytest.approx(C_AMP * MOTOR.i_max, rel=1e-12)
+    assert res.tau[0] == pytest.approx(1.336, abs=1e-3)
+
+
+def test_back_emf_step_converges_at_second_order_in_dt() -> None:
+    """The voltage held over a 1 ms period, the torque solved per plant step
+    with the step's mean rate: the error of theta falls as dt^2 (the plant
+    itself is integrated exactly). Smooth chain (no quantizer, dead zone or
+    sensors) so that nothing but the drive's rule depends on dt."""
+    base = fq.scenarios.rig("pid").replace(quantizer=None, dead_zone=None, sensors=None, t_end=1.0)
+
+    def theta(m: int) -> np.ndarray:
+        dt = 1e-3 / m
+        res = fq.simulate(base.replace(dt=dt, stride=m))
+        return res.theta
+
+    ref = theta(64)
+    errs = [np.max(np.abs(theta(m) - ref)) for m in (2, 4, 8)]
+    orders = [math.log2(a / b) for a, b in zip(errs, errs[1:], strict=False)]
+    assert min(orders) > 1.8, (errs, orders)
+
+
+def test_implicit_loop_includes_the_back_emf() -> None:
+    """ts = None with a motor: the step's torque solves the law, the chain and
+    the back-EMF of the rate it produces. Against the same run at a finer
+    step, the error falls with dt (first order: the loop is backward Euler in
+    the control), and the torque obeys the drive's law at the step's rate."""
+    base = fq.scenarios.rig("pid").replace(
+        quantizer=None, dead_zone=None, sensors=None, saturation=None, ts=None, t_end=1.0
+    )
+    steps = (5e-4, 2.5e-4, 1.25e-4, 2.5e-5)
+    runs = {dt: fq.simulate(base.replace(dt=dt, stride=round(1e-3 / dt))) for dt in steps}
+    ref = runs[2.5e-5].theta
+    errs = [np.max(np.abs(runs[dt].theta - ref)) for dt in steps[:3]]
+    assert errs[0] > errs[1] > errs[2]
+    assert errs[2] < 2e-3 * np.max(np.abs(ref))
+
+
+def test_free_oscillation_with_the_hub_held_is_the_measured_one() -> None:
+    """rig.md: the link held at the hub oscillates at 18.49 rad/s (2.94 Hz)
+    with damping ratio 0.034. The preset's EI is set to that frequency and its
+    c = 2 rho omega zeta from that ratio; a run with the hub held (an inertia
+    1e9 times the link's) released from the static shape under a uniform load
+    (nearly the first mode) recovers both from its tip signal. The physical
+    cross-section's EI is 19% stiffer: 3.49 Hz."""
+    plant = fq.scenarios.rig("none").plant
+    w1 = fq.natural_frequencies(plant, 16, 1, clamped_hub=True)[0]
+    assert w1 == pytest.approx(18.49, rel=1e-4)
+    physical = plant.replace(EI=0.186)
+    w_phys = fq.natural_frequencies(physical, 16, 1, clamped_hub=True)[0]
+    assert w_phys / (2 * np.pi) == pytest.approx(3.49, abs=0.01)
+
+    L = plant.L
+    shape = [0.0, 0.0, 6 * L**2, -4 * L, 1.0]  # z^2 (6 L^2 - 4 L z + z^2)
+    scale = 0.01 / (3 * L**4)  # 1 cm at the tip
+    sc = fq.scenarios.rig("none").replace(
+        plant=plant.replace(I=1e9 * plant.rigid_inertia),
+        initial=fq.PolynomialState(alpha=tuple(scale * a for a in shape)),
+        controller=fq.NoControl(),
+        quantizer=None,
+        dead_zone=None,
+        saturation=None,
+        sensors=None,
+        ts=None,
+        dt=1e-4,
+        stride=1,
+        t_end=4.0,
+    )
+    res = fq.simulate(sc)
+    t, tip = res.t, res.tip
+    # Upward zero crossings, interpolated: the damped period.
+    k = np.nonzero((tip[:-1] < 0) & (tip[1:] >= 0))[0]
+    tc = t[k] - tip[k] * (t[k + 1] - t[k]) / (tip[k + 1] - tip[k])
+    wd = 2 * np.pi / np.mean(np.diff(tc))
+    # Log decrement between the maxima of successive cycles.
+    peaks = np.array([tip[a:b].max() for a, b in zip(k[:-1], k[1:], strict=False)])
+    delta = np.mean(np.diff(np.log(peaks)))
+    zeta = -delta / math.sqrt(4 * np.pi**2 + delta**2)
+    assert zeta == pytest.approx(0.034, rel=0.02)
+    assert wd / math.sqrt(1 - zeta**2) == pytest.approx(18.49, rel=2e-3)
+
+
+@pytest.mark.parametrize("method", fq.scenarios.METHODS)
+def test_rig_runs_within_its_limits_in_every_record(method: str) -> None:
+    sc = fq.scenarios.rig(method)
+    res = fq.simulate(sc)
+    assert res.success
+    assert res.command_unit == "V"
+    sat = sc.saturation
+    assert sat is not None
+    assert np.all(np.abs(res.v) <= max(-sat.lo, sat.hi))
+    # The current limit: |tau + beq w| = c |i| <= c i_max at every instant.
+    assert np.all(np.abs(res.tau + MOTOR.beq * res.theta_dot) <= C_AMP * MOTOR.i_max * (1 + 1e-12))
+    # The encoder's reading is a whole number of counts.
+    assert sc.sensors is not None
+    count = 2 * np.pi / sc.sensors.encoder_counts
+    n = res.theta_measured / count
+    np.testing.assert_allclose(n, np.round(n), atol=1e-6)
+    assert np.all(np.isfinite(res.theta_dot_estimated))
+    if method != "none":
+        assert np.max(np.abs(res.theta)) > 0.5 * sc.theta_d
+
+
+def test_measured_signals_are_nan_without_sensors() -> None:
+    res = fq.simulate(fq.scenarios.rig("pid").replace(sensors=None, t_end=0.05))
+    assert np.all(np.isnan(res.theta_measured)) and np.all(np.isnan(res.tip_measured))
+
+
+def _rate_loop_limit(J: float, ts: float, wc: float, zeta: float) -> float:
+    """The rate gain K [N m s/rad] at which the sampled loop tau = -K w_hat
+    of a hub of inertia J damped by the motor, with the filtered-derivative
+    estimate w_hat of the held angle, loses stability: built from scratch
+    (the plant and filter in one state space, exactly discretised with the
+    torque held, the feedback closed at the samples) and found by bisection
+    on the spectral radius (the angle's own eigenvalue 1 left out)."""
+    A = np.array(
+        [[0, 1, 0, 0], [0, -DAMPING / J, 0, 0], [0, 0, 0, 1], [1, 0, -(wc**2), -2 * zeta * wc]],
+        dtype=float,
+    )
+    B = np.array([0, 1 / J, 0, 0])
+    M = np.zeros((5, 5))
+    M[:4, :4], M[:4, 4] = A, B
+    E = scipy.linalg.expm(M * ts)
+    Ad, Bd = E[:4, :4], E[:4, 4]
+    C = np.array([0, 0, 0, wc**2])
+
+    def unstable(K: float) -> bool:
+        ev = np.linalg.eigvals(Ad - np.outer(Bd, K * C))
+        ev = ev[np.abs(ev - 1) > 1e-9]
+        return bool(np.max(np.abs(ev)) > 1 + 1e-12)
+
+    lo, hi = 0.0, 100.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if unstable(mid) else (mid, hi)
+    return lo
+
+
+def test_the_preset_rate_gain_is_half_the_sampled_loops_limit() -> None:
+    sc = fq.scenarios.rig("pid")
+    assert sc.sensors is not None and sc.ts is not None
+    k_max = _rate_loop_limit(sc.plant.I, sc.ts, sc.sensors.rate_cutoff, sc.sensors.rate_damping)
+    assert k_max == pytest.approx(1.144, abs=2e-3)
+    assert isinstance(sc.controller, fq.PIDController)
+    assert sc.controller.kd == pytest.approx(k_max / 2, rel=2e-3)
+    # The paper's rate gains are beyond the limit: that is why they chatter.
+    paper = {m: fq.scenarios.paper(m).controller for m in ("pid", "adaptive", "proposed")}
+    assert getattr(paper["pid"], "kd") > 4 * k_max
+    assert getattr(paper["adaptive"], "k") > k_max
+    assert getattr(paper["proposed"], "k") > 8 * k_max
+
+
+def test_the_papers_pid_gains_chatter_on_the_rig_and_the_presets_do_not() -> None:
+    sc = fq.scenarios.rig("pid").replace(t_end=4.0)
+    paper_kd = getattr(fq.scenarios.paper("pid").controller, "kd")
+
+    def at_limit(s: fq.Scenario) -> float:
+        res = fq.simulate(s)
+        late = res.t > 2.0
+        return float(np.mean(np.abs(res.v[late]) >= 0.5 * np.max(np.abs(res.v))))
+
+    assert at_limit(sc.set("controller.kd", paper_kd)) > 0.5
+    assert at_limit(sc) < 0.01
+
+
+def test_sensor_noise_is_seeded_per_sample_and_reproducible() -> None:
+    # The adaptive law reads the strain gauge (its k1 and T_hat terms); with
+    # the paper's k1 = 0.01 the gauge's noise stays below the quantizer's
+    # first level and leaves no trace, so k1 = 1 here, and 0.2 V of noise.
+    sc = fq.scenarios.rig("adaptive").replace(t_end=2.0).set("controller.k1", 1.0)
+    sc = sc.set("sensors.gauge_noise", 0.2).set("sensors.seed", 1)
+    k = getattr(sc.controller, "k")
+    space = {"controller.k": [k, k, k]}
+    one = fq.sweep(sc, space, seed=4, threads=1, progress=False)
+    two = fq.sweep(sc, space, seed=4, threads=2, progress=False, chunk_size=1)
+    cols = ["tip_max_m", "tip_steady_m", "steady_state_error_rad", "settling_time_s"]
+    np.testing.assert_array_equal(one[cols].to_numpy(), two[cols].to_numpy())
+    # Same gains, different noise realisations.
+    assert one["tip_steady_m"].nunique() == 3
+    # A sample's run is the scenario with its noise seed.
+    i = 2
+    alone = fq.simulate(sc.set("sensors.seed", noise_seed(4, i))).metrics()
+    for c in cols:
+        assert alone[c] == one.loc[one["sample"] == i, c].item()
+
+
+@pytest.mark.parametrize(
+    ("change", "name", "words"),
+    [
+        ({"drive": fq.MotorDrive(rm=-2.6)}, "drive.rm", "> 0"),
+        ({"drive": fq.MotorDrive(i_max=0.0)}, "drive.i_max", "> 0"),
+        ({"drive": fq.MotorDrive(eta_g=1.2)}, "drive.eta_g", "(0, 1]"),
+        ({"sensors": fq.Sensors(encoder_counts=0)}, "sensors.encoder_counts", "integer in [1,"),
+        ({"sensors": fq.Sensors(rate_cutoff=4000.0)}, "sensors.rate_cutoff", "Nyquist"),
+        ({"sensors": fq.Sensors(gauge_noise=0.1)}, "sensors.seed", "seeded"),
+        ({"ts": None}, "sensors", "sampled loop"),
+        ({"saturation": fq.Saturation(lo=1.0, hi=-1.0)}, "saturation.hi", "> saturation.lo"),
+        ({"command_gain": 0.0}, "command_gain", "> 0"),
+    ],
+)
+def test_bad_rig_parameters_are_named(change: dict[str, object], name: str, words: str) -> None:
+    with pytest.raises(InvalidParameterError) as e:
+        fq.simulate(fq.scenarios.rig("pid").replace(**change))
+    assert e.value.name == name
+    assert words in str(e.value)
