@@ -9,11 +9,10 @@ from __future__ import annotations
 
 import math
 
+import flexquant as fq
 import numpy as np
 import pytest
 import scipy.linalg
-
-import flexquant as fq
 from flexquant.errors import InvalidParameterError
 from flexquant.sweeps import noise_seed
 
@@ -230,14 +229,14 @@ def test_the_preset_rate_gain_is_half_the_sampled_loops_limit() -> None:
     assert sc.controller.kd == pytest.approx(k_max / 2, rel=2e-3)
     # The paper's rate gains are beyond the limit: that is why they chatter.
     paper = {m: fq.scenarios.paper(m).controller for m in ("pid", "adaptive", "proposed")}
-    assert getattr(paper["pid"], "kd") > 4 * k_max
-    assert getattr(paper["adaptive"], "k") > k_max
-    assert getattr(paper["proposed"], "k") > 8 * k_max
+    assert paper["pid"].kd > 4 * k_max
+    assert paper["adaptive"].k > k_max
+    assert paper["proposed"].k > 8 * k_max
 
 
 def test_the_papers_pid_gains_chatter_on_the_rig_and_the_presets_do_not() -> None:
     sc = fq.scenarios.rig("pid").replace(t_end=4.0)
-    paper_kd = getattr(fq.scenarios.paper("pid").controller, "kd")
+    paper_kd = fq.scenarios.paper("pid").controller.kd
 
     def at_limit(s: fq.Scenario) -> float:
         res = fq.simulate(s)
@@ -254,7 +253,7 @@ def test_sensor_noise_is_seeded_per_sample_and_reproducible() -> None:
     # first level and leaves no trace, so k1 = 1 here, and 0.2 V of noise.
     sc = fq.scenarios.rig("adaptive").replace(t_end=2.0).set("controller.k1", 1.0)
     sc = sc.set("sensors.gauge_noise", 0.2).set("sensors.seed", 1)
-    k = getattr(sc.controller, "k")
+    k = sc.controller.k
     space = {"controller.k": [k, k, k]}
     one = fq.sweep(sc, space, seed=4, threads=1, progress=False)
     two = fq.sweep(sc, space, seed=4, threads=2, progress=False, chunk_size=1)
