@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from flexquant.cli import main as cli_main
 from flexquant.metrics import TABLE1_KEYS, settling_time, step_metrics
-from flexquant.reproduce import PAPER_TABLE1, reproduce
+from flexquant.reproduce import PAPER_TABLE1, PAPER_TABLE2, RIG_EFFECTS, reproduce
 from PIL import Image
 from scipy.optimize import brentq
 
@@ -125,12 +125,14 @@ def reproduced(tmp_path_factory):
 def test_reproduce_writes_every_file(reproduced):
     out, res = reproduced
     names = {p.name for p in res["files"]}
-    expected = {"table1.csv", "table1.md"} | {
+    expected = {"table1.csv", "table1.md", "table2.csv", "table2.md",
+                "table2_effects.csv", "table2_effects.md"} | {
         f"fig{i}_{s}.png"
         for i, s in [(3, "alpha_no_control"), (4, "kappa_no_control"), (5, "alpha_proposed"),
                      (6, "kappa_proposed"), (7, "tip_deflection"), (8, "hub_angle"),
                      (9, "displacement_tip"), (10, "control_signals"),
-                     (11, "quantized_signal")]
+                     (11, "quantized_signal"), (13, "rig_hub_angle"),
+                     (14, "rig_tip_deflection"), (15, "rig_control_voltage")]
     }  # fmt: skip
     assert names == expected
     for name in expected:
@@ -160,6 +162,33 @@ def test_table1_has_ours_beside_the_papers_for_every_cell(reproduced):
             assert float(r["rel_diff"]) == pytest.approx((ours - paper) / paper)
     md = (out / "table1.md").read_text()
     assert md.count("| proposed |") == len(TABLE1_KEYS)
+
+
+def test_table2_is_the_rig_models_cells_beside_the_experiments(reproduced):
+    out, res = reproduced
+    with (out / "table2.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 3 * len(TABLE1_KEYS)
+    for r in rows:
+        paper = PAPER_TABLE2[r["method"]][r["metric"]]
+        assert r["paper"] == ("N/A" if paper is None else str(paper))
+        # Our cell is the metric of the rig preset's own run.
+        ours = res["rig_results"][r["method"]].metrics()[r["metric"]]
+        assert float(r["ours"]) == pytest.approx(ours, nan_ok=True)
+        assert res["rig_results"][r["method"]].scenario.name == f"rig-{r['method']}"
+
+
+def test_effects_switch_off_one_stage_each(reproduced):
+    out, res = reproduced
+    with (out / "table2_effects.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 3 * len(RIG_EFFECTS) * len(TABLE1_KEYS)
+    # Switching off the dead zone is a real change of the run.
+    pid = [r for r in rows if r["method"] == "pid" and r["effect"] == "dead_zone"]
+    assert any(float(r["change"]) != 0 for r in pid)
+    for r in rows:
+        full = res["rig_results"][r["method"]].metrics()[r["metric"]]
+        assert float(r["full"]) == pytest.approx(full, nan_ok=True)
 
 
 def test_cli_help_and_simulate(tmp_path, capsys):

@@ -106,7 +106,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise CliError(EXIT_USAGE, f"--out {args.out!r} is an existing file; give a folder")
     start = time.perf_counter()
-    bar = tqdm(total=5, desc="reproduce", unit="step", disable=args.quiet)
+    bar = tqdm(total=9, desc="reproduce", unit="step", disable=args.quiet)
 
     def progress(stage: str) -> None:
         bar.set_postfix_str(stage)
@@ -123,6 +123,12 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     print(f"\nTable I (ours vs paper), written to {Path(args.out) / 'table1.md'}:")
     print(f"{'method':<9} {'metric':<24} {'ours':>11} {'paper':>9} {'rel.diff':>9}")
     for r in res["rows"]:
+        paper = "N/A" if r["paper"] is None else f"{r['paper']:.4g}"
+        rd = r["rel_diff"]
+        rd_s = "" if rd != rd else f"{100 * rd:+.0f}%"
+        print(f"{r['method']:<9} {r['metric']:<24} {r['ours']:>11.4g} {paper:>9} {rd_s:>9}")
+    print(f"\nTable II (rig model vs experiment), written to {Path(args.out) / 'table2.md'}:")
+    for r in res["rows2"]:
         paper = "N/A" if r["paper"] is None else f"{r['paper']:.4g}"
         rd = r["rel_diff"]
         rd_s = "" if rd != rd else f"{100 * rd:+.0f}%"

@@ -230,6 +230,35 @@ def _lines(path: Path, results: Mapping[str, Any], key: str, ylabel: str, title:
     _finish(fig, ax, path, xlabel="t [s]", ylabel=ylabel, title=title)
 
 
+def rig_figures(results: Mapping[str, Any], out: str | Path) -> list[Path]:
+    """Writes the analogues of the paper's Figs. 13-15 (the experiment: hub
+    angle, tip deflection, control input in volts) from the rig model's runs
+    (keys "proposed", "pid", "adaptive"); returns the paths written."""
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    controlled = {m: results[m] for m in ("proposed", "pid", "adaptive") if m in results}
+    first = next(iter(controlled.values()))
+    paths = [out / "fig13_rig_hub_angle.png", out / "fig14_rig_tip_deflection.png"]
+    _lines(paths[0], controlled, "theta", f"theta [{first.units['theta']}]",
+           "Fig. 13 (rig model): angular position", ref=first.scenario.theta_d)  # fmt: skip
+    _lines(paths[1], controlled, "tip", f"alpha(L,t) [{first.units['tip']}]",
+           "Fig. 14 (rig model): tip deflection")  # fmt: skip
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for method, res in controlled.items():
+        ax.plot(res.t, res.v_mean, lw=0.9, **METHOD_STYLE.get(method, {"label": method}))
+    sat = first.scenario.saturation
+    if sat is not None:
+        for lim in (sat.lo, sat.hi):
+            ax.axhline(lim, color="k", ls=":", lw=0.8)
+    paths.append(out / "fig15_rig_control_voltage.png")
+    _finish(fig, ax, paths[-1], xlabel="t [s]",
+            ylabel=f"Q(sat(u_d)) [{first.units['v_mean']}]",
+            title="Fig. 15 (rig model): control input (DAC limits dotted)")  # fmt: skip
+    return paths
+
+
 def paper_figures(results: Mapping[str, Any], out: str | Path) -> list[Path]:
     """Writes Figs. 3-11 as PNG files into ``out`` from the results of the
     four paper scenarios (keys "none", "proposed", "pid", "adaptive");

@@ -1,5 +1,7 @@
 """The paper reproduction: run the four Section IV scenarios, compare with
-Table I, write the figures."""
+Table I, write Figs. 3-11; run the rig model of Section V, compare with
+Table II, measure what each modelled effect of the rig does to each cell,
+write the analogues of Figs. 13-15."""
 
 from __future__ import annotations
 
@@ -11,10 +13,11 @@ from pathlib import Path
 from typing import Any
 
 from . import scenarios
+from .config import Scenario
 from .errors import invalid
 from .files import atomic_write
 from .metrics import SETTLE_BAND, STEADY_WINDOW_S, TABLE1_KEYS
-from .plotting import paper_figures
+from .plotting import paper_figures, rig_figures
 from .simulate import SimResult, simulate
 
 #: Table I of the paper (simulation). None where the paper prints "N/A".
@@ -45,7 +48,56 @@ PAPER_TABLE1: dict[str, dict[str, float | None]] = {
     },
 }
 
+#: Table II of the paper (experiment on the Quanser rig). None where the
+#: paper prints "N/A".
+PAPER_TABLE2: dict[str, dict[str, float | None]] = {
+    "proposed": {
+        "overshoot_pct": 0.20,
+        "settling_time_s": 0.8505,
+        "steady_state_error_rad": 0.0586,
+        "tip_max_m": 0.0195,
+        "tip_peak_to_peak_m": 0.0355,
+        "tip_steady_m": 0.0011,
+    },
+    "pid": {
+        "overshoot_pct": 3.12,
+        "settling_time_s": 1.3403,
+        "steady_state_error_rad": 0.1465,
+        "tip_max_m": 0.0400,
+        "tip_peak_to_peak_m": 0.0793,
+        "tip_steady_m": 0.0031,
+    },
+    "adaptive": {
+        "overshoot_pct": None,
+        "settling_time_s": 1.0607,
+        "steady_state_error_rad": 0.0586,
+        "tip_max_m": 0.0240,
+        "tip_peak_to_peak_m": 0.0557,
+        "tip_steady_m": 0.0014,
+    },
+}
+
 CONTROLLED = ("proposed", "pid", "adaptive")
+
+
+def _without(sc: Scenario, effect: str) -> Scenario:
+    """The rig scenario with one modelled effect switched off."""
+    if effect == "saturation":
+        return sc.replace(saturation=None)
+    if effect == "back_emf":
+        return sc.replace(drive=sc.drive.replace(km=0.0))
+    if effect == "sensors":
+        return sc.replace(sensors=None)
+    if effect == "dead_zone":
+        return sc.replace(dead_zone=None)
+    if effect == "quantizer":
+        return sc.replace(quantizer=None)
+    raise invalid("effect", repr(effect), f"must be one of {', '.join(RIG_EFFECTS)}")
+
+
+#: The rig model's effects whose share of each Table II cell is measured by
+#: switching it off (:func:`rig_effects`).
+RIG_EFFECTS = ("saturation", "back_emf", "sensors", "dead_zone", "quantizer")
 
 
 def run_paper(
@@ -66,18 +118,71 @@ def run_paper(
     return results
 
 
+def run_rig(
+    t_end: float | None = None, progress: Callable[[str], None] | None = None, **changes: Any
+) -> dict[str, SimResult]:
+    """Runs the rig model (``scenarios.rig``) for the three controllers."""
+    results = {}
+    for method in CONTROLLED:
+        sc = scenarios.rig(method)
+        if t_end is not None:
+            changes = {**changes, "t_end": t_end}
+        if changes:
+            sc = sc.replace(**changes)
+        if progress is not None:
+            progress(f"rig {method}")
+        results[method] = simulate(sc)
+    return results
+
+
+def rig_effects(results: dict[str, SimResult], **metric_args: Any) -> list[dict[str, Any]]:
+    """For each controller, each effect of :data:`RIG_EFFECTS` and each Table
+    II metric: the cell with the effect switched off, beside the full
+    model's. A run that diverges without the effect has NaN cells and its
+    reason in ``note``."""
+    rows = []
+    for method in CONTROLLED:
+        full = results[method].metrics(**metric_args)
+        for effect in RIG_EFFECTS:
+            note = ""
+            try:
+                m = simulate(_without(results[method].scenario, effect)).metrics(**metric_args)
+            except Exception as e:  # noqa: BLE001 - a diverging variant is a result
+                m = {k: math.nan for k in TABLE1_KEYS}
+                note = str(e).splitlines()[0]
+            for key in TABLE1_KEYS:
+                rows.append(
+                    {
+                        "method": method,
+                        "effect": effect,
+                        "metric": key,
+                        "full": full[key],
+                        "without": m[key],
+                        "change": m[key] - full[key],
+                        "note": note,
+                    }
+                )
+    return rows
+
+
 def rel_diff(ours: float, paper: float | None) -> float:
     if paper is None or paper == 0 or not math.isfinite(ours):
         return math.nan
     return (ours - paper) / abs(paper)
 
 
-def table1_rows(results: dict[str, SimResult], **metric_args: Any) -> list[dict[str, Any]]:
+def table1_rows(
+    results: dict[str, SimResult],
+    table: dict[str, dict[str, float | None]] = PAPER_TABLE1,
+    **metric_args: Any,
+) -> list[dict[str, Any]]:
+    """Our cell beside the paper's (``table``: Table I, or :data:`PAPER_TABLE2`)
+    for each controller and metric."""
     rows = []
     for method in CONTROLLED:
         m = results[method].metrics(**metric_args)
         for key in TABLE1_KEYS:
-            paper = PAPER_TABLE1[method][key]
+            paper = table[method][key]
             rows.append(
                 {
                     "method": method,
@@ -98,8 +203,14 @@ def _fmt(x: float | None) -> str:
     return f"{x:.4g}"
 
 
-def write_table1(rows: list[dict[str, Any]], out: Path, settings: dict[str, Any]) -> list[Path]:
-    csv_path = out / "table1.csv"
+def write_table1(
+    rows: list[dict[str, Any]],
+    out: Path,
+    settings: dict[str, Any],
+    name: str = "table1",
+    title: str = "# Table I: flexquant vs the paper",
+) -> list[Path]:
+    csv_path = out / f"{name}.csv"
     buf = io.StringIO(newline="")
     w = csv.DictWriter(buf, fieldnames=["method", "metric", "ours", "paper", "rel_diff"])
     w.writeheader()
@@ -107,9 +218,9 @@ def write_table1(rows: list[dict[str, Any]], out: Path, settings: dict[str, Any]
         w.writerow({**r, "paper": "N/A" if r["paper"] is None else r["paper"]})
     with atomic_write(csv_path) as fh:
         fh.write(buf.getvalue().encode("utf-8"))
-    md_path = out / "table1.md"
+    md_path = out / f"{name}.md"
     lines = [
-        "# Table I: flexquant vs the paper",
+        title,
         "",
         "Settings: " + ", ".join(f"{k} = {v}" for k, v in settings.items()),
         "",
@@ -139,8 +250,10 @@ def reproduce(
     settle_band: float = SETTLE_BAND,
     steady_window_s: float = STEADY_WINDOW_S,
 ) -> dict[str, Any]:
-    """Runs the reproduction and writes table1.csv, table1.md and Figs. 3-11
-    into ``out``. Returns the results, the table rows and the files written."""
+    """Runs the reproduction and writes into ``out``: table1.csv/.md and
+    Figs. 3-11 (the simulation study), table2.csv/.md, table2_effects.csv/.md
+    and the analogues of Figs. 13-15 (the rig model). Returns the results,
+    the table rows and the files written."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise invalid("out", repr(str(out)), "is an existing file; the output is a folder")
@@ -161,4 +274,73 @@ def reproduce(
     if progress is not None:
         progress("figures")
     files += paper_figures(results, out)
-    return {"results": results, "rows": rows, "files": files}
+
+    rig = run_rig(t_end=t_end, progress=progress)
+    rows2 = table1_rows(rig, PAPER_TABLE2, **metric_args)
+    sc2 = rig["proposed"].scenario
+    settings2 = {
+        **metric_args,
+        "n_nodes": sc2.n_nodes,
+        "dt": sc2.dt,
+        "ts": sc2.ts,
+        "t_end": sc2.t_end,
+        "theta_d": sc2.theta_d,
+    }
+    files += write_table1(
+        rows2,
+        out,
+        settings2,
+        "table2",
+        "# Table II: the rig model (scenarios.rig) vs the experiment",
+    )
+    if progress is not None:
+        progress("rig effects")
+    effects = rig_effects(rig, **metric_args)
+    files += _write_effects(effects, out)
+    files += rig_figures(rig, out)
+    return {
+        "results": results,
+        "rows": rows,
+        "rig_results": rig,
+        "rows2": rows2,
+        "effects": effects,
+        "files": files,
+    }
+
+
+def _write_effects(rows: list[dict[str, Any]], out: Path) -> list[Path]:
+    csv_path = out / "table2_effects.csv"
+    buf = io.StringIO(newline="")
+    fields = ["method", "effect", "metric", "full", "without", "change", "note"]
+    w = csv.DictWriter(buf, fieldnames=fields)
+    w.writeheader()
+    w.writerows(rows)
+    with atomic_write(csv_path) as fh:
+        fh.write(buf.getvalue().encode("utf-8"))
+    md_path = out / "table2_effects.md"
+    lines = [
+        "# Table II cells of the rig model with each modelled effect switched off",
+        "",
+        "Each cell: the metric without the effect (the change from the full model).",
+        "",
+        "| method | effect | " + " | ".join(TABLE1_KEYS) + " |",
+        "|---|---|" + "---|" * len(TABLE1_KEYS),
+    ]
+    by: dict[tuple[str, str], dict[str, dict[str, Any]]] = {}
+    for r in rows:
+        by.setdefault((r["method"], r["effect"]), {})[r["metric"]] = r
+    for (method, effect), cells in by.items():
+        text = [
+            f"{_fmt(c['without'])} ({'' if c['change'] < 0 else '+'}{_fmt(c['change'])})"
+            for c in (cells[k] for k in TABLE1_KEYS)
+        ]
+        note = next(iter(cells.values()))["note"]
+        lines.append(
+            f"| {method} | no {effect} | "
+            + " | ".join(text)
+            + (f" ({note})" if note else "")
+            + " |"
+        )
+    with atomic_write(md_path) as fh:
+        fh.write(("\n".join(lines) + "\n").encode("utf-8"))
+    return [csv_path, md_path]
