@@ -260,7 +260,7 @@ def reproduce(
     out.mkdir(parents=True, exist_ok=True)
     results = run_paper(t_end=t_end, progress=progress)
     metric_args = {"settle_band": settle_band, "steady_window_s": steady_window_s}
-    rows = table1_rows(results, **metric_args)
+    rows = table1_rows(results, PAPER_TABLE1, **metric_args)
     sc = results["proposed"].scenario
     settings = {
         **metric_args,
