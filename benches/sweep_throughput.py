@@ -9,7 +9,11 @@ the parallel efficiency (speed-up / 2) and the time 10,000 runs would take.
 At the preset's dt a run costs about 10 ms on one core, so the default N
 takes well under a minute per thread setting.
 
-Run:  python benches/sweep_throughput.py [--n 2000] [--dt 1e-4] [--t-end 10]
+``--preset rig`` runs ``scenarios.rig("proposed")`` instead (the rig model:
+1 kHz control through the sensors, 0.1 ms plant steps with the motor's
+back-EMF), with the same +-20% spread of k and k_theta.
+
+Run:  python benches/sweep_throughput.py [--n 2000] [--dt 1e-4] [--t-end 10] [--preset rig]
 """
 
 from __future__ import annotations
@@ -28,9 +32,10 @@ def main() -> None:
     ap.add_argument("--t-end", type=float, default=10.0, help="horizon [s] (default 10)")
     ap.add_argument("--chunk-size", type=int, default=64)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--preset", choices=("paper", "rig"), default="paper")
     args = ap.parse_args()
 
-    sc = fq.scenarios.paper("proposed").replace(t_end=args.t_end)
+    sc = fq.scenarios.preset(args.preset, "proposed").replace(t_end=args.t_end)
     if args.dt is not None:
         sc = sc.replace(dt=args.dt)
     k, kt = sc.controller.k, sc.controller.k_theta

@@ -99,5 +99,21 @@ fn bench_presets(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_steps, bench_presets);
+/// One second of each rig preset (10,000 plant steps of 0.1 ms, 1,000
+/// control updates through the sensors, each plant step solving the motor's
+/// back-EMF with the held voltage).
+fn bench_rig(c: &mut Criterion) {
+    let mut group = c.benchmark_group("rig_preset_1s");
+    for method in Method::ALL {
+        let mut cfg = presets::rig(method);
+        cfg.t_end = 1.0;
+        let mut sim = Simulation::new(&cfg).expect("valid preset");
+        group.bench_function(method.name(), |b| {
+            b.iter(|| black_box(sim.run(&|| false).expect("run completes")))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_steps, bench_presets, bench_rig);
 criterion_main!(benches);
