@@ -371,6 +371,21 @@ def test_dask_equals_local_bit_for_bit(dask_client):
     _same(local, by_addr)
 
 
+@pytest.mark.slow
+@needs_dask
+def test_rig_noise_realisations_are_the_same_on_dask(dask_client):
+    """Sensor noise is seeded per sample (sweeps.noise_seed), so a Monte Carlo
+    of noise realisations and plant scatter on the rig model is the same on
+    Dask as locally, bit for bit."""
+    sc = fq.scenarios.rig("adaptive").replace(t_end=1.0).set("controller.k1", 1.0)
+    sc = sc.set("sensors.gauge_noise", 0.2).set("sensors.seed", 1)
+    space = {"plant.EI": ("uniform", 0.9 * sc.plant.EI, 1.1 * sc.plant.EI)}
+    local = fq.sweep(sc, space, n=4, seed=3, chunk_size=64, progress=False)
+    remote = fq.sweep(sc, space, n=4, seed=3, chunk_size=1, client=dask_client, progress=False)
+    _same(local, remote)
+    assert (local["status"] == "ok").all()
+
+
 async def _die() -> None:
     os._exit(1)
 
