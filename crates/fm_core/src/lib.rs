@@ -16,6 +16,7 @@ pub mod beam;
 pub mod disturbance;
 pub mod initial;
 pub mod integrate;
+pub mod lti;
 pub mod metrics;
 pub mod modes;
 pub mod plant;

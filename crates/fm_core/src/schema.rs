@@ -168,6 +168,12 @@ impl Checked for String {
     }
 }
 
+impl Checked for Vec<String> {
+    fn check(&self, _: &str, _: &Rule) -> FmResult<()> {
+        Ok(())
+    }
+}
+
 impl Checked for usize {
     fn check(&self, name: &str, rule: &Rule) -> FmResult<()> {
         match *rule {

@@ -362,6 +362,9 @@ impl SimConfig {
             p.source()
                 .covers(n_steps as f64 * self.dt, "controller.torque")?;
         }
+        if let ControllerConfig::Linear(p) = &self.controller {
+            p.check_period(self.ts)?;
+        }
         let layout = Layout::new(
             n_steps,
             self.stride,

@@ -260,6 +260,37 @@ impl Beam {
         k.view_mut((0, 0), (n, n)).copy_from(&self.k.to_dense());
         (m, k)
     }
+
+    /// Dense damping of the full system (q, theta) given its dense mass `m`
+    /// ([`Beam::dense_mass_stiffness`]): C = (c/rho) times the beam part of
+    /// M (the hub's own inertia is undamped).
+    pub fn dense_damping(&self, m: &nalgebra::DMatrix<f64>) -> nalgebra::DMatrix<f64> {
+        let p = &self.plant;
+        let n = self.ndof;
+        let mut c = m.clone() * (p.c / p.rho);
+        c[(n, n)] -= p.c / p.rho * p.hub_inertia;
+        c
+    }
+
+    /// The load map of the full system: (ndof + 1) x (N + 1), column j the
+    /// generalised forces ([`Beam::load`]) of a unit F at node j.
+    pub fn dense_load(&self) -> nalgebra::DMatrix<f64> {
+        let n = self.ndof;
+        let nf = self.n + 1;
+        let mut load = nalgebra::DMatrix::zeros(n + 1, nf);
+        let mut unit = vec![0.0; nf];
+        let mut g = vec![0.0; n];
+        for j in 0..nf {
+            unit.iter_mut().for_each(|x| *x = 0.0);
+            unit[j] = 1.0;
+            let gt = self.load(&unit, &mut g);
+            for (i, gi) in g.iter().enumerate() {
+                load[(i, j)] = *gi;
+            }
+            load[(n, j)] = gt;
+        }
+        load
+    }
 }
 
 /// Second-order difference estimate of alpha_z at the nodes.

@@ -82,6 +82,12 @@ macro_rules! measured {
                     _ => None,
                 }
             }
+
+            /// The value of the signal `MEASURED[i]` (NaN beyond the
+            /// table): a name resolved once, read without comparing strings.
+            pub fn signal(&self, i: usize) -> f64 {
+                [$( self.$name, )*].get(i).copied().unwrap_or(f64::NAN)
+            }
         }
     };
 }
@@ -114,6 +120,10 @@ mod tests {
         assert_eq!(m.get("t"), Some(0.5));
         assert_eq!(m.get("theta_d"), Some(0.25));
         assert_eq!(m.get("nope"), None);
+        for (i, info) in MEASURED.iter().enumerate() {
+            assert_eq!(Some(m.signal(i)), m.get(info.name));
+        }
+        assert!(m.signal(MEASURED.len()).is_nan());
         let unit = Measurement {
             t: 9.0,
             theta_d: 9.0,

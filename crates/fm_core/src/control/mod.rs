@@ -27,12 +27,14 @@ macro_rules! builds {
 }
 
 mod adaptive;
+mod linear;
 mod measurement;
 mod open_loop;
 mod pid;
 mod proposed;
 
 pub use adaptive::AdaptiveParams;
+pub use linear::LinearParams;
 pub use measurement::{MeasuredInfo, Measurement, MEASURED};
 use open_loop::{OpenLoopController, ZeroController};
 pub use pid::PidParams;
@@ -92,6 +94,7 @@ kinds! {
         Pid(PidParams) = "pid",
         Adaptive(AdaptiveParams) = "adaptive",
         Proposed(ProposedParams) = "proposed",
+        Linear(LinearParams) = "linear",
     }
 }
 

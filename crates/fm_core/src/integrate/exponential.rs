@@ -195,10 +195,7 @@ impl Operators {
         }
         let nf = beam.n + 1;
         let (m, k) = beam.dense_mass_stiffness();
-        let p = &beam.plant;
-        // C = (c/rho) times the beam part of M (the hub's own inertia is undamped).
-        let mut c = m.clone() * (p.c / p.rho);
-        c[(n, n)] -= p.c / p.rho * p.hub_inertia;
+        let c = beam.dense_damping(&m);
         let chol = m.clone().cholesky().ok_or_else(|| {
             FmError::invalid(
                 "n_nodes",
@@ -208,19 +205,7 @@ impl Operators {
         })?;
         let minv_k = chol.solve(&k);
         let minv_c = chol.solve(&c);
-        // Load map L (n1 x nf), column j the loads of a unit F at node j.
-        let mut load = DMatrix::zeros(n1, nf);
-        let mut unit = vec![0.0; nf];
-        let mut g = vec![0.0; n];
-        for j in 0..nf {
-            unit.iter_mut().for_each(|x| *x = 0.0);
-            unit[j] = 1.0;
-            let gt = beam.load(&unit, &mut g);
-            for (i, gi) in g.iter().enumerate() {
-                load[(i, j)] = *gi;
-            }
-            load[(n, j)] = gt;
-        }
+        let load = beam.dense_load();
         let minv_l = chol.solve(&load);
         let mut e_theta = DMatrix::zeros(n1, 1);
         e_theta[(n, 0)] = 1.0;
