@@ -9,9 +9,10 @@ Quick use::
     print(res.metrics())
 """
 
-from . import config, errors, plotting, scenarios, schema, stability, sweeps
+from . import config, errors, linear, plotting, scenarios, schema, stability, sweeps
 from .config import *  # noqa: F403 - every configuration class, listed in config.__all__
 from .errors import FlexquantError, InvalidParameterError
+from .linear import LTI, MEASURED, lti
 from .simulate import Measurement, SimResult, explicit_dt_max, natural_frequencies, simulate
 from .sweeps import sweep
 
@@ -20,9 +21,12 @@ __version__ = "0.1.0"
 __all__ = [
     "FlexquantError",
     "InvalidParameterError",
+    "LTI",
+    "MEASURED",
     "Measurement",
     "SimResult",
     "config",
+    "linear",
     "errors",
     "plotting",
     "scenarios",
@@ -30,6 +34,7 @@ __all__ = [
     "stability",
     "sweeps",
     "explicit_dt_max",
+    "lti",
     "natural_frequencies",
     "simulate",
     "sweep",

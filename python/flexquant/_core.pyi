@@ -20,6 +20,8 @@ __all__ = [
     "check",
     "explicit_dt_max",
     "grid",
+    "lti",
+    "measured",
     "natural_frequencies",
     "preset",
     "schema",
@@ -109,4 +111,16 @@ def settling_time(
     t: npt.NDArray[np.float64], y: npt.NDArray[np.float64], target: float, band: float
 ) -> float: ...
 def signals() -> list[_SignalEntry]: ...
+
+class _MeasuredEntry(TypedDict):
+    name: str
+    unit: str
+    doc: str
+
+def measured() -> list[_MeasuredEntry]: ...
+def lti(
+    config: dict[str, Any],
+    outputs: list[str] | None = None,
+    profile: npt.NDArray[np.float64] | None = None,
+) -> dict[str, Any]: ...
 def preset(family: str, method: str) -> dict[str, Any]: ...

@@ -336,6 +336,115 @@ class ProposedController(Controller, kind="proposed"):
     t_hat0: float = CORE
 
 
+class LinearController(Controller, kind="linear"):
+    """A linear state-space law on named measured signals y:
+    u_d = c x + d y with x' = a x + b y (continuous) or
+    x_{k+1} = a x_k + b y_k (discrete, ``period`` = the scenario's ``ts``).
+
+    ``inputs`` names y: signals of the core's measurement table
+    (:data:`flexquant.MEASURED`) or ``theta_d``. In the continuous-time
+    loop (``ts=None``) it is closed implicitly like the built-in laws, its
+    state advanced exactly under zero-order hold after each step; in a
+    sampled loop it is evaluated every ``ts`` and held. It runs in the core
+    (sweeps in parallel, on Dask, saved to TOML). Build one from a design
+    with :meth:`from_system` (python-control or SciPy systems, or
+    (A, B, C, D)) or a static gain with :meth:`gain`.
+    """
+
+    inputs: tuple[str, ...] = CORE
+    a: tuple[tuple[float, ...], ...] = CORE
+    b: tuple[tuple[float, ...], ...] = CORE
+    c: tuple[float, ...] = CORE
+    d: tuple[float, ...] = CORE
+    x0: tuple[float, ...] = CORE
+    period: float | None = CORE
+
+    @classmethod
+    def gain(cls, k: Any, inputs: Sequence[str]) -> LinearController:
+        """The static law u_d = k . y (one gain per input)."""
+        row = np.asarray(k, dtype=float).reshape(-1)
+        return cls(inputs=tuple(inputs), d=tuple(row.tolist())).validate()
+
+    @classmethod
+    def from_system(
+        cls, system: Any, inputs: Sequence[str], *, x0: Any = None
+    ) -> LinearController:
+        """The law of a linear system with one output (u_d) and one input
+        per name in ``inputs``: a python-control ``StateSpace`` or
+        ``TransferFunction``, a SciPy ``StateSpace``/``TransferFunction``
+        (``lti`` or ``dlti``), or a tuple (A, B, C, D). A discrete system
+        keeps its sample period as ``period``, which must then be the
+        scenario's ``ts``; one of unspecified period (python-control
+        ``dt=True``) is refused."""
+        a, b, c, d, dt = _state_space(system)
+        n = a.shape[0]
+        if c.shape[0] != 1 or d.shape[0] != 1:
+            raise invalid(
+                "system", f"({c.shape[0]} outputs)", "must have one output, the command u_d"
+            )
+        if b.shape[1] != len(inputs) or d.shape[1] != len(inputs):
+            raise invalid(
+                "controller.inputs",
+                repr(tuple(inputs)),
+                f"must name one signal per input of the system ({d.shape[1]})",
+            )
+        if dt is True:
+            raise invalid(
+                "controller.period", "True", "a discrete system needs its sample period"
+            )
+        return cls(
+            inputs=tuple(inputs),
+            a=tuple(tuple(r) for r in a.tolist()),
+            b=tuple(tuple(r) for r in b.reshape(n, -1).tolist()),
+            c=tuple(c.reshape(-1).tolist()),
+            d=tuple(d.reshape(-1).tolist()),
+            x0=() if x0 is None else tuple(np.asarray(x0, dtype=float).reshape(-1).tolist()),
+            period=float(dt) if dt else None,
+        ).validate()
+
+
+def _state_space(system: Any) -> tuple[Any, Any, Any, Any, float | bool | None]:
+    """(A, B, C, D, dt) of a linear system; dt 0 or None for continuous time."""
+    if isinstance(system, tuple | list) and len(system) == 4:
+        mats = [np.atleast_2d(np.asarray(m, dtype=float)) for m in system]
+        a, b, c, d = mats
+        if a.size == 0:
+            a = np.zeros((0, 0))
+        n = a.shape[0]
+        if a.shape != (n, n):
+            raise invalid("system", f"(A of shape {a.shape})", "A must be square")
+        b = b.reshape(n, -1) if n else np.zeros((0, d.shape[1]))
+        c = c.reshape(-1, n) if n else np.zeros((d.shape[0], 0))
+        return a, b, c, d, None
+    module = type(system).__module__.split(".")[0]
+    if module == "control":
+        import control
+
+        ss = control.ss(system)
+        return (
+            np.asarray(ss.A, dtype=float),
+            np.asarray(ss.B, dtype=float),
+            np.asarray(ss.C, dtype=float),
+            np.asarray(ss.D, dtype=float),
+            ss.dt,
+        )
+    if module == "scipy":
+        ss = system.to_ss()
+        dt = getattr(system, "dt", None)
+        return (
+            np.atleast_2d(ss.A),
+            np.atleast_2d(ss.B),
+            np.atleast_2d(ss.C),
+            np.atleast_2d(ss.D),
+            dt,
+        )
+    raise invalid(
+        "system",
+        type(system).__name__,
+        "must be a python-control or SciPy linear system, or a tuple (A, B, C, D)",
+    )
+
+
 @dataclasses.dataclass(frozen=True)
 class PythonController(Controller):
     """A control law written in Python, for prototyping without recompiling.
@@ -674,6 +783,7 @@ __all__ = [
     "HysteresisQuantizer",
     "InitialCondition",
     "InitialState",
+    "LinearController",
     "LogarithmicQuantizer",
     "MotorDrive",
     "NoControl",

@@ -33,6 +33,9 @@ use crate::control::{Measurement, MEASURED};
 use crate::error::{FmError, FmResult};
 use crate::integrate::State;
 
+/// A dense matrix of the export.
+pub type Matrix = DMatrix<f64>;
+
 /// Most beam unknowns the dense export takes (512 Hermite elements).
 pub const MAX_UNKNOWNS: usize = 1024;
 

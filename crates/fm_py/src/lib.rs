@@ -444,6 +444,67 @@ fn validate(py: Python<'_>, config: &Bound<'_, PyAny>) -> PyResult<()> {
     cfg.validate().map_err(|e| to_pyerr(py, e.into()))
 }
 
+/// The signals a controller measures (`fm_core::control::MEASURED`): a
+/// list of dicts with `name`, `unit` and `doc`, in the table's order.
+#[pyfunction]
+fn measured(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
+    let out = PyList::empty(py);
+    for s in fm_core::control::MEASURED {
+        let d = PyDict::new(py);
+        d.set_item("name", s.name)?;
+        d.set_item("unit", s.unit)?;
+        d.set_item("doc", s.doc)?;
+        out.append(d)?;
+    }
+    Ok(out)
+}
+
+fn matrix<'py>(py: Python<'py>, m: &fm_core::lti::Matrix) -> Bound<'py, PyAny> {
+    Array2::from_shape_fn((m.nrows(), m.ncols()), |(i, j)| m[(i, j)])
+        .into_pyarray(py)
+        .into_any()
+}
+
+/// The plant of a scenario dict (its plant, grid and discretisation) as an
+/// LTI system (`fm_core::lti::lti`): a dict of the matrices `a`, `b`, `c`,
+/// `d`, `mass`, `damping`, `stiffness`, `forces` and the names `states`,
+/// `inputs`, `outputs`. `outputs` None: `fm_core::lti::default_outputs`;
+/// `profile` None: a uniform disturbance of 1 N/m per unit input.
+#[pyfunction]
+#[pyo3(signature = (config, outputs=None, profile=None))]
+fn lti<'py>(
+    py: Python<'py>,
+    config: &Bound<'py, PyAny>,
+    outputs: Option<Vec<String>>,
+    profile: Option<PyReadonlyArray1<'py, f64>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let cfg: SimConfig = from_py(py, config, "")?;
+    let profile = profile.map(|p| to_vec(&p));
+    let outputs = outputs.unwrap_or_else(fm_core::lti::default_outputs);
+    let sys = detached(py, || {
+        let beam = fm_core::beam::Beam::new(&cfg.plant, cfg.n_nodes, cfg.discretization)?;
+        let profile = profile.unwrap_or_else(|| vec![1.0; beam.n + 1]);
+        Ok(fm_core::lti::lti(&beam, &profile, &outputs)?)
+    })?;
+    let d = PyDict::new(py);
+    for (name, m) in [
+        ("a", &sys.a),
+        ("b", &sys.b),
+        ("c", &sys.c),
+        ("d", &sys.d),
+        ("mass", &sys.mass),
+        ("damping", &sys.damping),
+        ("stiffness", &sys.stiffness),
+        ("forces", &sys.forces),
+    ] {
+        d.set_item(name, matrix(py, m))?;
+    }
+    d.set_item("states", sys.states)?;
+    d.set_item("inputs", sys.inputs)?;
+    d.set_item("outputs", sys.outputs)?;
+    Ok(d)
+}
+
 /// Node coordinates z_i = i L / N of the grid (`fm_core::beam::grid`).
 #[pyfunction]
 fn grid(py: Python<'_>, n_nodes: usize, length: f64) -> Bound<'_, PyAny> {
@@ -631,6 +692,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(check, m)?)?;
     m.add_function(wrap_pyfunction!(validate, m)?)?;
     m.add_function(wrap_pyfunction!(grid, m)?)?;
+    m.add_function(wrap_pyfunction!(measured, m)?)?;
+    m.add_function(wrap_pyfunction!(lti, m)?)?;
     m.add_function(wrap_pyfunction!(step_metrics, m)?)?;
     m.add_function(wrap_pyfunction!(settling_time, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_batch, m)?)?;
