@@ -7,11 +7,10 @@ from __future__ import annotations
 
 import warnings
 
+import flexquant as fq
 import numpy as np
 import pytest
 from scipy import linalg
-
-import flexquant as fq
 
 REST_PID = fq.scenarios.paper("pid").replace(
     quantizer=None, dead_zone=None, t_end=2.0, scheme="exponential", dt=1e-3
@@ -235,4 +234,6 @@ def test_on_dask_as_in_process():
     finally:
         client.close()
         cluster.close()
-    np.testing.assert_array_equal(local["overshoot_pct"].to_numpy(), remote["overshoot_pct"].to_numpy())
+    np.testing.assert_array_equal(
+        local["overshoot_pct"].to_numpy(), remote["overshoot_pct"].to_numpy()
+    )

@@ -7,11 +7,10 @@ from __future__ import annotations
 
 import sys
 
+import flexquant as fq
 import numpy as np
 import pytest
 from scipy import linalg, signal
-
-import flexquant as fq
 
 PLANT = fq.PlantParams()
 #: At rest, undisturbed, ideal chain: the linear plant alone.
@@ -172,9 +171,10 @@ def test_modal_truncation_keeps_the_rigid_mode_and_corrects_the_static_gain():
     )
     # Below the first dropped mode (w_3 = 441 rad/s) the dropped modes
     # answer quasi-statically: undamped, the correction leaves (w / w_3)^2
-    # of their share (the tip's 3e-4 becomes 4e-9). With damping, c couples them to the rigid rotation,
-    # whose rate grows like 1 / w: at 5 rad/s the correction still cuts the
-    # error 40-fold (tip and root curvature, torque and load).
+    # of their share (the tip's 3e-4 becomes 4e-9). With damping, c couples
+    # them to the rigid rotation, whose rate grows like 1 / w: at 5 rad/s the
+    # correction still cuts the error 40-fold (tip and root curvature, torque
+    # and load).
     w3 = fq.natural_frequencies(PLANT, REST.n_nodes, count=3)[2]
     for plant, omega in ((PLANT.replace(c=0.0), 5.0), (PLANT, 5.0)):
         sc = REST.replace(plant=plant)
@@ -209,9 +209,7 @@ def test_outputs_are_named_from_the_core_and_read_the_state():
     np.testing.assert_array_equal(double.b[:, 0], model.b[:, 0])
     z = fq.config.grid(REST.n_nodes, PLANT.L)
     lin = fq.lti(REST, disturbance_profile=lambda z: z)
-    np.testing.assert_allclose(
-        fq.lti(REST, disturbance_profile=z).b, lin.b, rtol=0, atol=0
-    )
+    np.testing.assert_allclose(fq.lti(REST, disturbance_profile=z).b, lin.b, rtol=0, atol=0)
     # A node by name, and the rates of positions.
     nodes = fq.lti(REST, outputs=["alpha_16", "alpha_dot_16", "tip", "tip_dot"])
     np.testing.assert_array_equal(nodes.c[0], nodes.c[2])

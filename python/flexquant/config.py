@@ -366,9 +366,7 @@ class LinearController(Controller, kind="linear"):
         return cls(inputs=tuple(inputs), d=tuple(row.tolist())).validate()
 
     @classmethod
-    def from_system(
-        cls, system: Any, inputs: Sequence[str], *, x0: Any = None
-    ) -> LinearController:
+    def from_system(cls, system: Any, inputs: Sequence[str], *, x0: Any = None) -> LinearController:
         """The law of a linear system with one output (u_d) and one input
         per name in ``inputs``: a python-control ``StateSpace`` or
         ``TransferFunction``, a SciPy ``StateSpace``/``TransferFunction``
@@ -389,9 +387,7 @@ class LinearController(Controller, kind="linear"):
                 f"must name one signal per input of the system ({d.shape[1]})",
             )
         if dt is True:
-            raise invalid(
-                "controller.period", "True", "a discrete system needs its sample period"
-            )
+            raise invalid("controller.period", "True", "a discrete system needs its sample period")
         return cls(
             inputs=tuple(inputs),
             a=tuple(tuple(r) for r in a.tolist()),

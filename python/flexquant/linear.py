@@ -80,7 +80,7 @@ class LTI:
 
     def poles(self) -> npt.NDArray[np.complex128]:
         """The eigenvalues of a, sorted by imaginary part, then real part."""
-        ev = np.linalg.eigvals(self.a)
+        ev = np.linalg.eigvals(self.a).astype(complex)
         return ev[np.lexsort((ev.real, ev.imag))]
 
     def frequency_response(

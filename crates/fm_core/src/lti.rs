@@ -313,8 +313,15 @@ mod tests {
             let s = state_of(&beam, &x);
             let sys = lti(
                 &beam,
-                &vec![1.0; 9],
-                &names(&["theta", "theta_dot", "tip", "tip_dot", "alpha_3", "alpha_dot_8"]),
+                &[1.0; 9],
+                &names(&[
+                    "theta",
+                    "theta_dot",
+                    "tip",
+                    "tip_dot",
+                    "alpha_3",
+                    "alpha_dot_8",
+                ]),
             )
             .unwrap();
             let y = &sys.c * nalgebra::DVector::from_column_slice(&x);
@@ -379,7 +386,10 @@ mod tests {
         assert_eq!(s.len(), 2 * (beam.ndof + 1));
         assert_eq!(&s[..3], ["alpha_1", "alpha_z_1", "alpha_2"]);
         assert_eq!(s[beam.ndof], "theta");
-        assert_eq!(&s[beam.ndof + 1..beam.ndof + 3], ["alpha_dot_1", "alpha_z_dot_1"]);
+        assert_eq!(
+            &s[beam.ndof + 1..beam.ndof + 3],
+            ["alpha_dot_1", "alpha_z_dot_1"]
+        );
         assert_eq!(s.last().unwrap(), "theta_dot");
     }
 }

@@ -75,7 +75,10 @@ impl LinearParams {
                 return Err(FmError::invalid(
                     join(path, &format!("inputs.{}", i + 1)),
                     format!("{name:?}"),
-                    format!("is not a measured signal; must be one of {}", known.join(", ")),
+                    format!(
+                        "is not a measured signal; must be one of {}",
+                        known.join(", ")
+                    ),
                 ));
             }
         }
@@ -389,7 +392,12 @@ mod tests {
             assert_rel(u, 1.0 - (-t / tc).exp(), 1e-14, "u at the instant");
             t += ts;
         }
-        assert_rel(ctl.command(&m).unwrap(), 1.0 - (-t / tc).exp(), 1e-14, "command");
+        assert_rel(
+            ctl.command(&m).unwrap(),
+            1.0 - (-t / tc).exp(),
+            1e-14,
+            "command",
+        );
         ctl.reset();
         assert_eq!(ctl.command(&m).unwrap(), 0.0);
     }
