@@ -94,14 +94,14 @@ def table(rows: dict[str, dict[str, float]]) -> str:
 
 def scatter(df) -> str:  # type: ignore[no-untyped-def]
     ok = df[df["status"] == "ok"]
+    err = ok["steady_state_error_rad"]
     return (
         f"{len(ok)}/{len(df)} ok; overshoot median {ok['overshoot_pct'].median():.3g} %, "
         f"95th pct {ok['overshoot_pct'].quantile(0.95):.3g} %; settled in "
         f"{ok['settling_time_s'].notna().mean():.0%}, median "
         f"{ok['settling_time_s'].median():.3g} s; |tip steady| 95th pct "
         f"{1e3 * ok['tip_steady_m'].abs().quantile(0.95):.3g} mm; "
-        f"|steady error| 95th pct {np.degrees(ok['steady_state_error_rad'].abs().quantile(0.95)):.3g}"
-        " deg"
+        f"|steady error| 95th pct {np.degrees(err.abs().quantile(0.95)):.3g} deg"
     )
 
 
