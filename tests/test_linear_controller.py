@@ -5,12 +5,13 @@ errors."""
 
 from __future__ import annotations
 
+import itertools
 import warnings
 
 import flexquant as fq
 import numpy as np
 import pytest
-from scipy import linalg
+from scipy import linalg, signal
 
 REST_PID = fq.scenarios.paper("pid").replace(
     quantizer=None, dead_zone=None, t_end=2.0, scheme="exponential", dt=1e-3
@@ -105,6 +106,34 @@ def test_the_sampled_loop_is_the_exact_sampled_data_system_of_the_export():
     scale = np.abs(res.tip).max()
     np.testing.assert_allclose(res.theta, theta, rtol=0, atol=1e-7 * scale)
     np.testing.assert_allclose(res.tip, tip, rtol=0, atol=1e-7 * scale)
+
+
+def test_the_continuous_loop_converges_to_the_exports_closed_loop():
+    """A static law in the continuous-time loop (closed implicitly over
+    every step) against the export's continuous closed loop x' = (A + B K C)
+    x + B k_d theta_d: the plant steps exactly, the loop is backward Euler in
+    the control, so the error is first order in dt."""
+    base = REST_PID.replace(disturbance=fq.NoDisturbance(), t_end=2.0)
+    law = fq.LinearController.gain(
+        [-20.0, 20.0, -5.0, 3.0], ["theta", "theta_d", "theta_dot", "tip"]
+    )
+    plant = fq.lti(base, outputs=["theta", "theta_dot", "tip"]).select(inputs=["tau"])
+    d = np.array(law.d)
+    a = plant.a + plant.b @ d[None, [0, 2, 3]] @ plant.c
+    b = plant.b * d[1]
+    x0 = _initial_state(base, plant)
+    errors = []
+    for dt in (1e-3, 5e-4, 2.5e-4):
+        res = fq.simulate(base.replace(controller=law, dt=dt, stride=int(round(1e-2 / dt))))
+        _, y, _ = signal.lsim(
+            (a, b, plant.c, np.zeros((3, 1))), np.full(res.t.size, base.theta_d), res.t, X0=x0
+        )
+        errors.append(np.abs(y[:, 2] - res.tip).max() / np.abs(res.tip).max())
+    # First order: each halving of dt halves the error (2.11 and 2.07
+    # measured), 0.095 % of max |tip| at dt = 2.5e-4 s.
+    for coarse, fine in itertools.pairwise(errors):
+        assert 1.8 < coarse / fine < 2.3
+    assert errors[-1] < 2e-3
 
 
 def _initial_state(sc: fq.Scenario, model: fq.LTI) -> np.ndarray:
