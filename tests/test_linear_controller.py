@@ -177,6 +177,22 @@ def test_a_python_control_design_runs_as_a_controller():
     assert disc.period == pytest.approx(1e-3)
 
 
+def test_scipy_systems_are_realised_with_their_transfer_function():
+    tf = signal.TransferFunction([-5.0, -20.0], [0.01, 1.0])
+    law = fq.LinearController.from_system(tf, inputs=["theta"])
+    assert law.period is None
+    a, b = np.array(law.a), np.array(law.b)
+    c, d = np.array(law.c), np.array(law.d)
+    for w in (1.0, 100.0, 1e4):
+        s = 1j * w
+        g = c @ np.linalg.solve(s * np.eye(len(a)) - a, b[:, 0]) + d[0]
+        assert g == pytest.approx((-5.0 * s - 20.0) / (0.01 * s + 1.0), rel=1e-12)
+    disc = fq.LinearController.from_system(tf.to_discrete(1e-3), inputs=["theta"])
+    assert disc.period == 1e-3
+    ss = signal.StateSpace([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [[1.0, 0.0]], [[0.0]])
+    assert fq.LinearController.from_system(ss, inputs=["tip"]).a == ((0.0, 1.0), (0.0, 0.0))
+
+
 def test_saved_to_toml_and_run_again_bit_for_bit(tmp_path):
     sc = REST_PID.replace(controller=_pid_as_linear(20.0, 1.0, 5.0), t_end=0.5)
     path = tmp_path / "s.toml"
