@@ -16,11 +16,11 @@ scatter.
    scenario (16 Hermite elements, the quantizer and dead zone, the
    continuous-time loop closed implicitly).
 4. A sweep of ``--n`` samples (default 1000) of plant scatter (EI, rho, I,
-   c, T each +-20 %, the dead zone's edges +-50 %) for the law and for PID,
-   in parallel in the core.
+   c, T each +-20 %, the dead zone's edges +-50 %) for the law (and with
+   ``--pid-scatter`` for PID), in parallel in the core.
 5. The cost of a run with the linear law against PID, side by side.
 
-Run:  python examples/lqr_design.py [--n 1000]
+Run:  python examples/lqr_design.py [--n 1000] [--pid-scatter]
 """
 
 from __future__ import annotations
@@ -109,6 +109,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=1000, help="plant-scatter samples per law")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--pid-scatter", action="store_true", help="also sweep PID's scatter")
     args = ap.parse_args()
     t0 = time.perf_counter()
 
@@ -140,8 +141,9 @@ def main() -> None:
         "dead_zone.l1": ("uniform", 0.5 * pid.dead_zone.l1, 1.5 * pid.dead_zone.l1),
         "dead_zone.l2": ("uniform", 1.5 * pid.dead_zone.l2, 0.5 * pid.dead_zone.l2),
     }  # fmt: skip
-    print(f"\nplant scatter, {args.n} samples each:")
-    for name, sc in (("LQR", lqr), ("PID", pid)):
+    laws = [("LQR", lqr)] + ([("PID", pid)] if args.pid_scatter else [])
+    print(f"\nplant scatter, {args.n} samples:")
+    for name, sc in laws:
         t = time.perf_counter()
         df = fq.sweep(sc, space, n=args.n, seed=args.seed, progress=False)
         print(f"  {name}: {scatter(df)} ({time.perf_counter() - t:.1f} s)")

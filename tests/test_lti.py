@@ -283,3 +283,24 @@ def test_matrix_exponential_of_the_export_is_the_exponential_step():
     # Rounding of two matrix exponentials of norm ~ 1e2 (|A dt|_1).
     np.testing.assert_allclose(res.theta[-1], gamma[i_theta], rtol=1e-10)
     np.testing.assert_allclose(res.tip[-1], gamma[i_tip], rtol=1e-9)
+
+
+def test_a_motor_drive_adds_its_command_input_with_its_back_emf():
+    """The rig's motor drive: the export's `command` input (volts) and the
+    motor's back-EMF in its damping, against runs driven by 2 V from rest."""
+    sc0 = REST.replace(drive=fq.MotorDrive(), controller=fq.OpenLoop(torque=2.0), t_end=1.0,
+                       stride=10, scheme="exponential")  # fmt: skip
+    model = fq.lti(sc0, outputs=["theta", "theta_dot", "tip"])
+    assert model.inputs == ("tau", "disturbance", "command")
+    assert fq.lti(REST).inputs == ("tau", "disturbance")  # the direct drive: tau is the command
+    errors = []
+    for dt in (1e-4, 5e-5):
+        res = fq.simulate(sc0.replace(dt=dt, stride=int(round(1e-3 / dt))))
+        _, y, _ = signal.lsim(
+            model.select(inputs=["command"]).to_scipy(), np.full(res.t.size, 2.0), res.t
+        )
+        errors.append(np.abs(y[:, 1] - res.theta_dot).max() / np.abs(res.theta_dot).max())
+    # The run solves the back-EMF with each step's mean hub rate: second
+    # order in dt (2.2e-7 and 5.4e-8 measured), where the export is exact.
+    assert errors[0] < 1e-6
+    assert 3.0 < errors[0] / errors[1] < 5.0

@@ -7,7 +7,11 @@ built by the core, ``fm_core::lti``) in first-order form
     x' = A x + B u,   y = C x + D u,   x = (q, theta, q', theta'),
 
 with the inputs u = (``tau``, ``disturbance``): the hub torque and a
-disturbance F(z, t) = d(t) f(z) of a given spatial profile f. Outputs are
+disturbance F(z, t) = d(t) f(z) of a given spatial profile f; a scenario
+whose drive stage is not the direct one (a gain, the rig's motor) adds
+``command``, the drive's input (volts on the rig), with the drive's torque
+linearised at rest (the motor's back-EMF is then in the damping, and
+``tau`` a torque at the hub besides the drive's). Outputs are
 named: every signal a controller measures (:data:`MEASURED`, read from the
 core's table, so a signal added there is an output here), every state,
 ``root_curvature`` (alpha_zz(0, t)), and ``NAME_dot`` for any output of

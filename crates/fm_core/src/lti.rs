@@ -13,7 +13,12 @@
 //!
 //! with the inputs u = (tau, d): the hub torque, and a disturbance
 //! F(z, t) = d(t) f(z) of a given nodal profile f, whose column of F is the
-//! work-consistent load of f ([`Beam::load`]). The outputs are named:
+//! work-consistent load of f ([`Beam::load`]). A scenario whose drive stage
+//! is not the direct one ([`of_config`]: a gain, the rig's motor) adds the
+//! input `command`, the drive's input (volts on the rig): its torque
+//! linearised at rest, tau = a x + b theta_t, puts a in the command's column
+//! and -b into the hub's damping (the motor's back-EMF), so that `tau` is
+//! then a torque at the hub besides the drive's. The outputs are named:
 //!
 //! - every signal a controller measures ([`MEASURED`]): each is linear in
 //!   the state, so its row is read off the measurement of the unit states;
@@ -28,10 +33,12 @@
 
 use nalgebra::DMatrix;
 
+use crate::actuator::DriveStage;
 use crate::beam::{Beam, Discretization};
 use crate::control::{Measurement, MEASURED};
 use crate::error::{FmError, FmResult};
 use crate::integrate::State;
+use crate::sim::SimConfig;
 
 /// A dense matrix of the export.
 pub type Matrix = DMatrix<f64>;
@@ -39,8 +46,46 @@ pub type Matrix = DMatrix<f64>;
 /// Most beam unknowns the dense export takes (512 Hermite elements).
 pub const MAX_UNKNOWNS: usize = 1024;
 
-/// The input channels, in the order of the columns of B.
-pub const INPUTS: &[&str] = &["tau", "disturbance"];
+/// The input channels, in the order of the columns of B (`command` only
+/// with a drive stage that is not the direct one).
+pub const INPUTS: &[&str] = &["tau", "disturbance", "command"];
+
+/// A drive stage linearised at rest: tau = gain x + rate theta_t.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinearDrive {
+    /// d tau / d x [N m per unit of the drive's input].
+    pub gain: f64,
+    /// d tau / d theta_t [N m s/rad] (minus the back-EMF's damping).
+    pub rate: f64,
+}
+
+impl LinearDrive {
+    /// Central differences of the stage's torque at rest. The stages are
+    /// affine below their limits, so these are their slopes to rounding;
+    /// the step (1e-6 of the input's unit and rad/s) lies far inside every
+    /// limit.
+    pub fn at_rest(drive: &dyn DriveStage) -> Self {
+        let h = 1e-6;
+        LinearDrive {
+            gain: (drive.torque(h, 0.0) - drive.torque(-h, 0.0)) / (2.0 * h),
+            rate: (drive.torque(0.0, h) - drive.torque(0.0, -h)) / (2.0 * h),
+        }
+    }
+}
+
+/// The plant of a scenario: its grid, its disturbance profile `profile`
+/// (None: uniform, 1 N/m per unit input) and, unless its drive stage is the
+/// direct one, the drive's `command` input (see the module docs).
+pub fn of_config(cfg: &SimConfig, profile: Option<&[f64]>, outputs: &[String]) -> FmResult<Lti> {
+    cfg.drive.validate("drive")?;
+    let beam = Beam::new(&cfg.plant, cfg.n_nodes, cfg.discretization)?;
+    let uniform = vec![1.0; beam.n + 1];
+    let drive = match cfg.drive {
+        crate::actuator::DriveConfig::Direct(_) => None,
+        d => Some(LinearDrive::at_rest(d.as_dyn())),
+    };
+    lti(&beam, profile.unwrap_or(&uniform), outputs, drive)
+}
 
 /// The output alpha_zz(0, t) computed by the export.
 pub const ROOT_CURVATURE: &str = "root_curvature";
@@ -205,9 +250,15 @@ fn outputs_allowed(beam: &Beam) -> String {
 }
 
 /// The plant of `beam` as an LTI system with the disturbance profile
-/// `profile` (F at the nodes z_0..z_N per unit of the `disturbance` input)
-/// and the named `outputs` (see the module docs).
-pub fn lti(beam: &Beam, profile: &[f64], outputs: &[String]) -> FmResult<Lti> {
+/// `profile` (F at the nodes z_0..z_N per unit of the `disturbance` input),
+/// the named `outputs` and, with `drive`, the drive's `command` input (see
+/// the module docs).
+pub fn lti(
+    beam: &Beam,
+    profile: &[f64],
+    outputs: &[String],
+    drive: Option<LinearDrive>,
+) -> FmResult<Lti> {
     let n = beam.ndof;
     if n > MAX_UNKNOWNS {
         return Err(FmError::invalid(
@@ -254,11 +305,16 @@ pub fn lti(beam: &Beam, profile: &[f64], outputs: &[String]) -> FmResult<Lti> {
     }
 
     let (m, k) = beam.dense_mass_stiffness();
-    let damping = beam.dense_damping(&m);
-    let mut forces = DMatrix::zeros(n1, INPUTS.len());
+    let mut damping = beam.dense_damping(&m);
+    let ni = if drive.is_some() { 3 } else { 2 };
+    let mut forces = DMatrix::zeros(n1, ni);
     forces[(n, 0)] = 1.0;
     let load = beam.dense_load() * nalgebra::DVector::from_column_slice(profile);
     forces.column_mut(1).copy_from(&load);
+    if let Some(d) = drive {
+        forces[(n, 2)] = d.gain;
+        damping[(n, n)] -= d.rate;
+    }
     let chol = m.clone().cholesky().ok_or_else(|| {
         FmError::invalid(
             "n_nodes",
@@ -273,20 +329,20 @@ pub fn lti(beam: &Beam, profile: &[f64], outputs: &[String]) -> FmResult<Lti> {
     a.view_mut((n1, 0), (n1, n1)).copy_from(&-chol.solve(&k));
     a.view_mut((n1, n1), (n1, n1))
         .copy_from(&-chol.solve(&damping));
-    let mut b = DMatrix::zeros(ns, INPUTS.len());
-    b.view_mut((n1, 0), (n1, INPUTS.len()))
+    let mut b = DMatrix::zeros(ns, ni);
+    b.view_mut((n1, 0), (n1, ni))
         .copy_from(&chol.solve(&forces));
     Ok(Lti {
         a,
         b,
-        d: DMatrix::zeros(outputs.len(), INPUTS.len()),
+        d: DMatrix::zeros(outputs.len(), ni),
         c,
         mass: m,
         damping,
         stiffness: k,
         forces,
         states: resolve.states,
-        inputs: INPUTS.iter().map(|s| s.to_string()).collect(),
+        inputs: INPUTS[..ni].iter().map(|s| s.to_string()).collect(),
         outputs: outputs.to_vec(),
     })
 }
@@ -322,6 +378,7 @@ mod tests {
                     "alpha_3",
                     "alpha_dot_8",
                 ]),
+                None,
             )
             .unwrap();
             let y = &sys.c * nalgebra::DVector::from_column_slice(&x);
@@ -365,7 +422,7 @@ mod tests {
     #[test]
     fn bad_requests_are_named() {
         let beam = Beam::new(&Plant::paper(), 4, Discretization::Hermite).unwrap();
-        let bad = |profile: &[f64], out: &[&str]| match lti(&beam, profile, &names(out)) {
+        let bad = |profile: &[f64], out: &[&str]| match lti(&beam, profile, &names(out), None) {
             Err(FmError::InvalidParameter { name, .. }) => name,
             other => panic!("expected an error, got {other:?}"),
         };
@@ -376,7 +433,37 @@ mod tests {
         assert_eq!(bad(&ones, &[]), "outputs");
         assert_eq!(bad(&[1.0; 4], &["tip"]), "profile");
         assert_eq!(bad(&[1.0, 1.0, f64::NAN, 1.0, 1.0], &["tip"]), "profile.3");
-        assert!(lti(&beam, &ones, &default_outputs()).is_ok());
+        assert!(lti(&beam, &ones, &default_outputs(), None).is_ok());
+    }
+
+    /// The motor's slopes below its limits: tau = 0.1284 V - 0.0840 w for
+    /// the rig's defaults (`MotorDrive`'s own arithmetic), a gain's k.
+    #[test]
+    fn drives_linearise_to_their_slopes() {
+        use crate::actuator::{GainDrive, MotorDrive};
+        let m = MotorDrive::default();
+        let d = LinearDrive::at_rest(&m);
+        assert!((d.gain - m.torque_per_volt()).abs() < 1e-9 * d.gain);
+        assert!((d.rate + m.damping()).abs() < 1e-9 * m.damping());
+        let g = LinearDrive::at_rest(&GainDrive { k: 2.5 });
+        assert!((g.gain - 2.5).abs() < 1e-9 && g.rate == 0.0);
+        let cfg = SimConfig {
+            drive: crate::actuator::DriveConfig::Motor(m),
+            ..Default::default()
+        };
+        let sys = of_config(&cfg, None, &names(&["theta"])).unwrap();
+        assert_eq!(sys.inputs, ["tau", "disturbance", "command"]);
+        let n = beam_unknowns(&cfg);
+        assert!((sys.forces[(n, 2)] - d.gain).abs() < 1e-15);
+        let plain = of_config(&SimConfig::default(), None, &names(&["theta"])).unwrap();
+        assert_eq!(plain.inputs, ["tau", "disturbance"]);
+        assert!((sys.damping[(n, n)] - plain.damping[(n, n)] - m.damping()).abs() < 1e-9);
+    }
+
+    fn beam_unknowns(cfg: &SimConfig) -> usize {
+        Beam::new(&cfg.plant, cfg.n_nodes, cfg.discretization)
+            .unwrap()
+            .ndof
     }
 
     #[test]

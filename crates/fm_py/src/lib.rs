@@ -465,8 +465,8 @@ fn matrix<'py>(py: Python<'py>, m: &fm_core::lti::Matrix) -> Bound<'py, PyAny> {
         .into_any()
 }
 
-/// The plant of a scenario dict (its plant, grid and discretisation) as an
-/// LTI system (`fm_core::lti::lti`): a dict of the matrices `a`, `b`, `c`,
+/// The plant of a scenario dict (its plant, grid, discretisation and drive
+/// stage) as an LTI system (`fm_core::lti::of_config`): a dict of the matrices `a`, `b`, `c`,
 /// `d`, `mass`, `damping`, `stiffness`, `forces` and the names `states`,
 /// `inputs`, `outputs`. `outputs` None: `fm_core::lti::default_outputs`;
 /// `profile` None: a uniform disturbance of 1 N/m per unit input.
@@ -482,9 +482,7 @@ fn lti<'py>(
     let profile = profile.map(|p| to_vec(&p));
     let outputs = outputs.unwrap_or_else(fm_core::lti::default_outputs);
     let sys = detached(py, || {
-        let beam = fm_core::beam::Beam::new(&cfg.plant, cfg.n_nodes, cfg.discretization)?;
-        let profile = profile.unwrap_or_else(|| vec![1.0; beam.n + 1]);
-        Ok(fm_core::lti::lti(&beam, &profile, &outputs)?)
+        Ok(fm_core::lti::of_config(&cfg, profile.as_deref(), &outputs)?)
     })?;
     let d = PyDict::new(py);
     for (name, m) in [
