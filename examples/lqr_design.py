@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from typing import Any
 
 import control
 import flexquant as fq
@@ -92,7 +93,7 @@ def table(rows: dict[str, dict[str, float]]) -> str:
     return "\n".join(lines)
 
 
-def scatter(df) -> str:  # type: ignore[no-untyped-def]
+def scatter(df: Any) -> str:
     ok = df[df["status"] == "ok"]
     err = ok["steady_state_error_rad"]
     return (
