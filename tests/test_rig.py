@@ -287,3 +287,32 @@ def test_bad_rig_parameters_are_named(change: dict[str, object], name: str, word
         fq.simulate(fq.scenarios.rig("pid").replace(**change))
     assert e.value.name == name
     assert words in str(e.value)
+
+
+def test_the_lowest_poles_are_those_of_quansers_one_mode_model() -> None:
+    """Quanser's lumped model of the rig: the hub (Jeq, damped by the motor)
+    and a rigid link of inertia Jl = m L^2 / 3 on a torsional spring Ks whose
+    frequency with the hub held is the measured one, Ks = Jl omega^2 = 1.30 N
+    m/rad. rig.md gives its poles as 0, -8.17 +- 22.52j and -24.07 1/s. The
+    distributed model (the export of the rig scenario, whose motor input
+    puts the back-EMF into the damping) has its three lowest poles within 3%
+    of them; the next is the second bending mode at 118 rad/s, where the
+    one-mode reduction no longer applies."""
+    sc = fq.scenarios.rig("none")
+    jeq, jl = sc.plant.I, 0.065 * sc.plant.L**2 / 3
+    ks = jl * 18.49**2
+    assert ks == pytest.approx(1.30, abs=0.01)
+    a = np.zeros((4, 4))  # (theta, alpha, theta_dot, alpha_dot), alpha the link's angle
+    a[0, 2] = a[1, 3] = 1.0
+    a[2, 1], a[2, 2] = ks / jeq, -DAMPING / jeq
+    a[3, 1], a[3, 2] = -ks / jeq - ks / jl, DAMPING / jeq
+    lumped = np.sort_complex(np.linalg.eigvals(a))
+    quanser = np.sort_complex(np.array([-24.07, -8.17 - 22.52j, -8.17 + 22.52j, 0.0]))
+    np.testing.assert_allclose(lumped, quanser, atol=0.02)
+
+    ours = fq.lti(sc).poles()
+    ours = ours[np.argsort(np.abs(ours))]
+    assert abs(ours[0]) < 1e-9
+    low = np.sort_complex(ours[1:4])
+    assert np.all(np.abs(low - quanser[:3]) <= 0.03 * np.abs(quanser[:3]))
+    assert abs(ours[4]) > 100.0
