@@ -29,7 +29,7 @@ use crate::actuator::{
     ActuatorChain, ActuatorConfig, ActuatorOutput, DeadZoneConfig, DriveConfig, QuantizerConfig,
 };
 use crate::beam::{Beam, Discretization, DISCRETIZATIONS, MAX_NODES, MIN_NODES};
-use crate::control::{ControlSignals, Controller, ControllerConfig, Measurement};
+use crate::control::{ControlSignals, Controller, ControllerConfig, HeldSignals, Measurement};
 use crate::coupling;
 use crate::disturbance::{Disturbance, DisturbanceConfig};
 use crate::error::{FmError, FmResult, Num};
@@ -522,9 +522,16 @@ impl Simulation {
         })
     }
 
-    /// What the controller measures in state `s` at time `t`.
-    fn measure(&self, s: &State, t: f64) -> Measurement {
-        Measurement::of_state(&self.beam, s, t, self.cfg.theta_d)
+    /// What the controller measures in state `s` at time `t`, after the
+    /// torque `tau_last` was applied over the step before.
+    fn measure(&self, s: &State, t: f64, tau_last: f64) -> Measurement {
+        Measurement::of_state(
+            &self.beam,
+            s,
+            t,
+            self.cfg.theta_d,
+            HeldSignals { tau: tau_last },
+        )
     }
 
     pub fn beam(&self) -> &Beam {
@@ -567,9 +574,19 @@ impl Simulation {
             Some(_) => LoopMode::Sampled {
                 period: self.period,
             },
-            None if self.controller.command(&self.measure(s, 0.0)).is_some() => {
+            None if self
+                .controller
+                .command(&self.measure(s, 0.0, 0.0))
+                .is_some() =>
+            {
                 LoopMode::Implicit {
-                    unit: Measurement::of_state(&self.beam, self.stepper.unit(), 0.0, 0.0),
+                    unit: Measurement::of_state(
+                        &self.beam,
+                        self.stepper.unit(),
+                        0.0,
+                        0.0,
+                        HeldSignals::default(),
+                    ),
                     warm: coupling::Warm::NONE,
                 }
             }
@@ -661,7 +678,7 @@ impl Simulation {
         t: f64,
         out: &mut SimOutput,
     ) -> FmResult<()> {
-        let meas = self.measure(s, t);
+        let meas = self.measure(s, t, cmd.act.tau);
         cmd.signals = self.controller.update(&meas, out.ts)?;
         let u_d = cmd.signals.u_d;
         if !u_d.is_finite() {
@@ -706,7 +723,7 @@ impl Simulation {
             return Ok(());
         };
         self.stepper.step(&self.beam, &self.dist, t, 0.0, s);
-        let base = self.measure(s, t + dt);
+        let base = self.measure(s, t + dt, cmd.act.tau);
         let (sol, next) = coupling::Loop {
             controller: &*self.controller,
             chain: &self.chain,
@@ -721,7 +738,9 @@ impl Simulation {
             rates: [warm.rates[1], s.theta_dot],
             ..next
         };
-        cmd.signals = self.controller.update(&self.measure(s, t + dt), dt)?;
+        cmd.signals = self
+            .controller
+            .update(&self.measure(s, t + dt, cmd.act.tau), dt)?;
         let committed = self.chain.apply(sol.threshold.unwrap_or(cmd.signals.u_d));
         cmd.count_update(committed.v, out);
         cmd.act = ActuatorOutput {

@@ -33,7 +33,7 @@ mod pid;
 mod proposed;
 
 pub use adaptive::AdaptiveParams;
-pub use measurement::{MeasuredInfo, Measurement, MEASURED};
+pub use measurement::{HeldSignals, MeasuredInfo, Measurement, MEASURED, N_MEASURED};
 use open_loop::{OpenLoopController, ZeroController};
 pub use pid::PidParams;
 pub use proposed::ProposedParams;
@@ -384,6 +384,7 @@ pub(crate) mod test_util {
             theta_dot,
             tip,
             theta_d,
+            ..Measurement::ZERO
         }
     }
 
@@ -569,6 +570,7 @@ mod tests {
                 theta_dot: 0.0,
                 tip: 0.0,
                 theta_d: 1.0,
+                ..Measurement::ZERO
             };
             let s = ctl.update(&m, 1e-3).unwrap();
             assert!(s.u_d.is_finite());

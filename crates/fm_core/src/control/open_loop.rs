@@ -60,6 +60,7 @@ mod tests {
             theta_dot: 2.0,
             tip: 3.0,
             theta_d: 0.0,
+            ..Measurement::ZERO
         }
     }
 
