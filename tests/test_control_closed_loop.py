@@ -199,19 +199,29 @@ def test_continuous_reading_is_the_implicit_loop_and_sampling_converges_to_it(ch
     assert fine < 1e-3
 
 
-def test_python_controller_is_sampled_every_step_when_ts_is_none():
-    # A callback cannot be evaluated without side effects, so the implicit
-    # closure does not apply: ts=None samples it every step, as ts=dt does.
+def test_a_pure_python_law_is_closed_like_the_built_ins_with_and_without_ts():
+    # ts=None closes a pure Python law implicitly as it does PIDController,
+    # ts=dt samples both every step: the same trajectories either way (the
+    # integral is the law's state, advanced by the core).
     sc = fq.Scenario(theta_d=THETA_D, t_end=0.2)
-    runs = []
+
+    def law(m: fq.Measurement, x: tuple[float]) -> float:
+        return -KP * (m.theta - m.theta_d) - KD * m.theta_dot - KI * x[0]
+
+    ctl = fq.PythonController(
+        law, rates=lambda m, x: (m.theta - m.theta_d,), states={"integral": 0.0}
+    )
+    gaps = []
     for ts in (None, sc.dt):
-        pid = PyPID(KP, KI, KD)
-        runs.append(
-            fq.simulate(sc, ts=ts, controller=fq.PythonController(pid.law, reset=pid.reset))
-        )
-    a, b = runs
-    for name in SERIES:
-        assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
+        a = fq.simulate(sc, ts=ts, controller=ctl)
+        b = fq.simulate(sc, ts=ts, controller=fq.PIDController(KP, KI, KD))
+        for name in SERIES:
+            np.testing.assert_allclose(
+                getattr(a, name), getattr(b, name), rtol=1e-9, atol=1e-12, err_msg=name
+            )
+        gaps.append(a.theta)
+    # The two loops differ, so the comparison tells them apart.
+    assert np.max(np.abs(gaps[0] - gaps[1])) > 1e-5
 
 
 # --------------------------------------------------------- Python controllers

@@ -12,7 +12,14 @@ Quick use::
 from . import config, errors, plotting, scenarios, schema, stability, sweeps
 from .config import *  # noqa: F403 - every configuration class, listed in config.__all__
 from .errors import FlexquantError, InvalidParameterError
-from .simulate import Measurement, SimResult, explicit_dt_max, natural_frequencies, simulate
+from .simulate import (
+    MEASURED,
+    Measurement,
+    SimResult,
+    explicit_dt_max,
+    natural_frequencies,
+    simulate,
+)
 from .sweeps import sweep
 
 __version__ = "0.1.0"
@@ -20,6 +27,7 @@ __version__ = "0.1.0"
 __all__ = [
     "FlexquantError",
     "InvalidParameterError",
+    "MEASURED",
     "Measurement",
     "SimResult",
     "config",

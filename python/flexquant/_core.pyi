@@ -1,7 +1,7 @@
 """Typed stub of the Rust extension (crates/fm_py). Configs are the dict forms
 produced by the ``to_dict``/``to_core`` methods of :mod:`flexquant.config`."""
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, TypedDict
 
 import numpy as np
@@ -19,6 +19,7 @@ __all__ = [
     "check",
     "explicit_dt_max",
     "grid",
+    "measured",
     "natural_frequencies",
     "preset",
     "schema",
@@ -65,10 +66,19 @@ class _SignalEntry(TypedDict):
     components: list[str]
     nan_without_controller: bool
 
+class _MeasuredEntry(TypedDict):
+    name: str
+    unit: str
+    doc: str
+    held: bool
+
 def simulate(
     config: dict[str, Any],
-    callback: Callable[[float, float, float, float, float, float], float] | None = None,
+    command: Callable[[tuple[float, ...], tuple[float, ...]], float] | None = None,
+    rates: Callable[[tuple[float, ...], tuple[float, ...]], Sequence[float]] | None = None,
+    states: list[tuple[str, float]] = ...,
 ) -> dict[str, Any]: ...
+def measured() -> list[_MeasuredEntry]: ...
 def natural_frequencies(
     plant: dict[str, float],
     n_nodes: int,

@@ -309,17 +309,37 @@ class ProposedController(Controller, kind="proposed"):
 
 @dataclasses.dataclass(frozen=True)
 class PythonController(Controller):
-    """A control law written in Python, for prototyping without recompiling.
+    """A control law written in Python, closed like the built-in laws.
 
-    ``law(m)`` is called once per control update with a :class:`Measurement`
-    and returns u_d (a float). ``reset()``, if given, is called before a run.
-    Each call re-acquires the GIL and costs microseconds, so such a run is
-    tens of times slower than a built-in controller; it cannot run in
-    parallel sweeps, and cannot be written to a file.
+    ``law(m)`` returns the command u_d (a float) for a
+    :class:`~flexquant.Measurement` ``m``; with ``states`` (an ordered map
+    of name to initial value) it is ``law(m, x)``, ``x`` the tuple of the
+    states, and ``rates(m, x)`` returns their time derivatives, a sequence
+    of floats in the same order. Both must be pure: with ``ts=None`` the
+    core evaluates ``law`` at trial states to close each step implicitly,
+    as it does the built-in laws, and advances the states itself (the
+    exponential Euler rule on each state's own rate: exact for leakage laws
+    ``x' = a s - c x``, as the built-ins' adaptive laws; ARCHITECTURE.md).
+    With ``ts`` set the law is sampled once per control period. A state
+    named ``e1_hat``, ``I_hat``, ``r_hat`` or ``T_hat`` is recorded in
+    ``estimates``.
+
+    ``reset()``, if given, is called once before each run (for a law that
+    keeps its own state with ``ts`` set).
+
+    Cost, measured on the paper's PID preset (benches/README.md): each call
+    re-acquires the GIL; closed implicitly a step evaluates the law a few
+    times, so a run costs about 10 times a built-in controller's, sampled
+    (``ts`` set) about 2 times. A law made of expressions
+    (:class:`ExpressionController`) runs at the built-ins' speed and can be
+    saved. A Python law cannot be written to a file; sweeps run it in worker
+    processes (``flexquant.sweep(..., processes=n)``).
     """
 
-    law: Callable[[Any], float]
-    reset: Callable[[], None] | None = None
+    law: Callable[..., float]
+    rates: Callable[..., Sequence[float]] | None = dataclasses.field(default=None, kw_only=True)
+    states: Mapping[str, float] | None = dataclasses.field(default=None, kw_only=True)
+    reset: Callable[[], None] | None = dataclasses.field(default=None, kw_only=True)
     kind: ClassVar[str | None] = "python"
 
     def __post_init__(self) -> None:
@@ -327,11 +347,37 @@ class PythonController(Controller):
             raise invalid("controller.law", repr(self.law), "must be a callable")
         if self.reset is not None and not callable(self.reset):
             raise invalid("controller.reset", repr(self.reset), "must be a callable or None")
+        if self.rates is not None and not callable(self.rates):
+            raise invalid("controller.rates", repr(self.rates), "must be a callable or None")
+        states = self.states or {}
+        if not isinstance(states, Mapping):
+            raise invalid(
+                "controller.states", _short(states), "must be a mapping of name to initial value"
+            )
+        for name, x0 in states.items():
+            if not (isinstance(name, str) and name.isidentifier()):
+                raise invalid("controller.states", repr(name), "names must be identifiers")
+            if isinstance(x0, bool) or not isinstance(x0, (int, float, np.integer, np.floating)):
+                raise invalid(f"controller.states.{name}", repr(x0), "must be a real number")
+            if not np.isfinite(x0):
+                raise invalid(f"controller.states.{name}", repr(x0), "must be finite")
+        if bool(states) != (self.rates is not None):
+            raise invalid(
+                "controller.rates",
+                repr(self.rates),
+                "must be given exactly when the law has states",
+            )
+
+    def initial_states(self) -> list[tuple[str, float]]:
+        """The states as (name, initial value) pairs, in order."""
+        return [(n, float(x)) for n, x in (self.states or {}).items()]
 
     def to_dict(self, resolve: Callable[[str, Any], Any] | None = None) -> dict[str, Any]:
         if resolve is None:
             raise invalid(
-                "controller", "PythonController", "a Python law cannot be written to a file"
+                "controller",
+                "PythonController",
+                "a Python law cannot be written to a file (an ExpressionController can)",
             )
         return {"kind": "none"}  # the law runs through the callback, not the core's config
 

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import textwrap
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
 
 import numpy as np
@@ -23,15 +25,40 @@ from .config import (
 from .errors import InvalidParameterError
 
 
-class Measurement(NamedTuple):
-    """What a :class:`~flexquant.PythonController` law receives at each update."""
+class MeasuredSignal(NamedTuple):
+    """One signal a controller measures, as the core's table
+    (``fm_core::control::MEASURED``, ``_core.measured()``) gives it."""
 
-    t: float
-    theta: float
-    theta_dot: float
-    tip: float
-    theta_d: float
-    ts: float
+    name: str
+    unit: str
+    doc: str
+    #: Held over the step by the loop (the torque before it), not read off
+    #: the state.
+    held: bool
+
+
+#: What every controller measures, in the core's order (after ``t`` and
+#: ``theta_d``): the names Python laws, expression laws and linear
+#: controllers read.
+MEASURED: tuple[MeasuredSignal, ...] = tuple(
+    MeasuredSignal(d["name"], d["unit"], d["doc"].strip(), d["held"]) for d in _core.measured()
+)
+
+_MEASUREMENT_FIELDS = ("t", "theta_d", *(s.name for s in MEASURED), "ts")
+
+#: What a :class:`~flexquant.PythonController` law receives: ``t`` [s],
+#: ``theta_d`` [rad], the signals of :data:`MEASURED` and ``ts``, the control
+#: period [s] (``dt`` when the loop is closed implicitly). A named tuple, its
+#: fields from the core's table.
+Measurement = collections.namedtuple("Measurement", _MEASUREMENT_FIELDS)  # type: ignore[misc]
+Measurement.__doc__ = "What a PythonController law receives at a control instant:\n\n" + "\n".join(
+    [
+        "- t [s]: time of the control instant",
+        "- theta_d [rad]: desired hub angle",
+        *(f"- {s.name}: {s.doc}" for s in MEASURED),
+        "- ts [s]: the control period (dt when closed implicitly)",
+    ]
+)
 
 
 class Signal(NamedTuple):
@@ -251,19 +278,13 @@ def simulate(scenario: Scenario | None = None, /, **changes: Any) -> SimResult:
     ctl = sc.controller
     try:
         if isinstance(ctl, PythonController):
-            law = ctl.law
-
-            def callback(
-                t: float, th: float, thd: float, tip: float, th_d: float, ts: float
-            ) -> float:
-                return float(law(Measurement(t, th, thd, tip, th_d, ts)))
-
+            command, rates = _law_callbacks(ctl)
             # reset() runs here, not from the core, so that an exception it
             # raises reaches the caller unchanged (the core's controller reset
             # has no error to return).
             if ctl.reset is not None:
                 ctl.reset()
-            out = _core.simulate(cfg, callback)
+            out = _core.simulate(cfg, command, rates, ctl.initial_states())
         else:
             out = _core.simulate(cfg)
     except BaseException as exc:
@@ -274,6 +295,32 @@ def simulate(scenario: Scenario | None = None, /, **changes: Any) -> SimResult:
             exc.partial = _result(partial, sc, success=False, message=str(exc))  # type: ignore[attr-defined]
         raise
     return _result(out, sc)
+
+
+def _law_callbacks(
+    ctl: PythonController,
+) -> tuple[
+    Callable[[tuple[float, ...], tuple[float, ...]], float],
+    Callable[[tuple[float, ...], tuple[float, ...]], Sequence[float]] | None,
+]:
+    """The law's command and rates as the core calls them: with the
+    measurement's values in the core's order and the states as a tuple."""
+    law, make = ctl.law, Measurement._make
+    if ctl.rates is None:
+
+        def command(values: tuple[float, ...], x: tuple[float, ...]) -> float:
+            return float(law(make(values)))
+
+        return command, None
+    rate_law = ctl.rates
+
+    def stateful(values: tuple[float, ...], x: tuple[float, ...]) -> float:
+        return float(law(make(values), x))
+
+    def rates(values: tuple[float, ...], x: tuple[float, ...]) -> Sequence[float]:
+        return [float(r) for r in rate_law(make(values), x)]
+
+    return stateful, rates
 
 
 def _result(

@@ -8,7 +8,7 @@ use std::sync::Mutex;
 use std::time::Duration;
 
 use fm_core::beam::Discretization;
-use fm_core::control::{ControlSignals, Controller, Measurement};
+use fm_core::control::{Law, LawController, Measurement, MEASURED, N_MEASURED};
 use fm_core::sweep::{run_batch, SampleResult, SampleStatus};
 use fm_core::{
     FmError, MetricSettings, Plant, Shape, SimConfig, SimOutput, Simulation, StepMetrics,
@@ -163,38 +163,85 @@ impl SignalWatch {
     }
 }
 
-/// A controller written in Python: `callback(t, theta, theta_dot, tip, theta_d, ts) -> float`,
-/// called once per control update with the GIL re-acquired. Its own reset,
-/// if any, is called by the Python layer before the run, where an exception
-/// it raises reaches the caller.
-struct PyController {
-    callback: Py<PyAny>,
+/// A control law written in Python, run by the core's [`LawController`]
+/// (closed implicitly like the built-in laws, its states advanced by the
+/// core): `command(values, x) -> float` and, with states,
+/// `rates(values, x) -> sequence of floats`, where `values` is the
+/// measurement in the order of `fm_core::control::MEASURED` (after `t` and
+/// `theta_d`) followed by the control period, and `x` the states, a tuple.
+/// An exception raised in either is kept for the caller.
+struct PyLaw {
+    command: Py<PyAny>,
+    rates: Option<Py<PyAny>>,
+    names: Vec<String>,
+    initial: Vec<f64>,
+    /// The control period the law is told (dt when closed implicitly).
+    ts: f64,
     error: std::sync::Arc<Mutex<Option<PyErr>>>,
 }
 
-impl Controller for PyController {
-    fn update(&mut self, m: &Measurement, ts: f64) -> fm_core::FmResult<ControlSignals> {
-        let res = Python::attach(|py| -> PyResult<f64> {
-            let args = PyTuple::new(py, [m.t, m.theta, m.theta_dot, m.tip, m.theta_d, ts])?;
-            self.callback.bind(py).call1(args)?.extract::<f64>()
-        });
-        match res {
-            Ok(u_d) => Ok(ControlSignals {
-                u_d,
-                u_a: f64::NAN,
-                estimates: [f64::NAN; 4],
-            }),
-            Err(e) => {
-                let message = Python::attach(|py| e.value(py).to_string());
-                if let Ok(mut slot) = self.error.lock() {
-                    *slot = Some(e);
-                }
-                Err(FmError::ControllerFailed { t: m.t, message })
-            }
-        }
+impl PyLaw {
+    /// (values, x) as Python tuples.
+    fn args<'py>(
+        &self,
+        py: Python<'py>,
+        m: &Measurement,
+        x: &[f64],
+    ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyTuple>)> {
+        let mut v = [self.ts; N_MEASURED + 1];
+        v[..N_MEASURED].copy_from_slice(&m.values());
+        let values = PyTuple::new(py, v)?;
+        Ok((values, PyTuple::new(py, x)?))
     }
 
-    fn reset(&mut self) {}
+    /// Keeps the Python error for the caller; the core sees a failed controller.
+    fn failed(&self, t: f64, e: PyErr) -> FmError {
+        let message = Python::attach(|py| e.value(py).to_string());
+        if let Ok(mut slot) = self.error.lock() {
+            *slot = Some(e);
+        }
+        FmError::ControllerFailed { t, message }
+    }
+}
+
+impl Law for PyLaw {
+    fn state_names(&self) -> Vec<String> {
+        self.names.clone()
+    }
+
+    fn initial(&self) -> Vec<f64> {
+        self.initial.clone()
+    }
+
+    fn command(&self, m: &Measurement, x: &[f64]) -> fm_core::FmResult<f64> {
+        Python::attach(|py| -> PyResult<f64> {
+            let args = self.args(py, m, x)?;
+            self.command.bind(py).call1(args)?.extract::<f64>()
+        })
+        .map_err(|e| self.failed(m.t, e))
+    }
+
+    fn rates(&self, m: &Measurement, x: &[f64], out: &mut [f64]) -> fm_core::FmResult<()> {
+        let Some(rates) = &self.rates else {
+            out.fill(0.0);
+            return Ok(());
+        };
+        let r = Python::attach(|py| -> PyResult<Vec<f64>> {
+            let args = self.args(py, m, x)?;
+            let r: Vec<f64> = rates.bind(py).call1(args)?.extract()?;
+            if r.len() != out.len() {
+                return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                    "the law's rates returned {} values for {} states",
+                    r.len(),
+                    out.len()
+                )));
+            }
+            Ok(r)
+        })
+        .map_err(|e| self.failed(m.t, e))?;
+        out.copy_from_slice(&r);
+        Ok(())
+    }
 }
 
 fn vec1<'py>(py: Python<'py>, v: Vec<f64>) -> Bound<'py, PyAny> {
@@ -241,6 +288,14 @@ fn signals(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
     ser(py, &fm_core::SIGNALS)
 }
 
+/// The core's table of measured signals (`fm_core::control::MEASURED`): a
+/// list of dicts with `name`, `unit`, `doc` and `held`, in the order a
+/// Python law's measurement takes them (after `t` and `theta_d`).
+#[pyfunction]
+fn measured(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
+    ser(py, &MEASURED)
+}
+
 /// A preset of `fm_core::presets` as the dict form of `SimConfig`: `family`
 /// "paper" or "quanser", `method` "proposed", "pid", "adaptive" or "none".
 #[pyfunction]
@@ -250,23 +305,31 @@ fn preset<'py>(py: Python<'py>, family: &str, method: &str) -> PyResult<Bound<'p
 }
 
 /// Runs one simulation. `config` is the dict form of `fm_core::SimConfig`;
-/// `callback`, if given, replaces the configured controller (see `PyController`).
+/// `command`, if given, replaces the configured controller by a Python law
+/// (see [`PyLaw`]) with the `rates` of its `states` (name, initial value).
 #[pyfunction]
-#[pyo3(signature = (config, callback=None))]
+#[pyo3(signature = (config, command=None, rates=None, states=Vec::new()))]
 fn simulate<'py>(
     py: Python<'py>,
     config: &Bound<'py, PyAny>,
-    callback: Option<Py<PyAny>>,
+    command: Option<Py<PyAny>>,
+    rates: Option<Py<PyAny>>,
+    states: Vec<(String, f64)>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let cfg: SimConfig = from_py(py, config, "")?;
     let cb_error = std::sync::Arc::new(Mutex::new(None));
-    let mut sim = match callback {
-        Some(callback) => {
-            let ctl = PyController {
-                callback,
+    let mut sim = match command {
+        Some(command) => {
+            let (names, initial) = states.into_iter().unzip();
+            let law = PyLaw {
+                command,
+                rates,
+                names,
+                initial,
+                ts: cfg.ts.unwrap_or(cfg.dt),
                 error: cb_error.clone(),
             };
-            Simulation::with_controller(&cfg, Box::new(ctl))
+            Simulation::with_controller(&cfg, Box::new(LawController::new(law)))
         }
         None => Simulation::new(&cfg),
     }
@@ -634,6 +697,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate_batch, m)?)?;
     m.add("METRIC_DEFAULTS", ser(m.py(), &MetricSettings::DEFAULT)?)?;
     m.add_function(wrap_pyfunction!(signals, m)?)?;
+    m.add_function(wrap_pyfunction!(measured, m)?)?;
     m.add_function(wrap_pyfunction!(preset, m)?)?;
     m.add("PRESET_FAMILIES", fm_core::presets::FAMILIES.to_vec())?;
     m.add("PRESET_METHODS", fm_core::presets::METHODS.to_vec())?;

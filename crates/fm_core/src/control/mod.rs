@@ -27,12 +27,14 @@ macro_rules! builds {
 }
 
 mod adaptive;
+mod law;
 mod measurement;
 mod open_loop;
 mod pid;
 mod proposed;
 
 pub use adaptive::AdaptiveParams;
+pub use law::{Law, LawController, ESTIMATE_NAMES};
 pub use measurement::{HeldSignals, MeasuredInfo, Measurement, MEASURED, N_MEASURED};
 use open_loop::{OpenLoopController, ZeroController};
 pub use pid::PidParams;

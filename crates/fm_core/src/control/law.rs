@@ -1,0 +1,272 @@
+//! A control law given as a pure command of the measurement and of the
+//! law's own states, with the states' rates: [`LawController`] closes it
+//! like the built-in laws and advances its states.
+//!
+//! The built-in laws are of this form (an algebraic command plus adaptive
+//! ODEs); expression laws ([`super::expression`]) and Python laws (the glue)
+//! are written in it. Because [`Law::command`] has no side effects, the
+//! continuous-time loop evaluates it at trial torques and closes each step
+//! implicitly, as it does the built-in laws.
+//!
+//! The states advance over a control period ts (a plant step when closed
+//! implicitly) from the measurement at the instant, by the exponential
+//! Euler rule on each state's own rate:
+//!
+//! ```text
+//! x_i <- x_i + phi(-J_i, ts) f_i(m, x),  J_i = d f_i / d x_i,
+//! phi(c, ts) = (1 - exp(-c ts)) / c  (= ts for c = 0)
+//! ```
+//!
+//! For a rate affine in its own state, f_i = a s - c x_i with s free of x_i
+//! (every adaptive law of the paper, the PID integral), this is the exact
+//! zero-order-hold step the built-in laws take ([`super::leakage_step`]);
+//! otherwise it is first order, and stable for any decay rate.
+
+use super::{check_ts, phi, ControlSignals, Controller, Measurement};
+use crate::error::FmResult;
+
+/// The names of the state slots of [`ControlSignals::estimates`]: a law
+/// state of one of these names is reported there.
+pub const ESTIMATE_NAMES: [&str; 4] = ["e1_hat", "I_hat", "r_hat", "T_hat"];
+
+/// A control law: a pure command and the rates of its states.
+pub trait Law: Send {
+    /// The names of the states, in the order of `x`.
+    fn state_names(&self) -> Vec<String>;
+
+    /// The states at the start of a run.
+    fn initial(&self) -> Vec<f64>;
+
+    /// The command u_d at the measurement `m` and the states `x`, without
+    /// side effects.
+    fn command(&self, m: &Measurement, x: &[f64]) -> FmResult<f64>;
+
+    /// The rates dx/dt at (m, x), written to `out` (one per state).
+    fn rates(&self, m: &Measurement, x: &[f64], out: &mut [f64]) -> FmResult<()>;
+
+    /// d rate_i / d x_i at (m, x), written to `out`; `rates` holds the
+    /// rates there. By forward differences unless the law knows them.
+    fn slopes(&self, m: &Measurement, x: &[f64], rates: &[f64], out: &mut [f64]) -> FmResult<()> {
+        let mut moved = x.to_vec();
+        let mut r = vec![0.0; x.len()];
+        for i in 0..x.len() {
+            // A power of two times |x_i| keeps x_i + d exact in most cases;
+            // for a rate affine in x_i the slope is then exact to the
+            // rounding of the rates over d.
+            let d = SLOPE_STEP * x[i].abs().max(1.0);
+            moved[i] = x[i] + d;
+            self.rates(m, &moved, &mut r)?;
+            out[i] = (r[i] - rates[i]) / (moved[i] - x[i]);
+            moved[i] = x[i];
+        }
+        Ok(())
+    }
+
+    /// u_a of the law at (m, x), reported as the signal `u_a`; NaN when
+    /// the law has none.
+    fn u_a(&self, _m: &Measurement, _x: &[f64]) -> f64 {
+        f64::NAN
+    }
+}
+
+/// Relative step of the forward differences of [`Law::slopes`].
+const SLOPE_STEP: f64 = 1.0 / (1u64 << 20) as f64;
+
+/// A [`Law`] run as a [`Controller`]: its states, advanced by the
+/// exponential Euler rule (module docs).
+pub struct LawController<L: Law> {
+    law: L,
+    x0: Vec<f64>,
+    x: Vec<f64>,
+    rates: Vec<f64>,
+    slopes: Vec<f64>,
+    /// For each slot of [`ESTIMATE_NAMES`], the state reported there.
+    slots: [Option<usize>; 4],
+}
+
+impl<L: Law> LawController<L> {
+    pub fn new(law: L) -> Self {
+        let x0 = law.initial();
+        let names = law.state_names();
+        let slots = ESTIMATE_NAMES.map(|e| names.iter().position(|n| n == e));
+        let n = x0.len();
+        LawController {
+            law,
+            x: x0.clone(),
+            x0,
+            rates: vec![0.0; n],
+            slopes: vec![0.0; n],
+            slots,
+        }
+    }
+
+    /// The law.
+    pub fn law(&self) -> &L {
+        &self.law
+    }
+
+    /// The current states.
+    pub fn states(&self) -> &[f64] {
+        &self.x
+    }
+}
+
+impl<L: Law> Controller for LawController<L> {
+    fn update(&mut self, m: &Measurement, ts: f64) -> FmResult<ControlSignals> {
+        let ts = check_ts(ts)?;
+        let u_d = self.law.command(m, &self.x)?;
+        let u_a = self.law.u_a(m, &self.x);
+        let estimates = self.slots.map(|s| s.map_or(f64::NAN, |i| self.x[i]));
+        if !self.x.is_empty() {
+            self.law.rates(m, &self.x, &mut self.rates)?;
+            self.law.slopes(m, &self.x, &self.rates, &mut self.slopes)?;
+            for ((x, r), j) in self.x.iter_mut().zip(&self.rates).zip(&self.slopes) {
+                *x += phi(-j, ts) * r;
+            }
+        }
+        Ok(ControlSignals {
+            u_d,
+            u_a,
+            estimates,
+        })
+    }
+
+    fn command(&self, m: &Measurement) -> Option<f64> {
+        Some(self.law.command(m, &self.x).unwrap_or(f64::NAN))
+    }
+
+    fn reset(&mut self) {
+        self.x.clone_from(&self.x0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+
+    use super::super::test_util::{assert_rel, meas};
+    use super::super::{AdaptiveParams, ControllerKind, PidParams};
+    use super::*;
+
+    /// The PID baseline and the adaptive baseline written as laws.
+    struct Pid(PidParams);
+    impl Law for Pid {
+        fn state_names(&self) -> Vec<String> {
+            vec!["integral".into()]
+        }
+        fn initial(&self) -> Vec<f64> {
+            vec![0.0]
+        }
+        fn command(&self, m: &Measurement, x: &[f64]) -> FmResult<f64> {
+            let p = &self.0;
+            Ok(-p.kp * (m.theta - m.theta_d) - p.kd * m.theta_dot - p.ki * x[0])
+        }
+        fn rates(&self, m: &Measurement, _x: &[f64], out: &mut [f64]) -> FmResult<()> {
+            out[0] = m.theta - m.theta_d;
+            Ok(())
+        }
+    }
+
+    struct Adaptive(AdaptiveParams);
+    impl Law for Adaptive {
+        fn state_names(&self) -> Vec<String> {
+            vec!["T_hat".into(), "I_hat".into()]
+        }
+        fn initial(&self) -> Vec<f64> {
+            vec![self.0.t_hat0, self.0.i_hat0]
+        }
+        fn command(&self, m: &Measurement, x: &[f64]) -> FmResult<f64> {
+            let p = &self.0;
+            let th = m.theta - m.theta_d;
+            let ua = m.theta_dot + p.beta * th;
+            Ok(-p.k * ua - (p.k1 + x[0]) * m.tip - x[1] * p.beta * m.theta_dot - p.k_theta * th)
+        }
+        fn rates(&self, m: &Measurement, x: &[f64], out: &mut [f64]) -> FmResult<()> {
+            let p = &self.0;
+            let ua = m.theta_dot + p.beta * (m.theta - m.theta_d);
+            out[0] = p.a1 * m.tip * ua - p.a1 * p.a2 * x[0];
+            out[1] = p.a3 * p.beta * m.theta_dot * ua - p.a3 * p.a4 * x[1];
+            Ok(())
+        }
+    }
+
+    /// Runs `a` and `b` through the same varying measurements.
+    fn compare(mut a: Box<dyn Controller>, mut b: Box<dyn Controller>, tol: f64) {
+        for k in 0..400 {
+            let s = k as f64 * 0.05;
+            let m = meas(s.sin(), s.cos(), 0.1 * (2.0 * s).sin(), 0.2);
+            assert_rel(
+                a.command(&m).unwrap(),
+                b.command(&m).unwrap(),
+                tol,
+                "command",
+            );
+            let (x, y) = (a.update(&m, 0.01).unwrap(), b.update(&m, 0.01).unwrap());
+            assert_rel(x.u_d, y.u_d, tol, "u_d");
+            for (e, f) in x.estimates.iter().zip(y.estimates) {
+                assert!(e.is_nan() == f.is_nan(), "{e} vs {f}");
+                if !e.is_nan() {
+                    assert_rel(*e, f, tol, "estimate");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_law_with_leakage_rates_steps_as_the_built_in_laws() {
+        // Rates affine in their own state: the exponential Euler step is
+        // the built-ins' exact leakage step, to rounding (1e-12 over 400
+        // steps of large rates a*b = 1 and 2).
+        let mut p = AdaptiveParams::default();
+        (p.a1, p.a2, p.a3, p.a4) = (1.0, 2.0, 2.0, 0.5);
+        p.i_hat0 = 0.3;
+        compare(Box::new(LawController::new(Adaptive(p))), p.build(), 1e-12);
+        let q = PidParams {
+            kp: 20.0,
+            ki: 3.0,
+            kd: 5.0,
+        };
+        compare(Box::new(LawController::new(Pid(q))), q.build(), 1e-12);
+    }
+
+    #[test]
+    fn reset_restores_the_initial_states_and_bad_ts_is_refused() {
+        let mut c = LawController::new(Pid(PidParams::default()));
+        let m = meas(1.0, 0.0, 0.0, 0.0);
+        c.update(&m, 0.5).unwrap();
+        assert_eq!(c.states(), [0.5]);
+        c.reset();
+        assert_eq!(c.states(), [0.0]);
+        assert!(c.update(&m, 0.0).is_err());
+        assert!(c.update(&m, f64::NAN).is_err());
+    }
+
+    #[test]
+    fn a_stiff_nonlinear_rate_decays_without_overshoot() {
+        // x' = -1e6 x^3 from 1 over ts = 1: explicit Euler would jump to
+        // -1e6; the exponential step with the local slope stays in (0, 1).
+        struct Cubic;
+        impl Law for Cubic {
+            fn state_names(&self) -> Vec<String> {
+                vec!["x".into()]
+            }
+            fn initial(&self) -> Vec<f64> {
+                vec![1.0]
+            }
+            fn command(&self, _: &Measurement, x: &[f64]) -> FmResult<f64> {
+                Ok(x[0])
+            }
+            fn rates(&self, _: &Measurement, x: &[f64], out: &mut [f64]) -> FmResult<()> {
+                out[0] = -1e6 * x[0].powi(3);
+                Ok(())
+            }
+        }
+        let mut c = LawController::new(Cubic);
+        let m = meas(0.0, 0.0, 0.0, 0.0);
+        for _ in 0..5 {
+            c.update(&m, 1.0).unwrap();
+            let x = c.states()[0];
+            assert!(x > 0.0 && x < 1.0, "{x}");
+        }
+    }
+}
