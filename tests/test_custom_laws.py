@@ -5,10 +5,9 @@ from __future__ import annotations
 
 import math
 
+import flexquant as fq
 import numpy as np
 import pytest
-
-import flexquant as fq
 from flexquant import _core
 
 METHODS = ("pid", "adaptive", "proposed")
