@@ -27,6 +27,7 @@ macro_rules! builds {
 }
 
 mod adaptive;
+mod expression;
 mod law;
 mod measurement;
 mod open_loop;
@@ -34,6 +35,7 @@ mod pid;
 mod proposed;
 
 pub use adaptive::AdaptiveParams;
+pub use expression::{ExprError, ExpressionParams, Program, StateSpec};
 pub use law::{Law, LawController, ESTIMATE_NAMES};
 pub use measurement::{HeldSignals, MeasuredInfo, Measurement, MEASURED, N_MEASURED};
 use open_loop::{OpenLoopController, ZeroController};
@@ -94,6 +96,7 @@ kinds! {
         Pid(PidParams) = "pid",
         Adaptive(AdaptiveParams) = "adaptive",
         Proposed(ProposedParams) = "proposed",
+        Expression(ExpressionParams) = "expression",
     }
 }
 

@@ -1,0 +1,1361 @@
+//! Control laws written as expressions: a command, named sub-expressions
+//! (`defs`), parameters and states with rate expressions, compiled once into
+//! a flat program and evaluated in the core.
+//!
+//! A law reads the measured signals by the names of [`MEASURED`] (and `t`,
+//! `theta_d`), its `params` (constants, folded into the program), its
+//! `defs` (in any order; cycles are refused) and its `states`. The grammar:
+//!
+//! ```text
+//! expr  := term (("+" | "-") term)*
+//! term  := unary (("*" | "/") unary)*
+//! unary := ("-" | "+") unary | power
+//! power := atom ("^" unary)?                  (right-associative; -x^2 = -(x^2))
+//! atom  := number | name | name "(" expr ("," expr)* ")" | "(" expr ")"
+//! ```
+//!
+//! Functions: abs, sign, min, max, sqrt, exp, log, tanh, sin, cos,
+//! sat(x) = clip(x, -1, 1), clip(x, lo, hi); the constant `pi`.
+//!
+//! The compiler is our own, about 600 lines: it folds the parameters, shares
+//! common sub-expressions, refuses unknown names, syntax errors and a
+//! division by a constant 0 with the column of the error, and differentiates
+//! each rate by its own state symbolically, so the states advance by the
+//! exact leakage step where a rate is affine in its state (see
+//! [`super::law`]). Evaluating a program is one pass over a flat list of
+//! operations on a value array, with no allocation.
+
+use std::cell::RefCell;
+use std::collections::{BTreeMap, HashMap};
+
+use serde::{Deserialize, Serialize};
+
+use super::law::{Law, LawController};
+use super::{Controller, ControllerKind, Measurement, MEASURED, N_MEASURED};
+use crate::error::{FmError, FmResult};
+use crate::params;
+use crate::schema::{join, Checked, Rule};
+
+/// One state of an expression law: its rate and its value at the start.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StateSpec {
+    /// dx/dt as an expression.
+    pub rate: String,
+    /// x(0).
+    pub initial: f64,
+}
+
+impl<'de> Deserialize<'de> for StateSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        /// A table `{rate, initial}` (initial 0 when absent) or a pair
+        /// `[rate, initial]`.
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Form {
+            Table {
+                rate: String,
+                #[serde(default)]
+                initial: f64,
+            },
+            Pair(String, f64),
+        }
+        match Form::deserialize(d) {
+            Ok(Form::Table { rate, initial }) | Ok(Form::Pair(rate, initial)) => {
+                Ok(StateSpec { rate, initial })
+            }
+            Err(_) => Err(serde::de::Error::custom(
+                "a state is a table {rate = \"...\", initial = 0.0} or a pair [rate, initial]",
+            )),
+        }
+    }
+}
+
+impl Checked for BTreeMap<String, f64> {
+    fn check(&self, name: &str, rule: &Rule) -> FmResult<()> {
+        self.iter()
+            .try_for_each(|(k, v)| rule.check(&join(name, k), *v))
+    }
+}
+
+impl Checked for BTreeMap<String, String> {
+    fn check(&self, _: &str, _: &Rule) -> FmResult<()> {
+        Ok(())
+    }
+}
+
+impl Checked for BTreeMap<String, StateSpec> {
+    fn check(&self, name: &str, _: &Rule) -> FmResult<()> {
+        self.iter()
+            .try_for_each(|(k, s)| Rule::Finite.check(&join(&join(name, k), "initial"), s.initial))
+    }
+}
+
+params! {
+    /// A control law written as expressions over the measured signals, its
+    /// params, defs and states: u_d = command, dx/dt = rate for each state.
+    /// Compiled once in the core and closed like the built-in laws.
+    pub struct ExpressionParams {
+        /// The command u_d [N m], an expression.
+        pub command: String = "0".to_string(), Rule::Any;
+        /// Named constants the expressions read.
+        pub params: BTreeMap<String, f64> = BTreeMap::new(), Rule::Finite;
+        /// Named sub-expressions (a def named u_a is recorded as u_a).
+        pub defs: BTreeMap<String, String> = BTreeMap::new(), Rule::Any;
+        /// The law's states: name -> {rate, initial} (a state named e1_hat,
+        /// I_hat, r_hat or T_hat is recorded in estimates).
+        pub states: BTreeMap<String, StateSpec> = BTreeMap::new(), Rule::Any;
+    }
+    check(p, path) {
+        Program::compile(p).map(|_| ()).map_err(|e| e.at(p, path))
+    }
+}
+
+impl ControllerKind for ExpressionParams {
+    fn build(&self) -> Box<dyn Controller> {
+        match Program::compile(self) {
+            Ok(law) => Box::new(LawController::new(law)),
+            // Unreachable after validation, which compiles the law; a
+            // command that is NaN stops the run as diverged.
+            Err(_) => Box::new(LawController::new(Program::nan())),
+        }
+    }
+}
+
+/// Where an expression of a law failed to compile.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExprError {
+    /// Which expression: "command", "defs.NAME", "states.NAME.rate", or a
+    /// name ("params.NAME", "states.NAME") that clashes.
+    pub field: String,
+    /// 0-based character position in that expression.
+    pub pos: usize,
+    pub message: String,
+}
+
+impl ExprError {
+    fn at(self, p: &ExpressionParams, path: &str) -> FmError {
+        let text = match self.field.split('.').collect::<Vec<_>>().as_slice() {
+            ["command"] => Some(p.command.clone()),
+            ["defs", n] => p.defs.get(*n).cloned(),
+            ["states", n, "rate"] => p.states.get(*n).map(|s| s.rate.clone()),
+            _ => None,
+        };
+        let value = text.clone().unwrap_or_else(|| "(name)".to_string());
+        let reason = match text {
+            Some(_) => format!("column {}: {}", self.pos + 1, self.message),
+            None => self.message,
+        };
+        FmError::invalid(join(path, &self.field), format!("{value:?}"), reason)
+    }
+}
+
+// ------------------------------------------------------------------ lexing
+
+#[derive(Debug, Clone, PartialEq)]
+enum Tok {
+    Num(f64),
+    Name(String),
+    Op(char),
+    End,
+}
+
+fn lex(src: &str) -> Result<Vec<(Tok, usize)>, (usize, String)> {
+    let chars: Vec<char> = src.chars().collect();
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < chars.len() {
+        let c = chars[i];
+        if c.is_whitespace() {
+            i += 1;
+        } else if c.is_ascii_digit()
+            || (c == '.' && chars.get(i + 1).is_some_and(|d| d.is_ascii_digit()))
+        {
+            let start = i;
+            while i < chars.len() && (chars[i].is_ascii_digit() || chars[i] == '.') {
+                i += 1;
+            }
+            if i < chars.len() && (chars[i] == 'e' || chars[i] == 'E') {
+                let mut j = i + 1;
+                if j < chars.len() && (chars[j] == '+' || chars[j] == '-') {
+                    j += 1;
+                }
+                if j < chars.len() && chars[j].is_ascii_digit() {
+                    i = j;
+                    while i < chars.len() && chars[i].is_ascii_digit() {
+                        i += 1;
+                    }
+                }
+            }
+            let text: String = chars[start..i].iter().collect();
+            match text.parse::<f64>() {
+                Ok(x) => out.push((Tok::Num(x), start)),
+                Err(_) => return Err((start, format!("`{text}` is not a number"))),
+            }
+        } else if c.is_alphabetic() || c == '_' {
+            let start = i;
+            while i < chars.len() && (chars[i].is_alphanumeric() || chars[i] == '_') {
+                i += 1;
+            }
+            out.push((Tok::Name(chars[start..i].iter().collect()), start));
+        } else if "+-*/^(),".contains(c) {
+            out.push((Tok::Op(c), i));
+            i += 1;
+        } else {
+            return Err((i, format!("unexpected character `{c}`")));
+        }
+    }
+    out.push((Tok::End, chars.len()));
+    Ok(out)
+}
+
+// ------------------------------------------------------------------ parsing
+
+#[derive(Debug, Clone)]
+enum Ast {
+    Num(f64),
+    Name(String, usize),
+    Neg(Box<Ast>),
+    Bin(char, Box<Ast>, Box<Ast>, usize),
+    Call(String, Vec<Ast>, usize),
+}
+
+struct Parser {
+    toks: Vec<(Tok, usize)>,
+    at: usize,
+}
+
+type PResult<T> = Result<T, (usize, String)>;
+
+impl Parser {
+    fn peek(&self) -> &Tok {
+        &self.toks[self.at.min(self.toks.len() - 1)].0
+    }
+
+    fn pos(&self) -> usize {
+        self.toks[self.at.min(self.toks.len() - 1)].1
+    }
+
+    fn eat(&mut self, c: char) -> bool {
+        if *self.peek() == Tok::Op(c) {
+            self.at += 1;
+            true
+        } else {
+            false
+        }
+    }
+
+    fn expect(&mut self, c: char) -> PResult<()> {
+        if self.eat(c) {
+            Ok(())
+        } else {
+            Err((
+                self.pos(),
+                format!("expected `{c}`, found {}", self.found()),
+            ))
+        }
+    }
+
+    fn found(&self) -> String {
+        match self.peek() {
+            Tok::Num(x) => format!("the number {x}"),
+            Tok::Name(n) => format!("`{n}`"),
+            Tok::Op(c) => format!("`{c}`"),
+            Tok::End => "the end".to_string(),
+        }
+    }
+
+    fn expr(&mut self) -> PResult<Ast> {
+        let mut a = self.term()?;
+        loop {
+            let pos = self.pos();
+            let op = match self.peek() {
+                Tok::Op(c @ ('+' | '-')) => *c,
+                _ => return Ok(a),
+            };
+            self.at += 1;
+            let b = self.term()?;
+            a = Ast::Bin(op, Box::new(a), Box::new(b), pos);
+        }
+    }
+
+    fn term(&mut self) -> PResult<Ast> {
+        let mut a = self.unary()?;
+        loop {
+            let pos = self.pos();
+            let op = match self.peek() {
+                Tok::Op(c @ ('*' | '/')) => *c,
+                _ => return Ok(a),
+            };
+            self.at += 1;
+            let b = self.unary()?;
+            a = Ast::Bin(op, Box::new(a), Box::new(b), pos);
+        }
+    }
+
+    fn unary(&mut self) -> PResult<Ast> {
+        if self.eat('-') {
+            return Ok(Ast::Neg(Box::new(self.unary()?)));
+        }
+        if self.eat('+') {
+            return self.unary();
+        }
+        let base = self.atom()?;
+        let pos = self.pos();
+        if self.eat('^') {
+            let e = self.unary()?;
+            return Ok(Ast::Bin('^', Box::new(base), Box::new(e), pos));
+        }
+        Ok(base)
+    }
+
+    fn atom(&mut self) -> PResult<Ast> {
+        let pos = self.pos();
+        match self.peek().clone() {
+            Tok::Num(x) => {
+                self.at += 1;
+                Ok(Ast::Num(x))
+            }
+            Tok::Name(n) => {
+                self.at += 1;
+                if self.eat('(') {
+                    let mut args = vec![self.expr()?];
+                    while self.eat(',') {
+                        args.push(self.expr()?);
+                    }
+                    self.expect(')')?;
+                    Ok(Ast::Call(n, args, pos))
+                } else {
+                    Ok(Ast::Name(n, pos))
+                }
+            }
+            Tok::Op('(') => {
+                self.at += 1;
+                let e = self.expr()?;
+                self.expect(')')?;
+                Ok(e)
+            }
+            _ => Err((
+                pos,
+                format!("expected a number, a name or `(`, found {}", self.found()),
+            )),
+        }
+    }
+}
+
+fn parse(src: &str) -> PResult<Ast> {
+    let mut p = Parser {
+        toks: lex(src)?,
+        at: 0,
+    };
+    let e = p.expr()?;
+    if *p.peek() != Tok::End {
+        return Err((
+            p.pos(),
+            format!("expected an operator, found {}", p.found()),
+        ));
+    }
+    Ok(e)
+}
+
+// ----------------------------------------------------------- the program
+
+/// An operation of the program; operands are node indices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+enum Op {
+    Add(u32, u32),
+    Sub(u32, u32),
+    Mul(u32, u32),
+    Div(u32, u32),
+    Pow(u32, u32),
+    Powi(u32, i32),
+    Neg(u32),
+    Abs(u32),
+    Sign(u32),
+    Min(u32, u32),
+    Max(u32, u32),
+    Sqrt(u32),
+    Exp(u32),
+    Log(u32),
+    Tanh(u32),
+    Sin(u32),
+    Cos(u32),
+    Clip(u32, u32, u32),
+    /// 1 where lo < x < hi, else 0 (the slope of clip).
+    Inside(u32, u32, u32),
+    /// 1 where a <= b, else 0 (the slope of min and max).
+    Le(u32, u32),
+}
+
+impl Op {
+    fn apply(self, v: &[f64]) -> f64 {
+        let g = |i: u32| v[i as usize];
+        match self {
+            Op::Add(a, b) => g(a) + g(b),
+            Op::Sub(a, b) => g(a) - g(b),
+            Op::Mul(a, b) => g(a) * g(b),
+            Op::Div(a, b) => g(a) / g(b),
+            Op::Pow(a, b) => g(a).powf(g(b)),
+            Op::Powi(a, n) => g(a).powi(n),
+            Op::Neg(a) => -g(a),
+            Op::Abs(a) => g(a).abs(),
+            Op::Sign(a) => {
+                let x = g(a);
+                if x > 0.0 {
+                    1.0
+                } else if x < 0.0 {
+                    -1.0
+                } else {
+                    x
+                }
+            }
+            Op::Min(a, b) => g(a).min(g(b)),
+            Op::Max(a, b) => g(a).max(g(b)),
+            Op::Sqrt(a) => g(a).sqrt(),
+            Op::Exp(a) => g(a).exp(),
+            Op::Log(a) => g(a).ln(),
+            Op::Tanh(a) => g(a).tanh(),
+            Op::Sin(a) => g(a).sin(),
+            Op::Cos(a) => g(a).cos(),
+            Op::Clip(x, lo, hi) => g(x).max(g(lo)).min(g(hi)),
+            Op::Inside(x, lo, hi) => f64::from(u8::from(g(x) > g(lo) && g(x) < g(hi))),
+            Op::Le(a, b) => f64::from(u8::from(g(a) <= g(b))),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Node {
+    Input,
+    Const(f64),
+    Op(Op),
+}
+
+/// The graph of a law: inputs (the measurement, then the states), folded
+/// constants and shared operations, in an order where operands come first.
+struct Graph {
+    nodes: Vec<Node>,
+    consts: HashMap<u64, u32>,
+    ops: HashMap<Op, u32>,
+}
+
+impl Graph {
+    fn new(inputs: usize) -> Self {
+        Graph {
+            nodes: vec![Node::Input; inputs],
+            consts: HashMap::new(),
+            ops: HashMap::new(),
+        }
+    }
+
+    fn constant(&mut self, x: f64) -> u32 {
+        if let Some(&i) = self.consts.get(&x.to_bits()) {
+            return i;
+        }
+        let i = self.nodes.len() as u32;
+        self.nodes.push(Node::Const(x));
+        self.consts.insert(x.to_bits(), i);
+        i
+    }
+
+    fn value(&self, i: u32) -> Option<f64> {
+        match self.nodes[i as usize] {
+            Node::Const(x) => Some(x),
+            _ => None,
+        }
+    }
+
+    /// The node of `op`: folded when its operands are constants, simplified
+    /// for the neutral elements, shared when it exists.
+    fn op(&mut self, op: Op) -> u32 {
+        let c = |g: &Self, i: u32| g.value(i);
+        let operands: &[u32] = match &op {
+            Op::Add(a, b)
+            | Op::Sub(a, b)
+            | Op::Mul(a, b)
+            | Op::Div(a, b)
+            | Op::Pow(a, b)
+            | Op::Min(a, b)
+            | Op::Max(a, b)
+            | Op::Le(a, b) => &[*a, *b],
+            Op::Clip(a, b, d) | Op::Inside(a, b, d) => &[*a, *b, *d],
+            Op::Powi(a, _)
+            | Op::Neg(a)
+            | Op::Abs(a)
+            | Op::Sign(a)
+            | Op::Sqrt(a)
+            | Op::Exp(a)
+            | Op::Log(a)
+            | Op::Tanh(a)
+            | Op::Sin(a)
+            | Op::Cos(a) => std::slice::from_ref(a),
+        };
+        if operands.iter().all(|&i| c(self, i).is_some()) {
+            let mut v = vec![0.0; self.nodes.len()];
+            for &i in operands {
+                v[i as usize] = c(self, i).unwrap_or(f64::NAN);
+            }
+            return self.constant(op.apply(&v));
+        }
+        let is = |g: &Self, i: u32, x: f64| c(g, i) == Some(x);
+        match op {
+            Op::Add(a, b) if is(self, a, 0.0) => return b,
+            Op::Add(a, b) | Op::Sub(a, b) if is(self, b, 0.0) => return a,
+            Op::Sub(a, b) if is(self, a, 0.0) => return self.op(Op::Neg(b)),
+            Op::Mul(a, b) if is(self, a, 1.0) => return b,
+            Op::Mul(a, b) | Op::Div(a, b) if is(self, b, 1.0) => return a,
+            // x * 0 is 0 only for finite x; the slopes, where these arise,
+            // are of finite signals.
+            Op::Mul(a, b) if is(self, a, 0.0) || is(self, b, 0.0) => return self.constant(0.0),
+            Op::Div(a, _) if is(self, a, 0.0) => return self.constant(0.0),
+            Op::Pow(a, b) => {
+                if let Some(e) = c(self, b) {
+                    if e == e.trunc() && e.abs() <= 64.0 {
+                        return self.op(Op::Powi(a, e as i32));
+                    }
+                }
+            }
+            Op::Powi(a, 1) => return a,
+            Op::Powi(_, 0) => return self.constant(1.0),
+            _ => {}
+        }
+        if let Some(&i) = self.ops.get(&op) {
+            return i;
+        }
+        let i = self.nodes.len() as u32;
+        self.nodes.push(Node::Op(op));
+        self.ops.insert(op, i);
+        i
+    }
+
+    /// d node / d input `x`, memoised in `memo`.
+    fn slope(&mut self, i: u32, x: u32, memo: &mut HashMap<u32, u32>) -> u32 {
+        if let Some(&d) = memo.get(&i) {
+            return d;
+        }
+        let d = match self.nodes[i as usize] {
+            Node::Input => self.constant(if i == x { 1.0 } else { 0.0 }),
+            Node::Const(_) => self.constant(0.0),
+            Node::Op(op) => {
+                let mut s = |g: &mut Self, j: u32| g.slope(j, x, memo);
+                match op {
+                    Op::Add(a, b) => {
+                        let (da, db) = (s(self, a), s(self, b));
+                        self.op(Op::Add(da, db))
+                    }
+                    Op::Sub(a, b) => {
+                        let (da, db) = (s(self, a), s(self, b));
+                        self.op(Op::Sub(da, db))
+                    }
+                    Op::Mul(a, b) => {
+                        let (da, db) = (s(self, a), s(self, b));
+                        let l = self.op(Op::Mul(da, b));
+                        let r = self.op(Op::Mul(a, db));
+                        self.op(Op::Add(l, r))
+                    }
+                    Op::Div(a, b) => {
+                        // (a' - (a / b) b') / b
+                        let (da, db) = (s(self, a), s(self, b));
+                        let q = self.op(Op::Mul(i, db));
+                        let n = self.op(Op::Sub(da, q));
+                        self.op(Op::Div(n, b))
+                    }
+                    Op::Pow(a, b) => {
+                        // a^b (b' ln a + b a' / a)
+                        let (da, db) = (s(self, a), s(self, b));
+                        let ln = self.op(Op::Log(a));
+                        let t1 = self.op(Op::Mul(db, ln));
+                        let ba = self.op(Op::Div(b, a));
+                        let t2 = self.op(Op::Mul(ba, da));
+                        let sum = self.op(Op::Add(t1, t2));
+                        self.op(Op::Mul(i, sum))
+                    }
+                    Op::Powi(a, n) => {
+                        let da = s(self, a);
+                        let p = self.op(Op::Powi(a, n - 1));
+                        let k = self.constant(f64::from(n));
+                        let kp = self.op(Op::Mul(k, p));
+                        self.op(Op::Mul(kp, da))
+                    }
+                    Op::Neg(a) => {
+                        let da = s(self, a);
+                        self.op(Op::Neg(da))
+                    }
+                    Op::Abs(a) => {
+                        let da = s(self, a);
+                        let sg = self.op(Op::Sign(a));
+                        self.op(Op::Mul(sg, da))
+                    }
+                    Op::Sign(_) => self.constant(0.0),
+                    Op::Min(a, b) | Op::Max(a, b) => {
+                        // min picks a where a <= b, max where b <= a.
+                        let (da, db) = (s(self, a), s(self, b));
+                        let w = match op {
+                            Op::Min(..) => self.op(Op::Le(a, b)),
+                            _ => self.op(Op::Le(b, a)),
+                        };
+                        let diff = self.op(Op::Sub(da, db));
+                        let wd = self.op(Op::Mul(w, diff));
+                        self.op(Op::Add(db, wd))
+                    }
+                    Op::Sqrt(a) => {
+                        let da = s(self, a);
+                        let two = self.constant(2.0);
+                        let den = self.op(Op::Mul(two, i));
+                        self.op(Op::Div(da, den))
+                    }
+                    Op::Exp(a) => {
+                        let da = s(self, a);
+                        self.op(Op::Mul(i, da))
+                    }
+                    Op::Log(a) => {
+                        let da = s(self, a);
+                        self.op(Op::Div(da, a))
+                    }
+                    Op::Tanh(a) => {
+                        let da = s(self, a);
+                        let sq = self.op(Op::Powi(i, 2));
+                        let one = self.constant(1.0);
+                        let k = self.op(Op::Sub(one, sq));
+                        self.op(Op::Mul(k, da))
+                    }
+                    Op::Sin(a) => {
+                        let da = s(self, a);
+                        let c = self.op(Op::Cos(a));
+                        self.op(Op::Mul(c, da))
+                    }
+                    Op::Cos(a) => {
+                        let da = s(self, a);
+                        let sn = self.op(Op::Sin(a));
+                        let m = self.op(Op::Mul(sn, da));
+                        self.op(Op::Neg(m))
+                    }
+                    Op::Clip(v, lo, hi) => {
+                        // v' inside (lo, hi), else the slope of the bound it sits on.
+                        let (dv, dlo, dhi) = (s(self, v), s(self, lo), s(self, hi));
+                        let inside = self.op(Op::Inside(v, lo, hi));
+                        let below = self.op(Op::Le(v, lo));
+                        let one = self.constant(1.0);
+                        let rest = self.op(Op::Sub(one, inside));
+                        let above = self.op(Op::Sub(rest, below));
+                        let t1 = self.op(Op::Mul(inside, dv));
+                        let t2 = self.op(Op::Mul(below, dlo));
+                        let t3 = self.op(Op::Mul(above, dhi));
+                        let t12 = self.op(Op::Add(t1, t2));
+                        self.op(Op::Add(t12, t3))
+                    }
+                    Op::Inside(..) | Op::Le(..) => self.constant(0.0),
+                }
+            }
+        };
+        memo.insert(i, d);
+        d
+    }
+
+    /// The operations `outputs` need, in evaluation order.
+    fn schedule(&self, outputs: &[u32]) -> Vec<(u32, Op)> {
+        let mut need = vec![false; self.nodes.len()];
+        let mut stack: Vec<u32> = outputs.to_vec();
+        while let Some(i) = stack.pop() {
+            if std::mem::replace(&mut need[i as usize], true) {
+                continue;
+            }
+            if let Node::Op(op) = self.nodes[i as usize] {
+                let mut push = |j: u32| stack.push(j);
+                match op {
+                    Op::Add(a, b)
+                    | Op::Sub(a, b)
+                    | Op::Mul(a, b)
+                    | Op::Div(a, b)
+                    | Op::Pow(a, b)
+                    | Op::Min(a, b)
+                    | Op::Max(a, b)
+                    | Op::Le(a, b) => {
+                        push(a);
+                        push(b);
+                    }
+                    Op::Clip(a, b, d) | Op::Inside(a, b, d) => {
+                        push(a);
+                        push(b);
+                        push(d);
+                    }
+                    Op::Powi(a, _)
+                    | Op::Neg(a)
+                    | Op::Abs(a)
+                    | Op::Sign(a)
+                    | Op::Sqrt(a)
+                    | Op::Exp(a)
+                    | Op::Log(a)
+                    | Op::Tanh(a)
+                    | Op::Sin(a)
+                    | Op::Cos(a) => push(a),
+                }
+            }
+        }
+        (0..self.nodes.len())
+            .filter(|&i| need[i])
+            .filter_map(|i| match self.nodes[i] {
+                Node::Op(op) => Some((i as u32, op)),
+                _ => None,
+            })
+            .collect()
+    }
+}
+
+/// What a name in an expression stands for while compiling.
+enum Meaning {
+    Node(u32),
+    Def(String),
+}
+
+struct Compiler<'a> {
+    graph: Graph,
+    names: HashMap<String, Meaning>,
+    defs: &'a BTreeMap<String, String>,
+    /// Defs compiled (their node) and being compiled (None).
+    done: HashMap<String, Option<u32>>,
+}
+
+impl Compiler<'_> {
+    fn known(&self) -> String {
+        let mut k: Vec<&str> = self.names.keys().map(String::as_str).collect();
+        k.sort_unstable();
+        k.join(", ")
+    }
+
+    fn name(&mut self, n: &str, pos: usize, field: &str) -> Result<u32, ExprError> {
+        let err = |message: String| ExprError {
+            field: field.to_string(),
+            pos,
+            message,
+        };
+        match self.names.get(n) {
+            Some(Meaning::Node(i)) => Ok(*i),
+            Some(Meaning::Def(d)) => {
+                let d = d.clone();
+                match self.done.get(&d) {
+                    Some(Some(i)) => Ok(*i),
+                    Some(None) => Err(err(format!("`{n}` is defined in terms of itself"))),
+                    None => {
+                        self.done.insert(d.clone(), None);
+                        let i = self.source(&self.defs[&d].clone(), &format!("defs.{d}"))?;
+                        self.done.insert(d, Some(i));
+                        Ok(i)
+                    }
+                }
+            }
+            None if n == "pi" => Ok(self.graph.constant(std::f64::consts::PI)),
+            None => Err(err(format!(
+                "unknown name `{n}` (known: pi, {})",
+                self.known()
+            ))),
+        }
+    }
+
+    fn source(&mut self, src: &str, field: &str) -> Result<u32, ExprError> {
+        let ast = parse(src).map_err(|(pos, message)| ExprError {
+            field: field.to_string(),
+            pos,
+            message,
+        })?;
+        self.ast(&ast, field)
+    }
+
+    fn ast(&mut self, a: &Ast, field: &str) -> Result<u32, ExprError> {
+        let err = |pos: usize, message: String| ExprError {
+            field: field.to_string(),
+            pos,
+            message,
+        };
+        Ok(match a {
+            Ast::Num(x) => self.graph.constant(*x),
+            Ast::Name(n, pos) => self.name(n, *pos, field)?,
+            Ast::Neg(x) => {
+                let x = self.ast(x, field)?;
+                self.graph.op(Op::Neg(x))
+            }
+            Ast::Bin(op, x, y, pos) => {
+                let (x, y) = (self.ast(x, field)?, self.ast(y, field)?);
+                if *op == '/' && self.graph.value(y) == Some(0.0) {
+                    return Err(err(*pos, "division by a constant that is 0".to_string()));
+                }
+                self.graph.op(match op {
+                    '+' => Op::Add(x, y),
+                    '-' => Op::Sub(x, y),
+                    '*' => Op::Mul(x, y),
+                    '/' => Op::Div(x, y),
+                    _ => Op::Pow(x, y),
+                })
+            }
+            Ast::Call(f, args, pos) => {
+                let want = match f.as_str() {
+                    "min" | "max" => 2,
+                    "clip" => 3,
+                    "abs" | "sign" | "sqrt" | "exp" | "log" | "tanh" | "sin" | "cos" | "sat" => 1,
+                    _ => {
+                        return Err(err(
+                            *pos,
+                            format!(
+                                "unknown function `{f}` (known: abs, sign, min, max, sqrt, \
+                                 exp, log, tanh, sin, cos, sat, clip)"
+                            ),
+                        ))
+                    }
+                };
+                if args.len() != want {
+                    return Err(err(
+                        *pos,
+                        format!("`{f}` takes {want} argument(s), given {}", args.len()),
+                    ));
+                }
+                let mut v = Vec::with_capacity(3);
+                for x in args {
+                    v.push(self.ast(x, field)?);
+                }
+                let g = &mut self.graph;
+                match f.as_str() {
+                    "min" => g.op(Op::Min(v[0], v[1])),
+                    "max" => g.op(Op::Max(v[0], v[1])),
+                    "clip" => g.op(Op::Clip(v[0], v[1], v[2])),
+                    "abs" => g.op(Op::Abs(v[0])),
+                    "sign" => g.op(Op::Sign(v[0])),
+                    "sqrt" => g.op(Op::Sqrt(v[0])),
+                    "exp" => g.op(Op::Exp(v[0])),
+                    "log" => g.op(Op::Log(v[0])),
+                    "tanh" => g.op(Op::Tanh(v[0])),
+                    "sin" => g.op(Op::Sin(v[0])),
+                    "cos" => g.op(Op::Cos(v[0])),
+                    _ => {
+                        let (lo, hi) = (g.constant(-1.0), g.constant(1.0));
+                        g.op(Op::Clip(v[0], lo, hi))
+                    }
+                }
+            }
+        })
+    }
+}
+
+/// A compiled expression law.
+pub struct Program {
+    state_names: Vec<String>,
+    initial: Vec<f64>,
+    /// The node values: inputs (the measurement in [`Measurement::values`]
+    /// order, then the states), constants, operations.
+    values: RefCell<Vec<f64>>,
+    command: (Vec<(u32, Op)>, u32),
+    /// The rates, then each rate's slope by its own state.
+    rates: (Vec<(u32, Op)>, Vec<u32>, Vec<u32>),
+    u_a: Option<(Vec<(u32, Op)>, u32)>,
+}
+
+impl Program {
+    /// Compiles the law of `p`, or says which expression is wrong, where.
+    pub fn compile(p: &ExpressionParams) -> Result<Program, ExprError> {
+        let n_states = p.states.len();
+        let mut names: HashMap<String, Meaning> = HashMap::new();
+        let inputs = ["t", "theta_d"]
+            .into_iter()
+            .chain(MEASURED.iter().map(|s| s.name))
+            .enumerate();
+        for (i, n) in inputs {
+            names.insert(n.to_string(), Meaning::Node(i as u32));
+        }
+        let mut graph = Graph::new(N_MEASURED + n_states);
+        let clash = |field: String, n: &str| ExprError {
+            field,
+            pos: 0,
+            message: format!("`{n}` is already the name of a measured signal, param, def or state"),
+        };
+        let bad_name = |field: String, n: &str| ExprError {
+            field,
+            pos: 0,
+            message: format!("`{n}` is not a name (letters, digits and _, not first a digit)"),
+        };
+        let is_name = |n: &str| {
+            n.chars()
+                .next()
+                .is_some_and(|c| c.is_alphabetic() || c == '_')
+                && n.chars().all(|c| c.is_alphanumeric() || c == '_')
+                && n != "pi"
+        };
+        for (k, (n, _)) in p.states.iter().enumerate() {
+            if !is_name(n) {
+                return Err(bad_name(format!("states.{n}"), n));
+            }
+            if names
+                .insert(n.clone(), Meaning::Node((N_MEASURED + k) as u32))
+                .is_some()
+            {
+                return Err(clash(format!("states.{n}"), n));
+            }
+        }
+        for (n, x) in &p.params {
+            if !is_name(n) {
+                return Err(bad_name(format!("params.{n}"), n));
+            }
+            let c = graph.constant(*x);
+            if names.insert(n.clone(), Meaning::Node(c)).is_some() {
+                return Err(clash(format!("params.{n}"), n));
+            }
+        }
+        for n in p.defs.keys() {
+            if !is_name(n) {
+                return Err(bad_name(format!("defs.{n}"), n));
+            }
+            if names.insert(n.clone(), Meaning::Def(n.clone())).is_some() {
+                return Err(clash(format!("defs.{n}"), n));
+            }
+        }
+        let mut c = Compiler {
+            graph,
+            names,
+            defs: &p.defs,
+            done: HashMap::new(),
+        };
+        // Every def compiles (and is checked) even if nothing reads it.
+        for n in p.defs.keys() {
+            c.name(n, 0, &format!("defs.{n}"))?;
+        }
+        let command = c.source(&p.command, "command")?;
+        let mut rates = Vec::with_capacity(n_states);
+        for (n, s) in &p.states {
+            rates.push(c.source(&s.rate, &format!("states.{n}.rate"))?);
+        }
+        let slopes: Vec<u32> = rates
+            .iter()
+            .enumerate()
+            .map(|(k, &r)| {
+                c.graph
+                    .slope(r, (N_MEASURED + k) as u32, &mut HashMap::new())
+            })
+            .collect();
+        let u_a = match c.names.get("u_a") {
+            Some(Meaning::Def(_)) => c.done.get("u_a").copied().flatten(),
+            _ => None,
+        };
+        let g = c.graph;
+        let mut values: Vec<f64> = g
+            .nodes
+            .iter()
+            .map(|n| match n {
+                Node::Const(x) => *x,
+                _ => 0.0,
+            })
+            .collect();
+        for (k, s) in p.states.values().enumerate() {
+            values[N_MEASURED + k] = s.initial;
+        }
+        let both: Vec<u32> = rates.iter().chain(&slopes).copied().collect();
+        Ok(Program {
+            state_names: p.states.keys().cloned().collect(),
+            initial: p.states.values().map(|s| s.initial).collect(),
+            command: (g.schedule(&[command]), command),
+            rates: (g.schedule(&both), rates, slopes),
+            u_a: u_a.map(|i| (g.schedule(&[i]), i)),
+            values: RefCell::new(values),
+        })
+    }
+
+    /// A law whose command is NaN.
+    fn nan() -> Program {
+        Program {
+            state_names: Vec::new(),
+            initial: Vec::new(),
+            values: RefCell::new(vec![f64::NAN]),
+            command: (Vec::new(), 0),
+            rates: (Vec::new(), Vec::new(), Vec::new()),
+            u_a: None,
+        }
+    }
+
+    /// Runs `ops` at (m, x) and hands the values to `read`.
+    fn run<T>(
+        &self,
+        m: &Measurement,
+        x: &[f64],
+        ops: &[(u32, Op)],
+        read: impl FnOnce(&[f64]) -> T,
+    ) -> T {
+        let mut v = self.values.borrow_mut();
+        if v.len() >= N_MEASURED + x.len() {
+            v[..N_MEASURED].copy_from_slice(&m.values());
+            v[N_MEASURED..N_MEASURED + x.len()].copy_from_slice(x);
+        }
+        for &(i, op) in ops {
+            v[i as usize] = op.apply(&v);
+        }
+        read(&v)
+    }
+}
+
+impl Law for Program {
+    fn state_names(&self) -> Vec<String> {
+        self.state_names.clone()
+    }
+
+    fn initial(&self) -> Vec<f64> {
+        self.initial.clone()
+    }
+
+    fn command(&self, m: &Measurement, x: &[f64]) -> FmResult<f64> {
+        let (ops, out) = &self.command;
+        Ok(self.run(m, x, ops, |v| v[*out as usize]))
+    }
+
+    fn rates(&self, m: &Measurement, x: &[f64], out: &mut [f64]) -> FmResult<()> {
+        let (ops, rates, _) = &self.rates;
+        self.run(m, x, ops, |v| {
+            for (o, &r) in out.iter_mut().zip(rates) {
+                *o = v[r as usize];
+            }
+        });
+        Ok(())
+    }
+
+    fn slopes(&self, _m: &Measurement, _x: &[f64], _r: &[f64], out: &mut [f64]) -> FmResult<()> {
+        // Evaluated by `rates` at the same (m, x), which the controller
+        // always calls first.
+        let v = self.values.borrow();
+        for (o, &s) in out.iter_mut().zip(&self.rates.2) {
+            *o = v[s as usize];
+        }
+        Ok(())
+    }
+
+    fn u_a(&self, m: &Measurement, x: &[f64]) -> f64 {
+        match &self.u_a {
+            Some((ops, out)) => self.run(m, x, ops, |v| v[*out as usize]),
+            None => f64::NAN,
+        }
+    }
+}
+
+impl ExpressionParams {
+    fn with(
+        command: &str,
+        params: &[(&str, f64)],
+        defs: &[(&str, &str)],
+        states: &[(&str, &str, f64)],
+    ) -> Self {
+        ExpressionParams {
+            command: command.to_string(),
+            params: params.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
+            defs: defs
+                .iter()
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .collect(),
+            states: states
+                .iter()
+                .map(|(k, rate, x0)| {
+                    let spec = StateSpec {
+                        rate: rate.to_string(),
+                        initial: *x0,
+                    };
+                    (k.to_string(), spec)
+                })
+                .collect(),
+        }
+    }
+
+    /// The PID baseline restated as expressions.
+    pub fn pid(p: &super::PidParams) -> Self {
+        Self::with(
+            "-kp*theta_n - kd*theta_dot - ki*integral",
+            &[("kp", p.kp), ("ki", p.ki), ("kd", p.kd)],
+            &[("theta_n", "theta - theta_d")],
+            &[("integral", "theta_n", 0.0)],
+        )
+    }
+
+    /// The adaptive baseline of ref. [32] restated as expressions.
+    pub fn adaptive(p: &super::AdaptiveParams) -> Self {
+        Self::with(
+            "-k*u_a - (k1 + T_hat)*tip - I_hat*beta*theta_dot - k_theta*theta_n",
+            &[
+                ("k", p.k),
+                ("k1", p.k1),
+                ("beta", p.beta),
+                ("k_theta", p.k_theta),
+                ("a1", p.a1),
+                ("a2", p.a2),
+                ("a3", p.a3),
+                ("a4", p.a4),
+            ],
+            &[
+                ("theta_n", "theta - theta_d"),
+                ("u_a", "theta_dot + beta*theta_n"),
+            ],
+            &[
+                ("T_hat", "a1*tip*u_a - a1*a2*T_hat", p.t_hat0),
+                ("I_hat", "a3*beta*theta_dot*u_a - a3*a4*I_hat", p.i_hat0),
+            ],
+        )
+    }
+
+    /// The proposed law, eqs. (16)-(21), restated as expressions.
+    pub fn proposed(p: &super::ProposedParams) -> Self {
+        let mu = p.mu;
+        Self::with(
+            // eq. (17)
+            "-e1_hat^2 * n^2 * u_a / (abs(e1_hat*n*u_a) + w)",
+            &[
+                ("k", p.k),
+                ("k_theta", p.k_theta),
+                ("beta", p.beta),
+                ("k1", p.k1),
+                ("o2", p.o2),
+                ("w", p.w),
+                ("mu1", mu[0]),
+                ("mu2", mu[1]),
+                ("mu3", mu[2]),
+                ("mu4", mu[3]),
+                ("mu5", mu[4]),
+                ("mu6", mu[5]),
+                ("mu7", mu[6]),
+                ("mu8", mu[7]),
+            ],
+            &[
+                ("theta_n", "theta - theta_d"),
+                ("u_a", "theta_dot + beta*theta_n"),
+                // eq. (16)
+                (
+                    "n",
+                    "k*u_a + I_hat*beta*theta_dot + T_hat*tip + k1*tip + k_theta*theta_n \
+                     + tanh(u_a/o2)*r_hat",
+                ),
+            ],
+            &[
+                ("e1_hat", "mu1*u_a*n - mu1*mu2*e1_hat", p.e1_hat0), // eq. (18)
+                ("I_hat", "mu3*u_a*beta*theta_dot - mu3*mu4*I_hat", p.i_hat0), // eq. (19)
+                ("r_hat", "mu5*u_a*tanh(u_a/o2) - mu5*mu6*r_hat", p.r_hat0), // eq. (20)
+                ("T_hat", "mu7*u_a*tip - mu7*mu8*T_hat", p.t_hat0),  // eq. (21)
+            ],
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+
+    use super::super::test_util::{assert_rel, meas};
+    use super::*;
+    use crate::schema::Params;
+
+    fn law(command: &str, params: &[(&str, f64)], defs: &[(&str, &str)]) -> ExpressionParams {
+        ExpressionParams::with(command, params, defs, &[])
+    }
+
+    fn eval(p: &ExpressionParams, m: &Measurement) -> f64 {
+        Program::compile(p).unwrap().command(m, &[]).unwrap()
+    }
+
+    #[test]
+    fn expressions_evaluate_as_written() {
+        let m = Measurement {
+            t: 0.5,
+            theta_d: 0.25,
+            ..meas(0.75, -2.0, 0.125, 0.25)
+        };
+        let cases: &[(&str, f64)] = &[
+            ("1 + 2*3", 7.0),
+            ("-2^2", -4.0),
+            ("2^3^2", 512.0),
+            ("(1 + 2)*3", 9.0),
+            ("10/4/5", 0.5),
+            ("1.5e1 + .5 - 2E-1", 15.3),
+            ("theta - theta_d", 0.5),
+            ("abs(theta_dot) + sign(theta_dot)", 1.0),
+            ("min(theta, tip) + max(theta, tip)", 0.875),
+            ("sqrt(16) + exp(0) + log(1)", 5.0),
+            ("sat(theta_dot) + sat(0.5) + clip(theta, 0, 0.5)", 0.0),
+            ("tanh(0) + sin(0) + cos(0)", 1.0),
+            ("2^0.5 * 2^0.5", 2.0),
+            ("t*pi", 0.5 * std::f64::consts::PI),
+            ("kp*e", 1.5),
+        ];
+        for (src, want) in cases {
+            let p = law(src, &[("kp", 3.0)], &[("e", "theta - theta_d")]);
+            assert_rel(eval(&p, &m), *want, 1e-15, src);
+        }
+    }
+
+    fn refused(p: &ExpressionParams) -> (String, String) {
+        match p.validate("controller") {
+            Err(FmError::InvalidParameter {
+                name,
+                value,
+                reason,
+            }) => (name, format!("{value} {reason}")),
+            other => panic!("expected InvalidParameter, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn bad_expressions_are_refused_with_the_column_of_the_error() {
+        let cases: &[(ExpressionParams, &str, &str)] = &[
+            (
+                law("kp*thta", &[("kp", 1.0)], &[]),
+                "controller.command",
+                "column 4: unknown name `thta`",
+            ),
+            (
+                law("1 +", &[], &[]),
+                "controller.command",
+                "column 4: expected a number",
+            ),
+            (
+                law("(theta", &[], &[]),
+                "controller.command",
+                "column 7: expected `)`",
+            ),
+            (
+                law("theta theta", &[], &[]),
+                "controller.command",
+                "column 7: expected an operator",
+            ),
+            (
+                law("theta / g", &[("g", 0.0)], &[]),
+                "controller.command",
+                "column 7: division by a constant that is 0",
+            ),
+            (
+                law("theta / (g - 1)", &[("g", 1.0)], &[]),
+                "controller.command",
+                "column 7: division",
+            ),
+            (
+                law("foo(theta)", &[], &[]),
+                "controller.command",
+                "column 1: unknown function `foo`",
+            ),
+            (
+                law("min(theta)", &[], &[]),
+                "controller.command",
+                "`min` takes 2 argument(s), given 1",
+            ),
+            (
+                law("theta $ 2", &[], &[]),
+                "controller.command",
+                "column 7: unexpected character `$`",
+            ),
+            (
+                law("a", &[], &[("a", "b"), ("b", "2*a")]),
+                "controller.defs.b",
+                "column 3: `a` is defined in terms of itself",
+            ),
+            (
+                law("0", &[], &[("a", "theta +")]),
+                "controller.defs.a",
+                "column 8: expected",
+            ),
+            (
+                law("0", &[("theta", 1.0)], &[]),
+                "controller.params.theta",
+                "already the name",
+            ),
+            (
+                law("0", &[("1x", 1.0)], &[]),
+                "controller.params.1x",
+                "is not a name",
+            ),
+            (
+                law("0", &[("k", f64::NAN)], &[]),
+                "controller.params.k",
+                "finite",
+            ),
+            (
+                ExpressionParams::with("0", &[], &[], &[("x", "x + y", 0.0)]),
+                "controller.states.x.rate",
+                "column 5: unknown name `y`",
+            ),
+        ];
+        for (p, name, text) in cases {
+            let (n, msg) = refused(p);
+            assert_eq!(&n, name, "{msg}");
+            assert!(msg.contains(text), "{name}: {msg}");
+        }
+        // The unknown name lists the known ones.
+        let (_, msg) = refused(&law("thta", &[], &[]));
+        assert!(
+            msg.contains("theta_dot") && msg.contains("root_shear"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn rates_and_their_slopes_by_the_own_state_are_exact() {
+        let p = ExpressionParams::with(
+            "x + y",
+            &[("a", 2.0)],
+            &[],
+            &[
+                ("x", "a*theta - 3*x + y^2", 0.5),
+                (
+                    "y",
+                    "sin(y)*theta_dot + min(y, tip) + clip(x*y, -1, 1)",
+                    -0.25,
+                ),
+            ],
+        );
+        let prog = Program::compile(&p).unwrap();
+        let m = meas(0.5, 1.5, 0.1, 0.0);
+        let x = [0.5, -0.25];
+        let mut r = [0.0; 2];
+        let mut s = [0.0; 2];
+        prog.rates(&m, &x, &mut r).unwrap();
+        prog.slopes(&m, &x, &r, &mut s).unwrap();
+        let (xa, ya) = (x[0], x[1]);
+        assert_rel(r[0], 2.0 * 0.5 - 3.0 * xa + ya * ya, 1e-15, "rate x");
+        assert_rel(
+            r[1],
+            ya.sin() * 1.5 + ya.min(0.1) + (xa * ya).clamp(-1.0, 1.0),
+            1e-15,
+            "rate y",
+        );
+        assert_eq!(s[0], -3.0);
+        // d/dy: cos(y) theta_dot + 1 (y < tip) + x (|x y| < 1).
+        assert_rel(s[1], ya.cos() * 1.5 + 1.0 + xa, 1e-15, "slope y");
+        assert_eq!(prog.state_names(), ["x", "y"]);
+        assert_eq!(prog.initial(), [0.5, -0.25]);
+    }
+
+    #[test]
+    fn parameters_fold_and_common_terms_are_shared() {
+        // 2*kp*kp folds to a constant; (theta - theta_d) appears once.
+        let p = law(
+            "2*kp*kp*(theta - theta_d) + (theta - theta_d)",
+            &[("kp", 3.0)],
+            &[],
+        );
+        let prog = Program::compile(&p).unwrap();
+        assert_eq!(prog.command.0.len(), 3, "{:?}", prog.command.0);
+    }
+
+    #[test]
+    fn states_take_a_table_or_a_pair_and_round_trip() {
+        let t: ExpressionParams = serde_json::from_str(
+            r#"{"command": "-kp*x", "params": {"kp": 2.0},
+                "states": {"x": {"rate": "theta", "initial": 1.0},
+                           "y": ["2*theta", 0.5], "z": {"rate": "0"}}}"#,
+        )
+        .unwrap();
+        assert_eq!(
+            t.states["x"],
+            StateSpec {
+                rate: "theta".into(),
+                initial: 1.0
+            }
+        );
+        assert_eq!(
+            t.states["y"],
+            StateSpec {
+                rate: "2*theta".into(),
+                initial: 0.5
+            }
+        );
+        assert_eq!(t.states["z"].initial, 0.0);
+        let back: ExpressionParams =
+            serde_json::from_str(&serde_json::to_string(&t).unwrap()).unwrap();
+        assert_eq!(back, t);
+    }
+}

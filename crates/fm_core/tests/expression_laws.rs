@@ -1,0 +1,59 @@
+//! The built-in laws restated as expressions run as the built-ins on the
+//! paper presets (`ExpressionParams::{pid, adaptive, proposed}`).
+
+use fm_core::control::{ControllerConfig, ExpressionParams};
+use fm_core::{presets, simulate, FmResult, SimOutput};
+
+fn never() -> bool {
+    false
+}
+
+/// The preset's run and the run of its law restated as expressions.
+fn both(method: &str) -> FmResult<(SimOutput, SimOutput)> {
+    let cfg = presets::preset("paper", method)?;
+    let restated = match &cfg.controller {
+        ControllerConfig::Pid(p) => ExpressionParams::pid(p),
+        ControllerConfig::Adaptive(p) => ExpressionParams::adaptive(p),
+        ControllerConfig::Proposed(p) => ExpressionParams::proposed(p),
+        other => panic!("no restatement of {other:?}"),
+    };
+    let mut e = cfg.clone();
+    e.controller = ControllerConfig::Expression(restated);
+    Ok((simulate(&cfg, &never)?, simulate(&e, &never)?))
+}
+
+fn max_gap(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn pid_adaptive_and_proposed_restated_as_expressions_run_as_the_built_ins() -> FmResult<()> {
+    // 1e-9 rad in theta over the 10 s: the expressions differ from the
+    // built-ins' arithmetic only in rounding (eq. (17) is written literally
+    // here, the built-in avoids forming e1^2 n^2 u_a), and the implicit
+    // loop's jumps are solved to a relative 1e-9 that does not accumulate.
+    for method in ["pid", "adaptive", "proposed"] {
+        let (b, e) = both(method)?;
+        let gap = max_gap(&b.theta, &e.theta);
+        assert!(gap <= 1e-9, "{method}: theta apart by {gap:e}");
+        assert!(max_gap(&b.tip, &e.tip) <= 1e-9, "{method}: tip");
+        assert_eq!(b.n_switches, e.n_switches, "{method}");
+        for k in 0..4 {
+            let x: Vec<f64> = b.estimates.iter().map(|r| r[k]).collect();
+            let y: Vec<f64> = e.estimates.iter().map(|r| r[k]).collect();
+            if x.iter().all(|v| v.is_nan()) {
+                assert!(y.iter().all(|v| v.is_nan()), "{method}: estimate {k}");
+            } else {
+                assert!(max_gap(&x, &y) <= 1e-9, "{method}: estimate {k}");
+            }
+        }
+        if method != "pid" {
+            assert!(max_gap(&b.u_a, &e.u_a) <= 1e-9, "{method}: u_a");
+        }
+    }
+    Ok(())
+}
