@@ -138,3 +138,223 @@ def test_bad_python_law_arguments_name_the_parameter(kwargs, name):
     with pytest.raises(fq.InvalidParameterError) as ei:
         fq.PythonController(lambda m: 0.0, **kwargs)
     assert ei.value.name == name
+
+
+# ----------------------------------------------------------- expression laws
+
+#: The built-in laws restated as expressions, with the paper presets' gains.
+THETA_N = "theta - theta_d"
+
+
+def _pid_expression(p: fq.PIDController) -> fq.ExpressionController:
+    return fq.ExpressionController(
+        command="-kp*theta_n - kd*theta_dot - ki*integral",
+        params={"kp": p.kp, "ki": p.ki, "kd": p.kd},
+        defs={"theta_n": THETA_N},
+        states={"integral": ("theta_n", 0.0)},
+    )
+
+
+def _adaptive_expression(p: fq.AdaptiveController) -> fq.ExpressionController:
+    return fq.ExpressionController(
+        command="-k*u_a - (k1 + T_hat)*tip - I_hat*beta*theta_dot - k_theta*theta_n",
+        params={n: getattr(p, n) for n in ("k", "k1", "beta", "k_theta", "a1", "a2", "a3", "a4")},
+        defs={"theta_n": THETA_N, "u_a": "theta_dot + beta*theta_n"},
+        states={
+            "T_hat": ("a1*tip*u_a - a1*a2*T_hat", p.t_hat0),
+            "I_hat": ("a3*beta*theta_dot*u_a - a3*a4*I_hat", p.i_hat0),
+        },
+    )
+
+
+def _proposed_expression(p: fq.ProposedController) -> fq.ExpressionController:
+    mu = {f"mu{i + 1}": m for i, m in enumerate(p.mu)}
+    gains = {n: getattr(p, n) for n in ("k", "k_theta", "beta", "k1", "o2", "w")}
+    return fq.ExpressionController(
+        command="-e1_hat^2 * n^2 * u_a / (abs(e1_hat*n*u_a) + w)",  # eq. (17)
+        params={**gains, **mu},
+        defs={
+            "theta_n": THETA_N,
+            "u_a": "theta_dot + beta*theta_n",
+            "n": "k*u_a + I_hat*beta*theta_dot + (T_hat + k1)*tip + k_theta*theta_n"
+            " + tanh(u_a/o2)*r_hat",  # eq. (16)
+        },
+        states={
+            "e1_hat": ("mu1*u_a*n - mu1*mu2*e1_hat", p.e1_hat0),  # eqs. (18)-(21)
+            "I_hat": ("mu3*u_a*beta*theta_dot - mu3*mu4*I_hat", p.i_hat0),
+            "r_hat": ("mu5*u_a*tanh(u_a/o2) - mu5*mu6*r_hat", p.r_hat0),
+            "T_hat": ("mu7*u_a*tip - mu7*mu8*T_hat", p.t_hat0),
+        },
+    )
+
+
+RESTATED = {
+    "pid": _pid_expression,
+    "adaptive": _adaptive_expression,
+    "proposed": _proposed_expression,
+}
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_the_built_in_laws_restated_as_expressions_equal_them(method):
+    sc = fq.scenarios.paper(method)
+    ref = fq.simulate(sc)
+    res = fq.simulate(sc, controller=RESTATED[method](sc.controller))
+    assert _theta_gap(res, ref) <= 1e-9
+    assert res.n_switches == ref.n_switches
+    for name in ("e1_hat", "I_hat", "r_hat", "T_hat", "u_a"):
+        a, b = getattr(res, name), getattr(ref, name)
+        assert np.array_equal(np.isnan(a), np.isnan(b)), name
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-9, err_msg=name)
+
+
+def test_an_expression_law_round_trips_through_toml_and_the_cli(tmp_path):
+    from flexquant.cli import main as cli_main
+
+    sc = fq.scenarios.paper("adaptive")
+    sc = sc.replace(controller=_adaptive_expression(sc.controller), t_end=1.0)
+    path = tmp_path / "law.toml"
+    sc.save(path)
+    assert 'kind = "expression"' in path.read_text()
+    back = fq.Scenario.load(path)
+    assert back == sc
+    ref = fq.simulate(sc)
+    np.testing.assert_array_equal(fq.simulate(back).theta, ref.theta)
+    out = tmp_path / "run.npz"
+    assert cli_main(["simulate", str(path), "--out", str(out)]) == 0
+    with np.load(out) as z:
+        np.testing.assert_array_equal(z["theta"], ref.theta)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name", "text"),
+    [
+        ({"command": "kp*thta", "params": {"kp": 1.0}}, "controller.command", "column 4: unknown"),
+        (
+            {"command": "theta / g", "params": {"g": 0.0}},
+            "controller.command",
+            "column 7: division",
+        ),
+        ({"command": "2 *"}, "controller.command", "column 4: expected"),
+        ({"defs": {"a": "sqrt(theta"}}, "controller.defs.a", "column 11: expected `)`"),
+        ({"states": {"x": ("x + nope", 0.0)}}, "controller.states.x.rate", "column 5: unknown"),
+        ({"states": {"x": 1.0}}, "controller.states.x", "a pair [rate, initial]"),
+        ({"params": {"k": math.inf}}, "controller.params.k", "finite"),
+        ({"command": 1.0}, "controller.command", "string"),
+    ],
+)
+def test_bad_expressions_are_refused_when_built_naming_the_place(kwargs, name, text):
+    with pytest.raises(fq.InvalidParameterError) as ei:
+        fq.ExpressionController(**kwargs)
+    assert ei.value.name == name
+    assert text in str(ei.value)
+
+
+def test_a_sweep_of_an_expression_law_is_the_sweep_of_the_built_in():
+    sc = fq.scenarios.paper("pid").replace(t_end=2.0)
+    space = {"plant.EI": ("uniform", 0.12, 0.2), "dead_zone.l1": [0.1, 0.25]}
+    ref = fq.sweep(sc, space, n=3, seed=4, progress=False)
+    # The gains are params: "controller.params.kp" is a path like any other.
+    expr = sc.replace(controller=_pid_expression(sc.controller))
+    got = fq.sweep(expr, space, n=3, seed=4, progress=False)
+    assert list(got.status) == list(ref.status)
+    np.testing.assert_allclose(got.settling_time_s, ref.settling_time_s, rtol=0, atol=1e-9)
+    kp = fq.sweep(expr, {"controller.params.kp": [10.0, 40.0]}, progress=False)
+    assert kp.settling_time_s.iloc[0] != kp.settling_time_s.iloc[1]
+
+
+# ------------------------------------------------------ sweeps of Python laws
+
+PY_SPACE = {
+    "plant.EI": [0.157, -1.0],
+    "initial.theta": [0.0, 1e300],
+    "dead_zone.l1": ("uniform", 0.1, 0.3),
+}
+
+
+def _py_pd() -> fq.PythonController:
+    return fq.PythonController(lambda m: -20.0 * (m.theta - m.theta_d) - 5.0 * m.theta_dot)
+
+
+def test_a_python_law_sweeps_in_worker_processes_as_in_a_serial_loop():
+    sc = fq.scenarios.paper("pid").replace(t_end=1.0, controller=_py_pd())
+    serial = fq.sweep(sc, PY_SPACE, n=2, seed=2, progress=False, keep_trajectory=True)
+    # The loop the sweep stands for, one simulate per sample.
+    for _, row in serial.iterrows():
+        s = sc
+        for path in PY_SPACE:
+            s = s.set(path, row[path])
+        if row["status"] == "ok":
+            np.testing.assert_array_equal(row["theta"], fq.simulate(s).theta)
+    assert set(serial.status) == {"ok", "invalid", "diverged"}
+    par = fq.sweep(
+        sc, PY_SPACE, n=2, seed=2, progress=False, keep_trajectory=True, processes=2, chunk_size=2
+    )
+    assert list(par.status) == list(serial.status)
+    assert list(par.reason) == list(serial.reason)
+    for col in ("dead_zone.l1", "settling_time_s", "tip_steady_m", "t_diverged"):
+        np.testing.assert_array_equal(par[col], serial[col])
+    for a, b in zip(par.theta, serial.theta, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_a_python_law_that_cannot_be_shipped_is_refused_naming_the_law():
+    import threading
+
+    lock = threading.Lock()
+
+    def law(m: fq.Measurement) -> float:
+        with lock:
+            return 0.0
+
+    sc = fq.scenarios.paper("pid").replace(t_end=0.1, controller=fq.PythonController(law))
+    with pytest.raises(fq.InvalidParameterError, match="cannot be shipped") as ei:
+        fq.sweep(sc, {"plant.EI": [0.157]}, processes=2, progress=False)
+    assert ei.value.name == "controller.law"
+    # In this process it runs.
+    assert list(fq.sweep(sc, {"plant.EI": [0.157]}, progress=False).status) == ["ok"]
+    with pytest.raises(fq.InvalidParameterError) as ei:
+        fq.sweep(fq.scenarios.paper("pid"), {"plant.EI": [0.157]}, processes=2, progress=False)
+    assert ei.value.name == "processes"
+
+
+def test_a_failing_python_law_is_a_failed_sample():
+    def law(m: fq.Measurement) -> float:
+        if m.t > 0.05:
+            raise RuntimeError("law broke")
+        return 0.0
+
+    sc = fq.scenarios.paper("pid").replace(t_end=0.1, controller=fq.PythonController(law))
+    df = fq.sweep(sc, {"plant.EI": [0.157]}, progress=False)
+    assert list(df.status) == ["failed"]
+    assert "RuntimeError: law broke" in df.reason.iloc[0]
+
+
+@pytest.mark.slow
+def test_expression_and_python_laws_sweep_on_dask_as_locally():
+    distributed = pytest.importorskip("dask.distributed")
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cluster = distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        )
+        client = distributed.Client(cluster)
+    try:
+        base = fq.scenarios.paper("adaptive").replace(t_end=1.0)
+        expr = base.replace(controller=_adaptive_expression(base.controller))
+        space = {"plant.EI": ("uniform", 0.12, 0.2), "controller.params.k": [1.8, 3.0]}
+        local = fq.sweep(expr, space, n=2, seed=3, progress=False)
+        remote = fq.sweep(expr, space, n=2, seed=3, chunk_size=2, client=client, progress=False)
+        for col in local.columns:
+            np.testing.assert_array_equal(local[col], remote[col], err_msg=col)
+        py = base.replace(controller=_py_pd())
+        space = {"plant.EI": ("uniform", 0.12, 0.2)}
+        serial = fq.sweep(py, space, n=3, seed=3, progress=False)
+        remote = fq.sweep(py, space, n=3, seed=3, chunk_size=2, client=client, progress=False)
+        for col in serial.columns:
+            np.testing.assert_array_equal(serial[col], remote[col], err_msg=col)
+    finally:
+        client.close()
+        cluster.close()

@@ -307,6 +307,41 @@ class ProposedController(Controller, kind="proposed"):
     t_hat0: float = CORE
 
 
+class ExpressionController(Controller, kind="expression"):
+    """A control law written as expressions, compiled once in the core and
+    run there at the built-in laws' speed, closed like them, stored in TOML
+    and run in sweeps (rayon, Dask) like any other controller.
+
+    ``command`` is u_d; ``params`` are named constants; ``defs`` named
+    sub-expressions (in any order); ``states`` map a name to
+    ``(rate, initial)`` (or ``{"rate": ..., "initial": ...}``), the rate an
+    expression of dx/dt. The expressions read the signals of
+    :data:`flexquant.MEASURED` (and ``t``, ``theta_d``) by name, with
+    ``+ - * / ^``, abs, sign, min, max, sqrt, exp, log, tanh, sin, cos,
+    sat (clip to [-1, 1]), clip(x, lo, hi) and ``pi``. The states advance as
+    a :class:`PythonController`'s do, each rate's slope by its own state
+    differentiated exactly. An unknown name, a syntax error or a division
+    by a constant 0 is refused when the controller is built, naming the
+    expression's path and the column of the error::
+
+        ExpressionController(
+            command="-kp*theta_n - kd*theta_dot - ki*integral",
+            params={"kp": 20.0, "ki": 0.01, "kd": 5.0},
+            defs={"theta_n": "theta - theta_d"},
+            states={"integral": ("theta_n", 0.0)},
+        )
+    """
+
+    command: str = CORE
+    params: Mapping[str, float] = CORE
+    defs: Mapping[str, str] = CORE
+    states: Mapping[str, Any] = CORE
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.validate()  # compiles the law: a bad expression is refused here
+
+
 @dataclasses.dataclass(frozen=True)
 class PythonController(Controller):
     """A control law written in Python, closed like the built-in laws.
@@ -548,6 +583,7 @@ __all__ = [
     "PlantParams",
     "PolynomialState",
     "ProposedController",
+    "ExpressionController",
     "PythonController",
     "Quantizer",
     "Scenario",

@@ -144,9 +144,12 @@ class Component:
         for name in core_names:
             if cls.__dict__.get(name) is CORE:
                 default = frozen(entry["default"][name])
-                if isinstance(default, dict):
+                if isinstance(default, dict) and name in Component.registry:
                     factory = functools.partial(from_dict, name, default)
                     setattr(cls, name, dataclasses.field(default_factory=factory))
+                elif isinstance(default, dict):
+                    # A table of names (an expression law's params): a fresh copy each.
+                    setattr(cls, name, dataclasses.field(default_factory=default.copy))
                 else:
                     setattr(cls, name, default)
         cls.__doc__ = (cls.__doc__ or entry["doc"]).rstrip() + "\n" + _parameters_doc(entry)
@@ -323,6 +326,13 @@ def _set(node: Any, parts: list[str], value: Any, path: str, done: list[str]) ->
         else:
             new = value
         return dataclasses.replace(node, **{head: new})
+    if isinstance(node, Mapping):
+        if head not in node:
+            known = ", ".join(map(str, node)) or "none"
+            raise invalid(path, repr(value), f"`{here}` has no entry `{head}` (known: {known})")
+        table = dict(node)
+        table[head] = _set(node[head], rest, value, path, [*done, head]) if rest else value
+        return table
     if isinstance(node, tuple):
         if not (head.isascii() and head.isdigit()) or not 1 <= int(head) <= len(node):
             raise invalid(path, repr(value), f"`{here}` takes an index 1..{len(node)}")

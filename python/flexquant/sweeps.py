@@ -404,6 +404,7 @@ def sweep(
     chunk_size: int = 64,
     client: Any = None,
     threads: int | None = None,
+    processes: int | None = None,
     keep_trajectory: bool = False,
     certify: bool = False,
     progress: bool = True,
@@ -433,6 +434,15 @@ def sweep(
         Runs the chunks as dask tasks (retries=2); a string is a scheduler address.
     threads : int, optional
         Threads per batch (None: the core's default in-process, 1 per dask task).
+    processes : int, optional
+        For a :class:`~flexquant.PythonController`: run the chunks in this
+        many worker processes (the law shipped with cloudpickle); None runs
+        them one after another in this process. With ``client`` the chunks
+        go to dask workers instead. Either way every sample runs as
+        :func:`flexquant.simulate` runs it, so the results are those of a
+        serial loop, bit for bit. A law that cannot be pickled is refused
+        naming ``controller.law``. Core controllers (expression laws among
+        them) run in the Rust batch and take ``threads`` instead.
     keep_trajectory : bool
         Adds "t", "theta", "tip" array columns.
     certify : bool
@@ -496,6 +506,21 @@ def sweep(
             f"invalid parameter `threads` = {threads!r}: must be a positive integer or None",
             name="threads",
         )
+    from .config import PythonController
+
+    python_law = isinstance(scenario.controller, PythonController)
+    if processes is not None:
+        if isinstance(processes, bool) or not isinstance(processes, int) or processes < 1:
+            raise invalid("processes", repr(processes), "must be a positive integer or None")
+        if not python_law:
+            raise invalid(
+                "processes",
+                repr(processes),
+                "applies to a PythonController; core controllers run in the Rust batch "
+                "(use threads)",
+            )
+    if python_law and (processes is not None or client is not None):
+        _check_shippable(scenario.controller)
     # An empty batch: the core checks the metric settings before anything runs
     # (a dask run would otherwise report them in every sample's status).
     _core.simulate_batch([], settle_band=settle_band, steady_window_s=steady_window_s)
@@ -515,7 +540,11 @@ def sweep(
     chunks = [range(s, min(s + chunk_size, design.size)) for s in range(0, design.size, chunk_size)]
     interrupted = False
     try:
-        if client is None:
+        if python_law:
+            interrupted = _run_python(
+                scenario, design, chunks, run_args, processes, client, params, results, bar
+            )
+        elif client is None:
             interrupted = _run_local(
                 scenario, design, chunks, run_args, threads, params, results, bar
             )
@@ -595,6 +624,178 @@ def _run_local(
     except KeyboardInterrupt:
         return True
     return False
+
+
+def _check_shippable(ctl: Any) -> None:
+    """A Python law must survive cloudpickle to run in other processes."""
+    import cloudpickle
+
+    try:
+        cloudpickle.loads(cloudpickle.dumps(ctl))
+    except Exception as e:
+        raise invalid(
+            "controller.law",
+            repr(ctl.law),
+            f"cannot be shipped to worker processes with cloudpickle ({type(e).__name__}: {e}); "
+            "sweep it with processes=None and no client (in this process)",
+        ) from e
+
+
+def _python_sample(
+    sc: Scenario, settle_band: float, steady_window_s: float, keep_trajectory: bool
+) -> dict[str, Any]:
+    """One sample of a Python law, with the statuses and reasons of the
+    core's batch."""
+    from .errors import DivergedError
+    from .metrics import step_metrics
+    from .simulate import simulate
+
+    out: dict[str, Any]
+    res = None
+    try:
+        res = simulate(sc.replace(store_profile=False, energy_balance=False))
+    except InvalidParameterError as e:
+        return _nan_result("invalid", str(e))
+    except DivergedError as e:
+        t = float(getattr(e, "t", math.nan))
+        out = _nan_result("diverged", f"simulation diverged at t = {t:.6f} s", t)
+        res = getattr(e, "partial", None)
+    except Exception as e:  # the law failed: the sample's status, not an abort
+        out = _nan_result("failed", f"{type(e).__name__}: {e}")
+        res = getattr(e, "partial", None)
+    else:
+        out = {"status": "ok", "reason": "", "t_diverged": math.nan}
+        out.update(
+            step_metrics(
+                res.t,
+                res.theta,
+                res.tip,
+                sc.theta_d,
+                settle_band=settle_band,
+                steady_window_s=steady_window_s,
+            )
+        )
+    if keep_trajectory:
+        empty = np.zeros(0)
+        out.update(
+            t=res.t if res is not None else empty,
+            theta=res.theta if res is not None else empty,
+            tip=res.tip if res is not None else empty,
+        )
+    return out
+
+
+def _python_chunk(payload: Any, run_args: tuple[float, float, bool]) -> list[dict[str, Any]]:
+    """Runs the scenarios of a chunk (a list, or cloudpickle bytes of one)
+    one after another; results in the order of the list."""
+    if isinstance(payload, bytes):
+        import cloudpickle
+
+        payload = cloudpickle.loads(payload)
+    out = []
+    for k, sc in enumerate(payload):
+        r = _python_sample(sc, *run_args)
+        r["index"] = k
+        out.append(r)
+    return out
+
+
+def _run_python(
+    sc: Scenario,
+    design: _Design,
+    chunks: list[range],
+    run_args: tuple[float, float, bool],
+    processes: int | None,
+    client: Any,
+    params: dict[int, dict[str, Any]],
+    results: dict[int, dict[str, Any]],
+    bar: Any,
+) -> bool:
+    """The sweep of a Python law: chunks of scenarios run serially here, in
+    worker processes, or as dask tasks."""
+    built = []
+    for idx in chunks:
+        scenarios: list[Scenario] = []
+        ids: list[int] = []
+        for i in idx:
+            vals = design.values(i)
+            params[i] = vals
+            try:
+                scenarios.append(set_paths(sc, vals))
+                ids.append(i)
+            except Exception as e:  # a sample that cannot be built is a result
+                results[i] = _nan_result("invalid", str(e))
+        built.append((scenarios, ids, len(idx)))
+    if processes is None and client is None:
+        try:
+            for scenarios, ids, size in built:
+                _take(_python_chunk(scenarios, run_args), ids, results)
+                bar.update(size)
+        except KeyboardInterrupt:
+            return True
+        return False
+    import cloudpickle
+
+    own = isinstance(client, str)
+    pool: Any = None
+    if client is None:
+        import concurrent.futures
+        import multiprocessing
+
+        # spawn: the workers start clean (no copy of this process's threads).
+        pool = concurrent.futures.ProcessPoolExecutor(
+            max_workers=processes, mp_context=multiprocessing.get_context("spawn")
+        )
+        submit = pool.submit
+    else:
+        from dask.distributed import Client
+
+        if own:
+            client = Client(client)
+
+        def submit(*a: Any) -> Any:
+            return client.submit(*a, retries=2, pure=False)
+
+    futures = {}
+    try:
+        for scenarios, ids, size in built:
+            if not scenarios:
+                bar.update(size)
+                continue
+            fut = submit(_python_chunk, cloudpickle.dumps(scenarios), run_args)
+            futures[fut] = (ids, size)
+        for fut in _completed(futures, client):
+            ids, size = futures[fut]
+            try:
+                _take(fut.result(), ids, results)
+            except Exception as e:  # a lost worker: the chunk's samples fail
+                for i in ids:
+                    results[i] = _nan_result("failed", f"worker failed: {e!r}")
+            bar.update(size)
+    except KeyboardInterrupt:
+        for fut, (ids, _) in futures.items():
+            if not fut.done():
+                fut.cancel()
+                for i in ids:
+                    params.pop(i, None)
+        return True
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+        if own:
+            client.close()
+    return False
+
+
+def _completed(futures: Mapping[Any, Any], client: Any) -> Any:
+    """The futures as they finish (concurrent.futures or dask)."""
+    if client is None:
+        import concurrent.futures
+
+        return concurrent.futures.as_completed(list(futures))
+    from dask.distributed import as_completed
+
+    return as_completed(list(futures))
 
 
 def _run_dask(

@@ -1,11 +1,13 @@
 //! One plant step of each scheme and discretisation over grid sizes, against a
 //! state-copy baseline; and one second of each paper preset
-//! (`fm_core::presets`) as users run it, closed loop and recorded.
+//! (`fm_core::presets`) as users run it, closed loop and recorded, with its
+//! law built in and restated as expressions.
 //! Run: `cargo bench -p fm_core --bench step`.
 #![allow(clippy::expect_used)] // fixed, known-valid inputs
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use fm_core::beam::{Beam, Discretization};
+use fm_core::control::{ControllerConfig, ExpressionParams};
 use fm_core::disturbance::{Disturbance, DisturbanceConfig};
 use fm_core::integrate::{Scheme, State, Stepper};
 use fm_core::presets::{self, Method};
@@ -99,5 +101,30 @@ fn bench_presets(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_steps, bench_presets);
+/// One second of each paper preset with its law built in and restated as
+/// expressions (`ExpressionParams::{pid, adaptive, proposed}`), side by side.
+fn bench_expression_laws(c: &mut Criterion) {
+    let mut group = c.benchmark_group("law_1s");
+    for method in [Method::Pid, Method::Adaptive, Method::Proposed] {
+        let mut cfg = presets::paper(method);
+        cfg.t_end = 1.0;
+        let restated = match &cfg.controller {
+            ControllerConfig::Pid(p) => ExpressionParams::pid(p),
+            ControllerConfig::Adaptive(p) => ExpressionParams::adaptive(p),
+            ControllerConfig::Proposed(p) => ExpressionParams::proposed(p),
+            _ => unreachable!("a preset with a law"),
+        };
+        let mut expr = cfg.clone();
+        expr.controller = ControllerConfig::Expression(restated);
+        for (what, cfg) in [("built_in", cfg), ("expression", expr)] {
+            let mut sim = Simulation::new(&cfg).expect("valid preset");
+            group.bench_function(format!("{}/{what}", method.name()), |b| {
+                b.iter(|| black_box(sim.run(&|| false).expect("run completes")))
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_steps, bench_presets, bench_expression_laws);
 criterion_main!(benches);

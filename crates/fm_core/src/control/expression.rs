@@ -387,6 +387,7 @@ enum Op {
 }
 
 impl Op {
+    #[inline(always)]
     fn apply(self, v: &[f64]) -> f64 {
         let g = |i: u32| v[i as usize];
         match self {

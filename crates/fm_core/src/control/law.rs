@@ -80,6 +80,9 @@ pub struct LawController<L: Law> {
     x: Vec<f64>,
     rates: Vec<f64>,
     slopes: Vec<f64>,
+    /// Per state, the last (slope, ts, phi(-slope, ts)): a rate affine in
+    /// its state keeps its slope, and the exponential is paid once.
+    phis: Vec<[f64; 3]>,
     /// For each slot of [`ESTIMATE_NAMES`], the state reported there.
     slots: [Option<usize>; 4],
 }
@@ -96,6 +99,7 @@ impl<L: Law> LawController<L> {
             x0,
             rates: vec![0.0; n],
             slopes: vec![0.0; n],
+            phis: vec![[f64::NAN; 3]; n],
             slots,
         }
     }
@@ -120,8 +124,12 @@ impl<L: Law> Controller for LawController<L> {
         if !self.x.is_empty() {
             self.law.rates(m, &self.x, &mut self.rates)?;
             self.law.slopes(m, &self.x, &self.rates, &mut self.slopes)?;
-            for ((x, r), j) in self.x.iter_mut().zip(&self.rates).zip(&self.slopes) {
-                *x += phi(-j, ts) * r;
+            let steps = self.x.iter_mut().zip(&self.rates).zip(&self.slopes);
+            for (((x, r), &j), cached) in steps.zip(&mut self.phis) {
+                if cached[0] != j || cached[1] != ts {
+                    *cached = [j, ts, phi(-j, ts)];
+                }
+                *x += cached[2] * r;
             }
         }
         Ok(ControlSignals {
