@@ -1,45 +1,66 @@
-"""A control law written in Python, run through the paper's actuator chain.
+"""Your own control law, written two ways, run through the paper's actuator chain.
 
-The law is a PD on the hub angle plus a tip-deflection feedback, with its own
-state (a filtered tip rate). It is called once per control update, so such a
-run is slower than a built-in controller; use a control period Ts > dt to cut
-the number of calls.
+The law is a PD on the hub angle plus a feedback of the tip rate, which the
+core measures (``m.tip_dot``; ``fq.MEASURED`` lists every signal), and an
+integral of the tracking error as the law's own state. It is written once
+in Python (``PythonController``: a pure command of the measurement and the
+states, and the states' rates) and once as expressions
+(``ExpressionController``, compiled in the core). Both are closed like the
+built-in PID (``ts=None``: each step's torque is solved with the state it
+produces), so the two agree to rounding; the expression law runs at the
+built-in's speed, the Python one a few times slower.
 
 Run:  python examples/custom_controller.py
 """
 
 from __future__ import annotations
 
+import time
+
 import flexquant as fq
 
+KP, KI, KD = 20.0, 0.01, 5.0
+#: kt < 0 moves the hub with the tip, which damps the first mode.
+KT = -0.3
 
-class TipDampedPD:
-    # kt < 0 moves the hub with the tip, which damps the first mode; |kt| much above
-    # 0.3 destabilises the higher modes through the 1 kHz sampling and the finite difference.
-    def __init__(self, kp: float = 20.0, kd: float = 5.0, kt: float = -0.3) -> None:
-        self.kp, self.kd, self.kt = kp, kd, kt
-        self.reset()
 
-    def reset(self) -> None:
-        self.prev_tip: float | None = None
+def command(m: fq.Measurement, x: tuple[float]) -> float:
+    return -KP * (m.theta - m.theta_d) - KD * m.theta_dot - KI * x[0] - KT * m.tip_dot
 
-    def __call__(self, m: fq.Measurement) -> float:
-        tip_rate = 0.0 if self.prev_tip is None else (m.tip - self.prev_tip) / m.ts
-        self.prev_tip = m.tip
-        return -self.kp * (m.theta - m.theta_d) - self.kd * m.theta_dot - self.kt * tip_rate
+
+def rates(m: fq.Measurement, x: tuple[float]) -> tuple[float]:
+    return (m.theta - m.theta_d,)
+
+
+PYTHON_LAW = fq.PythonController(command, rates=rates, states={"integral": 0.0})
+
+EXPRESSION_LAW = fq.ExpressionController(
+    command="-kp*theta_n - kd*theta_dot - ki*integral - kt*tip_dot",
+    params={"kp": KP, "ki": KI, "kd": KD, "kt": KT},
+    defs={"theta_n": "theta - theta_d"},
+    states={"integral": ("theta_n", 0.0)},
+)
 
 
 def main() -> None:
-    law = TipDampedPD()
-    sc = fq.scenarios.paper("pid").replace(
-        controller=fq.PythonController(law, reset=law.reset), dt=1e-4, ts=1e-3
-    )
-    custom = fq.simulate(sc)
-    pid = fq.simulate(fq.scenarios.paper("pid").replace(dt=1e-4, ts=1e-3))
-    for name, res in (("custom", custom), ("PID", pid)):
+    base = fq.scenarios.paper("pid")
+    runs = {
+        "PID": base,
+        "Python law": base.replace(controller=PYTHON_LAW),
+        "expression law": base.replace(controller=EXPRESSION_LAW),
+    }
+    results = {}
+    for name, sc in runs.items():
+        t0 = time.perf_counter()
+        res = fq.simulate(sc)
+        ms = 1e3 * (time.perf_counter() - t0)
+        results[name] = res
         m = res.metrics()
-        print(f"{name:>6}: settling {m['settling_time_s']:.3f} s, "
-              f"steady tip {m['tip_steady_m']:.4f} m, {res.n_updates} control updates")  # fmt: skip
+        print(f"{name:>15}: settling {m['settling_time_s']:.3f} s, "
+              f"steady tip {m['tip_steady_m']:.4f} m, max |tip| {m['tip_max_m']:.4f} m, "
+              f"{ms:.1f} ms")  # fmt: skip
+    gap = abs(results["Python law"].theta - results["expression law"].theta).max()
+    print(f"Python and expression laws apart by {gap:.1e} rad in theta")
 
 
 if __name__ == "__main__":

@@ -362,13 +362,16 @@ class PythonController(Controller):
     ``reset()``, if given, is called once before each run (for a law that
     keeps its own state with ``ts`` set).
 
-    Cost, measured on the paper's PID preset (benches/README.md): each call
-    re-acquires the GIL; closed implicitly a step evaluates the law a few
-    times, so a run costs about 10 times a built-in controller's, sampled
-    (``ts`` set) about 2 times. A law made of expressions
-    (:class:`ExpressionController`) runs at the built-ins' speed and can be
-    saved. A Python law cannot be written to a file; sweeps run it in worker
-    processes (``flexquant.sweep(..., processes=n)``).
+    Cost, measured on the paper's PID preset with the integral as a state
+    (benches/README.md, ``python benches/sweep_throughput.py --laws``): each
+    call re-acquires the GIL and builds the measurement, a few microseconds;
+    closed implicitly a step evaluates the law about nine times, so a run
+    or a sweep sample costs 5-9 times a built-in controller's. With ``ts``
+    set the law is called once per period. A law made of expressions
+    (:class:`ExpressionController`) runs in 1.0-1.6 times the built-ins'
+    time and can be saved. A Python law cannot be written to a file; sweeps
+    run it in this process or in worker processes
+    (``flexquant.sweep(..., processes=n)``, or on Dask with ``client=``).
     """
 
     law: Callable[..., float]

@@ -628,7 +628,14 @@ def _run_local(
 
 def _check_shippable(ctl: Any) -> None:
     """A Python law must survive cloudpickle to run in other processes."""
-    import cloudpickle
+    try:
+        import cloudpickle
+    except ImportError as e:
+        raise invalid(
+            "processes",
+            "(given)",
+            "a Python law is shipped to workers with cloudpickle: pip install flexquant[processes]",
+        ) from e
 
     try:
         cloudpickle.loads(cloudpickle.dumps(ctl))
