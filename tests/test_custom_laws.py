@@ -25,7 +25,7 @@ def _theta_gap(a: fq.SimResult, b: fq.SimResult) -> float:
 def test_python_reads_the_measurement_from_the_core_table():
     names = [d["name"] for d in _core.measured()]
     assert [s.name for s in fq.MEASURED] == names
-    assert fq.Measurement._fields == ("t", "theta_d", *names, "ts")
+    assert fq.Measurement._fields == ("t", "theta_d", *names, "ts", "alpha")
     for want in ("tip_dot", "tip_slope", "root_curvature", "root_shear", "tau_last"):
         assert want in names
     held = [s.name for s in fq.MEASURED if s.held]
@@ -358,3 +358,35 @@ def test_expression_and_python_laws_sweep_on_dask_as_locally():
     finally:
         client.close()
         cluster.close()
+
+
+# ------------------------------------------------------ the deflection profile
+
+
+@pytest.mark.parametrize("ts", [None, 2e-3], ids=["implicit", "sampled"])
+def test_a_law_reading_the_profile_sees_the_state_it_is_evaluated_at(ts):
+    # The profile's tip is the measured tip at every trial state: a law that
+    # reads alpha[-1] runs exactly as the same law reading m.tip, closed
+    # implicitly (the profile shifted with the trial torque) or sampled.
+    sc = fq.scenarios.paper("pid").replace(t_end=2.0, ts=ts)
+    seen: list[int] = []
+
+    def by_profile(m: fq.Measurement) -> float:
+        seen.append(len(m.alpha))
+        return -20.0 * (m.theta - m.theta_d) - 5.0 * m.theta_dot - 3.0 * m.alpha[-1]
+
+    def by_tip(m: fq.Measurement) -> float:
+        assert m.alpha is None
+        return -20.0 * (m.theta - m.theta_d) - 5.0 * m.theta_dot - 3.0 * m.tip
+
+    a = fq.simulate(sc, controller=fq.PythonController(by_profile, profile=True))
+    b = fq.simulate(sc, controller=fq.PythonController(by_tip))
+    np.testing.assert_allclose(a.theta, b.theta, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a.alpha, b.alpha, rtol=0, atol=1e-12)
+    assert set(seen) == {sc.n_nodes + 1}
+    # The tip feedback changes the run, so the comparison has bite.
+    pd = fq.simulate(sc, controller=_py_pd())
+    assert np.max(np.abs(pd.theta - b.theta)) > 1e-6
+    with pytest.raises(fq.InvalidParameterError) as ei:
+        fq.PythonController(by_tip, profile="yes")
+    assert ei.value.name == "controller.profile"

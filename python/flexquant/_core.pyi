@@ -74,9 +74,10 @@ class _MeasuredEntry(TypedDict):
 
 def simulate(
     config: dict[str, Any],
-    command: Callable[[tuple[float, ...], tuple[float, ...]], float] | None = None,
-    rates: Callable[[tuple[float, ...], tuple[float, ...]], Sequence[float]] | None = None,
+    command: Callable[[tuple[Any, ...], tuple[float, ...]], float] | None = None,
+    rates: Callable[[tuple[Any, ...], tuple[float, ...]], Sequence[float]] | None = None,
     states: list[tuple[str, float]] = ...,
+    profile: bool = False,
 ) -> dict[str, Any]: ...
 def measured() -> list[_MeasuredEntry]: ...
 def natural_frequencies(

@@ -359,6 +359,11 @@ class PythonController(Controller):
     named ``e1_hat``, ``I_hat``, ``r_hat`` or ``T_hat`` is recorded in
     ``estimates``.
 
+    With ``profile=True`` the measurement's ``alpha`` is the deflection
+    profile alpha(z_0..z_N) at the same state (a numpy array; shifted with
+    the trial torque like every other signal), at the cost of building it
+    at each call.
+
     ``reset()``, if given, is called once before each run (for a law that
     keeps its own state with ``ts`` set).
 
@@ -377,6 +382,7 @@ class PythonController(Controller):
     law: Callable[..., float]
     rates: Callable[..., Sequence[float]] | None = dataclasses.field(default=None, kw_only=True)
     states: Mapping[str, float] | None = dataclasses.field(default=None, kw_only=True)
+    profile: bool = dataclasses.field(default=False, kw_only=True)
     reset: Callable[[], None] | None = dataclasses.field(default=None, kw_only=True)
     kind: ClassVar[str | None] = "python"
 
@@ -385,6 +391,8 @@ class PythonController(Controller):
             raise invalid("controller.law", repr(self.law), "must be a callable")
         if self.reset is not None and not callable(self.reset):
             raise invalid("controller.reset", repr(self.reset), "must be a callable or None")
+        if not isinstance(self.profile, bool | np.bool_):
+            raise invalid("controller.profile", repr(self.profile), "must be True or False")
         if self.rates is not None and not callable(self.rates):
             raise invalid("controller.rates", repr(self.rates), "must be a callable or None")
         states = self.states or {}

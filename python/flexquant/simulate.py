@@ -44,12 +44,13 @@ MEASURED: tuple[MeasuredSignal, ...] = tuple(
     MeasuredSignal(d["name"], d["unit"], d["doc"].strip(), d["held"]) for d in _core.measured()
 )
 
-_MEASUREMENT_FIELDS = ("t", "theta_d", *(s.name for s in MEASURED), "ts")
+_MEASUREMENT_FIELDS = ("t", "theta_d", *(s.name for s in MEASURED), "ts", "alpha")
 
 #: What a :class:`~flexquant.PythonController` law receives: ``t`` [s],
 #: ``theta_d`` [rad], the signals of :data:`MEASURED` and ``ts``, the control
-#: period [s] (``dt`` when the loop is closed implicitly). A named tuple, its
-#: fields from the core's table.
+#: period [s] (``dt`` when the loop is closed implicitly) and ``alpha``, the
+#: deflection profile alpha(z_0..z_N) [m] for a law built with
+#: ``profile=True`` (else None). A named tuple, its fields from the core's table.
 Measurement = collections.namedtuple("Measurement", _MEASUREMENT_FIELDS)  # type: ignore[misc]
 Measurement.__doc__ = "What a PythonController law receives at a control instant:\n\n" + "\n".join(
     [
@@ -57,6 +58,8 @@ Measurement.__doc__ = "What a PythonController law receives at a control instant
         "- theta_d [rad]: desired hub angle",
         *(f"- {s.name}: {s.doc}" for s in MEASURED),
         "- ts [s]: the control period (dt when closed implicitly)",
+        "- alpha [m]: the deflection profile alpha(z_0..z_N), an array, for a law built"
+        " with profile=True (else None)",
     ]
 )
 
@@ -284,7 +287,7 @@ def simulate(scenario: Scenario | None = None, /, **changes: Any) -> SimResult:
             # has no error to return).
             if ctl.reset is not None:
                 ctl.reset()
-            out = _core.simulate(cfg, command, rates, ctl.initial_states())
+            out = _core.simulate(cfg, command, rates, ctl.initial_states(), ctl.profile)
         else:
             out = _core.simulate(cfg)
     except BaseException as exc:
@@ -300,24 +303,24 @@ def simulate(scenario: Scenario | None = None, /, **changes: Any) -> SimResult:
 def _law_callbacks(
     ctl: PythonController,
 ) -> tuple[
-    Callable[[tuple[float, ...], tuple[float, ...]], float],
-    Callable[[tuple[float, ...], tuple[float, ...]], Sequence[float]] | None,
+    Callable[[tuple[Any, ...], tuple[float, ...]], float],
+    Callable[[tuple[Any, ...], tuple[float, ...]], Sequence[float]] | None,
 ]:
     """The law's command and rates as the core calls them: with the
     measurement's values in the core's order and the states as a tuple."""
     law, make = ctl.law, Measurement._make
     if ctl.rates is None:
 
-        def command(values: tuple[float, ...], x: tuple[float, ...]) -> float:
+        def command(values: tuple[Any, ...], x: tuple[float, ...]) -> float:
             return float(law(make(values)))
 
         return command, None
     rate_law = ctl.rates
 
-    def stateful(values: tuple[float, ...], x: tuple[float, ...]) -> float:
+    def stateful(values: tuple[Any, ...], x: tuple[float, ...]) -> float:
         return float(law(make(values), x))
 
-    def rates(values: tuple[float, ...], x: tuple[float, ...]) -> Sequence[float]:
+    def rates(values: tuple[Any, ...], x: tuple[float, ...]) -> Sequence[float]:
         return [float(r) for r in rate_law(make(values), x)]
 
     return stateful, rates

@@ -47,7 +47,7 @@
 //!   threshold crossing once the bracket's ends lie on adjacent flats.
 
 use crate::actuator::ActuatorChain;
-use crate::control::{Controller, Measurement};
+use crate::control::{Controller, Measurement, Profile};
 use crate::error::{FmError, FmResult, Num};
 
 /// Torque of a step and the quantizer output it stands for.
@@ -145,14 +145,22 @@ pub(crate) struct Loop<'a> {
     pub unit: Measurement,
     /// The step number, for errors.
     pub step: usize,
+    /// For a controller that reads it: the deflection profile at the end
+    /// of the step with torque 0, and its change per unit torque.
+    pub profile: Option<(&'a [f64], &'a [f64])>,
 }
 
 impl Loop<'_> {
     fn command(&self, tau: f64) -> FmResult<f64> {
-        let u = self
-            .controller
-            .command(&self.base.shifted(&self.unit, tau))
-            .unwrap_or(f64::NAN);
+        let m = self.base.shifted(&self.unit, tau);
+        let u = match self.profile {
+            Some((base, unit)) => {
+                let profile = Profile { base, unit, tau };
+                self.controller.command_with(&m, profile)
+            }
+            None => self.controller.command(&m),
+        }
+        .unwrap_or(f64::NAN);
         if u.is_finite() {
             Ok(u)
         } else {

@@ -29,7 +29,9 @@ use crate::actuator::{
     ActuatorChain, ActuatorConfig, ActuatorOutput, DeadZoneConfig, DriveConfig, QuantizerConfig,
 };
 use crate::beam::{Beam, Discretization, DISCRETIZATIONS, MAX_NODES, MIN_NODES};
-use crate::control::{ControlSignals, Controller, ControllerConfig, HeldSignals, Measurement};
+use crate::control::{
+    ControlSignals, Controller, ControllerConfig, HeldSignals, Measurement, Profile,
+};
 use crate::coupling;
 use crate::disturbance::{Disturbance, DisturbanceConfig};
 use crate::error::{FmError, FmResult, Num};
@@ -411,6 +413,10 @@ enum LoopMode {
         unit: Measurement,
         /// Where the last step's solve ended (the next one's start).
         warm: coupling::Warm,
+        /// For a controller that reads the deflection profile: the profile
+        /// at the end of the step with torque 0 (refilled each step) and
+        /// the unit response's.
+        profiles: Option<(Vec<f64>, Vec<f64>)>,
     },
     /// A digital controller: updated every `period` = Ts/dt plant steps, its
     /// torque held in between.
@@ -588,6 +594,12 @@ impl Simulation {
                         HeldSignals::default(),
                     ),
                     warm: coupling::Warm::NONE,
+                    profiles: self.controller.reads_profile().then(|| {
+                        let mut unit = Vec::new();
+                        self.beam
+                            .push_profile(&self.stepper.unit().alpha, &mut unit);
+                        (Vec::new(), unit)
+                    }),
                 }
             }
             None => LoopMode::EveryStep,
@@ -679,7 +691,18 @@ impl Simulation {
         out: &mut SimOutput,
     ) -> FmResult<()> {
         let meas = self.measure(s, t, cmd.act.tau);
-        cmd.signals = self.controller.update(&meas, out.ts)?;
+        cmd.signals = if self.controller.reads_profile() {
+            let mut base = Vec::new();
+            self.beam.push_profile(&s.alpha, &mut base);
+            let profile = Profile {
+                base: &base,
+                unit: &base,
+                tau: 0.0,
+            };
+            self.controller.update_with(&meas, profile, out.ts)?
+        } else {
+            self.controller.update(&meas, out.ts)?
+        };
         let u_d = cmd.signals.u_d;
         if !u_d.is_finite() {
             return Err(FmError::Diverged {
@@ -718,18 +741,29 @@ impl Simulation {
         out: &mut SimOutput,
     ) -> FmResult<()> {
         let dt = self.cfg.dt;
-        let LoopMode::Implicit { unit, warm } = mode else {
+        let LoopMode::Implicit {
+            unit,
+            warm,
+            profiles,
+        } = mode
+        else {
             self.stepper.step(&self.beam, &self.dist, t, cmd.act.tau, s);
             return Ok(());
         };
         self.stepper.step(&self.beam, &self.dist, t, 0.0, s);
         let base = self.measure(s, t + dt, cmd.act.tau);
+        if let Some((b, _)) = profiles.as_mut() {
+            b.clear();
+            self.beam.push_profile(&s.alpha, b);
+        }
+        let profile = profiles.as_ref().map(|(b, u)| (b.as_slice(), u.as_slice()));
         let (sol, next) = coupling::Loop {
             controller: &*self.controller,
             chain: &self.chain,
             base,
             unit: *unit,
             step: step + 1,
+            profile,
         }
         .solve(warm)?;
         self.stepper.add_torque(sol.tau, s);
@@ -738,9 +772,15 @@ impl Simulation {
             rates: [warm.rates[1], s.theta_dot],
             ..next
         };
-        cmd.signals = self
-            .controller
-            .update(&self.measure(s, t + dt, cmd.act.tau), dt)?;
+        let end = self.measure(s, t + dt, cmd.act.tau);
+        cmd.signals = match profile {
+            Some((base, unit)) => {
+                let tau = sol.tau;
+                self.controller
+                    .update_with(&end, Profile { base, unit, tau }, dt)?
+            }
+            None => self.controller.update(&end, dt)?,
+        };
         let committed = self.chain.apply(sol.threshold.unwrap_or(cmd.signals.u_d));
         cmd.count_update(committed.v, out);
         cmd.act = ActuatorOutput {

@@ -8,7 +8,7 @@ use std::sync::Mutex;
 use std::time::Duration;
 
 use fm_core::beam::Discretization;
-use fm_core::control::{Law, LawController, Measurement, MEASURED, N_MEASURED};
+use fm_core::control::{Law, LawController, Measurement, Profile, MEASURED, N_MEASURED};
 use fm_core::sweep::{run_batch, SampleResult, SampleStatus};
 use fm_core::{
     FmError, MetricSettings, Plant, Shape, SimConfig, SimOutput, Simulation, StepMetrics,
@@ -17,7 +17,7 @@ use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyReadonlyArray1};
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList, PyTuple};
+use pyo3::types::{PyDict, PyFloat, PyList, PyTuple};
 
 /// An [`FmError`] (or a Python error raised inside a callback) on its way to Python.
 enum PyFmError {
@@ -168,7 +168,9 @@ impl SignalWatch {
 /// core): `command(values, x) -> float` and, with states,
 /// `rates(values, x) -> sequence of floats`, where `values` is the
 /// measurement in the order of `fm_core::control::MEASURED` (after `t` and
-/// `theta_d`) followed by the control period, and `x` the states, a tuple.
+/// `theta_d`) followed by the control period and the deflection profile (a
+/// numpy array when the law asks for it with `profile`, else None), and `x`
+/// the states, a tuple.
 /// An exception raised in either is kept for the caller.
 struct PyLaw {
     command: Py<PyAny>,
@@ -177,6 +179,8 @@ struct PyLaw {
     initial: Vec<f64>,
     /// The control period the law is told (dt when closed implicitly).
     ts: f64,
+    /// Whether the command reads the deflection profile.
+    profile: bool,
     error: std::sync::Arc<Mutex<Option<PyErr>>>,
 }
 
@@ -187,11 +191,31 @@ impl PyLaw {
         py: Python<'py>,
         m: &Measurement,
         x: &[f64],
+        profile: Option<Profile<'_>>,
     ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyTuple>)> {
-        let mut v = [self.ts; N_MEASURED + 1];
-        v[..N_MEASURED].copy_from_slice(&m.values());
-        let values = PyTuple::new(py, v)?;
-        Ok((values, PyTuple::new(py, x)?))
+        let mut v: Vec<Bound<'py, PyAny>> = Vec::with_capacity(N_MEASURED + 2);
+        for value in m.values().into_iter().chain([self.ts]) {
+            v.push(PyFloat::new(py, value).into_any());
+        }
+        v.push(match profile {
+            Some(p) => p.values().collect::<Vec<f64>>().into_pyarray(py).into_any(),
+            None => py.None().into_bound(py),
+        });
+        Ok((PyTuple::new(py, v)?, PyTuple::new(py, x)?))
+    }
+
+    /// The command, with the profile when the law reads it.
+    fn call(
+        &self,
+        m: &Measurement,
+        x: &[f64],
+        profile: Option<Profile<'_>>,
+    ) -> fm_core::FmResult<f64> {
+        Python::attach(|py| -> PyResult<f64> {
+            let args = self.args(py, m, x, profile)?;
+            self.command.bind(py).call1(args)?.extract::<f64>()
+        })
+        .map_err(|e| self.failed(m.t, e))
     }
 
     /// Keeps the Python error for the caller; the core sees a failed controller.
@@ -214,11 +238,20 @@ impl Law for PyLaw {
     }
 
     fn command(&self, m: &Measurement, x: &[f64]) -> fm_core::FmResult<f64> {
-        Python::attach(|py| -> PyResult<f64> {
-            let args = self.args(py, m, x)?;
-            self.command.bind(py).call1(args)?.extract::<f64>()
-        })
-        .map_err(|e| self.failed(m.t, e))
+        self.call(m, x, None)
+    }
+
+    fn reads_profile(&self) -> bool {
+        self.profile
+    }
+
+    fn command_with(
+        &self,
+        m: &Measurement,
+        x: &[f64],
+        profile: Profile<'_>,
+    ) -> fm_core::FmResult<f64> {
+        self.call(m, x, Some(profile))
     }
 
     fn rates(&self, m: &Measurement, x: &[f64], out: &mut [f64]) -> fm_core::FmResult<()> {
@@ -227,7 +260,7 @@ impl Law for PyLaw {
             return Ok(());
         };
         let r = Python::attach(|py| -> PyResult<Vec<f64>> {
-            let args = self.args(py, m, x)?;
+            let args = self.args(py, m, x, None)?;
             let r: Vec<f64> = rates.bind(py).call1(args)?.extract()?;
             if r.len() != out.len() {
                 return Err(pyo3::exceptions::PyValueError::new_err(format!(
@@ -306,15 +339,17 @@ fn preset<'py>(py: Python<'py>, family: &str, method: &str) -> PyResult<Bound<'p
 
 /// Runs one simulation. `config` is the dict form of `fm_core::SimConfig`;
 /// `command`, if given, replaces the configured controller by a Python law
-/// (see [`PyLaw`]) with the `rates` of its `states` (name, initial value).
+/// (see [`PyLaw`]) with the `rates` of its `states` (name, initial value),
+/// reading the deflection profile when `profile` is true.
 #[pyfunction]
-#[pyo3(signature = (config, command=None, rates=None, states=Vec::new()))]
+#[pyo3(signature = (config, command=None, rates=None, states=Vec::new(), profile=false))]
 fn simulate<'py>(
     py: Python<'py>,
     config: &Bound<'py, PyAny>,
     command: Option<Py<PyAny>>,
     rates: Option<Py<PyAny>>,
     states: Vec<(String, f64)>,
+    profile: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let cfg: SimConfig = from_py(py, config, "")?;
     let cb_error = std::sync::Arc::new(Mutex::new(None));
@@ -327,6 +362,7 @@ fn simulate<'py>(
                 names,
                 initial,
                 ts: cfg.ts.unwrap_or(cfg.dt),
+                profile,
                 error: cb_error.clone(),
             };
             Simulation::with_controller(&cfg, Box::new(LawController::new(law)))

@@ -22,7 +22,7 @@
 //! zero-order-hold step the built-in laws take ([`super::leakage_step`]);
 //! otherwise it is first order, and stable for any decay rate.
 
-use super::{check_ts, phi, ControlSignals, Controller, Measurement};
+use super::{check_ts, phi, ControlSignals, Controller, Measurement, Profile};
 use crate::error::FmResult;
 
 /// The names of the state slots of [`ControlSignals::estimates`]: a law
@@ -60,6 +60,17 @@ pub trait Law: Send {
             moved[i] = x[i];
         }
         Ok(())
+    }
+
+    /// Whether the command reads the deflection profile (then
+    /// [`Law::command_with`] is called instead of [`Law::command`]).
+    fn reads_profile(&self) -> bool {
+        false
+    }
+
+    /// [`Law::command`] with the deflection profile at the same state.
+    fn command_with(&self, m: &Measurement, x: &[f64], _profile: Profile<'_>) -> FmResult<f64> {
+        self.command(m, x)
     }
 
     /// u_a of the law at (m, x), reported as the signal `u_a`; NaN when
@@ -115,10 +126,10 @@ impl<L: Law> LawController<L> {
     }
 }
 
-impl<L: Law> Controller for LawController<L> {
-    fn update(&mut self, m: &Measurement, ts: f64) -> FmResult<ControlSignals> {
-        let ts = check_ts(ts)?;
-        let u_d = self.law.command(m, &self.x)?;
+impl<L: Law> LawController<L> {
+    /// The update with the command `u_d` at (m, x): the signals at the
+    /// instant, then the states advanced over `ts`.
+    fn advance(&mut self, m: &Measurement, u_d: f64, ts: f64) -> FmResult<ControlSignals> {
         let u_a = self.law.u_a(m, &self.x);
         let estimates = self.slots.map(|s| s.map_or(f64::NAN, |i| self.x[i]));
         if !self.x.is_empty() {
@@ -138,9 +149,40 @@ impl<L: Law> Controller for LawController<L> {
             estimates,
         })
     }
+}
+
+impl<L: Law> Controller for LawController<L> {
+    fn update(&mut self, m: &Measurement, ts: f64) -> FmResult<ControlSignals> {
+        let ts = check_ts(ts)?;
+        let u_d = self.law.command(m, &self.x)?;
+        self.advance(m, u_d, ts)
+    }
 
     fn command(&self, m: &Measurement) -> Option<f64> {
         Some(self.law.command(m, &self.x).unwrap_or(f64::NAN))
+    }
+
+    fn reads_profile(&self) -> bool {
+        self.law.reads_profile()
+    }
+
+    fn command_with(&self, m: &Measurement, profile: Profile<'_>) -> Option<f64> {
+        Some(
+            self.law
+                .command_with(m, &self.x, profile)
+                .unwrap_or(f64::NAN),
+        )
+    }
+
+    fn update_with(
+        &mut self,
+        m: &Measurement,
+        profile: Profile<'_>,
+        ts: f64,
+    ) -> FmResult<ControlSignals> {
+        let ts = check_ts(ts)?;
+        let u_d = self.law.command_with(m, &self.x, profile)?;
+        self.advance(m, u_d, ts)
     }
 
     fn reset(&mut self) {

@@ -79,6 +79,48 @@ pub trait Controller: Send {
 
     /// Back to the initial estimates / zero integral.
     fn reset(&mut self);
+
+    /// Whether the controller reads the deflection profile; the loop then
+    /// calls [`Controller::command_with`] and [`Controller::update_with`].
+    fn reads_profile(&self) -> bool {
+        false
+    }
+
+    /// [`Controller::command`] with the deflection profile at the same state.
+    fn command_with(&self, m: &Measurement, _profile: Profile<'_>) -> Option<f64> {
+        self.command(m)
+    }
+
+    /// [`Controller::update`] with the deflection profile at the same state.
+    fn update_with(
+        &mut self,
+        m: &Measurement,
+        _profile: Profile<'_>,
+        ts: f64,
+    ) -> FmResult<ControlSignals> {
+        self.update(m, ts)
+    }
+}
+
+/// The deflection profile alpha(z_0..z_N) a controller reads on request:
+/// `base + tau * unit`, nodal values (linear in the state, like the
+/// measured signals, so the implicit loop shifts it by its trial torque).
+#[derive(Debug, Clone, Copy)]
+pub struct Profile<'a> {
+    pub base: &'a [f64],
+    pub unit: &'a [f64],
+    pub tau: f64,
+}
+
+impl Profile<'_> {
+    /// The nodal deflections, z_0 first.
+    pub fn values(&self) -> impl ExactSizeIterator<Item = f64> + '_ {
+        let tau = self.tau;
+        self.base
+            .iter()
+            .zip(self.unit)
+            .map(move |(b, u)| b + tau * u)
+    }
 }
 
 /// What every controller's params struct does: build the controller.
