@@ -444,10 +444,11 @@ def test_real_ctrl_c_stops_a_sweep_and_keeps_finished_rows():
     with subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True) as p:
         assert p.stdout is not None
         assert p.stdout.readline().strip() == "ready"
-        # Interrupt once the child has done ~2 s of work (building the configs
-        # takes ~0.3 s, a sample ~0.05 s), not after 2 s of wall time: on a
-        # loaded machine that may fall before the first sample has finished.
-        sent = interrupt_after_cpu(p, 2.5)
+        # Interrupt once the child has done ~4 s of work (the import and the
+        # 4000 configs take up to ~2.5 s of CPU on a loaded machine, a sample
+        # ~0.05 s), not after some wall time: on a loaded machine that may
+        # fall before the first sample has finished.
+        sent = interrupt_after_cpu(p, 4.5)
         line = p.stdout.readline().split()
         p.wait(timeout=20)
     assert line and line[0] == "returned", line

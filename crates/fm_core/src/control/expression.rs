@@ -17,7 +17,7 @@
 //! Functions: abs, sign, min, max, sqrt, exp, log, tanh, sin, cos,
 //! sat(x) = clip(x, -1, 1), clip(x, lo, hi); the constant `pi`.
 //!
-//! The compiler is our own, about 600 lines: it folds the parameters, shares
+//! The compiler is our own, about 1000 lines: it folds the parameters, shares
 //! common sub-expressions, refuses unknown names, syntax errors and a
 //! division by a constant 0 with the column of the error, and differentiates
 //! each rate by its own state symbolically, so the states advance by the
