@@ -198,8 +198,14 @@ def test_modal_truncation_keeps_the_rigid_mode_and_corrects_the_static_gain():
 
 def test_outputs_are_named_from_the_core_and_read_the_state():
     model = fq.lti(REST)
-    assert model.outputs[: len(fq.MEASURED)] == tuple(s.name for s in fq.MEASURED)
+    # Every signal a controller reads off the state; the held ones (the
+    # torque of the last step) are the loop's, not outputs of the plant.
+    off_state = tuple(s.name for s in fq.MEASURED if not s.held)
+    assert model.outputs == off_state
     assert "tip_dot" in model.outputs and "root_curvature" in model.outputs
+    assert "tau_last" not in model.outputs
+    with pytest.raises(fq.InvalidParameterError, match="outputs"):
+        fq.lti(REST, outputs=("tau_last",))
     assert model.inputs == ("tau", "disturbance")
     assert model.states[0] == "alpha_1" and model.states[-1] == "theta_dot"
     # The disturbance channel: a uniform load of 1 N/m is the profile by

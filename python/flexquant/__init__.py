@@ -12,8 +12,15 @@ Quick use::
 from . import config, errors, linear, plotting, scenarios, schema, stability, sweeps
 from .config import *  # noqa: F403 - every configuration class, listed in config.__all__
 from .errors import FlexquantError, InvalidParameterError
-from .linear import LTI, MEASURED, lti
-from .simulate import Measurement, SimResult, explicit_dt_max, natural_frequencies, simulate
+from .linear import LTI, lti
+from .simulate import (
+    MEASURED,
+    Measurement,
+    SimResult,
+    explicit_dt_max,
+    natural_frequencies,
+    simulate,
+)
 from .sweeps import sweep
 
 __version__ = "0.1.0"

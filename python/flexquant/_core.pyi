@@ -1,7 +1,7 @@
 """Typed stub of the Rust extension (crates/fm_py). Configs are the dict forms
 produced by the ``to_dict``/``to_core`` methods of :mod:`flexquant.config`."""
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, TypedDict
 
 import numpy as np
@@ -71,10 +71,20 @@ class _SignalEntry(TypedDict):
     nan_without_controller: bool
     nan_without_sensors: bool
 
+class _MeasuredEntry(TypedDict):
+    name: str
+    unit: str
+    doc: str
+    held: bool
+
 def simulate(
     config: dict[str, Any],
-    callback: Callable[[float, float, float, float, float, float], float] | None = None,
+    command: Callable[[tuple[Any, ...], tuple[float, ...]], float] | None = None,
+    rates: Callable[[tuple[Any, ...], tuple[float, ...]], Sequence[float]] | None = None,
+    states: list[tuple[str, float]] = ...,
+    profile: bool = False,
 ) -> dict[str, Any]: ...
+def measured() -> list[_MeasuredEntry]: ...
 def natural_frequencies(
     plant: dict[str, float],
     n_nodes: int,
@@ -111,13 +121,6 @@ def settling_time(
     t: npt.NDArray[np.float64], y: npt.NDArray[np.float64], target: float, band: float
 ) -> float: ...
 def signals() -> list[_SignalEntry]: ...
-
-class _MeasuredEntry(TypedDict):
-    name: str
-    unit: str
-    doc: str
-
-def measured() -> list[_MeasuredEntry]: ...
 def lti(
     config: dict[str, Any],
     outputs: list[str] | None = None,

@@ -441,19 +441,83 @@ def _state_space(system: Any) -> tuple[Any, Any, Any, Any, float | bool | None]:
     )
 
 
-@dataclasses.dataclass(frozen=True)
-class PythonController(Controller):
-    """A control law written in Python, for prototyping without recompiling.
+class ExpressionController(Controller, kind="expression"):
+    """A control law written as expressions, compiled once in the core and
+    run there at the built-in laws' speed, closed like them, stored in TOML
+    and run in sweeps (rayon, Dask) like any other controller.
 
-    ``law(m)`` is called once per control update with a :class:`Measurement`
-    and returns u_d (a float). ``reset()``, if given, is called before a run.
-    Each call re-acquires the GIL and costs microseconds, so such a run is
-    tens of times slower than a built-in controller; it cannot run in
-    parallel sweeps, and cannot be written to a file.
+    ``command`` is u_d; ``params`` are named constants; ``defs`` named
+    sub-expressions (in any order); ``states`` map a name to
+    ``(rate, initial)`` (or ``{"rate": ..., "initial": ...}``), the rate an
+    expression of dx/dt. The expressions read the signals of
+    :data:`flexquant.MEASURED` (and ``t``, ``theta_d``) by name, with
+    ``+ - * / ^``, abs, sign, min, max, sqrt, exp, log, tanh, sin, cos,
+    sat (clip to [-1, 1]), clip(x, lo, hi) and ``pi``. The states advance as
+    a :class:`PythonController`'s do, each rate's slope by its own state
+    differentiated exactly. An unknown name, a syntax error or a division
+    by a constant 0 is refused when the controller is built, naming the
+    expression's path and the column of the error::
+
+        ExpressionController(
+            command="-kp*theta_n - kd*theta_dot - ki*integral",
+            params={"kp": 20.0, "ki": 0.01, "kd": 5.0},
+            defs={"theta_n": "theta - theta_d"},
+            states={"integral": ("theta_n", 0.0)},
+        )
     """
 
-    law: Callable[[Any], float]
-    reset: Callable[[], None] | None = None
+    command: str = CORE
+    params: Mapping[str, float] = CORE
+    defs: Mapping[str, str] = CORE
+    states: Mapping[str, Any] = CORE
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.validate()  # compiles the law: a bad expression is refused here
+
+
+@dataclasses.dataclass(frozen=True)
+class PythonController(Controller):
+    """A control law written in Python, closed like the built-in laws.
+
+    ``law(m)`` returns the command u_d (a float) for a
+    :class:`~flexquant.Measurement` ``m``; with ``states`` (an ordered map
+    of name to initial value) it is ``law(m, x)``, ``x`` the tuple of the
+    states, and ``rates(m, x)`` returns their time derivatives, a sequence
+    of floats in the same order. Both must be pure: with ``ts=None`` the
+    core evaluates ``law`` at trial states to close each step implicitly,
+    as it does the built-in laws, and advances the states itself (the
+    exponential Euler rule on each state's own rate: exact for leakage laws
+    ``x' = a s - c x``, as the built-ins' adaptive laws; ARCHITECTURE.md).
+    With ``ts`` set the law is sampled once per control period. A state
+    named ``e1_hat``, ``I_hat``, ``r_hat`` or ``T_hat`` is recorded in
+    ``estimates``.
+
+    With ``profile=True`` the measurement's ``alpha`` is the deflection
+    profile alpha(z_0..z_N) at the same state (a numpy array; shifted with
+    the trial torque like every other signal), at the cost of building it
+    at each call.
+
+    ``reset()``, if given, is called once before each run (for a law that
+    keeps its own state with ``ts`` set).
+
+    Cost, measured on the paper's PID preset with the integral as a state
+    (benches/README.md, ``python benches/sweep_throughput.py --laws``): each
+    call re-acquires the GIL and builds the measurement, a few microseconds;
+    closed implicitly a step evaluates the law about nine times, so a run
+    or a sweep sample costs 5-9 times a built-in controller's. With ``ts``
+    set the law is called once per period. A law made of expressions
+    (:class:`ExpressionController`) runs in 1.0-1.6 times the built-ins'
+    time and can be saved. A Python law cannot be written to a file; sweeps
+    run it in this process or in worker processes
+    (``flexquant.sweep(..., processes=n)``, or on Dask with ``client=``).
+    """
+
+    law: Callable[..., float]
+    rates: Callable[..., Sequence[float]] | None = dataclasses.field(default=None, kw_only=True)
+    states: Mapping[str, float] | None = dataclasses.field(default=None, kw_only=True)
+    profile: bool = dataclasses.field(default=False, kw_only=True)
+    reset: Callable[[], None] | None = dataclasses.field(default=None, kw_only=True)
     kind: ClassVar[str | None] = "python"
 
     def __post_init__(self) -> None:
@@ -461,11 +525,39 @@ class PythonController(Controller):
             raise invalid("controller.law", repr(self.law), "must be a callable")
         if self.reset is not None and not callable(self.reset):
             raise invalid("controller.reset", repr(self.reset), "must be a callable or None")
+        if not isinstance(self.profile, bool | np.bool_):
+            raise invalid("controller.profile", repr(self.profile), "must be True or False")
+        if self.rates is not None and not callable(self.rates):
+            raise invalid("controller.rates", repr(self.rates), "must be a callable or None")
+        states = self.states or {}
+        if not isinstance(states, Mapping):
+            raise invalid(
+                "controller.states", _short(states), "must be a mapping of name to initial value"
+            )
+        for name, x0 in states.items():
+            if not (isinstance(name, str) and name.isidentifier()):
+                raise invalid("controller.states", repr(name), "names must be identifiers")
+            if isinstance(x0, bool) or not isinstance(x0, (int, float, np.integer, np.floating)):
+                raise invalid(f"controller.states.{name}", repr(x0), "must be a real number")
+            if not np.isfinite(x0):
+                raise invalid(f"controller.states.{name}", repr(x0), "must be finite")
+        if bool(states) != (self.rates is not None):
+            raise invalid(
+                "controller.rates",
+                repr(self.rates),
+                "must be given exactly when the law has states",
+            )
+
+    def initial_states(self) -> list[tuple[str, float]]:
+        """The states as (name, initial value) pairs, in order."""
+        return [(n, float(x)) for n, x in (self.states or {}).items()]
 
     def to_dict(self, resolve: Callable[[str, Any], Any] | None = None) -> dict[str, Any]:
         if resolve is None:
             raise invalid(
-                "controller", "PythonController", "a Python law cannot be written to a file"
+                "controller",
+                "PythonController",
+                "a Python law cannot be written to a file (an ExpressionController can)",
             )
         return {"kind": "none"}  # the law runs through the callback, not the core's config
 
@@ -790,6 +882,7 @@ __all__ = [
     "PlantParams",
     "PolynomialState",
     "ProposedController",
+    "ExpressionController",
     "PythonController",
     "Quantizer",
     "Saturation",

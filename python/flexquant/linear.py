@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Sequence
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -35,22 +35,6 @@ from .config import PlantParams, Scenario, check_int
 from .errors import invalid
 
 Array = npt.NDArray[np.float64]
-
-
-class MeasuredSignal(NamedTuple):
-    """One signal a controller measures, as the core's table gives it."""
-
-    name: str
-    unit: str
-    doc: str
-
-
-#: The signals a controller measures (``fm_core::control::MEASURED``), in
-#: the core's order: the names :class:`~flexquant.LinearController` reads
-#: and :func:`lti` outputs.
-MEASURED: tuple[MeasuredSignal, ...] = tuple(
-    MeasuredSignal(d["name"], d["unit"], d["doc"].strip()) for d in _core.measured()
-)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -313,4 +297,4 @@ def _truncate(full: LTI, n: int, correct: bool) -> LTI:
     )
 
 
-__all__ = ["LTI", "MEASURED", "MeasuredSignal", "lti", "modal_basis", "modal_damping"]
+__all__ = ["LTI", "lti", "modal_basis", "modal_damping"]

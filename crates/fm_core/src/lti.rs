@@ -20,12 +20,10 @@
 //! and -b into the hub's damping (the motor's back-EMF), so that `tau` is
 //! then a torque at the hub besides the drive's. The outputs are named:
 //!
-//! - every signal a controller measures ([`MEASURED`]): each is linear in
-//!   the state, so its row is read off the measurement of the unit states;
+//! - every signal a controller measures off the state ([`MEASURED`] but
+//!   the held ones, which the loop gives): each is linear in the state, so
+//!   its row is read off the measurement of the unit states;
 //! - every state by its name ([`state_names`]);
-//! - `root_curvature`, alpha_zz(0, t), from the discretisation's own
-//!   second derivative at the clamp (unless the measurement table has a
-//!   signal of that name, which then wins);
 //! - `NAME_dot` for any output NAME that reads positions only: its rate,
 //!   the same row moved onto the velocities (`tip_dot`).
 //!
@@ -35,7 +33,7 @@ use nalgebra::DMatrix;
 
 use crate::actuator::DriveStage;
 use crate::beam::{Beam, Discretization};
-use crate::control::{Measurement, MEASURED};
+use crate::control::{HeldSignals, Measurement, MEASURED};
 use crate::error::{FmError, FmResult};
 use crate::integrate::State;
 use crate::sim::SimConfig;
@@ -86,9 +84,6 @@ pub fn of_config(cfg: &SimConfig, profile: Option<&[f64]>, outputs: &[String]) -
     };
     lti(&beam, profile.unwrap_or(&uniform), outputs, drive)
 }
-
-/// The output alpha_zz(0, t) computed by the export.
-pub const ROOT_CURVATURE: &str = "root_curvature";
 
 /// The plant as an LTI system (see the module docs). Matrices are dense.
 #[derive(Debug, Clone)]
@@ -144,11 +139,12 @@ fn state_of(beam: &Beam, x: &[f64]) -> State {
 }
 
 /// The rows of every measured signal over x, one per entry of [`MEASURED`]:
-/// the measurement of each unit state less that of the zero state.
+/// the measurement of each unit state less that of the zero state (zero
+/// rows for the held signals, which are no outputs).
 fn measured_rows(beam: &Beam) -> Vec<Vec<f64>> {
     let ns = 2 * (beam.ndof + 1);
     let read = |x: &[f64]| {
-        let m = Measurement::of_state(beam, &state_of(beam, x), 0.0, 0.0);
+        let m = Measurement::of_state(beam, &state_of(beam, x), 0.0, 0.0, HeldSignals::default());
         (0..MEASURED.len()).map(|i| m.signal(i)).collect::<Vec<_>>()
     };
     let mut x = vec![0.0; ns];
@@ -164,29 +160,11 @@ fn measured_rows(beam: &Beam) -> Vec<Vec<f64>> {
     rows
 }
 
-/// The row of alpha_zz(0): the second derivative at the clamp of the
-/// first element (Hermite: 6 alpha_1 / h^2 - 2 alpha_z,1 / h), or the
-/// central difference with the ghost node alpha_{-1} = alpha_1 (finite
-/// differences: 2 alpha_1 / h^2).
-fn root_curvature_row(beam: &Beam) -> Vec<f64> {
-    let mut row = vec![0.0; 2 * (beam.ndof + 1)];
-    let h = beam.h;
-    match beam.kind {
-        Discretization::FiniteDifference => row[0] = 2.0 / (h * h),
-        Discretization::Hermite => {
-            row[0] = 6.0 / (h * h);
-            row[1] = -2.0 / h;
-        }
-    }
-    row
-}
-
 /// Resolves output names to rows over x.
 struct Outputs {
     n1: usize,
     states: Vec<String>,
     measured: Vec<Vec<f64>>,
-    root: Vec<f64>,
 }
 
 impl Outputs {
@@ -195,21 +173,17 @@ impl Outputs {
             n1: beam.ndof + 1,
             states: state_names(beam),
             measured: measured_rows(beam),
-            root: root_curvature_row(beam),
         }
     }
 
     fn row(&self, name: &str) -> Option<Vec<f64>> {
         if let Some(i) = MEASURED.iter().position(|s| s.name == name) {
-            return Some(self.measured[i].clone());
+            return (!MEASURED[i].held).then(|| self.measured[i].clone());
         }
         if let Some(j) = self.states.iter().position(|s| s == name) {
             let mut row = vec![0.0; 2 * self.n1];
             row[j] = 1.0;
             return Some(row);
-        }
-        if name == ROOT_CURVATURE {
-            return Some(self.root.clone());
         }
         let base = self.row(name.strip_suffix("_dot")?)?;
         if base[self.n1..].iter().any(|&x| x != 0.0) {
@@ -221,27 +195,29 @@ impl Outputs {
     }
 }
 
-/// The outputs of an export that names none: every measured signal, then
-/// `tip_dot` and `root_curvature` where the table has no such signal.
+/// The outputs of an export that names none: every signal measured off
+/// the state.
 pub fn default_outputs() -> Vec<String> {
-    let mut out: Vec<String> = MEASURED.iter().map(|s| s.name.to_string()).collect();
-    for extra in ["tip_dot", ROOT_CURVATURE] {
-        if !out.iter().any(|o| o == extra) {
-            out.push(extra.to_string());
-        }
-    }
-    out
+    MEASURED
+        .iter()
+        .filter(|s| !s.held)
+        .map(|s| s.name.to_string())
+        .collect()
 }
 
 /// The allowed output names in words, for errors.
 fn outputs_allowed(beam: &Beam) -> String {
-    let measured: Vec<&str> = MEASURED.iter().map(|s| s.name).collect();
+    let measured: Vec<&str> = MEASURED
+        .iter()
+        .filter(|s| !s.held)
+        .map(|s| s.name)
+        .collect();
     let slopes = match beam.kind {
         Discretization::Hermite => "alpha_z_i, alpha_z_dot_i, ",
         Discretization::FiniteDifference => "",
     };
     format!(
-        "must be a measured signal ({}), {ROOT_CURVATURE}, a state (alpha_i, alpha_dot_i, \
+        "must be a measured signal ({}), a state (alpha_i, alpha_dot_i, \
          {slopes}i = 1..{}; theta, theta_dot), or an output of positions followed by _dot \
          (tip_dot)",
         measured.join(", "),
@@ -397,9 +373,10 @@ mod tests {
         }
     }
 
-    /// On the cubic alpha = z^3 (exact on Hermite elements) the root
-    /// curvature is 0 and on alpha = z^2/2 it is 1; finite differences
-    /// give 1 on z^2/2 (exact on quadratics).
+    /// The export's root_curvature row (the measurement table's): on the
+    /// cubic alpha = z^3 (exact on Hermite elements) the root curvature is 0
+    /// and on alpha = z^2/2 it is 1; finite differences give 1 on z^2/2
+    /// (exact on quadratics).
     #[test]
     fn root_curvature_is_exact_on_low_polynomials() {
         let p = Plant::paper();
@@ -409,7 +386,7 @@ mod tests {
             let a: Vec<f64> = z.iter().map(|&z| f(z).0).collect();
             let s: Vec<f64> = z.iter().map(|&z| f(z).1).collect();
             let q = beam.unknowns(&a, Some(&s));
-            let row = root_curvature_row(&beam);
+            let row = Outputs::new(&beam).row("root_curvature").unwrap();
             row.iter().zip(&q).map(|(r, x)| r * x).sum::<f64>()
         };
         let h = Discretization::Hermite;

@@ -12,7 +12,12 @@
 //!   root deflection angle alpha(L) / L (rad per volt); its voltage, with
 //!   additive Gaussian noise from a seeded generator, is clipped to the
 //!   ADC's range and rounded to its resolution, and read back as a tip
-//!   deflection.
+//!   deflection;
+//! * `tip_dot`: the gauge's reading through the same filtered derivative;
+//! * the signals no sensor of the rig reads (the tip slope, the root
+//!   curvature and shear, the torque of the last step: the drive's current
+//!   is not measured) are NaN, so that a law that reads them cannot run on
+//!   exact values it would not have.
 //!
 //! Sensors exist only on a sampled loop (`ts` set): the continuous-time
 //! loop, closed implicitly within each step, has no instants at which a
@@ -157,6 +162,7 @@ pub struct Sensors {
     /// Link length L [m]: the gauge reads alpha(L) / L.
     length: f64,
     rate: RateFilter,
+    tip_rate: RateFilter,
     rng: ChaCha8Rng,
     started: bool,
 }
@@ -171,6 +177,7 @@ impl Sensors {
             lsb: 2.0 * cfg.gauge_range / (1u64 << cfg.gauge_bits) as f64,
             length,
             rate: RateFilter::new(cfg.rate_cutoff, cfg.rate_damping, ts),
+            tip_rate: RateFilter::new(cfg.rate_cutoff, cfg.rate_damping, ts),
             rng: ChaCha8Rng::seed_from_u64(0),
             started: false,
         };
@@ -213,14 +220,21 @@ impl Sensors {
     /// measurement `m`. Called once per control instant, in order.
     pub fn read(&mut self, m: &Measurement) -> Measurement {
         let theta = self.encoder(m.theta);
+        let tip = self.gauge(m.tip);
         if !self.started {
             self.rate.settle(theta);
+            self.tip_rate.settle(tip);
             self.started = true;
         }
         Measurement {
             theta,
             theta_dot: self.rate.read(theta),
-            tip: self.gauge(m.tip),
+            tip,
+            tip_dot: self.tip_rate.read(tip),
+            tip_slope: f64::NAN,
+            root_curvature: f64::NAN,
+            root_shear: f64::NAN,
+            tau_last: f64::NAN,
             ..*m
         }
     }
@@ -234,11 +248,9 @@ mod tests {
 
     fn meas(theta: f64, tip: f64) -> Measurement {
         Measurement {
-            t: 0.0,
-            theta_d: 0.0,
             theta,
-            theta_dot: 0.0,
             tip,
+            ..Measurement::ZERO
         }
     }
 

@@ -30,7 +30,9 @@ use crate::actuator::{
     SaturationConfig,
 };
 use crate::beam::{Beam, Discretization, DISCRETIZATIONS, MAX_NODES, MIN_NODES};
-use crate::control::{scaled, ControlSignals, Controller, ControllerConfig, Measurement};
+use crate::control::{
+    scaled, ControlSignals, Controller, ControllerConfig, HeldSignals, Measurement, Profile,
+};
 use crate::coupling;
 use crate::disturbance::{Disturbance, DisturbanceConfig};
 use crate::error::{FmError, FmResult, Num};
@@ -453,6 +455,10 @@ enum LoopMode {
         unit: Measurement,
         /// Where the last step's solve ended (the next one's start).
         warm: coupling::Warm,
+        /// For a controller that reads the deflection profile: the profile
+        /// at the end of the step with torque 0 (refilled each step) and
+        /// the unit response's.
+        profiles: Option<(Vec<f64>, Vec<f64>)>,
     },
     /// A digital controller: updated every `period` = Ts/dt plant steps, its
     /// torque held in between.
@@ -573,9 +579,16 @@ impl Simulation {
         })
     }
 
-    /// What the controller measures in state `s` at time `t`.
-    fn measure(&self, s: &State, t: f64) -> Measurement {
-        Measurement::of_state(&self.beam, s, t, self.cfg.theta_d)
+    /// What the controller measures in state `s` at time `t`, after the
+    /// torque `tau_last` was applied over the step before.
+    fn measure(&self, s: &State, t: f64, tau_last: f64) -> Measurement {
+        Measurement::of_state(
+            &self.beam,
+            s,
+            t,
+            self.cfg.theta_d,
+            HeldSignals { tau: tau_last },
+        )
     }
 
     pub fn beam(&self) -> &Beam {
@@ -618,10 +631,26 @@ impl Simulation {
             Some(_) => LoopMode::Sampled {
                 period: self.period,
             },
-            None if self.controller.command(&self.measure(s, 0.0)).is_some() => {
+            None if self
+                .controller
+                .command(&self.measure(s, 0.0, 0.0))
+                .is_some() =>
+            {
                 LoopMode::Implicit {
-                    unit: Measurement::of_state(&self.beam, self.stepper.unit(), 0.0, 0.0),
+                    unit: Measurement::of_state(
+                        &self.beam,
+                        self.stepper.unit(),
+                        0.0,
+                        0.0,
+                        HeldSignals::default(),
+                    ),
                     warm: coupling::Warm::NONE,
+                    profiles: self.controller.reads_profile().then(|| {
+                        let mut unit = Vec::new();
+                        self.beam
+                            .push_profile(&self.stepper.unit().alpha, &mut unit);
+                        (Vec::new(), unit)
+                    }),
                 }
             }
             None => LoopMode::EveryStep,
@@ -718,7 +747,7 @@ impl Simulation {
         t: f64,
         out: &mut SimOutput,
     ) -> FmResult<()> {
-        let exact = self.measure(s, t);
+        let exact = self.measure(s, t, cmd.act.tau);
         let meas = match self.sensors.as_mut() {
             Some(sensors) => {
                 let m = sensors.read(&exact);
@@ -727,7 +756,18 @@ impl Simulation {
             }
             None => exact,
         };
-        cmd.signals = self.controller.update(&meas, out.ts)?;
+        cmd.signals = if self.controller.reads_profile() {
+            let mut base = Vec::new();
+            self.beam.push_profile(&s.alpha, &mut base);
+            let profile = Profile {
+                base: &base,
+                unit: &base,
+                tau: 0.0,
+            };
+            self.controller.update_with(&meas, profile, out.ts)?
+        } else {
+            self.controller.update(&meas, out.ts)?
+        };
         let u_d = cmd.signals.u_d;
         if !u_d.is_finite() {
             return Err(FmError::Diverged {
@@ -775,7 +815,12 @@ impl Simulation {
     ) -> FmResult<()> {
         let dt = self.cfg.dt;
         let rate_dependent = self.chain.rate_dependent();
-        let LoopMode::Implicit { unit, warm } = mode else {
+        let LoopMode::Implicit {
+            unit,
+            warm,
+            profiles,
+        } = mode
+        else {
             if !rate_dependent {
                 self.stepper.step(&self.beam, &self.dist, t, cmd.act.tau, s);
                 return Ok(());
@@ -790,17 +835,23 @@ impl Simulation {
         };
         let w_start = s.theta_dot;
         self.stepper.step(&self.beam, &self.dist, t, 0.0, s);
-        let base = self.measure(s, t + dt);
+        let base = self.measure(s, t + dt, cmd.act.tau);
         if rate_dependent {
             self.chain
                 .set_rate(0.5 * (w_start + base.theta_dot), 0.5 * unit.theta_dot);
         }
+        if let Some((b, _)) = profiles.as_mut() {
+            b.clear();
+            self.beam.push_profile(&s.alpha, b);
+        }
+        let profile = profiles.as_ref().map(|(b, u)| (b.as_slice(), u.as_slice()));
         let (sol, next) = coupling::Loop {
             controller: &*self.controller,
             chain: &self.chain,
             base,
             unit: *unit,
             step: step + 1,
+            profile,
         }
         .solve(warm)?;
         self.stepper.add_torque(sol.tau, s);
@@ -809,7 +860,15 @@ impl Simulation {
             rates: [warm.rates[1], s.theta_dot],
             ..next
         };
-        cmd.signals = self.controller.update(&self.measure(s, t + dt), dt)?;
+        let end = self.measure(s, t + dt, cmd.act.tau);
+        cmd.signals = match profile {
+            Some((base, unit)) => {
+                let tau = sol.tau;
+                self.controller
+                    .update_with(&end, Profile { base, unit, tau }, dt)?
+            }
+            None => self.controller.update(&end, dt)?,
+        };
         let committed = self.chain.apply(sol.threshold.unwrap_or(cmd.signals.u_d));
         cmd.count_update(committed.v, out);
         cmd.act = ActuatorOutput {

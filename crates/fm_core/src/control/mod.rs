@@ -27,6 +27,8 @@ macro_rules! builds {
 }
 
 mod adaptive;
+mod expression;
+mod law;
 mod linear;
 mod measurement;
 mod open_loop;
@@ -34,8 +36,10 @@ mod pid;
 mod proposed;
 
 pub use adaptive::AdaptiveParams;
+pub use expression::{ExprError, ExpressionParams, Program, StateSpec};
+pub use law::{Law, LawController, ESTIMATE_NAMES};
 pub use linear::LinearParams;
-pub use measurement::{MeasuredInfo, Measurement, MEASURED};
+pub use measurement::{HeldSignals, MeasuredInfo, Measurement, MEASURED, N_MEASURED};
 use open_loop::{OpenLoopController, ZeroController};
 pub use pid::PidParams;
 pub use proposed::ProposedParams;
@@ -77,6 +81,48 @@ pub trait Controller: Send {
 
     /// Back to the initial estimates / zero integral.
     fn reset(&mut self);
+
+    /// Whether the controller reads the deflection profile; the loop then
+    /// calls [`Controller::command_with`] and [`Controller::update_with`].
+    fn reads_profile(&self) -> bool {
+        false
+    }
+
+    /// [`Controller::command`] with the deflection profile at the same state.
+    fn command_with(&self, m: &Measurement, _profile: Profile<'_>) -> Option<f64> {
+        self.command(m)
+    }
+
+    /// [`Controller::update`] with the deflection profile at the same state.
+    fn update_with(
+        &mut self,
+        m: &Measurement,
+        _profile: Profile<'_>,
+        ts: f64,
+    ) -> FmResult<ControlSignals> {
+        self.update(m, ts)
+    }
+}
+
+/// The deflection profile alpha(z_0..z_N) a controller reads on request:
+/// `base + tau * unit`, nodal values (linear in the state, like the
+/// measured signals, so the implicit loop shifts it by its trial torque).
+#[derive(Debug, Clone, Copy)]
+pub struct Profile<'a> {
+    pub base: &'a [f64],
+    pub unit: &'a [f64],
+    pub tau: f64,
+}
+
+impl Profile<'_> {
+    /// The nodal deflections, z_0 first.
+    pub fn values(&self) -> impl ExactSizeIterator<Item = f64> + '_ {
+        let tau = self.tau;
+        self.base
+            .iter()
+            .zip(self.unit)
+            .map(move |(b, u)| b + tau * u)
+    }
 }
 
 /// What every controller's params struct does: build the controller.
@@ -95,6 +141,7 @@ kinds! {
         Adaptive(AdaptiveParams) = "adaptive",
         Proposed(ProposedParams) = "proposed",
         Linear(LinearParams) = "linear",
+        Expression(ExpressionParams) = "expression",
     }
 }
 
@@ -396,6 +443,27 @@ impl Controller for Scaled {
     fn reset(&mut self) {
         self.inner.reset();
     }
+
+    fn reads_profile(&self) -> bool {
+        self.inner.reads_profile()
+    }
+
+    fn command_with(&self, m: &Measurement, profile: Profile<'_>) -> Option<f64> {
+        self.inner.command_with(m, profile).map(|u| self.k * u)
+    }
+
+    fn update_with(
+        &mut self,
+        m: &Measurement,
+        profile: Profile<'_>,
+        ts: f64,
+    ) -> FmResult<ControlSignals> {
+        let s = self.inner.update_with(m, profile, ts)?;
+        Ok(ControlSignals {
+            u_d: self.k * s.u_d,
+            ..s
+        })
+    }
 }
 
 /// theta_n = theta - theta_d (the tracking error of eq. (16)).
@@ -420,6 +488,7 @@ pub(crate) mod test_util {
             theta_dot,
             tip,
             theta_d,
+            ..Measurement::ZERO
         }
     }
 
@@ -605,6 +674,7 @@ mod tests {
                 theta_dot: 0.0,
                 tip: 0.0,
                 theta_d: 1.0,
+                ..Measurement::ZERO
             };
             let s = ctl.update(&m, 1e-3).unwrap();
             assert!(s.u_d.is_finite());
