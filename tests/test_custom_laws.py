@@ -390,3 +390,36 @@ def test_a_law_reading_the_profile_sees_the_state_it_is_evaluated_at(ts):
     with pytest.raises(fq.InvalidParameterError) as ei:
         fq.PythonController(by_tip, profile="yes")
     assert ei.value.name == "controller.profile"
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_restated_laws_equal_the_built_ins_on_the_rig(method):
+    """On the rig model (command_gain, DAC, motor, sensors at 1 kHz) the
+    restated laws read the sensors' signals as the built-ins do."""
+    sc = fq.scenarios.rig(method).replace(t_end=3.0)
+    ref = fq.simulate(sc)
+    res = fq.simulate(sc, controller=RESTATED[method](sc.controller))
+    assert _theta_gap(res, ref) <= 1e-9
+    np.testing.assert_array_equal(res.theta_measured, ref.theta_measured)
+
+
+def test_with_sensors_a_law_reads_the_sensors_and_nan_where_none_reads():
+    seen = []
+
+    def law(m):
+        seen.append(m)
+        return 0.0
+
+    sc = fq.scenarios.rig("none").replace(
+        t_end=0.01,
+        controller=fq.PythonController(law),
+        initial=fq.PolynomialState(alpha=(0, 0, 0.05)),
+    )
+    res = fq.simulate(sc)
+    m = seen[-1]
+    count = 2 * np.pi / sc.sensors.encoder_counts
+    assert m.theta == round(m.theta / count) * count
+    assert m.tip == res.tip_measured[-1] and m.tip != res.tip[-1]
+    assert np.isfinite(m.tip_dot) and m.tip_dot != 0.0  # the gauge's filtered rate
+    for name in ("tip_slope", "root_curvature", "root_shear", "tau_last"):
+        assert math.isnan(getattr(m, name)), name
