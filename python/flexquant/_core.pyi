@@ -104,6 +104,7 @@ def simulate_batch(
     steady_window_s: float = ...,
     keep_trajectory: bool = False,
     threads: int | None = None,
+    engine: str = "dense",
 ) -> list[dict[str, Any]]: ...
 def settling_time(
     t: npt.NDArray[np.float64], y: npt.NDArray[np.float64], target: float, band: float

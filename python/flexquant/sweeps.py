@@ -63,6 +63,7 @@ _TRAJ = ("t", "theta", "tip")
 
 __all__ = [
     "DISTRIBUTIONS",
+    "ENGINES",
     "MAX_SAMPLES",
     "METRICS",
     "STATUSES",
@@ -406,6 +407,10 @@ class _Design:
 # ------------------------------------------------------------------ running
 
 
+#: The batch engines of :func:`sweep` (``engine=``).
+ENGINES = ("dense", "modal")
+
+
 def _nan_result(status: str, reason: str, t_div: float = math.nan) -> dict[str, Any]:
     out: dict[str, Any] = {k: math.nan for k in METRICS}
     out.update(status=status, reason=reason, t_diverged=t_div)
@@ -417,6 +422,7 @@ def _run_chunk(
     settle_band: float,
     steady_window_s: float,
     keep_trajectory: bool,
+    engine: str,
     threads: int | None,
 ) -> list[dict[str, Any]]:
     """Runs one chunk of config dicts in the Rust batch (in-process or as a dask task)."""
@@ -426,6 +432,7 @@ def _run_chunk(
         steady_window_s=steady_window_s,
         keep_trajectory=keep_trajectory,
         threads=threads,
+        engine=engine,
     )
 
 
@@ -491,6 +498,7 @@ def sweep(
     progress: bool = True,
     settle_band: float = SETTLE_BAND,
     steady_window_s: float = STEADY_WINDOW_S,
+    engine: str = "dense",
 ) -> pd.DataFrame:
     """Runs ``scenario`` over a parameter space; returns a pandas DataFrame.
 
@@ -530,6 +538,15 @@ def sweep(
         A tqdm bar over samples.
     settle_band, steady_window_s : float
         Metric settings, as in :func:`flexquant.metrics.step_metrics`.
+    engine : "dense" or "modal"
+        ``"dense"``: every sample as :func:`flexquant.simulate` runs it, bit
+        for bit. ``"modal"``: the exponential scheme's step taken in the
+        plant's eigenbasis, with the disturbance's forcing shared by the
+        samples of one plant (the continuous-time loop only; other samples
+        run the dense path). About 2.5x the throughput on the paper's
+        preset; its rows differ from the single run's by a few 1e-6 of max
+        |tip| (ARCHITECTURE.md, "The modal sweep engine"). A sample's row
+        depends on neither the chunk it runs in nor the thread count.
 
     Returns
     -------
@@ -571,6 +588,8 @@ def sweep(
             raise invalid(flag_name, repr(flag), "must be True or False")
     check_number("settle_band", settle_band)
     check_number("steady_window_s", steady_window_s)
+    if not isinstance(engine, str) or engine not in ENGINES:
+        raise invalid("engine", repr(engine), f"must be one of {', '.join(map(repr, ENGINES))}")
     if threads is not None and (
         isinstance(threads, bool) or not isinstance(threads, int) or threads < 1
     ):
@@ -580,10 +599,12 @@ def sweep(
         )
     # An empty batch: the core checks the metric settings before anything runs
     # (a dask run would otherwise report them in every sample's status).
-    _core.simulate_batch([], settle_band=settle_band, steady_window_s=steady_window_s)
+    _core.simulate_batch(
+        [], settle_band=settle_band, steady_window_s=steady_window_s, engine=engine
+    )
     axes = parse_space(space, scenario)
     design = _Design(axes, n, seed, method)
-    run_args = (float(settle_band), float(steady_window_s), bool(keep_trajectory))
+    run_args = (float(settle_band), float(steady_window_s), bool(keep_trajectory), engine)
 
     # The frame is built after the runs, also after a Ctrl-C: import pandas now,
     # so that the answer to an interrupt does not wait for its first import
@@ -623,6 +644,7 @@ def sweep(
         settle_band=float(settle_band),
         steady_window_s=float(steady_window_s),
         n_samples=design.size,
+        engine=engine,
         interrupted=interrupted,
     )
     try:
@@ -643,7 +665,7 @@ def _run_local(
     sc: Scenario,
     design: _Design,
     chunks: list[range],
-    run_args: tuple[float, float, bool],
+    run_args: tuple[float, float, bool, str],
     threads: int | None,
     params: dict[int, dict[str, Any]],
     results: dict[int, dict[str, Any]],
@@ -683,7 +705,7 @@ def _run_dask(
     sc: Scenario,
     design: _Design,
     chunks: list[range],
-    run_args: tuple[float, float, bool],
+    run_args: tuple[float, float, bool, str],
     threads: int | None,
     client: Any,
     params: dict[int, dict[str, Any]],

@@ -7,6 +7,7 @@
 //! No Python lives here; `crates/fm_py` is the glue.
 
 pub mod actuator;
+pub mod batch;
 pub mod control;
 mod coupling;
 pub mod error;

@@ -386,6 +386,65 @@ impl SimConfig {
     }
 }
 
+/// A run's components but its stepper: what [`Simulation::new`] builds
+/// before the scheme's set-up (a batch engine with its own stepper starts
+/// from these, with the same checks and the same errors).
+pub(crate) struct Parts {
+    pub beam: Beam,
+    pub dist: Disturbance,
+    /// The controller, scaled by `command_gain`.
+    pub controller: Box<dyn Controller>,
+    pub chain: ActuatorChain,
+    pub init: InitialState,
+    pub n_steps: usize,
+    /// Plant steps per control update (1 without `ts`).
+    pub period: usize,
+    pub layout: Layout,
+}
+
+impl Parts {
+    pub fn new(cfg: &SimConfig, controller: Box<dyn Controller>) -> FmResult<Self> {
+        let Checked {
+            beam,
+            init,
+            n_steps,
+            period,
+            layout,
+        } = cfg.checked()?;
+        let dist = Disturbance::new(
+            &cfg.disturbance,
+            cfg.n_nodes,
+            beam.h,
+            n_steps as f64 * cfg.dt,
+        )?;
+        let chain = ActuatorChain::new(&cfg.actuator())?;
+        let controller = scaled(controller, cfg.command_gain);
+        Ok(Parts {
+            beam,
+            dist,
+            controller,
+            chain,
+            init,
+            n_steps,
+            period,
+            layout,
+        })
+    }
+
+    /// The initial state on the grid, as the run starts from it.
+    pub fn start_state(&self) -> State {
+        let init = &self.init;
+        State {
+            alpha: self.beam.unknowns(&init.alpha, init.alpha_z.as_deref()),
+            theta: init.theta,
+            alpha_dot: self
+                .beam
+                .unknowns(&init.alpha_dot, init.alpha_dot_z.as_deref()),
+            theta_dot: init.theta_dot,
+        }
+    }
+}
+
 /// A validated, ready-to-run simulation.
 pub struct Simulation {
     cfg: SimConfig,
@@ -535,26 +594,21 @@ impl Simulation {
     /// Like [`Simulation::new`] with a caller-provided controller (the config's
     /// `controller` field is then ignored).
     pub fn with_controller(cfg: &SimConfig, controller: Box<dyn Controller>) -> FmResult<Self> {
-        let Checked {
+        let Parts {
             beam,
+            dist,
+            controller,
+            chain,
             init,
             n_steps,
             period,
             layout,
-        } = cfg.checked()?;
-        let dist = Disturbance::new(
-            &cfg.disturbance,
-            cfg.n_nodes,
-            beam.h,
-            n_steps as f64 * cfg.dt,
-        )?;
-        let chain = ActuatorChain::new(&cfg.actuator())?;
+        } = Parts::new(cfg, controller)?;
         let stepper = Stepper::new(cfg.scheme, &beam, cfg.dt)?;
         let sensors = cfg
             .sensors
             .as_ref()
             .map(|c| Sensors::new(c, period as f64 * cfg.dt, cfg.plant.length));
-        let controller = scaled(controller, cfg.command_gain);
         Ok(Simulation {
             cfg: cfg.clone(),
             beam,

@@ -65,7 +65,7 @@ pub struct SampleResult {
 }
 
 impl SampleResult {
-    fn cancelled(index: usize) -> Self {
+    pub(crate) fn cancelled(index: usize) -> Self {
         SampleResult {
             index,
             status: SampleStatus::Failed {
@@ -96,7 +96,7 @@ impl BatchInput for Result<SimConfig, FmError> {
 }
 
 /// Runs one sample. `stop` is the batch-wide cancelled flag.
-fn run_sample(
+pub(crate) fn run_sample(
     index: usize,
     input: Result<&SimConfig, &FmError>,
     settings: &MetricSettings,
@@ -141,13 +141,39 @@ fn run_sample(
         }
     };
     let (out, err) = sim.run_keep(&polled);
+    finish(
+        index,
+        cfg.theta_d,
+        (&out.t, &out.theta, &out.tip),
+        err,
+        settings,
+        keep_trajectory,
+    )
+}
+
+/// The row of a sample that ran (to the end, or to the error `err`) and
+/// recorded `(t, theta, tip)`.
+pub(crate) fn finish(
+    index: usize,
+    theta_d: f64,
+    (t, theta, tip): (&[f64], &[f64], &[f64]),
+    err: Option<FmError>,
+    settings: &MetricSettings,
+    keep_trajectory: bool,
+) -> SampleResult {
+    let result = |status, metrics, trajectory| SampleResult {
+        index,
+        status,
+        metrics,
+        trajectory,
+    };
     let trajectory = keep_trajectory.then(|| Trajectory {
-        t: out.t.clone(),
-        theta: out.theta.clone(),
-        tip: out.tip.clone(),
+        t: t.to_vec(),
+        theta: theta.to_vec(),
+        tip: tip.to_vec(),
     });
     match err {
-        None => match step_metrics(&out.t, &out.theta, &out.tip, cfg.theta_d, settings) {
+        None => match step_metrics(t, theta, tip, theta_d, settings) {
             Ok(m) => result(SampleStatus::Ok, Some(m), trajectory),
             Err(e) => {
                 let reason = format!("metrics: {e}");
@@ -188,30 +214,41 @@ pub fn run_batch<C: BatchInput + Sync>(
     threads: Option<usize>,
     cancel: &(dyn Fn() -> bool + Sync),
 ) -> Vec<SampleResult> {
+    run_each(configs, threads, &|index, input, stop| {
+        run_sample(index, input, settings, keep_trajectory, stop, cancel)
+    })
+}
+
+/// Runs `sample(index, input, stop)` for every input on the pool `threads`
+/// asks for (see [`run_batch`]), a panic becoming that sample's `Failed` row.
+pub(crate) fn run_each<C: BatchInput + Sync>(
+    configs: &[C],
+    threads: Option<usize>,
+    sample: &(dyn Fn(usize, Result<&SimConfig, &FmError>, &AtomicBool) -> SampleResult + Sync),
+) -> Vec<SampleResult> {
     let stop = AtomicBool::new(false);
     let work = || -> Vec<SampleResult> {
         configs
             .par_iter()
             .enumerate()
             .map(|(index, c)| {
-                catch_unwind(AssertUnwindSafe(|| {
-                    run_sample(index, c.config(), settings, keep_trajectory, &stop, cancel)
-                }))
-                .unwrap_or_else(|p| {
-                    let msg = p
-                        .downcast_ref::<&str>()
-                        .map(|s| s.to_string())
-                        .or_else(|| p.downcast_ref::<String>().cloned())
-                        .unwrap_or_else(|| "unknown".to_string());
-                    SampleResult {
-                        index,
-                        status: SampleStatus::Failed {
-                            reason: format!("panicked: {msg}"),
-                        },
-                        metrics: None,
-                        trajectory: None,
-                    }
-                })
+                catch_unwind(AssertUnwindSafe(|| sample(index, c.config(), &stop))).unwrap_or_else(
+                    |p| {
+                        let msg = p
+                            .downcast_ref::<&str>()
+                            .map(|s| s.to_string())
+                            .or_else(|| p.downcast_ref::<String>().cloned())
+                            .unwrap_or_else(|| "unknown".to_string());
+                        SampleResult {
+                            index,
+                            status: SampleStatus::Failed {
+                                reason: format!("panicked: {msg}"),
+                            },
+                            metrics: None,
+                            trajectory: None,
+                        }
+                    },
+                )
             })
             .collect()
     };

@@ -7,9 +7,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 use std::time::Duration;
 
+use fm_core::batch::{self, Engine};
 use fm_core::beam::Discretization;
 use fm_core::control::{ControlSignals, Controller, Measurement};
-use fm_core::sweep::{run_batch, SampleResult, SampleStatus};
+use fm_core::sweep::{SampleResult, SampleStatus};
 use fm_core::{
     FmError, MetricSettings, Plant, Shape, SimConfig, SimOutput, Simulation, StepMetrics,
 };
@@ -555,7 +556,9 @@ fn sample_to_dict<'py>(
 /// metrics. A malformed or rejected config is a sample with status "invalid",
 /// never an exception. Ctrl-C stops the batch promptly and raises
 /// KeyboardInterrupt with `.partial` = the per-sample dicts (unfinished ones
-/// with status "cancelled").
+/// with status "cancelled"). `engine` is "dense" (every sample as `simulate`
+/// runs it, bit for bit) or "modal" (`fm_core::batch`: the exact step in the
+/// plant's eigenbasis where it applies, the dense path elsewhere).
 #[pyfunction]
 #[pyo3(signature = (
     configs,
@@ -563,7 +566,9 @@ fn sample_to_dict<'py>(
     steady_window_s = MetricSettings::DEFAULT.steady_window_s,
     keep_trajectory = false,
     threads = None,
+    engine = "dense",
 ))]
+#[allow(clippy::too_many_arguments)]
 fn simulate_batch<'py>(
     py: Python<'py>,
     configs: Vec<Bound<'py, PyAny>>,
@@ -571,7 +576,9 @@ fn simulate_batch<'py>(
     steady_window_s: f64,
     keep_trajectory: bool,
     threads: Option<usize>,
+    engine: &str,
 ) -> PyResult<Bound<'py, PyList>> {
+    let engine = Engine::from_name(engine).map_err(|e| to_pyerr(py, e.into()))?;
     let settings = MetricSettings {
         settle_band,
         steady_window_s,
@@ -591,9 +598,10 @@ fn simulate_batch<'py>(
         let waiter = std::thread::current();
         std::thread::scope(|s| {
             let worker = s.spawn(|| {
-                let r = run_batch(&cfgs, &settings, keep_trajectory, threads, &|| {
-                    cancel.load(Ordering::Relaxed)
-                });
+                let r =
+                    batch::run_batch(&cfgs, &settings, keep_trajectory, threads, engine, &|| {
+                        cancel.load(Ordering::Relaxed)
+                    });
                 done.store(true, Ordering::Release);
                 waiter.unpark();
                 r

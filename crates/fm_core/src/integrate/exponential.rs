@@ -194,37 +194,12 @@ impl Operators {
             ));
         }
         let nf = beam.n + 1;
-        let (m, k) = beam.dense_mass_stiffness();
-        let p = &beam.plant;
-        // C = (c/rho) times the beam part of M (the hub's own inertia is undamped).
-        let mut c = m.clone() * (p.c / p.rho);
-        c[(n, n)] -= p.c / p.rho * p.hub_inertia;
-        let chol = m.clone().cholesky().ok_or_else(|| {
-            FmError::invalid(
-                "n_nodes",
-                beam.n,
-                "the mass matrix is not positive definite",
-            )
-        })?;
-        let minv_k = chol.solve(&k);
-        let minv_c = chol.solve(&c);
-        // Load map L (n1 x nf), column j the loads of a unit F at node j.
-        let mut load = DMatrix::zeros(n1, nf);
-        let mut unit = vec![0.0; nf];
-        let mut g = vec![0.0; n];
-        for j in 0..nf {
-            unit.iter_mut().for_each(|x| *x = 0.0);
-            unit[j] = 1.0;
-            let gt = beam.load(&unit, &mut g);
-            for (i, gi) in g.iter().enumerate() {
-                load[(i, j)] = *gi;
-            }
-            load[(n, j)] = gt;
-        }
-        let minv_l = chol.solve(&load);
-        let mut e_theta = DMatrix::zeros(n1, 1);
-        e_theta[(n, 0)] = 1.0;
-        let minv_e = chol.solve(&e_theta);
+        let FirstOrder {
+            minv_k,
+            minv_c,
+            minv_l,
+            minv_e,
+        } = FirstOrder::new(beam)?;
 
         // Van Loan: Z = [[A dt, B dt], [0, 0]] with the inputs (F, tau); the
         // top blocks of e^Z are [Phi, Int_0^dt e^{A s} ds B].
@@ -290,6 +265,63 @@ impl Operators {
             .copy_from(&psi1.columns(0, nf));
         let g_tau = DVector::from_column_slice(psi1.column(nf).as_slice());
         Ok(Operators { p: pm, g_tau })
+    }
+}
+
+/// The semi-discrete system solved for its accelerations:
+/// x'' = -M^-1 K x - M^-1 C x' + M^-1 L F + M^-1 e_theta tau.
+#[derive(Debug)]
+pub(crate) struct FirstOrder {
+    pub minv_k: DMatrix<f64>,
+    pub minv_c: DMatrix<f64>,
+    /// n1 x (N + 1): column j the accelerations of a unit F at node j.
+    pub minv_l: DMatrix<f64>,
+    /// n1 x 1: the accelerations of a unit hub torque.
+    pub minv_e: DMatrix<f64>,
+}
+
+impl FirstOrder {
+    pub(crate) fn new(beam: &Beam) -> FmResult<Self> {
+        let n = beam.ndof;
+        let n1 = n + 1;
+        let nf = beam.n + 1;
+        let (m, k) = beam.dense_mass_stiffness();
+        let p = &beam.plant;
+        // C = (c/rho) times the beam part of M (the hub's own inertia is undamped).
+        let mut c = m.clone() * (p.c / p.rho);
+        c[(n, n)] -= p.c / p.rho * p.hub_inertia;
+        let chol = m.clone().cholesky().ok_or_else(|| {
+            FmError::invalid(
+                "n_nodes",
+                beam.n,
+                "the mass matrix is not positive definite",
+            )
+        })?;
+        let minv_k = chol.solve(&k);
+        let minv_c = chol.solve(&c);
+        // Load map L (n1 x nf), column j the loads of a unit F at node j.
+        let mut load = DMatrix::zeros(n1, nf);
+        let mut unit = vec![0.0; nf];
+        let mut g = vec![0.0; n];
+        for j in 0..nf {
+            unit.iter_mut().for_each(|x| *x = 0.0);
+            unit[j] = 1.0;
+            let gt = beam.load(&unit, &mut g);
+            for (i, gi) in g.iter().enumerate() {
+                load[(i, j)] = *gi;
+            }
+            load[(n, j)] = gt;
+        }
+        let minv_l = chol.solve(&load);
+        let mut e_theta = DMatrix::zeros(n1, 1);
+        e_theta[(n, 0)] = 1.0;
+        let minv_e = chol.solve(&e_theta);
+        Ok(FirstOrder {
+            minv_k,
+            minv_c,
+            minv_l,
+            minv_e,
+        })
     }
 }
 

@@ -1,0 +1,46 @@
+//! Runs a batch of the paper's proposed preset on one thread, for profiles
+//! of the sweep engines: `profile_batch [dense|modal] [samples]`.
+//!
+//! ```sh
+//! cargo build --profile profiling -p fm_core --example profile_batch
+//! valgrind --tool=callgrind target/profiling/examples/profile_batch modal 20
+//! ```
+
+use fm_core::batch::{run_batch, Engine};
+use fm_core::control::ControllerConfig;
+use fm_core::presets::{paper, Method};
+use fm_core::MetricSettings;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let engine = Engine::from_name(args.get(1).map_or("modal", |s| s.as_str()))
+        .unwrap_or_else(|e| panic!("{e}"));
+    let n: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(20);
+    let cfgs: Vec<_> = (0..n)
+        .map(|i| {
+            let mut c = paper(Method::Proposed);
+            if let ControllerConfig::Proposed(p) = &mut c.controller {
+                // Gains spread within +-20% of the paper's.
+                let x = (i as f64 + 0.5) / n as f64;
+                p.k *= 0.8 + 0.4 * x;
+                p.k_theta *= 1.2 - 0.4 * x;
+            }
+            c
+        })
+        .collect();
+    let t0 = std::time::Instant::now();
+    let out = run_batch(
+        &cfgs,
+        &MetricSettings::DEFAULT,
+        false,
+        Some(1),
+        engine,
+        &|| false,
+    );
+    let took = t0.elapsed().as_secs_f64();
+    let ok = out.iter().filter(|r| r.status.is_ok()).count();
+    println!(
+        "{engine:?}: {n} samples ({ok} ok) in {took:.3} s, {:.2} ms per sample",
+        1e3 * took / n as f64
+    );
+}

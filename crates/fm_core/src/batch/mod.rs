@@ -1,0 +1,407 @@
+//! The modal sweep engine: batch runs whose plant steps are taken in the
+//! eigenbasis of the first-order system ([`modal`]), with the disturbance's
+//! modal forcing computed once for every sample that shares the plant, grid,
+//! step, horizon and disturbance, and only t, theta and the tip recorded.
+//!
+//! Where it applies (per sample, from its configuration alone): the
+//! exponential scheme, the continuous-time loop (`ts = None`) closed
+//! implicitly (a controller with [`Controller::command`]), a plant whose
+//! eigenbasis is sound ([`modal::Modal::new`]; not a plant without damping).
+//! Every other sample, and every sample whose configuration is refused, runs
+//! the present path ([`crate::sweep::run_batch`]'s), so the engine runs every
+//! scenario the single run does. The loop is the one of
+//! [`crate::Simulation`]: the same [`coupling::Loop`] solve, the same
+//! [`ActuatorChain`] (quantizer state, rate-dependent drive), the same
+//! controller calls in the same order; only the plant's numbers differ from
+//! the dense step's, by rounding (measured in `tests/batch.rs` and
+//! benches/README.md).
+//!
+//! A sample's result depends only on its configuration: the shared forcing
+//! is a function of (plant, grid, dt, steps, disturbance) computed the same
+//! way whoever computes it, so not on the batch it lands in nor on the
+//! thread count. A single sample's trajectory in these numerics is the row
+//! of a batch of one with `keep_trajectory`.
+
+pub mod modal;
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+
+use crate::actuator::{ActuatorChain, ActuatorOutput};
+use crate::control::{Controller, Measurement};
+use crate::coupling;
+use crate::disturbance::Disturbance;
+use crate::error::{FmError, FmResult, Num};
+use crate::integrate::Scheme;
+use crate::metrics::MetricSettings;
+use crate::sim::{Parts, SimConfig, DIVERGENCE_TIP_LENGTHS, POLL_STEPS};
+use crate::sweep::{self, BatchInput, SampleResult};
+
+use modal::Modal;
+
+/// Most bytes of one shared forcing table (steps x modes); beyond it each
+/// sample computes its forcing step by step (the same numbers).
+const MAX_FORCING_BYTES: usize = 64 << 20;
+
+/// Which numerics a batch runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Engine {
+    /// Every sample as [`crate::Simulation`] runs it (bitwise the single run).
+    Dense,
+    /// The modal engine where it applies, the dense path elsewhere.
+    Modal,
+}
+
+/// The names of the engines, as callers write them.
+pub const ENGINES: &[&str] = &["dense", "modal"];
+
+impl Engine {
+    pub fn from_name(name: &str) -> FmResult<Self> {
+        match name {
+            "dense" => Ok(Engine::Dense),
+            "modal" => Ok(Engine::Modal),
+            other => Err(FmError::invalid(
+                "engine",
+                format!("{other:?}"),
+                format!("must be one of {ENGINES:?}"),
+            )),
+        }
+    }
+}
+
+/// Like [`sweep::run_batch`], with the numerics of `engine`.
+pub fn run_batch<C: BatchInput + Sync>(
+    configs: &[C],
+    settings: &MetricSettings,
+    keep_trajectory: bool,
+    threads: Option<usize>,
+    engine: Engine,
+    cancel: &(dyn Fn() -> bool + Sync),
+) -> Vec<SampleResult> {
+    if engine == Engine::Dense {
+        return sweep::run_batch(configs, settings, keep_trajectory, threads, cancel);
+    }
+    sweep::run_each(configs, threads, &|index, input, stop| {
+        let polled = || {
+            if stop.load(Ordering::Relaxed) {
+                return true;
+            }
+            let c = cancel();
+            if c {
+                stop.store(true, Ordering::Relaxed);
+            }
+            c
+        };
+        if let Ok(cfg) = input {
+            if let Some(r) = run_modal(index, cfg, settings, keep_trajectory, stop, &polled) {
+                return r;
+            }
+        }
+        sweep::run_sample(index, input, settings, keep_trajectory, stop, cancel)
+    })
+}
+
+/// Whether the modal engine can run `cfg`, from its fields alone (the
+/// controller and the basis are checked when it is built).
+pub fn applies(cfg: &SimConfig) -> bool {
+    cfg.scheme == Scheme::Exponential && cfg.ts.is_none() && cfg.sensors.is_none()
+}
+
+/// The modal forcing of every step of a run, (re, im) per mode, step after step.
+struct Forcing {
+    modes: usize,
+    values: Vec<f64>,
+}
+
+/// What a forcing is of: the modal step (held, so that its address names
+/// it), the disturbance, dt, the steps and the grid.
+type ForcingKey = (Arc<Modal>, String, u64, usize, usize);
+
+fn same(a: &ForcingKey, b: &ForcingKey) -> bool {
+    Arc::ptr_eq(&a.0, &b.0) && a.1 == b.1 && (a.2, a.3, a.4) == (b.2, b.3, b.4)
+}
+
+/// Shared forcings of the most recent (plant, grid, dt, steps, disturbance).
+static FORCINGS: Mutex<Vec<(ForcingKey, Arc<Forcing>)>> = Mutex::new(Vec::new());
+
+const FORCING_ENTRIES: usize = 4;
+
+/// Computes the forcing of steps `step..` one at a time, exactly as the
+/// shared table is computed (so both give the same numbers).
+struct ForcingStream<'a> {
+    modal: &'a Modal,
+    dist: &'a Disturbance,
+    dt: f64,
+    f_now: Vec<f64>,
+    f_next: Vec<f64>,
+    mean: Vec<f64>,
+}
+
+impl<'a> ForcingStream<'a> {
+    fn new(modal: &'a Modal, dist: &'a Disturbance, nf: usize, dt: f64) -> Self {
+        let mut f_now = vec![0.0; nf];
+        dist.eval(0.0, &mut f_now);
+        ForcingStream {
+            modal,
+            dist,
+            dt,
+            f_now,
+            f_next: vec![0.0; nf],
+            mean: vec![0.0; nf],
+        }
+    }
+
+    /// The forcing of step `step` (steps are taken in order).
+    fn next(&mut self, step: usize, re: &mut [f64], im: &mut [f64]) {
+        let t = step as f64 * self.dt;
+        self.dist.eval(t + self.dt, &mut self.f_next);
+        self.modal
+            .forcing(&self.f_now, &self.f_next, &mut self.mean, re, im);
+        std::mem::swap(&mut self.f_now, &mut self.f_next);
+    }
+}
+
+fn shared_forcing(
+    cfg: &SimConfig,
+    modal: &Arc<Modal>,
+    dist: &Disturbance,
+    nf: usize,
+    n_steps: usize,
+) -> Option<Arc<Forcing>> {
+    let m = modal.modes();
+    if n_steps.saturating_mul(2 * m).saturating_mul(8) > MAX_FORCING_BYTES {
+        return None;
+    }
+    let key: ForcingKey = (
+        Arc::clone(modal),
+        format!("{:?}", cfg.disturbance),
+        cfg.dt.to_bits(),
+        n_steps,
+        cfg.n_nodes,
+    );
+    if let Ok(cache) = FORCINGS.lock() {
+        if let Some((_, f)) = cache.iter().find(|(k, _)| same(k, &key)) {
+            return Some(Arc::clone(f));
+        }
+    }
+    let mut values = vec![0.0; n_steps * 2 * m];
+    let mut stream = ForcingStream::new(modal, dist, nf, cfg.dt);
+    for (step, chunk) in values.chunks_exact_mut(2 * m).enumerate() {
+        let (re, im) = chunk.split_at_mut(m);
+        stream.next(step, re, im);
+    }
+    let f = Arc::new(Forcing { modes: m, values });
+    if let Ok(mut cache) = FORCINGS.lock() {
+        if !cache.iter().any(|(k, _)| same(k, &key)) {
+            if cache.len() >= FORCING_ENTRIES {
+                cache.remove(0);
+            }
+            cache.push((key, Arc::clone(&f)));
+        }
+    }
+    Some(f)
+}
+
+/// Runs one sample on the modal engine, or None where it does not apply
+/// (the caller then takes the present path, which also reports a refused
+/// configuration).
+fn run_modal(
+    index: usize,
+    cfg: &SimConfig,
+    settings: &MetricSettings,
+    keep_trajectory: bool,
+    stop: &AtomicBool,
+    polled: &dyn Fn() -> bool,
+) -> Option<SampleResult> {
+    if !applies(cfg) {
+        return None;
+    }
+    if stop.load(Ordering::Relaxed) || polled() {
+        return Some(SampleResult::cancelled(index));
+    }
+    let controller = cfg.controller.build("controller").ok()?;
+    let parts = Parts::new(cfg, controller).ok()?;
+    let modal = modal::cached(&parts.beam, cfg.dt)?;
+    let start = parts.start_state();
+    let m0 = Measurement::of_state(&parts.beam, &start, 0.0, cfg.theta_d);
+    parts.controller.command(&m0)?;
+    let nf = parts.beam.n + 1;
+    let shared = if parts.dist.is_zero() {
+        None
+    } else {
+        shared_forcing(cfg, &modal, &parts.dist, nf, parts.n_steps)
+    };
+    let mut rec = Recorded::with_capacity(parts.n_steps / cfg.stride + 2);
+    let err = Run {
+        cfg,
+        parts,
+        modal: &modal,
+        shared: shared.as_deref(),
+    }
+    .run(m0, &mut rec, polled)
+    .err();
+    Some(sweep::finish(
+        index,
+        cfg.theta_d,
+        (&rec.t, &rec.theta, &rec.tip),
+        err,
+        settings,
+        keep_trajectory,
+    ))
+}
+
+/// The recorded instants of a run.
+struct Recorded {
+    t: Vec<f64>,
+    theta: Vec<f64>,
+    tip: Vec<f64>,
+}
+
+impl Recorded {
+    fn with_capacity(n: usize) -> Self {
+        Recorded {
+            t: Vec::with_capacity(n),
+            theta: Vec::with_capacity(n),
+            tip: Vec::with_capacity(n),
+        }
+    }
+
+    fn push(&mut self, t: f64, m: &Measurement) {
+        self.t.push(t);
+        self.theta.push(m.theta);
+        self.tip.push(m.tip);
+    }
+}
+
+struct Run<'a> {
+    cfg: &'a SimConfig,
+    parts: Parts,
+    modal: &'a Modal,
+    shared: Option<&'a Forcing>,
+}
+
+impl Run<'_> {
+    /// The loop of [`crate::Simulation`] in its implicit mode, from the
+    /// measurement `m0` of the initial state.
+    fn run(
+        &mut self,
+        m0: Measurement,
+        rec: &mut Recorded,
+        cancel: &dyn Fn() -> bool,
+    ) -> FmResult<()> {
+        let dt = self.cfg.dt;
+        let stride = self.cfg.stride;
+        let theta_d = self.cfg.theta_d;
+        let n_steps = self.parts.n_steps;
+        let length = self.cfg.plant.length;
+        let modal = self.modal;
+        let unit = modal.unit;
+        let start = self.parts.start_state();
+        let mut w = modal.project(&start);
+        let controller: &mut dyn Controller = &mut *self.parts.controller;
+        let chain: &mut ActuatorChain = &mut self.parts.chain;
+        controller.reset();
+        chain.reset();
+        chain.set_rate(start.theta_dot, 0.0);
+
+        // The control update at t = 0, as `Simulation::sample` makes it.
+        let signals = controller.update(&m0, dt)?;
+        let u_d = signals.u_d;
+        if !u_d.is_finite() {
+            return Err(FmError::Diverged {
+                t: 0.0,
+                step: 0,
+                what: format!("the controller's command u_d = {}", Num(u_d)),
+            });
+        }
+        let mut act = chain.apply(u_d);
+        if !act.tau.is_finite() {
+            return Err(FmError::Diverged {
+                t: 0.0,
+                step: 0,
+                what: format!("the actuator's torque tau = {}", Num(act.tau)),
+            });
+        }
+        rec.push(0.0, &m0);
+
+        let m = modal.modes();
+        let mut stream = match self.shared {
+            Some(_) => None,
+            None if self.parts.dist.is_zero() => None,
+            None => Some(ForcingStream::new(
+                modal,
+                &self.parts.dist,
+                self.parts.beam.n + 1,
+                dt,
+            )),
+        };
+        let mut own = vec![0.0; 2 * m];
+        let rate_dependent = chain.rate_dependent();
+        let mut warm = coupling::Warm::NONE;
+        let mut rate = m0.theta_dot;
+        for step in 0..n_steps {
+            let t = step as f64 * dt;
+            if step % POLL_STEPS == 0 && step > 0 && cancel() {
+                return Err(FmError::Cancelled { t });
+            }
+            let forcing = match (self.shared, stream.as_mut()) {
+                (Some(f), _) => {
+                    let row = &f.values[step * 2 * f.modes..(step + 1) * 2 * f.modes];
+                    Some(row.split_at(m))
+                }
+                (None, Some(s)) => {
+                    let (re, im) = own.split_at_mut(m);
+                    s.next(step, re, im);
+                    Some(own.split_at(m))
+                }
+                (None, None) => None,
+            };
+            modal.free_step(&mut w, forcing);
+            let base = modal.measure(&w, t + dt, theta_d);
+            if rate_dependent {
+                chain.set_rate(0.5 * (rate + base.theta_dot), 0.5 * unit.theta_dot);
+            }
+            let (sol, next) = coupling::Loop {
+                controller: &*controller,
+                chain,
+                base,
+                unit,
+                step: step + 1,
+            }
+            .solve(&warm)?;
+            modal.add_torque(&mut w, sol.tau);
+            let end = base.shifted(&unit, sol.tau);
+            warm = coupling::Warm {
+                reach: 2.0 * (sol.tau - act.tau).abs(),
+                rates: [warm.rates[1], end.theta_dot],
+                ..next
+            };
+            let signals = controller.update(&end, dt)?;
+            chain.apply(sol.threshold.unwrap_or(signals.u_d));
+            act = ActuatorOutput {
+                u_d: signals.u_d,
+                v: sol.v,
+                tau: sol.tau,
+            };
+            rate = end.theta_dot;
+            if !(end.theta.is_finite() && end.theta_dot.is_finite() && end.tip.is_finite())
+                || end.tip.abs() > DIVERGENCE_TIP_LENGTHS * length
+            {
+                return Err(FmError::Diverged {
+                    t: t + dt,
+                    step: step + 1,
+                    what: format!(
+                        "theta = {}, theta_dot = {}, alpha(L) = {}",
+                        Num(end.theta),
+                        Num(end.theta_dot),
+                        Num(end.tip)
+                    ),
+                });
+            }
+            if (step + 1) % stride == 0 || step + 1 == n_steps {
+                rec.push((step + 1) as f64 * dt, &end);
+            }
+        }
+        Ok(())
+    }
+}

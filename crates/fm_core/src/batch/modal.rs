@@ -1,0 +1,438 @@
+//! The exact step in the eigenbasis of the first-order system: diagonal,
+//! O(modes) per step instead of the dense O(n^2) product.
+//!
+//! With y = (q, theta, q', theta') the semi-discrete system is
+//! y' = A y + B_F F + B_tau tau (see [`crate::integrate::exponential`]). The
+//! damping acts on the beam and not on the hub's own inertia, so A is not
+//! diagonalised by the undamped modes; its eigenvectors are complex. On
+//! A = V diag(lambda) V^-1 the step with the torque held and F held at the
+//! mean of its values at the step's ends (the dense scheme's inputs) is, per
+//! mode k,
+//!
+//! ```text
+//! w_k <- e^{lambda_k dt} w_k + phi_k (V^-1 B_F)_k F_mean + phi_k (V^-1 B_tau)_k tau,
+//! phi_k = (e^{lambda_k dt} - 1) / lambda_k,
+//! ```
+//!
+//! exact for the linear plant like the dense step, and no matrix
+//! exponential is needed. The eigenvalues come in conjugate pairs (and a few
+//! real ones: the hub angle, the decay of the hub rate), so one mode of each
+//! pair is kept and y = sum_k c_k Re(w_k v_k) with c_k = 2 for a pair, 1 for a
+//! real mode. What the controller measures is linear in y, so it is read off
+//! w by the measurement of each mode's real and imaginary parts
+//! ([`Measurement::shifted`]), whatever the signals of the table.
+//!
+//! The decomposition: A is balanced (velocities divided by a frequency
+//! scale, so that its blocks are of one size), reduced to complex Schur form
+//! (nalgebra), and the eigenvectors of the triangular factor found by back
+//! substitution. It is refused (the caller falls back to the dense step)
+//! when its residual or the conditioning of V says the basis is not a good
+//! one: a plant without damping has a Jordan block at 0 (the rigid hub), and
+//! nearly critically damped modes cannot be paired.
+//!
+//! The numbers differ from the dense step's by rounding amplified by the
+//! conditioning of V: `tests/batch.rs` measures and bounds the difference
+//! of whole runs.
+
+use std::sync::{Arc, Mutex};
+
+use nalgebra::{Complex, DMatrix, Schur};
+
+use crate::beam::Beam;
+use crate::control::Measurement;
+use crate::integrate::exponential::{FirstOrder, MAX_UNKNOWNS};
+use crate::integrate::State;
+
+type C64 = Complex<f64>;
+
+/// Largest accepted relative residual ||A V - V Lambda|| / (||A|| ||V||).
+const MAX_RESIDUAL: f64 = 1e-11;
+
+/// Largest accepted condition number ||V||_F ||V^-1||_F of the basis. The
+/// hub's angle and the slow decay of its rate (the damping on rho z theta_t)
+/// are two real modes with nearly parallel vectors; on the paper's plant the
+/// number is about 2e8, and a plant without damping (a Jordan block) is far
+/// beyond.
+const MAX_CONDITION: f64 = 1e10;
+
+/// The step of one (plant, grid, dt) in modal coordinates.
+#[derive(Debug)]
+pub struct Modal {
+    /// Kept modes.
+    m: usize,
+    /// Beam unknowns plus the hub.
+    n1: usize,
+    /// e^{lambda dt} per mode (real and imaginary parts).
+    mu_re: Vec<f64>,
+    mu_im: Vec<f64>,
+    /// The modal response to a unit torque held over a step.
+    g_re: Vec<f64>,
+    g_im: Vec<f64>,
+    /// phi_k (V^-1 B_F)_k, column-major (node after node, every mode of a
+    /// node together, so that the product runs across modes).
+    load_re: Vec<f64>,
+    load_im: Vec<f64>,
+    /// Rows of V^-1 of the kept modes (modes x 2 n1, row-major) in the
+    /// balanced coordinates, and the balancing frequency.
+    proj_re: Vec<f64>,
+    proj_im: Vec<f64>,
+    omega: f64,
+    /// What each mode's real and imaginary parts measure.
+    read_re: Vec<Measurement>,
+    read_im: Vec<Measurement>,
+    /// The measurement of the unit torque response.
+    pub unit: Measurement,
+    /// The measurement of the state at rest (every signal 0).
+    zero: Measurement,
+}
+
+/// A run's modal state: one complex coordinate per kept mode.
+#[derive(Debug, Clone)]
+pub struct ModalState {
+    pub re: Vec<f64>,
+    pub im: Vec<f64>,
+}
+
+impl Modal {
+    /// The modal step of `beam` at `dt`, or None where the eigenbasis is not
+    /// a sound one (see the module docs) or the grid is beyond the
+    /// exponential scheme's size.
+    pub fn new(beam: &Beam, dt: f64) -> Option<Self> {
+        if beam.ndof > MAX_UNKNOWNS || !(dt.is_finite() && dt > 0.0) {
+            return None;
+        }
+        let fo = FirstOrder::new(beam).ok()?;
+        let n1 = beam.ndof + 1;
+        let ns = 2 * n1;
+        let nf = beam.n + 1;
+        // Balance: x' scaled by 1/omega, so that both off-diagonal blocks of
+        // A are of the size of the stiffest frequency.
+        let row_sum = (0..n1)
+            .map(|i| fo.minv_k.row(i).iter().map(|x| x.abs()).sum::<f64>())
+            .fold(0.0, f64::max);
+        let omega = if row_sum > 0.0 && row_sum.is_finite() {
+            row_sum.sqrt()
+        } else {
+            1.0
+        };
+        let mut a = DMatrix::<C64>::zeros(ns, ns);
+        for i in 0..n1 {
+            a[(i, n1 + i)] = C64::new(omega, 0.0);
+            for j in 0..n1 {
+                a[(n1 + i, j)] = C64::new(-fo.minv_k[(i, j)] / omega, 0.0);
+                a[(n1 + i, n1 + j)] = C64::new(-fo.minv_c[(i, j)], 0.0);
+            }
+        }
+        let norm_a = a.norm();
+        if !norm_a.is_finite() {
+            return None;
+        }
+        let schur = Schur::try_new(a.clone(), f64::EPSILON, 100 * ns)?;
+        let (q, t) = schur.unpack();
+        // Eigenvectors of the triangular t by back substitution.
+        let tiny = f64::EPSILON * norm_a;
+        let mut y = DMatrix::<C64>::zeros(ns, ns);
+        for k in 0..ns {
+            let lk = t[(k, k)];
+            y[(k, k)] = C64::new(1.0, 0.0);
+            for i in (0..k).rev() {
+                let mut s = C64::new(0.0, 0.0);
+                for j in i + 1..=k {
+                    s += t[(i, j)] * y[(j, k)];
+                }
+                let mut d = t[(i, i)] - lk;
+                if d.norm() < tiny {
+                    d = C64::new(tiny, 0.0);
+                }
+                y[(i, k)] = -s / d;
+            }
+        }
+        let vecs = &q * &y;
+        let lambda: Vec<C64> = (0..ns).map(|k| t[(k, k)]).collect();
+        // Keep one mode of each conjugate pair and the real modes; the basis
+        // holds each pair as v, conj(v) exactly, so that V^-1 maps a real
+        // state to conjugate coordinates.
+        let tol = 1e-9 * norm_a;
+        let mut kept = Vec::new();
+        let mut reals = Vec::new();
+        let mut negatives = 0;
+        for (k, l) in lambda.iter().enumerate() {
+            if l.im > tol {
+                kept.push(k);
+            } else if l.im < -tol {
+                negatives += 1;
+            } else {
+                reals.push(k);
+            }
+        }
+        if negatives != kept.len() {
+            return None;
+        }
+        let pairs = kept.len();
+        kept.extend(&reals);
+        let m = kept.len();
+        let mut v = DMatrix::<C64>::zeros(ns, ns);
+        let mut lam = vec![C64::new(0.0, 0.0); ns];
+        for (slot, &k) in kept.iter().enumerate() {
+            let mut col: Vec<C64> = vecs.column(k).iter().copied().collect();
+            let mut l = lambda[k];
+            if slot >= pairs {
+                // A real mode: turn its phase out and drop the rounding.
+                let big = col
+                    .iter()
+                    .copied()
+                    .max_by(|a, b| a.norm().total_cmp(&b.norm()))?;
+                let phase = big / big.norm();
+                col.iter_mut()
+                    .for_each(|x| *x = C64::new((*x / phase).re, 0.0));
+                l = C64::new(l.re, 0.0);
+            }
+            let norm = col.iter().map(|x| x.norm_sqr()).sum::<f64>().sqrt();
+            if !(norm > 0.0 && norm.is_finite()) {
+                return None;
+            }
+            for (i, x) in col.iter().enumerate() {
+                v[(i, slot)] = x / norm;
+            }
+            lam[slot] = l;
+            if slot < pairs {
+                for i in 0..ns {
+                    v[(i, m + slot)] = (col[i] / norm).conj();
+                }
+                lam[m + slot] = l.conj();
+            }
+        }
+        let vinv = v.clone().lu().try_inverse()?;
+        let cond = v.norm() * vinv.norm();
+        let mut av = &a * &v;
+        for (j, l) in lam.iter().enumerate() {
+            for i in 0..ns {
+                av[(i, j)] -= v[(i, j)] * l;
+            }
+        }
+        let residual = av.norm() / (norm_a * v.norm());
+        if !(cond.is_finite() && cond <= MAX_CONDITION && residual <= MAX_RESIDUAL) {
+            return None;
+        }
+
+        let mut mu = Vec::with_capacity(m);
+        let mut phi = Vec::with_capacity(m);
+        for l in &lam[..m] {
+            let z = l * dt;
+            let e = z.exp();
+            mu.push(e);
+            phi.push(if z.norm() < 1e-4 {
+                // (e^z - 1) / lambda by its series, exact to rounding there.
+                C64::new(dt, 0.0) * (C64::new(1.0, 0.0) + z * (0.5 + z * (1.0 / 6.0 + z / 24.0)))
+            } else {
+                (e - 1.0) / l
+            });
+        }
+        // Inputs in the balanced coordinates: accelerations scaled by 1/omega.
+        let mut load_re = vec![0.0; m * nf];
+        let mut load_im = vec![0.0; m * nf];
+        let mut g_re = vec![0.0; m];
+        let mut g_im = vec![0.0; m];
+        let mut proj_re = vec![0.0; m * ns];
+        let mut proj_im = vec![0.0; m * ns];
+        for k in 0..m {
+            for j in 0..nf {
+                let mut s = C64::new(0.0, 0.0);
+                for i in 0..n1 {
+                    s += vinv[(k, n1 + i)] * (fo.minv_l[(i, j)] / omega);
+                }
+                let x = phi[k] * s;
+                load_re[j * m + k] = x.re;
+                load_im[j * m + k] = x.im;
+            }
+            let mut s = C64::new(0.0, 0.0);
+            for i in 0..n1 {
+                s += vinv[(k, n1 + i)] * (fo.minv_e[(i, 0)] / omega);
+            }
+            let x = phi[k] * s;
+            g_re[k] = x.re;
+            g_im[k] = x.im;
+            for i in 0..ns {
+                proj_re[k * ns + i] = vinv[(k, i)].re;
+                proj_im[k * ns + i] = vinv[(k, i)].im;
+            }
+        }
+        // What each mode measures, from its physical shape c Re(w v).
+        let shape = |k: usize, part: fn(C64) -> f64| -> Measurement {
+            let c = if k < pairs { 2.0 } else { 1.0 };
+            let x: Vec<f64> = (0..ns)
+                .map(|i| {
+                    let scale = if i < n1 { 1.0 } else { omega };
+                    c * scale * part(v[(i, k)])
+                })
+                .collect();
+            let s = State {
+                alpha: x[..n1 - 1].to_vec(),
+                theta: x[n1 - 1],
+                alpha_dot: x[n1..ns - 1].to_vec(),
+                theta_dot: x[ns - 1],
+            };
+            Measurement::of_state(beam, &s, 0.0, 0.0)
+        };
+        let read_re: Vec<Measurement> = (0..m).map(|k| shape(k, |x| x.re)).collect();
+        let read_im: Vec<Measurement> = (0..m).map(|k| shape(k, |x| -x.im)).collect();
+        let mut out = Modal {
+            m,
+            n1,
+            mu_re: mu.iter().map(|x| x.re).collect(),
+            mu_im: mu.iter().map(|x| x.im).collect(),
+            g_re,
+            g_im,
+            load_re,
+            load_im,
+            proj_re,
+            proj_im,
+            omega,
+            read_re,
+            read_im,
+            unit: Measurement::of_state(beam, &State::zeros(beam.ndof), 0.0, 0.0),
+            zero: Measurement::of_state(beam, &State::zeros(beam.ndof), 0.0, 0.0),
+        };
+        let g = ModalState {
+            re: out.g_re.clone(),
+            im: out.g_im.clone(),
+        };
+        out.unit = out.measure(&g, 0.0, 0.0);
+        Some(out)
+    }
+
+    /// Kept modes.
+    pub fn modes(&self) -> usize {
+        self.m
+    }
+
+    /// The modal coordinates of a physical state.
+    pub fn project(&self, s: &State) -> ModalState {
+        let ns = 2 * self.n1;
+        let mut y = Vec::with_capacity(ns);
+        y.extend_from_slice(&s.alpha);
+        y.push(s.theta);
+        y.extend(s.alpha_dot.iter().map(|x| x / self.omega));
+        y.push(s.theta_dot / self.omega);
+        let dot = |p: &[f64]| p.iter().zip(&y).map(|(a, b)| a * b).sum::<f64>();
+        ModalState {
+            re: (0..self.m)
+                .map(|k| dot(&self.proj_re[k * ns..(k + 1) * ns]))
+                .collect(),
+            im: (0..self.m)
+                .map(|k| dot(&self.proj_im[k * ns..(k + 1) * ns]))
+                .collect(),
+        }
+    }
+
+    /// The forcing of a step in modal coordinates, for the nodal disturbance
+    /// `f0` at its start and `f1` at its end (held at their mean); `re` and
+    /// `im` take one value per mode.
+    pub fn forcing(
+        &self,
+        f0: &[f64],
+        f1: &[f64],
+        mean: &mut [f64],
+        re: &mut [f64],
+        im: &mut [f64],
+    ) {
+        for ((m, a), b) in mean.iter_mut().zip(f0).zip(f1) {
+            *m = 0.5 * (a + b);
+        }
+        let m = self.m;
+        let (re, im) = (&mut re[..m], &mut im[..m]);
+        re.iter_mut().for_each(|x| *x = 0.0);
+        im.iter_mut().for_each(|x| *x = 0.0);
+        for (j, f) in mean.iter().enumerate() {
+            let (lr, li) = (
+                &self.load_re[j * m..(j + 1) * m],
+                &self.load_im[j * m..(j + 1) * m],
+            );
+            for k in 0..m {
+                re[k] += lr[k] * f;
+                im[k] += li[k] * f;
+            }
+        }
+    }
+
+    /// One step with torque 0: w <- e^{lambda dt} w + the forcing (`None`:
+    /// no disturbance).
+    #[inline]
+    pub fn free_step(&self, w: &mut ModalState, forcing: Option<(&[f64], &[f64])>) {
+        let m = self.m;
+        let (wr, wi) = (&mut w.re[..m], &mut w.im[..m]);
+        let (mr, mi) = (&self.mu_re[..m], &self.mu_im[..m]);
+        for k in 0..m {
+            let (a, b) = (wr[k], wi[k]);
+            wr[k] = mr[k] * a - mi[k] * b;
+            wi[k] = mr[k] * b + mi[k] * a;
+        }
+        if let Some((fr, fi)) = forcing {
+            for k in 0..m {
+                wr[k] += fr[k];
+                wi[k] += fi[k];
+            }
+        }
+    }
+
+    /// Adds the response to the torque `tau` held over the step just taken.
+    #[inline]
+    pub fn add_torque(&self, w: &mut ModalState, tau: f64) {
+        for k in 0..self.m {
+            w.re[k] += tau * self.g_re[k];
+            w.im[k] += tau * self.g_im[k];
+        }
+    }
+
+    /// What the controller measures in modal state `w` at time `t`.
+    #[inline]
+    pub fn measure(&self, w: &ModalState, t: f64, theta_d: f64) -> Measurement {
+        let mut out = Measurement {
+            t,
+            theta_d,
+            ..self.zero
+        };
+        for k in 0..self.m {
+            out = out
+                .shifted(&self.read_re[k], w.re[k])
+                .shifted(&self.read_im[k], w.im[k]);
+        }
+        out
+    }
+}
+
+/// What identifies a modal step: the plant's parameters, the grid and dt,
+/// bit for bit.
+type Key = ([u64; 6], usize, crate::beam::Discretization, u64);
+
+/// Modal steps of the most recent grids and steps (None: not applicable).
+static CACHE: Mutex<Vec<(Key, Option<Arc<Modal>>)>> = Mutex::new(Vec::new());
+
+const CACHE_ENTRIES: usize = 8;
+
+/// [`Modal::new`], cached per (plant, grid, dt); the numbers do not depend
+/// on whether they came from the cache.
+pub fn cached(beam: &Beam, dt: f64) -> Option<Arc<Modal>> {
+    let p = &beam.plant;
+    let key: Key = (
+        [p.length, p.ei, p.tension, p.hub_inertia, p.c, p.rho].map(f64::to_bits),
+        beam.n,
+        beam.kind,
+        dt.to_bits(),
+    );
+    if let Ok(cache) = CACHE.lock() {
+        if let Some((_, ops)) = cache.iter().find(|(k, _)| *k == key) {
+            return ops.clone();
+        }
+    }
+    let ops = Modal::new(beam, dt).map(Arc::new);
+    if let Ok(mut cache) = CACHE.lock() {
+        if !cache.iter().any(|(k, _)| *k == key) {
+            if cache.len() >= CACHE_ENTRIES {
+                cache.remove(0);
+            }
+            cache.push((key, ops.clone()));
+        }
+    }
+    ops
+}
