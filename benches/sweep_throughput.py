@@ -1,29 +1,49 @@
-"""Throughput of flexquant.sweep on the paper's proposed-controller scenario.
+"""Throughput of flexquant's sweep engines on the paper's proposed-controller scenario.
 
-N samples (``--n``, default 2000) of ``scenarios.paper("proposed")`` (10 s
-simulated, the preset's exponential scheme at dt = 2 ms unless ``--dt``) with the gains k and
-k_theta drawn uniformly within +-20% of the paper's (10, 90). The same
-samples run with threads=1 and threads=2 in one process; prints runs/s,
-the parallel efficiency (speed-up / 2) and the time 10,000 runs would take.
+N samples (``--n``, default 1000) of ``scenarios.paper("proposed")`` (10 s
+simulated, the preset's exponential scheme at dt = 2 ms, the loop closed
+implicitly) with the gains k and k_theta drawn uniformly within +-20% of
+the paper's (10, 90), run in one process, side by side:
 
-At the preset's dt a run costs about 10 ms on one core, so the default N
-takes well under a minute per thread setting.
+- the single-run loop: ``flexquant.simulate`` on each sample's scenario
+  (a tenth of the samples);
+- ``flexquant.sweep(engine="dense")`` (the present engine: each sample as
+  ``simulate`` runs it) on 1 and 2 threads;
+- ``flexquant.sweep(engine="modal")`` (the modal engine) on 1 and 2 threads;
+- a plant-scatter sweep (EI and rho within +-10% besides the gains, every
+  sample its own plant; ``--scatter-n``) on both engines, 2 threads.
 
-Run:  python benches/sweep_throughput.py [--n 2000] [--dt 1e-4] [--t-end 10]
+Each timed setting runs ``--rounds`` times, alternating, and its best round
+counts (the machine is shared). Prints runs/s, the ratios, the parallel
+efficiency (speed-up / 2), the time 1e6 samples would take, whether the
+modal frames are identical across thread counts and chunk sizes, the
+largest difference of the modal metrics from the dense ones, and the
+process's peak memory.
+
+Run:  python benches/sweep_throughput.py [--n 1000] [--scatter-n 200] [--rounds 2]
 """
 
 from __future__ import annotations
 
 import argparse
+import resource
 import time
+from typing import Any
+
+import numpy as np
+import pandas as pd
 
 import flexquant as fq
-from flexquant import _core
+from flexquant import sweeps
+
+METRICS = list(sweeps.METRICS)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=2000, help="samples per thread setting")
+    ap.add_argument("--n", type=int, default=1000, help="samples per engine and thread setting")
+    ap.add_argument("--scatter-n", type=int, default=200, help="samples of the plant-scatter sweep")
+    ap.add_argument("--rounds", type=int, default=2, help="timed rounds per setting (best counts)")
     ap.add_argument("--dt", type=float, default=None, help="plant step (default: the preset's)")
     ap.add_argument("--t-end", type=float, default=10.0, help="horizon [s] (default 10)")
     ap.add_argument("--chunk-size", type=int, default=64)
@@ -34,37 +54,99 @@ def main() -> None:
     if args.dt is not None:
         sc = sc.replace(dt=args.dt)
     k, kt = sc.controller.k, sc.controller.k_theta
-    space = {
+    space: dict[str, Any] = {
         "controller.k": ("uniform", 0.8 * k, 1.2 * k),
         "controller.k_theta": ("uniform", 0.8 * kt, 1.2 * kt),
     }
-    backend = "_core.simulate_batch" if hasattr(_core, "simulate_batch") else "Python fallback"
+    ei, rho = sc.plant.EI, sc.plant.rho
+    scatter = dict(space)
+    scatter["plant.EI"] = ("uniform", 0.9 * ei, 1.1 * ei)
+    scatter["plant.rho"] = ("uniform", 0.9 * rho, 1.1 * rho)
     print(
         f"{sc.name}: t_end = {sc.t_end:g} s, dt = {sc.dt:g} s "
-        f"({round(sc.t_end / sc.dt)} steps/run), N = {args.n}, backend {backend}"
+        f"({round(sc.t_end / sc.dt)} steps/run), N = {args.n}, rounds = {args.rounds}"
     )
-    rate = {}
-    frames = {}
-    for threads in (1, 2):
-        t0 = time.perf_counter()
-        df = fq.sweep(
-            sc, space, n=args.n, seed=args.seed, threads=threads, chunk_size=args.chunk_size,
-            progress=False,
+
+    def run(engine: str, threads: int, n: int, sp: dict[str, Any], chunk: int) -> pd.DataFrame:
+        return fq.sweep(
+            sc, sp, n=n, seed=args.seed, threads=threads, chunk_size=chunk,
+            progress=False, engine=engine,
         )  # fmt: skip
-        elapsed = time.perf_counter() - t0
-        rate[threads] = args.n / elapsed
-        frames[threads] = df
-        counts = ", ".join(f"{s} {c}" for s, c in df["status"].value_counts().items())
-        print(
-            f"threads={threads}: {elapsed:8.2f} s  {rate[threads]:8.3f} runs/s  "
-            f"({1e3 / rate[threads]:.1f} ms/run; {counts})"
+
+    settings = [("dense", 1), ("dense", 2), ("modal", 1), ("modal", 2)]
+    best: dict[Any, float] = {}
+    frames: dict[Any, pd.DataFrame] = {}
+    n_single = max(args.n // 10, 1)
+    singles = [
+        sc.set("controller.k", float(r["controller.k"])).set(
+            "controller.k_theta", float(r["controller.k_theta"])
         )
-    same = frames[1].drop(columns=[]).equals(frames[2])
-    eff = rate[2] / rate[1] / 2.0
-    print(f"parallel efficiency (2 threads): {100 * eff:.0f}%  (speed-up {rate[2] / rate[1]:.2f}x)")
-    print(f"threads=1 and threads=2 frames identical: {same}")
-    best = max(rate.values())
-    print(f"estimate for 10,000 runs at {best:.3f} runs/s: {1e4 / best:.0f} s")
+        for _, r in run("dense", 1, n_single, space, args.chunk_size).iterrows()
+    ]
+    for _ in range(args.rounds):
+        t0 = time.perf_counter()
+        for s in singles:
+            fq.simulate(s)
+        best["simulate"] = max(best.get("simulate", 0.0), n_single / (time.perf_counter() - t0))
+        for key in settings:
+            t0 = time.perf_counter()
+            frames[key] = run(*key, args.n, space, args.chunk_size)
+            rate = args.n / (time.perf_counter() - t0)
+            best[key] = max(best.get(key, 0.0), rate)
+        for engine in ("dense", "modal"):
+            key = ("scatter", engine)
+            t0 = time.perf_counter()
+            frames[key] = run(engine, 2, args.scatter_n, scatter, args.chunk_size)
+            best[key] = max(best.get(key, 0.0), args.scatter_n / (time.perf_counter() - t0))
+
+    def line(name: str, rate: float, df: pd.DataFrame | None = None) -> None:
+        counts = "" if df is None else "; " + ", ".join(
+            f"{s} {c}" for s, c in df["status"].value_counts().items()
+        )
+        print(f"{name:28s} {rate:8.1f} runs/s  ({1e3 / rate:6.2f} ms/run{counts})")
+
+    line("simulate loop, 1 thread", best["simulate"])
+    for key in settings:
+        line(f"sweep {key[0]}, {key[1]} thread(s)", best[key], frames[key])
+    for engine in ("dense", "modal"):
+        key = ("scatter", engine)
+        line(f"plant scatter {engine}, 2 threads", best[key], frames[key])
+
+    d1, d2, m1, m2 = (best[k] for k in settings)
+    print(f"modal / dense: {m1 / d1:.2f}x on 1 thread, {m2 / d2:.2f}x on 2 threads")
+    print(f"modal / simulate loop: {m1 / best['simulate']:.2f}x on 1 thread")
+    print(
+        f"parallel efficiency (2 threads): dense {100 * d2 / d1 / 2:.0f}%, "
+        f"modal {100 * m2 / m1 / 2:.0f}%"
+    )
+    sd, sm = best[("scatter", "dense")], best[("scatter", "modal")]
+    print(f"plant scatter modal / dense: {sm / sd:.2f}x")
+    print(
+        f"1e6 samples at {m2:.0f} runs/s (modal, 2 threads): {1e6 / m2 / 60:.1f} min "
+        f"(goal 10 min = 1667 runs/s); dense: {1e6 / d2 / 60:.1f} min"
+    )
+
+    same_threads = frames[("modal", 1)].equals(frames[("modal", 2)])
+    other_chunks = run("modal", 2, args.n, space, max(args.chunk_size // 3, 1))
+    same_chunks = other_chunks.equals(frames[("modal", 2)])
+    print(f"modal frames identical, 1 vs 2 threads: {same_threads}; other chunk size: {same_chunks}")
+    print(f"dense frames identical, 1 vs 2 threads: {frames[('dense', 1)].equals(frames[('dense', 2)])}")
+    for name, dense, modal in (
+        ("gains", frames[("dense", 2)], frames[("modal", 2)]),
+        ("plant scatter", frames[("scatter", "dense")], frames[("scatter", "modal")]),
+    ):
+        same_status = (dense["status"] == modal["status"]).all()
+        diffs = []
+        for m in METRICS:
+            a, b = modal[m].to_numpy(float), dense[m].to_numpy(float)
+            scale = np.nanmax(np.abs(b)) if np.isfinite(b).any() else 1.0
+            with np.errstate(invalid="ignore"):
+                d = np.nanmax(np.abs(a - b)) / scale if np.isfinite(a - b).any() else 0.0
+            diffs.append(f"{m} {d:.1e}")
+        print(f"{name}: statuses equal {same_status}; max |modal - dense| / max |dense|: ")
+        print("    " + ", ".join(diffs))
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"peak resident memory of this process: {peak:.0f} MB")
 
 
 if __name__ == "__main__":

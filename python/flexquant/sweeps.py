@@ -447,8 +447,86 @@ def noise_seed(seed: int, i: int) -> int:
     return int(state[0])
 
 
+class _Template:
+    """Sample configs built from the base scenario's core dict by setting the
+    axes' leaves in it, which gives the dict ``set_paths(sc, values).to_core()``
+    gives, in a fraction of the time (building each sample's scenario costs
+    about a millisecond, as much as a modal run; the runs are parallel, this
+    is not). Applies when every axis is a number at a plain numeric leaf of
+    the base's dict (not ``n_nodes`` or ``plant.L``, which move the grid the
+    nodal profiles are evaluated on, nor a ``kind``); otherwise, or when a
+    sample's dict differs from the full build's (checked on the first sample
+    of every chunk), the sweep builds every sample in full."""
+
+    #: Paths whose change re-evaluates nodal profiles on another grid.
+    GRID_PATHS = frozenset({"n_nodes", "plant.L"})
+
+    def __init__(self, sc: Scenario, paths: Sequence[str]) -> None:
+        self.base: dict[str, Any] | None = None
+        self.keys: list[list[str | int]] = []
+        if any(p in self.GRID_PATHS for p in paths):
+            return
+        try:
+            base = sc.to_core()
+        except Exception:
+            return
+        for path in paths:
+            keys: list[str | int] = []
+            node: Any = base
+            for part in path.split("."):
+                if isinstance(node, dict) and part in node and part != "kind":
+                    keys.append(part)
+                    node = node[part]
+                elif isinstance(node, list) and part.isdigit() and 1 <= int(part) <= len(node):
+                    keys.append(int(part) - 1)
+                    node = node[int(part) - 1]
+                else:
+                    return
+            if isinstance(node, bool) or not isinstance(node, float | int):
+                return
+            self.keys.append(keys)
+        self.base = base
+
+    def build(self, values: Mapping[str, Any]) -> dict[str, Any] | None:
+        """The sample's core dict, or None where the template does not apply."""
+        if self.base is None:
+            return None
+        out = dict(self.base)
+        for keys, value in zip(self.keys, values.values(), strict=True):
+            leaf: Any = _leaf(self.base, keys)
+            if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.number):
+                return None
+            if isinstance(leaf, float):
+                value = float(value)
+            elif isinstance(value, int | np.integer):
+                value = int(value)
+            else:
+                return None
+            node: Any = out
+            for k in keys[:-1]:
+                child = node[k]
+                child = dict(child) if isinstance(child, dict) else list(child)
+                node[k] = child
+                node = child
+            node[keys[-1]] = value
+        return out
+
+
+def _same(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    try:
+        return bool(a == b)
+    except ValueError:  # arrays inside: not compared, taken as different
+        return False
+
+
+def _leaf(node: Any, keys: Sequence[str | int]) -> Any:
+    for k in keys:
+        node = node[k]
+    return node
+
+
 def _build_chunk(
-    sc: Scenario, design: _Design, indices: range
+    sc: Scenario, design: _Design, indices: range, template: _Template | None = None
 ) -> tuple[list[dict[str, Any]], list[int], dict[int, dict[str, Any]], dict[int, dict[str, Any]]]:
     """Configs for the buildable samples of a chunk, their sample indices, the
     parameter values of every sample, and the invalid ones' results."""
@@ -456,16 +534,21 @@ def _build_chunk(
     ids: list[int] = []
     params: dict[int, dict[str, Any]] = {}
     refused: dict[int, dict[str, Any]] = {}
-    for i in indices:
+    for pos, i in enumerate(indices):
         vals = design.values(i)
         params[i] = vals
-        try:
-            cfg = set_paths(sc, vals).to_core()
-        except Exception as e:  # a sample that cannot be built is a result, not an abort
-            refused[i] = _nan_result("invalid", str(e))
-            continue
+        cfg = template.build(vals) if template is not None else None
+        if cfg is None or pos == 0:
+            try:
+                full = set_paths(sc, vals).to_core()
+            except Exception as e:  # a sample that cannot be built is a result, not an abort
+                refused[i] = _nan_result("invalid", str(e))
+                continue
+            if cfg is not None and template is not None and not _same(cfg, full):
+                template.base = None  # not the same dict: build every sample in full
+            cfg = full
         if cfg.get("sensors") is not None and "sensors.seed" not in vals:
-            cfg["sensors"]["seed"] = noise_seed(design.seed, i)
+            cfg["sensors"] = dict(cfg["sensors"], seed=noise_seed(design.seed, i))
         configs.append(cfg)
         ids.append(i)
     return configs, ids, params, refused
@@ -671,9 +754,10 @@ def _run_local(
     results: dict[int, dict[str, Any]],
     bar: Any,
 ) -> bool:
+    template = _Template(sc, [a.path for a in design.axes])
     try:
         for idx in chunks:
-            configs, ids, p, refused = _build_chunk(sc, design, idx)
+            configs, ids, p, refused = _build_chunk(sc, design, idx, template)
             got: dict[int, dict[str, Any]] = {}
             try:
                 if configs:
@@ -725,9 +809,10 @@ def _run_dask(
     futures = {}
     pending: dict[Any, tuple[list[int], dict[int, dict[str, Any]], int]] = {}
     interrupted = False
+    template = _Template(sc, [a.path for a in design.axes])
     try:
         for idx in chunks:
-            configs, ids, p, refused = _build_chunk(sc, design, idx)
+            configs, ids, p, refused = _build_chunk(sc, design, idx, template)
             params.update(p)
             results.update(refused)
             if not configs:

@@ -1,6 +1,7 @@
 //! One plant step of each scheme and discretisation over grid sizes, against a
-//! state-copy baseline; and one second of each paper preset
-//! (`fm_core::presets`) as users run it, closed loop and recorded.
+//! state-copy baseline, and the modal engine's step (`fm_core::batch`); one
+//! second of each paper preset (`fm_core::presets`) as users run it, closed
+//! loop and recorded; and a batch of the proposed preset on each engine.
 //! Run: `cargo bench -p fm_core --bench step`.
 #![allow(clippy::expect_used)] // fixed, known-valid inputs
 
@@ -80,6 +81,70 @@ fn bench_steps(c: &mut Criterion) {
                 })
             });
         }
+        // The modal step of one sample in a batch: the free step with the
+        // shared forcing row, the torque's response and the measurement the
+        // loop reads; and the forcing of a step (shared by a batch's samples).
+        if let Some(m) = fm_core::batch::modal::Modal::new(&beam, 1e-3) {
+            let modes = m.modes();
+            let mut w = m.project(&s0);
+            let (mut re, mut im) = (vec![0.0; modes], vec![0.0; modes]);
+            let (f0, mut f1, mut mean) = (vec![0.0; n + 1], vec![0.0; n + 1], vec![0.0; n + 1]);
+            dist.eval(1e-3, &mut f1);
+            m.forcing(&f0, &f1, &mut mean, &mut re, &mut im);
+            group.bench_with_input(BenchmarkId::new(format!("modal_{tag}"), n), &n, |b, _| {
+                b.iter(|| {
+                    m.free_step(&mut w, Some((&re, &im)));
+                    m.add_torque(&mut w, black_box(0.1));
+                    black_box(m.measure(&w, 0.0, 0.0));
+                })
+            });
+            let mut t = 0.0;
+            group.bench_with_input(
+                BenchmarkId::new(format!("modal_forcing_{tag}"), n),
+                &n,
+                |b, _| {
+                    b.iter(|| {
+                        t += 1e-3;
+                        dist.eval(t, &mut f1);
+                        m.forcing(&f0, &f1, &mut mean, &mut re, &mut im);
+                        black_box(&re);
+                    })
+                },
+            );
+        }
+    }
+    group.finish();
+}
+
+/// A batch of 8 samples of the proposed preset (1 s each, gains within
+/// +-20%) on one thread, on each engine.
+fn bench_batch(c: &mut Criterion) {
+    use fm_core::batch::{run_batch, Engine};
+    use fm_core::control::ControllerConfig;
+    let cfgs: Vec<_> = (0..8)
+        .map(|i| {
+            let mut c = presets::paper(Method::Proposed);
+            c.t_end = 1.0;
+            if let ControllerConfig::Proposed(p) = &mut c.controller {
+                p.k *= 0.8 + 0.05 * i as f64;
+            }
+            c
+        })
+        .collect();
+    let mut group = c.benchmark_group("batch_8x1s");
+    for (name, engine) in [("dense", Engine::Dense), ("modal", Engine::Modal)] {
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                black_box(run_batch(
+                    &cfgs,
+                    &fm_core::MetricSettings::DEFAULT,
+                    false,
+                    Some(1),
+                    engine,
+                    &|| false,
+                ))
+            })
+        });
     }
     group.finish();
 }
@@ -99,5 +164,5 @@ fn bench_presets(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_steps, bench_presets);
+criterion_group!(benches, bench_steps, bench_presets, bench_batch);
 criterion_main!(benches);
