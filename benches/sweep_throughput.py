@@ -30,10 +30,9 @@ import resource
 import time
 from typing import Any
 
+import flexquant as fq
 import numpy as np
 import pandas as pd
-
-import flexquant as fq
 from flexquant import sweeps
 
 METRICS = list(sweeps.METRICS)
@@ -100,8 +99,10 @@ def main() -> None:
             best[key] = max(best.get(key, 0.0), args.scatter_n / (time.perf_counter() - t0))
 
     def line(name: str, rate: float, df: pd.DataFrame | None = None) -> None:
-        counts = "" if df is None else "; " + ", ".join(
-            f"{s} {c}" for s, c in df["status"].value_counts().items()
+        counts = (
+            ""
+            if df is None
+            else "; " + ", ".join(f"{s} {c}" for s, c in df["status"].value_counts().items())
         )
         print(f"{name:28s} {rate:8.1f} runs/s  ({1e3 / rate:6.2f} ms/run{counts})")
 
@@ -129,8 +130,13 @@ def main() -> None:
     same_threads = frames[("modal", 1)].equals(frames[("modal", 2)])
     other_chunks = run("modal", 2, args.n, space, max(args.chunk_size // 3, 1))
     same_chunks = other_chunks.equals(frames[("modal", 2)])
-    print(f"modal frames identical, 1 vs 2 threads: {same_threads}; other chunk size: {same_chunks}")
-    print(f"dense frames identical, 1 vs 2 threads: {frames[('dense', 1)].equals(frames[('dense', 2)])}")
+    print(
+        f"modal frames identical, 1 vs 2 threads: {same_threads}; other chunk size: {same_chunks}"
+    )
+    print(
+        "dense frames identical, 1 vs 2 threads:",
+        frames[("dense", 1)].equals(frames[("dense", 2)]),
+    )
     for name, dense, modal in (
         ("gains", frames[("dense", 2)], frames[("modal", 2)]),
         ("plant scatter", frames[("scatter", "dense")], frames[("scatter", "modal")]),

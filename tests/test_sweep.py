@@ -371,6 +371,17 @@ def test_dask_equals_local_bit_for_bit(dask_client):
     _same(local, by_addr)
 
 
+def test_modal_engine_on_dask_equals_local_bit_for_bit(dask_client):
+    sc = scenarios.paper("proposed").replace(t_end=0.5)
+    space = {"controller.k": ("uniform", 8.0, 12.0), "plant.EI": [0.15, 0.16]}
+    local = fq.sweep(sc, space, n=2, seed=1, engine="modal", progress=False)
+    remote = fq.sweep(
+        sc, space, n=2, seed=1, engine="modal", chunk_size=3, client=dask_client, progress=False
+    )
+    _same(local, remote)
+    assert (local["status"] == "ok").all()
+
+
 async def _die() -> None:
     os._exit(1)
 

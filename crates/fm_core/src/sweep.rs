@@ -219,12 +219,16 @@ pub fn run_batch<C: BatchInput + Sync>(
     })
 }
 
+/// One sample of a batch: `(index, input, stop)` to its row.
+pub(crate) type SampleFn<'a> =
+    dyn Fn(usize, Result<&SimConfig, &FmError>, &AtomicBool) -> SampleResult + Sync + 'a;
+
 /// Runs `sample(index, input, stop)` for every input on the pool `threads`
 /// asks for (see [`run_batch`]), a panic becoming that sample's `Failed` row.
 pub(crate) fn run_each<C: BatchInput + Sync>(
     configs: &[C],
     threads: Option<usize>,
-    sample: &(dyn Fn(usize, Result<&SimConfig, &FmError>, &AtomicBool) -> SampleResult + Sync),
+    sample: &SampleFn<'_>,
 ) -> Vec<SampleResult> {
     let stop = AtomicBool::new(false);
     let work = || -> Vec<SampleResult> {

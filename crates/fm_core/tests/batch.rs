@@ -1,6 +1,7 @@
 //! The modal sweep engine (`fm_core::batch`): its runs against the dense
 //! single run (the stated bound), its independence of the batch a sample
 //! lands in and of the thread count (bitwise), and its statuses.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // fixed, known-valid inputs
 
 use fm_core::batch::{self, Engine};
 use fm_core::control::ControllerConfig;
