@@ -113,3 +113,31 @@ def test_the_template_steps_aside_where_the_grid_or_a_kind_changes():
     sc = _proposed(0.3)
     for paths in (["n_nodes"], ["plant.L"], ["controller.kind"], ["quantizer"], ["nope.x"]):
         assert sw._Template(sc, paths).base is None, paths
+
+
+def test_the_cli_takes_the_engine_from_the_sweep_config(tmp_path, capsys):
+    from flexquant.cli import main as cli_main
+
+    cfg = tmp_path / "sweep.toml"
+    out = tmp_path / "r.parquet"
+    body = (
+        'scenario = "paper-proposed"\nn = 2\nseed = 4\nengine = "{}"\n'
+        "[overrides]\nt_end = 0.2\n"
+        '[space]\n"controller.k" = ["uniform", 8, 12]\n'
+    )
+    cfg.write_text(body.format("modal"))
+    assert cli_main(["sweep", str(cfg), "--out", str(out), "--quiet"]) == 0
+    assert "ok 2" in capsys.readouterr().out
+    df = sw.load_parquet(out)
+    ref = fq.sweep(
+        fq.scenarios.paper("proposed").replace(t_end=0.2),
+        {"controller.k": ("uniform", 8, 12)},
+        n=2,
+        seed=4,
+        engine="modal",
+        progress=False,
+    )
+    pd.testing.assert_frame_equal(df, ref, check_exact=True)
+    cfg.write_text(body.format("fast"))
+    assert cli_main(["sweep", str(cfg), "--out", str(out), "--quiet"]) == 2
+    assert "engine" in capsys.readouterr().err

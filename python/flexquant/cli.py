@@ -263,7 +263,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     except OSError as e:
         raise CliError(EXIT_USAGE, f"cannot read sweep config {args.config!r}: {_why(e)}") from e
     known = {"scenario", "overrides", "space", "n", "seed", "method", "chunk_size", "threads",
-             "settle_band", "steady_window_s", "certify"}  # fmt: skip
+             "settle_band", "steady_window_s", "certify", "engine"}  # fmt: skip
     unknown = sorted(set(cfg) - known)
     if unknown:
         raise InvalidParameterError(
@@ -317,6 +317,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             settle_band=cfg.get("settle_band", SETTLE_BAND),
             steady_window_s=cfg.get("steady_window_s", STEADY_WINDOW_S),
             certify=cfg.get("certify", False),
+            engine=cfg.get("engine", "dense"),
         )
     finally:
         if client is not None:
