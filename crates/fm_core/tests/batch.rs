@@ -265,3 +265,22 @@ fn an_unknown_engine_is_refused_naming_it() {
     );
     assert_eq!(Engine::from_name("modal").unwrap(), Engine::Modal);
 }
+
+#[test]
+fn a_record_the_memory_cannot_hold_is_an_invalid_row_not_an_abort() {
+    // 5e11 steps recorded every one: terabytes per column.
+    let mut c = proposed(1.0, 1.0, 1e9);
+    c.stride = 1;
+    c.max_output_bytes = u64::MAX;
+    c.store_profile = false;
+    let modal = run(std::slice::from_ref(&c), Engine::Modal, 1);
+    let dense = run(std::slice::from_ref(&c), Engine::Dense, 1);
+    for r in [&modal[0], &dense[0]] {
+        match &r.status {
+            SampleStatus::Invalid { reason } => {
+                assert!(reason.contains("the recorded output"), "{reason}")
+            }
+            other => panic!("expected Invalid, got {other:?}"),
+        }
+    }
+}

@@ -231,7 +231,24 @@ fn run_modal(
     } else {
         shared_forcing(cfg, &modal, &parts.dist, nf, parts.n_steps)
     };
-    let mut rec = Recorded::with_capacity(parts.n_steps / cfg.stride + 2);
+    let instants = parts.n_steps / cfg.stride + 2;
+    let Some(mut rec) = Recorded::try_with_capacity(instants) else {
+        // As the dense path reports an output the memory cannot hold.
+        let e = FmError::OutOfMemory {
+            what: "the recorded output",
+            bytes_needed: 24 * instants as u64,
+            bytes_limit: cfg.max_output_bytes,
+            remedy: "raise the stride, shorten the horizon or coarsen the grid",
+        };
+        return Some(sweep::finish(
+            index,
+            cfg.theta_d,
+            (&[], &[], &[]),
+            Some(e),
+            settings,
+            keep_trajectory,
+        ));
+    };
     let err = Run {
         cfg,
         parts,
@@ -258,12 +275,17 @@ struct Recorded {
 }
 
 impl Recorded {
-    fn with_capacity(n: usize) -> Self {
-        Recorded {
-            t: Vec::with_capacity(n),
-            theta: Vec::with_capacity(n),
-            tip: Vec::with_capacity(n),
-        }
+    /// Room for `n` instants, or None when the memory cannot hold them.
+    fn try_with_capacity(n: usize) -> Option<Self> {
+        let column = || {
+            let mut v = Vec::new();
+            v.try_reserve_exact(n).ok().map(|_| v)
+        };
+        Some(Recorded {
+            t: column()?,
+            theta: column()?,
+            tip: column()?,
+        })
     }
 
     fn push(&mut self, t: f64, m: &Measurement) {
