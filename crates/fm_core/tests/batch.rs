@@ -214,7 +214,10 @@ fn samples_the_engine_does_not_cover_run_the_dense_path_bit_for_bit() {
     invalid.n_nodes = 1;
     let mut open = presets::paper(Method::None);
     open.t_end = 0.5;
-    let cfgs = vec![sampled, implicit_scheme, undamped, invalid, open];
+    // A step beyond the dense scheme's set-up: refused there, so here too.
+    let mut long = proposed(1.0, 1.0, 1e7);
+    long.dt = 1e6;
+    let cfgs = vec![sampled, implicit_scheme, undamped, invalid, open, long];
     let dense = run(&cfgs, Engine::Dense, 2);
     let modal = run(&cfgs, Engine::Modal, 2);
     for (i, (d, m)) in dense.iter().zip(&modal).enumerate() {

@@ -40,7 +40,7 @@ use nalgebra::{Complex, DMatrix, Schur};
 
 use crate::beam::Beam;
 use crate::control::Measurement;
-use crate::integrate::exponential::{FirstOrder, MAX_UNKNOWNS};
+use crate::integrate::exponential::{FirstOrder, MAX_SQUARINGS, MAX_UNKNOWNS};
 use crate::integrate::State;
 
 type C64 = Complex<f64>;
@@ -105,6 +105,23 @@ impl Modal {
         let n1 = beam.ndof + 1;
         let ns = 2 * n1;
         let nf = beam.n + 1;
+        // The dense scheme refuses a step whose Van Loan matrix has a 1-norm
+        // beyond its squarings' reach; such a sample goes to the dense path,
+        // which reports it, rather than running here.
+        let col_sums = |m: &DMatrix<f64>| -> Vec<f64> {
+            m.column_iter()
+                .map(|c| c.iter().map(|x| (x * dt).abs()).sum::<f64>())
+                .collect()
+        };
+        let norm_z = col_sums(&fo.minv_k)
+            .into_iter()
+            .chain(col_sums(&fo.minv_c).into_iter().map(|x| dt + x))
+            .chain(col_sums(&fo.minv_l))
+            .chain(col_sums(&fo.minv_e))
+            .fold(0.0, f64::max);
+        if norm_z.is_nan() || norm_z > 5.4 * 2f64.powi(MAX_SQUARINGS) {
+            return None;
+        }
         // Balance: x' scaled by 1/omega, so that both off-diagonal blocks of
         // A are of the size of the stiffest frequency.
         let row_sum = (0..n1)

@@ -39,7 +39,7 @@ use crate::integrate::State;
 
 /// Most squarings the step's set-up may take (dt up to about 5 s on the
 /// default grid).
-const MAX_SQUARINGS: i32 = 40;
+pub(crate) const MAX_SQUARINGS: i32 = 40;
 
 /// Most beam unknowns the dense step accepts (64 Hermite elements); its
 /// set-up is a matrix exponential of order 2 (ndof + 1) + 2 (N + 2).
