@@ -386,6 +386,18 @@ def test_rig_noise_realisations_are_the_same_on_dask(dask_client):
     assert (local["status"] == "ok").all()
 
 
+@needs_dask
+def test_modal_engine_on_dask_equals_local_bit_for_bit(dask_client):
+    sc = scenarios.paper("proposed").replace(t_end=0.5)
+    space = {"controller.k": ("uniform", 8.0, 12.0), "plant.EI": [0.15, 0.16]}
+    local = fq.sweep(sc, space, n=2, seed=1, engine="modal", progress=False)
+    remote = fq.sweep(
+        sc, space, n=2, seed=1, engine="modal", chunk_size=3, client=dask_client, progress=False
+    )
+    _same(local, remote)
+    assert (local["status"] == "ok").all()
+
+
 async def _die() -> None:
     os._exit(1)
 

@@ -63,6 +63,7 @@ _TRAJ = ("t", "theta", "tip")
 
 __all__ = [
     "DISTRIBUTIONS",
+    "ENGINES",
     "MAX_SAMPLES",
     "METRICS",
     "STATUSES",
@@ -406,6 +407,10 @@ class _Design:
 # ------------------------------------------------------------------ running
 
 
+#: The batch engines of :func:`sweep` (``engine=``).
+ENGINES = ("dense", "modal")
+
+
 def _nan_result(status: str, reason: str, t_div: float = math.nan) -> dict[str, Any]:
     out: dict[str, Any] = {k: math.nan for k in METRICS}
     out.update(status=status, reason=reason, t_diverged=t_div)
@@ -417,6 +422,7 @@ def _run_chunk(
     settle_band: float,
     steady_window_s: float,
     keep_trajectory: bool,
+    engine: str,
     threads: int | None,
 ) -> list[dict[str, Any]]:
     """Runs one chunk of config dicts in the Rust batch (in-process or as a dask task)."""
@@ -426,6 +432,7 @@ def _run_chunk(
         steady_window_s=steady_window_s,
         keep_trajectory=keep_trajectory,
         threads=threads,
+        engine=engine,
     )
 
 
@@ -440,8 +447,86 @@ def noise_seed(seed: int, i: int) -> int:
     return int(state[0])
 
 
+class _Template:
+    """Sample configs built from the base scenario's core dict by setting the
+    axes' leaves in it, which gives the dict ``set_paths(sc, values).to_core()``
+    gives, in a fraction of the time (building each sample's scenario costs
+    about a millisecond, as much as a modal run; the runs are parallel, this
+    is not). Applies when every axis is a number at a plain numeric leaf of
+    the base's dict (not ``n_nodes`` or ``plant.L``, which move the grid the
+    nodal profiles are evaluated on, nor a ``kind``); otherwise, or when a
+    sample's dict differs from the full build's (checked on the first sample
+    of every chunk), the sweep builds every sample in full."""
+
+    #: Paths whose change re-evaluates nodal profiles on another grid.
+    GRID_PATHS = frozenset({"n_nodes", "plant.L"})
+
+    def __init__(self, sc: Scenario, paths: Sequence[str]) -> None:
+        self.base: dict[str, Any] | None = None
+        self.keys: list[list[str | int]] = []
+        if any(p in self.GRID_PATHS for p in paths):
+            return
+        try:
+            base = sc.to_core()
+        except Exception:
+            return
+        for path in paths:
+            keys: list[str | int] = []
+            node: Any = base
+            for part in path.split("."):
+                if isinstance(node, dict) and part in node and part != "kind":
+                    keys.append(part)
+                    node = node[part]
+                elif isinstance(node, list) and part.isdigit() and 1 <= int(part) <= len(node):
+                    keys.append(int(part) - 1)
+                    node = node[int(part) - 1]
+                else:
+                    return
+            if isinstance(node, bool) or not isinstance(node, float | int):
+                return
+            self.keys.append(keys)
+        self.base = base
+
+    def build(self, values: Mapping[str, Any]) -> dict[str, Any] | None:
+        """The sample's core dict, or None where the template does not apply."""
+        if self.base is None:
+            return None
+        out = dict(self.base)
+        for keys, value in zip(self.keys, values.values(), strict=True):
+            leaf: Any = _leaf(self.base, keys)
+            if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.number):
+                return None
+            if isinstance(leaf, float):
+                value = float(value)
+            elif isinstance(value, int | np.integer):
+                value = int(value)
+            else:
+                return None
+            node: Any = out
+            for k in keys[:-1]:
+                child = node[k]
+                child = dict(child) if isinstance(child, dict) else list(child)
+                node[k] = child
+                node = child
+            node[keys[-1]] = value
+        return out
+
+
+def _same(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    try:
+        return bool(a == b)
+    except ValueError:  # arrays inside: not compared, taken as different
+        return False
+
+
+def _leaf(node: Any, keys: Sequence[str | int]) -> Any:
+    for k in keys:
+        node = node[k]
+    return node
+
+
 def _build_chunk(
-    sc: Scenario, design: _Design, indices: range
+    sc: Scenario, design: _Design, indices: range, template: _Template | None = None
 ) -> tuple[list[dict[str, Any]], list[int], dict[int, dict[str, Any]], dict[int, dict[str, Any]]]:
     """Configs for the buildable samples of a chunk, their sample indices, the
     parameter values of every sample, and the invalid ones' results."""
@@ -449,16 +534,21 @@ def _build_chunk(
     ids: list[int] = []
     params: dict[int, dict[str, Any]] = {}
     refused: dict[int, dict[str, Any]] = {}
-    for i in indices:
+    for pos, i in enumerate(indices):
         vals = design.values(i)
         params[i] = vals
-        try:
-            cfg = set_paths(sc, vals).to_core()
-        except Exception as e:  # a sample that cannot be built is a result, not an abort
-            refused[i] = _nan_result("invalid", str(e))
-            continue
+        cfg = template.build(vals) if template is not None else None
+        if cfg is None or pos == 0:
+            try:
+                full = set_paths(sc, vals).to_core()
+            except Exception as e:  # a sample that cannot be built is a result, not an abort
+                refused[i] = _nan_result("invalid", str(e))
+                continue
+            if cfg is not None and template is not None and not _same(cfg, full):
+                template.base = None  # not the same dict: build every sample in full
+            cfg = full
         if cfg.get("sensors") is not None and "sensors.seed" not in vals:
-            cfg["sensors"]["seed"] = noise_seed(design.seed, i)
+            cfg["sensors"] = dict(cfg["sensors"], seed=noise_seed(design.seed, i))
         configs.append(cfg)
         ids.append(i)
     return configs, ids, params, refused
@@ -492,6 +582,7 @@ def sweep(
     progress: bool = True,
     settle_band: float = SETTLE_BAND,
     steady_window_s: float = STEADY_WINDOW_S,
+    engine: str = "dense",
 ) -> pd.DataFrame:
     """Runs ``scenario`` over a parameter space; returns a pandas DataFrame.
 
@@ -540,6 +631,17 @@ def sweep(
         A tqdm bar over samples.
     settle_band, steady_window_s : float
         Metric settings, as in :func:`flexquant.metrics.step_metrics`.
+    engine : "dense" or "modal"
+        ``"dense"``: every sample as :func:`flexquant.simulate` runs it, bit
+        for bit. ``"modal"``: the exponential scheme's step taken in the
+        plant's eigenbasis, with the disturbance's forcing shared by the
+        samples of one plant (the continuous-time loop only; other samples
+        run the dense path). About 1.8x the throughput on the paper's preset
+        when the samples share the plant (slower when each has its own: the
+        set-up is per plant); its rows differ from the single run's by a few
+        1e-6 of max |tip| (ARCHITECTURE.md, "The modal sweep engine"). A
+        sample's row depends on neither the chunk it runs in, the thread
+        count nor dask.
 
     Returns
     -------
@@ -581,6 +683,8 @@ def sweep(
             raise invalid(flag_name, repr(flag), "must be True or False")
     check_number("settle_band", settle_band)
     check_number("steady_window_s", steady_window_s)
+    if not isinstance(engine, str) or engine not in ENGINES:
+        raise invalid("engine", repr(engine), f"must be one of {', '.join(map(repr, ENGINES))}")
     if threads is not None and (
         isinstance(threads, bool) or not isinstance(threads, int) or threads < 1
     ):
@@ -605,10 +709,12 @@ def sweep(
         _check_shippable(scenario.controller)
     # An empty batch: the core checks the metric settings before anything runs
     # (a dask run would otherwise report them in every sample's status).
-    _core.simulate_batch([], settle_band=settle_band, steady_window_s=steady_window_s)
+    _core.simulate_batch(
+        [], settle_band=settle_band, steady_window_s=steady_window_s, engine=engine
+    )
     axes = parse_space(space, scenario)
     design = _Design(axes, n, seed, method)
-    run_args = (float(settle_band), float(steady_window_s), bool(keep_trajectory))
+    run_args = (float(settle_band), float(steady_window_s), bool(keep_trajectory), engine)
 
     # The frame is built after the runs, also after a Ctrl-C: import pandas now,
     # so that the answer to an interrupt does not wait for its first import
@@ -623,8 +729,9 @@ def sweep(
     interrupted = False
     try:
         if python_law:
+            # A Python law runs on its own path; the engine is the core's.
             interrupted = _run_python(
-                scenario, design, chunks, run_args, processes, client, params, results, bar
+                scenario, design, chunks, run_args[:3], processes, client, params, results, bar
             )
         elif client is None:
             interrupted = _run_local(
@@ -652,6 +759,7 @@ def sweep(
         settle_band=float(settle_band),
         steady_window_s=float(steady_window_s),
         n_samples=design.size,
+        engine=engine,
         interrupted=interrupted,
     )
     try:
@@ -672,15 +780,16 @@ def _run_local(
     sc: Scenario,
     design: _Design,
     chunks: list[range],
-    run_args: tuple[float, float, bool],
+    run_args: tuple[float, float, bool, str],
     threads: int | None,
     params: dict[int, dict[str, Any]],
     results: dict[int, dict[str, Any]],
     bar: Any,
 ) -> bool:
+    template = _Template(sc, [a.path for a in design.axes])
     try:
         for idx in chunks:
-            configs, ids, p, refused = _build_chunk(sc, design, idx)
+            configs, ids, p, refused = _build_chunk(sc, design, idx, template)
             got: dict[int, dict[str, Any]] = {}
             try:
                 if configs:
@@ -891,7 +1000,7 @@ def _run_dask(
     sc: Scenario,
     design: _Design,
     chunks: list[range],
-    run_args: tuple[float, float, bool],
+    run_args: tuple[float, float, bool, str],
     threads: int | None,
     client: Any,
     params: dict[int, dict[str, Any]],
@@ -911,9 +1020,10 @@ def _run_dask(
     futures = {}
     pending: dict[Any, tuple[list[int], dict[int, dict[str, Any]], int]] = {}
     interrupted = False
+    template = _Template(sc, [a.path for a in design.axes])
     try:
         for idx in chunks:
-            configs, ids, p, refused = _build_chunk(sc, design, idx)
+            configs, ids, p, refused = _build_chunk(sc, design, idx, template)
             params.update(p)
             results.update(refused)
             if not configs:

@@ -117,6 +117,14 @@ macro_rules! measured {
                 }
             }
 
+            /// This measurement with the held signals of `held`.
+            pub fn with_held(&self, held: HeldSignals) -> Self {
+                Measurement {
+                    $( $hname: (|$h: HeldSignals| $hread)(held), )*
+                    ..*self
+                }
+            }
+
             /// `self + tau * unit` for every signal of the state (`t`,
             /// `theta_d` and the held signals are kept): the end of a step
             /// taken with torque tau.
