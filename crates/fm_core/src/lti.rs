@@ -291,13 +291,7 @@ pub fn lti(
         forces[(n, 2)] = d.gain;
         damping[(n, n)] -= d.rate;
     }
-    let chol = m.clone().cholesky().ok_or_else(|| {
-        FmError::invalid(
-            "n_nodes",
-            beam.n,
-            "the mass matrix is not positive definite",
-        )
-    })?;
+    let chol = beam.mass_cholesky(&m)?;
     let mut a = DMatrix::zeros(ns, ns);
     for i in 0..n1 {
         a[(i, n1 + i)] = 1.0;

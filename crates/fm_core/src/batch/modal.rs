@@ -420,7 +420,7 @@ impl Modal {
 
 /// What identifies a modal step: the plant's parameters, the grid and dt,
 /// bit for bit.
-type Key = ([u64; 6], usize, crate::beam::Discretization, u64);
+type Key = crate::beam::StepKey;
 
 /// Modal steps of the most recent grids and steps (None: not applicable).
 static CACHE: Mutex<Vec<(Key, Option<Arc<Modal>>)>> = Mutex::new(Vec::new());
@@ -430,13 +430,7 @@ const CACHE_ENTRIES: usize = 8;
 /// [`Modal::new`], cached per (plant, grid, dt); the numbers do not depend
 /// on whether they came from the cache.
 pub fn cached(beam: &Beam, dt: f64) -> Option<Arc<Modal>> {
-    let p = &beam.plant;
-    let key: Key = (
-        [p.length, p.ei, p.tension, p.hub_inertia, p.c, p.rho].map(f64::to_bits),
-        beam.n,
-        beam.kind,
-        dt.to_bits(),
-    );
+    let key: Key = beam.step_key(dt);
     if let Ok(cache) = CACHE.lock() {
         if let Some((_, ops)) = cache.iter().find(|(k, _)| *k == key) {
             return ops.clone();

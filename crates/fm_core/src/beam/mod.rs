@@ -91,6 +91,9 @@ pub enum Discretization {
     Hermite,
 }
 
+/// See [`Beam::step_key`].
+pub type StepKey = ([u64; 6], usize, Discretization, u64);
+
 /// Grid and semi-discrete operators of one link.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Beam {
@@ -259,6 +262,35 @@ impl Beam {
         let mut k = nalgebra::DMatrix::zeros(n + 1, n + 1);
         k.view_mut((0, 0), (n, n)).copy_from(&self.k.to_dense());
         (m, k)
+    }
+
+    /// What identifies the operators of a step of `dt` on this beam, bit
+    /// for bit: the plant's parameters, the grid and dt (the key of the
+    /// caches of stepping operators).
+    pub fn step_key(&self, dt: f64) -> StepKey {
+        let p = &self.plant;
+        (
+            [p.length, p.ei, p.tension, p.hub_inertia, p.c, p.rho].map(f64::to_bits),
+            self.n,
+            self.kind,
+            dt.to_bits(),
+        )
+    }
+
+    /// The Cholesky factor of the dense mass `m`
+    /// ([`Beam::dense_mass_stiffness`]); an error naming `n_nodes` if it is
+    /// not positive definite.
+    pub fn mass_cholesky(
+        &self,
+        m: &nalgebra::DMatrix<f64>,
+    ) -> crate::FmResult<nalgebra::Cholesky<f64, nalgebra::Dyn>> {
+        m.clone().cholesky().ok_or_else(|| {
+            crate::FmError::invalid(
+                "n_nodes",
+                self.n,
+                "the mass matrix is not positive definite",
+            )
+        })
     }
 
     /// Dense damping of the full system (q, theta) given its dense mass `m`

@@ -140,7 +140,7 @@ struct Operators {
 
 /// What identifies a set of operators: the plant's parameters, the grid and
 /// dt, bit for bit.
-type Key = ([u64; 6], usize, crate::beam::Discretization, u64);
+type Key = crate::beam::StepKey;
 
 /// Operators of the most recent grids and steps. Setting one up is a matrix
 /// exponential (milliseconds for the default grid, more than a whole short
@@ -152,13 +152,7 @@ static CACHE: Mutex<Vec<(Key, Arc<Operators>)>> = Mutex::new(Vec::new());
 const CACHE_ENTRIES: usize = 8;
 
 fn cached(beam: &Beam, dt: f64) -> FmResult<Arc<Operators>> {
-    let p = &beam.plant;
-    let key: Key = (
-        [p.length, p.ei, p.tension, p.hub_inertia, p.c, p.rho].map(f64::to_bits),
-        beam.n,
-        beam.kind,
-        dt.to_bits(),
-    );
+    let key: Key = beam.step_key(dt);
     if let Ok(cache) = CACHE.lock() {
         if let Some((_, ops)) = cache.iter().find(|(k, _)| *k == key) {
             return Ok(Arc::clone(ops));
@@ -286,13 +280,7 @@ impl FirstOrder {
         let n1 = n + 1;
         let (m, k) = beam.dense_mass_stiffness();
         let c = beam.dense_damping(&m);
-        let chol = m.clone().cholesky().ok_or_else(|| {
-            FmError::invalid(
-                "n_nodes",
-                beam.n,
-                "the mass matrix is not positive definite",
-            )
-        })?;
+        let chol = beam.mass_cholesky(&m)?;
         let minv_k = chol.solve(&k);
         let minv_c = chol.solve(&c);
         let load = beam.dense_load();
