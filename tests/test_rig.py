@@ -316,3 +316,20 @@ def test_the_lowest_poles_are_those_of_quansers_one_mode_model() -> None:
     low = np.sort_complex(ours[1:4])
     assert np.all(np.abs(low - quanser[:3]) <= 0.03 * np.abs(quanser[:3]))
     assert abs(ours[4]) > 100.0
+
+
+def test_a_law_naming_a_signal_no_sensor_gives_is_refused_with_sensors() -> None:
+    rig = fq.scenarios.rig("none")
+    linear = fq.LinearController.gain([1.0, -0.5], inputs=("theta", "root_curvature"))
+    with pytest.raises(InvalidParameterError) as e:
+        fq.simulate(rig.replace(controller=linear))
+    assert e.value.name == "controller.inputs.2"
+    assert "no sensor gives" in str(e.value) and "tip_dot" in str(e.value)
+    expr = fq.ExpressionController(command="-2*(theta - theta_d) - 0.1*tip_slope")
+    with pytest.raises(InvalidParameterError) as e:
+        fq.simulate(rig.replace(controller=expr))
+    assert e.value.name == "controller.command"
+    # What the sensors give is allowed, and without sensors every signal is.
+    fine = fq.ExpressionController(command="-2*(theta - theta_d) - 0.2*theta_dot - tip_dot")
+    assert fq.simulate(rig.replace(controller=fine, t_end=0.2)).success
+    assert fq.simulate(rig.replace(controller=expr, sensors=None, t_end=0.2)).success

@@ -17,7 +17,8 @@
 //! * the signals no sensor of the rig reads (the tip slope, the root
 //!   curvature and shear, the torque of the last step: the drive's current
 //!   is not measured) are NaN, so that a law that reads them cannot run on
-//!   exact values it would not have.
+//!   exact values it would not have; a linear or expression law that names
+//!   one is refused before the run ([`check_controller`]).
 //!
 //! Sensors exist only on a sampled loop (`ts` set): the continuous-time
 //! loop, closed implicitly within each step, has no instants at which a
@@ -27,10 +28,65 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::control::Measurement;
+use crate::control::{ControllerConfig, Measurement, MEASURED};
 use crate::error::{FmError, FmResult, Num};
 use crate::params;
 use crate::schema::{join, Rule};
+
+/// The signals of [`MEASURED`] the sensors give; with sensors every other
+/// one is NaN.
+pub const SENSED: [&str; 4] = ["theta", "theta_dot", "tip", "tip_dot"];
+
+/// The identifiers of an expression (what it may read by name).
+fn identifiers(text: &str) -> impl Iterator<Item = &str> {
+    text.split(|c: char| !(c.is_alphanumeric() || c == '_'))
+        .filter(|w| {
+            w.chars()
+                .next()
+                .is_some_and(|c| c.is_alphabetic() || c == '_')
+        })
+}
+
+/// Refuses a controller that reads, by name, a measured signal that no
+/// sensor gives (a linear law's inputs, an expression law's expressions):
+/// with sensors it would read NaN. Built-in laws read theta, theta_dot
+/// and tip; a Python law is not inspected (it reads NaN).
+pub fn check_controller(c: &ControllerConfig) -> FmResult<()> {
+    let unsensed = |name: &str| {
+        MEASURED
+            .iter()
+            .any(|s| s.name == name && !SENSED.contains(&s.name))
+    };
+    let mut read: Vec<(String, &str)> = Vec::new();
+    match c {
+        ControllerConfig::Linear(p) => {
+            for (k, name) in p.inputs.iter().enumerate() {
+                read.push((format!("controller.inputs.{}", k + 1), name.as_str()));
+            }
+        }
+        ControllerConfig::Expression(p) => {
+            read.extend(identifiers(&p.command).map(|w| ("controller.command".to_string(), w)));
+            for (n, e) in &p.defs {
+                read.extend(identifiers(e).map(|w| (format!("controller.defs.{n}"), w)));
+            }
+            for (n, st) in &p.states {
+                read.extend(identifiers(&st.rate).map(|w| (format!("controller.states.{n}"), w)));
+            }
+        }
+        _ => {}
+    }
+    match read.into_iter().find(|(_, w)| unsensed(w)) {
+        None => Ok(()),
+        Some((path, w)) => Err(FmError::invalid(
+            path,
+            format!("(reads {w})"),
+            format!(
+                "reads `{w}`, which no sensor gives: with sensors a law reads {} (and t, theta_d)",
+                SENSED.join(", ")
+            ),
+        )),
+    }
+}
 
 params! {
     /// Sensors of a digital loop: hub encoder, root strain gauge and the
@@ -226,17 +282,20 @@ impl Sensors {
             self.tip_rate.settle(tip);
             self.started = true;
         }
-        Measurement {
+        let read = Measurement {
             theta,
             theta_dot: self.rate.read(theta),
             tip,
             tip_dot: self.tip_rate.read(tip),
-            tip_slope: f64::NAN,
-            root_curvature: f64::NAN,
-            root_shear: f64::NAN,
-            tau_last: f64::NAN,
             ..*m
+        };
+        let mut v = read.values();
+        for (i, s) in MEASURED.iter().enumerate() {
+            if !SENSED.contains(&s.name) {
+                v[i + 2] = f64::NAN;
+            }
         }
+        Measurement::from_values(&v)
     }
 }
 

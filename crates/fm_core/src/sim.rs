@@ -359,6 +359,7 @@ impl SimConfig {
         };
         if let Some(c) = &self.sensors {
             c.check_loop("sensors", self.ts)?;
+            crate::sensors::check_controller(&self.controller)?;
         }
         if let ControllerConfig::OpenLoop(p) = &self.controller {
             p.source()
