@@ -100,39 +100,41 @@ def _without(sc: Scenario, effect: str) -> Scenario:
 RIG_EFFECTS = ("saturation", "back_emf", "sensors", "dead_zone", "quantizer")
 
 
+def _run(
+    family: str,
+    methods: tuple[str, ...],
+    t_end: float | None,
+    progress: Callable[[str], None] | None,
+    changes: dict[str, Any],
+) -> dict[str, SimResult]:
+    """Runs the presets of ``family`` for ``methods`` (optionally with a
+    shorter horizon or other field changes); their results by method."""
+    if t_end is not None:
+        changes = {**changes, "t_end": t_end}
+    results = {}
+    for method in methods:
+        sc = scenarios.preset(family, method)
+        if changes:
+            sc = sc.replace(**changes)
+        if progress is not None:
+            progress(method if family == "paper" else f"{family} {method}")
+        results[method] = simulate(sc)
+    return results
+
+
 def run_paper(
     t_end: float | None = None, progress: Callable[[str], None] | None = None, **changes: Any
 ) -> dict[str, SimResult]:
     """Runs the four paper scenarios (optionally with a shorter horizon or other
     field changes) and returns their results by method."""
-    results = {}
-    for method in scenarios.METHODS:
-        sc = scenarios.paper(method)
-        if t_end is not None:
-            changes = {**changes, "t_end": t_end}
-        if changes:
-            sc = sc.replace(**changes)
-        if progress is not None:
-            progress(method)
-        results[method] = simulate(sc)
-    return results
+    return _run("paper", scenarios.METHODS, t_end, progress, changes)
 
 
 def run_rig(
     t_end: float | None = None, progress: Callable[[str], None] | None = None, **changes: Any
 ) -> dict[str, SimResult]:
     """Runs the rig model (``scenarios.rig``) for the three controllers."""
-    results = {}
-    for method in CONTROLLED:
-        sc = scenarios.rig(method)
-        if t_end is not None:
-            changes = {**changes, "t_end": t_end}
-        if changes:
-            sc = sc.replace(**changes)
-        if progress is not None:
-            progress(f"rig {method}")
-        results[method] = simulate(sc)
-    return results
+    return _run("rig", CONTROLLED, t_end, progress, changes)
 
 
 def rig_effects(results: dict[str, SimResult], **metric_args: Any) -> list[dict[str, Any]]:
@@ -261,15 +263,7 @@ def reproduce(
     results = run_paper(t_end=t_end, progress=progress)
     metric_args = {"settle_band": settle_band, "steady_window_s": steady_window_s}
     rows = table1_rows(results, PAPER_TABLE1, **metric_args)
-    sc = results["proposed"].scenario
-    settings = {
-        **metric_args,
-        "n_nodes": sc.n_nodes,
-        "dt": sc.dt,
-        "t_end": sc.t_end,
-        "quantizer": sc.quantizer,
-        "dead_zone": sc.dead_zone,
-    }
+    settings = _settings(results, metric_args, ("n_nodes", "dt", "t_end", "quantizer", "dead_zone"))
     files = write_table1(rows, out, settings)
     if progress is not None:
         progress("figures")
@@ -277,15 +271,7 @@ def reproduce(
 
     rig = run_rig(t_end=t_end, progress=progress)
     rows2 = table1_rows(rig, PAPER_TABLE2, **metric_args)
-    sc2 = rig["proposed"].scenario
-    settings2 = {
-        **metric_args,
-        "n_nodes": sc2.n_nodes,
-        "dt": sc2.dt,
-        "ts": sc2.ts,
-        "t_end": sc2.t_end,
-        "theta_d": sc2.theta_d,
-    }
+    settings2 = _settings(rig, metric_args, ("n_nodes", "dt", "ts", "t_end", "theta_d"))
     files += write_table1(
         rows2,
         out,
@@ -306,6 +292,15 @@ def reproduce(
         "effects": effects,
         "files": files,
     }
+
+
+def _settings(
+    results: dict[str, SimResult], metric_args: dict[str, Any], fields: tuple[str, ...]
+) -> dict[str, Any]:
+    """The metric settings and the proposed run's ``fields``, as a table's
+    header states them."""
+    sc = results["proposed"].scenario
+    return {**metric_args, **{f: getattr(sc, f) for f in fields}}
 
 
 def _write_effects(rows: list[dict[str, Any]], out: Path) -> list[Path]:
