@@ -392,6 +392,16 @@ impl SimConfig {
     }
 }
 
+/// The state the run starts from: `init`'s nodal values as `beam`'s unknowns.
+fn start_state(beam: &Beam, init: &InitialState) -> State {
+    State {
+        alpha: beam.unknowns(&init.alpha, init.alpha_z.as_deref()),
+        theta: init.theta,
+        alpha_dot: beam.unknowns(&init.alpha_dot, init.alpha_dot_z.as_deref()),
+        theta_dot: init.theta_dot,
+    }
+}
+
 /// A run's components but its stepper: what [`Simulation::new`] builds
 /// before the scheme's set-up (a batch engine with its own stepper starts
 /// from these, with the same checks and the same errors).
@@ -439,15 +449,7 @@ impl Parts {
 
     /// The initial state on the grid, as the run starts from it.
     pub fn start_state(&self) -> State {
-        let init = &self.init;
-        State {
-            alpha: self.beam.unknowns(&init.alpha, init.alpha_z.as_deref()),
-            theta: init.theta,
-            alpha_dot: self
-                .beam
-                .unknowns(&init.alpha_dot, init.alpha_dot_z.as_deref()),
-            theta_dot: init.theta_dot,
-        }
+        start_state(&self.beam, &self.init)
     }
 }
 
@@ -716,15 +718,7 @@ impl Simulation {
         let dt = self.cfg.dt;
         let stride = self.cfg.stride;
         let n_steps = self.n_steps;
-        let init = &self.init;
-        let mut s = State {
-            alpha: self.beam.unknowns(&init.alpha, init.alpha_z.as_deref()),
-            theta: init.theta,
-            alpha_dot: self
-                .beam
-                .unknowns(&init.alpha_dot, init.alpha_dot_z.as_deref()),
-            theta_dot: init.theta_dot,
-        };
+        let mut s = start_state(&self.beam, &self.init);
         self.controller.reset();
         self.chain.reset();
         self.chain.set_rate(s.theta_dot, 0.0);
