@@ -28,7 +28,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::control::{ControllerConfig, Measurement, MEASURED};
+use crate::control::{expression_names, ControllerConfig, Measurement, MEASURED};
 use crate::error::{FmError, FmResult, Num};
 use crate::params;
 use crate::schema::{join, Rule};
@@ -37,18 +37,9 @@ use crate::schema::{join, Rule};
 /// one is NaN.
 pub const SENSED: [&str; 4] = ["theta", "theta_dot", "tip", "tip_dot"];
 
-/// The identifiers of an expression (what it may read by name).
-fn identifiers(text: &str) -> impl Iterator<Item = &str> {
-    text.split(|c: char| !(c.is_alphanumeric() || c == '_'))
-        .filter(|w| {
-            w.chars()
-                .next()
-                .is_some_and(|c| c.is_alphabetic() || c == '_')
-        })
-}
-
 /// Refuses a controller that reads, by name, a measured signal that no
-/// sensor gives (a linear law's inputs, an expression law's expressions):
+/// sensor gives (a linear law's inputs, the names an expression law's
+/// expressions read, as its lexer finds them):
 /// with sensors it would read NaN. Built-in laws read theta, theta_dot
 /// and tip; a Python law is not inspected (it reads NaN).
 pub fn check_controller(c: &ControllerConfig) -> FmResult<()> {
@@ -57,20 +48,23 @@ pub fn check_controller(c: &ControllerConfig) -> FmResult<()> {
             .iter()
             .any(|s| s.name == name && !SENSED.contains(&s.name))
     };
-    let mut read: Vec<(String, &str)> = Vec::new();
+    let mut read: Vec<(String, String)> = Vec::new();
+    let mut reads = |path: String, src: &str| {
+        read.extend(expression_names(src).into_iter().map(|w| (path.clone(), w)));
+    };
     match c {
         ControllerConfig::Linear(p) => {
             for (k, name) in p.inputs.iter().enumerate() {
-                read.push((format!("controller.inputs.{}", k + 1), name.as_str()));
+                read.push((format!("controller.inputs.{}", k + 1), name.clone()));
             }
         }
         ControllerConfig::Expression(p) => {
-            read.extend(identifiers(&p.command).map(|w| ("controller.command".to_string(), w)));
+            reads("controller.command".to_string(), &p.command);
             for (n, e) in &p.defs {
-                read.extend(identifiers(e).map(|w| (format!("controller.defs.{n}"), w)));
+                reads(format!("controller.defs.{n}"), e);
             }
             for (n, st) in &p.states {
-                read.extend(identifiers(&st.rate).map(|w| (format!("controller.states.{n}"), w)));
+                reads(format!("controller.states.{n}"), &st.rate);
             }
         }
         _ => {}

@@ -159,6 +159,21 @@ enum Tok {
     End,
 }
 
+/// The names an expression reads (empty for one that does not lex; the
+/// law's validation reports that).
+pub fn names(src: &str) -> Vec<String> {
+    lex(src)
+        .map(|toks| {
+            toks.into_iter()
+                .filter_map(|(t, _)| match t {
+                    Tok::Name(n) => Some(n),
+                    _ => None,
+                })
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
 fn lex(src: &str) -> Result<Vec<(Tok, usize)>, (usize, String)> {
     let chars: Vec<char> = src.chars().collect();
     let mut out = Vec::new();

@@ -36,7 +36,7 @@ mod pid;
 mod proposed;
 
 pub use adaptive::AdaptiveParams;
-pub use expression::{ExprError, ExpressionParams, Program, StateSpec};
+pub use expression::{names as expression_names, ExprError, ExpressionParams, Program, StateSpec};
 pub use law::{Law, LawController, ESTIMATE_NAMES};
 pub use linear::LinearParams;
 pub use measurement::{HeldSignals, MeasuredInfo, Measurement, MEASURED, N_MEASURED};
