@@ -46,7 +46,7 @@
 //!   continuous, by bisection on a staircase, and by the secant solve of the
 //!   threshold crossing once the bracket's ends lie on adjacent flats.
 
-use crate::actuator::ActuatorChain;
+use crate::actuator::{beside, ActuatorChain};
 use crate::control::{Controller, Measurement, Profile};
 use crate::error::{FmError, FmResult, Num};
 
@@ -316,6 +316,17 @@ impl Loop<'_> {
             // flats of one torque (quantizer levels inside the dead band) are
             // no fixed points, and are passed by chain lookups alone.
             let dir = if up { 1.0 } else { -1.0 };
+            // Inside a dead band every flat has one torque: go straight to
+            // the band's last flat (the walk below would pass them all).
+            if let Some((lo, hi)) = self.chain.dead_band(side.out.u_d) {
+                let edge = if up { hi } else { lo };
+                if !edge.is_finite() {
+                    return Ok(None);
+                }
+                if edge != (if up { side.hi } else { side.lo }) {
+                    side = self.chain.peek(beside(edge, -dir));
+                }
+            }
             let mut moved = false;
             for _ in 0..64 {
                 e = if up { side.hi } else { side.lo };
@@ -589,11 +600,6 @@ fn between(lo: &Point, hi: &Point, tau: f64) -> Solution {
         v: lo.v + lambda * (hi.v - lo.v),
         threshold: None,
     }
-}
-
-/// A command just past the edge `e` on the side `dir` (+1 above, -1 below).
-fn beside(e: f64, dir: f64) -> f64 {
-    e + dir * (1e-12 * e.abs()).max(f64::MIN_POSITIVE)
 }
 
 /// The command where the flats of `p` and `q` meet, if they are adjacent

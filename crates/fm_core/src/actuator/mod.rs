@@ -9,12 +9,14 @@
 
 mod dead_zone;
 mod drive;
+mod memo;
 mod quantizer;
 mod saturation;
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::FmResult;
+use memo::{Keyed, Memo};
 
 pub use dead_zone::{DeadZone, DeadZoneConfig};
 pub use drive::{DirectDrive, DriveConfig, DriveStage, GainDrive, MotorDrive};
@@ -79,6 +81,21 @@ pub struct ActuatorChain {
     /// The hub rate as a function of the torque, w0 + w1 tau, that a
     /// rate-dependent drive sees (see [`ActuatorChain::set_rate`]).
     rate: (f64, f64),
+    /// The dead bands found, by the quantizer's staircase (see
+    /// [`ActuatorChain::dead_band`]).
+    bands: Memo<Keyed<(i64, u64), (f64, f64), BAND_ENTRIES>>,
+}
+
+/// Most quantizer flats [`ActuatorChain::dead_band`] walks to a side; beyond
+/// it (levels far finer than the dead zone) there is no answer.
+const MAX_BAND_FLATS: usize = 4096;
+
+/// Dead bands [`ActuatorChain::bands`] keeps (one per staircase).
+const BAND_ENTRIES: usize = 16;
+
+/// A command just past the edge `e` on the side `dir` (+1 above, -1 below).
+pub(crate) fn beside(e: f64, dir: f64) -> f64 {
+    e + dir * (1e-12 * e.abs()).max(f64::MIN_POSITIVE)
 }
 
 impl ActuatorChain {
@@ -105,6 +122,7 @@ impl ActuatorChain {
             dead_zone,
             drive: cfg.drive,
             rate: (0.0, 0.0),
+            bands: Memo::default(),
         })
     }
 
@@ -153,6 +171,56 @@ impl ActuatorChain {
             lo,
             hi,
         }
+    }
+
+    /// Where the quantizer's output for `u_d` lies in the dead zone's band
+    /// (so that the torque is the drive's at D = 0): the commands around
+    /// `u_d` whose outputs lie in it too, from the lower edge of the lowest
+    /// such flat to the upper edge of the highest (an end reached by the
+    /// saturation is infinite, as in [`ActuatorChain::peek`]). Every command
+    /// inside gives the same torque; a command just past an edge
+    /// ([`beside`]) gives another flat. None without a quantizer or a dead
+    /// zone, outside the band, or past [`MAX_BAND_FLATS`] flats to a side.
+    /// Found by walking the flats once per staircase of the quantizer, then
+    /// looked up.
+    pub fn dead_band(&self, u_d: f64) -> Option<(f64, f64)> {
+        let (q, d) = (self.quantizer.as_ref()?, self.dead_zone.as_ref()?);
+        let inside = |v: f64| v >= d.l2() && v <= d.l1();
+        let f = q.flat(self.saturated(u_d));
+        if !inside(f.out) {
+            return None;
+        }
+        let key = q.staircase_key();
+        let band = match self.bands.read(|b| b.get(key).copied()) {
+            Some(band) => band,
+            None => {
+                let edge = |dir: f64| -> f64 {
+                    let mut g = f;
+                    for _ in 0..MAX_BAND_FLATS {
+                        let e = if dir > 0.0 { g.hi } else { g.lo };
+                        if !e.is_finite() {
+                            return e;
+                        }
+                        let next = q.flat(beside(e, dir));
+                        if !inside(next.out) {
+                            return e;
+                        }
+                        g = next;
+                    }
+                    f64::NAN
+                };
+                let band = (edge(-1.0), edge(1.0));
+                self.bands.write(|b| *b.entry(key) = band);
+                band
+            }
+        };
+        if band.0.is_nan() || band.1.is_nan() {
+            return None;
+        }
+        Some(match &self.saturation {
+            Some(s) => s.widen(band),
+            None => band,
+        })
     }
 
     /// The dead-zone stage, D(v) or v without a dead zone, then the drive
@@ -305,5 +373,76 @@ mod tests {
             }),
             "dead_zone.l1"
         );
+    }
+
+    /// `dead_band` is the set of commands with the dead band's torque: every
+    /// command inside gives the torque of the command asked about, the
+    /// commands just past each edge give another, a copy (empty memo) gives
+    /// the same band, and a command whose output is outside the band gets
+    /// None. For the three quantizer kinds, an asymmetric dead zone, with and
+    /// without a saturation, from states reached by a random walk.
+    #[test]
+    fn dead_band_is_the_set_of_commands_with_its_torque() -> FmResult<()> {
+        let dz = DeadZoneConfig {
+            g: 1.0,
+            l1: 0.3,
+            l2: -0.17,
+            one_sided: false,
+        };
+        let kinds = [
+            Q,
+            QuantizerConfig::Logarithmic(LogLevels {
+                u_min: 0.01,
+                eps: 0.7,
+            }),
+            QuantizerConfig::Uniform(UniformParams { step: 0.013 }),
+        ];
+        let mut x: u64 = 0x2545_F491_4F6C_DD1D;
+        let mut unit = move || {
+            x ^= x >> 12;
+            x ^= x << 25;
+            x ^= x >> 27;
+            (x.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut found = 0;
+        for q in kinds {
+            for saturation in [None, Some(SaturationConfig { lo: -0.25, hi: 2.0 })] {
+                let mut c = ActuatorChain::new(&ActuatorConfig {
+                    saturation,
+                    quantizer: Some(q),
+                    dead_zone: Some(dz),
+                    ..Default::default()
+                })?;
+                for _ in 0..400 {
+                    let u = 1.2 * (unit() - 0.5);
+                    let p = c.peek(u);
+                    let band = c.dead_band(u);
+                    assert_eq!(band, c.clone().dead_band(u), "{q:?}: memo at u = {u}");
+                    let in_band = p.out.v >= dz.l2 && p.out.v <= dz.l1;
+                    assert_eq!(band.is_some(), in_band, "{q:?}: u = {u}, v = {}", p.out.v);
+                    if let Some((lo, hi)) = band {
+                        found += 1;
+                        assert!(
+                            lo < u && u < hi || lo <= u && u <= hi,
+                            "{u} in [{lo}, {hi}]"
+                        );
+                        for k in 1..20 {
+                            let y =
+                                lo.max(-10.0) + (hi.min(10.0) - lo.max(-10.0)) * k as f64 / 20.0;
+                            assert_eq!(c.peek(y).out.tau, p.out.tau, "{q:?}: inside at {y}");
+                        }
+                        for (e, dir) in [(lo, -1.0), (hi, 1.0)] {
+                            if e.is_finite() {
+                                let out = c.peek(beside(e, dir)).out.tau;
+                                assert_ne!(out, p.out.tau, "{q:?}: past the edge {e}");
+                            }
+                        }
+                    }
+                    c.apply(1.2 * (unit() - 0.5));
+                }
+            }
+        }
+        assert!(found > 500, "only {found} commands in a band");
+        Ok(())
     }
 }

@@ -2,6 +2,7 @@
 //! shared level set (`levels.rs`), with each multi-level move computed
 //! directly instead of one level at a time.
 
+use super::super::memo::{Keyed, Memo};
 use super::levels::{clamp_index, first_false, Levels};
 use super::{signed, Flat, INDEX_CAP};
 
@@ -31,6 +32,72 @@ pub struct HysteresisQuantizer {
     sign: f64,
     /// `|u|` at the previous (non-NaN) update.
     prev_abs: f64,
+    /// Flats found, by the state they are of (see [`MemoFlats`]).
+    memo: Memo<MemoFlats>,
+}
+
+/// States [`MemoFlats`] keeps flats of: a command that slides on a
+/// threshold moves between a few states, and one that chatters across a
+/// dead band between the same states on either sign (the paper's preset
+/// visits eight, states 7-10 of both signs).
+const MEMO_STATES: usize = 16;
+
+/// Flats kept per state: more than the levels a loop solve walks across
+/// inside a dead band.
+const MEMO_FLATS: usize = 64;
+
+/// The state index and the sign's bits a flat is of.
+type MemoKey = (i64, u64);
+
+/// The flats [`HysteresisQuantizer::flat`] found, by the state and sign they
+/// are of.
+///
+/// The staircase `u -> Q(u)` from a state depends on the state index and the
+/// sign alone: the previous `|u|` lies in the held state's band `[down(s),
+/// up(s)]` (an update leaves it there), and inside that band rising and
+/// falling both hold the state. So a flat stays valid for as long as the
+/// quantizer is in its state, and whenever it comes back to it; a closed
+/// loop that solves the same staircases step after step computes each flat
+/// once. An input strictly inside a kept flat of the current state gets
+/// that flat; the ends (open or closed by the threshold comparisons) are
+/// always computed. The numbers are those the computation gives: the memo
+/// changes no result (`memo_changes_no_flat` checks it against fresh
+/// copies).
+type MemoFlats = Keyed<MemoKey, StateFlats, MEMO_STATES>;
+
+/// The flats of one state, in increasing order (they do not overlap).
+#[derive(Clone, Copy)]
+struct StateFlats {
+    len: usize,
+    flats: [Flat; MEMO_FLATS],
+}
+
+impl Default for StateFlats {
+    fn default() -> Self {
+        StateFlats {
+            len: 0,
+            flats: [Flat::default(); MEMO_FLATS],
+        }
+    }
+}
+
+impl StateFlats {
+    fn find(&self, u: f64) -> Option<Flat> {
+        let flats = &self.flats[..self.len];
+        let f = flats.get(flats.partition_point(|f| f.hi <= u))?;
+        (f.lo < u && u < f.hi).then_some(*f)
+    }
+
+    fn keep(&mut self, f: Flat) {
+        let flats = &self.flats[..self.len];
+        let at = flats.partition_point(|g| g.hi <= f.lo);
+        let free = flats.get(at).map_or(true, |g| g.lo >= f.hi);
+        if self.len < MEMO_FLATS && free {
+            self.flats.copy_within(at..self.len, at + 1);
+            self.flats[at] = f;
+            self.len += 1;
+        }
+    }
 }
 
 impl HysteresisQuantizer {
@@ -42,12 +109,19 @@ impl HysteresisQuantizer {
             state: 0,
             sign: 1.0,
             prev_abs: 0.0,
+            memo: Memo::default(),
         }
     }
 
     /// Sector parameter `delta = (1 - eps)/(1 + eps)`.
     pub fn delta(&self) -> f64 {
         self.levels.delta
+    }
+
+    /// What the staircase `u -> Q(u)` depends on: the state index and the
+    /// sign's bits (see [`MemoFlats`]).
+    pub(super) fn key(&self) -> (i64, u64) {
+        (self.state, self.sign.to_bits())
     }
 
     /// Current state index (0 for output 0, `2i-1` for `u_i`, `2i` for `u_i(1+delta)`).
@@ -217,6 +291,19 @@ impl HysteresisQuantizer {
     /// it between consecutive up-thresholds and the states below it between
     /// consecutive down-thresholds.
     pub(super) fn flat(&self, u: f64) -> Flat {
+        let key = self.key();
+        if let Some(f) = self.memo.read(|m| m.get(key).and_then(|s| s.find(u))) {
+            return f;
+        }
+        let f = self.compute_flat(u);
+        if f.lo < u && u < f.hi {
+            self.memo.write(|m| m.entry(key).keep(f));
+        }
+        f
+    }
+
+    /// [`Self::flat`] without the memo.
+    fn compute_flat(&self, u: f64) -> Flat {
         let (s1, sign, from_zero) = self.next(u);
         let out = if s1 == 0 { 0.0 } else { sign * self.level(s1) };
         let u_min = self.levels.u_min;
@@ -601,6 +688,60 @@ mod tests {
                 assert!((q.rise_estimate(a) - n as f64).abs() <= 1.0, "a = {a}");
                 let m = q.fall(INDEX_CAP, a);
                 assert!((q.fall_estimate(a) - m as f64).abs() <= 1.0, "a = {a}");
+            }
+        }
+        Ok(())
+    }
+
+    /// The memo of flats changes no result: along random input histories
+    /// (small moves that keep the state, jumps, sign reversals, exact
+    /// thresholds), every flat equals the one a fresh copy computes, whether
+    /// the input repeats one already asked, lies inside a kept flat, or sits
+    /// on an edge.
+    #[test]
+    fn memo_changes_no_flat() -> Result<(), FmError> {
+        let mut rng = Rng(0x51_7CC1_B727_220A);
+        for (u_min, eps) in [(UM, EPS), (0.01, 0.9), (1e-3, 0.2)] {
+            let mut q = hyst(u_min, eps)?;
+            let mut asked: Vec<f64> = Vec::new();
+            for step in 0..3000 {
+                let scale = 10f64.powf(4.0 * rng.unit() - 2.5) * u_min * 10.0;
+                let sign = if rng.unit() < 0.3 { -1.0 } else { 1.0 };
+                let u = match step % 5 {
+                    0 => q.up_threshold(q.state) * q.sign,
+                    1 => q.down_threshold(q.state.max(1)) * q.sign,
+                    _ => sign * scale,
+                };
+                for _ in 0..8 {
+                    let x = match rng.next_u64() % 4 {
+                        0 if !asked.is_empty() => {
+                            asked[(rng.next_u64() % asked.len() as u64) as usize]
+                        }
+                        1 => {
+                            let f = q.flat(u);
+                            if rng.unit() < 0.5 {
+                                f.lo
+                            } else {
+                                f.hi
+                            }
+                        }
+                        _ => u * (1.0 + 0.2 * (rng.unit() - 0.5)),
+                    };
+                    let got = q.flat(x);
+                    let fresh = q.clone().compute_flat(x);
+                    assert!(
+                        got.out.to_bits() == fresh.out.to_bits()
+                            && got.lo.to_bits() == fresh.lo.to_bits()
+                            && got.hi.to_bits() == fresh.hi.to_bits(),
+                        "u = {x}, state {}: memo {got:?}, fresh {fresh:?}",
+                        q.state
+                    );
+                    asked.push(x);
+                    if asked.len() > 64 {
+                        asked.remove(0);
+                    }
+                }
+                q.apply(u);
             }
         }
         Ok(())

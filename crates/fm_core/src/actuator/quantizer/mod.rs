@@ -152,6 +152,16 @@ impl Quantizer {
         }
     }
 
+    /// What the staircase `u -> Q(u)` ([`Quantizer::flat`]) depends on: the
+    /// hysteresis quantizer's state and sign; the memoryless kinds have one
+    /// staircase.
+    pub fn staircase_key(&self) -> (i64, u64) {
+        match self {
+            Quantizer::Hysteresis(q) => q.key(),
+            Quantizer::Logarithmic(_) | Quantizer::Uniform(_) => (0, 0),
+        }
+    }
+
     /// Back to the initial state (output 0, previous input 0).
     pub fn reset(&mut self) {
         if let Quantizer::Hysteresis(q) = self {
@@ -172,7 +182,7 @@ impl Quantizer {
 }
 
 /// An output and the interval of inputs that give it (see [`Quantizer::flat`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Flat {
     pub out: f64,
     pub lo: f64,

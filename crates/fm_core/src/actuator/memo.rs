@@ -1,0 +1,88 @@
+//! A cache a stage keeps beside its state: results of pure lookups of the
+//! stage, found once and looked up after. It is not part of the stage's
+//! state: a copy starts empty, it never makes two stages differ, and a
+//! lookup it cannot take (the cache in use) computes instead.
+
+use std::cell::RefCell;
+
+#[derive(Default)]
+pub(crate) struct Memo<T>(RefCell<T>);
+
+impl<T> Memo<T> {
+    /// What `find` reads from the cache, if it is free.
+    pub(crate) fn read<R>(&self, find: impl FnOnce(&T) -> Option<R>) -> Option<R> {
+        self.0.try_borrow().ok().and_then(|m| find(&m))
+    }
+
+    /// Stores into the cache with `keep`, if it is free.
+    pub(crate) fn write(&self, keep: impl FnOnce(&mut T)) {
+        if let Ok(mut m) = self.0.try_borrow_mut() {
+            keep(&mut m);
+        }
+    }
+}
+
+impl<T: Default> Clone for Memo<T> {
+    fn clone(&self) -> Self {
+        Memo::default()
+    }
+}
+
+impl<T> PartialEq for Memo<T> {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl<T> std::fmt::Debug for Memo<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Memo")
+    }
+}
+
+/// Up to `N` values by key, in storage allocated once (a lookup or a store
+/// never allocates); once full, a new key takes the oldest key's place.
+pub(crate) struct Keyed<K, V, const N: usize> {
+    items: Box<[(K, V)]>,
+    len: usize,
+    next: usize,
+}
+
+impl<K: Copy + Default + PartialEq, V: Clone + Default, const N: usize> Default for Keyed<K, V, N> {
+    fn default() -> Self {
+        Keyed {
+            items: vec![(K::default(), V::default()); N].into_boxed_slice(),
+            len: 0,
+            next: 0,
+        }
+    }
+}
+
+impl<K: Copy + Default + PartialEq, V: Clone + Default, const N: usize> Keyed<K, V, N> {
+    pub(crate) fn get(&self, key: K) -> Option<&V> {
+        self.items[..self.len]
+            .iter()
+            .find(|(k, _)| *k == key)
+            .map(|(_, v)| v)
+    }
+
+    /// The value of `key`, a fresh default one if the key is new.
+    pub(crate) fn entry(&mut self, key: K) -> &mut V {
+        let i = match self.items[..self.len].iter().position(|(k, _)| *k == key) {
+            Some(i) => i,
+            None => {
+                let i = if self.len < N {
+                    self.len += 1;
+                    self.len - 1
+                } else {
+                    let i = self.next;
+                    self.next = (i + 1) % N;
+                    i
+                };
+                self.items[i] = (key, V::default());
+                i
+            }
+        };
+        &mut self.items[i].1
+    }
+}
