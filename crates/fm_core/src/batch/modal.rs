@@ -39,7 +39,7 @@ use std::sync::{Arc, Mutex};
 use nalgebra::{Complex, DMatrix, Schur};
 
 use crate::beam::Beam;
-use crate::control::{HeldSignals, Measurement};
+use crate::control::{HeldSignals, Measurement, MEASURED};
 use crate::integrate::exponential::{FirstOrder, MAX_SQUARINGS, MAX_UNKNOWNS};
 use crate::integrate::State;
 
@@ -65,9 +65,9 @@ pub struct Modal {
     /// e^{lambda dt} per mode (real and imaginary parts).
     mu_re: Vec<f64>,
     mu_im: Vec<f64>,
-    /// The modal response to a unit torque held over a step.
-    g_re: Vec<f64>,
-    g_im: Vec<f64>,
+    /// The modal response to a unit torque held over a step (real parts,
+    /// then imaginary parts).
+    g: Vec<f64>,
     /// phi_k (V^-1 B_F)_k, column-major (node after node, every mode of a
     /// node together, so that the product runs across modes).
     load_re: Vec<f64>,
@@ -77,21 +77,36 @@ pub struct Modal {
     proj_re: Vec<f64>,
     proj_im: Vec<f64>,
     omega: f64,
-    /// What each mode's real and imaginary parts measure.
-    read_re: Vec<Measurement>,
-    read_im: Vec<Measurement>,
+    /// What the real and imaginary part of each mode measures: one column
+    /// of [`READ_ROWS`] per coordinate of [`ModalState`] (the signals of
+    /// the state in [`MEASURED`]'s order, padded with zeros), column-major,
+    /// so that a measurement is one pass over the coordinates with every
+    /// signal's sum in its own lane.
+    read: Vec<f64>,
     /// The measurement of the unit torque response.
     pub unit: Measurement,
-    /// The measurement of the state at rest (every signal 0).
-    zero: Measurement,
 }
 
-/// A run's modal state: one complex coordinate per kept mode.
+/// A run's modal state: one complex coordinate per kept mode, the real
+/// parts and then the imaginary parts.
 #[derive(Debug, Clone)]
 pub struct ModalState {
-    pub re: Vec<f64>,
-    pub im: Vec<f64>,
+    x: Vec<f64>,
 }
+
+/// The signals of [`Measurement`] read off the state (not held), which come
+/// first in [`MEASURED`].
+const STATE_SIGNALS: usize = {
+    let mut n = 0;
+    while n < MEASURED.len() && !MEASURED[n].held {
+        n += 1;
+    }
+    n
+};
+
+/// Rows of [`Modal::read`]: the state's signals, padded to whole SIMD
+/// vectors.
+const READ_ROWS: usize = STATE_SIGNALS.div_ceil(4) * 4;
 
 impl Modal {
     /// The modal step of `beam` at `dt`, or None where the eigenbasis is not
@@ -248,8 +263,7 @@ impl Modal {
         // Inputs in the balanced coordinates: accelerations scaled by 1/omega.
         let mut load_re = vec![0.0; m * nf];
         let mut load_im = vec![0.0; m * nf];
-        let mut g_re = vec![0.0; m];
-        let mut g_im = vec![0.0; m];
+        let mut g = vec![0.0; 2 * m];
         let mut proj_re = vec![0.0; m * ns];
         let mut proj_im = vec![0.0; m * ns];
         for k in 0..m {
@@ -267,8 +281,8 @@ impl Modal {
                 s += vinv[(k, n1 + i)] * (fo.minv_e[(i, 0)] / omega);
             }
             let x = phi[k] * s;
-            g_re[k] = x.re;
-            g_im[k] = x.im;
+            g[k] = x.re;
+            g[m + k] = x.im;
             for i in 0..ns {
                 proj_re[k * ns + i] = vinv[(k, i)].re;
                 proj_im[k * ns + i] = vinv[(k, i)].im;
@@ -291,29 +305,29 @@ impl Modal {
             };
             Measurement::of_state(beam, &s, 0.0, 0.0, HeldSignals::default())
         };
-        let read_re: Vec<Measurement> = (0..m).map(|k| shape(k, |x| x.re)).collect();
-        let read_im: Vec<Measurement> = (0..m).map(|k| shape(k, |x| -x.im)).collect();
+        let mut read = vec![0.0; READ_ROWS * 2 * m];
+        for k in 0..m {
+            for (col, part) in [(k, (|x| x.re) as fn(C64) -> f64), (m + k, |x: C64| -x.im)] {
+                let v = shape(k, part).values();
+                read[col * READ_ROWS..col * READ_ROWS + STATE_SIGNALS]
+                    .copy_from_slice(&v[2..2 + STATE_SIGNALS]);
+            }
+        }
         let mut out = Modal {
             m,
             n1,
             mu_re: mu.iter().map(|x| x.re).collect(),
             mu_im: mu.iter().map(|x| x.im).collect(),
-            g_re,
-            g_im,
+            g,
             load_re,
             load_im,
             proj_re,
             proj_im,
             omega,
-            read_re,
-            read_im,
+            read,
             unit: Measurement::ZERO,
-            zero: Measurement::ZERO,
         };
-        let g = ModalState {
-            re: out.g_re.clone(),
-            im: out.g_im.clone(),
-        };
+        let g = ModalState { x: out.g.clone() };
         out.unit = out.measure(&g, 0.0, 0.0, HeldSignals::default());
         Some(out)
     }
@@ -332,13 +346,10 @@ impl Modal {
         y.extend(s.alpha_dot.iter().map(|x| x / self.omega));
         y.push(s.theta_dot / self.omega);
         let dot = |p: &[f64]| p.iter().zip(&y).map(|(a, b)| a * b).sum::<f64>();
+        let re = (0..self.m).map(|k| dot(&self.proj_re[k * ns..(k + 1) * ns]));
+        let im = (0..self.m).map(|k| dot(&self.proj_im[k * ns..(k + 1) * ns]));
         ModalState {
-            re: (0..self.m)
-                .map(|k| dot(&self.proj_re[k * ns..(k + 1) * ns]))
-                .collect(),
-            im: (0..self.m)
-                .map(|k| dot(&self.proj_im[k * ns..(k + 1) * ns]))
-                .collect(),
+            x: re.chain(im).collect(),
         }
     }
 
@@ -377,17 +388,17 @@ impl Modal {
     #[inline]
     pub fn free_step(&self, w: &mut ModalState, forcing: Option<(&[f64], &[f64])>) {
         let m = self.m;
-        let (wr, wi) = (&mut w.re[..m], &mut w.im[..m]);
-        let (mr, mi) = (&self.mu_re[..m], &self.mu_im[..m]);
-        for k in 0..m {
-            let (a, b) = (wr[k], wi[k]);
-            wr[k] = mr[k] * a - mi[k] * b;
-            wi[k] = mr[k] * b + mi[k] * a;
+        let (wr, wi) = w.x.split_at_mut(m);
+        let mu = self.mu_re[..m].iter().zip(&self.mu_im[..m]);
+        for ((a, b), (mr, mi)) in wr.iter_mut().zip(wi.iter_mut()).zip(mu) {
+            (*a, *b) = (mr * *a - mi * *b, mr * *b + mi * *a);
         }
         if let Some((fr, fi)) = forcing {
-            for k in 0..m {
-                wr[k] += fr[k];
-                wi[k] += fi[k];
+            for (x, f) in wr.iter_mut().zip(&fr[..m]) {
+                *x += f;
+            }
+            for (x, f) in wi.iter_mut().zip(&fi[..m]) {
+                *x += f;
             }
         }
     }
@@ -395,26 +406,28 @@ impl Modal {
     /// Adds the response to the torque `tau` held over the step just taken.
     #[inline]
     pub fn add_torque(&self, w: &mut ModalState, tau: f64) {
-        for k in 0..self.m {
-            w.re[k] += tau * self.g_re[k];
-            w.im[k] += tau * self.g_im[k];
+        for (x, g) in w.x.iter_mut().zip(&self.g) {
+            *x += tau * g;
         }
     }
 
-    /// What the controller measures in modal state `w` at time `t`.
+    /// What the controller measures in modal state `w` at time `t`: every
+    /// signal of the state is one row of [`Modal::read`] times the modal
+    /// coordinates, summed coordinate after coordinate (the same order on
+    /// every SIMD width).
     #[inline]
     pub fn measure(&self, w: &ModalState, t: f64, theta_d: f64, held: HeldSignals) -> Measurement {
-        let mut out = Measurement {
-            t,
-            theta_d,
-            ..self.zero.with_held(held)
-        };
-        for k in 0..self.m {
-            out = out
-                .shifted(&self.read_re[k], w.re[k])
-                .shifted(&self.read_im[k], w.im[k]);
+        let mut sig = [0.0; READ_ROWS];
+        for (col, x) in self.read.chunks_exact(READ_ROWS).zip(&w.x) {
+            for (s, c) in sig.iter_mut().zip(col) {
+                *s += c * x;
+            }
         }
-        out
+        let mut v = Measurement::ZERO.with_held(held).values();
+        v[0] = t;
+        v[1] = theta_d;
+        v[2..2 + STATE_SIGNALS].copy_from_slice(&sig[..STATE_SIGNALS]);
+        Measurement::from_values(&v)
     }
 }
 
