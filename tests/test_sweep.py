@@ -398,6 +398,20 @@ def test_modal_engine_on_dask_equals_local_bit_for_bit(dask_client):
     assert (local["status"] == "ok").all()
 
 
+@needs_dask
+def test_a_sweep_streamed_from_dask_equals_local(dask_client, tmp_path, monkeypatch):
+    # Chunks finish in any order on dask; the file's rows are read back in
+    # sample order.
+    monkeypatch.setattr(sw, "STREAM_ROWS", 3)
+    local = fq.sweep(_pid(0.2), SPACE, n=4, seed=5, progress=False)
+    out = tmp_path / "d.parquet"
+    remote = fq.sweep(
+        _pid(0.2), SPACE, n=4, seed=5, chunk_size=2, client=dask_client, progress=False, out=out
+    )
+    _same(local, remote)
+    assert local.attrs == remote.attrs == sw.load_parquet(out).attrs
+
+
 async def _die() -> None:
     os._exit(1)
 
@@ -579,16 +593,50 @@ def test_rows_that_cannot_be_written_are_kept_and_named(tmp_path, capsys, monkey
 
     monkeypatch.setattr(sw, "save_frame", fail)
     cfg = _cfg(tmp_path, '"controller.kp" = [10.0, 20.0, 30.0]')
-    out = tmp_path / "r.parquet"
+    out = tmp_path / "r.csv"
     rc = cli_main(["sweep", str(cfg), "--out", str(out), "--quiet"])
     err = capsys.readouterr().err
     assert rc == 3
-    kept = tmp_path / "r.parquet.rows.pkl"
+    kept = tmp_path / "r.csv.rows.pkl"
     assert "no space left" in err and str(kept) in err
     rows = pd.read_pickle(kept)
     assert len(rows) == 6 and set(rows["status"]) == {"ok"}
     assert rows.attrs["space"]["controller.kp"]["values"] == [10.0, 20.0, 30.0]
     assert not out.exists()
+
+
+@pytest.mark.parametrize("failing", [2, 1])
+def test_streamed_rows_that_cannot_be_written_are_kept_and_named(
+    tmp_path, capsys, monkeypatch, failing
+):
+    # The second row group fails (the first stays in the file), or the first.
+    import pyarrow.parquet as pq
+
+    monkeypatch.setattr(sw, "STREAM_ROWS", 4)
+    real = pq.ParquetWriter.write_table
+    calls = {"n": 0}
+
+    def write_table(self, table, *a, **k):
+        calls["n"] += 1
+        if calls["n"] == failing:
+            raise OSError(28, "No space left on device")
+        return real(self, table, *a, **k)
+
+    monkeypatch.setattr(pq.ParquetWriter, "write_table", write_table)
+    cfg = _cfg(tmp_path, '"controller.kp" = [10.0, 20.0, 30.0, 40.0, 50.0]')
+    out = tmp_path / "r.parquet"
+    rc = cli_main(["sweep", str(cfg), "--out", str(out), "--quiet", "--chunk-size", "4"])
+    err = capsys.readouterr().err
+    assert rc == 3 and len(err.strip().splitlines()) == 1, err
+    kept = tmp_path / "r.parquet.rows.pkl"
+    assert "no space left" in err and str(kept) in err
+    rows = pd.read_pickle(kept)
+    written = sw.load_parquet(out)
+    assert f"{len(written)} rows are in it" in err and f"the other {len(rows)}" in err
+    assert len(written) == (4 if failing == 2 else 0)
+    both = pd.concat([written, rows], ignore_index=True)
+    assert sorted(both["sample"]) == list(range(10)) and set(both["status"]) == {"ok"}
+    assert written.attrs["interrupted"] is True
 
 
 def test_flexquant_plot_makes_the_standard_plots_of_a_saved_sweep(tmp_path, capsys):

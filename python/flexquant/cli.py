@@ -259,10 +259,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from .errors import InvalidParameterError, invalid
     from .files import read_toml
     from .metrics import SETTLE_BAND, STEADY_WINDOW_S
-    from .sweeps import DISTRIBUTIONS, sweep, sweep_format
+    from .sweeps import DISTRIBUTIONS, StreamError, sweep, sweep_format
 
     out = _output_file("--out", args.out)
-    sweep_format(out, "--out")
+    # Parquet rows are streamed to the file as they finish (bounded memory).
+    stream = sweep_format(out, "--out") == ".parquet"
     cfg_path = Path(args.config)
     try:
         cfg = read_toml(cfg_path, "sweep config")
@@ -324,14 +325,22 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             steady_window_s=cfg.get("steady_window_s", STEADY_WINDOW_S),
             certify=cfg.get("certify", False),
             engine=cfg.get("engine", "dense"),
+            out=out if stream else None,
         )
+    except StreamError as e:
+        raise CliError(EXIT_OUTPUT, str(e)) from e
+    except OSError as e:
+        if stream and not isinstance(e, ConnectionError | TimeoutError):
+            raise CliError(EXIT_OUTPUT, f"cannot write {str(out)!r}: {_why(e)}") from e
+        raise
     finally:
         if client is not None:
             client.close()
         if cluster is not None:
             cluster.close()
     elapsed = time.perf_counter() - start
-    _write_rows(df, out)
+    if not stream:
+        _write_rows(df, out)
     print(f"{sc.name or 'scenario'}: {len(df)} samples in {elapsed:.1f} s, wrote {out}")
     counts = df["status"].value_counts()
     print("status: " + ", ".join(f"{k} {int(v)}" for k, v in counts.items()))

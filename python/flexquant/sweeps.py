@@ -31,6 +31,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import os
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -65,6 +66,8 @@ __all__ = [
     "DISTRIBUTIONS",
     "ENGINES",
     "MAX_SAMPLES",
+    "STREAM_ROWS",
+    "StreamError",
     "METRICS",
     "STATUSES",
     "Axis",
@@ -583,6 +586,7 @@ def sweep(
     settle_band: float = SETTLE_BAND,
     steady_window_s: float = STEADY_WINDOW_S,
     engine: str = "dense",
+    out: str | os.PathLike[str] | None = None,
 ) -> pd.DataFrame:
     """Runs ``scenario`` over a parameter space; returns a pandas DataFrame.
 
@@ -642,6 +646,15 @@ def sweep(
         1e-6 of max |tip| (ARCHITECTURE.md, "The modal sweep engine"). A
         sample's row depends on neither the chunk it runs in, the thread
         count nor dask.
+    out : path, optional
+        A ``.parquet`` file the rows are streamed to as the chunks finish,
+        :data:`STREAM_ROWS` at a time (one row group each), so that the rows
+        are not held in memory as the sweep runs; the file is written under
+        a temporary name and takes its name when the sweep ends, also on a
+        Ctrl-C (then with ``attrs["interrupted"] = True``) or an error (the
+        rows that finished, ``attrs["error"]``). The frame returned is read
+        back from it (columnar, in sample order). ``df.attrs`` are in the
+        file's metadata, as :func:`save_parquet` writes them.
 
     Returns
     -------
@@ -722,36 +735,9 @@ def sweep(
     import pandas  # noqa: F401
     from tqdm.auto import tqdm
 
-    bar = tqdm(total=design.size, desc="sweep", unit="run", disable=not progress)
     params: dict[int, dict[str, Any]] = {}
     results: dict[int, dict[str, Any]] = {}
-    chunks = [range(s, min(s + chunk_size, design.size)) for s in range(0, design.size, chunk_size)]
-    interrupted = False
-    try:
-        if python_law:
-            # A Python law runs on its own path; the engine is the core's.
-            interrupted = _run_python(
-                scenario, design, chunks, run_args[:3], processes, client, params, results, bar
-            )
-        elif client is None:
-            interrupted = _run_local(
-                scenario, design, chunks, run_args, threads, params, results, bar
-            )
-        else:
-            interrupted = _run_dask(
-                scenario, design, chunks, run_args, threads, client, params, results, bar
-            )
-    finally:
-        bar.close()
-
-    if not interrupted:
-        missing = set(range(design.size)) - set(results)
-        if missing or len(results) != design.size:
-            raise RuntimeError(f"sweep lost {len(missing)} samples (first: {min(missing)})")
-    df = _frame(axes, params, results, keep_trajectory)
-    if certify and _add_certificate(df, scenario, params):
-        interrupted = True
-    df.attrs.update(
+    attrs: dict[str, Any] = dict(
         space={a.path: a.to_json() for a in axes},
         n=design.n,
         seed=design.seed,
@@ -760,12 +746,64 @@ def sweep(
         steady_window_s=float(steady_window_s),
         n_samples=design.size,
         engine=engine,
-        interrupted=interrupted,
     )
     try:
-        df.attrs["scenario"] = json.loads(json.dumps(scenario.to_dict()))
+        attrs["scenario"] = json.loads(json.dumps(scenario.to_dict()))
     except Exception:  # a scenario with callables or non-JSON values is left out
         pass
+    stream = None
+    if out is not None:
+        if sweep_format(out, "out") != ".parquet":
+            raise invalid("out", repr(str(out)), "rows are streamed to a .parquet file")
+        cert = scenario if certify else None
+        stream = _Stream(out, axes, params, results, keep_trajectory, cert, attrs)
+    bar = tqdm(total=design.size, desc="sweep", unit="run", disable=not progress)
+    # The runners update the progress after each chunk; a stream also writes.
+    sink: Any = bar
+    if stream is not None:
+        stream.bar = bar
+        sink = stream
+    chunks = [range(s, min(s + chunk_size, design.size)) for s in range(0, design.size, chunk_size)]
+    interrupted = False
+    try:
+        if python_law:
+            # A Python law runs on its own path; the engine is the core's.
+            interrupted = _run_python(
+                scenario, design, chunks, run_args[:3], processes, client, params, results, sink
+            )
+        elif client is None:
+            interrupted = _run_local(
+                scenario, design, chunks, run_args, threads, params, results, sink
+            )
+        else:
+            interrupted = _run_dask(
+                scenario, design, chunks, run_args, threads, client, params, results, sink
+            )
+    except BaseException as e:
+        if stream is not None:  # the rows that finished stay in the file
+            stream.close(interrupted=True, error=f"{type(e).__name__}: {e}")
+        raise
+    finally:
+        bar.close()
+
+    if stream is not None:
+        interrupted = stream.close(interrupted)
+        if stream.failed is not None:
+            raise _stream_failed(stream, out) from stream.failed
+        done = stream.count
+    else:
+        done = len(results)
+    if not interrupted and done != design.size:
+        raise RuntimeError(f"sweep lost {design.size - done} of {design.size} samples")
+    if stream is not None:
+        read = load_parquet(out)
+        df = read.sort_values("sample", kind="stable", ignore_index=True)
+        df.attrs = read.attrs
+    else:
+        df = _frame(axes, params, results, keep_trajectory)
+        if certify and _add_certificate(df, scenario, params):
+            interrupted = True
+        df.attrs.update(attrs, interrupted=interrupted)
     if interrupted:
         warnings.warn(
             f"sweep interrupted: returning {len(df)} of {design.size} samples "
@@ -774,6 +812,161 @@ def sweep(
             stacklevel=2,
         )
     return df
+
+
+#: Rows per row group of a streamed sweep (``sweep(out=...)``): about 1-2 MB
+#: of rows without trajectories.
+STREAM_ROWS = 16384
+
+
+class StreamError(OSError):
+    """A streamed sweep's rows could not all be written to its file; the
+    message says where each part of them is."""
+
+
+class _Stream:
+    """Writes a sweep's rows to Parquet as they finish. It stands in for the
+    progress bar the runners update after each chunk: each update moves the
+    finished rows (a result and its parameters) out of ``params`` and
+    ``results`` and writes a row group once :data:`STREAM_ROWS` are waiting,
+    so memory holds at most one group's rows. After a failed write it writes
+    no more: the rows stay in memory, the runs go on, and :meth:`rest` gives
+    what the file does not hold."""
+
+    def __init__(
+        self,
+        path: Any,
+        axes: list[Axis],
+        params: dict[int, dict[str, Any]],
+        results: dict[int, dict[str, Any]],
+        keep_trajectory: bool,
+        certify: Scenario | None,
+        attrs: dict[str, Any],
+    ) -> None:
+        import contextlib
+
+        from .files import atomic_write
+
+        self.path = path
+        self.axes, self.params, self.results = axes, params, results
+        self.keep_trajectory, self.certify, self.attrs = keep_trajectory, certify, attrs
+        self.bar: Any = None
+        self.count = 0
+        self.interrupted = False
+        self.failed: BaseException | None = None
+        self.committed = False
+        self.lost = 0
+        self.pending: tuple[dict[int, dict[str, Any]], dict[int, dict[str, Any]]] = ({}, {})
+        self.writer: Any = None
+        self.schema: Any = None
+        self.files = contextlib.ExitStack()
+        self.fh: Any = self.files.enter_context(atomic_write(path))
+
+    def update(self, n: int) -> None:
+        self.bar.update(n)
+        if self.failed is None:
+            self._take()
+            if len(self.pending[1]) >= STREAM_ROWS:
+                self._write()
+
+    def close(self, interrupted: bool, error: str | None = None) -> bool:
+        """Writes the rows still waiting and the metadata, and gives the file
+        its name; returns whether the sweep counts as interrupted."""
+        if self.fh is None:
+            return self.interrupted
+        if self.failed is None:
+            try:
+                self._take()
+                self._write()
+            except KeyboardInterrupt:
+                interrupted = True
+        self.interrupted = self.interrupted or interrupted or self.failed is not None
+        self.attrs["interrupted"] = self.interrupted
+        if error is not None:
+            self.attrs["error"] = error
+        try:
+            if self.writer is None:  # no row at all: an empty file with the columns
+                self._open(self._table(_frame(self.axes, {}, {}, self.keep_trajectory)))
+            meta = json.dumps(self.attrs, default=_json_default).encode()
+            self.writer.add_key_value_metadata({_META_KEY: meta})
+            self.writer.close()
+        except Exception as e:  # the file cannot be finished: its rows are lost
+            self.failed = self.failed or e
+            self.lost, self.count = self.count, 0
+            self.fh = None
+            self.files.__exit__(type(e), e, e.__traceback__)
+            return self.interrupted
+        self.fh = None
+        self.files.close()
+        self.committed = True
+        return self.interrupted
+
+    def rest(self) -> pd.DataFrame:
+        """The rows the file does not hold (after a failed write)."""
+        self._take()
+        p, r = self.pending
+        df = _frame(self.axes, p, r, self.keep_trajectory)
+        if self.certify is not None:
+            _add_certificate(df, self.certify, p)
+        df.attrs.update(self.attrs)
+        return df
+
+    def _take(self) -> None:
+        p, r = self.pending
+        for i in [i for i in self.results if i in self.params]:
+            r[i] = self.results.pop(i)
+            p[i] = self.params.pop(i)
+
+    def _table(self, df: pd.DataFrame) -> Any:
+        import pyarrow as pa
+
+        return pa.Table.from_pandas(df, schema=self.schema, preserve_index=False)
+
+    def _open(self, table: Any) -> None:
+        import pyarrow.parquet as pq
+
+        self.schema = table.schema
+        self.writer = pq.ParquetWriter(self.fh, self.schema)
+
+    def _write(self) -> None:
+        p, r = self.pending
+        if not r:
+            return
+        df = _frame(self.axes, p, r, self.keep_trajectory)
+        stopped = self.certify is not None and _add_certificate(df, self.certify, p)
+        try:
+            table = self._table(df)
+            if self.writer is None:
+                self._open(table)
+            self.writer.write_table(table)
+        except Exception as e:  # no more writes; the rows stay here
+            self.failed = e
+            return
+        self.count += len(r)
+        self.pending = ({}, {})
+        if stopped:  # a Ctrl-C during the certificates: the runner stops
+            self.interrupted = True
+            raise KeyboardInterrupt
+
+
+def _stream_failed(stream: _Stream, out: Any) -> StreamError:
+    """The error of a stream that could not write every row, with the rows
+    it did not write kept beside the file (:func:`keep_rows`)."""
+    e = stream.failed
+    why = (e.strerror or str(e)).lower() if isinstance(e, OSError) and e.strerror else f"{e}"
+    rest = stream.rest()
+    where = (
+        f"{stream.count} rows are in it"
+        if stream.committed
+        else f"it could not be finished ({stream.lost} rows lost with it)"
+    )
+    try:
+        kept = (
+            f"the other {len(rest)} were kept in {str(keep_rows(rest, out))!r} (pandas.read_pickle)"
+        )
+    except Exception as e2:
+        kept = f"the other {len(rest)} could not be kept either ({e2})"
+    return StreamError(f"cannot write {str(out)!r}: {why}; {where}, {kept}")
 
 
 def _run_local(
@@ -1156,8 +1349,11 @@ def load_parquet(path: Any) -> pd.DataFrame:
     """Reads a frame written by :func:`save_parquet`, attrs included."""
     import pyarrow.parquet as pq
 
-    table = pq.read_table(path)
-    meta = table.schema.metadata or {}
+    pf = pq.ParquetFile(path)
+    table = pf.read()
+    # The file's own key-value metadata: a streamed sweep writes its attrs
+    # there when it ends (the schema's copy is the one it started with).
+    meta = {**(table.schema.metadata or {}), **(pf.metadata.metadata or {})}
     df = table.to_pandas()
     if "t" in df.columns:
         for k in _TRAJ:
