@@ -46,7 +46,7 @@
 //!   continuous, by bisection on a staircase, and by the secant solve of the
 //!   threshold crossing once the bracket's ends lie on adjacent flats.
 
-use crate::actuator::{beside, ActuatorChain};
+use crate::actuator::{beside, ActuatorChain, Peek};
 use crate::control::{Controller, Measurement, Profile};
 use crate::error::{FmError, FmResult, Num};
 
@@ -292,7 +292,7 @@ impl Loop<'_> {
             // Beyond the jump: the fixed point is on the flat above (t > c_hi,
             // a smaller torque, a larger command) or below, or further on.
             let up = t > c_hi;
-            let mut side = if up { above } else { below };
+            let side = if up { above } else { below };
             let c = side.out.tau;
             // Phi(c) = c makes c itself the fixed point (several flats may
             // share one torque, as the dead band does).
@@ -312,40 +312,42 @@ impl Loop<'_> {
                     },
                 )));
             }
-            // On to the next edge where the torque changes: edges between
-            // flats of one torque (quantizer levels inside the dead band) are
-            // no fixed points, and are passed by chain lookups alone.
-            let dir = if up { 1.0 } else { -1.0 };
-            // Inside a dead band every flat has one torque: go straight to
-            // the band's last flat (the walk below would pass them all).
-            if let Some((lo, hi)) = self.chain.dead_band(side.out.u_d) {
-                let edge = if up { hi } else { lo };
-                if !edge.is_finite() {
-                    return Ok(None);
-                }
-                if edge != (if up { side.hi } else { side.lo }) {
-                    side = self.chain.peek(beside(edge, -dir));
-                }
-            }
-            let mut moved = false;
-            for _ in 0..64 {
-                e = if up { side.hi } else { side.lo };
-                if !e.is_finite() {
-                    return Ok(None);
-                }
-                let next = self.chain.peek(beside(e, dir));
-                if next.out.tau != side.out.tau {
-                    (below, above) = if up { (side, next) } else { (next, side) };
-                    moved = true;
-                    break;
-                }
-                side = next;
-            }
-            if !moved {
-                return Ok(None);
+            match self.next_edge(side, up) {
+                Some(next) => (e, below, above) = next,
+                None => return Ok(None),
             }
         }
         Ok(None)
+    }
+
+    /// From the flat `side`, the next edge in the direction `up` where the
+    /// torque changes, with the flats below and above it. Edges between
+    /// flats of one torque (quantizer levels inside the dead band) are no
+    /// fixed points, and are passed by chain lookups alone (a dead band in
+    /// one). None where no such edge is within reach.
+    fn next_edge(&self, mut side: Peek, up: bool) -> Option<(f64, Peek, Peek)> {
+        let dir = if up { 1.0 } else { -1.0 };
+        if let Some((lo, hi)) = self.chain.dead_band(side.out.u_d) {
+            let edge = if up { hi } else { lo };
+            if !edge.is_finite() {
+                return None;
+            }
+            if edge != (if up { side.hi } else { side.lo }) {
+                side = self.chain.peek(beside(edge, -dir));
+            }
+        }
+        for _ in 0..64 {
+            let e = if up { side.hi } else { side.lo };
+            if !e.is_finite() {
+                return None;
+            }
+            let next = self.chain.peek(beside(e, dir));
+            if next.out.tau != side.out.tau {
+                return Some(if up { (e, side, next) } else { (e, next, side) });
+            }
+            side = next;
+        }
+        None
     }
 
     /// Solves u_d(tau) = e from (t, u = u_d(t)) with slope `s` (du_d/dtau,
