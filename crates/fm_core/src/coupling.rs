@@ -259,6 +259,23 @@ impl Loop<'_> {
         } else {
             (f.hi, f, self.chain.peek(beside(f.hi, 1.0)))
         };
+        // Move to the edge where the staircase's torque passes the guess:
+        // the prediction is good to O(dt^2) and the outputs are far apart,
+        // so that is the jump the solution sits on, or next to the flat it
+        // lies on, unless the guess is poor (the loop below walks on from
+        // there). Lookups only, no evaluation of the law.
+        for _ in 0..8 {
+            let (c_lo, c_hi) = (below.out.tau, above.out.tau);
+            let ordered = below.is_flat() && above.is_flat() && c_lo <= c_hi;
+            if !ordered || (guess >= c_lo && guess <= c_hi) {
+                break;
+            }
+            let up = guess > c_hi;
+            match self.next_edge(if up { above } else { below }, up) {
+                Some(next) => (e, below, above) = next,
+                None => break,
+            }
+        }
         for _ in 0..6 {
             let Some((t1, u1, s1)) = self.hit(e, t, u, s)? else {
                 return Ok(None);
