@@ -54,11 +54,14 @@ DISTRIBUTIONS = ("uniform", "normal", "loguniform", "choice")
 #: Result statuses.
 STATUSES = ("ok", "diverged", "invalid", "failed", "cancelled")
 METRICS = TABLE1_KEYS
-#: Most samples one sweep runs. Every sample's parameters and result are held
-#: in memory until the frame is built, about 1.6 kB each (measured with
-#: tracemalloc on a one-axis sweep), and the design is drawn up front (a
-#: Latin hypercube holds n x axes floats): 10**6 samples keep that near
-#: 2 GB. A larger study is several sweeps with different seeds.
+#: Most samples one sweep runs. Without ``out=`` every sample's parameters
+#: and result are held in memory until the frame is built, about 1.6 kB each
+#: (measured with tracemalloc on a one-axis sweep): 10**6 samples keep that
+#: near 2 GB. Streamed (``out=``), the rows go to the file as they finish,
+#: but the frame returned still holds every row (about 0.1 kB each, read
+#: back from the file), and the design is drawn up front (a Latin
+#: hypercube holds n x axes floats). A larger study is several sweeps with
+#: different seeds.
 MAX_SAMPLES = 10**6
 _TRAJ = ("t", "theta", "tip")
 
@@ -380,9 +383,9 @@ class _Design:
                 "n",
                 repr(n),
                 f"the sweep would run {size} samples ({shape + ' grid points x ' if shape else ''}"
-                f"n = {self.n}), above the limit of {MAX_SAMPLES}: every sample's parameters "
-                "and result are held in memory until the frame is built (about 1.6 kB each); "
-                "run several sweeps with different seeds",
+                f"n = {self.n}), above the limit of {MAX_SAMPLES}: every sample's row is in "
+                "the frame returned (and, unless streamed with out=, in memory as the sweep "
+                "runs, about 1.6 kB each); run several sweeps with different seeds",
             )
         self.grid_points = list(itertools.product(*(a._values() for a in self.grid_axes)))
         self.size = len(self.grid_points) * self.n
