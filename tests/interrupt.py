@@ -8,6 +8,7 @@ import os
 import signal
 import subprocess
 import time
+from typing import Any
 
 
 def cpu_seconds(pid: int) -> float:
@@ -27,3 +28,24 @@ def interrupt_after_cpu(proc: subprocess.Popen[str], cpu: float, timeout: float 
     sent = time.perf_counter()
     proc.send_signal(signal.SIGINT)
     return sent
+
+
+def interrupt_chunk(monkeypatch: Any, sw: Any, which: int, keep: int) -> None:
+    """Makes the sweep's ``which``-th chunk (from 1) stop as a Ctrl-C in the
+    core stops it: its first ``keep`` runs finished, the rest "cancelled",
+    all of them on the KeyboardInterrupt as ``exc.partial``."""
+    real = sw._run_chunk
+    calls = {"n": 0}
+
+    def run(configs: Any, *args: Any, **kwargs: Any) -> Any:
+        calls["n"] += 1
+        out = real(configs, *args, **kwargs)
+        if calls["n"] == which:
+            for r in out[keep:]:
+                r.update(sw._nan_result("cancelled", "interrupted"))
+            exc = KeyboardInterrupt()
+            exc.partial = out  # type: ignore[attr-defined]
+            raise exc
+        return out
+
+    monkeypatch.setattr(sw, "_run_chunk", run)

@@ -14,6 +14,7 @@ import pytest
 from flexquant import scenarios
 from flexquant import sweeps as sw
 from flexquant.errors import InvalidParameterError
+from interrupt import interrupt_chunk
 
 # A random axis, a grid axis with an invalid value (rows "invalid") and a
 # choice: every column type a sweep writes.
@@ -73,21 +74,7 @@ def test_a_streamed_sweep_holds_at_most_a_row_group_in_memory(tmp_path, monkeypa
 
 def test_ctrl_c_keeps_the_finished_rows_in_the_file(tmp_path, monkeypatch):
     monkeypatch.setattr(sw, "STREAM_ROWS", 4)
-    real = sw._run_chunk
-    calls = {"n": 0}
-
-    def interrupted_third_chunk(configs, *args, **kwargs):
-        calls["n"] += 1
-        out = real(configs, *args, **kwargs)
-        if calls["n"] == 3:
-            for r in out[1:]:
-                r.update(sw._nan_result("cancelled", "interrupted"))
-            exc = KeyboardInterrupt()
-            exc.partial = out
-            raise exc
-        return out
-
-    monkeypatch.setattr(sw, "_run_chunk", interrupted_third_chunk)
+    interrupt_chunk(monkeypatch, sw, which=3, keep=1)
     out = tmp_path / "r.parquet"
     space = {"controller.kp": ("uniform", 10.0, 30.0)}
     with pytest.warns(RuntimeWarning, match="interrupted"):

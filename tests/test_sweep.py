@@ -16,7 +16,7 @@ import pytest
 from flexquant import scenarios
 from flexquant import sweeps as sw
 from flexquant.cli import main as cli_main
-from interrupt import interrupt_after_cpu
+from interrupt import interrupt_after_cpu, interrupt_chunk
 
 METRICS = sw.METRICS
 
@@ -222,21 +222,7 @@ def test_keep_trajectory():
 
 
 def test_ctrl_c_keeps_finished_rows(monkeypatch):
-    real = sw._run_chunk
-    calls = {"n": 0}
-
-    def interrupted_second_chunk(configs, *args, **kwargs):
-        calls["n"] += 1
-        out = real(configs, *args, **kwargs)
-        if calls["n"] == 2:
-            for r in out[2:]:
-                r.update(sw._nan_result("cancelled", "interrupted"))
-            exc = KeyboardInterrupt()
-            exc.partial = out
-            raise exc
-        return out
-
-    monkeypatch.setattr(sw, "_run_chunk", interrupted_second_chunk)
+    interrupt_chunk(monkeypatch, sw, which=2, keep=2)
     with pytest.warns(RuntimeWarning, match="interrupted"):
         df = fq.sweep(_pid(0.2), SPACE, n=5, chunk_size=4, progress=False)
     assert df.attrs["interrupted"] is True
