@@ -30,15 +30,18 @@
 //!   also while the law slides; extrapolating it from the last two steps
 //!   gives a first torque to O(dt^2).
 //! * **With a quantizer** ([`Loop::track`]). The fixed point is an output
-//!   level, or a jump where the command sits on a threshold e. Secant steps
-//!   on the smooth law put u_d(tau) on the previous step's threshold; the
-//!   outputs on the two sides of e (the chain's `peek`, which also gives the
-//!   interval of commands with the same output) tell whether tau lies between
-//!   them (done: the set-valued solution), or on which side to look. The walk
+//!   level, or a jump where the command sits on a threshold e. From the
+//!   previous step's threshold, the staircase is walked (lookups only) to
+//!   the edge where its torque passes the predicted torque; secant steps on
+//!   the smooth law put u_d(tau) on that threshold; the outputs on the two
+//!   sides of e (the chain's `peek`, which also gives the interval of
+//!   commands with the same output) tell whether tau lies between them
+//!   (done: the set-valued solution), or on which side to look. The walk
 //!   then moves threshold by threshold, testing each output level as a fixed
 //!   point, and passes thresholds where the torque does not change (levels
-//!   inside the dead band) by lookups alone. About nine evaluations of the
-//!   law per step (8.6 measured on the proposed preset).
+//!   inside the dead band, in one lookup: `ActuatorChain::dead_band`). About
+//!   five evaluations of the law per step (4.7 measured on the proposed
+//!   preset, 8.0 when the secant started on the previous threshold).
 //! * **Otherwise, or when that does not settle** ([`Loop::bracketed`]). A
 //!   sign change of h(tau) = tau - Phi(tau) is bracketed from the prediction
 //!   (h increases for the controllers here: their command falls as the hub
