@@ -504,8 +504,10 @@ class PythonController(Controller):
     Cost, measured on the paper's PID preset with the integral as a state
     (benches/README.md, ``python benches/sweep_throughput.py --laws``): each
     call re-acquires the GIL and builds the measurement, a few microseconds;
-    closed implicitly a step evaluates the law about nine times, so a run
-    or a sweep sample costs 5-9 times a built-in controller's. With ``ts``
+    closed implicitly a step evaluates the law about five times (5.2
+    counted on the PID preset), so a run or a sweep sample costs about 6
+    times a built-in controller's (4.5 times in a sweep with 2
+    processes). With ``ts``
     set the law is called once per period. A law made of expressions
     (:class:`ExpressionController`) runs in 1.0-1.6 times the built-ins'
     time and can be saved. A Python law cannot be written to a file; sweeps
