@@ -125,6 +125,9 @@ impl Warm {
     }
 }
 
+/// Most edges the solve moves before its first secant step.
+const PRE_WALK: usize = 8;
+
 /// Most trial torques per step; the bracket is far below any tolerance by then.
 const MAX_ITER: usize = 200;
 
@@ -267,7 +270,7 @@ impl Loop<'_> {
         // so that is the jump the solution sits on, or next to the flat it
         // lies on, unless the guess is poor (the loop below walks on from
         // there). Lookups only, no evaluation of the law.
-        for _ in 0..8 {
+        for _ in 0..PRE_WALK {
             let (c_lo, c_hi) = (below.out.tau, above.out.tau);
             let ordered = below.is_flat() && above.is_flat() && c_lo <= c_hi;
             if !ordered || (guess >= c_lo && guess <= c_hi) {

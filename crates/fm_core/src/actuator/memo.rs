@@ -41,7 +41,8 @@ impl<T> std::fmt::Debug for Memo<T> {
 }
 
 /// Up to `N` values by key, in storage allocated once (a lookup or a store
-/// never allocates); once full, a new key takes the oldest key's place.
+/// never allocates); once full, a new key takes the oldest key's place
+/// ([`Keyed::entry`]) or is not kept ([`Keyed::entry_if_room`]).
 pub(crate) struct Keyed<K, V, const N: usize> {
     items: Box<[(K, V)]>,
     len: usize,
@@ -64,6 +65,21 @@ impl<K: Copy + Default + PartialEq, V: Clone + Default, const N: usize> Keyed<K,
             .iter()
             .find(|(k, _)| *k == key)
             .map(|(_, v)| v)
+    }
+
+    /// The value of `key`, a fresh default one if the key is new and there
+    /// is room for it; None once every place is taken by other keys.
+    pub(crate) fn entry_if_room(&mut self, key: K) -> Option<&mut V> {
+        let i = match self.items[..self.len].iter().position(|(k, _)| *k == key) {
+            Some(i) => i,
+            None if self.len < N => {
+                self.len += 1;
+                self.items[self.len - 1] = (key, V::default());
+                self.len - 1
+            }
+            None => return None,
+        };
+        Some(&mut self.items[i].1)
     }
 
     /// The value of `key`, a fresh default one if the key is new.

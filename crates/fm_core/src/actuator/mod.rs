@@ -84,11 +84,16 @@ pub struct ActuatorChain {
     /// The dead bands found, by the quantizer's staircase (see
     /// [`ActuatorChain::dead_band`]).
     bands: Memo<Keyed<(i64, u64), (f64, f64), BAND_ENTRIES>>,
+    /// Whether the dead band holds few enough quantizer flats for
+    /// [`ActuatorChain::dead_band`] to walk.
+    band_walk: bool,
 }
 
-/// Most quantizer flats [`ActuatorChain::dead_band`] walks to a side; beyond
-/// it (levels far finer than the dead zone) there is no answer.
-const MAX_BAND_FLATS: usize = 4096;
+/// Most quantizer flats [`ActuatorChain::dead_band`] walks to a side. A band
+/// of more (levels much finer than the dead zone: the quantizer's state,
+/// and so the band, changes nearly every step) costs more to walk per state
+/// than the solve's own walk, which takes its place.
+const MAX_BAND_FLATS: usize = 16;
 
 /// Dead bands [`ActuatorChain::bands`] keeps (one per staircase).
 const BAND_ENTRIES: usize = 16;
@@ -116,6 +121,10 @@ impl ActuatorChain {
             .map(|d| DeadZone::new(d, "dead_zone"))
             .transpose()?;
         cfg.drive.validate("drive")?;
+        let band_walk = match (&quantizer, &dead_zone) {
+            (Some(q), Some(d)) => q.flats_within(d.l1().max(-d.l2())) <= MAX_BAND_FLATS as f64,
+            _ => false,
+        };
         Ok(ActuatorChain {
             saturation: cfg.saturation,
             quantizer,
@@ -123,6 +132,7 @@ impl ActuatorChain {
             drive: cfg.drive,
             rate: (0.0, 0.0),
             bands: Memo::default(),
+            band_walk,
         })
     }
 
@@ -180,22 +190,33 @@ impl ActuatorChain {
     /// saturation is infinite, as in [`ActuatorChain::peek`]). Every command
     /// inside gives the same torque; a command just past an edge
     /// ([`beside`]) gives another flat. None without a quantizer or a dead
-    /// zone, outside the band, or past [`MAX_BAND_FLATS`] flats to a side.
-    /// Found by walking the flats once per staircase of the quantizer, then
-    /// looked up.
+    /// zone, outside the band, or past [`MAX_BAND_FLATS`] flats to a side
+    /// (then at once when the quantizer's levels say so,
+    /// [`Quantizer::flats_within`]). Found by walking the flats out from the
+    /// flat of command 0 once per staircase of the quantizer, then looked
+    /// up, so the answer depends on the staircase alone.
     pub fn dead_band(&self, u_d: f64) -> Option<(f64, f64)> {
+        if !self.band_walk {
+            return None;
+        }
         let (q, d) = (self.quantizer.as_ref()?, self.dead_zone.as_ref()?);
         let inside = |v: f64| v >= d.l2() && v <= d.l1();
-        let f = q.flat(self.saturated(u_d));
-        if !inside(f.out) {
+        if !inside(q.flat(self.saturated(u_d)).out) {
             return None;
         }
         let key = q.staircase_key();
         let band = match self.bands.read(|b| b.get(key).copied()) {
             Some(band) => band,
             None => {
+                // From the flat of command 0 (the band is one interval
+                // around it, the staircase being monotone), so that the
+                // answer depends on the staircase alone.
+                let zero = q.flat(self.saturated(0.0));
                 let edge = |dir: f64| -> f64 {
-                    let mut g = f;
+                    if !inside(zero.out) {
+                        return f64::NAN;
+                    }
+                    let mut g = zero;
                     for _ in 0..MAX_BAND_FLATS {
                         let e = if dir > 0.0 { g.hi } else { g.lo };
                         if !e.is_finite() {
@@ -380,7 +401,9 @@ mod tests {
     /// commands just past each edge give another, a copy (empty memo) gives
     /// the same band, and a command whose output is outside the band gets
     /// None. For the three quantizer kinds, an asymmetric dead zone, with and
-    /// without a saturation, from states reached by a random walk.
+    /// without a saturation, from states reached by a random walk; a
+    /// quantizer with more flats in the band than the walk takes always
+    /// gets None.
     #[test]
     fn dead_band_is_the_set_of_commands_with_its_torque() -> FmResult<()> {
         let dz = DeadZoneConfig {
@@ -395,7 +418,12 @@ mod tests {
                 u_min: 0.01,
                 eps: 0.7,
             }),
-            QuantizerConfig::Uniform(UniformParams { step: 0.013 }),
+            QuantizerConfig::Uniform(UniformParams { step: 0.031 }),
+            // About 2 ln(300) / ln(1/0.9) = 108 flats to a side: not walked.
+            QuantizerConfig::Hysteresis(LogLevels {
+                u_min: 1e-3,
+                eps: 0.9,
+            }),
         ];
         let mut x: u64 = 0x2545_F491_4F6C_DD1D;
         let mut unit = move || {
@@ -404,7 +432,7 @@ mod tests {
             x ^= x >> 27;
             (x.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
         };
-        let mut found = 0;
+        let (mut found, mut skipped) = (0, 0);
         for q in kinds {
             for saturation in [None, Some(SaturationConfig { lo: -0.25, hi: 2.0 })] {
                 let mut c = ActuatorChain::new(&ActuatorConfig {
@@ -419,7 +447,9 @@ mod tests {
                     let band = c.dead_band(u);
                     assert_eq!(band, c.clone().dead_band(u), "{q:?}: memo at u = {u}");
                     let in_band = p.out.v >= dz.l2 && p.out.v <= dz.l1;
-                    assert_eq!(band.is_some(), in_band, "{q:?}: u = {u}, v = {}", p.out.v);
+                    let walked = in_band && c.band_walk;
+                    assert_eq!(band.is_some(), walked, "{q:?}: u = {u}, v = {}", p.out.v);
+                    skipped += usize::from(in_band && !c.band_walk);
                     if let Some((lo, hi)) = band {
                         found += 1;
                         assert!(
@@ -443,6 +473,10 @@ mod tests {
             }
         }
         assert!(found > 500, "only {found} commands in a band");
+        assert!(
+            skipped > 50,
+            "only {skipped} commands in the fine quantizer's band"
+        );
         Ok(())
     }
 }

@@ -39,7 +39,11 @@ pub struct HysteresisQuantizer {
 /// States [`MemoFlats`] keeps flats of: a command that slides on a
 /// threshold moves between a few states, and one that chatters across a
 /// dead band between the same states on either sign (the paper's preset
-/// visits eight, states 7-10 of both signs).
+/// visits eight, states 7-10 of both signs). The first states met are kept;
+/// later ones are computed every time: a quantizer far finer than the
+/// commands' range would otherwise replace its flats faster than it reads
+/// them (measured at eps = 0.99-0.999: a run costs 1.1x what it cost
+/// before there was a memo, against 1.2x with the oldest state replaced).
 const MEMO_STATES: usize = 16;
 
 /// Flats kept per state: more than the levels a loop solve walks across
@@ -297,7 +301,11 @@ impl HysteresisQuantizer {
         }
         let f = self.compute_flat(u);
         if f.lo < u && u < f.hi {
-            self.memo.write(|m| m.entry(key).keep(f));
+            self.memo.write(|m| {
+                if let Some(s) = m.entry_if_room(key) {
+                    s.keep(f);
+                }
+            });
         }
         f
     }

@@ -162,6 +162,20 @@ impl Quantizer {
         }
     }
 
+    /// About how many flats of one sign the staircase has with outputs of
+    /// magnitude at most `a` (from any state; an upper bound up to one):
+    /// two per level `u_i <= a` for the hysteresis quantizer (`u_i` and
+    /// `u_i (1 + delta)`), one for the logarithmic one, `a / step` for the
+    /// uniform one.
+    pub fn flats_within(&self, a: f64) -> f64 {
+        let levels = |l: &levels::Levels| (l.log_position(a) + 1.0).max(0.0);
+        match self {
+            Quantizer::Hysteresis(q) => 2.0 * levels(&q.levels),
+            Quantizer::Logarithmic(q) => levels(&q.levels),
+            Quantizer::Uniform(q) => a / q.step(),
+        }
+    }
+
     /// Back to the initial state (output 0, previous input 0).
     pub fn reset(&mut self) {
         if let Quantizer::Hysteresis(q) = self {
