@@ -269,8 +269,11 @@ impl Loop<'_> {
         // the prediction is good to O(dt^2) and the outputs are far apart,
         // so that is the jump the solution sits on, or next to the flat it
         // lies on, unless the guess is poor (the loop below walks on from
-        // there). Lookups only, no evaluation of the law.
-        for _ in 0..PRE_WALK {
+        // there). Lookups only, no evaluation of the law; on a coarse
+        // staircase, where a few lookups reach it (on a fine one the walk
+        // would cost more than the secant steps it saves).
+        let pre_walk = if self.chain.coarse() { PRE_WALK } else { 0 };
+        for _ in 0..pre_walk {
             let (c_lo, c_hi) = (below.out.tau, above.out.tau);
             let ordered = below.is_flat() && above.is_flat() && c_lo <= c_hi;
             if !ordered || (guess >= c_lo && guess <= c_hi) {

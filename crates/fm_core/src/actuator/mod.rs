@@ -85,7 +85,7 @@ pub struct ActuatorChain {
     /// [`ActuatorChain::dead_band`]).
     bands: Memo<Keyed<(i64, u64), (f64, f64), BAND_ENTRIES>>,
     /// Whether the dead band holds few enough quantizer flats for
-    /// [`ActuatorChain::dead_band`] to walk.
+    /// [`ActuatorChain::dead_band`] to walk ([`ActuatorChain::coarse`]).
     band_walk: bool,
 }
 
@@ -181,6 +181,14 @@ impl ActuatorChain {
             lo,
             hi,
         }
+    }
+
+    /// Whether the quantizer's staircase is coarse against the dead zone:
+    /// at most [`MAX_BAND_FLATS`] flats to a side of its band. Walking a
+    /// coarse staircase flat by flat is cheap; a fine one (levels far
+    /// finer than the dead zone) is better bracketed.
+    pub fn coarse(&self) -> bool {
+        self.band_walk
     }
 
     /// Where the quantizer's output for `u_d` lies in the dead zone's band

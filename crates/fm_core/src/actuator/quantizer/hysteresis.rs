@@ -42,11 +42,8 @@ pub struct HysteresisQuantizer {
 /// visits eight, states 7-10 of both signs). The first states met are kept;
 /// later ones are computed every time: a quantizer far finer than the
 /// commands' range would otherwise replace its flats faster than it reads
-/// them. Measured on the proposed preset with eps = 0.99 (u_min = 1e-3) and
-/// 0.999 (1e-4): 63 and 74 ms a run, against 67 and 84 ms with the oldest
-/// state replaced; before this memo and the solve's other changes the same
-/// runs took 50 and 57 ms (the one regression of those changes: on the
-/// paper's quantizer a run is 1.2x faster).
+/// them (measured on the proposed preset with eps = 0.99 and 0.999: 63 and
+/// 74 ms a run, against 67 and 84 ms with the oldest state replaced).
 const MEMO_STATES: usize = 16;
 
 /// Flats kept per state: more than the levels a loop solve walks across
