@@ -42,7 +42,8 @@ pub struct HysteresisQuantizer {
 /// visits eight, states 7-10 of both signs). The first states met are kept;
 /// later ones are computed every time: a quantizer far finer than the
 /// commands' range would otherwise replace its flats faster than it reads
-/// them (measured on the proposed preset with eps = 0.99 and 0.999: 63 and
+/// them (measured on the proposed preset with eps = 0.99 and 0.999, while
+/// the solve still walked such staircases before its secant steps: 63 and
 /// 74 ms a run, against 67 and 84 ms with the oldest state replaced).
 const MEMO_STATES: usize = 16;
 
