@@ -322,11 +322,8 @@ mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
 
     use super::*;
+    use crate::control::test_util::names;
     use crate::plant::Plant;
-
-    fn names(v: &[&str]) -> Vec<String> {
-        v.iter().map(|s| s.to_string()).collect()
-    }
 
     /// The rows read off a state: y = C x equals what the simulator
     /// measures and records of the same state.

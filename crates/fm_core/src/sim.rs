@@ -746,11 +746,7 @@ impl Simulation {
         }
 
         let mut cmd = Command {
-            signals: ControlSignals {
-                u_d: 0.0,
-                u_a: f64::NAN,
-                estimates: [f64::NAN; 4],
-            },
+            signals: ControlSignals::plain(0.0),
             act: self.chain.apply(0.0),
             last_v: f64::NAN,
             read: [f64::NAN; 3],

@@ -95,6 +95,19 @@ impl BatchInput for Result<SimConfig, FmError> {
     }
 }
 
+/// Whether the batch is cancelled: the batch-wide flag `stop`, or the
+/// caller's `cancel` (which then sets the flag for every other sample).
+pub(crate) fn poll(stop: &AtomicBool, cancel: &(dyn Fn() -> bool + Sync)) -> bool {
+    if stop.load(Ordering::Relaxed) {
+        return true;
+    }
+    let c = cancel();
+    if c {
+        stop.store(true, Ordering::Relaxed);
+    }
+    c
+}
+
 /// Runs one sample. `stop` is the batch-wide cancelled flag.
 pub(crate) fn run_sample(
     index: usize,
@@ -104,16 +117,7 @@ pub(crate) fn run_sample(
     stop: &AtomicBool,
     cancel: &(dyn Fn() -> bool + Sync),
 ) -> SampleResult {
-    let polled = || {
-        if stop.load(Ordering::Relaxed) {
-            return true;
-        }
-        let c = cancel();
-        if c {
-            stop.store(true, Ordering::Relaxed);
-        }
-        c
-    };
+    let polled = || poll(stop, cancel);
     if polled() {
         return SampleResult::cancelled(index);
     }

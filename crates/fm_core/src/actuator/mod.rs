@@ -84,9 +84,8 @@ pub struct ActuatorChain {
     /// The dead bands found, by the quantizer's staircase (see
     /// [`ActuatorChain::dead_band`]).
     bands: Memo<Keyed<(i64, u64), (f64, f64), BAND_ENTRIES>>,
-    /// Whether the dead band holds few enough quantizer flats for
-    /// [`ActuatorChain::dead_band`] to walk ([`ActuatorChain::coarse`]).
-    band_walk: bool,
+    /// See [`ActuatorChain::coarse`].
+    coarse: bool,
 }
 
 /// Most quantizer flats [`ActuatorChain::dead_band`] walks to a side. A band
@@ -121,7 +120,7 @@ impl ActuatorChain {
             .map(|d| DeadZone::new(d, "dead_zone"))
             .transpose()?;
         cfg.drive.validate("drive")?;
-        let band_walk = match (&quantizer, &dead_zone) {
+        let coarse = match (&quantizer, &dead_zone) {
             (Some(q), Some(d)) => q.flats_within(d.l1().max(-d.l2())) <= MAX_BAND_FLATS as f64,
             _ => false,
         };
@@ -132,7 +131,7 @@ impl ActuatorChain {
             drive: cfg.drive,
             rate: (0.0, 0.0),
             bands: Memo::default(),
-            band_walk,
+            coarse,
         })
     }
 
@@ -188,7 +187,7 @@ impl ActuatorChain {
     /// coarse staircase flat by flat is cheap; a fine one (levels far
     /// finer than the dead zone) is better bracketed.
     pub fn coarse(&self) -> bool {
-        self.band_walk
+        self.coarse
     }
 
     /// Where the quantizer's output for `u_d` lies in the dead zone's band
@@ -204,7 +203,7 @@ impl ActuatorChain {
     /// flat of command 0 once per staircase of the quantizer, then looked
     /// up, so the answer depends on the staircase alone.
     pub fn dead_band(&self, u_d: f64) -> Option<(f64, f64)> {
-        if !self.band_walk {
+        if !self.coarse {
             return None;
         }
         let (q, d) = (self.quantizer.as_ref()?, self.dead_zone.as_ref()?);
@@ -455,9 +454,9 @@ mod tests {
                     let band = c.dead_band(u);
                     assert_eq!(band, c.clone().dead_band(u), "{q:?}: memo at u = {u}");
                     let in_band = p.out.v >= dz.l2 && p.out.v <= dz.l1;
-                    let walked = in_band && c.band_walk;
+                    let walked = in_band && c.coarse;
                     assert_eq!(band.is_some(), walked, "{q:?}: u = {u}, v = {}", p.out.v);
-                    skipped += usize::from(in_band && !c.band_walk);
+                    skipped += usize::from(in_band && !c.coarse);
                     if let Some((lo, hi)) = band {
                         found += 1;
                         assert!(

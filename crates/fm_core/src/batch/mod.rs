@@ -82,16 +82,7 @@ pub fn run_batch<C: BatchInput + Sync>(
         return sweep::run_batch(configs, settings, keep_trajectory, threads, cancel);
     }
     sweep::run_each(configs, threads, &|index, input, stop| {
-        let polled = || {
-            if stop.load(Ordering::Relaxed) {
-                return true;
-            }
-            let c = cancel();
-            if c {
-                stop.store(true, Ordering::Relaxed);
-            }
-            c
-        };
+        let polled = || sweep::poll(stop, cancel);
         if let Ok(cfg) = input {
             if let Some(r) = run_modal(index, cfg, settings, keep_trajectory, stop, &polled) {
                 return r;

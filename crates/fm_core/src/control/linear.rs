@@ -342,11 +342,7 @@ impl Controller for LinearController {
             }
         }
         std::mem::swap(&mut self.x, &mut self.next);
-        Ok(ControlSignals {
-            u_d,
-            u_a: f64::NAN,
-            estimates: [f64::NAN; 4],
-        })
+        Ok(ControlSignals::plain(u_d))
     }
 
     fn command(&self, m: &Measurement) -> Option<f64> {
@@ -362,13 +358,9 @@ impl Controller for LinearController {
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-    use super::super::test_util::{assert_rel, expect_invalid, meas};
+    use super::super::test_util::{assert_rel, expect_invalid, meas, names};
     use super::*;
     use crate::schema::Params;
-
-    fn names(v: &[&str]) -> Vec<String> {
-        v.iter().map(|s| s.to_string()).collect()
-    }
 
     /// A first-order lag x' = -x/T + y/T, u = x, driven by a held y = 1:
     /// x(t) = 1 - e^{-t/T} at every instant, whatever the period.

@@ -57,6 +57,17 @@ pub struct ControlSignals {
     pub estimates: [f64; 4],
 }
 
+impl ControlSignals {
+    /// The signals of a controller without beta or estimates: the command.
+    pub fn plain(u_d: f64) -> Self {
+        ControlSignals {
+            u_d,
+            u_a: f64::NAN,
+            estimates: [f64::NAN; 4],
+        }
+    }
+}
+
 /// A digital boundary controller.
 pub trait Controller: Send {
     /// Compute the command from the measurement using the current internal
@@ -479,6 +490,11 @@ fn check_ts(ts: f64) -> FmResult<f64> {
 #[cfg(test)]
 pub(crate) mod test_util {
     use super::Measurement;
+
+    /// Owned names from string literals.
+    pub fn names(v: &[&str]) -> Vec<String> {
+        v.iter().map(|s| s.to_string()).collect()
+    }
 
     /// A measurement at t = 0 with the given signals.
     pub fn meas(theta: f64, theta_dot: f64, tip: f64, theta_d: f64) -> Measurement {

@@ -3,15 +3,6 @@
 use super::{check_ts, ControlSignals, Controller, Measurement, TorqueSource};
 use crate::error::FmResult;
 
-/// Signals of a controller without beta or estimates.
-fn plain(u_d: f64) -> ControlSignals {
-    ControlSignals {
-        u_d,
-        u_a: f64::NAN,
-        estimates: [f64::NAN; 4],
-    }
-}
-
 /// `ControllerConfig::None(Default::default())`: u_d = 0.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct ZeroController;
@@ -20,7 +11,7 @@ impl Controller for ZeroController {
     fn update(&mut self, _m: &Measurement, ts: f64) -> FmResult<ControlSignals> {
         // Checked anyway so every controller rejects the same bad periods.
         check_ts(ts)?;
-        Ok(plain(0.0))
+        Ok(ControlSignals::plain(0.0))
     }
 
     fn reset(&mut self) {}
@@ -41,7 +32,7 @@ impl OpenLoopController {
 impl Controller for OpenLoopController {
     fn update(&mut self, m: &Measurement, ts: f64) -> FmResult<ControlSignals> {
         check_ts(ts)?;
-        Ok(plain(self.torque.value_at(m.t)))
+        Ok(ControlSignals::plain(self.torque.value_at(m.t)))
     }
 
     fn reset(&mut self) {}

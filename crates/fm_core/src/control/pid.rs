@@ -53,11 +53,7 @@ impl Controller for PidController {
         let u_d = self.law(m);
         // theta_n is held over the period, so the rectangle rule is its exact integral.
         self.integral += theta_n * ts;
-        Ok(ControlSignals {
-            u_d,
-            u_a: f64::NAN,
-            estimates: [f64::NAN; 4],
-        })
+        Ok(ControlSignals::plain(u_d))
     }
 
     fn command(&self, m: &Measurement) -> Option<f64> {
