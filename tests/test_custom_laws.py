@@ -8,6 +8,7 @@ import math
 import flexquant as fq
 import numpy as np
 import pytest
+from clusters import local_cluster
 from flexquant import _core
 
 METHODS = ("pid", "adaptive", "proposed")
@@ -332,16 +333,8 @@ def test_a_failing_python_law_is_a_failed_sample():
 
 @pytest.mark.slow
 def test_expression_and_python_laws_sweep_on_dask_as_locally():
-    distributed = pytest.importorskip("dask.distributed")
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        cluster = distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
-        )
-        client = distributed.Client(cluster)
-    try:
+    pytest.importorskip("dask.distributed")
+    with local_cluster(2) as client:
         base = fq.scenarios.paper("adaptive").replace(t_end=1.0)
         expr = base.replace(controller=_adaptive_expression(base.controller))
         space = {"plant.EI": ("uniform", 0.12, 0.2), "controller.params.k": [1.8, 3.0]}
@@ -355,9 +348,6 @@ def test_expression_and_python_laws_sweep_on_dask_as_locally():
         remote = fq.sweep(py, space, n=3, seed=3, chunk_size=2, client=client, progress=False)
         for col in serial.columns:
             np.testing.assert_array_equal(serial[col], remote[col], err_msg=col)
-    finally:
-        client.close()
-        cluster.close()
 
 
 # ------------------------------------------------------ the deflection profile

@@ -6,11 +6,11 @@ errors."""
 from __future__ import annotations
 
 import itertools
-import warnings
 
 import flexquant as fq
 import numpy as np
 import pytest
+from clusters import local_cluster
 from scipy import linalg, signal
 
 REST_PID = fq.scenarios.paper("pid").replace(
@@ -268,17 +268,8 @@ def test_on_dask_as_in_process():
     sc = REST_PID.replace(controller=_pid_as_linear(20.0, 1.0, 5.0), t_end=1.0)
     space = {"controller.d.1": ("uniform", -30.0, -10.0)}
     local = fq.sweep(sc, space, n=4, seed=3, progress=False)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        cluster = distributed.LocalCluster(
-            n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
-        )
-        client = distributed.Client(cluster)
-    try:
+    with local_cluster(1) as client:
         remote = fq.sweep(sc, space, n=4, seed=3, chunk_size=2, client=client, progress=False)
-    finally:
-        client.close()
-        cluster.close()
     np.testing.assert_array_equal(
         local["overshoot_pct"].to_numpy(), remote["overshoot_pct"].to_numpy()
     )

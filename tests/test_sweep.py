@@ -7,12 +7,12 @@ import math
 import os
 import threading
 import time
-import warnings
 
 import flexquant as fq
 import numpy as np
 import pandas as pd
 import pytest
+from clusters import local_cluster
 from flexquant import scenarios
 from flexquant import sweeps as sw
 from flexquant.cli import main as cli_main
@@ -324,15 +324,8 @@ needs_dask = pytest.mark.skipif(distributed is None, reason="dask[distributed] n
 
 @pytest.fixture(scope="module")
 def dask_client():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        cluster = distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
-        )
-        client = distributed.Client(cluster)
-    yield client
-    client.close()
-    cluster.close()
+    with local_cluster(2) as client:
+        yield client
 
 
 DASK_SPACE = {
@@ -409,13 +402,7 @@ def test_dask_killed_worker_loses_and_duplicates_nothing():
     space = {"controller.kp": ("uniform", 10.0, 30.0), "controller.kd": ("uniform", 3.0, 6.0)}
     n = 160
     local = fq.sweep(sc, space, n=n, seed=4, progress=False)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        cluster = distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
-        )
-        client = distributed.Client(cluster)
-    try:
+    with local_cluster(2) as client:
         before = set(client.scheduler_info()["workers"])
         box: dict = {}
 
@@ -449,11 +436,6 @@ def test_dask_killed_worker_loses_and_duplicates_nothing():
         assert victim not in set(client.scheduler_info()["workers"])
         assert df["sample"].is_unique and list(df["sample"]) == list(range(n))
         _same(df, local)
-    finally:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            client.close()
-            cluster.close()
 
 
 @pytest.mark.slow

@@ -31,6 +31,8 @@ from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
+from .files import why as _why
+
 if TYPE_CHECKING:
     import pandas as pd
     from distributed import Client
@@ -56,10 +58,6 @@ class CliError(Exception):
     def __init__(self, code: int, message: str) -> None:
         super().__init__(message)
         self.code = code
-
-
-def _why(e: OSError) -> str:
-    return (e.strerror or str(e)).lower() if e.strerror else str(e)
 
 
 def _read_scenario(path: str | Path) -> Scenario:
@@ -329,10 +327,6 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         )
     except StreamError as e:
         raise CliError(EXIT_OUTPUT, str(e)) from e
-    except OSError as e:
-        if stream and not isinstance(e, ConnectionError | TimeoutError):
-            raise CliError(EXIT_OUTPUT, f"cannot write {str(out)!r}: {_why(e)}") from e
-        raise
     finally:
         if client is not None:
             client.close()

@@ -24,6 +24,15 @@ from .errors import ConfigFileError
 __all__ = ["atomic_write", "read_toml"]
 
 
+def why(e: BaseException) -> str:
+    """The reason an operation failed, as an error line says it: an OS
+    error's own text in lower case ("no space left on device"), otherwise the
+    exception's message."""
+    if isinstance(e, OSError) and e.strerror:
+        return e.strerror.lower()
+    return str(e)
+
+
 def _new_file_mode(target: Path) -> int:
     """The mode the target keeps (an existing file's) or gets (a new file's, by the umask)."""
     try:

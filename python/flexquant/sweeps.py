@@ -43,6 +43,7 @@ import numpy.typing as npt
 from . import _core
 from .config import Scenario
 from .errors import InvalidParameterError, invalid
+from .files import why
 from .metrics import SETTLE_BAND, STEADY_WINDOW_S, TABLE1_KEYS, check_number
 from .schema import set_paths
 
@@ -759,7 +760,10 @@ def sweep(
         if sweep_format(out, "out") != ".parquet":
             raise invalid("out", repr(str(out)), "rows are streamed to a .parquet file")
         cert = scenario if certify else None
-        stream = _Stream(out, axes, params, results, keep_trajectory, cert, attrs)
+        try:
+            stream = _Stream(out, axes, params, results, keep_trajectory, cert, attrs)
+        except OSError as e:
+            raise StreamError(f"cannot write {str(out)!r}: {why(e)}") from e
     bar = tqdm(total=design.size, desc="sweep", unit="run", disable=not progress)
     # The runners update the progress after each chunk; a stream also writes.
     sink: Any = bar
@@ -955,8 +959,6 @@ class _Stream:
 def _stream_failed(stream: _Stream, out: Any) -> StreamError:
     """The error of a stream that could not write every row, with the rows
     it did not write kept beside the file (:func:`keep_rows`)."""
-    e = stream.failed
-    why = (e.strerror or str(e)).lower() if isinstance(e, OSError) and e.strerror else f"{e}"
     rest = stream.rest()
     where = (
         f"{stream.count} rows are in it"
@@ -969,7 +971,8 @@ def _stream_failed(stream: _Stream, out: Any) -> StreamError:
         )
     except Exception as e2:
         kept = f"the other {len(rest)} could not be kept either ({e2})"
-    return StreamError(f"cannot write {str(out)!r}: {why}; {where}, {kept}")
+    reason = why(stream.failed) if stream.failed is not None else "unknown"
+    return StreamError(f"cannot write {str(out)!r}: {reason}; {where}, {kept}")
 
 
 def _run_local(
