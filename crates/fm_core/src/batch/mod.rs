@@ -296,6 +296,23 @@ impl Recorded {
     }
 }
 
+/// [`Run::steps`] as a kernel for `pulp` to compile per SIMD width.
+struct Steps<'r, 'a> {
+    run: &'r mut Run<'a>,
+    m0: Measurement,
+    rec: &'r mut Recorded,
+    cancel: &'r dyn Fn() -> bool,
+}
+
+impl pulp::WithSimd for Steps<'_, '_> {
+    type Output = FmResult<()>;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) -> FmResult<()> {
+        self.run.steps(self.m0, self.rec, self.cancel)
+    }
+}
+
 struct Run<'a> {
     cfg: &'a SimConfig,
     parts: Parts,
@@ -305,8 +322,30 @@ struct Run<'a> {
 
 impl Run<'_> {
     /// The loop of [`crate::Simulation`] in its implicit mode, from the
-    /// measurement `m0` of the initial state.
+    /// measurement `m0` of the initial state, compiled for the widest SIMD
+    /// the processor has (chosen at run time; [`modal`]'s kernels give the
+    /// same bits on every width).
     fn run(
+        &mut self,
+        m0: Measurement,
+        rec: &mut Recorded,
+        cancel: &dyn Fn() -> bool,
+    ) -> FmResult<()> {
+        let steps = Steps {
+            run: self,
+            m0,
+            rec,
+            cancel,
+        };
+        #[cfg(test)]
+        if tests::BASELINE_ONLY.with(|b| b.get()) {
+            return pulp::WithSimd::with_simd(steps, pulp::Scalar::new());
+        }
+        pulp::Arch::new().dispatch(steps)
+    }
+
+    #[inline(always)]
+    fn steps(
         &mut self,
         m0: Measurement,
         rec: &mut Recorded,
@@ -427,5 +466,45 @@ impl Run<'_> {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+
+    use super::*;
+    use crate::presets::{paper, Method};
+    use std::cell::Cell;
+
+    thread_local! {
+        /// Runs the loop as compiled for the baseline instruction set, not
+        /// for the processor's widest SIMD.
+        pub(super) static BASELINE_ONLY: Cell<bool> = const { Cell::new(false) };
+    }
+
+    /// The loop gives the same bits compiled for this processor's widest
+    /// SIMD and for the baseline instruction set, so a sample's result does
+    /// not depend on the machine that runs it.
+    #[test]
+    fn the_loop_is_the_same_on_every_simd_width() {
+        let mut cfg = paper(Method::Proposed);
+        cfg.t_end = 1.0;
+        let run = |baseline: bool| {
+            BASELINE_ONLY.with(|b| b.set(baseline));
+            let stop = AtomicBool::new(false);
+            let r = run_modal(0, &cfg, &MetricSettings::DEFAULT, true, &stop, &|| false);
+            BASELINE_ONLY.with(|b| b.set(false));
+            r.expect("the modal engine applies to the paper's preset")
+        };
+        let (wide, base) = (run(false), run(true));
+        assert!(wide.status.is_ok(), "{:?}", wide.status);
+        let tr = |r: &SampleResult| r.trajectory.clone().expect("kept");
+        let (a, b) = (tr(&wide), tr(&base));
+        assert!(a.t.len() > 400);
+        for (x, y) in [(&a.t, &b.t), (&a.theta, &b.theta), (&a.tip, &b.tip)] {
+            assert!(x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()));
+        }
+        assert_eq!(format!("{:?}", wide.metrics), format!("{:?}", base.metrics));
     }
 }
