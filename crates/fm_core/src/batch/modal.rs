@@ -82,7 +82,7 @@ pub struct Modal {
     /// the state in [`MEASURED`]'s order, padded with zeros), column-major,
     /// so that a measurement is one pass over the coordinates with every
     /// signal's sum in its own lane.
-    read: Vec<f64>,
+    read: Vec<[f64; READ_ROWS]>,
     /// The measurement of the unit torque response.
     pub unit: Measurement,
 }
@@ -305,12 +305,11 @@ impl Modal {
             };
             Measurement::of_state(beam, &s, 0.0, 0.0, HeldSignals::default())
         };
-        let mut read = vec![0.0; READ_ROWS * 2 * m];
+        let mut read = vec![[0.0; READ_ROWS]; 2 * m];
         for k in 0..m {
             for (col, part) in [(k, (|x| x.re) as fn(C64) -> f64), (m + k, |x: C64| -x.im)] {
                 let v = shape(k, part).values();
-                read[col * READ_ROWS..col * READ_ROWS + STATE_SIGNALS]
-                    .copy_from_slice(&v[2..2 + STATE_SIGNALS]);
+                read[col][..STATE_SIGNALS].copy_from_slice(&v[2..2 + STATE_SIGNALS]);
             }
         }
         let mut out = Modal {
@@ -385,26 +384,27 @@ impl Modal {
 
     /// One step with torque 0: w <- e^{lambda dt} w + the forcing (`None`:
     /// no disturbance).
-    #[inline]
+    #[inline(always)]
     pub fn free_step(&self, w: &mut ModalState, forcing: Option<(&[f64], &[f64])>) {
         let m = self.m;
         let (wr, wi) = w.x.split_at_mut(m);
-        let mu = self.mu_re[..m].iter().zip(&self.mu_im[..m]);
-        for ((a, b), (mr, mi)) in wr.iter_mut().zip(wi.iter_mut()).zip(mu) {
-            (*a, *b) = (mr * *a - mi * *b, mr * *b + mi * *a);
+        let (wi, mr, mi) = (&mut wi[..m], &self.mu_re[..m], &self.mu_im[..m]);
+        for k in 0..m {
+            let (a, b) = (wr[k], wi[k]);
+            wr[k] = mr[k] * a - mi[k] * b;
+            wi[k] = mr[k] * b + mi[k] * a;
         }
         if let Some((fr, fi)) = forcing {
-            for (x, f) in wr.iter_mut().zip(&fr[..m]) {
-                *x += f;
-            }
-            for (x, f) in wi.iter_mut().zip(&fi[..m]) {
-                *x += f;
+            let (fr, fi) = (&fr[..m], &fi[..m]);
+            for k in 0..m {
+                wr[k] += fr[k];
+                wi[k] += fi[k];
             }
         }
     }
 
     /// Adds the response to the torque `tau` held over the step just taken.
-    #[inline]
+    #[inline(always)]
     pub fn add_torque(&self, w: &mut ModalState, tau: f64) {
         for (x, g) in w.x.iter_mut().zip(&self.g) {
             *x += tau * g;
@@ -415,12 +415,12 @@ impl Modal {
     /// signal of the state is one row of [`Modal::read`] times the modal
     /// coordinates, summed coordinate after coordinate (the same order on
     /// every SIMD width).
-    #[inline]
+    #[inline(always)]
     pub fn measure(&self, w: &ModalState, t: f64, theta_d: f64, held: HeldSignals) -> Measurement {
         let mut sig = [0.0; READ_ROWS];
-        for (col, x) in self.read.chunks_exact(READ_ROWS).zip(&w.x) {
-            for (s, c) in sig.iter_mut().zip(col) {
-                *s += c * x;
+        for (col, x) in self.read.iter().zip(&w.x) {
+            for r in 0..READ_ROWS {
+                sig[r] += col[r] * x;
             }
         }
         let mut v = Measurement::ZERO.with_held(held).values();
