@@ -39,9 +39,11 @@
 //!   (done: the set-valued solution), or on which side to look. The walk
 //!   then moves threshold by threshold, testing each output level as a fixed
 //!   point, and passes thresholds where the torque does not change (levels
-//!   inside the dead band, in one lookup: `ActuatorChain::dead_band`). About
-//!   five evaluations of the law per step (4.7 measured on the proposed
-//!   preset, 8.0 when the secant started on the previous threshold).
+//!   inside the dead band, in one lookup: `ActuatorChain::dead_band`). The
+//!   secant steps stop on the torque ([`JUMP_TOL`]). About four evaluations
+//!   of the law per step (4.0 measured on the proposed preset; 4.7 with the
+//!   same tolerance on the command, 8.0 when the secant also started on the
+//!   previous threshold).
 //! * **Otherwise, or when that does not settle** ([`Loop::bracketed`]). A
 //!   sign change of h(tau) = tau - Phi(tau) is bracketed from the prediction
 //!   (h increases for the controllers here: their command falls as the hub
@@ -131,9 +133,13 @@ const PRE_WALK: usize = 8;
 /// Most trial torques per step; the bracket is far below any tolerance by then.
 const MAX_ITER: usize = 200;
 
-/// Relative tolerance on the torque at a jump: an error there moves the end
+/// Relative tolerance on the torque at a jump (on the larger of the two
+/// outputs; on the command where both are 0): an error there moves the end
 /// state by that torque times the unit response, and the next step's solve
-/// starts from the state it produced, so it does not accumulate.
+/// starts from the state it produced, so it does not accumulate. The command
+/// is steep in the torque (du_d/dtau is about -1.5e4 on the proposed
+/// preset), so this stops the secant steps about one evaluation before a
+/// tolerance of the same size on the command would.
 const JUMP_TOL: f64 = 1e-9;
 
 /// Relative tolerance on tau (and on the threshold crossing) where Phi is
@@ -286,7 +292,8 @@ impl Loop<'_> {
             }
         }
         for _ in 0..6 {
-            let Some((t1, u1, s1)) = self.hit(e, t, u, s)? else {
+            let tol_tau = JUMP_TOL * above.out.tau.abs().max(below.out.tau.abs());
+            let Some((t1, u1, s1)) = self.hit(e, tol_tau, t, u, s)? else {
                 return Ok(None);
             };
             (t, u, s) = (t1, u1, s1);
@@ -377,16 +384,26 @@ impl Loop<'_> {
     }
 
     /// Solves u_d(tau) = e from (t, u = u_d(t)) with slope `s` (du_d/dtau,
-    /// estimated when not negative). Secant steps, superlinear where the
-    /// law is smooth; once the crossing is bracketed, a step that leaves the
-    /// bracket is replaced by an Illinois step inside it, and without a
-    /// bracket a step that does not halve |g| is doubled (the law is a steep
-    /// sigmoid across its boundary layer, flat outside it). Returns
-    /// (tau, u_d(tau), slope), or None if no crossing is found.
-    fn hit(&self, e: f64, t: f64, u: f64, s: f64) -> FmResult<Option<(f64, f64, f64)>> {
+    /// estimated when not negative), to `tol_tau` on the torque (the next
+    /// secant step's length) or [`JUMP_TOL`] relative on the command.
+    /// Secant steps, superlinear where the law is smooth; once the crossing
+    /// is bracketed, a step that leaves the bracket is replaced by an
+    /// Illinois step inside it, and without a bracket a step that does not
+    /// halve |g| is doubled (the law is a steep sigmoid across its boundary
+    /// layer, flat outside it). Returns (tau, u_d(tau), slope), or None if
+    /// no crossing is found.
+    fn hit(
+        &self,
+        e: f64,
+        tol_tau: f64,
+        t: f64,
+        u: f64,
+        s: f64,
+    ) -> FmResult<Option<(f64, f64, f64)>> {
         let tol_u = JUMP_TOL * e.abs().max(1e-300);
+        let near = |g: f64, slope: f64| g.abs() <= tol_u || (g / slope).abs() <= tol_tau;
         let (mut x0, mut g0) = (t, u - e);
-        if g0.abs() <= tol_u {
+        if near(g0, s) {
             return Ok(Some((t, u, s)));
         }
         let mut s = s;
@@ -418,13 +435,13 @@ impl Loop<'_> {
                 });
                 kept = side;
             }
-            if g1.abs() <= tol_u {
-                let slope = (g1 - g0) / (x1 - x0);
-                let slope = if slope < 0.0 && slope.is_finite() {
-                    slope
-                } else {
-                    s
-                };
+            let slope = (g1 - g0) / (x1 - x0);
+            let slope = if slope < 0.0 && slope.is_finite() {
+                slope
+            } else {
+                s
+            };
+            if near(g1, slope) {
                 return Ok(Some((x1, g1 + e, slope)));
             }
             let secant = x1 - g1 * (x1 - x0) / (g1 - g0);

@@ -88,7 +88,12 @@ fn quantized_torque_is_a_fixed_point_of_the_chain() -> FmResult<()> {
     let (mut flats, mut jumps) = (0, 0);
     for k in 1..out.t.len() {
         let (u, tau) = (out.u_d[k], out.tau[k]);
-        let side = 1e-7 * u.abs();
+        // On a jump the solve stops on the torque (1e-9 of the outputs),
+        // where the law is steep (|du_d/dtau| of 1e4-1e5): the recorded
+        // command lies about 1e-5 off the threshold (1.2e-5 seen at 0.152 s),
+        // relative. Adjacent thresholds are a factor 1 + delta = 1.33
+        // apart, so this window still names one edge.
+        let side = 1e-4 * u.abs();
         let (a, b) = (apply(u - side), apply(u + side));
         let (lo, hi) = (a.min(b), a.max(b));
         assert!(
