@@ -261,15 +261,24 @@ impl Loop<'_> {
         // The threshold to aim at: the previous solution's command, or the
         // nearest edge of the flat the guess lands on.
         let start = if warm.u_d.is_finite() { warm.u_d } else { u };
-        let f = self.chain.peek(start);
-        if !f.is_flat() {
+        // The flats just below and above start. Usually start is the
+        // previous threshold, which the quantizer computes afresh at every
+        // lookup (an end of a flat); inputs strictly inside flats are
+        // answered from its memory.
+        let left = self.chain.peek(beside(start, -1.0));
+        let right = self.chain.peek(beside(start, 1.0));
+        if !(left.is_flat() && right.is_flat()) {
             return Ok(None);
         }
         // e and the flats just below and above it.
-        let (mut e, mut below, mut above) = if (start - f.lo).abs() <= (f.hi - start).abs() {
-            (f.lo, self.chain.peek(beside(f.lo, -1.0)), f)
+        let (mut e, mut below, mut above) = if left.hi <= right.lo {
+            // Two flats meet at start (or within a rounding of it).
+            let e = if start == right.lo { start } else { left.hi };
+            (e, left, right)
+        } else if (start - right.lo).abs() <= (right.hi - start).abs() {
+            (right.lo, self.chain.peek(beside(right.lo, -1.0)), right)
         } else {
-            (f.hi, f, self.chain.peek(beside(f.hi, 1.0)))
+            (right.hi, right, self.chain.peek(beside(right.hi, 1.0)))
         };
         // Move to the edge where the staircase's torque passes the guess:
         // the prediction is good to O(dt^2) and the outputs are far apart,
