@@ -1,5 +1,7 @@
 //! Runs a batch of the paper's proposed preset on one thread, for profiles
-//! of the sweep engines: `profile_batch [dense|modal] [samples]`.
+//! of the sweep engines: `profile_batch [dense|modal] [samples] [scatter]`
+//! (`scatter`: EI and rho spread by +-10% instead of the gains, so every
+//! sample has its own plant).
 //!
 //! ```sh
 //! cargo build --profile profiling -p fm_core --example profile_batch
@@ -16,12 +18,16 @@ fn main() {
     let engine = Engine::from_name(args.get(1).map_or("modal", |s| s.as_str()))
         .unwrap_or_else(|e| panic!("{e}"));
     let n: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(20);
+    let scatter = args.get(3).is_some_and(|s| s == "scatter");
     let cfgs: Vec<_> = (0..n)
         .map(|i| {
             let mut c = paper(Method::Proposed);
-            if let ControllerConfig::Proposed(p) = &mut c.controller {
+            let x = (i as f64 + 0.5) / n as f64;
+            if scatter {
+                c.plant.ei *= 0.9 + 0.2 * x;
+                c.plant.rho *= 1.1 - 0.2 * x;
+            } else if let ControllerConfig::Proposed(p) = &mut c.controller {
                 // Gains spread within +-20% of the paper's.
-                let x = (i as f64 + 0.5) / n as f64;
                 p.k *= 0.8 + 0.4 * x;
                 p.k_theta *= 1.2 - 0.4 * x;
             }

@@ -8,6 +8,7 @@
 
 pub mod actuator;
 pub mod batch;
+mod cache;
 pub mod control;
 mod coupling;
 pub mod error;

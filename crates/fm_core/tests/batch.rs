@@ -79,12 +79,12 @@ fn modal_runs_follow_the_dense_runs_to_1e_5_of_the_tip() {
         assert_eq!(m.status, SampleStatus::Ok, "sample {i}");
         let (tip, theta) = rel_diff(m, d);
         eprintln!("sample {i}: tip {tip:.3e}, theta {theta:.3e} of their max");
-        // Measured on the proposed law (gains and plant scatter): 2.5e-6 to
-        // 7.7e-6 on the tip, 5e-9 to 2e-8 on theta: the two exact steps
+        // Measured on the proposed law (gains and plant scatter): 1.7e-6 to
+        // 5.5e-6 on the tip, 6e-9 to 1.2e-8 on theta: the two exact steps
         // differ by a drift of about 1e-8 in the first mode's frequency (see
         // `the_modal_step_is_exact_for_held_inputs`). The baselines come to
         // rest inside the dead band at a point that hangs on their last
-        // quantizer switches: PID 5e-7 / 8e-7, adaptive 4e-6 / 2.2e-5.
+        // quantizer switches: PID 8e-7 / 6e-7, adaptive 2.8e-6 / 1.5e-5.
         let bound = if i < 5 { (1e-5, 1e-6) } else { (1e-4, 1e-4) };
         assert!(
             tip < bound.0 && theta < bound.1,

@@ -83,7 +83,7 @@ fn run_stats(cfg: &SimConfig) -> (Stats, usize) {
         drop(out);
         if best
             .as_ref()
-            .map_or(true, |(b, _)| stats.allocations < b.allocations)
+            .is_none_or(|(b, _)| stats.allocations < b.allocations)
         {
             best = Some((stats, recorded));
         }

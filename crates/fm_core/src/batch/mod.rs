@@ -25,7 +25,9 @@
 pub mod modal;
 
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
+
+use crate::cache::Recent;
 
 use crate::actuator::{ActuatorChain, ActuatorOutput};
 use crate::control::{Controller, HeldSignals, Measurement};
@@ -113,9 +115,7 @@ fn same(a: &ForcingKey, b: &ForcingKey) -> bool {
 }
 
 /// Shared forcings of the most recent (plant, grid, dt, steps, disturbance).
-static FORCINGS: Mutex<Vec<(ForcingKey, Arc<Forcing>)>> = Mutex::new(Vec::new());
-
-const FORCING_ENTRIES: usize = 4;
+static FORCINGS: Recent<ForcingKey, Arc<Forcing>> = Recent::new(4);
 
 /// Computes the forcing of steps `step..` one at a time, exactly as the
 /// shared table is computed (so both give the same numbers).
@@ -143,6 +143,7 @@ impl<'a> ForcingStream<'a> {
     }
 
     /// The forcing of step `step` (steps are taken in order).
+    #[inline(always)]
     fn next(&mut self, step: usize, re: &mut [f64], im: &mut [f64]) {
         let t = step as f64 * self.dt;
         self.dist.eval(t + self.dt, &mut self.f_next);
@@ -152,15 +153,99 @@ impl<'a> ForcingStream<'a> {
     }
 }
 
-fn shared_forcing(
+/// Runs `op` compiled for the widest SIMD the processor has (chosen at run
+/// time); the engine's kernels give the same bits on every width.
+fn simd<Op: pulp::WithSimd>(op: Op) -> Op::Output {
+    #[cfg(test)]
+    if tests::BASELINE_ONLY.with(|b| b.get()) {
+        return op.with_simd(pulp::Scalar::new());
+    }
+    pulp::Arch::new().dispatch(op)
+}
+
+/// The nodal load of every step (F held at the mean of its values at the
+/// step's two ends, as [`ForcingStream`] holds it), step after step: what
+/// the modal forcing is of, whatever the plant.
+struct Loads {
+    nodes: usize,
+    values: Vec<f64>,
+}
+
+/// What a load table is of: the disturbance, the node spacing, dt, the
+/// steps and the nodes.
+type LoadsKey = (String, u64, u64, usize, usize);
+
+/// Load tables of the most recent (grid, dt, steps, disturbance), shared by
+/// the plants of a plant scatter.
+static LOADS: Recent<LoadsKey, Arc<Loads>> = Recent::new(4);
+
+fn shared_loads(
     cfg: &SimConfig,
-    modal: &Arc<Modal>,
+    h: f64,
     dist: &Disturbance,
     nf: usize,
     n_steps: usize,
+) -> Arc<Loads> {
+    let key: LoadsKey = (
+        format!("{:?}", cfg.disturbance),
+        h.to_bits(),
+        cfg.dt.to_bits(),
+        n_steps,
+        nf,
+    );
+    LOADS.get_or(
+        key,
+        |a, b| a == b,
+        || {
+            let mut values = vec![0.0; n_steps * nf];
+            let (mut f_now, mut f_next) = (vec![0.0; nf], vec![0.0; nf]);
+            dist.eval(0.0, &mut f_now);
+            for (step, mean) in values.chunks_exact_mut(nf).enumerate() {
+                let t = step as f64 * cfg.dt;
+                dist.eval(t + cfg.dt, &mut f_next);
+                for ((m, a), b) in mean.iter_mut().zip(&f_now).zip(&f_next) {
+                    *m = 0.5 * (a + b);
+                }
+                std::mem::swap(&mut f_now, &mut f_next);
+            }
+            Arc::new(Loads { nodes: nf, values })
+        },
+    )
+}
+
+/// The forcing of every step of `loads` into `values`, as a kernel for
+/// `pulp` to compile for the widest SIMD the processor has: the same
+/// numbers on any width (every mode's sum is its own lane), as
+/// [`Run::steps`] computes them.
+struct Table<'s> {
+    modal: &'s Modal,
+    loads: &'s Loads,
+    values: &'s mut [f64],
+}
+
+impl pulp::WithSimd for Table<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        let m = self.modal.modes();
+        let rows = self.loads.values.chunks_exact(self.loads.nodes);
+        for (chunk, mean) in self.values.chunks_exact_mut(2 * m).zip(rows) {
+            let (re, im) = chunk.split_at_mut(m);
+            self.modal.load_forcing(mean, re, im);
+        }
+    }
+}
+
+fn shared_forcing(
+    cfg: &SimConfig,
+    modal: &Arc<Modal>,
+    parts: &Parts,
+    n_steps: usize,
 ) -> Option<Arc<Forcing>> {
     let m = modal.modes();
-    if n_steps.saturating_mul(2 * m).saturating_mul(8) > MAX_FORCING_BYTES {
+    let nf = parts.beam.n + 1;
+    if n_steps.saturating_mul(2 * m + nf).saturating_mul(8) > MAX_FORCING_BYTES {
         return None;
     }
     let key: ForcingKey = (
@@ -170,27 +255,16 @@ fn shared_forcing(
         n_steps,
         cfg.n_nodes,
     );
-    if let Ok(cache) = FORCINGS.lock() {
-        if let Some((_, f)) = cache.iter().find(|(k, _)| same(k, &key)) {
-            return Some(Arc::clone(f));
-        }
-    }
-    let mut values = vec![0.0; n_steps * 2 * m];
-    let mut stream = ForcingStream::new(modal, dist, nf, cfg.dt);
-    for (step, chunk) in values.chunks_exact_mut(2 * m).enumerate() {
-        let (re, im) = chunk.split_at_mut(m);
-        stream.next(step, re, im);
-    }
-    let f = Arc::new(Forcing { modes: m, values });
-    if let Ok(mut cache) = FORCINGS.lock() {
-        if !cache.iter().any(|(k, _)| same(k, &key)) {
-            if cache.len() >= FORCING_ENTRIES {
-                cache.remove(0);
-            }
-            cache.push((key, Arc::clone(&f)));
-        }
-    }
-    Some(f)
+    Some(FORCINGS.get_or(key, same, || {
+        let loads = shared_loads(cfg, parts.beam.h, &parts.dist, nf, n_steps);
+        let mut values = vec![0.0; n_steps * 2 * m];
+        simd(Table {
+            modal,
+            loads: &loads,
+            values: &mut values,
+        });
+        Arc::new(Forcing { modes: m, values })
+    }))
 }
 
 /// Runs one sample on the modal engine, or None where it does not apply
@@ -226,11 +300,10 @@ fn run_modal(
         HeldSignals::default(),
     );
     parts.controller.command(&m0)?;
-    let nf = parts.beam.n + 1;
     let shared = if parts.dist.is_zero() {
         None
     } else {
-        shared_forcing(cfg, &modal, &parts.dist, nf, parts.n_steps)
+        shared_forcing(cfg, &modal, &parts, parts.n_steps)
     };
     let instants = parts.n_steps / cfg.stride + 2;
     let Some(mut rec) = Recorded::try_with_capacity(instants) else {
@@ -331,17 +404,12 @@ impl Run<'_> {
         rec: &mut Recorded,
         cancel: &dyn Fn() -> bool,
     ) -> FmResult<()> {
-        let steps = Steps {
+        simd(Steps {
             run: self,
             m0,
             rec,
             cancel,
-        };
-        #[cfg(test)]
-        if tests::BASELINE_ONLY.with(|b| b.get()) {
-            return pulp::WithSimd::with_simd(steps, pulp::Scalar::new());
-        }
-        pulp::Arch::new().dispatch(steps)
+        })
     }
 
     #[inline(always)]
@@ -492,6 +560,8 @@ mod tests {
         cfg.t_end = 1.0;
         let run = |baseline: bool| {
             BASELINE_ONLY.with(|b| b.set(baseline));
+            // The shared forcing is computed again, in this width.
+            FORCINGS.clear();
             let stop = AtomicBool::new(false);
             let r = run_modal(0, &cfg, &MetricSettings::DEFAULT, true, &stop, &|| false);
             BASELINE_ONLY.with(|b| b.set(false));

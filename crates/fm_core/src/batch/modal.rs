@@ -23,9 +23,8 @@
 //! ([`Measurement::shifted`]), whatever the signals of the table.
 //!
 //! The decomposition: A is balanced (velocities divided by a frequency
-//! scale, so that its blocks are of one size), reduced to complex Schur form
-//! (nalgebra), and the eigenvectors of the triangular factor found by back
-//! substitution. It is refused (the caller falls back to the dense step)
+//! scale, so that its blocks are of one size), and decomposed by faer (real
+//! Schur form and the eigenvectors of its quasi-triangular factor). It is refused (the caller falls back to the dense step)
 //! when its residual or the conditioning of V says the basis is not a good
 //! one: a plant without damping has a Jordan block at 0 (the rigid hub), and
 //! nearly critically damped modes cannot be paired.
@@ -34,11 +33,13 @@
 //! conditioning of V: `tests/batch.rs` measures and bounds the difference
 //! of whole runs.
 
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
-use nalgebra::{Complex, DMatrix, Schur};
+use faer::linalg::solvers::DenseSolveCore;
+use nalgebra::{Complex, DMatrix};
 
 use crate::beam::Beam;
+use crate::cache::Recent;
 use crate::control::{HeldSignals, Measurement, MEASURED};
 use crate::integrate::exponential::{FirstOrder, MAX_SQUARINGS, MAX_UNKNOWNS};
 use crate::integrate::State;
@@ -50,10 +51,19 @@ const MAX_RESIDUAL: f64 = 1e-11;
 
 /// Largest accepted condition number ||V||_F ||V^-1||_F of the basis. The
 /// hub's angle and the slow decay of its rate (the damping on rho z theta_t)
-/// are two real modes with nearly parallel vectors; on the paper's plant the
-/// number is about 2e8, and a plant without damping (a Jordan block) is far
-/// beyond.
-const MAX_CONDITION: f64 = 1e10;
+/// are two real modes with nearly parallel vectors, more nearly so as the
+/// damping c falls: measured 1.7e8 on the paper's plant (c = 0.02), 3.5e8 at
+/// c = 0.01, 8.1e8 at c = 0.005 (where the modal runs still follow the dense
+/// ones to 1.2e-5 of max |tip| and 8e-8 of max |theta|), 1.8e9 at c = 0.001
+/// and 1.7e9 without damping, where the hub is a Jordan block that rounding
+/// splits into two real modes. Those run on the dense step.
+const MAX_CONDITION: f64 = 1e9;
+
+/// Fastest growth accepted of a mode [1/s]. The plant is passive, so no mode
+/// grows; an eigenvalue with Re > 0 is a nearly defective pair (the hub's)
+/// split by rounding: +0.004 without damping, +0.0018 at c = 0.001, against
+/// at most +1.3e-4 on the paper's plant under +-10% EI and rho scatter.
+const MAX_GROWTH: f64 = 1e-3;
 
 /// The step of one (plant, grid, dt) in modal coordinates.
 #[derive(Debug)]
@@ -147,40 +157,25 @@ impl Modal {
         } else {
             1.0
         };
-        let mut a = DMatrix::<C64>::zeros(ns, ns);
-        for i in 0..n1 {
-            a[(i, n1 + i)] = C64::new(omega, 0.0);
-            for j in 0..n1 {
-                a[(n1 + i, j)] = C64::new(-fo.minv_k[(i, j)] / omega, 0.0);
-                a[(n1 + i, n1 + j)] = C64::new(-fo.minv_c[(i, j)], 0.0);
-            }
-        }
-        let norm_a = a.norm();
+        let ar = faer::Mat::<f64>::from_fn(ns, ns, |i, j| match (i < n1, j < n1) {
+            (true, true) => 0.0,
+            (true, false) => f64::from(u8::from(j == n1 + i)) * omega,
+            (false, true) => -fo.minv_k[(i - n1, j)] / omega,
+            (false, false) => -fo.minv_c[(i - n1, j - n1)],
+        });
+        let norm_a = ar.norm_l2();
         if !norm_a.is_finite() {
             return None;
         }
-        let schur = Schur::try_new(a.clone(), f64::EPSILON, 100 * ns)?;
-        let (q, t) = schur.unpack();
-        // Eigenvectors of the triangular t by back substitution.
-        let tiny = f64::EPSILON * norm_a;
-        let mut y = DMatrix::<C64>::zeros(ns, ns);
-        for k in 0..ns {
-            let lk = t[(k, k)];
-            y[(k, k)] = C64::new(1.0, 0.0);
-            for i in (0..k).rev() {
-                let mut s = C64::new(0.0, 0.0);
-                for j in i + 1..=k {
-                    s += t[(i, j)] * y[(j, k)];
-                }
-                let mut d = t[(i, i)] - lk;
-                if d.norm() < tiny {
-                    d = C64::new(tiny, 0.0);
-                }
-                y[(i, k)] = -s / d;
-            }
-        }
-        let vecs = &q * &y;
-        let lambda: Vec<C64> = (0..ns).map(|k| t[(k, k)]).collect();
+        // Eigenvalues and eigenvectors (faer: Hessenberg reduction, real
+        // Schur form, eigenvectors of the quasi-triangular factor).
+        let eig = ar.eigen().ok()?;
+        let (u, s) = (eig.U(), eig.S().column_vector());
+        let vecs = DMatrix::<C64>::from_fn(ns, ns, |i, j| {
+            let x = u[(i, j)];
+            C64::new(x.re, x.im)
+        });
+        let lambda: Vec<C64> = (0..ns).map(|k| C64::new(s[k].re, s[k].im)).collect();
         // Keep one mode of each conjugate pair and the real modes; the basis
         // holds each pair as v, conj(v) exactly, so that V^-1 maps a real
         // state to conjugate coordinates.
@@ -234,16 +229,27 @@ impl Modal {
                 lam[m + slot] = l.conj();
             }
         }
-        let vinv = v.clone().lu().try_inverse()?;
+        // V^-1 and the residual A V - V Lambda, in faer (an inverse of a
+        // singular V is not finite, and refused by its condition).
+        let vf = faer::Mat::<C64>::from_fn(ns, ns, |i, j| v[(i, j)]);
+        let vinv_f = vf.partial_piv_lu().inverse();
+        let vinv = DMatrix::<C64>::from_fn(ns, ns, |i, j| vinv_f[(i, j)]);
         let cond = v.norm() * vinv.norm();
-        let mut av = &a * &v;
+        let af = faer::Mat::<C64>::from_fn(ns, ns, |i, j| C64::new(ar[(i, j)], 0.0));
+        let av = &af * &vf;
+        let mut res2 = 0.0;
         for (j, l) in lam.iter().enumerate() {
             for i in 0..ns {
-                av[(i, j)] -= v[(i, j)] * l;
+                res2 += (av[(i, j)] - v[(i, j)] * l).norm_sqr();
             }
         }
-        let residual = av.norm() / (norm_a * v.norm());
-        if !(cond.is_finite() && cond <= MAX_CONDITION && residual <= MAX_RESIDUAL) {
+        let residual = res2.sqrt() / (norm_a * v.norm());
+        let growth = lam.iter().map(|l| l.re).fold(f64::NEG_INFINITY, f64::max);
+        if !(cond.is_finite()
+            && cond <= MAX_CONDITION
+            && residual <= MAX_RESIDUAL
+            && growth <= MAX_GROWTH)
+        {
             return None;
         }
 
@@ -355,6 +361,7 @@ impl Modal {
     /// The forcing of a step in modal coordinates, for the nodal disturbance
     /// `f0` at its start and `f1` at its end (held at their mean); `re` and
     /// `im` take one value per mode.
+    #[inline(always)]
     pub fn forcing(
         &self,
         f0: &[f64],
@@ -366,15 +373,23 @@ impl Modal {
         for ((m, a), b) in mean.iter_mut().zip(f0).zip(f1) {
             *m = 0.5 * (a + b);
         }
+        self.load_forcing(mean, re, im);
+    }
+
+    /// The forcing of a step with the nodal load `mean` held over it; `re`
+    /// and `im` take one value per mode.
+    #[inline(always)]
+    pub fn load_forcing(&self, mean: &[f64], re: &mut [f64], im: &mut [f64]) {
         let m = self.m;
         let (re, im) = (&mut re[..m], &mut im[..m]);
-        re.iter_mut().for_each(|x| *x = 0.0);
-        im.iter_mut().for_each(|x| *x = 0.0);
-        for (j, f) in mean.iter().enumerate() {
-            let (lr, li) = (
-                &self.load_re[j * m..(j + 1) * m],
-                &self.load_im[j * m..(j + 1) * m],
-            );
+        re.fill(0.0);
+        im.fill(0.0);
+        let loads = self
+            .load_re
+            .chunks_exact(m)
+            .zip(self.load_im.chunks_exact(m));
+        for ((lr, li), &f) in loads.zip(mean.iter()) {
+            let (lr, li) = (&lr[..m], &li[..m]);
             for k in 0..m {
                 re[k] += lr[k] * f;
                 im[k] += li[k] * f;
@@ -435,28 +450,14 @@ impl Modal {
 /// bit for bit.
 type Key = crate::beam::StepKey;
 
-/// Modal steps of the most recent grids and steps (None: not applicable).
-static CACHE: Mutex<Vec<(Key, Option<Arc<Modal>>)>> = Mutex::new(Vec::new());
+/// Modal steps of the most recent grids and steps (8; None: not applicable).
+static CACHE: Recent<Key, Option<Arc<Modal>>> = Recent::new(8);
 
-const CACHE_ENTRIES: usize = 8;
-
-/// [`Modal::new`], cached per (plant, grid, dt); the numbers do not depend
-/// on whether they came from the cache.
+/// [`Modal::new`], cached per (plant, grid, dt).
 pub fn cached(beam: &Beam, dt: f64) -> Option<Arc<Modal>> {
-    let key: Key = beam.step_key(dt);
-    if let Ok(cache) = CACHE.lock() {
-        if let Some((_, ops)) = cache.iter().find(|(k, _)| *k == key) {
-            return ops.clone();
-        }
-    }
-    let ops = Modal::new(beam, dt).map(Arc::new);
-    if let Ok(mut cache) = CACHE.lock() {
-        if !cache.iter().any(|(k, _)| *k == key) {
-            if cache.len() >= CACHE_ENTRIES {
-                cache.remove(0);
-            }
-            cache.push((key, ops.clone()));
-        }
-    }
-    ops
+    CACHE.get_or(
+        beam.step_key(dt),
+        |a, b| a == b,
+        || Modal::new(beam, dt).map(Arc::new),
+    )
 }

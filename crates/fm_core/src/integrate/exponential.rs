@@ -28,7 +28,9 @@
 //! [`MAX_UNKNOWNS`]). The product runs in the widest SIMD the processor has
 //! (`pulp`, chosen at run time).
 
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
+
+use crate::cache::Recent;
 
 use nalgebra::{DMatrix, DVector};
 
@@ -142,33 +144,17 @@ struct Operators {
 /// dt, bit for bit.
 type Key = crate::beam::StepKey;
 
-/// Operators of the most recent grids and steps. Setting one up is a matrix
-/// exponential (milliseconds for the default grid, more than a whole short
-/// run); sweeps over gains and repeated runs reuse it. The numbers do not
-/// depend on whether they came from the cache.
-static CACHE: Mutex<Vec<(Key, Arc<Operators>)>> = Mutex::new(Vec::new());
-
-/// Entries kept in [`CACHE`] (the oldest is dropped first).
-const CACHE_ENTRIES: usize = 8;
+/// Operators of the most recent grids and steps (8). Setting one up is a
+/// matrix exponential (milliseconds for the default grid, more than a whole
+/// short run); sweeps over gains and repeated runs reuse it.
+static CACHE: Recent<Key, Arc<Operators>> = Recent::new(8);
 
 fn cached(beam: &Beam, dt: f64) -> FmResult<Arc<Operators>> {
-    let key: Key = beam.step_key(dt);
-    if let Ok(cache) = CACHE.lock() {
-        if let Some((_, ops)) = cache.iter().find(|(k, _)| *k == key) {
-            return Ok(Arc::clone(ops));
-        }
-    }
-    // Built outside the lock: a slow set-up does not stall other threads.
-    let ops = Arc::new(Operators::new(beam, dt)?);
-    if let Ok(mut cache) = CACHE.lock() {
-        if !cache.iter().any(|(k, _)| *k == key) {
-            if cache.len() >= CACHE_ENTRIES {
-                cache.remove(0);
-            }
-            cache.push((key, Arc::clone(&ops)));
-        }
-    }
-    Ok(ops)
+    CACHE.get_or_try(
+        beam.step_key(dt),
+        |a, b| a == b,
+        || Operators::new(beam, dt).map(Arc::new),
+    )
 }
 
 impl Operators {

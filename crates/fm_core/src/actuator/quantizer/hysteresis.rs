@@ -96,7 +96,7 @@ impl StateFlats {
     fn keep(&mut self, f: Flat) {
         let flats = &self.flats[..self.len];
         let at = flats.partition_point(|g| g.hi <= f.lo);
-        let free = flats.get(at).map_or(true, |g| g.lo >= f.hi);
+        let free = flats.get(at).is_none_or(|g| g.lo >= f.hi);
         if self.len < MEMO_FLATS && free {
             self.flats.copy_within(at..self.len, at + 1);
             self.flats[at] = f;
