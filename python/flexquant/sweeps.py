@@ -644,9 +644,9 @@ def sweep(
         for bit. ``"modal"``: the exponential scheme's step taken in the
         plant's eigenbasis, with the disturbance's forcing shared by the
         samples of one plant (the continuous-time loop only; other samples
-        run the dense path). About 2x the throughput on the paper's preset
-        when the samples share the plant (slower when each has its own: the
-        set-up is per plant); its rows differ from the single run's by a few
+        run the dense path). About 2.7x the throughput on the paper's preset
+        when the samples share the plant (about 1.4x when each has its own:
+        the set-up is per plant); its rows differ from the single run's by a few
         1e-6 of max |tip| (ARCHITECTURE.md, "The modal sweep engine"). A
         sample's row depends on neither the chunk it runs in, the thread
         count nor dask.
