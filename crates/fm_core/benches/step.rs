@@ -92,7 +92,8 @@ fn bench_steps(c: &mut Criterion) {
             let (mut re, mut im) = (vec![0.0; modes], vec![0.0; modes]);
             let (f0, mut f1, mut mean) = (vec![0.0; n + 1], vec![0.0; n + 1], vec![0.0; n + 1]);
             dist.eval(1e-3, &mut f1);
-            m.forcing(&f0, &f1, &mut mean, &mut re, &mut im);
+            Disturbance::step_mean(&f0, &f1, &mut mean);
+            m.load_forcing(&mean, &mut re, &mut im);
             group.bench_with_input(BenchmarkId::new(format!("modal_{tag}"), n), &n, |b, _| {
                 b.iter(|| {
                     m.free_step(&mut w, Some((&re, &im)));
@@ -108,7 +109,8 @@ fn bench_steps(c: &mut Criterion) {
                     b.iter(|| {
                         t += 1e-3;
                         dist.eval(t, &mut f1);
-                        m.forcing(&f0, &f1, &mut mean, &mut re, &mut im);
+                        Disturbance::step_mean(&f0, &f1, &mut mean);
+                        m.load_forcing(&mean, &mut re, &mut im);
                         black_box(&re);
                     })
                 },

@@ -12,7 +12,7 @@ pub(crate) struct Recent<K, V> {
     capacity: usize,
 }
 
-impl<K, V: Clone> Recent<K, V> {
+impl<K: PartialEq, V: Clone> Recent<K, V> {
     pub(crate) const fn new(capacity: usize) -> Self {
         Recent {
             entries: Mutex::new(Vec::new()),
@@ -20,22 +20,21 @@ impl<K, V: Clone> Recent<K, V> {
         }
     }
 
-    /// The value kept for a key `same` as `key`, or the one `make` builds,
-    /// kept unless it is an error.
+    /// The value kept for `key`, or the one `make` builds, kept unless it
+    /// is an error.
     pub(crate) fn get_or_try<E>(
         &self,
         key: K,
-        same: impl Fn(&K, &K) -> bool,
         make: impl FnOnce() -> Result<V, E>,
     ) -> Result<V, E> {
         if let Ok(entries) = self.entries.lock() {
-            if let Some((_, v)) = entries.iter().find(|(k, _)| same(k, &key)) {
+            if let Some((_, v)) = entries.iter().find(|(k, _)| *k == key) {
                 return Ok(v.clone());
             }
         }
         let v = make()?;
         if let Ok(mut entries) = self.entries.lock() {
-            if !entries.iter().any(|(k, _)| same(k, &key)) {
+            if !entries.iter().any(|(k, _)| *k == key) {
                 if entries.len() >= self.capacity {
                     entries.remove(0);
                 }
@@ -46,13 +45,8 @@ impl<K, V: Clone> Recent<K, V> {
     }
 
     /// [`Recent::get_or_try`] of a set-up that cannot fail.
-    pub(crate) fn get_or(
-        &self,
-        key: K,
-        same: impl Fn(&K, &K) -> bool,
-        make: impl FnOnce() -> V,
-    ) -> V {
-        match self.get_or_try(key, same, || Ok::<V, std::convert::Infallible>(make())) {
+    pub(crate) fn get_or(&self, key: K, make: impl FnOnce() -> V) -> V {
+        match self.get_or_try(key, || Ok::<V, std::convert::Infallible>(make())) {
             Ok(v) => v,
             Err(never) => match never {},
         }
@@ -77,26 +71,19 @@ mod tests {
         let cache: Recent<u32, u32> = Recent::new(2);
         let built = Cell::new(0);
         let get = |k: u32| {
-            cache.get_or(
-                k,
-                |a, b| a == b,
-                || {
-                    built.set(built.get() + 1);
-                    10 * k
-                },
-            )
+            cache.get_or(k, || {
+                built.set(built.get() + 1);
+                10 * k
+            })
         };
         assert_eq!((get(1), get(2), get(1)), (10, 20, 10));
         assert_eq!(built.get(), 2);
         // A third key drops the oldest (1), which is then built again.
         assert_eq!((get(3), get(1)), (30, 10));
         assert_eq!(built.get(), 4);
-        let failed: Result<u32, &str> = cache.get_or_try(7, |a, b| a == b, || Err("no"));
+        let failed: Result<u32, &str> = cache.get_or_try(7, || Err("no"));
         assert_eq!(failed, Err("no"));
-        assert_eq!(
-            cache.get_or_try(7, |a, b| a == b, || Ok::<_, &str>(70)),
-            Ok(70)
-        );
+        assert_eq!(cache.get_or_try(7, || Ok::<_, &str>(70)), Ok(70));
         cache.clear();
         assert_eq!(get(3), 30);
         assert_eq!(built.get(), 5);

@@ -203,6 +203,16 @@ impl Disturbance {
         matches!(self.kind, Kind::Zero)
     }
 
+    /// The load a step holds: F at the mean of its nodal values `f0` at the
+    /// step's start and `f1` at its end, into `out`, as the trapezoidal rule
+    /// takes it (second order in dt).
+    #[inline(always)]
+    pub fn step_mean(f0: &[f64], f1: &[f64], out: &mut [f64]) {
+        for ((m, a), b) in out.iter_mut().zip(f0).zip(f1) {
+            *m = 0.5 * (a + b);
+        }
+    }
+
     /// Writes F(z_j, t) at the nodes j = 0..N into `out` (N + 1 values).
     pub fn eval(&self, t: f64, out: &mut [f64]) {
         debug_assert_eq!(out.len(), self.n + 1);

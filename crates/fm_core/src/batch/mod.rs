@@ -106,21 +106,27 @@ struct Forcing {
     values: Vec<f64>,
 }
 
-/// What a forcing is of: the modal step (held, so that its address names
-/// it), the disturbance, dt, the steps and the grid.
-type ForcingKey = (Arc<Modal>, String, u64, usize, usize);
+/// A modal step held by its address (two bases are the same key only if
+/// they are one).
+struct ByAddress(Arc<Modal>);
 
-fn same(a: &ForcingKey, b: &ForcingKey) -> bool {
-    Arc::ptr_eq(&a.0, &b.0) && a.1 == b.1 && (a.2, a.3, a.4) == (b.2, b.3, b.4)
+impl PartialEq for ByAddress {
+    fn eq(&self, other: &Self) -> bool {
+        Arc::ptr_eq(&self.0, &other.0)
+    }
 }
+
+/// What a forcing is of: the modal step, the disturbance, dt, the steps and
+/// the grid.
+type ForcingKey = (ByAddress, String, u64, usize, usize);
 
 /// Shared forcings of the most recent (plant, grid, dt, steps, disturbance).
 static FORCINGS: Recent<ForcingKey, Arc<Forcing>> = Recent::new(4);
 
-/// Computes the forcing of steps `step..` one at a time, exactly as the
-/// shared table is computed (so both give the same numbers).
-struct ForcingStream<'a> {
-    modal: &'a Modal,
+/// The nodal load of steps `step..`, one at a time ([`Disturbance::step_mean`]
+/// of F at each step's ends): the one computation of it, for a run's own
+/// forcing and for the shared load tables alike.
+struct LoadStream<'a> {
     dist: &'a Disturbance,
     dt: f64,
     f_now: Vec<f64>,
@@ -128,12 +134,11 @@ struct ForcingStream<'a> {
     mean: Vec<f64>,
 }
 
-impl<'a> ForcingStream<'a> {
-    fn new(modal: &'a Modal, dist: &'a Disturbance, nf: usize, dt: f64) -> Self {
+impl<'a> LoadStream<'a> {
+    fn new(dist: &'a Disturbance, nf: usize, dt: f64) -> Self {
         let mut f_now = vec![0.0; nf];
         dist.eval(0.0, &mut f_now);
-        ForcingStream {
-            modal,
+        LoadStream {
             dist,
             dt,
             f_now,
@@ -142,14 +147,14 @@ impl<'a> ForcingStream<'a> {
         }
     }
 
-    /// The forcing of step `step` (steps are taken in order).
+    /// The load of step `step` (steps are taken in order).
     #[inline(always)]
-    fn next(&mut self, step: usize, re: &mut [f64], im: &mut [f64]) {
+    fn next(&mut self, step: usize) -> &[f64] {
         let t = step as f64 * self.dt;
         self.dist.eval(t + self.dt, &mut self.f_next);
-        self.modal
-            .forcing(&self.f_now, &self.f_next, &mut self.mean, re, im);
+        Disturbance::step_mean(&self.f_now, &self.f_next, &mut self.mean);
         std::mem::swap(&mut self.f_now, &mut self.f_next);
+        &self.mean
     }
 }
 
@@ -163,8 +168,7 @@ fn simd<Op: pulp::WithSimd>(op: Op) -> Op::Output {
     pulp::Arch::new().dispatch(op)
 }
 
-/// The nodal load of every step (F held at the mean of its values at the
-/// step's two ends, as [`ForcingStream`] holds it), step after step: what
+/// The nodal load of every step ([`LoadStream`]), step after step: what
 /// the modal forcing is of, whatever the plant.
 struct Loads {
     nodes: usize,
@@ -193,24 +197,14 @@ fn shared_loads(
         n_steps,
         nf,
     );
-    LOADS.get_or(
-        key,
-        |a, b| a == b,
-        || {
-            let mut values = vec![0.0; n_steps * nf];
-            let (mut f_now, mut f_next) = (vec![0.0; nf], vec![0.0; nf]);
-            dist.eval(0.0, &mut f_now);
-            for (step, mean) in values.chunks_exact_mut(nf).enumerate() {
-                let t = step as f64 * cfg.dt;
-                dist.eval(t + cfg.dt, &mut f_next);
-                for ((m, a), b) in mean.iter_mut().zip(&f_now).zip(&f_next) {
-                    *m = 0.5 * (a + b);
-                }
-                std::mem::swap(&mut f_now, &mut f_next);
-            }
-            Arc::new(Loads { nodes: nf, values })
-        },
-    )
+    LOADS.get_or(key, || {
+        let mut values = vec![0.0; n_steps * nf];
+        let mut stream = LoadStream::new(dist, nf, cfg.dt);
+        for (step, mean) in values.chunks_exact_mut(nf).enumerate() {
+            mean.copy_from_slice(stream.next(step));
+        }
+        Arc::new(Loads { nodes: nf, values })
+    })
 }
 
 /// The forcing of every step of `loads` into `values`, as a kernel for
@@ -249,13 +243,13 @@ fn shared_forcing(
         return None;
     }
     let key: ForcingKey = (
-        Arc::clone(modal),
+        ByAddress(Arc::clone(modal)),
         format!("{:?}", cfg.disturbance),
         cfg.dt.to_bits(),
         n_steps,
         cfg.n_nodes,
     );
-    Some(FORCINGS.get_or(key, same, || {
+    Some(FORCINGS.get_or(key, || {
         let loads = shared_loads(cfg, parts.beam.h, &parts.dist, nf, n_steps);
         let mut values = vec![0.0; n_steps * 2 * m];
         simd(Table {
@@ -458,12 +452,7 @@ impl Run<'_> {
         let mut stream = match self.shared {
             Some(_) => None,
             None if self.parts.dist.is_zero() => None,
-            None => Some(ForcingStream::new(
-                modal,
-                &self.parts.dist,
-                self.parts.beam.n + 1,
-                dt,
-            )),
+            None => Some(LoadStream::new(&self.parts.dist, self.parts.beam.n + 1, dt)),
         };
         let mut own = vec![0.0; 2 * m];
         let rate_dependent = chain.rate_dependent();
@@ -481,7 +470,7 @@ impl Run<'_> {
                 }
                 (None, Some(s)) => {
                     let (re, im) = own.split_at_mut(m);
-                    s.next(step, re, im);
+                    modal.load_forcing(s.next(step), re, im);
                     Some(own.split_at(m))
                 }
                 (None, None) => None,

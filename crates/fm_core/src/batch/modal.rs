@@ -24,10 +24,11 @@
 //!
 //! The decomposition: A is balanced (velocities divided by a frequency
 //! scale, so that its blocks are of one size), and decomposed by faer (real
-//! Schur form and the eigenvectors of its quasi-triangular factor). It is refused (the caller falls back to the dense step)
-//! when its residual or the conditioning of V says the basis is not a good
-//! one: a plant without damping has a Jordan block at 0 (the rigid hub), and
-//! nearly critically damped modes cannot be paired.
+//! Schur form and the eigenvectors of its quasi-triangular factor). It is
+//! refused (the caller falls back to the dense step) when its residual, the
+//! conditioning of V or a growing mode says the basis is not a good one: a
+//! plant without damping has a Jordan block at 0 (the rigid hub), and nearly
+//! critically damped modes cannot be paired.
 //!
 //! The numbers differ from the dense step's by rounding amplified by the
 //! conditioning of V: `tests/batch.rs` measures and bounds the difference
@@ -358,26 +359,9 @@ impl Modal {
         }
     }
 
-    /// The forcing of a step in modal coordinates, for the nodal disturbance
-    /// `f0` at its start and `f1` at its end (held at their mean); `re` and
-    /// `im` take one value per mode.
-    #[inline(always)]
-    pub fn forcing(
-        &self,
-        f0: &[f64],
-        f1: &[f64],
-        mean: &mut [f64],
-        re: &mut [f64],
-        im: &mut [f64],
-    ) {
-        for ((m, a), b) in mean.iter_mut().zip(f0).zip(f1) {
-            *m = 0.5 * (a + b);
-        }
-        self.load_forcing(mean, re, im);
-    }
-
-    /// The forcing of a step with the nodal load `mean` held over it; `re`
-    /// and `im` take one value per mode.
+    /// The forcing of a step in modal coordinates, for the nodal load
+    /// `mean` held over it ([`crate::disturbance::Disturbance::step_mean`]); `re` and `im` take
+    /// one value per mode.
     #[inline(always)]
     pub fn load_forcing(&self, mean: &[f64], re: &mut [f64], im: &mut [f64]) {
         let m = self.m;
@@ -455,9 +439,5 @@ static CACHE: Recent<Key, Option<Arc<Modal>>> = Recent::new(8);
 
 /// [`Modal::new`], cached per (plant, grid, dt).
 pub fn cached(beam: &Beam, dt: f64) -> Option<Arc<Modal>> {
-    CACHE.get_or(
-        beam.step_key(dt),
-        |a, b| a == b,
-        || Modal::new(beam, dt).map(Arc::new),
-    )
+    CACHE.get_or(beam.step_key(dt), || Modal::new(beam, dt).map(Arc::new))
 }

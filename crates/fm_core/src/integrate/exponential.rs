@@ -106,12 +106,8 @@ impl Exponential {
         let cols = if dist.is_zero() {
             ns
         } else {
-            // F held at the mean of its values at the two ends of the step,
-            // as the trapezoidal rule takes it: second order in dt.
             dist.eval(t + dt, &mut self.f_next);
-            for ((m, a), b) in w[ns..].iter_mut().zip(&self.f_now).zip(&self.f_next) {
-                *m = 0.5 * (a + b);
-            }
+            Disturbance::step_mean(&self.f_now, &self.f_next, &mut w[ns..]);
             std::mem::swap(&mut self.f_now, &mut self.f_next);
             ns + nf
         };
@@ -150,11 +146,7 @@ type Key = crate::beam::StepKey;
 static CACHE: Recent<Key, Arc<Operators>> = Recent::new(8);
 
 fn cached(beam: &Beam, dt: f64) -> FmResult<Arc<Operators>> {
-    CACHE.get_or_try(
-        beam.step_key(dt),
-        |a, b| a == b,
-        || Operators::new(beam, dt).map(Arc::new),
-    )
+    CACHE.get_or_try(beam.step_key(dt), || Operators::new(beam, dt).map(Arc::new))
 }
 
 impl Operators {
