@@ -32,18 +32,21 @@
 //! * **With a quantizer** ([`Loop::track`]). The fixed point is an output
 //!   level, or a jump where the command sits on a threshold e. From the
 //!   previous step's threshold, the staircase is walked (lookups only) to
-//!   the edge where its torque passes the predicted torque; secant steps on
-//!   the smooth law put u_d(tau) on that threshold; the outputs on the two
+//!   the edge where its torque passes the predicted torque; Newton steps on
+//!   the smooth law (with the controller's closed-form du_d/dtau; secant
+//!   steps without it) put u_d(tau) on that threshold; the outputs on the two
 //!   sides of e (the chain's `peek`, which also gives the interval of
 //!   commands with the same output) tell whether tau lies between them
 //!   (done: the set-valued solution), or on which side to look. The walk
 //!   then moves threshold by threshold, testing each output level as a fixed
 //!   point, and passes thresholds where the torque does not change (levels
 //!   inside the dead band, in one lookup: `ActuatorChain::dead_band`). The
-//!   secant steps stop on the torque ([`JUMP_TOL`]). About four evaluations
-//!   of the law per step (4.0 measured on the proposed preset; 4.7 with the
-//!   same tolerance on the command, 8.0 when the secant also started on the
-//!   previous threshold).
+//!   steps stop on the torque ([`JUMP_TOL`]), and a Newton step whose
+//!   predicted error is below that is taken without evaluating the law at
+//!   its end. Evaluations of the law per step in the solve, on the proposed
+//!   preset: 3.05 with its closed-form slope; 4.0 with secant steps (4.7
+//!   with the tolerance on the command, 8.0 when the secant also started on
+//!   the previous threshold).
 //! * **Otherwise, or when that does not settle** ([`Loop::bracketed`]). A
 //!   sign change of h(tau) = tau - Phi(tau) is bracketed from the prediction
 //!   (h increases for the controllers here: their command falls as the hub
@@ -127,6 +130,12 @@ impl Warm {
     }
 }
 
+/// Whether `s` is a usable slope of the command in the torque: the
+/// controllers here command less as the hub turns faster.
+fn falls(s: f64) -> bool {
+    s < 0.0 && s.is_finite()
+}
+
 /// Most edges the solve moves before its first secant step.
 const PRE_WALK: usize = 8;
 
@@ -141,6 +150,10 @@ const MAX_ITER: usize = 200;
 /// preset), so this stops the secant steps about one evaluation before a
 /// tolerance of the same size on the command would.
 const JUMP_TOL: f64 = 1e-9;
+
+/// Margin on the predicted error of a Newton step taken without evaluating
+/// the law at its end (a factor on the quadratic model's estimate).
+const NEWTON_SAFETY: f64 = 4.0;
 
 /// Relative tolerance on tau (and on the threshold crossing) where Phi is
 /// continuous: well below anything the state can feel over one step.
@@ -164,17 +177,26 @@ pub(crate) struct Loop<'a> {
 
 impl Loop<'_> {
     fn command(&self, tau: f64) -> FmResult<f64> {
+        self.command_slope(tau, false).map(|(u, _)| u)
+    }
+
+    /// The command at `tau` and, when `slope` asks for it and the
+    /// controller gives it, du_d/dtau there (NaN otherwise).
+    fn command_slope(&self, tau: f64, slope: bool) -> FmResult<(f64, f64)> {
         let m = self.base.shifted(&self.unit, tau);
-        let u = match self.profile {
+        let (u, s) = match self.profile {
             Some((base, unit)) => {
                 let profile = Profile { base, unit, tau };
-                self.controller.command_with(&m, profile)
+                self.controller
+                    .command_with(&m, profile)
+                    .map(|u| (u, f64::NAN))
             }
-            None => self.controller.command(&m),
+            None if slope => self.controller.command_slope(&m, &self.unit),
+            None => self.controller.command(&m).map(|u| (u, f64::NAN)),
         }
-        .unwrap_or(f64::NAN);
+        .unwrap_or((f64::NAN, f64::NAN));
         if u.is_finite() {
-            Ok(u)
+            Ok((u, s))
         } else {
             Err(self.diverged(format!(
                 "the controller's command u_d = {} for a trial torque {}",
@@ -256,8 +278,8 @@ impl Loop<'_> {
     /// not settle within a few thresholds (the bracketing solve takes over).
     fn track(&self, guess: f64, warm: &Warm) -> FmResult<Option<(Solution, Warm)>> {
         let mut t = guess;
-        let mut u = self.command(t)?;
-        let mut s = warm.slope;
+        let (mut u, d) = self.command_slope(t, true)?;
+        let mut s = if falls(d) { d } else { warm.slope };
         // The threshold to aim at: the previous solution's command, or the
         // nearest edge of the flat the guess lands on.
         let start = if warm.u_d.is_finite() { warm.u_d } else { u };
@@ -394,13 +416,13 @@ impl Loop<'_> {
 
     /// Solves u_d(tau) = e from (t, u = u_d(t)) with slope `s` (du_d/dtau,
     /// estimated when not negative), to `tol_tau` on the torque (the next
-    /// secant step's length) or [`JUMP_TOL`] relative on the command.
-    /// Secant steps, superlinear where the law is smooth; once the crossing
-    /// is bracketed, a step that leaves the bracket is replaced by an
-    /// Illinois step inside it, and without a bracket a step that does not
-    /// halve |g| is doubled (the law is a steep sigmoid across its boundary
-    /// layer, flat outside it). Returns (tau, u_d(tau), slope), or None if
-    /// no crossing is found.
+    /// step's length) or [`JUMP_TOL`] relative on the command. Newton steps
+    /// where the controller gives du_d/dtau in closed form, secant steps
+    /// otherwise; once the crossing is bracketed, a step that leaves the
+    /// bracket is replaced by an Illinois step inside it, and without a
+    /// bracket a step that does not halve |g| is doubled (the law is a steep
+    /// sigmoid across its boundary layer, flat outside it). Returns (tau,
+    /// u_d(tau), slope), or None if no crossing is found.
     fn hit(
         &self,
         e: f64,
@@ -416,15 +438,18 @@ impl Loop<'_> {
             return Ok(Some((t, u, s)));
         }
         let mut s = s;
-        if !(s < 0.0 && s.is_finite()) {
+        if !falls(s) {
             let t1 = t + 1e-7 * t.abs().max(1.0);
             s = (self.command(t1)? - u) / (t1 - t);
-            if !(s < 0.0 && s.is_finite()) {
+            if !falls(s) {
                 return Ok(None);
             }
         }
         let mut x1 = x0 - g0 / s;
-        let mut g1 = self.command(x1)? - e;
+        let (u1, mut d1) = self.command_slope(x1, true)?;
+        let mut g1 = u1 - e;
+        // The closed-form slope at x0 once x0 is one of this solve's points.
+        let mut d0 = f64::NAN;
         // The bracket (a, ga) / (b, gb) once g has changed sign, with the
         // Illinois weights of its ends.
         let mut bracket: Option<(f64, f64, f64, f64)> = None;
@@ -444,24 +469,36 @@ impl Loop<'_> {
                 });
                 kept = side;
             }
-            let slope = (g1 - g0) / (x1 - x0);
-            let slope = if slope < 0.0 && slope.is_finite() {
-                slope
+            // The Newton step with the closed-form slope, else the secant.
+            let (slope, step) = if falls(d1) {
+                (d1, x1 - g1 / d1)
             } else {
-                s
+                let slope = (g1 - g0) / (x1 - x0);
+                let secant = x1 - g1 * (x1 - x0) / (g1 - g0);
+                (if falls(slope) { slope } else { s }, secant)
             };
             if near(g1, slope) {
                 return Ok(Some((x1, g1 + e, slope)));
             }
-            let secant = x1 - g1 * (x1 - x0) / (g1 - g0);
+            let inside = |x: f64| bracket.is_none_or(|(a, _, b, _)| x > a.min(b) && x < a.max(b));
+            // Newton's error after the step is about kappa * step^2, kappa =
+            // |u_d'' / (2 u_d')| (the change of the slope since the last
+            // point); a step whose error is below the tolerance is taken
+            // without evaluating the law at its end.
+            if falls(d0) && falls(d1) && inside(step) {
+                let kappa = (d1 - d0).abs() / (2.0 * d1.abs() * (x1 - x0).abs());
+                let delta = step - x1;
+                if NEWTON_SAFETY * kappa * delta * delta <= tol_tau {
+                    return Ok(Some((step, e, d1)));
+                }
+            }
             let x2 = match bracket {
                 Some((a, ga, b, gb)) => {
                     if (b - a).abs() <= JUMP_TOL * a.abs().max(b.abs()).max(1.0) {
                         return Ok(Some((x1, g1 + e, s)));
                     }
-                    let inside = |x: f64| x > a.min(b) && x < a.max(b);
-                    if secant.is_finite() && inside(secant) {
-                        secant
+                    if step.is_finite() && inside(step) {
+                        step
                     } else {
                         let falsi = a - ga * (b - a) / (gb - ga);
                         if inside(falsi) {
@@ -471,15 +508,14 @@ impl Loop<'_> {
                         }
                     }
                 }
-                None if secant.is_finite() && g1.abs() < 0.5 * g0.abs() => secant,
+                None if step.is_finite() && g1.abs() < 0.5 * g0.abs() => step,
                 None => x1 + 2.0 * (x1 - x0),
             };
-            let g2 = self.command(x2)? - e;
-            (x0, g0, x1, g1) = (x1, g1, x2, g2);
+            let (u2, d2) = self.command_slope(x2, true)?;
+            (x0, g0, d0, x1, g1, d1) = (x1, g1, d1, x2, u2 - e, d2);
         }
         Ok(None)
     }
-
     /// Walks from `p` against the sign of h in doubling steps until h
     /// changes sign; returns (h < 0 end, h > 0 end).
     fn expand(&self, mut p: Point, first: f64) -> FmResult<(Point, Point)> {

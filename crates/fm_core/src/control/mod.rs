@@ -90,6 +90,15 @@ pub trait Controller: Send {
         None
     }
 
+    /// [`Controller::command`] at `m` and its derivative along `dm`, the
+    /// change of the measurement per unit torque: du_d/dtau, with which the
+    /// implicit loop takes Newton steps. The derivative is NaN where the
+    /// controller does not give it in closed form (the loop then estimates
+    /// it from secant steps).
+    fn command_slope(&self, m: &Measurement, _dm: &Measurement) -> Option<(f64, f64)> {
+        self.command(m).map(|u| (u, f64::NAN))
+    }
+
     /// Back to the initial estimates / zero integral.
     fn reset(&mut self);
 
@@ -449,6 +458,11 @@ impl Controller for Scaled {
 
     fn command(&self, m: &Measurement) -> Option<f64> {
         self.inner.command(m).map(|u| self.k * u)
+    }
+
+    fn command_slope(&self, m: &Measurement, dm: &Measurement) -> Option<(f64, f64)> {
+        let (u, s) = self.inner.command_slope(m, dm)?;
+        Some((self.k * u, self.k * s))
     }
 
     fn reset(&mut self) {

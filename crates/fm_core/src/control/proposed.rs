@@ -102,6 +102,34 @@ impl ProposedController {
     }
 }
 
+impl ProposedController {
+    /// du_d along `dm` (a change of the measurement with theta_d fixed) at
+    /// the instant of `law`: eqs. (16)-(17) differentiated, with
+    /// d tanh(x) = (1 - tanh^2 x) dx and d(x / (|x| + w)) = w dx / (|x| + w)^2.
+    fn slope(&self, law: &Law, dm: &Measurement) -> f64 {
+        let p = &self.p;
+        let e = &self.est;
+        let d_u_a = dm.theta_dot + p.beta * dm.theta;
+        let d_sat = (1.0 - law.sat * law.sat) * d_u_a / p.o2;
+        let d_n = p.k * d_u_a
+            + e.i * p.beta * dm.theta_dot
+            + (e.t + p.k1) * dm.tip
+            + p.k_theta * dm.theta
+            + d_sat * e.r;
+        let q = e.e1 * law.n;
+        let qu = q * law.u_a;
+        let d_q = e.e1 * d_n;
+        let d_qu = d_q * law.u_a + q * d_u_a;
+        let (f, d_f) = if qu.is_infinite() {
+            (qu.signum(), 0.0)
+        } else {
+            let den = qu.abs() + p.w;
+            (qu / den, p.w * d_qu / (den * den))
+        };
+        -(d_q * f + q * d_f)
+    }
+}
+
 /// The law's signals at one instant.
 struct Law {
     u_d: f64,
@@ -153,6 +181,11 @@ impl Controller for ProposedController {
 
     fn command(&self, m: &Measurement) -> Option<f64> {
         Some(self.law(m).u_d)
+    }
+
+    fn command_slope(&self, m: &Measurement, dm: &Measurement) -> Option<(f64, f64)> {
+        let law = self.law(m);
+        Some((law.u_d, self.slope(&law, dm)))
     }
 
     fn reset(&mut self) {
@@ -216,6 +249,40 @@ mod tests {
         c.reset();
         let s3 = c.update(&meas(0.5, 0.1, 0.2, 0.3), 0.1).unwrap();
         assert_eq!(s3, s);
+    }
+
+    #[test]
+    fn the_closed_form_slope_is_the_commands_derivative() {
+        // Against central differences (error O(h^2), here below 1e-7 of the
+        // slope), on the hand-computation's parameters and on the paper's
+        // (o2 = w = 0.01: the steep boundary layer), inside and outside the
+        // layer (u_a from -0.3 to 0.3) and with estimates moved away from
+        // their initial values.
+        let dm = Measurement {
+            theta: 0.7,
+            theta_dot: -1.3,
+            tip: 0.4,
+            ..Measurement::ZERO
+        };
+        for p in [params(), ProposedParams::default()] {
+            let mut c = ProposedController::new(&p);
+            for k in 0..60 {
+                let s = k as f64 / 59.0;
+                let m = meas(0.3 * s, 0.6 * s - 0.3, 0.05 * (7.0 * s).sin(), 0.1);
+                let (u, d) = c.command_slope(&m, &dm).unwrap();
+                assert_eq!(u, c.command(&m).unwrap());
+                let h = 1e-7;
+                let f = |t: f64| c.command(&m.shifted(&dm, t)).unwrap();
+                let fd = (f(h) - f(-h)) / (2.0 * h);
+                let scale = d.abs().max(1e-3 * u.abs()).max(1e-12);
+                assert!(
+                    (d - fd).abs() <= 1e-6 * scale,
+                    "u_a = {}: slope {d}, central difference {fd}",
+                    m.theta_dot + p.beta * (m.theta - m.theta_d)
+                );
+                c.update(&m, 0.05).unwrap();
+            }
+        }
     }
 
     #[test]
