@@ -30,7 +30,7 @@ use std::sync::Arc;
 use crate::cache::Recent;
 
 use crate::actuator::{ActuatorChain, ActuatorOutput};
-use crate::control::{Controller, HeldSignals, Measurement};
+use crate::control::{Controller, HeldSignals, Measurement, Signals};
 use crate::coupling;
 use crate::disturbance::Disturbance;
 use crate::error::{FmError, FmResult, Num};
@@ -39,7 +39,7 @@ use crate::metrics::MetricSettings;
 use crate::sim::{Parts, SimConfig, DIVERGENCE_TIP_LENGTHS, POLL_STEPS};
 use crate::sweep::{self, BatchInput, SampleResult};
 
-use modal::Modal;
+use modal::{Modal, Reader};
 
 /// Most bytes of one shared forcing table (steps x modes); beyond it each
 /// sample computes its forcing step by step (the same numbers).
@@ -376,7 +376,16 @@ impl pulp::WithSimd for Steps<'_, '_> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _: S) -> FmResult<()> {
-        self.run.steps(self.m0, self.rec, self.cancel)
+        // The signals the controller and the run read: one SIMD vector of
+        // them when they fit (the paper's laws read three), all otherwise.
+        let reads = self.run.parts.controller.reads().union(Signals::RUN);
+        match self.run.modal.reader::<4>(reads) {
+            Some(r) => self.run.steps(&r, self.m0, self.rec, self.cancel),
+            None => {
+                let r = self.run.modal.full_reader();
+                self.run.steps(r, self.m0, self.rec, self.cancel)
+            }
+        }
     }
 }
 
@@ -407,8 +416,9 @@ impl Run<'_> {
     }
 
     #[inline(always)]
-    fn steps(
+    fn steps<const R: usize>(
         &mut self,
+        reader: &Reader<R>,
         m0: Measurement,
         rec: &mut Recorded,
         cancel: &dyn Fn() -> bool,
@@ -476,7 +486,7 @@ impl Run<'_> {
                 (None, None) => None,
             };
             modal.free_step(&mut w, forcing);
-            let base = modal.measure(&w, t + dt, theta_d, HeldSignals { tau: act.tau });
+            let base = reader.measure(&w, t + dt, theta_d, HeldSignals { tau: act.tau });
             if rate_dependent {
                 chain.set_rate(0.5 * (rate + base.theta_dot), 0.5 * unit.theta_dot);
             }
@@ -543,6 +553,35 @@ mod tests {
     /// The loop gives the same bits compiled for this processor's widest
     /// SIMD and for the baseline instruction set, so a sample's result does
     /// not depend on the machine that runs it.
+    /// A reader of some signals gives them with the bits of the reader of
+    /// every signal, and NaN for the others; more signals than its lanes
+    /// take the full reader.
+    #[test]
+    fn a_reader_of_some_signals_reads_them_as_the_full_one() {
+        let cfg = paper(Method::Proposed);
+        let beam = crate::beam::Beam::new(&cfg.plant, cfg.n_nodes, cfg.discretization).unwrap();
+        let modal = modal::cached(&beam, cfg.dt).unwrap();
+        let mut s = crate::integrate::State::zeros(beam.ndof);
+        for (i, a) in s.alpha.iter_mut().chain(s.alpha_dot.iter_mut()).enumerate() {
+            *a = 1e-3 * (i as f64).cos();
+        }
+        (s.theta, s.theta_dot) = (0.3, -0.2);
+        let w = modal.project(&s);
+        let held = HeldSignals { tau: 0.5 };
+        let all = modal.measure(&w, 1.0, 0.2, held);
+        let four = modal.reader::<4>(Signals::RUN).unwrap();
+        let some = four.measure(&w, 1.0, 0.2, held);
+        for (i, info) in crate::control::MEASURED.iter().enumerate() {
+            let (a, b) = (all.signal(i), some.signal(i));
+            if Signals::RUN.contains(i) || info.held {
+                assert_eq!(a.to_bits(), b.to_bits(), "{}", info.name);
+            } else {
+                assert!(b.is_nan(), "{}", info.name);
+            }
+        }
+        assert!(modal.reader::<4>(Signals::ALL).is_none());
+    }
+
     #[test]
     fn the_loop_is_the_same_on_every_simd_width() {
         let mut cfg = paper(Method::Proposed);

@@ -41,7 +41,7 @@ use nalgebra::{Complex, DMatrix};
 
 use crate::beam::Beam;
 use crate::cache::Recent;
-use crate::control::{HeldSignals, Measurement, MEASURED};
+use crate::control::{HeldSignals, Measurement, Signals, MEASURED};
 use crate::integrate::exponential::{FirstOrder, MAX_SQUARINGS, MAX_UNKNOWNS};
 use crate::integrate::State;
 
@@ -88,12 +88,9 @@ pub struct Modal {
     proj_re: Vec<f64>,
     proj_im: Vec<f64>,
     omega: f64,
-    /// What the real and imaginary part of each mode measures: one column
-    /// of [`READ_ROWS`] per coordinate of [`ModalState`] (the signals of
-    /// the state in [`MEASURED`]'s order, padded with zeros), column-major,
-    /// so that a measurement is one pass over the coordinates with every
-    /// signal's sum in its own lane.
-    read: Vec<[f64; READ_ROWS]>,
+    /// What the real and imaginary part of each mode measures: every
+    /// signal of the state.
+    read: Reader<READ_ROWS>,
     /// The measurement of the unit torque response.
     pub unit: Measurement,
 }
@@ -115,9 +112,59 @@ const STATE_SIGNALS: usize = {
     n
 };
 
-/// Rows of [`Modal::read`]: the state's signals, padded to whole SIMD
+/// Lanes of [`Modal::read`]: the state's signals, padded to whole SIMD
 /// vectors.
 const READ_ROWS: usize = STATE_SIGNALS.div_ceil(4) * 4;
+
+/// The measurement of some of the state's signals: one column of `R` lanes
+/// per coordinate of [`ModalState`], column-major, so that a measurement is
+/// one pass over the coordinates with every signal's sum in its own lane.
+/// A signal's sum is the same in every reader that has it.
+#[derive(Debug, Clone)]
+pub struct Reader<const R: usize> {
+    cols: Vec<[f64; R]>,
+    /// The signal (index in [`MEASURED`]) of each lane; None: padding.
+    lanes: [Option<usize>; R],
+}
+
+impl<const R: usize> Reader<R> {
+    /// What the controller measures in modal state `w` at time `t`: the
+    /// reader's signals (the other signals of the state are NaN) and the
+    /// values `held` over the step.
+    #[inline(always)]
+    pub fn measure(&self, w: &ModalState, t: f64, theta_d: f64, held: HeldSignals) -> Measurement {
+        // Four partial sums (coordinates k mod 4), so that the additions of
+        // consecutive coordinates do not wait on each other.
+        let mut acc = [[0.0; R]; 4];
+        let cols = self.cols.chunks_exact(4);
+        let xs = w.x.chunks_exact(4);
+        let (rest_c, rest_x) = (cols.remainder(), xs.remainder());
+        for (c4, x4) in cols.zip(xs) {
+            for j in 0..4 {
+                for r in 0..R {
+                    acc[j][r] += c4[j][r] * x4[j];
+                }
+            }
+        }
+        for (j, (col, x)) in rest_c.iter().zip(rest_x).enumerate() {
+            for r in 0..R {
+                acc[j][r] += col[r] * x;
+            }
+        }
+        let sig: [f64; R] =
+            std::array::from_fn(|r| (acc[0][r] + acc[1][r]) + (acc[2][r] + acc[3][r]));
+        let mut v = Measurement::ZERO.with_held(held).values();
+        v[0] = t;
+        v[1] = theta_d;
+        v[2..2 + STATE_SIGNALS].fill(f64::NAN);
+        for (lane, x) in self.lanes.iter().zip(sig) {
+            if let Some(i) = lane {
+                v[2 + i] = x;
+            }
+        }
+        Measurement::from_values(&v)
+    }
+}
 
 impl Modal {
     /// The modal step of `beam` at `dt`, or None where the eigenbasis is not
@@ -312,13 +359,17 @@ impl Modal {
             };
             Measurement::of_state(beam, &s, 0.0, 0.0, HeldSignals::default())
         };
-        let mut read = vec![[0.0; READ_ROWS]; 2 * m];
+        let mut cols = vec![[0.0; READ_ROWS]; 2 * m];
         for k in 0..m {
             for (col, part) in [(k, (|x| x.re) as fn(C64) -> f64), (m + k, |x: C64| -x.im)] {
                 let v = shape(k, part).values();
-                read[col][..STATE_SIGNALS].copy_from_slice(&v[2..2 + STATE_SIGNALS]);
+                cols[col][..STATE_SIGNALS].copy_from_slice(&v[2..2 + STATE_SIGNALS]);
             }
         }
+        let read = Reader {
+            cols,
+            lanes: std::array::from_fn(|i| (i < STATE_SIGNALS).then_some(i)),
+        };
         let mut out = Modal {
             m,
             n1,
@@ -416,17 +467,34 @@ impl Modal {
     /// every SIMD width).
     #[inline(always)]
     pub fn measure(&self, w: &ModalState, t: f64, theta_d: f64, held: HeldSignals) -> Measurement {
-        let mut sig = [0.0; READ_ROWS];
-        for (col, x) in self.read.iter().zip(&w.x) {
-            for r in 0..READ_ROWS {
-                sig[r] += col[r] * x;
-            }
+        self.read.measure(w, t, theta_d, held)
+    }
+
+    /// The reader of the state's signals in `signals` alone (the others
+    /// read NaN), in `R` lanes; None when they need more.
+    pub fn reader<const R: usize>(&self, signals: Signals) -> Option<Reader<R>> {
+        let mut lanes = [None; R];
+        let mut used = (0..STATE_SIGNALS).filter(|&i| signals.contains(i));
+        for (lane, i) in lanes.iter_mut().zip(used.by_ref()) {
+            *lane = Some(i);
         }
-        let mut v = Measurement::ZERO.with_held(held).values();
-        v[0] = t;
-        v[1] = theta_d;
-        v[2..2 + STATE_SIGNALS].copy_from_slice(&sig[..STATE_SIGNALS]);
-        Measurement::from_values(&v)
+        if used.next().is_some() {
+            return None;
+        }
+        let cols = self
+            .read
+            .cols
+            .iter()
+            .map(|c| lanes.map(|l| l.map_or(0.0, |i| c[i])));
+        Some(Reader {
+            cols: cols.collect(),
+            lanes,
+        })
+    }
+
+    /// The reader of every signal of the state.
+    pub fn full_reader(&self) -> &Reader<READ_ROWS> {
+        &self.read
     }
 }
 

@@ -2,7 +2,7 @@
 //! u = -k*u_a - (k1 + T_hat)*alpha_L - I_hat*beta*theta_dot - k_theta*theta_n,
 //! T_hat' = a1*alpha_L*u_a - a1*a2*T_hat, I_hat' = a3*beta*theta_dot*u_a - a3*a4*I_hat.
 
-use super::{check_ts, tracking_error, ControlSignals, Controller, Leakage, Measurement};
+use super::{check_ts, tracking_error, ControlSignals, Controller, Leakage, Measurement, Signals};
 use crate::error::FmResult;
 use crate::params;
 use crate::schema::Rule;
@@ -92,6 +92,10 @@ impl Controller for AdaptiveController {
 
     fn command(&self, m: &Measurement) -> Option<f64> {
         Some(self.law(m).0)
+    }
+
+    fn reads(&self) -> Signals {
+        Signals::of(&["theta", "theta_dot", "tip"])
     }
 
     fn reset(&mut self) {

@@ -47,6 +47,63 @@ pub struct HeldSignals {
     pub tau: f64,
 }
 
+/// A set of the signals of [`MEASURED`] (bit i: `MEASURED[i]`): what a
+/// controller reads ([`crate::control::Controller::reads`]), so that an
+/// engine may leave the others out of its measurement.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Signals(u64);
+
+impl Signals {
+    /// Every signal.
+    pub const ALL: Signals = Signals(u64::MAX >> (64 - MEASURED.len()));
+
+    /// What the engines read whatever the controller: the records (theta
+    /// and the tip) and the divergence check (theta, theta_dot, the tip).
+    pub const RUN: Signals = Signals::of(&["theta", "theta_dot", "tip"]);
+
+    /// The signals named. A name not in [`MEASURED`] panics, which in a
+    /// constant is an error at compile time.
+    pub const fn of(names: &[&str]) -> Signals {
+        let mut bits = 0;
+        let mut k = 0;
+        while k < names.len() {
+            let mut i = 0;
+            while i < MEASURED.len() && !same(MEASURED[i].name, names[k]) {
+                i += 1;
+            }
+            assert!(i < MEASURED.len(), "not a measured signal");
+            bits |= 1 << i;
+            k += 1;
+        }
+        Signals(bits)
+    }
+
+    /// Whether `MEASURED[i]` is in the set.
+    pub const fn contains(self, i: usize) -> bool {
+        i < MEASURED.len() && self.0 & (1 << i) != 0
+    }
+
+    /// The signals in either set.
+    pub const fn union(self, other: Signals) -> Signals {
+        Signals(self.0 | other.0)
+    }
+}
+
+const fn same(a: &str, b: &str) -> bool {
+    let (a, b) = (a.as_bytes(), b.as_bytes());
+    if a.len() != b.len() {
+        return false;
+    }
+    let mut i = 0;
+    while i < a.len() {
+        if a[i] != b[i] {
+            return false;
+        }
+        i += 1;
+    }
+    true
+}
+
 /// Declares [`Measurement`]: `t` and `theta_d`, then one field per signal
 /// read off the state and one per held signal, with [`MEASURED`],
 /// [`Measurement::of_state`], [`Measurement::shifted`] and

@@ -39,7 +39,7 @@ pub use adaptive::AdaptiveParams;
 pub use expression::{names as expression_names, ExprError, ExpressionParams, Program, StateSpec};
 pub use law::{Law, LawController, ESTIMATE_NAMES};
 pub use linear::LinearParams;
-pub use measurement::{HeldSignals, MeasuredInfo, Measurement, MEASURED, N_MEASURED};
+pub use measurement::{HeldSignals, MeasuredInfo, Measurement, Signals, MEASURED, N_MEASURED};
 use open_loop::{OpenLoopController, ZeroController};
 pub use pid::PidParams;
 pub use proposed::ProposedParams;
@@ -101,6 +101,12 @@ pub trait Controller: Send {
 
     /// Back to the initial estimates / zero integral.
     fn reset(&mut self);
+
+    /// The signals of the measurement the controller reads (every one
+    /// unless it says otherwise); an engine may give the others as NaN.
+    fn reads(&self) -> Signals {
+        Signals::ALL
+    }
 
     /// Whether the controller reads the deflection profile; the loop then
     /// calls [`Controller::command_with`] and [`Controller::update_with`].
@@ -469,6 +475,10 @@ impl Controller for Scaled {
         self.inner.reset();
     }
 
+    fn reads(&self) -> Signals {
+        self.inner.reads()
+    }
+
     fn reads_profile(&self) -> bool {
         self.inner.reads_profile()
     }
@@ -711,6 +721,52 @@ mod tests {
             expect_invalid(ctl.update(&m, 0.0), "ts");
             expect_invalid(ctl.update(&m, f64::NAN), "ts");
         }
+    }
+
+    /// A controller reads no signal beyond those it declares: with every
+    /// other signal NaN, its commands and updates are the same bits.
+    #[test]
+    fn controllers_read_only_the_signals_they_declare() {
+        for c in [
+            ControllerConfig::paper_proposed(),
+            ControllerConfig::paper_pid(),
+            ControllerConfig::paper_adaptive(),
+        ] {
+            let (mut full, mut part) = (c.build("c").unwrap(), c.build("c").unwrap());
+            let reads = full.reads();
+            assert_ne!(reads, Signals::ALL, "{c:?} declares what it reads");
+            for k in 0..50 {
+                let s = k as f64 * 0.1;
+                let mut v = [0.0; N_MEASURED];
+                for (i, x) in v.iter_mut().enumerate() {
+                    *x = (s + i as f64).sin();
+                }
+                let m = Measurement::from_values(&v);
+                for (i, x) in v[2..].iter_mut().enumerate() {
+                    if !reads.contains(i) {
+                        *x = f64::NAN;
+                    }
+                }
+                let n = Measurement::from_values(&v);
+                let (a, b) = (full.command(&m).unwrap(), part.command(&n).unwrap());
+                assert_eq!(a.to_bits(), b.to_bits(), "{c:?}: command");
+                let (a, b) = (
+                    full.update(&m, 0.01).unwrap(),
+                    part.update(&n, 0.01).unwrap(),
+                );
+                assert_eq!(a.u_d.to_bits(), b.u_d.to_bits(), "{c:?}: update");
+            }
+        }
+        // The set of names, and a name it does not have.
+        let s = Signals::of(&["tip", "theta"]);
+        let names: Vec<_> = (0..MEASURED.len())
+            .filter(|&i| s.contains(i))
+            .map(|i| MEASURED[i].name)
+            .collect();
+        assert_eq!(names, ["theta", "tip"]);
+        assert!((0..MEASURED.len()).all(|i| Signals::ALL.contains(i)));
+        assert!(!Signals::ALL.contains(MEASURED.len()));
+        assert!(std::panic::catch_unwind(|| Signals::of(&["tip_rate"])).is_err());
     }
 
     #[test]

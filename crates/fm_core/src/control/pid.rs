@@ -1,7 +1,7 @@
 //! PID baseline (paper Section IV):
 //! u = -kp*theta_n - kd*theta_dot - ki*Int theta_n.
 
-use super::{check_ts, tracking_error, ControlSignals, Controller, Measurement};
+use super::{check_ts, tracking_error, ControlSignals, Controller, Measurement, Signals};
 use crate::error::FmResult;
 use crate::params;
 use crate::schema::Rule;
@@ -58,6 +58,10 @@ impl Controller for PidController {
 
     fn command(&self, m: &Measurement) -> Option<f64> {
         Some(self.law(m))
+    }
+
+    fn reads(&self) -> Signals {
+        Signals::of(&["theta", "theta_dot"])
     }
 
     fn reset(&mut self) {

@@ -1,6 +1,6 @@
 //! Proposed adaptive robust quantized control, eqs. (16)-(21).
 
-use super::{check_ts, tracking_error, ControlSignals, Controller, Leakage, Measurement};
+use super::{check_ts, tracking_error, ControlSignals, Controller, Leakage, Measurement, Signals};
 use crate::error::FmResult;
 use crate::params;
 use crate::schema::Rule;
@@ -186,6 +186,10 @@ impl Controller for ProposedController {
     fn command_slope(&self, m: &Measurement, dm: &Measurement) -> Option<(f64, f64)> {
         let law = self.law(m);
         Some((law.u_d, self.slope(&law, dm)))
+    }
+
+    fn reads(&self) -> Signals {
+        Signals::of(&["theta", "theta_dot", "tip"])
     }
 
     fn reset(&mut self) {
