@@ -2,6 +2,8 @@
 //! shared level set (`levels.rs`), with each multi-level move computed
 //! directly instead of one level at a time.
 
+use std::cell::Cell;
+
 use super::super::memo::{Keyed, Memo};
 use super::levels::{clamp_index, first_false, Levels};
 use super::{signed, Flat, INDEX_CAP};
@@ -71,10 +73,13 @@ type MemoKey = (i64, u64);
 type MemoFlats = Keyed<MemoKey, StateFlats, MEMO_STATES>;
 
 /// The flats of one state, in increasing order (they do not overlap).
-#[derive(Clone, Copy)]
+#[derive(Clone)]
 struct StateFlats {
     len: usize,
     flats: [Flat; MEMO_FLATS],
+    /// Where the last lookup found its flat: a loop's lookups come back to
+    /// the same few flats, so it and its neighbours are tried first.
+    last: Cell<usize>,
 }
 
 impl Default for StateFlats {
@@ -82,6 +87,7 @@ impl Default for StateFlats {
         StateFlats {
             len: 0,
             flats: [Flat::default(); MEMO_FLATS],
+            last: Cell::new(0),
         }
     }
 }
@@ -89,8 +95,20 @@ impl Default for StateFlats {
 impl StateFlats {
     fn find(&self, u: f64) -> Option<Flat> {
         let flats = &self.flats[..self.len];
-        let f = flats.get(flats.partition_point(|f| f.hi <= u))?;
-        (f.lo < u && u < f.hi).then_some(*f)
+        let inside = |f: &Flat| f.lo < u && u < f.hi;
+        let near = self.last.get().saturating_sub(1)..(self.last.get() + 2).min(self.len);
+        let at = match near.clone().find(|&i| inside(&flats[i])) {
+            Some(i) => i,
+            None => {
+                let i = flats.partition_point(|f| f.hi <= u);
+                if !flats.get(i).is_some_and(inside) {
+                    return None;
+                }
+                i
+            }
+        };
+        self.last.set(at);
+        Some(flats[at])
     }
 
     fn keep(&mut self, f: Flat) {
