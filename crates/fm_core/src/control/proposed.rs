@@ -85,7 +85,7 @@ impl ProposedController {
         let e = &self.est;
         let theta_n = tracking_error(m);
         let u_a = m.theta_dot + p.beta * theta_n;
-        let sat = (u_a / p.o2).tanh();
+        let sat = tanh(u_a / p.o2);
         // eq. (16)
         let n = p.k * u_a
             + e.i * p.beta * m.theta_dot
@@ -138,6 +138,38 @@ struct Law {
     n: f64,
     /// tanh(u_a / o2).
     sat: f64,
+}
+
+/// tanh(x) to 2 ulp of the platform's `f64::tanh` (`tests`), at about
+/// half its latency. Below |x| = ln(3)/2 (|tanh x| < 1/2), Cody and Waite's
+/// rational approximation x + x g P(g)/Q(g), g = x^2 (Software Manual for
+/// the Elementary Functions, 1980); above, 1 - 2/(e^{2|x|} + 1), where the
+/// cancellation costs at most a factor 2 on rounding. The law evaluates it
+/// four times a step, and the platform's took a fifth of a modal sweep's
+/// time.
+fn tanh(x: f64) -> f64 {
+    /// Where tanh is 1/2.
+    const LN3_OVER_2: f64 = 0.549_306_144_334_054_8;
+    const P: [f64; 3] = [
+        -1.613_411_902_399_622_8e3,
+        -9.922_592_967_223_608e1,
+        -9.643_749_277_722_547e-1,
+    ];
+    const Q: [f64; 3] = [
+        4.840_235_707_198_869e3,
+        2.233_772_071_896_231_3e3,
+        1.127_447_438_053_495e2,
+    ];
+    let a = x.abs();
+    let t = if a < LN3_OVER_2 {
+        let g = a * a;
+        let p = (P[2] * g + P[1]) * g + P[0];
+        let q = ((g + Q[2]) * g + Q[1]) * g + Q[0];
+        a + a * (g * p / q)
+    } else {
+        1.0 - 2.0 / ((2.0 * a).exp() + 1.0)
+    };
+    t.copysign(x)
 }
 
 /// eq. (17): u_d = -(e1^2 n^2 u_a)/(|e1 n u_a| + w), evaluated as
@@ -290,6 +322,34 @@ mod tests {
     }
 
     #[test]
+    fn tanh_is_the_platforms_to_two_ulp() {
+        let ulps = |a: f64, b: f64| (a.to_bits() as i64 - b.to_bits() as i64).unsigned_abs();
+        let mut worst = (0, 0.0);
+        // Log-spaced from 1e-310 (subnormal) to 1e3, both signs, and a fine
+        // sweep across the switch at ln(3)/2.
+        let logs = (0..200_000).map(|i| 10f64.powf(-310.0 + 313.0 * i as f64 / 2e5));
+        let switch = (0..20_000).map(|i| 0.5 + 0.1 * i as f64 / 2e4);
+        for a in logs.chain(switch) {
+            for x in [a, -a] {
+                let d = ulps(tanh(x), x.tanh());
+                if d > worst.0 {
+                    worst = (d, x);
+                }
+            }
+        }
+        assert!(worst.0 <= 2, "{} ulp at x = {:e}", worst.0, worst.1);
+        for (x, want) in [
+            (0.0, 0.0),
+            (-0.0, -0.0),
+            (f64::INFINITY, 1.0),
+            (-1e300, -1.0),
+        ] {
+            assert_eq!(tanh(x).to_bits(), f64::to_bits(want), "tanh({x})");
+        }
+        assert!(tanh(f64::NAN).is_nan());
+    }
+
+    #[test]
     fn designed_command_is_bounded_and_finite() {
         // e1^2 n^2 u_a = 1e600 and |e1 n u_a| = 1e300 would overflow, yet
         // u_d = -e1 n * (~1) = -1e200 is representable.
@@ -367,7 +427,7 @@ mod tests {
         let m = meas(0.5, 0.0, 0.0, 0.3);
         let theta_n = 0.5 - 0.3;
         let u_a = p.beta * theta_n;
-        let sat = (u_a / p.o2).tanh();
+        let sat = tanh(u_a / p.o2);
         p.t_hat0 = 0.0;
         p.r_hat0 = u_a * sat / p.mu[5];
         let n = p.k * u_a + p.k_theta * theta_n + sat * p.r_hat0;
