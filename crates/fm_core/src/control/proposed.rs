@@ -58,6 +58,9 @@ pub(crate) struct ProposedController {
     est: Estimates,
     /// The laws (18)-(21).
     laws: [Leakage; 4],
+    /// 1 / o2 and 1 / w: products instead of divisions on the law's path.
+    inv_o2: f64,
+    inv_w: f64,
 }
 
 impl ProposedController {
@@ -67,6 +70,8 @@ impl ProposedController {
             p: *p,
             est: Self::initial(p),
             laws: [0, 2, 4, 6].map(|i| Leakage::new(mu[i], mu[i + 1])),
+            inv_o2: 1.0 / p.o2,
+            inv_w: 1.0 / p.w,
         }
     }
 
@@ -85,7 +90,7 @@ impl ProposedController {
         let e = &self.est;
         let theta_n = tracking_error(m);
         let u_a = m.theta_dot + p.beta * theta_n;
-        let sat = tanh(u_a / p.o2);
+        let sat = tanh(u_a * self.inv_o2);
         // eq. (16)
         let n = p.k * u_a
             + e.i * p.beta * m.theta_dot
@@ -93,11 +98,13 @@ impl ProposedController {
             + p.k1 * m.tip
             + p.k_theta * theta_n
             + sat * e.r;
+        let (u_d, f) = designed_command(e.e1, n, u_a, p.w);
         Law {
-            u_d: designed_command(e.e1, n, u_a, p.w),
+            u_d,
             u_a,
             n,
             sat,
+            f,
         }
     }
 }
@@ -110,22 +117,19 @@ impl ProposedController {
         let p = &self.p;
         let e = &self.est;
         let d_u_a = dm.theta_dot + p.beta * dm.theta;
-        let d_sat = (1.0 - law.sat * law.sat) * d_u_a / p.o2;
+        let d_sat = (1.0 - law.sat * law.sat) * d_u_a * self.inv_o2;
         let d_n = p.k * d_u_a
             + e.i * p.beta * dm.theta_dot
             + (e.t + p.k1) * dm.tip
             + p.k_theta * dm.theta
             + d_sat * e.r;
         let q = e.e1 * law.n;
-        let qu = q * law.u_a;
         let d_q = e.e1 * d_n;
         let d_qu = d_q * law.u_a + q * d_u_a;
-        let (f, d_f) = if qu.is_infinite() {
-            (qu.signum(), 0.0)
-        } else {
-            let den = qu.abs() + p.w;
-            (qu / den, p.w * d_qu / (den * den))
-        };
+        // d f = w d_qu / (|qu| + w)^2 = (1 - |f|)^2 d_qu / w, without a
+        // division on the path of the law's value.
+        let f = law.f;
+        let d_f = (1.0 - f.abs()).powi(2) * d_qu * self.inv_w;
         -(d_q * f + q * d_f)
     }
 }
@@ -138,6 +142,8 @@ struct Law {
     n: f64,
     /// tanh(u_a / o2).
     sat: f64,
+    /// e1 n u_a / (|e1 n u_a| + w), so that u_d = -e1 n f.
+    f: f64,
 }
 
 /// tanh(x) to 2 ulp of the platform's `f64::tanh` (`tests`), at about
@@ -176,7 +182,7 @@ fn tanh(x: f64) -> f64 {
 /// -q * f with q = e1 n and f = (q u_a)/(|q u_a| + w): the same value, but
 /// |f| < 1, so e1^2 n^2 u_a is never formed and cannot overflow when u_d
 /// itself is finite. w > 0 keeps the denominator away from zero.
-fn designed_command(e1_hat: f64, n: f64, u_a: f64, w: f64) -> f64 {
+fn designed_command(e1_hat: f64, n: f64, u_a: f64, w: f64) -> (f64, f64) {
     let q = e1_hat * n;
     let qu = q * u_a;
     // If q*u_a overflowed, f -> sign(q*u_a) (inf/inf would give NaN).
@@ -185,7 +191,7 @@ fn designed_command(e1_hat: f64, n: f64, u_a: f64, w: f64) -> f64 {
     } else {
         qu / (qu.abs() + w)
     };
-    -q * f
+    (-q * f, f)
 }
 
 impl Controller for ProposedController {
@@ -193,7 +199,9 @@ impl Controller for ProposedController {
         let ts = check_ts(ts)?;
         let p = &self.p;
         let e = self.est;
-        let Law { u_d, u_a, n, sat } = self.law(m);
+        let Law {
+            u_d, u_a, n, sat, ..
+        } = self.law(m);
         let alpha_l = m.tip;
 
         // Advance with the signals of this instant held over the period.
@@ -353,19 +361,19 @@ mod tests {
     fn designed_command_is_bounded_and_finite() {
         // e1^2 n^2 u_a = 1e600 and |e1 n u_a| = 1e300 would overflow, yet
         // u_d = -e1 n * (~1) = -1e200 is representable.
-        let u = designed_command(1e100, 1e100, 1e100, 0.01);
+        let u = designed_command(1e100, 1e100, 1e100, 0.01).0;
         assert_rel(u, -1e200, 1e-12, "large");
         // q*u_a = 1e400 overflows on its own: f -> sign = 1.
-        let u = designed_command(1e100, 1e100, 1e200, 0.01);
+        let u = designed_command(1e100, 1e100, 1e200, 0.01).0;
         assert_rel(u, -1e200, 1e-12, "overflowing q*u_a");
-        let u = designed_command(1e100, 1e100, -1e200, 0.01);
+        let u = designed_command(1e100, 1e100, -1e200, 0.01).0;
         assert_rel(u, 1e200, 1e-12, "overflowing q*u_a, negative");
         // Ordinary values: same as the literal eq. (17).
         let (e1, n, ua, w): (f64, f64, f64, f64) = (0.7, -1.3, 0.4, 0.01);
         let literal = -(e1 * e1 * n * n * ua) / ((e1 * n * ua).abs() + w);
-        assert_rel(designed_command(e1, n, ua, w), literal, 1e-14, "ordinary");
-        assert_eq!(designed_command(0.0, 5.0, 3.0, 0.01), 0.0);
-        assert_eq!(designed_command(1.0, 5.0, 0.0, 0.01), 0.0);
+        assert_rel(designed_command(e1, n, ua, w).0, literal, 1e-14, "ordinary");
+        assert_eq!(designed_command(0.0, 5.0, 3.0, 0.01).0, 0.0);
+        assert_eq!(designed_command(1.0, 5.0, 0.0, 0.01).0, 0.0);
     }
 
     /// Rates mu_odd*mu_even of order 1, so the estimates move a lot over
@@ -427,7 +435,7 @@ mod tests {
         let m = meas(0.5, 0.0, 0.0, 0.3);
         let theta_n = 0.5 - 0.3;
         let u_a = p.beta * theta_n;
-        let sat = tanh(u_a / p.o2);
+        let sat = (u_a / p.o2).tanh();
         p.t_hat0 = 0.0;
         p.r_hat0 = u_a * sat / p.mu[5];
         let n = p.k * u_a + p.k_theta * theta_n + sat * p.r_hat0;
