@@ -644,7 +644,7 @@ def sweep(
         for bit. ``"modal"``: the exponential scheme's step taken in the
         plant's eigenbasis, with the disturbance's forcing shared by the
         samples of one plant (the continuous-time loop only; other samples
-        run the dense path). About 2.7x the throughput on the paper's preset
+        run the dense path). About 3x the throughput on the paper's preset
         when the samples share the plant (about 1.4x when each has its own:
         the set-up is per plant); its rows differ from the single run's by a few
         1e-6 of max |tip| (ARCHITECTURE.md, "The modal sweep engine"). A
