@@ -1,7 +1,8 @@
 //! Runs a batch of the paper's proposed preset on one thread, for profiles
-//! of the sweep engines: `profile_batch [dense|modal] [samples] [scatter]`
+//! of the sweep engines: `profile_batch [dense|modal] [samples] [scatter|expression]`
 //! (`scatter`: EI and rho spread by +-10% instead of the gains, so every
-//! sample has its own plant).
+//! sample has its own plant; `expression`: the law restated as
+//! expressions, `ExpressionParams::proposed`).
 //!
 //! ```sh
 //! cargo build --profile profiling -p fm_core --example profile_batch
@@ -9,7 +10,7 @@
 //! ```
 
 use fm_core::batch::{run_batch, Engine};
-use fm_core::control::ControllerConfig;
+use fm_core::control::{ControllerConfig, ExpressionParams};
 use fm_core::presets::{paper, Method};
 use fm_core::MetricSettings;
 
@@ -19,6 +20,7 @@ fn main() {
         .unwrap_or_else(|e| panic!("{e}"));
     let n: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(20);
     let scatter = args.get(3).is_some_and(|s| s == "scatter");
+    let expression = args.get(3).is_some_and(|s| s == "expression");
     let cfgs: Vec<_> = (0..n)
         .map(|i| {
             let mut c = paper(Method::Proposed);
@@ -30,6 +32,11 @@ fn main() {
                 // Gains spread within +-20% of the paper's.
                 p.k *= 0.8 + 0.4 * x;
                 p.k_theta *= 1.2 - 0.4 * x;
+            }
+            if expression {
+                if let ControllerConfig::Proposed(p) = &c.controller {
+                    c.controller = ControllerConfig::Expression(ExpressionParams::proposed(p));
+                }
             }
             c
         })

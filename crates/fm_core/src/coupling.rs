@@ -136,7 +136,7 @@ fn falls(s: f64) -> bool {
     s < 0.0 && s.is_finite()
 }
 
-/// Most edges the solve moves before its first secant step.
+/// Most edges the solve moves before its first Newton (or secant) step.
 const PRE_WALK: usize = 8;
 
 /// Most trial torques per step; the bracket is far below any tolerance by then.

@@ -550,12 +550,9 @@ mod tests {
         pub(super) static BASELINE_ONLY: Cell<bool> = const { Cell::new(false) };
     }
 
-    /// The loop gives the same bits compiled for this processor's widest
-    /// SIMD and for the baseline instruction set, so a sample's result does
-    /// not depend on the machine that runs it.
     /// A reader of some signals gives them with the bits of the reader of
-    /// every signal, and NaN for the others; more signals than its lanes
-    /// take the full reader.
+    /// every signal, and NaN for the others; it refuses more signals than
+    /// it has lanes.
     #[test]
     fn a_reader_of_some_signals_reads_them_as_the_full_one() {
         let cfg = paper(Method::Proposed);
@@ -582,6 +579,9 @@ mod tests {
         assert!(modal.reader::<4>(Signals::ALL).is_none());
     }
 
+    /// The loop gives the same bits compiled for this processor's widest
+    /// SIMD and for the baseline instruction set, so a sample's result does
+    /// not depend on the machine that runs it.
     #[test]
     fn the_loop_is_the_same_on_every_simd_width() {
         let mut cfg = paper(Method::Proposed);

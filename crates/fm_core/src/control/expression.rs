@@ -31,7 +31,7 @@ use std::collections::{BTreeMap, HashMap};
 use serde::{Deserialize, Serialize};
 
 use super::law::{Law, LawController};
-use super::{Controller, ControllerKind, Measurement, MEASURED, N_MEASURED};
+use super::{Controller, ControllerKind, Measurement, Signals, MEASURED, N_MEASURED};
 use crate::error::{FmError, FmResult};
 use crate::params;
 use crate::schema::{join, Checked, Rule};
@@ -669,6 +669,18 @@ impl Graph {
 
     /// The operations `outputs` need, in evaluation order.
     fn schedule(&self, outputs: &[u32]) -> Vec<(u32, Op)> {
+        let need = self.needed(outputs);
+        (0..self.nodes.len())
+            .filter(|&i| need[i])
+            .filter_map(|i| match self.nodes[i] {
+                Node::Op(op) => Some((i as u32, op)),
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// Which nodes `outputs` depend on (themselves included).
+    fn needed(&self, outputs: &[u32]) -> Vec<bool> {
         let mut need = vec![false; self.nodes.len()];
         let mut stack: Vec<u32> = outputs.to_vec();
         while let Some(i) = stack.pop() {
@@ -707,13 +719,7 @@ impl Graph {
                 }
             }
         }
-        (0..self.nodes.len())
-            .filter(|&i| need[i])
-            .filter_map(|i| match self.nodes[i] {
-                Node::Op(op) => Some((i as u32, op)),
-                _ => None,
-            })
-            .collect()
+        need
     }
 }
 
@@ -861,6 +867,8 @@ pub struct Program {
     /// The rates, then each rate's slope by its own state.
     rates: (Vec<(u32, Op)>, Vec<u32>, Vec<u32>),
     u_a: Option<(Vec<(u32, Op)>, u32)>,
+    /// The signals the command, the rates and u_a read.
+    reads: Signals,
 }
 
 impl Program {
@@ -948,6 +956,14 @@ impl Program {
             Some(Meaning::Def(_)) => c.done.get("u_a").copied().flatten(),
             _ => None,
         };
+        let outputs: Vec<u32> = [command]
+            .iter()
+            .chain(&rates)
+            .chain(&u_a)
+            .copied()
+            .collect();
+        let need = c.graph.needed(&outputs);
+        let reads = Signals::matching(|i| need[2 + i]);
         let g = c.graph;
         let mut values: Vec<f64> = g
             .nodes
@@ -968,6 +984,7 @@ impl Program {
             rates: (g.schedule(&both), rates, slopes),
             u_a: u_a.map(|i| (g.schedule(&[i]), i)),
             values: RefCell::new(values),
+            reads,
         })
     }
 
@@ -980,6 +997,7 @@ impl Program {
             command: (Vec::new(), 0),
             rates: (Vec::new(), Vec::new(), Vec::new()),
             u_a: None,
+            reads: Signals::ALL,
         }
     }
 
@@ -1015,6 +1033,10 @@ impl Law for Program {
     fn command(&self, m: &Measurement, x: &[f64]) -> FmResult<f64> {
         let (ops, out) = &self.command;
         Ok(self.run(m, x, ops, |v| v[*out as usize]))
+    }
+
+    fn reads(&self) -> Signals {
+        self.reads
     }
 
     fn rates(&self, m: &Measurement, x: &[f64], out: &mut [f64]) -> FmResult<()> {
@@ -1333,6 +1355,58 @@ mod tests {
         assert_rel(s[1], ya.cos() * 1.5 + 1.0 + xa, 1e-15, "slope y");
         assert_eq!(prog.state_names(), ["x", "y"]);
         assert_eq!(prog.initial(), [0.5, -0.25]);
+    }
+
+    /// A law reads the signals its command, rates and u_a name (a held
+    /// one too), the paper's laws restated read what the built-ins read,
+    /// and given NaN for every other signal a law runs to the same bits.
+    #[test]
+    fn a_law_reads_what_it_names() {
+        let names = |s: Signals| -> Vec<&str> {
+            (0..MEASURED.len())
+                .filter(|&i| s.contains(i))
+                .map(|i| MEASURED[i].name)
+                .collect()
+        };
+        let p = ExpressionParams::with(
+            "kp*tip_slope + x",
+            &[("kp", 2.0)],
+            &[("u_a", "root_shear")],
+            &[("x", "tau_last - x", 0.0)],
+        );
+        let prog = Program::compile(&p).unwrap();
+        assert_eq!(names(prog.reads()), ["tip_slope", "root_shear", "tau_last"]);
+        use super::super::ControllerConfig as C;
+        for c in [C::paper_proposed(), C::paper_pid(), C::paper_adaptive()] {
+            let restated = match &c {
+                C::Proposed(q) => ExpressionParams::proposed(q),
+                C::Pid(q) => ExpressionParams::pid(q),
+                C::Adaptive(q) => ExpressionParams::adaptive(q),
+                _ => unreachable!(),
+            };
+            let (mut full, mut part) = (restated.build(), restated.build());
+            let reads = part.reads();
+            assert_eq!(names(reads), names(c.build("c").unwrap().reads()), "{c:?}");
+            for k in 0..40 {
+                let mut v = [0.0; N_MEASURED];
+                for (i, x) in v.iter_mut().enumerate() {
+                    *x = (0.1 * k as f64 + i as f64).sin();
+                }
+                let m = Measurement::from_values(&v);
+                for (i, x) in v[2..].iter_mut().enumerate() {
+                    if !reads.contains(i) {
+                        *x = f64::NAN;
+                    }
+                }
+                let n = Measurement::from_values(&v);
+                let (a, b) = (
+                    full.update(&m, 0.05).unwrap(),
+                    part.update(&n, 0.05).unwrap(),
+                );
+                assert_eq!(a.u_d.to_bits(), b.u_d.to_bits(), "{c:?}");
+                assert_eq!(a.u_a.to_bits(), b.u_a.to_bits(), "{c:?}");
+            }
+        }
     }
 
     #[test]

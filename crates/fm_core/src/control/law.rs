@@ -22,7 +22,7 @@
 //! zero-order-hold step the built-in laws take ([`super::leakage_step`]);
 //! otherwise it is first order, and stable for any decay rate.
 
-use super::{check_ts, phi, ControlSignals, Controller, Measurement, Profile};
+use super::{check_ts, phi, ControlSignals, Controller, Measurement, Profile, Signals};
 use crate::error::FmResult;
 
 /// The names of the state slots of [`ControlSignals::estimates`]: a law
@@ -43,6 +43,12 @@ pub trait Law: Send {
 
     /// The rates dx/dt at (m, x), written to `out` (one per state).
     fn rates(&self, m: &Measurement, x: &[f64], out: &mut [f64]) -> FmResult<()>;
+
+    /// The signals the command, the rates and u_a read (every one unless
+    /// the law says otherwise; [`Controller::reads`]).
+    fn reads(&self) -> Signals {
+        Signals::ALL
+    }
 
     /// d rate_i / d x_i at (m, x), written to `out`; `rates` holds the
     /// rates there. By forward differences unless the law knows them.
@@ -160,6 +166,10 @@ impl<L: Law> Controller for LawController<L> {
 
     fn command(&self, m: &Measurement) -> Option<f64> {
         Some(self.law.command(m, &self.x).unwrap_or(f64::NAN))
+    }
+
+    fn reads(&self) -> Signals {
+        self.law.reads()
     }
 
     fn reads_profile(&self) -> bool {

@@ -78,6 +78,15 @@ impl Signals {
         Signals(bits)
     }
 
+    /// The signals `MEASURED[i]` for which `f(i)` holds.
+    pub fn matching(f: impl Fn(usize) -> bool) -> Signals {
+        Signals(
+            (0..MEASURED.len())
+                .filter(|&i| f(i))
+                .fold(0, |b, i| b | 1 << i),
+        )
+    }
+
     /// Whether `MEASURED[i]` is in the set.
     pub const fn contains(self, i: usize) -> bool {
         i < MEASURED.len() && self.0 & (1 << i) != 0
