@@ -1175,7 +1175,7 @@ impl ExpressionParams {
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-    use super::super::test_util::{assert_rel, meas};
+    use super::super::test_util::{assert_rel, meas, reads_only_what_it_declares};
     use super::*;
     use crate::schema::Params;
 
@@ -1385,27 +1385,9 @@ mod tests {
                 _ => unreachable!(),
             };
             let (mut full, mut part) = (restated.build(), restated.build());
-            let reads = part.reads();
-            assert_eq!(names(reads), names(c.build("c").unwrap().reads()), "{c:?}");
-            for k in 0..40 {
-                let mut v = [0.0; N_MEASURED];
-                for (i, x) in v.iter_mut().enumerate() {
-                    *x = (0.1 * k as f64 + i as f64).sin();
-                }
-                let m = Measurement::from_values(&v);
-                for (i, x) in v[2..].iter_mut().enumerate() {
-                    if !reads.contains(i) {
-                        *x = f64::NAN;
-                    }
-                }
-                let n = Measurement::from_values(&v);
-                let (a, b) = (
-                    full.update(&m, 0.05).unwrap(),
-                    part.update(&n, 0.05).unwrap(),
-                );
-                assert_eq!(a.u_d.to_bits(), b.u_d.to_bits(), "{c:?}");
-                assert_eq!(a.u_a.to_bits(), b.u_a.to_bits(), "{c:?}");
-            }
+            let built = c.build("c").unwrap();
+            assert_eq!(names(part.reads()), names(built.reads()), "{c:?}");
+            reads_only_what_it_declares(&mut *full, &mut *part, &format!("{c:?}"));
         }
     }
 

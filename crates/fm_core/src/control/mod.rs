@@ -513,7 +513,37 @@ fn check_ts(ts: f64) -> FmResult<f64> {
 
 #[cfg(test)]
 pub(crate) mod test_util {
-    use super::Measurement;
+    use super::{Controller, Measurement, N_MEASURED};
+
+    /// Runs `full` on varied measurements and `part` on the same with NaN
+    /// for every signal `part` does not declare it reads, and checks that
+    /// their commands and updates are the same bits.
+    pub fn reads_only_what_it_declares(
+        full: &mut dyn Controller,
+        part: &mut dyn Controller,
+        what: &str,
+    ) {
+        let reads = part.reads();
+        for k in 0..50 {
+            let mut v = [0.0; N_MEASURED];
+            for (i, x) in v.iter_mut().enumerate() {
+                *x = (0.1 * k as f64 + i as f64).sin();
+            }
+            let m = Measurement::from_values(&v);
+            for (i, x) in v[2..].iter_mut().enumerate() {
+                if !reads.contains(i) {
+                    *x = f64::NAN;
+                }
+            }
+            let n = Measurement::from_values(&v);
+            let (a, b) = (full.command(&m), part.command(&n));
+            assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits), "{what}: command");
+            let (a, b) = (full.update(&m, 0.01), part.update(&n, 0.01));
+            let (a, b) = (a.expect(what), b.expect(what));
+            assert_eq!(a.u_d.to_bits(), b.u_d.to_bits(), "{what}: u_d");
+            assert_eq!(a.u_a.to_bits(), b.u_a.to_bits(), "{what}: u_a");
+        }
+    }
 
     /// Owned names from string literals.
     pub fn names(v: &[&str]) -> Vec<String> {
@@ -733,29 +763,8 @@ mod tests {
             ControllerConfig::paper_adaptive(),
         ] {
             let (mut full, mut part) = (c.build("c").unwrap(), c.build("c").unwrap());
-            let reads = full.reads();
-            assert_ne!(reads, Signals::ALL, "{c:?} declares what it reads");
-            for k in 0..50 {
-                let s = k as f64 * 0.1;
-                let mut v = [0.0; N_MEASURED];
-                for (i, x) in v.iter_mut().enumerate() {
-                    *x = (s + i as f64).sin();
-                }
-                let m = Measurement::from_values(&v);
-                for (i, x) in v[2..].iter_mut().enumerate() {
-                    if !reads.contains(i) {
-                        *x = f64::NAN;
-                    }
-                }
-                let n = Measurement::from_values(&v);
-                let (a, b) = (full.command(&m).unwrap(), part.command(&n).unwrap());
-                assert_eq!(a.to_bits(), b.to_bits(), "{c:?}: command");
-                let (a, b) = (
-                    full.update(&m, 0.01).unwrap(),
-                    part.update(&n, 0.01).unwrap(),
-                );
-                assert_eq!(a.u_d.to_bits(), b.u_d.to_bits(), "{c:?}: update");
-            }
+            assert_ne!(part.reads(), Signals::ALL, "{c:?} declares what it reads");
+            test_util::reads_only_what_it_declares(&mut *full, &mut *part, &format!("{c:?}"));
         }
         // The set of names, and a name it does not have.
         let s = Signals::of(&["tip", "theta"]);
