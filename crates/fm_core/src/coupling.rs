@@ -516,6 +516,7 @@ impl Loop<'_> {
         }
         Ok(None)
     }
+
     /// Walks from `p` against the sign of h in doubling steps until h
     /// changes sign; returns (h < 0 end, h > 0 end).
     fn expand(&self, mut p: Point, first: f64) -> FmResult<(Point, Point)> {

@@ -27,9 +27,8 @@ pub mod modal;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-use crate::cache::Recent;
-
 use crate::actuator::{ActuatorChain, ActuatorOutput};
+use crate::cache::Recent;
 use crate::control::{Controller, HeldSignals, Measurement, Signals};
 use crate::coupling;
 use crate::disturbance::Disturbance;

@@ -1175,7 +1175,7 @@ impl ExpressionParams {
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-    use super::super::test_util::{assert_rel, meas, reads_only_what_it_declares};
+    use super::super::test_util::{assert_rel, meas, reads_only_what_it_declares, signal_names};
     use super::*;
     use crate::schema::Params;
 
@@ -1362,12 +1362,6 @@ mod tests {
     /// and given NaN for every other signal a law runs to the same bits.
     #[test]
     fn a_law_reads_what_it_names() {
-        let names = |s: Signals| -> Vec<&str> {
-            (0..MEASURED.len())
-                .filter(|&i| s.contains(i))
-                .map(|i| MEASURED[i].name)
-                .collect()
-        };
         let p = ExpressionParams::with(
             "kp*tip_slope + x",
             &[("kp", 2.0)],
@@ -1375,7 +1369,10 @@ mod tests {
             &[("x", "tau_last - x", 0.0)],
         );
         let prog = Program::compile(&p).unwrap();
-        assert_eq!(names(prog.reads()), ["tip_slope", "root_shear", "tau_last"]);
+        assert_eq!(
+            signal_names(prog.reads()),
+            ["tip_slope", "root_shear", "tau_last"]
+        );
         use super::super::ControllerConfig as C;
         for c in [C::paper_proposed(), C::paper_pid(), C::paper_adaptive()] {
             let restated = match &c {
@@ -1386,7 +1383,11 @@ mod tests {
             };
             let (mut full, mut part) = (restated.build(), restated.build());
             let built = c.build("c").unwrap();
-            assert_eq!(names(part.reads()), names(built.reads()), "{c:?}");
+            assert_eq!(
+                signal_names(part.reads()),
+                signal_names(built.reads()),
+                "{c:?}"
+            );
             reads_only_what_it_declares(&mut *full, &mut *part, &format!("{c:?}"));
         }
     }

@@ -513,7 +513,15 @@ fn check_ts(ts: f64) -> FmResult<f64> {
 
 #[cfg(test)]
 pub(crate) mod test_util {
-    use super::{Controller, Measurement, N_MEASURED};
+    use super::{Controller, Measurement, Signals, MEASURED, N_MEASURED};
+
+    /// The names of the signals of `s`, in [`MEASURED`]'s order.
+    pub fn signal_names(s: Signals) -> Vec<&'static str> {
+        (0..MEASURED.len())
+            .filter(|&i| s.contains(i))
+            .map(|i| MEASURED[i].name)
+            .collect()
+    }
 
     /// Runs `full` on varied measurements and `part` on the same with NaN
     /// for every signal `part` does not declare it reads, and checks that
@@ -768,11 +776,7 @@ mod tests {
         }
         // The set of names, and a name it does not have.
         let s = Signals::of(&["tip", "theta"]);
-        let names: Vec<_> = (0..MEASURED.len())
-            .filter(|&i| s.contains(i))
-            .map(|i| MEASURED[i].name)
-            .collect();
-        assert_eq!(names, ["theta", "tip"]);
+        assert_eq!(test_util::signal_names(s), ["theta", "tip"]);
         assert!((0..MEASURED.len()).all(|i| Signals::ALL.contains(i)));
         assert!(!Signals::ALL.contains(MEASURED.len()));
         assert!(std::panic::catch_unwind(|| Signals::of(&["tip_rate"])).is_err());

@@ -107,9 +107,7 @@ impl ProposedController {
             f,
         }
     }
-}
 
-impl ProposedController {
     /// du_d along `dm` (a change of the measurement with theta_d fixed) at
     /// the instant of `law`: eqs. (16)-(17) differentiated, with
     /// d tanh(x) = (1 - tanh^2 x) dx and d(x / (|x| + w)) = w dx / (|x| + w)^2.

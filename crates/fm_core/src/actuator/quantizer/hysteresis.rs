@@ -96,8 +96,9 @@ impl StateFlats {
     fn find(&self, u: f64) -> Option<Flat> {
         let flats = &self.flats[..self.len];
         let inside = |f: &Flat| f.lo < u && u < f.hi;
-        let near = self.last.get().saturating_sub(1)..(self.last.get() + 2).min(self.len);
-        let at = match near.clone().find(|&i| inside(&flats[i])) {
+        let last = self.last.get();
+        let near = last.saturating_sub(1)..(last + 2).min(self.len);
+        let at = match near.into_iter().find(|&i| inside(&flats[i])) {
             Some(i) => i,
             None => {
                 let i = flats.partition_point(|f| f.hi <= u);
