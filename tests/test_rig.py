@@ -49,31 +49,65 @@ def test_stall_torque_and_no_load_speed_at_10_volts() -> None:
     assert res.tau[0] == pytest.approx(10.0 * TORQUE_PER_VOLT, rel=1e-12)
     assert res.tau[0] == pytest.approx(1.284, abs=1e-3)
     # The motor alone turns at 10 V * 0.1284 / 0.0840 = 15.3 rad/s (rig.md).
-    assert 10.0 * TORQUE_PER_VOLT / DAMPING == pytest.approx(15.3, abs=0.05)
-    # The model's damping c acts on the absolute velocity kappa_t (eq. (1)),
-    # so a rigidly turning link is also braked, by c L^3 / 3: once the
-    # link's first mode, excited by the start, has died out (its decay time
-    # is 1 / (zeta omega) = 1.6 s) the hub turns where the motor's torque
-    # balances that drag.
-    sc = fq.scenarios.rig("none")
-    drag = sc.plant.c * sc.plant.L**3 / 3
-    w_free = 10.0 * TORQUE_PER_VOLT / (DAMPING + drag)
+    w_free = 10.0 * TORQUE_PER_VOLT / DAMPING
+    assert w_free == pytest.approx(15.3, abs=0.05)
+    # The rig's link is damped structurally (on its deflection only), so
+    # nothing brakes a link turning rigidly: once the first mode excited by
+    # the start has died out (its decay time 1 / (zeta omega) is 1.6 s) the
+    # hub turns at the motor's no-load speed with no torque, and the link
+    # is straight.
     assert res.theta_dot[-1] == pytest.approx(w_free, rel=1e-5)
-    assert res.tau[-1] == pytest.approx(drag * w_free, rel=1e-3)
+    assert abs(res.tau[-1]) < 1e-5 * res.tau[0]
+    assert abs(res.tip[-1]) < 1e-6
+
+
+def test_a_full_command_reaches_the_dac_limit_and_the_stall_torque() -> None:
+    """The rig's chain in its order: the quantizer (software) first, then the
+    +-10 V DAC, then the amplifier's dead zone and the motor. A command far
+    above 10 V is quantized to a level above 10 V and clipped to 10 V, so
+    the motor gets the DAC's full range: 10 V - 0.1 V of dead zone = 9.9 V,
+    1.271 N m at rest (about the 1.27 N m stall torque), and the hub runs up
+    to 9.9 / 10 of the motor's 15.3 rad/s no-load speed (within 3% of it),
+    with the link straight. In the paper's order (DAC limit, then quantizer)
+    the same command reaches only the quantizer's level below 10 V."""
+    sc = fq.scenarios.rig("none").replace(
+        controller=fq.OpenLoop(torque=40.0), command_gain=1.0, sensors=None, t_end=10.0
+    )
+    assert sc.chain == ("quantizer", "saturation", "dead_zone", "drive")
+    res = fq.simulate(sc)
+    assert res.v[0] == 10.0
+    assert res.tau[0] == pytest.approx(9.9 * TORQUE_PER_VOLT, rel=1e-12)
+    assert res.tau[0] == pytest.approx(1.27, abs=0.005)
+    w = 9.9 * TORQUE_PER_VOLT / DAMPING
+    assert res.theta_dot[-1] == pytest.approx(w, rel=1e-5)
+    assert res.theta_dot[-1] == pytest.approx(15.3, rel=0.03)
+    assert abs(res.tip[-1]) < 1e-6
+    # With the paper's damping on the absolute velocity, the same steady
+    # rotation bends the link against its own drag, and brakes the hub.
+    absolute = fq.simulate(sc.replace(plant=sc.plant.replace(damping="absolute")))
+    assert abs(absolute.tip[-1]) > 5e-3
+    assert absolute.theta_dot[-1] < 0.97 * w
+    paper_order = fq.simulate(sc.replace(chain=("saturation", "quantizer", "dead_zone", "drive")))
+    assert paper_order.v[0] < 7.0
+
+
+def test_the_hub_carries_the_flexible_link_module() -> None:
+    # SRV02 high gear, no load: Jeq = 2.08e-3; the module adds about 2e-4.
+    assert fq.scenarios.rig("none").plant.I == pytest.approx(2.08e-3 + 2e-4, rel=1e-12)
 
 
 def test_a_voltage_step_on_a_rigid_link_is_the_first_order_lag() -> None:
     """With a link of negligible mass (rho and c 1e-6 of the rig's), the hub
     is a rigid body: J w' = k V - b w with J = I + rho L^3 / 3 and b the
-    motor's damping plus the link's drag c L^3 / 3, so w(t) = w_inf (1 -
-    exp(-t b / J)) exactly. The scheme integrates the plant exactly for a
+    motor's damping (the link's damping is structural: no drag on a rigid
+    rotation), so w(t) = w_inf (1 - exp(-t b / J)) exactly. The scheme integrates the plant exactly for a
     held torque; the back-EMF sees each step's mean rate (trapezoidal), an
     O((dt b / J)^2) ~ 1e-5 relative error at dt = 0.1 ms."""
     sc = _open_loop(6.0, t_end=0.3, scheme="implicit")
     sc = sc.replace(plant=sc.plant.replace(rho=sc.plant.rho * 1e-6, c=sc.plant.c * 1e-6))
     res = fq.simulate(sc)
     J = sc.plant.rigid_inertia
-    b = DAMPING + sc.plant.c * sc.plant.L**3 / 3
+    b = DAMPING
     w_inf = 6.0 * TORQUE_PER_VOLT / b
     exact = w_inf * (1.0 - np.exp(-res.t * b / J))
     assert np.max(np.abs(res.theta_dot - exact)) < 1e-4 * w_inf
@@ -224,7 +258,7 @@ def test_the_preset_rate_gain_is_half_the_sampled_loops_limit() -> None:
     sc = fq.scenarios.rig("pid")
     assert sc.sensors is not None and sc.ts is not None
     k_max = _rate_loop_limit(sc.plant.I, sc.ts, sc.sensors.rate_cutoff, sc.sensors.rate_damping)
-    assert k_max == pytest.approx(1.144, abs=2e-3)
+    assert k_max == pytest.approx(1.2305, abs=2e-3)
     assert isinstance(sc.controller, fq.PIDController)
     assert sc.controller.kd == pytest.approx(k_max / 2, rel=2e-3)
     # The paper's rate gains are beyond the limit: that is why they chatter.
@@ -293,28 +327,39 @@ def test_the_lowest_poles_are_those_of_quansers_one_mode_model() -> None:
     """Quanser's lumped model of the rig: the hub (Jeq, damped by the motor)
     and a rigid link of inertia Jl = m L^2 / 3 on a torsional spring Ks whose
     frequency with the hub held is the measured one, Ks = Jl omega^2 = 1.30 N
-    m/rad. rig.md gives its poles as 0, -8.17 +- 22.52j and -24.07 1/s. The
-    distributed model (the export of the rig scenario, whose motor input
-    puts the back-EMF into the damping) has its three lowest poles within 3%
-    of them; the next is the second bending mode at 118 rad/s, where the
-    one-mode reduction no longer applies."""
+    m/rad. rig.md gives its poles as 0, -8.17 +- 22.52j and -24.07 1/s, which
+    the lumped model with Quanser's Jeq = 2.08e-3 reproduces. Our hub also
+    carries the flexible-link module (2.28e-3 in all): the same lumped model
+    with that hub moves the real pole to -21.6 and the pair to -7.62 +-
+    22.91j. The distributed model (the export of the rig scenario, whose
+    motor input puts the back-EMF into the damping) has its real pole within
+    1% of that (-21.77) and its pair within 5% (-8.30 +- 22.01j, 4.7% away:
+    the one-mode model is a reduction, its link a rigid body of inertia
+    m L^2 / 3 on a spring, and the structural damping of the distributed link
+    is not in it); the next is the second bending mode at 118 rad/s, where
+    the one-mode reduction no longer applies."""
     sc = fq.scenarios.rig("none")
-    jeq, jl = sc.plant.I, 0.065 * sc.plant.L**2 / 3
+    jl = 0.065 * sc.plant.L**2 / 3
     ks = jl * 18.49**2
     assert ks == pytest.approx(1.30, abs=0.01)
-    a = np.zeros((4, 4))  # (theta, alpha, theta_dot, alpha_dot), alpha the link's angle
-    a[0, 2] = a[1, 3] = 1.0
-    a[2, 1], a[2, 2] = ks / jeq, -DAMPING / jeq
-    a[3, 1], a[3, 2] = -ks / jeq - ks / jl, DAMPING / jeq
-    lumped = np.sort_complex(np.linalg.eigvals(a))
+
+    def lumped(jeq: float) -> np.ndarray:
+        a = np.zeros((4, 4))  # (theta, alpha, theta_dot, alpha_dot), alpha the link's angle
+        a[0, 2] = a[1, 3] = 1.0
+        a[2, 1], a[2, 2] = ks / jeq, -DAMPING / jeq
+        a[3, 1], a[3, 2] = -ks / jeq - ks / jl, DAMPING / jeq
+        return np.sort_complex(np.linalg.eigvals(a))
+
     quanser = np.sort_complex(np.array([-24.07, -8.17 - 22.52j, -8.17 + 22.52j, 0.0]))
-    np.testing.assert_allclose(lumped, quanser, atol=0.02)
+    np.testing.assert_allclose(lumped(2.08e-3), quanser, atol=0.02)
+    with_module = lumped(sc.plant.I)
 
     ours = fq.lti(sc).poles()
     ours = ours[np.argsort(np.abs(ours))]
     assert abs(ours[0]) < 1e-9
     low = np.sort_complex(ours[1:4])
-    assert np.all(np.abs(low - quanser[:3]) <= 0.03 * np.abs(quanser[:3]))
+    assert abs(low[0] - with_module[0]) <= 0.01 * abs(with_module[0])
+    assert np.all(np.abs(low[1:] - with_module[1:3]) <= 0.05 * np.abs(with_module[1:3]))
     assert abs(ours[4]) > 100.0
 
 

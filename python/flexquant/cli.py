@@ -60,11 +60,32 @@ class CliError(Exception):
         self.code = code
 
 
+def _preset(spec: str) -> Scenario | None:
+    """The preset named FAMILY-METHOD (``paper-proposed``, ``rig-pid``, ...),
+    or None when ``spec`` names none."""
+    from . import scenarios
+
+    family, _, method = spec.partition("-")
+    if family in scenarios.FAMILIES and method in scenarios.METHODS:
+        return scenarios.preset(family, method)
+    return None
+
+
+def _preset_names() -> str:
+    from . import scenarios
+
+    return ", ".join(f"{f}-METHOD" for f in scenarios.FAMILIES)
+
+
 def _read_scenario(path: str | Path) -> Scenario:
-    """A scenario file, an unreadable one reported as an input error."""
+    """A preset (FAMILY-METHOD) or a scenario file, an unreadable one
+    reported as an input error."""
     from .config import Scenario
     from .errors import InvalidParameterError
 
+    preset = _preset(str(path))
+    if preset is not None:
+        return preset
     try:
         return Scenario.load(path)
     except OSError as e:
@@ -214,9 +235,9 @@ def _sweep_scenario(cfg: Mapping[str, Any], base: Path) -> Scenario:
             )
         sc = Scenario.from_dict(spec)
     elif isinstance(spec, str):
-        preset, _, method = spec.partition("-")
-        if preset in ("paper", "quanser") and method in scenarios.METHODS:
-            sc = getattr(scenarios, preset)(method)
+        preset = _preset(spec)
+        if preset is not None:
+            sc = preset
         else:
             path = Path(spec)
             if not path.is_absolute():
@@ -224,7 +245,8 @@ def _sweep_scenario(cfg: Mapping[str, Any], base: Path) -> Scenario:
             if not path.exists():
                 raise InvalidParameterError(
                     f"invalid parameter `scenario` = {spec!r}: not a preset "
-                    "(paper-METHOD, quanser-METHOD) nor an existing TOML file",
+                    f"({_preset_names()}; METHOD one of {', '.join(scenarios.METHODS)}) "
+                    "nor an existing TOML file",
                     name="scenario",
                 )
             try:
@@ -519,9 +541,10 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser(
         "reproduce",
         parents=[debug],
-        help="run the paper's four scenarios; write Table I and Figs. 3-11",
+        help="run the paper's scenarios; write Table I, Figs. 3-11, Table II and Figs. 13-15",
         description="Runs the paper's Section IV scenarios (no control, proposed, PID, "
-        "adaptive) and writes table1.csv, table1.md and fig3..fig11 PNGs into --out.",
+        "adaptive) and writes table1.csv, table1.md and fig3..fig11 PNGs into --out; then "
+        "the model of its Section V rig, table2.csv, table2.md and fig13..fig15 PNGs.",
     )
     r.add_argument("--out", default="out", help="output folder (default: out)")
     r.add_argument("--t-end", type=float, default=None, help="horizon in s (default: 10)")
@@ -543,11 +566,12 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser(
         "simulate",
         parents=[debug],
-        help="run one scenario from a TOML file",
+        help="run one scenario from a TOML file or a preset",
         description="Runs the scenario in SCENARIO.toml (write one with "
-        "flexquant.scenarios.paper('pid').save('pid.toml')) and prints its metrics.",
+        "flexquant.scenarios.paper('pid').save('pid.toml')) or a preset (paper-METHOD, "
+        "quanser-METHOD, rig-METHOD) and prints its metrics.",
     )
-    s.add_argument("scenario", help="scenario TOML file")
+    s.add_argument("scenario", help="scenario TOML file or a preset (paper-pid, rig-proposed, ...)")
     s.add_argument("--t-end", type=float, default=None, help="override the horizon [s]")
     s.add_argument(
         "--out",
@@ -627,7 +651,8 @@ def build_parser() -> argparse.ArgumentParser:
         "searching sigma_1..sigma_7 unless --sigmas is given. Exits 0 when certified, 1 when not.",
     )
     c.add_argument(
-        "scenario", help="scenario TOML file or a preset (paper-proposed, quanser-proposed)"
+        "scenario",
+        help="scenario TOML file or a preset (paper-proposed, quanser-proposed, rig-proposed)",
     )
     c.add_argument("--sigmas", default=None, help="sigma_1..sigma_7, comma separated")
     c.add_argument(

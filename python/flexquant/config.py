@@ -35,6 +35,7 @@ class PlantParams(Component, slot="plant", kind=""):
     I: float = CORE  # noqa: E741 - the paper's symbol
     c: float = CORE
     rho: float = CORE
+    damping: Literal["absolute", "structural"] = CORE
 
     @classmethod
     def paper(cls) -> PlantParams:
@@ -612,6 +613,7 @@ class Scenario(Component, kind=""):
     disturbance: Disturbance = CORE
     controller: Controller = CORE
     command_gain: float = CORE
+    chain: tuple[str, ...] = CORE
     saturation: Saturation | None = CORE
     quantizer: Quantizer | None = CORE
     dead_zone: DeadZone | None = CORE

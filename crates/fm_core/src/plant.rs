@@ -1,8 +1,36 @@
 //! Physical parameters of the link (paper Section IV, from the Quanser manual).
 
+use serde::{Deserialize, Serialize};
+
 use crate::error::FmResult;
 use crate::params;
 use crate::schema::{Params, Rule};
+
+/// What the damping c acts on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Damping {
+    /// The paper's eq. (1): c (alpha_t + z theta_t), on the absolute
+    /// velocity of the link. It brakes a rigid rotation (a torque
+    /// c L^3 / 3 times the rate) and bends a link turning at constant speed
+    /// against its own drag.
+    #[default]
+    Absolute,
+    /// Structural: c alpha_t, on the deflection rate alone (mass-
+    /// proportional on the elastic motion). A rigid rotation loses no energy
+    /// to it and a link in steady rotation stays straight; with the hub held
+    /// mode i has the damping ratio c / (2 rho omega_i), as with `absolute`.
+    Structural,
+}
+
+/// Names of [`Damping`]'s kinds.
+pub const DAMPINGS: &[&str] = &["absolute", "structural"];
+
+impl crate::schema::Checked for Damping {
+    fn check(&self, _: &str, _: &Rule) -> FmResult<()> {
+        Ok(())
+    }
+}
 
 /// Allowed link length L [m]: from a millimetre to a kilometre. Beyond these
 /// the grid operators (EI N^3/L^3, rho L/N, the paper's initial shape
@@ -47,10 +75,14 @@ params! {
         /// Hub inertia I [kg m^2].
         #[key = "I"]
         pub hub_inertia: f64 = 0.0038, coeff(false);
-        /// Viscous damping c on kappa_t [N s/m^2].
+        /// Viscous damping c [N s/m^2], on what `damping` says.
         pub c: f64 = 0.02, coeff(true);
         /// Linear density rho [kg/m].
         pub rho: f64 = 0.1, coeff(false);
+        /// What c acts on: "absolute" (the paper's eq. (1), the velocity
+        /// alpha_t + z theta_t) or "structural" (the deflection rate alpha_t
+        /// alone).
+        pub damping: Damping = Damping::Absolute, Rule::OneOf { names: DAMPINGS };
     }
 }
 
@@ -64,6 +96,15 @@ impl Plant {
     /// and [`COEFF_RANGE`]); errors name `{prefix}.L` etc.
     pub fn validate(&self, prefix: &str) -> FmResult<()> {
         Params::validate(self, prefix)
+    }
+
+    /// The factor of the hub's rate in the damped velocity: 1 on the
+    /// absolute velocity alpha_t + z theta_t, 0 with structural damping.
+    pub fn damped_hub(&self) -> f64 {
+        match self.damping {
+            Damping::Absolute => 1.0,
+            Damping::Structural => 0.0,
+        }
     }
 
     /// Inertia of the rigid arm about the hub, I + rho L^3 / 3.

@@ -15,7 +15,7 @@ use crate::control::ControllerConfig;
 use crate::disturbance::DisturbanceConfig;
 use crate::error::{FmError, FmResult};
 use crate::integrate::Scheme;
-use crate::plant::Plant;
+use crate::plant::{Damping, Plant};
 use crate::sensors::SensorsConfig;
 use crate::sim::{InitialConfig, SimConfig};
 
@@ -152,12 +152,13 @@ pub fn quanser(method: Method) -> SimConfig {
 ///   cross-section's EI = 0.186 N m^2 gives 3.49 Hz, 19% above it; the
 ///   clamp, the gauge and the link's mounting make the real link softer,
 ///   and the law acts on the real link;
-/// * c from the measured damping ratio 0.034 of that oscillation: mass-
-///   proportional damping has zeta_i = c / (2 rho omega_i), so
-///   c = 2 rho omega_1 zeta_1 = 0.1949 N s/m^2 (the higher modes are then
-///   damped less, as measured on such links);
-/// * no tension; the hub inertia Jeq = 2.08e-3 kg m^2 of the SRV02 in high
-///   gear (the value of Quanser's lumped model).
+/// * structural damping (on the deflection rate alone: a real link's
+///   damping is internal, and does not brake the hub's rotation), with c
+///   from the measured damping ratio 0.034 of that oscillation: with the
+///   hub held mode i has zeta_i = c / (2 rho omega_i), so
+///   c = 2 rho omega_1 zeta_1 = 0.1949 N s/m^2 (modes 2 and 3, at 6.27 and
+///   17.5 times omega_1, get 0.0054 and 0.0019);
+/// * no tension; the hub inertia [`RIG_HUB_INERTIA`].
 pub fn rig_plant() -> Plant {
     let rho = 0.155;
     let omega_1 = 18.49;
@@ -165,15 +166,27 @@ pub fn rig_plant() -> Plant {
         length: 0.419,
         ei: RIG_EI,
         tension: 0.0,
-        hub_inertia: 2.08e-3,
+        hub_inertia: RIG_HUB_INERTIA,
         c: 2.0 * rho * omega_1 * 0.034,
         rho,
+        damping: Damping::Structural,
     }
 }
+
+/// Hub inertia of the rig [kg m^2]: the SRV02's equivalent inertia in high
+/// gear without load, Jeq = 2.08e-3 (Quanser's SRV02 manual and set-up
+/// scripts), plus about 2e-4 of the rotary flexible link module's clamp and
+/// gauge housing (Quanser's rotary flexible link documentation); the link's
+/// own inertia is the beam's.
+pub const RIG_HUB_INERTIA: f64 = 2.08e-3 + 2e-4;
 
 /// EI of [`rig_plant`] [N m^2]: the first clamped-hub frequency of the link
 /// on 16 Hermite elements (converged to 1e-8) is 18.49 rad/s.
 pub const RIG_EI: f64 = 0.132_117;
+
+/// The order of the rig's actuator chain: the quantizer is software, before
+/// the DAC's limit; the dead zone is the amplifier's and the motor's.
+pub const RIG_CHAIN: [&str; 4] = ["quantizer", "saturation", "dead_zone", "drive"];
 
 /// Plant step of the rig presets [s]: ten per control period. The motor's
 /// back-EMF sees each step's mean hub rate (a second-order rule), and the
@@ -183,12 +196,12 @@ pub const RIG_DT: f64 = 1e-4;
 
 /// The largest gain from the estimated hub rate to the torque [N m s/rad]
 /// that the rig's rate loop carries with a gain margin of 2: half of the
-/// 1.144 N m s/rad at which the loop of the SRV02 hub alone (Jeq, the
-/// motor's damping 0.084 N m s/rad, the 50 Hz rate filter, the 1 ms hold)
-/// becomes unstable. Above the link's first mode the hub turns without the
-/// link, so the hub's inertia, not the whole arm's, sets the limit
-/// (REPRODUCTION.md; `tests/test_rig.py` recomputes it).
-pub const RIG_RATE_GAIN: f64 = 0.572;
+/// 1.2305 N m s/rad at which the loop of the rig's hub alone
+/// ([`RIG_HUB_INERTIA`], the motor's damping 0.084 N m s/rad, the 50 Hz rate
+/// filter, the 1 ms hold) becomes unstable. Above the link's first mode the
+/// hub turns without the link, so the hub's inertia, not the whole arm's,
+/// sets the limit (REPRODUCTION.md; `tests/test_rig.py` recomputes it).
+pub const RIG_RATE_GAIN: f64 = 0.615;
 
 /// The paper's controller for `method`, with the one change the rig's
 /// 1 kHz loop needs: each law's gain on the hub rate is beyond what the
@@ -227,9 +240,11 @@ pub fn rig_controller(method: Method) -> ControllerConfig {
 /// A model of the paper's Section V experiment, the Quanser SRV02 with the
 /// rotary flexible link (`../shared/spec/rig.md`), with `method`'s law:
 /// * the link of [`rig_plant`], straight and at rest, no disturbance;
-/// * the chain command [V] -> +-10 V DAC -> the paper's hysteresis quantizer
-///   -> the dead zone measured on the rig (-0.2 V to 0.1 V) -> amplifier and
-///   motor with back-EMF ([`MotorDrive`]'s defaults);
+/// * the chain as the rig has it: command [V] -> the paper's hysteresis
+///   quantizer (software, in the control computer) -> the +-10 V DAC -> the
+///   dead zone measured on the rig (-0.2 V to 0.1 V) -> amplifier and motor
+///   with back-EMF ([`MotorDrive`]'s defaults), so that the full 10 V
+///   reaches the amplifier;
 /// * the paper's gains, designed in N m, carried to volts by
 ///   `command_gain` = 1 / (the drive's torque per volt, 0.1284 N m/V): the
 ///   law asks for a torque, the software sends the voltage that gives it
@@ -253,6 +268,7 @@ pub fn rig(method: Method) -> SimConfig {
         disturbance: DisturbanceConfig::None(Default::default()),
         controller: rig_controller(method),
         command_gain: 1.0 / motor.torque_per_volt(),
+        chain: RIG_CHAIN.iter().map(|s| s.to_string()).collect(),
         saturation: Some(SaturationConfig::default()),
         quantizer: Some(QuantizerConfig::default()),
         dead_zone: Some(DeadZoneConfig::EXPERIMENT),

@@ -27,7 +27,7 @@
 
 use crate::actuator::{
     ActuatorChain, ActuatorConfig, ActuatorOutput, DeadZoneConfig, DriveConfig, QuantizerConfig,
-    SaturationConfig,
+    SaturationConfig, StageOrder, CHAIN_NAMES,
 };
 use crate::beam::{Beam, Discretization, DISCRETIZATIONS, MAX_NODES, MIN_NODES};
 use crate::control::{
@@ -80,8 +80,12 @@ params! {
         /// times the law's output): 1 / (the drive's torque per volt) runs a
         /// law designed in N m on a voltage-driven motor.
         pub command_gain: f64 = 1.0, Rule::Positive;
-        /// Saturation of the command, the chain's first stage (a DAC's
-        /// range); absent: none.
+        /// The order of the actuator chain's stages from the command to the
+        /// drive: saturation, quantizer and dead_zone, each at most once,
+        /// then drive (always last; may be left out). Stages listed but
+        /// absent are skipped; every stage that is set must be listed.
+        pub chain: Vec<String> = StageOrder::default().names(), Rule::OneOf { names: &CHAIN_NAMES };
+        /// Saturation of the command (a DAC's range); absent: none.
         pub saturation: Option<SaturationConfig> = None, Rule::Any;
         /// Quantizer stage of the actuator chain; absent: none.
         pub quantizer: Option<QuantizerConfig> = None, Rule::Any;
@@ -108,6 +112,9 @@ params! {
         /// A label for the run (not used by the simulation).
         pub name: String = String::new(), Rule::Any;
     }
+    check(c, path) {
+        StageOrder::parse(&c.chain, &crate::schema::join(path, "chain")).map(|_| ())
+    }
 }
 
 impl SimConfig {
@@ -115,6 +122,7 @@ impl SimConfig {
     pub fn paper(controller: ControllerConfig, actuator: ActuatorConfig) -> Self {
         SimConfig {
             controller,
+            chain: actuator.order.names(),
             saturation: actuator.saturation,
             quantizer: actuator.quantizer,
             dead_zone: actuator.dead_zone,
@@ -124,14 +132,15 @@ impl SimConfig {
         }
     }
 
-    /// The actuator chain's stages.
-    pub fn actuator(&self) -> ActuatorConfig {
-        ActuatorConfig {
+    /// The actuator chain's stages, in the order of `chain`.
+    pub fn actuator(&self) -> FmResult<ActuatorConfig> {
+        Ok(ActuatorConfig {
             saturation: self.saturation,
             quantizer: self.quantizer,
             dead_zone: self.dead_zone,
             drive: self.drive,
-        }
+            order: StageOrder::parse(&self.chain, "chain")?,
+        })
     }
 }
 
@@ -433,7 +442,7 @@ impl Parts {
             beam.h,
             n_steps as f64 * cfg.dt,
         )?;
-        let chain = ActuatorChain::new(&cfg.actuator())?;
+        let chain = ActuatorChain::new(&cfg.actuator()?)?;
         let controller = scaled(controller, cfg.command_gain);
         Ok(Parts {
             beam,
@@ -1107,7 +1116,7 @@ impl PrevStep {
         }
         let th_bar = d_theta / dt;
         let p = &beam.plant;
-        let damp = p.c / p.rho * beam.kappa_quad(&self.v_bar, th_bar);
+        let damp = p.c / p.rho * beam.kappa_quad(&self.v_bar, p.damped_hub() * th_bar);
         let g_theta = beam.load(&self.f_bar, &mut self.load);
         let dist: f64 = self
             .load

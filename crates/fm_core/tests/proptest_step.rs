@@ -423,6 +423,7 @@ fn case(tame: bool) -> BoxedStrategy<Case> {
                     // The rig's stages are checked by their own tests
                     // (sensors.rs, drive.rs, saturation.rs, tests/test_rig.py).
                     command_gain: 1.0,
+                    chain: act.0.order.names(),
                     saturation: None,
                     sensors: None,
                     quantizer: act.0.quantizer,

@@ -470,8 +470,9 @@ fn actuate<'py>(
     name: &str,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
     let cfg: SimConfig = from_py(py, config, "")?;
-    let mut chain = fm_core::actuator::ActuatorChain::new(&cfg.actuator())
-        .map_err(|e| to_pyerr(py, e.into()))?;
+    let mut chain =
+        fm_core::actuator::ActuatorChain::new(&cfg.actuator().map_err(|e| to_pyerr(py, e.into()))?)
+            .map_err(|e| to_pyerr(py, e.into()))?;
     let u = checked_input(py, &u, name)?;
     let (v, tau): (Vec<f64>, Vec<f64>) = u
         .iter()

@@ -110,6 +110,21 @@ impl DeadZone {
             0.0
         }
     }
+
+    /// An end of the preimage of the output `y`: the smallest input with
+    /// output `y`, or with `upper` the largest (they differ on the band,
+    /// y = 0). Infinite outputs give infinite inputs.
+    pub fn inverse(&self, y: f64, upper: bool) -> f64 {
+        if y > 0.0 {
+            self.l1 + y / self.g
+        } else if y < 0.0 {
+            self.l2 + y / self.g
+        } else if upper {
+            self.l1
+        } else {
+            self.l2
+        }
+    }
 }
 
 #[cfg(test)]

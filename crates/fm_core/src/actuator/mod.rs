@@ -1,22 +1,24 @@
-//! Actuator chain: u_d -> saturation -> quantizer -> v -> dead zone -> drive
-//! -> tau.
+//! Actuator chain: u_d -> its stages, in the order the scenario lists them
+//! (saturation, quantizer, dead zone; each optional) -> drive -> tau.
 //!
 //! Every controller acts through the same chain (model.md section 2); each
 //! stage may be absent so that the ideal actuator, either nonlinearity alone,
-//! or both can be simulated. The order is a rig's: the command (volts on a
-//! motor drive) is limited by the DAC, quantized, passes the dead zone, and
-//! the drive turns it into hub torque.
+//! or both can be simulated. The paper's order limits the command, quantizes
+//! it, and passes it through the dead zone; a rig whose quantizer is
+//! software in the control computer quantizes first and its DAC then limits
+//! the voltage ([`StageOrder`]). The drive turns the last stage's output
+//! into hub torque.
 
 mod dead_zone;
 mod drive;
 mod memo;
 mod quantizer;
 mod saturation;
-
-use serde::{Deserialize, Serialize};
+mod stage;
 
 use crate::error::FmResult;
 use memo::{Keyed, Memo};
+use stage::Stage;
 
 pub use dead_zone::{DeadZone, DeadZoneConfig};
 pub use drive::{DirectDrive, DriveConfig, DriveStage, GainDrive, MotorDrive};
@@ -25,21 +27,18 @@ pub use quantizer::{
     UniformParams, UniformQuantizer, DEFAULT_EPS, DEFAULT_U_MIN, MAX_EPS,
 };
 pub use saturation::SaturationConfig;
+pub use stage::{StageKind, StageOrder, CHAIN_NAMES};
 
-/// Which stages the chain has. Dict form:
-/// `{"quantizer": {"kind": "hysteresis", ...}, "dead_zone": {"g": 1, "l1": 0.2, "l2": -0.2}}`;
-/// a missing key means that stage is absent (the default is the ideal actuator).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// Which stages the chain has, and their order. A missing stage is absent
+/// (the default is the ideal actuator); `order` may list stages that are
+/// absent, and must list every one that is present.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ActuatorConfig {
-    #[serde(default)]
     pub saturation: Option<SaturationConfig>,
-    #[serde(default)]
     pub quantizer: Option<QuantizerConfig>,
-    #[serde(default)]
     pub dead_zone: Option<DeadZoneConfig>,
-    #[serde(default)]
     pub drive: DriveConfig,
+    pub order: StageOrder,
 }
 
 /// Signals of one pass through the chain.
@@ -47,11 +46,12 @@ pub struct ActuatorConfig {
 pub struct ActuatorOutput {
     /// Command from the controller.
     pub u_d: f64,
-    /// Quantizer output `Q(sat(u_d))`, or `sat(u_d)` without a quantizer
-    /// (`sat` the saturation, the identity without one).
+    /// The command as the stages before the dead zone leave it (every
+    /// stage's output without a dead zone): `Q(sat(u_d))` in the paper's
+    /// order, the DAC's voltage `sat(Q(u_d))` in a rig's.
     pub v: f64,
-    /// Torque on the hub: the drive's torque for `D(v)` (`v` without a
-    /// dead zone).
+    /// Torque on the hub: the drive's torque for what the dead zone (and
+    /// any stage after it) makes of `v`.
     pub tau: f64,
 }
 
@@ -70,17 +70,22 @@ impl Peek {
     }
 }
 
-/// The actuator chain `tau = drive(D(Q(sat(u_d))))`, eqs. (5)-(6), each
-/// stage but the drive optional.
+/// The actuator chain `tau = drive(stage_n(... stage_1(u_d)))`, eqs.
+/// (5)-(6), each stage but the drive optional, in any order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ActuatorChain {
-    saturation: Option<SaturationConfig>,
-    quantizer: Option<Quantizer>,
-    dead_zone: Option<DeadZone>,
+    stages: Vec<Stage>,
+    /// Index of the dead zone in `stages` (`stages.len()` without one):
+    /// the stages before it make the recorded command `v`.
+    split: usize,
     drive: DriveConfig,
     /// The hub rate as a function of the torque, w0 + w1 tau, that a
     /// rate-dependent drive sees (see [`ActuatorChain::set_rate`]).
     rate: (f64, f64),
+    /// With a quantizer before the dead zone: their indices, and the dead
+    /// zone's band carried back to the quantizer's outputs through the
+    /// stages between them (see [`ActuatorChain::dead_band`]).
+    band: Option<(usize, usize, (f64, f64))>,
     /// The dead bands found, by the quantizer's staircase (see
     /// [`ActuatorChain::dead_band`]).
     bands: Memo<Keyed<(i64, u64), (f64, f64), BAND_ENTRIES>>,
@@ -109,76 +114,122 @@ impl ActuatorChain {
         if let Some(s) = &cfg.saturation {
             crate::schema::Params::validate(s, "saturation")?;
         }
-        let quantizer = cfg
+        let mut quantizer = cfg
             .quantizer
             .as_ref()
             .map(|q| q.build("quantizer"))
             .transpose()?;
-        let dead_zone = cfg
+        let mut dead_zone = cfg
             .dead_zone
             .as_ref()
             .map(|d| DeadZone::new(d, "dead_zone"))
             .transpose()?;
         cfg.drive.validate("drive")?;
-        let coarse = match (&quantizer, &dead_zone) {
-            (Some(q), Some(d)) => q.flats_within(d.l1().max(-d.l2())) <= MAX_BAND_FLATS as f64,
-            _ => false,
-        };
+        let mut saturation = cfg.saturation;
+        let mut stages = Vec::with_capacity(3);
+        for k in cfg.order.kinds() {
+            let stage = match k {
+                StageKind::Saturation => saturation.take().map(Stage::Saturation),
+                StageKind::Quantizer => quantizer.take().map(Stage::Quantizer),
+                StageKind::DeadZone => dead_zone.take().map(Stage::DeadZone),
+            };
+            stages.extend(stage);
+        }
+        let unlisted = [
+            (saturation.is_some(), "saturation"),
+            (quantizer.is_some(), "quantizer"),
+            (dead_zone.is_some(), "dead_zone"),
+        ];
+        if let Some((_, name)) = unlisted.into_iter().find(|(left, _)| *left) {
+            return Err(crate::FmError::invalid(
+                "chain",
+                format!("{:?}", cfg.order.names()),
+                format!("must list every stage that is set, and {name} is"),
+            ));
+        }
+        let split = stages
+            .iter()
+            .position(|s| matches!(s, Stage::DeadZone(_)))
+            .unwrap_or(stages.len());
+        let iq = stages[..split]
+            .iter()
+            .position(|s| matches!(s, Stage::Quantizer(_)));
+        let (mut band, mut coarse) = (None, false);
+        if let (Some(iq), Some(Stage::DeadZone(d))) = (iq, stages.get(split)) {
+            let mut ab = (d.l2(), d.l1());
+            for s in stages[iq + 1..split].iter().rev() {
+                // The stages between are continuous: `x` and `own` unused.
+                ab = s.preimage(f64::NAN, Flat::default(), ab);
+            }
+            if let Stage::Quantizer(q) = &stages[iq] {
+                coarse = q.flats_within(d.l1().max(-d.l2())) <= MAX_BAND_FLATS as f64;
+            }
+            band = Some((iq, split, ab));
+        }
         Ok(ActuatorChain {
-            saturation: cfg.saturation,
-            quantizer,
-            dead_zone,
+            stages,
+            split,
             drive: cfg.drive,
             rate: (0.0, 0.0),
+            band,
             bands: Memo::default(),
             coarse,
         })
     }
 
-    /// The command after the saturation stage.
-    fn saturated(&self, u_d: f64) -> f64 {
-        match &self.saturation {
-            Some(s) => s.apply(u_d),
-            None => u_d,
-        }
-    }
-
     /// One control update.
     pub fn apply(&mut self, u_d: f64) -> ActuatorOutput {
-        let u = self.saturated(u_d);
-        let v = match self.quantizer.as_mut() {
-            Some(q) => q.apply(u),
-            None => u,
-        };
-        let tau = self.torque(v);
+        let mut x = u_d;
+        let mut v = u_d;
+        for (i, s) in self.stages.iter_mut().enumerate() {
+            if i == self.split {
+                v = x;
+            }
+            x = s.apply(x);
+        }
+        if self.split == self.stages.len() {
+            v = x;
+        }
+        let tau = self.drive_torque(x);
         ActuatorOutput { u_d, v, tau }
     }
 
     /// What [`ActuatorChain::apply`] would return for `u_d`, without changing
-    /// the quantizer's memory, with the interval `[lo, hi]` around `u_d` of
-    /// commands that give the same torque from the current state. Where the
-    /// torque varies continuously with the command, `lo = hi = u_d`.
+    /// the quantizer's memory, with an interval `[lo, hi]` around `u_d` of
+    /// commands that give the same torque from the current state: each
+    /// stage's flat, carried back through the stages before it (the set of
+    /// commands with that torque when no quantizer precedes a flat of a later
+    /// stage, a quantizer's flat in it otherwise: see
+    /// [`ActuatorChain::dead_band`]). Where the torque varies continuously
+    /// with the command, `lo = hi = u_d`.
     pub fn peek(&self, u_d: f64) -> Peek {
-        let u = self.saturated(u_d);
-        let (v, lo, hi) = match &self.quantizer {
-            Some(q) => {
-                let f = q.flat(u);
-                (f.out, f.lo, f.hi)
+        let mut flats = [Flat::default(); 3];
+        let mut inputs = [0.0; 3];
+        let mut x = u_d;
+        let mut v = u_d;
+        for (i, s) in self.stages.iter().enumerate() {
+            if i == self.split {
+                v = x;
             }
-            None => match &self.dead_zone {
-                Some(d) if u >= d.l2() && u <= d.l1() => (u, d.l2(), d.l1()),
-                _ => (u, u, u),
-            },
-        };
-        let (lo, hi) = match &self.saturation {
-            Some(s) => s.widen((lo, hi)),
-            None => (lo, hi),
-        };
-        let tau = self.torque(v);
+            inputs[i] = x;
+            flats[i] = s.flat(x);
+            x = flats[i].out;
+        }
+        if self.split == self.stages.len() {
+            v = x;
+        }
+        let mut iv = (x, x);
+        for (i, s) in self.stages.iter().enumerate().rev() {
+            iv = s.preimage(inputs[i], flats[i], iv);
+        }
         Peek {
-            out: ActuatorOutput { u_d, v, tau },
-            lo,
-            hi,
+            out: ActuatorOutput {
+                u_d,
+                v,
+                tau: self.drive_torque(x),
+            },
+            lo: iv.0,
+            hi: iv.1,
         }
     }
 
@@ -190,25 +241,31 @@ impl ActuatorChain {
         self.coarse
     }
 
-    /// Where the quantizer's output for `u_d` lies in the dead zone's band
-    /// (so that the torque is the drive's at D = 0): the commands around
-    /// `u_d` whose outputs lie in it too, from the lower edge of the lowest
-    /// such flat to the upper edge of the highest (an end reached by the
-    /// saturation is infinite, as in [`ActuatorChain::peek`]). Every command
+    /// With a quantizer before the dead zone, where the quantizer's output
+    /// for `u_d` meets the dead zone inside its band (so that the torque is
+    /// the drive's at D = 0): the commands around `u_d` whose outputs meet
+    /// it there too, from the lower edge of the lowest such flat to the upper
+    /// edge of the highest (an end reached by a saturation before the
+    /// quantizer is infinite, as in [`ActuatorChain::peek`]). Every command
     /// inside gives the same torque; a command just past an edge
-    /// ([`beside`]) gives another flat. None without a quantizer or a dead
-    /// zone, outside the band, or past [`MAX_BAND_FLATS`] flats to a side
-    /// (then at once when the quantizer's levels say so,
-    /// [`Quantizer::flats_within`]). Found by walking the flats out from the
-    /// flat of command 0 once per staircase of the quantizer, then looked
-    /// up, so the answer depends on the staircase alone.
+    /// ([`beside`]) gives another flat. None without such a pair, outside
+    /// the band, or past [`MAX_BAND_FLATS`] flats to a side (then at once
+    /// when the quantizer's levels say so, [`Quantizer::flats_within`]).
+    /// Found by walking the flats out from the flat of command 0 once per
+    /// staircase of the quantizer, then looked up, so the answer depends on
+    /// the staircase alone.
     pub fn dead_band(&self, u_d: f64) -> Option<(f64, f64)> {
         if !self.coarse {
             return None;
         }
-        let (q, d) = (self.quantizer.as_ref()?, self.dead_zone.as_ref()?);
-        let inside = |v: f64| v >= d.l2() && v <= d.l1();
-        if !inside(q.flat(self.saturated(u_d)).out) {
+        let (iq, _, (a, b)) = self.band?;
+        let Stage::Quantizer(q) = &self.stages[iq] else {
+            return None;
+        };
+        let before = &self.stages[..iq];
+        let to_q = |u: f64| before.iter().fold(u, |x, s| s.flat(x).out);
+        let inside = |v: f64| v >= a && v <= b;
+        if !inside(q.flat(to_q(u_d)).out) {
             return None;
         }
         let key = q.staircase_key();
@@ -218,7 +275,7 @@ impl ActuatorChain {
                 // From the flat of command 0 (the band is one interval
                 // around it, the staircase being monotone), so that the
                 // answer depends on the staircase alone.
-                let zero = q.flat(self.saturated(0.0));
+                let zero = q.flat(to_q(0.0));
                 let edge = |dir: f64| -> f64 {
                     if !inside(zero.out) {
                         return f64::NAN;
@@ -245,21 +302,30 @@ impl ActuatorChain {
         if band.0.is_nan() || band.1.is_nan() {
             return None;
         }
-        Some(match &self.saturation {
-            Some(s) => s.widen(band),
-            None => band,
-        })
+        // The stages before the quantizer are continuous (the dead zone is
+        // after it): their preimages need neither input nor flat.
+        Some(
+            before
+                .iter()
+                .rev()
+                .fold(band, |iv, s| s.preimage(f64::NAN, Flat::default(), iv)),
+        )
     }
 
-    /// The dead-zone stage, D(v) or v without a dead zone, then the drive
-    /// at the hub rate of [`ActuatorChain::set_rate`].
-    pub fn torque(&self, v: f64) -> f64 {
-        let x = match self.dead_zone.as_ref() {
-            Some(d) => d.apply(v),
-            None => v,
-        };
+    fn drive_torque(&self, x: f64) -> f64 {
         let (w0, w1) = self.rate;
         self.drive.as_dyn().closed(x, w0, w1)
+    }
+
+    /// The torque for the recorded command `v` ([`ActuatorOutput::v`]): the
+    /// dead zone and any stage after it (looked at from their state, as
+    /// [`ActuatorChain::peek`] does), then the drive at the hub rate of
+    /// [`ActuatorChain::set_rate`].
+    pub fn torque(&self, v: f64) -> f64 {
+        let x = self.stages[self.split..]
+            .iter()
+            .fold(v, |x, s| s.flat(x).out);
+        self.drive_torque(x)
     }
 
     /// The hub rate the drive sees, as a function of the torque it gives:
@@ -282,19 +348,23 @@ impl ActuatorChain {
 
     /// Back to the initial state (the quantizer's memory is cleared).
     pub fn reset(&mut self) {
-        if let Some(q) = self.quantizer.as_mut() {
-            q.reset();
-        }
+        self.stages.iter_mut().for_each(Stage::reset);
     }
 
     /// The quantizer stage, if any.
     pub fn quantizer(&self) -> Option<&Quantizer> {
-        self.quantizer.as_ref()
+        self.stages.iter().find_map(|s| match s {
+            Stage::Quantizer(q) => Some(q),
+            _ => None,
+        })
     }
 
     /// The dead-zone stage, if any.
     pub fn dead_zone(&self) -> Option<&DeadZone> {
-        self.dead_zone.as_ref()
+        match self.stages.get(self.split) {
+            Some(Stage::DeadZone(d)) => Some(d),
+            _ => None,
+        }
     }
 }
 
@@ -307,6 +377,131 @@ mod tests {
         u_min: 0.02,
         eps: 0.5,
     });
+
+    fn order(names: &[&str]) -> StageOrder {
+        let names: Vec<String> = names.iter().map(|s| s.to_string()).collect();
+        StageOrder::parse(&names, "chain").expect("a valid order")
+    }
+
+    /// In every order of the three stages: `peek` is `apply` without the
+    /// quantizer's memory (same v and torque, the chain's state unchanged),
+    /// its torque is constant on its interval, the interval holds the
+    /// command, and `v` is what the stages before the dead zone make of it.
+    #[test]
+    fn every_order_peeks_what_it_applies() -> FmResult<()> {
+        let perms = [
+            ["saturation", "quantizer", "dead_zone"],
+            ["saturation", "dead_zone", "quantizer"],
+            ["quantizer", "saturation", "dead_zone"],
+            ["quantizer", "dead_zone", "saturation"],
+            ["dead_zone", "saturation", "quantizer"],
+            ["dead_zone", "quantizer", "saturation"],
+        ];
+        let sat = SaturationConfig { lo: -0.45, hi: 0.7 };
+        let dz = DeadZoneConfig {
+            g: 1.5,
+            l1: 0.12,
+            l2: -0.2,
+            one_sided: false,
+        };
+        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+        let mut unit = move || {
+            x ^= x >> 12;
+            x ^= x << 25;
+            x ^= x >> 27;
+            (x.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut flat_seen = 0;
+        for p in perms {
+            let mut c = ActuatorChain::new(&ActuatorConfig {
+                saturation: Some(sat),
+                quantizer: Some(Q),
+                dead_zone: Some(dz),
+                order: order(&p),
+                ..Default::default()
+            })?;
+            for _ in 0..300 {
+                let u = 2.0 * (unit() - 0.5);
+                let peek = c.peek(u);
+                let before = c.clone();
+                assert_eq!(c.clone().apply(u), peek.out, "{p:?}: u = {u}");
+                assert_eq!(c, before, "{p:?}: peek changed the chain");
+                assert!(peek.lo <= u && u <= peek.hi, "{p:?}: {u} in {peek:?}");
+                if peek.is_flat() {
+                    flat_seen += 1;
+                    for k in 1..10 {
+                        let y = peek.lo.max(-5.0)
+                            + (peek.hi.min(5.0) - peek.lo.max(-5.0)) * k as f64 / 10.0;
+                        assert_eq!(c.peek(y).out.tau, peek.out.tau, "{p:?}: {y} in {peek:?}");
+                    }
+                }
+                // v: the stages before the dead zone, applied by hand.
+                let mut probe = c.clone();
+                let mut v = u;
+                for name in p.iter().take_while(|n| **n != "dead_zone") {
+                    v = match *name {
+                        "saturation" => sat.apply(v),
+                        _ => probe
+                            .stages
+                            .iter_mut()
+                            .find_map(|s| match s {
+                                Stage::Quantizer(q) => Some(q.apply(v)),
+                                _ => None,
+                            })
+                            .unwrap_or(v),
+                    };
+                }
+                assert_eq!(peek.out.v, v, "{p:?}: v at u = {u}");
+                assert_eq!(c.torque(peek.out.v), peek.out.tau, "{p:?}: torque(v)");
+                c.apply(2.0 * (unit() - 0.5));
+            }
+        }
+        assert!(flat_seen > 600, "only {flat_seen} flat looks");
+        Ok(())
+    }
+
+    /// The rig's order: the quantizer's levels above the DAC's range are
+    /// clipped to it, so the full voltage reaches the dead zone; in the
+    /// paper's order the DAC's limit is quantized to the level below it.
+    #[test]
+    fn the_rigs_order_reaches_the_dacs_limit() -> FmResult<()> {
+        let cfg = ActuatorConfig {
+            saturation: Some(SaturationConfig::default()),
+            quantizer: Some(QuantizerConfig::default()),
+            dead_zone: Some(DeadZoneConfig::EXPERIMENT),
+            ..Default::default()
+        };
+        let mut rig = ActuatorChain::new(&ActuatorConfig {
+            order: order(&["quantizer", "saturation", "dead_zone", "drive"]),
+            ..cfg
+        })?;
+        let mut paper = ActuatorChain::new(&cfg)?;
+        let (r, p) = (rig.apply(40.0), paper.apply(40.0));
+        assert_eq!(r.v, 10.0);
+        assert!((r.tau - 9.9).abs() < 1e-12, "{r:?}");
+        assert!(p.v < 10.0 - 1.0, "{p:?}");
+        assert!(rig.peek(40.0).hi == f64::INFINITY || rig.peek(40.0).is_flat());
+        Ok(())
+    }
+
+    #[test]
+    fn a_stage_set_but_not_listed_is_named() {
+        let r = ActuatorChain::new(&ActuatorConfig {
+            quantizer: Some(Q),
+            order: order(&["dead_zone"]),
+            ..Default::default()
+        });
+        match r {
+            Err(e @ FmError::InvalidParameter { .. }) => {
+                let msg = e.to_string();
+                assert!(
+                    msg.contains("`chain`") && msg.contains("quantizer"),
+                    "{msg}"
+                );
+            }
+            other => panic!("expected InvalidParameter, got {other:?}"),
+        }
+    }
 
     #[test]
     fn ideal_chain_passes_through() -> FmResult<()> {
@@ -441,11 +636,22 @@ mod tests {
         };
         let (mut found, mut skipped) = (0, 0);
         for q in kinds {
-            for saturation in [None, Some(SaturationConfig { lo: -0.25, hi: 2.0 })] {
+            // The paper's order with and without a saturation before the
+            // quantizer, and a rig's (quantizer, then the DAC's limit).
+            let rig = order(&["quantizer", "saturation", "dead_zone"]);
+            for (saturation, order) in [
+                (None, StageOrder::default()),
+                (
+                    Some(SaturationConfig { lo: -0.25, hi: 2.0 }),
+                    StageOrder::default(),
+                ),
+                (Some(SaturationConfig { lo: -0.25, hi: 2.0 }), rig),
+            ] {
                 let mut c = ActuatorChain::new(&ActuatorConfig {
                     saturation,
                     quantizer: Some(q),
                     dead_zone: Some(dz),
+                    order,
                     ..Default::default()
                 })?;
                 for _ in 0..400 {

@@ -92,7 +92,7 @@ pub enum Discretization {
 }
 
 /// See [`Beam::step_key`].
-pub type StepKey = ([u64; 6], usize, Discretization, u64);
+pub type StepKey = ([u64; 7], usize, Discretization, u64);
 
 /// Grid and semi-discrete operators of one link.
 #[derive(Debug, Clone, PartialEq)]
@@ -270,7 +270,16 @@ impl Beam {
     pub fn step_key(&self, dt: f64) -> StepKey {
         let p = &self.plant;
         (
-            [p.length, p.ei, p.tension, p.hub_inertia, p.c, p.rho].map(f64::to_bits),
+            [
+                p.length,
+                p.ei,
+                p.tension,
+                p.hub_inertia,
+                p.c,
+                p.rho,
+                p.damped_hub(),
+            ]
+            .map(f64::to_bits),
             self.n,
             self.kind,
             dt.to_bits(),
@@ -295,12 +304,17 @@ impl Beam {
 
     /// Dense damping of the full system (q, theta) given its dense mass `m`
     /// ([`Beam::dense_mass_stiffness`]): C = (c/rho) times the beam part of
-    /// M (the hub's own inertia is undamped).
+    /// M (the hub's own inertia is undamped); with structural damping its
+    /// deflection block M_b alone.
     pub fn dense_damping(&self, m: &nalgebra::DMatrix<f64>) -> nalgebra::DMatrix<f64> {
         let p = &self.plant;
         let n = self.ndof;
         let mut c = m.clone() * (p.c / p.rho);
         c[(n, n)] -= p.c / p.rho * p.hub_inertia;
+        if p.damping == crate::plant::Damping::Structural {
+            c.row_mut(n).fill(0.0);
+            c.column_mut(n).fill(0.0);
+        }
         c
     }
 

@@ -19,6 +19,7 @@ use crate::disturbance::{Disturbance, DisturbanceConfig};
 use crate::error::{FmError, FmResult};
 use crate::integrate::{bordered_mul, State};
 use crate::modes;
+use crate::plant::Damping;
 
 #[derive(Debug, Clone)]
 pub struct CentralDifference {
@@ -101,13 +102,24 @@ impl CentralDifference {
     /// Solves [[s M_b, s m_z], [s m_z^T, hub + s m_zz]] (x, x_theta) = (r, r_theta)
     /// in place of `r` through the factored M_b: with y = M_b^{-1} r,
     /// x_theta = (r_theta - m_z.y) / (hub + s (m_zz - m_z.g)) and x = y/s - g x_theta.
+    /// With structural damping the border is unscaled,
+    /// [[s M_b, m_z], [m_z^T, hub + m_zz]]: x = (y - g x_theta) / s and
+    /// x_theta = (s r_theta - m_z.y) / (s hub + (s - 1) m_zz + (m_zz - m_z.g)).
     fn bordered_solve(&mut self, beam: &Beam, s: f64, hub: f64, r_theta: f64) -> f64 {
         self.mass.solve_in_place(&mut self.r);
         let mzy: f64 = beam.mz.iter().zip(&self.r).map(|(a, b)| a * b).sum();
         // m_zz - m_z.g is a Schur complement of the positive semi-definite
         // beam block, zero in exact arithmetic for the lumped FD mass (which
         // carries a rigid rotation exactly): clamp its rounding at 0.
-        let x_theta = (r_theta - mzy) / (hub + s * (beam.mzz - self.mz_g).max(0.0));
+        let schur = (beam.mzz - self.mz_g).max(0.0);
+        if beam.plant.damping == Damping::Structural {
+            let x_theta = (s * r_theta - mzy) / (s * hub + (s - 1.0) * beam.mzz + schur);
+            for (x, g) in self.r.iter_mut().zip(&self.g) {
+                *x = (*x - g * x_theta) / s;
+            }
+            return x_theta;
+        }
+        let x_theta = (r_theta - mzy) / (hub + s * schur);
         for (x, g) in self.r.iter_mut().zip(&self.g) {
             *x = *x / s - g * x_theta;
         }
@@ -120,9 +132,10 @@ impl CentralDifference {
         let p = &beam.plant;
         let h = 0.5 * self.dt;
         let ratio = p.c / p.rho;
+        let scale = 1.0 + b * ratio;
         let rt = bordered_mul(
             beam,
-            1.0 + b * ratio,
+            (scale, 1.0 + p.damped_hub() * b * ratio),
             p.hub_inertia,
             &s.alpha_dot,
             s.theta_dot,

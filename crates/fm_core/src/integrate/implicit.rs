@@ -17,6 +17,7 @@ use crate::beam::Beam;
 use crate::disturbance::Disturbance;
 use crate::error::{FmError, FmResult, Num};
 use crate::integrate::{bordered_mul, State};
+use crate::plant::Damping;
 
 #[derive(Debug, Clone)]
 pub struct Trapezoid {
@@ -44,8 +45,14 @@ impl Trapezoid {
         let p = &beam.plant;
         let n = beam.ndof;
         // S = K + (2/dt) C + (4/dt^2) M: the beam's mass enters with the factor
-        // sigma = 4/dt^2 + 2 c/(rho dt), the hub inertia with 4/dt^2.
+        // sigma = 4/dt^2 + 2 c/(rho dt), the hub inertia with 4/dt^2; the
+        // border (m_z, m_zz) with sigma, or with 4/dt^2 when the damping is
+        // structural (C has no border then).
         let sigma = 4.0 / (dt * dt) + 2.0 * p.c / (p.rho * dt);
+        let sigma_border = match p.damping {
+            Damping::Absolute => sigma,
+            Damping::Structural => 4.0 / (dt * dt),
+        };
         let mut a = beam.k.widened(beam.m.p());
         a.add_scaled(sigma, &beam.m);
         // K + sigma M_b is positive definite in exact arithmetic; a failed pivot
@@ -57,10 +64,10 @@ impl Trapezoid {
                 "too small: the step matrix K + (4/dt^2) M is not positive definite in floating point",
             )
         })?;
-        let border: Vec<f64> = beam.mz.iter().map(|m| sigma * m).collect();
+        let border: Vec<f64> = beam.mz.iter().map(|m| sigma_border * m).collect();
         let mut g = border.clone();
         ldl.solve_in_place(&mut g);
-        let d = 4.0 * p.hub_inertia / (dt * dt) + sigma * beam.mzz;
+        let d = 4.0 * p.hub_inertia / (dt * dt) + sigma_border * beam.mzz;
         let bg: f64 = border.iter().zip(&g).map(|(b, g)| b * g).sum();
         let schur = d - bg;
         if schur.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) || !schur.is_finite() {
@@ -106,7 +113,7 @@ impl Trapezoid {
         // r = (4/dt) M v ...
         let r_theta_m = bordered_mul(
             beam,
-            1.0,
+            (1.0, 1.0),
             p.hub_inertia,
             &s.alpha_dot,
             s.theta_dot,

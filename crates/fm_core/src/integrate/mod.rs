@@ -140,13 +140,15 @@ impl Stepper {
     }
 }
 
-/// The bordered product [[s M_b, s m_z], [s m_z^T, hub + s m_zz]] (x, x_theta):
+/// The bordered product [[s M_b, b m_z], [b m_z^T, hub + b m_zz]] (x, x_theta):
 /// writes the beam part into `out` and returns the hub part. `s` scales the
-/// beam's mass (1 for M, 1 +- dt c/(2 rho) for M +- dt/2 C).
+/// beam's mass (1 for M, 1 +- dt c/(2 rho) for M +- dt/2 C), `b` its border
+/// (`s` again with damping on the absolute velocity, 1 with structural
+/// damping, whose C has no border).
 #[inline]
 pub(crate) fn bordered_mul(
     beam: &Beam,
-    s: f64,
+    (s, b): (f64, f64),
     hub: f64,
     x: &[f64],
     x_theta: f64,
@@ -154,9 +156,18 @@ pub(crate) fn bordered_mul(
 ) -> f64 {
     beam.m.mul(x, out);
     let mut acc = 0.0;
-    for ((o, mz), xj) in out.iter_mut().zip(&beam.mz).zip(x) {
-        *o = s * (*o + mz * x_theta);
-        acc += mz * xj;
+    if s == b {
+        // One factor for the whole beam part.
+        for ((o, mz), xj) in out.iter_mut().zip(&beam.mz).zip(x) {
+            *o = s * (*o + mz * x_theta);
+            acc += mz * xj;
+        }
+        s * (acc + beam.mzz * x_theta) + hub * x_theta
+    } else {
+        for ((o, mz), xj) in out.iter_mut().zip(&beam.mz).zip(x) {
+            *o = s * *o + b * mz * x_theta;
+            acc += mz * xj;
+        }
+        b * (acc + beam.mzz * x_theta) + hub * x_theta
     }
-    s * (acc + beam.mzz * x_theta) + hub * x_theta
 }
