@@ -43,7 +43,7 @@ def test_core_preset_is_the_python_scenario_bit_for_bit(family: str, method: str
 
 def test_presets_name_their_families_and_methods() -> None:
     assert tuple(_core.PRESET_METHODS) == scenarios.METHODS
-    assert set(_core.PRESET_FAMILIES) == {"paper", "quanser", "rig"}
+    assert set(_core.PRESET_FAMILIES) == {"paper", "quanser", "rig", "rig_volts"}
     with pytest.raises(InvalidParameterError) as e:
         _core.preset("paper", "lqr")
     assert e.value.name == "method"

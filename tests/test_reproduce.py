@@ -168,14 +168,22 @@ def test_table2_is_the_rig_models_cells_beside_the_experiments(reproduced):
     out, res = reproduced
     with (out / "table2.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    assert len(rows) == 3 * len(TABLE1_KEYS)
+    # Both readings of the paper's gains, each with every cell.
+    assert [r["gain_units"] for r in rows] == ["N m"] * (3 * len(TABLE1_KEYS)) + ["V"] * (
+        3 * len(TABLE1_KEYS)
+    )
+    runs = {"N m": (res["rig_results"], "rig"), "V": (res["rig_volts_results"], "rig_volts")}
     for r in rows:
         paper = PAPER_TABLE2[r["method"]][r["metric"]]
         assert r["paper"] == ("N/A" if paper is None else str(paper))
-        # Our cell is the metric of the rig preset's own run.
-        ours = res["rig_results"][r["method"]].metrics()[r["metric"]]
+        # Our cell is the metric of that reading's preset's own run.
+        results, family = runs[r["gain_units"]]
+        ours = results[r["method"]].metrics()[r["metric"]]
         assert float(r["ours"]) == pytest.approx(ours, nan_ok=True)
-        assert res["rig_results"][r["method"]].scenario.name == f"rig-{r['method']}"
+        assert results[r["method"]].scenario.name == f"{family}-{r['method']}"
+    md = (out / "table2.md").read_text()
+    assert "## Gains in N m" in md and "## Gains in V" in md
+    assert md.count("| pid |") == 2 * len(TABLE1_KEYS)
 
 
 def test_effects_switch_off_one_stage_each(reproduced):

@@ -91,6 +91,32 @@ def test_a_full_command_reaches_the_dac_limit_and_the_stall_torque() -> None:
     assert paper_order.v[0] < 7.0
 
 
+def test_the_chain_and_the_damping_survive_a_file(tmp_path) -> None:
+    sc = fq.scenarios.rig("pid")
+    sc.save(tmp_path / "rig.toml")
+    back = fq.Scenario.load(tmp_path / "rig.toml")
+    assert back == sc
+    assert back.chain == ("quantizer", "saturation", "dead_zone", "drive")
+    assert back.plant.damping == "structural"
+    # A file of the earlier layout, without `chain`, has the paper's order.
+    assert fq.scenarios.paper("pid").chain == ("saturation", "quantizer", "dead_zone", "drive")
+
+
+@pytest.mark.parametrize(
+    ("plant", "name", "words"),
+    [
+        ({"damping": "viscous"}, "plant.damping", "one of absolute or structural"),
+        ({"c": -0.1}, "plant.c", "0"),
+    ],
+)
+def test_bad_damping_is_named(plant: dict[str, object], name: str, words: str) -> None:
+    rig = fq.scenarios.rig("pid")
+    with pytest.raises(InvalidParameterError) as e:
+        fq.simulate(rig.replace(plant=rig.plant.replace(**plant)))
+    assert e.value.name == name
+    assert words in str(e.value)
+
+
 def test_the_hub_carries_the_flexible_link_module() -> None:
     # SRV02 high gear, no load: Jeq = 2.08e-3; the module adds about 2e-4.
     assert fq.scenarios.rig("none").plant.I == pytest.approx(2.08e-3 + 2e-4, rel=1e-12)
@@ -100,9 +126,9 @@ def test_a_voltage_step_on_a_rigid_link_is_the_first_order_lag() -> None:
     """With a link of negligible mass (rho and c 1e-6 of the rig's), the hub
     is a rigid body: J w' = k V - b w with J = I + rho L^3 / 3 and b the
     motor's damping (the link's damping is structural: no drag on a rigid
-    rotation), so w(t) = w_inf (1 - exp(-t b / J)) exactly. The scheme integrates the plant exactly for a
-    held torque; the back-EMF sees each step's mean rate (trapezoidal), an
-    O((dt b / J)^2) ~ 1e-5 relative error at dt = 0.1 ms."""
+    rotation), so w(t) = w_inf (1 - exp(-t b / J)) exactly. The scheme
+    integrates the plant exactly for a held torque; the back-EMF sees each
+    step's mean rate (trapezoidal), an O((dt b / J)^2) ~ 1e-5 relative error at dt = 0.1 ms."""
     sc = _open_loop(6.0, t_end=0.3, scheme="implicit")
     sc = sc.replace(plant=sc.plant.replace(rho=sc.plant.rho * 1e-6, c=sc.plant.c * 1e-6))
     res = fq.simulate(sc)
@@ -309,6 +335,14 @@ def test_sensor_noise_is_seeded_per_sample_and_reproducible() -> None:
         ({"drive": fq.MotorDrive(i_max=0.0)}, "drive.i_max", "> 0"),
         ({"drive": fq.MotorDrive(eta_g=1.2)}, "drive.eta_g", "(0, 1]"),
         ({"sensors": fq.Sensors(encoder_counts=0)}, "sensors.encoder_counts", "integer in [1,"),
+        ({"chain": ("quantizer", "quantizer")}, "chain.2", "once"),
+        (
+            {"chain": ("quantiser", "dead_zone")},
+            "chain.1",
+            "saturation, quantizer, dead_zone, drive",
+        ),
+        ({"chain": ("drive", "quantizer", "saturation", "dead_zone")}, "chain.1", "last"),
+        ({"chain": ("quantizer", "dead_zone")}, "chain", "saturation"),
         ({"sensors": fq.Sensors(rate_cutoff=4000.0)}, "sensors.rate_cutoff", "Nyquist"),
         ({"sensors": fq.Sensors(gauge_noise=0.1)}, "sensors.seed", "seeded"),
         ({"ts": None}, "sensors", "sampled loop"),

@@ -125,7 +125,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise CliError(EXIT_USAGE, f"--out {args.out!r} is an existing file; give a folder")
     start = time.perf_counter()
-    bar = tqdm(total=9, desc="reproduce", unit="step", disable=args.quiet)
+    bar = tqdm(total=12, desc="reproduce", unit="step", disable=args.quiet)
 
     def progress(stage: str) -> None:
         bar.set_postfix_str(stage)

@@ -130,11 +130,23 @@ def run_paper(
     return _run("paper", scenarios.METHODS, t_end, progress, changes)
 
 
+#: The two readings of the paper's gains on the rig: the preset family of
+#: each (``N m``: the laws give torques, carried to volts; ``V``: they give
+#: volts). Table II is run under both.
+GAIN_UNITS: dict[str, str] = {"N m": "rig", "V": "rig_volts"}
+
+
 def run_rig(
-    t_end: float | None = None, progress: Callable[[str], None] | None = None, **changes: Any
+    t_end: float | None = None,
+    progress: Callable[[str], None] | None = None,
+    gain_units: str = "N m",
+    **changes: Any,
 ) -> dict[str, SimResult]:
-    """Runs the rig model (``scenarios.rig``) for the three controllers."""
-    return _run("rig", CONTROLLED, t_end, progress, changes)
+    """Runs the rig model (``scenarios.rig``, or ``scenarios.rig_volts`` for
+    ``gain_units="V"``) for the three controllers."""
+    if gain_units not in GAIN_UNITS:
+        raise invalid("gain_units", repr(gain_units), f"must be one of {', '.join(GAIN_UNITS)}")
+    return _run(GAIN_UNITS[gain_units], CONTROLLED, t_end, progress, changes)
 
 
 def rig_effects(results: dict[str, SimResult], **metric_args: Any) -> list[dict[str, Any]]:
@@ -214,7 +226,8 @@ def write_table1(
 ) -> list[Path]:
     csv_path = out / f"{name}.csv"
     buf = io.StringIO(newline="")
-    w = csv.DictWriter(buf, fieldnames=["method", "metric", "ours", "paper", "rel_diff"])
+    lead = ["gain_units"] if rows and "gain_units" in rows[0] else []
+    w = csv.DictWriter(buf, fieldnames=[*lead, "method", "metric", "ours", "paper", "rel_diff"])
     w.writeheader()
     for r in rows:
         w.writerow({**r, "paper": "N/A" if r["paper"] is None else r["paper"]})
@@ -226,17 +239,25 @@ def write_table1(
         "",
         "Settings: " + ", ".join(f"{k} = {v}" for k, v in settings.items()),
         "",
-        "| method | metric | ours | paper | relative difference |",
-        "|---|---|---|---|---|",
     ]
-    for r in rows:
-        rd = r["rel_diff"]
-        rd_s = "" if math.isnan(rd) else f"{100 * rd:+.1f}%"
-        lines.append(
-            f"| {r['method']} | {r['metric']} | {_fmt(r['ours'])} | {_fmt(r['paper'])} | {rd_s} |"
-        )
+    for units in dict.fromkeys(r.get("gain_units") for r in rows):
+        if units is not None:
+            lines += [f"## Gains in {units}", ""]
+        lines += [
+            "| method | metric | ours | paper | relative difference |",
+            "|---|---|---|---|---|",
+        ]
+        for r in rows:
+            if r.get("gain_units") != units:
+                continue
+            rd = r["rel_diff"]
+            rd_s = "" if math.isnan(rd) else f"{100 * rd:+.1f}%"
+            lines.append(
+                f"| {r['method']} | {r['metric']} | {_fmt(r['ours'])} | {_fmt(r['paper'])} "
+                f"| {rd_s} |"
+            )
+        lines.append("")
     lines += [
-        "",
         "`nan` settling time: not within the band by the end of the run. "
         "Paper N/A overshoot: the paper reports no overshoot.",
     ]
@@ -269,15 +290,22 @@ def reproduce(
         progress("figures")
     files += paper_figures(results, out)
 
-    rig = run_rig(t_end=t_end, progress=progress)
-    rows2 = table1_rows(rig, PAPER_TABLE2, **metric_args)
+    readings = {u: run_rig(t_end=t_end, progress=progress, gain_units=u) for u in GAIN_UNITS}
+    rig = readings["N m"]
+    rows2 = [
+        {"gain_units": u, **r}
+        for u, res in readings.items()
+        for r in table1_rows(res, PAPER_TABLE2, **metric_args)
+    ]
     settings2 = _settings(rig, metric_args, ("n_nodes", "dt", "ts", "t_end", "theta_d"))
     files += write_table1(
         rows2,
         out,
         settings2,
         "table2",
-        "# Table II: the rig model (scenarios.rig) vs the experiment",
+        "# Table II: the rig model vs the experiment, under both readings of the paper's gains\n\n"
+        "`N m`: the laws give torques, carried to volts by 1 / 0.1284 (scenarios.rig); "
+        "`V`: the laws give volts (scenarios.rig_volts).",
     )
     if progress is not None:
         progress("rig effects")
@@ -289,6 +317,7 @@ def reproduce(
         "rows": rows,
         "rig_results": rig,
         "rows2": rows2,
+        "rig_volts_results": readings["V"],
         "effects": effects,
         "files": files,
     }

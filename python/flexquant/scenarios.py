@@ -75,13 +75,25 @@ def rig(method: str = "proposed") -> Scenario:
     rotary flexible link, for ``method`` (``fm_core::presets::rig``).
 
     The link from its physical properties (EI set to the measured 2.94 Hz free
-    oscillation with the hub held, damping from its measured 0.034 ratio),
-    straight and at rest, no disturbance; the SRV02 hub; the chain of the rig:
-    command [V] -> +-10 V DAC -> hysteresis quantizer -> the measured dead zone
-    (-0.2 V to 0.1 V) -> amplifier and DC motor with back-EMF
-    (:class:`~flexquant.MotorDrive`); the paper's gains (in N m) carried to
-    volts by ``command_gain`` = 1 / 0.1284 V/(N m); encoder, strain gauge and
+    oscillation with the hub held; structural damping, on the deflection
+    only, from its measured 0.034 ratio), straight and at rest, no
+    disturbance; the SRV02 hub with the flexible-link module (2.28e-3 kg
+    m^2); the chain in the rig's order (``chain``): command [V] -> hysteresis
+    quantizer (software) -> +-10 V DAC -> the measured dead zone (-0.2 V to
+    0.1 V) -> amplifier and DC motor with back-EMF
+    (:class:`~flexquant.MotorDrive`); the paper's gains read as N m and
+    carried to volts by ``command_gain`` = 1 / 0.1284 V/(N m), each law's rate
+    gain lowered to what the 1 kHz loop carries; encoder, strain gauge and
     rate filter (:class:`~flexquant.Sensors`) read at 1 kHz. See
-    REPRODUCTION.md for Table II.
+    REPRODUCTION.md for Table II, and :func:`rig_volts` for the other reading
+    of the gains.
     """
     return preset("rig", method)
+
+
+def rig_volts(method: str = "proposed") -> Scenario:
+    """:func:`rig` with the paper's gains read as volts sent to the DAC
+    (``command_gain`` = 1): the PID and adaptive gains as printed, the
+    proposed law's rate gain k and boundary layer w set to the loop's limit
+    in volts (``fm_core::presets::rig_volts``)."""
+    return preset("rig_volts", method)

@@ -96,7 +96,7 @@ impl Method {
 pub const METHODS: [&str; 4] = ["proposed", "pid", "adaptive", "none"];
 
 /// Names of the preset families of [`preset`].
-pub const FAMILIES: [&str; 3] = ["paper", "quanser", "rig"];
+pub const FAMILIES: [&str; 4] = ["paper", "quanser", "rig", "rig_volts"];
 
 fn one_of(names: &[&str]) -> String {
     format!("must be one of {}", names.join(", "))
@@ -281,6 +281,37 @@ pub fn rig(method: Method) -> SimConfig {
     }
 }
 
+/// [`rig`] under the other reading of the paper's gains: the laws' outputs
+/// are volts sent to the DAC (as Quanser's own Simulink controllers write
+/// theirs), not torques, so `command_gain` = 1 and each gain is the paper's
+/// number in volts. The paper's PID and adaptive gains then run on the 1 kHz
+/// loop as they are (PID kd = 5 V s/rad is 0.64 N m s/rad at the hub, about
+/// half the loop's limit); the proposed law's k = 10 V s/rad (1.28 N m s/rad)
+/// is beyond that limit and chatters at the DAC's limits, so its k and w are
+/// set as [`rig_controller`] sets them, in volts: k = [`RIG_RATE_GAIN`] /
+/// 0.1284 N m/V, w = (k_theta theta_d)^2 / k.
+pub fn rig_volts(method: Method) -> SimConfig {
+    let volts_per_nm = 1.0 / MotorDrive::default().torque_per_volt();
+    let controller = match method.controller() {
+        ControllerConfig::Proposed(p) => {
+            let k = RIG_RATE_GAIN * volts_per_nm;
+            let n0 = p.k_theta * theta_d();
+            ControllerConfig::Proposed(crate::control::ProposedParams {
+                k,
+                w: n0 * n0 / k,
+                ..p
+            })
+        }
+        other => other,
+    };
+    SimConfig {
+        controller,
+        command_gain: 1.0,
+        name: format!("rig_volts-{}", method.name()),
+        ..rig(method)
+    }
+}
+
 /// The preset of `family` ([`FAMILIES`]) for the method named `method`
 /// ([`METHODS`]); errors name `family` or `method` with the allowed names.
 pub fn preset(family: &str, method: &str) -> FmResult<SimConfig> {
@@ -288,6 +319,7 @@ pub fn preset(family: &str, method: &str) -> FmResult<SimConfig> {
         "paper" => paper,
         "quanser" => quanser,
         "rig" => rig,
+        "rig_volts" => rig_volts,
         _ => {
             return Err(FmError::invalid(
                 "family",
