@@ -79,12 +79,19 @@ def files(tmp_path: Path) -> Path:
         ("u16.toml", "not UTF-8"),
         ("empty.toml", "empty"),
         ("a_folder", "is a directory"),
-        ("missing.toml", "no such file"),
+        ("missing.toml", "neither a scenario file nor a preset"),
+        ("rig-pdi", "rig-METHOD"),
         ("unrelated.toml", "`title`"),
     ],
 )
 def test_simulate_refuses_bad_input_files(files, name, needle):
     one_line_error(cli("simulate", name, cwd=files), 2, name, needle)
+
+
+def test_simulate_runs_a_rig_preset_by_name(tmp_path):
+    r = cli("simulate", "rig-pid", "--t-end", "0.05", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "rig-pid" in r.stdout
 
 
 @pytest.mark.parametrize(

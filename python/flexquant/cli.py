@@ -71,6 +71,12 @@ def _preset(spec: str) -> Scenario | None:
     return None
 
 
+def _methods() -> tuple[str, ...]:
+    from . import scenarios
+
+    return scenarios.METHODS
+
+
 def _preset_names() -> str:
     from . import scenarios
 
@@ -86,6 +92,12 @@ def _read_scenario(path: str | Path) -> Scenario:
     preset = _preset(str(path))
     if preset is not None:
         return preset
+    if not Path(path).exists():
+        raise CliError(
+            EXIT_USAGE,
+            f"{str(path)!r} is neither a scenario file nor a preset ({_preset_names()}; "
+            f"METHOD one of {', '.join(_methods())})",
+        )
     try:
         return Scenario.load(path)
     except OSError as e:

@@ -23,6 +23,7 @@ use fm_core::control::{
 };
 use fm_core::disturbance::DisturbanceConfig;
 use fm_core::disturbance::{Separable, SineSeries};
+use fm_core::plant::Damping;
 use fm_core::signals::{Layout, Signal};
 use fm_core::sim::InitialState;
 use fm_core::{FmError, Plant, Scheme, SimConfig, SimOutput, Simulation};
@@ -122,8 +123,9 @@ fn plant(tame: bool) -> BoxedStrategy<(Plant, bool)> {
         around(tame, 0.0038, PLANT_ODDS),
         or_zero(tame, 0.02),
         around(tame, 0.1, PLANT_ODDS),
+        any::<bool>(),
     )
-        .prop_map(|(l, ei, t, i, c, rho)| {
+        .prop_map(|(l, ei, t, i, c, rho, structural)| {
             let ok = l.1 && ei.1 && t.1 && i.1 && c.1 && rho.1;
             let plant = Plant {
                 length: l.0,
@@ -132,6 +134,11 @@ fn plant(tame: bool) -> BoxedStrategy<(Plant, bool)> {
                 hub_inertia: i.0,
                 c: c.0,
                 rho: rho.0,
+                damping: if structural {
+                    Damping::Structural
+                } else {
+                    Damping::Absolute
+                },
             };
             (plant, ok)
         })

@@ -112,7 +112,8 @@ class StabilityReport:
         if not self.certified:
             return np.full(times.shape, math.inf)
         ss = self.epsilon / self.gamma
-        return (self.omega0 - ss) * np.exp(-self.gamma * times) + ss
+        bound: npt.NDArray[np.float64] = (self.omega0 - ss) * np.exp(-self.gamma * times) + ss
+        return bound
 
     def bounds_at(self, t: Any) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         """(sup_z |alpha(z, t)|, |theta_n(t)|) guaranteed at time t, from (53)-(57)."""

@@ -117,8 +117,11 @@ impl StageOrder {
     }
 }
 
-/// A stage of the chain with its state.
+/// A stage of the chain with its state. The quantizer's variant is large
+/// (its flat memo); a chain holds at most three stages, and boxing it would
+/// put an indirection in every lookup of the loop's solve.
 #[derive(Debug, Clone, PartialEq)]
+#[allow(clippy::large_enum_variant)]
 pub(crate) enum Stage {
     Saturation(SaturationConfig),
     Quantizer(Quantizer),
