@@ -412,3 +412,15 @@ def test_a_law_naming_a_signal_no_sensor_gives_is_refused_with_sensors() -> None
     fine = fq.ExpressionController(command="-2*(theta - theta_d) - 0.2*theta_dot - tip_dot")
     assert fq.simulate(rig.replace(controller=fine, t_end=0.2)).success
     assert fq.simulate(rig.replace(controller=expr, sensors=None, t_end=0.2)).success
+
+
+def test_plots_name_the_chain_in_its_order() -> None:
+    from flexquant.plotting import chain_labels
+
+    assert chain_labels(fq.scenarios.rig("pid")) == ("sat(Q(u_d))", "motor(D(v))")
+    assert chain_labels(fq.scenarios.paper("pid")) == ("Q(u_d)", "D(v)")
+    paper_order = fq.scenarios.rig("pid").replace(
+        chain=("saturation", "quantizer", "dead_zone", "drive")
+    )
+    assert chain_labels(paper_order) == ("Q(sat(u_d))", "motor(D(v))")
+    assert chain_labels(fq.Scenario()) == ("u_d", "v")

@@ -72,12 +72,14 @@ def plot_result(result: Any, ax: Any = None) -> ResultPlot:
             lines += a.plot(t, result.tip, color="tab:purple", label="alpha(L, t)")
             a.set_ylabel(f"tip deflection [{units['tip']}]")
         elif panel == "torque":
-            lines += a.plot(t, result.tau_mean, color="tab:brown", lw=0.9, label="tau = D(v)")
+            label = f"tau = {chain_labels(result.scenario)[1]}"
+            lines += a.plot(t, result.tau_mean, color="tab:brown", lw=0.9, label=label)
             _robust_ylim(a, result.tau_mean, unit=units["tau_mean"])
             a.set_ylabel(f"hub torque [{units['tau_mean']}]")
         else:
             lines += a.plot(t, result.u_d_mean, color="tab:orange", lw=0.9, label="u_d")
-            lines += a.plot(t, result.v_mean, color="tab:red", lw=0.9, label="Q(u_d)")
+            label = f"v = {chain_labels(result.scenario)[0]}"
+            lines += a.plot(t, result.v_mean, color="tab:red", lw=0.9, label=label)
             _robust_ylim(a, result.u_d_mean, result.v_mean, unit=units["u_d_mean"])
             a.set_ylabel(f"command [{units['u_d_mean']}]")
         a.grid(True, alpha=0.3)
@@ -254,9 +256,32 @@ def rig_figures(results: Mapping[str, Any], out: str | Path) -> list[Path]:
             ax.axhline(lim, color="k", ls=":", lw=0.8)
     paths.append(out / "fig15_rig_control_voltage.png")
     _finish(fig, ax, paths[-1], xlabel="t [s]",
-            ylabel=f"Q(sat(u_d)) [{first.units['v_mean']}]",
+            ylabel=f"{chain_labels(first.scenario)[0]} [{first.units['v_mean']}]",
             title="Fig. 15 (rig model): control input (DAC limits dotted)")  # fmt: skip
     return paths
+
+
+#: How a stage is written in a chain's formula.
+_STAGE_SYMBOLS = {"saturation": "sat", "quantizer": "Q", "dead_zone": "D"}
+
+
+def chain_labels(scenario: Any) -> tuple[str, str]:
+    """The recorded command ``v`` and the torque ``tau`` of ``scenario`` as
+    formulas of its chain in order, e.g. ``("sat(Q(u_d))", "motor(D(v))")``
+    on the rig: the stages that are set, before the dead zone for ``v``; the
+    dead zone and the stages after it, then a drive other than the direct
+    one, for ``tau``."""
+    stages = [s for s in scenario.chain if s != "drive" and getattr(scenario, s) is not None]
+    split = stages.index("dead_zone") if "dead_zone" in stages else len(stages)
+    v = "u_d"
+    for s in stages[:split]:
+        v = f"{_STAGE_SYMBOLS[s]}({v})"
+    tau = "v"
+    for s in stages[split:]:
+        tau = f"{_STAGE_SYMBOLS[s]}({tau})"
+    if scenario.drive.kind != "direct":
+        tau = f"{scenario.drive.kind}({tau})"
+    return v, tau
 
 
 def paper_figures(results: Mapping[str, Any], out: str | Path) -> list[Path]:
