@@ -424,3 +424,57 @@ def test_plots_name_the_chain_in_its_order() -> None:
     )
     assert chain_labels(paper_order) == ("Q(sat(u_d))", "motor(D(v))")
     assert chain_labels(fq.Scenario()) == ("u_d", "v")
+
+
+def test_coulomb_friction_holds_a_small_voltage_and_brakes_a_large_one() -> None:
+    """A friction of 0.05 N m at the hub: 0.3 V on the motor (0.0385 N m at
+    rest) does not move the hub, which stays exactly at rest; 10 V turns it
+    at (10 k - tau_c) / b, the no-load speed less the friction's share.
+    Back at 0.3 V from that speed, the hub stops and stays stopped."""
+    tau_c = 0.05
+    drive = fq.MotorDrive(tau_c=tau_c)
+    held = fq.simulate(_open_loop(0.3, t_end=1.0, drive=drive))
+    assert np.max(np.abs(held.theta)) == 0.0
+    assert np.max(np.abs(held.tau)) == 0.0
+    run = fq.simulate(_open_loop(10.0, t_end=8.0, drive=drive))
+    w = (10.0 * TORQUE_PER_VOLT - tau_c) / DAMPING
+    assert run.theta_dot[-1] == pytest.approx(w, rel=1e-5)
+    # A series of 1 ms samples: 10 V for 4 s, then 0.3 V.
+    series = fq.OpenLoop(torque=tuple([10.0] * 4000 + [0.3] * 4001), dt=1e-3)
+    stop = fq.simulate(_open_loop(0.0, t_end=8.0, drive=drive).replace(controller=series))
+    late = stop.t > 6.0
+    # Stuck at each step's end; within a step the ringing link moves the
+    # hub by ~1e-12 rad (measured: 8e-9 rad over 2 s, against the
+    # encoder's 1.5e-3 rad count).
+    assert np.ptp(stop.theta[late]) < 1e-7
+    assert np.max(np.abs(stop.theta_dot[late])) < 1e-9
+
+
+def test_friction_must_not_be_negative() -> None:
+    with pytest.raises(InvalidParameterError) as e:
+        fq.simulate(_open_loop(1.0, t_end=0.01, drive=fq.MotorDrive(tau_c=-0.1)))
+    assert e.value.name == "drive.tau_c"
+
+
+def test_the_proposed_law_settles_on_the_rig_with_its_boundary_layer() -> None:
+    """The rig preset's w = 100 (twice the smallest w without chatter): the
+    proposed law reaches within the experiment's 0.0586 rad of theta_d and
+    settles within 10 s, its command off the DAC's limits after 5 s; with
+    w = 903, which bounds the command's slope at the start to the rate
+    loop's limit, it stalls more than 0.1 rad short; with w = 30 it
+    chatters at the DAC's limits."""
+    sc = fq.scenarios.rig("proposed")
+
+    def run(s: fq.Scenario) -> tuple[dict[str, float], float]:
+        res = fq.simulate(s)
+        late = res.t > 5.0
+        return res.metrics(), float(np.mean(np.abs(res.v[late]) >= 9.99))
+
+    m, chatter = run(sc)
+    assert m["steady_state_error_rad"] < 0.0586
+    assert math.isfinite(m["settling_time_s"])
+    assert chatter == 0.0
+    m, _ = run(sc.set("controller.w", 903.0))
+    assert m["steady_state_error_rad"] > 0.1
+    _, chatter = run(sc.set("controller.w", 30.0))
+    assert chatter > 0.9

@@ -275,6 +275,7 @@ class MotorDrive(Drive, kind="motor"):
     amp_gain: float = CORE
     v_max: float = CORE
     i_max: float = CORE
+    tau_c: float = CORE
 
 
 class Sensors(Component, slot="sensors", kind=""):

@@ -58,16 +58,11 @@ pub struct LinearDrive {
 }
 
 impl LinearDrive {
-    /// Central differences of the stage's torque at rest. The stages are
-    /// affine below their limits, so these are their slopes to rounding;
-    /// the step (1e-6 of the input's unit and rad/s) lies far inside every
-    /// limit.
+    /// The stage's slopes at rest ([`DriveStage::linearised`]; a motor's
+    /// Coulomb friction, which has no slope at rest, is left out).
     pub fn at_rest(drive: &dyn DriveStage) -> Self {
-        let h = 1e-6;
-        LinearDrive {
-            gain: (drive.torque(h, 0.0) - drive.torque(-h, 0.0)) / (2.0 * h),
-            rate: (drive.torque(0.0, h) - drive.torque(0.0, -h)) / (2.0 * h),
-        }
+        let (gain, rate) = drive.linearised();
+        LinearDrive { gain, rate }
     }
 }
 

@@ -208,11 +208,8 @@ pub const RIG_RATE_GAIN: f64 = 0.615;
 /// sampled loop with its rate filter carries (PID kd = 5, the adaptive
 /// baseline's k = 1.8, the proposed law's k = 10 and its boundary layer),
 /// so it chatters at the DAC's limits. That gain is set to
-/// [`RIG_RATE_GAIN`]; the proposed law's command
-/// -e1^2 n^2 u_a / (|e1 n u_a| + w) has slope e1^2 n^2 / w in u_a at
-/// u_a = 0, which at the start (e1 = 1, n = k_theta theta_d) is held to
-/// the same bound by w = (k_theta theta_d)^2 / RIG_RATE_GAIN. Every other
-/// gain is the paper's.
+/// [`RIG_RATE_GAIN`], and the proposed law's boundary layer w to
+/// [`RIG_PROPOSED_W`]. Every other gain is the paper's.
 pub fn rig_controller(method: Method) -> ControllerConfig {
     match method.controller() {
         ControllerConfig::Pid(p) => ControllerConfig::Pid(crate::control::PidParams {
@@ -226,16 +223,26 @@ pub fn rig_controller(method: Method) -> ControllerConfig {
             })
         }
         ControllerConfig::Proposed(p) => {
-            let n0 = p.k_theta * theta_d();
             ControllerConfig::Proposed(crate::control::ProposedParams {
                 k: RIG_RATE_GAIN,
-                w: n0 * n0 / RIG_RATE_GAIN,
+                w: RIG_PROPOSED_W,
                 ..p
             })
         }
         other => other,
     }
 }
+
+/// The proposed law's boundary layer w on the rig [N m]: twice the smallest
+/// w with which it stops chattering on the rig (measured: at 30 the command
+/// sits at the DAC's limits in 97% of the samples after 5 s, at 50 in none;
+/// REPRODUCTION.md). The slope of its command at u_a = 0 at the start,
+/// (k_theta theta_d)^2 / w = 5.6 N m s/rad, is above [`RIG_RATE_GAIN`], but
+/// the command saturates within the boundary layer as |u_a| grows, and the
+/// loop with it does not chatter; with w = (k_theta theta_d)^2 /
+/// RIG_RATE_GAIN = 903, which bounds that slope, the law stalls 0.11 rad
+/// short of its target.
+pub const RIG_PROPOSED_W: f64 = 100.0;
 
 /// A model of the paper's Section V experiment, the Quanser SRV02 with the
 /// rotary flexible link (`../shared/spec/rig.md`), with `method`'s law:

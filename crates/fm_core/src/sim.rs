@@ -27,7 +27,7 @@
 
 use crate::actuator::{
     ActuatorChain, ActuatorConfig, ActuatorOutput, DeadZoneConfig, DriveConfig, QuantizerConfig,
-    SaturationConfig, StageOrder, CHAIN_NAMES,
+    SaturationConfig, StageOrder, StepRate, CHAIN_NAMES,
 };
 use crate::beam::{Beam, Discretization, DISCRETIZATIONS, MAX_NODES, MIN_NODES};
 use crate::control::{
@@ -730,7 +730,7 @@ impl Simulation {
         let mut s = start_state(&self.beam, &self.init);
         self.controller.reset();
         self.chain.reset();
-        self.chain.set_rate(s.theta_dot, 0.0);
+        self.chain.set_rate(StepRate::at(s.theta_dot));
         if let Some(sensors) = self.sensors.as_mut() {
             sensors.reset();
         }
@@ -831,7 +831,7 @@ impl Simulation {
             });
         }
         // The torque at this instant, at its hub rate.
-        self.chain.set_rate(s.theta_dot, 0.0);
+        self.chain.set_rate(StepRate::at(s.theta_dot));
         cmd.act = self.chain.apply(u_d);
         if !cmd.act.tau.is_finite() {
             return Err(FmError::Diverged {
@@ -882,7 +882,11 @@ impl Simulation {
             let w_start = s.theta_dot;
             self.stepper.step(&self.beam, &self.dist, t, 0.0, s);
             let w1 = self.stepper.unit().theta_dot;
-            self.chain.set_rate(0.5 * (w_start + s.theta_dot), 0.5 * w1);
+            self.chain.set_rate(StepRate {
+                start: w_start,
+                end0: s.theta_dot,
+                unit: w1,
+            });
             cmd.act.tau = self.chain.torque(cmd.act.v);
             self.stepper.add_torque(cmd.act.tau, s);
             return Ok(());
@@ -891,8 +895,11 @@ impl Simulation {
         self.stepper.step(&self.beam, &self.dist, t, 0.0, s);
         let base = self.measure(s, t + dt, cmd.act.tau);
         if rate_dependent {
-            self.chain
-                .set_rate(0.5 * (w_start + base.theta_dot), 0.5 * unit.theta_dot);
+            self.chain.set_rate(StepRate {
+                start: w_start,
+                end0: base.theta_dot,
+                unit: unit.theta_dot,
+            });
         }
         if let Some((b, _)) = profiles.as_mut() {
             b.clear();

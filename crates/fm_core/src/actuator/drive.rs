@@ -14,6 +14,33 @@
 use crate::schema::Rule;
 use crate::{kinds, params};
 
+/// The hub rate over a plant step as a function of the step's torque tau:
+/// it starts at `start` and ends at `end0 + unit tau` (unit >= 0). At an
+/// instant, `StepRate::at(w)`: the rate is w whatever the torque.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepRate {
+    pub start: f64,
+    pub end0: f64,
+    pub unit: f64,
+}
+
+impl StepRate {
+    /// The rate w at an instant.
+    pub fn at(w: f64) -> Self {
+        StepRate {
+            start: w,
+            end0: w,
+            unit: 0.0,
+        }
+    }
+
+    /// The step's mean rate w0 + w1 tau as (w0, w1) (the trapezoid's, which
+    /// a back-EMF sees to second order in the step).
+    pub fn mean(&self) -> (f64, f64) {
+        (0.5 * (self.start + self.end0), 0.5 * self.unit)
+    }
+}
+
 /// What every drive stage does: turn the dead zone's output into hub torque.
 pub trait DriveStage {
     /// Hub torque [N m] for the dead zone's output `x` at hub rate `w` [rad/s].
@@ -24,16 +51,30 @@ pub trait DriveStage {
         false
     }
 
-    /// The torque tau with tau = torque(x, w0 + w1 tau), for w1 >= 0 (the
-    /// hub rate a step's torque produces). Stages whose torque does not
-    /// depend on the rate return torque(x, w0).
-    fn closed(&self, x: f64, w0: f64, _w1: f64) -> f64 {
-        self.torque(x, w0)
+    /// The torque tau with tau = torque(x, w0 + w1 tau), (w0, w1) the
+    /// step's mean rate ([`StepRate::mean`]; the hub rate a step's torque
+    /// produces). Stages whose torque does not depend on the rate return
+    /// torque(x, w0).
+    fn closed(&self, x: f64, rate: StepRate) -> f64 {
+        self.torque(x, rate.mean().0)
     }
 
     /// Unit of the stage's input, and so of the chain's commands.
     fn input_unit(&self) -> &'static str {
         "N m"
+    }
+
+    /// d tau / dx and d tau / dw at rest, for a linear model: central
+    /// differences of [`DriveStage::torque`] by default (the stages are
+    /// affine below their limits, so these are their slopes to rounding;
+    /// the step, 1e-6 of the input's unit and rad/s, lies far inside every
+    /// limit).
+    fn linearised(&self) -> (f64, f64) {
+        let h = 1e-6;
+        (
+            (self.torque(h, 0.0) - self.torque(-h, 0.0)) / (2.0 * h),
+            (self.torque(0.0, h) - self.torque(0.0, -h)) / (2.0 * h),
+        )
     }
 }
 
@@ -109,6 +150,10 @@ params! {
         pub v_max: f64 = 24.0, Rule::Positive;
         /// Amplifier current limit i_max [A], > 0.
         pub i_max: f64 = 4.0, Rule::Positive;
+        /// Coulomb friction at the hub tau_c [N m], >= 0: a torque of
+        /// magnitude tau_c against the hub's rate, and at rest whatever
+        /// torque up to tau_c holds the hub still.
+        pub tau_c: f64 = 0.0, Rule::NonNegative;
     }
 }
 
@@ -134,34 +179,95 @@ impl MotorDrive {
     pub fn damping(&self) -> f64 {
         self.torque_per_amp() * self.kg * self.km / self.rm + self.beq
     }
-}
 
-impl DriveStage for MotorDrive {
-    fn torque(&self, x: f64, w: f64) -> f64 {
+    /// The motor's torque without friction at hub rate w.
+    fn motor(&self, x: f64, w: f64) -> f64 {
         let i =
             ((self.amplified(x) - self.kg * self.km * w) / self.rm).clamp(-self.i_max, self.i_max);
         self.torque_per_amp() * i - self.beq * w
+    }
+
+    /// The torque tau = motor(x, w0 + w1 tau) + f for a constant f (the
+    /// friction on one side of rest). Below the current limit the motor is
+    /// c V / rm - b w, linear in tau once w = w0 + w1 tau is substituted.
+    /// The right-hand side falls as tau grows, so if that solution draws
+    /// more than the limit, the solution lies further on, on the limited
+    /// branch tau = c i_lim - beq w + f.
+    fn closed_with(&self, x: f64, w0: f64, w1: f64, f: f64) -> f64 {
+        let c = self.torque_per_amp();
+        let v = self.amplified(x);
+        let b = self.damping();
+        let num = c * v / self.rm - b * w0;
+        // f = 0 leaves the sum out, so that a drive without friction keeps
+        // its bits (the sign of a zero torque included).
+        let num = if f == 0.0 { num } else { num + f };
+        let tau = num / (1.0 + w1 * b);
+        let i = (v - self.kg * self.km * (w0 + w1 * tau)) / self.rm;
+        if i.abs() <= self.i_max {
+            return tau;
+        }
+        let i = self.i_max.copysign(i);
+        let num = c * i - self.beq * w0;
+        let num = if f == 0.0 { num } else { num + f };
+        num / (1.0 + w1 * self.beq)
+    }
+}
+
+impl DriveStage for MotorDrive {
+    /// The motor's torque less the friction: tau_c against a nonzero rate;
+    /// at rest the friction takes up to tau_c of the motor's torque (the
+    /// rest of the arm's reaction is not known to a stage).
+    fn torque(&self, x: f64, w: f64) -> f64 {
+        let m = self.motor(x, w);
+        if self.tau_c == 0.0 {
+            m
+        } else if w > 0.0 {
+            m - self.tau_c
+        } else if w < 0.0 {
+            m + self.tau_c
+        } else {
+            m - m.clamp(-self.tau_c, self.tau_c)
+        }
     }
 
     fn rate_dependent(&self) -> bool {
         true
     }
 
-    /// Below the current limit tau = c V / rm - b w, linear in tau once
-    /// w = w0 + w1 tau is substituted. The right-hand side falls as tau
-    /// grows, so if that solution draws more than the limit, the solution
-    /// lies further on, on the limited branch tau = c i_lim - beq w.
-    fn closed(&self, x: f64, w0: f64, w1: f64) -> f64 {
-        let c = self.torque_per_amp();
-        let v = self.amplified(x);
-        let b = self.damping();
-        let tau = (c * v / self.rm - b * w0) / (1.0 + w1 * b);
-        let i = (v - self.kg * self.km * (w0 + w1 * tau)) / self.rm;
-        if i.abs() <= self.i_max {
-            return tau;
+    /// The motor's torque at the step's mean rate w = w0 + w1 tau in closed
+    /// form ([`MotorDrive::closed_with`]). The friction acts against the
+    /// rate at the step's end, end0 + unit tau. Then
+    /// tau - motor(w0 + w1 tau) - friction rises strictly in tau (both fall
+    /// with the rate), so the solution is unique: the torque that brings
+    /// the hub to rest at the step's end, tau_0 = -end0 / unit, when the
+    /// motor's torque there lies within tau_c of it (the hub sticks, and a
+    /// hub at rest stays at rest), else the solution on the side of rest
+    /// where it lies, with the friction of that side. At an instant
+    /// (unit = 0) the rate decides the side.
+    fn closed(&self, x: f64, rate: StepRate) -> f64 {
+        let (w0, w1) = rate.mean();
+        if self.tau_c == 0.0 {
+            return self.closed_with(x, w0, w1, 0.0);
         }
-        let i = self.i_max.copysign(i);
-        (c * i - self.beq * w0) / (1.0 + w1 * self.beq)
+        if rate.unit == 0.0 {
+            return self.torque(x, rate.end0);
+        }
+        let stop = -rate.end0 / rate.unit;
+        let held = stop - self.motor(x, w0 + w1 * stop);
+        if held < -self.tau_c {
+            // The motor gives more than the stopping torque and the
+            // friction: the hub moves forward at the step's end.
+            self.closed_with(x, w0, w1, -self.tau_c)
+        } else if held > self.tau_c {
+            self.closed_with(x, w0, w1, self.tau_c)
+        } else {
+            stop
+        }
+    }
+
+    fn linearised(&self) -> (f64, f64) {
+        // The slopes without friction: at rest it has none.
+        (self.torque_per_volt(), -self.damping())
     }
 
     fn input_unit(&self) -> &'static str {
@@ -211,12 +317,60 @@ mod tests {
         for x in [-30.0, -10.0, -0.3, 0.0, 0.7, 10.0, 24.0, 100.0] {
             for w0 in [-40.0, -3.0, 0.0, 2.0, 25.0] {
                 for w1 in [0.0, 0.1, 5.0, 300.0] {
-                    let tau = m.closed(x, w0, w1);
+                    let rate = StepRate {
+                        start: w0,
+                        end0: w0,
+                        unit: 2.0 * w1,
+                    };
+                    let tau = m.closed(x, rate);
                     let r = m.torque(x, w0 + w1 * tau);
                     assert!((tau - r).abs() <= 1e-12 * r.abs().max(1.0), "{x} {w0} {w1}");
                 }
             }
         }
+    }
+
+    /// With Coulomb friction the step's torque solves its equation with the
+    /// friction against the end rate's sign, or holds the hub at rest at
+    /// the step's end with a friction within tau_c; at rest and at an
+    /// instant the friction takes up to tau_c of the motor's torque.
+    #[test]
+    fn motor_with_friction_slides_or_sticks_as_its_equation_says() {
+        let m = MotorDrive {
+            tau_c: 0.05,
+            ..MotorDrive::default()
+        };
+        let (mut slid, mut stuck) = (0, 0);
+        for x in [-30.0, -10.0, -0.3, 0.0, 0.2, 0.7, 10.0] {
+            for start in [-3.0, -0.01, 0.0, 0.02, 2.0] {
+                for end0 in [-3.0, -0.4, -1e-3, 0.0, 1e-3, 0.5, 3.0] {
+                    for unit in [0.1, 5.0, 300.0] {
+                        let rate = StepRate { start, end0, unit };
+                        let tau = m.closed(x, rate);
+                        let (w0, w1) = rate.mean();
+                        let motor = m.motor(x, w0 + w1 * tau);
+                        let end = end0 + unit * tau;
+                        let tol = 1e-12 * motor.abs().max(1.0);
+                        if end.abs() > 1e-12 * end0.abs().max(1.0) {
+                            slid += 1;
+                            let want = motor - 0.05 * end.signum();
+                            assert!((tau - want).abs() <= tol, "{x} {rate:?}: {tau} vs {want}");
+                        } else {
+                            stuck += 1;
+                            assert!((tau - motor).abs() <= 0.05 + tol, "{x} {rate:?}");
+                        }
+                    }
+                }
+            }
+        }
+        assert!(slid > 100 && stuck > 20, "{slid} slid, {stuck} stuck");
+        // At rest, at an instant: a small voltage is held by the friction.
+        assert_eq!(m.closed(0.2, StepRate::at(0.0)), 0.0);
+        assert!((m.closed(1.0, StepRate::at(0.0)) - (0.1284 - 0.05)).abs() < 1e-3);
+        assert!((m.closed(1.0, StepRate::at(1.0)) - (m.motor(1.0, 1.0) - 0.05)).abs() < 1e-15);
+        // The linear model has no friction: the slopes of the motor alone.
+        let (g, r) = m.linearised();
+        assert!((g - m.torque_per_volt()).abs() < 1e-15 && (r + m.damping()).abs() < 1e-15);
     }
 
     #[test]

@@ -21,7 +21,7 @@ use memo::{Keyed, Memo};
 use stage::Stage;
 
 pub use dead_zone::{DeadZone, DeadZoneConfig};
-pub use drive::{DirectDrive, DriveConfig, DriveStage, GainDrive, MotorDrive};
+pub use drive::{DirectDrive, DriveConfig, DriveStage, GainDrive, MotorDrive, StepRate};
 pub use quantizer::{
     Flat, HysteresisQuantizer, LogLevels, LogarithmicQuantizer, Quantizer, QuantizerConfig,
     UniformParams, UniformQuantizer, DEFAULT_EPS, DEFAULT_U_MIN, MAX_EPS,
@@ -79,9 +79,9 @@ pub struct ActuatorChain {
     /// the stages before it make the recorded command `v`.
     split: usize,
     drive: DriveConfig,
-    /// The hub rate as a function of the torque, w0 + w1 tau, that a
-    /// rate-dependent drive sees (see [`ActuatorChain::set_rate`]).
-    rate: (f64, f64),
+    /// The hub rate as a function of the torque that a rate-dependent drive
+    /// sees (see [`ActuatorChain::set_rate`]).
+    rate: StepRate,
     /// With a quantizer before the dead zone: their indices, and the dead
     /// zone's band carried back to the quantizer's outputs through the
     /// stages between them (see [`ActuatorChain::dead_band`]).
@@ -170,7 +170,7 @@ impl ActuatorChain {
             stages,
             split,
             drive: cfg.drive,
-            rate: (0.0, 0.0),
+            rate: StepRate::at(0.0),
             band,
             bands: Memo::default(),
             coarse,
@@ -313,8 +313,7 @@ impl ActuatorChain {
     }
 
     fn drive_torque(&self, x: f64) -> f64 {
-        let (w0, w1) = self.rate;
-        self.drive.as_dyn().closed(x, w0, w1)
+        self.drive.as_dyn().closed(x, self.rate)
     }
 
     /// The torque for the recorded command `v` ([`ActuatorOutput::v`]): the
@@ -329,10 +328,10 @@ impl ActuatorChain {
     }
 
     /// The hub rate the drive sees, as a function of the torque it gives:
-    /// w0 + w1 tau (w1 >= 0). A plant step's mean hub rate is affine in the
-    /// torque held over it; at an instant, w1 = 0.
-    pub fn set_rate(&mut self, w0: f64, w1: f64) {
-        self.rate = (w0, w1);
+    /// a plant step's rates are affine in the torque held over it
+    /// ([`StepRate`]); at an instant, [`StepRate::at`].
+    pub fn set_rate(&mut self, rate: StepRate) {
+        self.rate = rate;
     }
 
     /// Whether the drive's torque depends on the hub rate (then every plant

@@ -27,7 +27,7 @@ pub mod modal;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-use crate::actuator::{ActuatorChain, ActuatorOutput};
+use crate::actuator::{ActuatorChain, ActuatorOutput, StepRate};
 use crate::cache::Recent;
 use crate::control::{Controller, HeldSignals, Measurement, Signals};
 use crate::coupling;
@@ -435,7 +435,7 @@ impl Run<'_> {
         let chain: &mut ActuatorChain = &mut self.parts.chain;
         controller.reset();
         chain.reset();
-        chain.set_rate(start.theta_dot, 0.0);
+        chain.set_rate(StepRate::at(start.theta_dot));
 
         // The control update at t = 0, as `Simulation::sample` makes it.
         let signals = controller.update(&m0, dt)?;
@@ -487,7 +487,11 @@ impl Run<'_> {
             modal.free_step(&mut w, forcing);
             let base = reader.measure(&w, t + dt, theta_d, HeldSignals { tau: act.tau });
             if rate_dependent {
-                chain.set_rate(0.5 * (rate + base.theta_dot), 0.5 * unit.theta_dot);
+                chain.set_rate(StepRate {
+                    start: rate,
+                    end0: base.theta_dot,
+                    unit: unit.theta_dot,
+                });
             }
             let (sol, next) = coupling::Loop {
                 controller: &*controller,
