@@ -478,3 +478,14 @@ def test_the_proposed_law_settles_on_the_rig_with_its_boundary_layer() -> None:
     assert m["steady_state_error_rad"] > 0.1
     _, chatter = run(sc.set("controller.w", 30.0))
     assert chatter > 0.9
+
+
+def test_the_repr_names_the_whole_loop_in_its_order() -> None:
+    text = repr(fq.scenarios.rig("pid"))
+    chain = (
+        "Sensors -> PIDController -> HysteresisQuantizer -> Saturation -> DeadZone -> MotorDrive"
+    )
+    assert chain in text
+    assert "PIDController -> HysteresisQuantizer -> DeadZone -> DirectDrive" in repr(
+        fq.scenarios.paper("pid")
+    )

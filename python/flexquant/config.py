@@ -699,8 +699,16 @@ class Scenario(Component, kind=""):
         return rows
 
     def __repr__(self) -> str:
-        stages = [type(self.controller).__name__]
-        stages += [type(s).__name__ for s in (self.quantizer, self.dead_zone) if s is not None]
+        # The whole loop in its order: sensors, law, the chain's stages as
+        # `chain` lists them, the drive.
+        stages = [] if self.sensors is None else [type(self.sensors).__name__]
+        stages.append(type(self.controller).__name__)
+        for slot in self.chain:
+            stage = getattr(self, slot)
+            if stage is not None:
+                stages.append(type(stage).__name__)
+        if "drive" not in self.chain:
+            stages.append(type(self.drive).__name__)
         loop = "continuous loop" if self.ts is None else f"ts = {self.ts:g} s"
         return (
             f"<Scenario {self.name or 'unnamed'}: {' -> '.join(stages)}, theta_d = "
