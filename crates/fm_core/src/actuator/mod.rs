@@ -78,6 +78,11 @@ pub struct ActuatorChain {
     /// Index of the dead zone in `stages` (`stages.len()` without one):
     /// the stages before it make the recorded command `v`.
     split: usize,
+    /// Where [`ActuatorChain::peek`] starts carrying a flat back: the last
+    /// quantizer (its preimage of any interval is its own flat, so the
+    /// stages after it need not be looked back through), else the last
+    /// stage.
+    anchor: usize,
     drive: DriveConfig,
     /// The hub rate as a function of the torque that a rate-dependent drive
     /// sees (see [`ActuatorChain::set_rate`]).
@@ -154,6 +159,10 @@ impl ActuatorChain {
         let iq = stages[..split]
             .iter()
             .position(|s| matches!(s, Stage::Quantizer(_)));
+        let anchor = stages
+            .iter()
+            .rposition(|s| matches!(s, Stage::Quantizer(_)))
+            .unwrap_or(stages.len().saturating_sub(1));
         let (mut band, mut coarse) = (None, false);
         if let (Some(iq), Some(Stage::DeadZone(d))) = (iq, stages.get(split)) {
             let mut ab = (d.l2(), d.l1());
@@ -169,6 +178,7 @@ impl ActuatorChain {
         Ok(ActuatorChain {
             stages,
             split,
+            anchor,
             drive: cfg.drive,
             rate: StepRate::at(0.0),
             band,
@@ -203,24 +213,35 @@ impl ActuatorChain {
     /// [`ActuatorChain::dead_band`]). Where the torque varies continuously
     /// with the command, `lo = hi = u_d`.
     pub fn peek(&self, u_d: f64) -> Peek {
-        let mut flats = [Flat::default(); 3];
-        let mut inputs = [0.0; 3];
+        // The inputs of the stages before the anchor (at most two: the
+        // anchor is the last quantizer or the last of three stages).
+        let mut inputs = [0.0; 2];
         let mut x = u_d;
         let mut v = u_d;
+        let mut iv = (u_d, u_d);
         for (i, s) in self.stages.iter().enumerate() {
             if i == self.split {
                 v = x;
             }
-            inputs[i] = x;
-            flats[i] = s.flat(x);
-            x = flats[i].out;
+            if i == self.anchor {
+                let f = s.flat(x);
+                iv = (f.lo, f.hi);
+                x = f.out;
+            } else {
+                if i < self.anchor {
+                    inputs[i] = x;
+                }
+                x = s.output(x);
+            }
         }
         if self.split == self.stages.len() {
             v = x;
         }
-        let mut iv = (x, x);
-        for (i, s) in self.stages.iter().enumerate().rev() {
-            iv = s.preimage(inputs[i], flats[i], iv);
+        // Back from the anchor; the stages before it are continuous (a
+        // chain has one quantizer), so their flats are cheap to look up again.
+        for i in (0..self.anchor).rev() {
+            let (s, xi) = (&self.stages[i], inputs[i]);
+            iv = s.preimage(xi, s.flat(xi), iv);
         }
         Peek {
             out: ActuatorOutput {
@@ -263,7 +284,7 @@ impl ActuatorChain {
             return None;
         };
         let before = &self.stages[..iq];
-        let to_q = |u: f64| before.iter().fold(u, |x, s| s.flat(x).out);
+        let to_q = |u: f64| before.iter().fold(u, |x, s| s.output(x));
         let inside = |v: f64| v >= a && v <= b;
         if !inside(q.flat(to_q(u_d)).out) {
             return None;
@@ -321,9 +342,7 @@ impl ActuatorChain {
     /// [`ActuatorChain::peek`] does), then the drive at the hub rate of
     /// [`ActuatorChain::set_rate`].
     pub fn torque(&self, v: f64) -> f64 {
-        let x = self.stages[self.split..]
-            .iter()
-            .fold(v, |x, s| s.flat(x).out);
+        let x = self.stages[self.split..].iter().fold(v, |x, s| s.output(x));
         self.drive_torque(x)
     }
 

@@ -138,6 +138,17 @@ impl Stage {
         }
     }
 
+    /// The output for `x` from the current state (what [`Stage::apply`]
+    /// would return, without changing the state).
+    #[inline]
+    pub fn output(&self, x: f64) -> f64 {
+        match self {
+            Stage::Saturation(s) => s.apply(x),
+            Stage::Quantizer(q) => q.flat(x).out,
+            Stage::DeadZone(d) => d.apply(x),
+        }
+    }
+
     /// The output for `x` from the current state, with the interval of
     /// inputs around `x` that give the same output (`lo = hi = x` where the
     /// output varies continuously). The saturation's flats reach to
