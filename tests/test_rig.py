@@ -457,9 +457,10 @@ def test_friction_must_not_be_negative() -> None:
 
 
 def test_the_proposed_law_settles_on_the_rig_with_its_boundary_layer() -> None:
-    """The rig preset's w = 100 (twice the smallest w without chatter): the
-    proposed law reaches within the experiment's 0.0586 rad of theta_d and
-    settles within 10 s, its command off the DAC's limits after 5 s; with
+    """The rig preset's w = 100 (twice the smallest w with which it settles):
+    the proposed law reaches within the experiment's 0.0586 rad of theta_d
+    and settles within 10 s, its command off the DAC's limits after 5 s but
+    at them for a third of its rise; with
     w = 903, which bounds the command's slope at the start to the rate
     loop's limit, it stalls more than 0.1 rad short; with w = 30 it
     chatters at the DAC's limits."""
@@ -474,6 +475,10 @@ def test_the_proposed_law_settles_on_the_rig_with_its_boundary_layer() -> None:
     assert m["steady_state_error_rad"] < 0.0586
     assert math.isfinite(m["settling_time_s"])
     assert chatter == 0.0
+    # It gets there by switching between the DAC's limits while it rises
+    # (REPRODUCTION.md): a third of the run at +-10 V.
+    rise = fq.simulate(sc.replace(t_end=3.0))
+    assert np.mean(np.abs(rise.v) >= 9.99) > 0.3
     m, _ = run(sc.set("controller.w", 903.0))
     assert m["steady_state_error_rad"] > 0.1
     _, chatter = run(sc.set("controller.w", 30.0))

@@ -234,14 +234,15 @@ pub fn rig_controller(method: Method) -> ControllerConfig {
 }
 
 /// The proposed law's boundary layer w on the rig [N m]: twice the smallest
-/// w with which it stops chattering on the rig (measured: at 30 the command
-/// sits at the DAC's limits in 97% of the samples after 5 s, at 50 in none;
-/// REPRODUCTION.md). The slope of its command at u_a = 0 at the start,
-/// (k_theta theta_d)^2 / w = 5.6 N m s/rad, is above [`RIG_RATE_GAIN`], but
-/// the command saturates within the boundary layer as |u_a| grows, and the
-/// loop with it does not chatter; with w = (k_theta theta_d)^2 /
-/// RIG_RATE_GAIN = 903, which bounds that slope, the law stalls 0.11 rad
-/// short of its target.
+/// w with which it settles on the rig (measured, REPRODUCTION.md: at 30 the
+/// command still switches between the DAC's limits in 97% of the samples
+/// after 5 s; at 50 it settles in 3.6 s). It settles by switching between
+/// the DAC's limits during the rise (at 100: 34% of the run at +-10 V, the
+/// last at 3.5 s, then none). No w on the measured grid settles without
+/// that: 400 reaches 0.0057 rad without switching from limit to limit, but
+/// lies between 360 (switching) and 430 (stalled 0.095 rad short), and the
+/// w = (k_theta theta_d)^2 / RIG_RATE_GAIN = 903 that bounds the command's
+/// slope at the start stalls 0.11 rad short.
 pub const RIG_PROPOSED_W: f64 = 100.0;
 
 /// A model of the paper's Section V experiment, the Quanser SRV02 with the
