@@ -241,7 +241,7 @@ signal_table! {
     energy: Scalar, "J", "Total mechanical energy E(t) of the discrete model";
     tau: Scalar, "N m", "Hub torque applied: the drive's torque for D(v)";
     u_d: Scalar, "command", "Command at the chain's input (the law's output times command_gain)";
-    v: Scalar, "command", "Command after the saturation and the quantizer, Q(sat(u_d))";
+    v: Scalar, "command", "Command as the chain's stages before the dead zone leave it (Q(sat(u_d)) in the paper's order, sat(Q(u_d)) on the rig)";
     theta_n: Scalar, "rad", "Tracking error theta - theta_d";
     u_a: Scalar, "rad/s", nan_without_controller: true,
         "u_a = theta_t + beta theta_n (NaN for controllers without beta)";
