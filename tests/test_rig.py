@@ -494,3 +494,13 @@ def test_the_repr_names_the_whole_loop_in_its_order() -> None:
     assert "PIDController -> HysteresisQuantizer -> DeadZone -> DirectDrive" in repr(
         fq.scenarios.paper("pid")
     )
+
+
+def test_a_sweep_runs_the_chain_in_the_scenarios_order() -> None:
+    sc = fq.scenarios.rig("pid").replace(t_end=2.0)
+    paper_order = sc.replace(chain=("saturation", "quantizer", "dead_zone", "drive"))
+    space = {"controller.kp": [20.0]}
+    for s in (sc, paper_order):
+        row = fq.sweep(s, space, progress=False, threads=1)
+        assert row["tip_max_m"].item() == fq.simulate(s).metrics()["tip_max_m"]
+    assert fq.simulate(sc).metrics()["tip_max_m"] != fq.simulate(paper_order).metrics()["tip_max_m"]
