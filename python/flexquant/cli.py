@@ -71,16 +71,12 @@ def _preset(spec: str) -> Scenario | None:
     return None
 
 
-def _methods() -> tuple[str, ...]:
-    from . import scenarios
-
-    return scenarios.METHODS
-
-
 def _preset_names() -> str:
+    """The preset names in words, for messages: the families and methods."""
     from . import scenarios
 
-    return ", ".join(f"{f}-METHOD" for f in scenarios.FAMILIES)
+    families = ", ".join(f"{f}-METHOD" for f in scenarios.FAMILIES)
+    return f"{families}; METHOD one of {', '.join(scenarios.METHODS)}"
 
 
 def _read_scenario(path: str | Path) -> Scenario:
@@ -95,8 +91,7 @@ def _read_scenario(path: str | Path) -> Scenario:
     if not Path(path).exists():
         raise CliError(
             EXIT_USAGE,
-            f"{str(path)!r} is neither a scenario file nor a preset ({_preset_names()}; "
-            f"METHOD one of {', '.join(_methods())})",
+            f"{str(path)!r} is neither a scenario file nor a preset ({_preset_names()})",
         )
     try:
         return Scenario.load(path)
@@ -235,7 +230,6 @@ def _print_metrics(m: Mapping[str, Any], theta_d: float, theta0: float) -> None:
 
 
 def _sweep_scenario(cfg: Mapping[str, Any], base: Path) -> Scenario:
-    from . import scenarios
     from .config import Scenario
     from .errors import ConfigFileError, InvalidParameterError, invalid
 
@@ -257,8 +251,7 @@ def _sweep_scenario(cfg: Mapping[str, Any], base: Path) -> Scenario:
             if not path.exists():
                 raise InvalidParameterError(
                     f"invalid parameter `scenario` = {spec!r}: not a preset "
-                    f"({_preset_names()}; METHOD one of {', '.join(scenarios.METHODS)}) "
-                    "nor an existing TOML file",
+                    f"({_preset_names()}) nor an existing TOML file",
                     name="scenario",
                 )
             try:
@@ -580,8 +573,8 @@ def build_parser() -> argparse.ArgumentParser:
         parents=[debug],
         help="run one scenario from a TOML file or a preset",
         description="Runs the scenario in SCENARIO.toml (write one with "
-        "flexquant.scenarios.paper('pid').save('pid.toml')) or a preset (paper-METHOD, "
-        "quanser-METHOD, rig-METHOD) and prints its metrics.",
+        "flexquant.scenarios.paper('pid').save('pid.toml')) or a preset named FAMILY-METHOD "
+        "(paper-pid, rig-proposed, ...) and prints its metrics.",
     )
     s.add_argument("scenario", help="scenario TOML file or a preset (paper-pid, rig-proposed, ...)")
     s.add_argument("--t-end", type=float, default=None, help="override the horizon [s]")

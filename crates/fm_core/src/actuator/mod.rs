@@ -87,10 +87,10 @@ pub struct ActuatorChain {
     /// The hub rate as a function of the torque that a rate-dependent drive
     /// sees (see [`ActuatorChain::set_rate`]).
     rate: StepRate,
-    /// With a quantizer before the dead zone: their indices, and the dead
-    /// zone's band carried back to the quantizer's outputs through the
-    /// stages between them (see [`ActuatorChain::dead_band`]).
-    band: Option<(usize, usize, (f64, f64))>,
+    /// With a quantizer before the dead zone: the quantizer's index, and
+    /// the dead zone's band carried back to its outputs through the stages
+    /// between them (see [`ActuatorChain::dead_band`]).
+    band: Option<(usize, (f64, f64))>,
     /// The dead bands found, by the quantizer's staircase (see
     /// [`ActuatorChain::dead_band`]).
     bands: Memo<Keyed<(i64, u64), (f64, f64), BAND_ENTRIES>>,
@@ -173,7 +173,7 @@ impl ActuatorChain {
             if let Stage::Quantizer(q) = &stages[iq] {
                 coarse = q.flats_within(d.l1().max(-d.l2())) <= MAX_BAND_FLATS as f64;
             }
-            band = Some((iq, split, ab));
+            band = Some((iq, ab));
         }
         Ok(ActuatorChain {
             stages,
@@ -279,7 +279,7 @@ impl ActuatorChain {
         if !self.coarse {
             return None;
         }
-        let (iq, _, (a, b)) = self.band?;
+        let (iq, (a, b)) = self.band?;
         let Stage::Quantizer(q) = &self.stages[iq] else {
             return None;
         };
@@ -396,6 +396,16 @@ mod tests {
         eps: 0.5,
     });
 
+    /// Uniform numbers in [0, 1) from a xorshift generator seeded with `x`.
+    fn uniform(mut x: u64) -> impl FnMut() -> f64 {
+        move || {
+            x ^= x >> 12;
+            x ^= x << 25;
+            x ^= x >> 27;
+            (x.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
     fn order(names: &[&str]) -> StageOrder {
         let names: Vec<String> = names.iter().map(|s| s.to_string()).collect();
         StageOrder::parse(&names, "chain").expect("a valid order")
@@ -422,13 +432,7 @@ mod tests {
             l2: -0.2,
             one_sided: false,
         };
-        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
-        let mut unit = move || {
-            x ^= x >> 12;
-            x ^= x << 25;
-            x ^= x >> 27;
-            (x.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut unit = uniform(0x9E37_79B9_7F4A_7C15);
         let mut flat_seen = 0;
         for p in perms {
             let mut c = ActuatorChain::new(&ActuatorConfig {
@@ -645,13 +649,7 @@ mod tests {
                 eps: 0.9,
             }),
         ];
-        let mut x: u64 = 0x2545_F491_4F6C_DD1D;
-        let mut unit = move || {
-            x ^= x >> 12;
-            x ^= x << 25;
-            x ^= x >> 27;
-            (x.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut unit = uniform(0x2545_F491_4F6C_DD1D);
         let (mut found, mut skipped) = (0, 0);
         for q in kinds {
             // The paper's order with and without a saturation before the

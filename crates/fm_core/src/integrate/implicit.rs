@@ -17,7 +17,6 @@ use crate::beam::Beam;
 use crate::disturbance::Disturbance;
 use crate::error::{FmError, FmResult, Num};
 use crate::integrate::{bordered_mul, State};
-use crate::plant::Damping;
 
 #[derive(Debug, Clone)]
 pub struct Trapezoid {
@@ -49,10 +48,7 @@ impl Trapezoid {
         // border (m_z, m_zz) with sigma, or with 4/dt^2 when the damping is
         // structural (C has no border then).
         let sigma = 4.0 / (dt * dt) + 2.0 * p.c / (p.rho * dt);
-        let sigma_border = match p.damping {
-            Damping::Absolute => sigma,
-            Damping::Structural => 4.0 / (dt * dt),
-        };
+        let sigma_border = 4.0 / (dt * dt) + p.damped_hub() * (2.0 * p.c / (p.rho * dt));
         let mut a = beam.k.widened(beam.m.p());
         a.add_scaled(sigma, &beam.m);
         // K + sigma M_b is positive definite in exact arithmetic; a failed pivot
