@@ -21,8 +21,9 @@ from flexquant import _core
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# A run long enough to be interrupted: about 1 s of stepping at N = 256.
-LONG = dict(n_nodes=256, dt=1e-5, t_end=2.0, stride=1000, store_profile=False)
+# A run long enough to be interrupted: about 1 s of stepping at N = 256 (a grid beyond the
+# default exact step's, so the banded trapezoidal rule).
+LONG = dict(n_nodes=256, scheme="implicit", dt=1e-5, t_end=2.0, stride=1000, store_profile=False)
 
 
 def test_simulate_releases_the_gil():
@@ -36,10 +37,11 @@ def test_simulate_releases_the_gil():
 
     th = threading.Thread(target=work)
     th.start()
-    while not done.is_set():
+    while th.is_alive():
         ticks += 1
         time.sleep(0.001)
     th.join()
+    assert done.is_set(), "the run in the thread failed"
     # With the GIL held for the whole run the loop could not tick at all meanwhile.
     assert ticks > 20, ticks
 
@@ -71,7 +73,8 @@ def test_ctrl_c_stops_a_run_quickly():
         print("ready", flush=True)
         t0 = time.perf_counter()
         try:
-            fq.simulate(n_nodes=256, dt=1e-6, t_end=100.0, stride=100000, store_profile=False)
+            fq.simulate(n_nodes=256, scheme="implicit", dt=1e-6, t_end=100.0,
+                        stride=100000, store_profile=False)
         except KeyboardInterrupt as e:
             part = getattr(e, "partial", None)
             print("interrupted", time.perf_counter(), part is not None, flush=True)

@@ -268,9 +268,15 @@ def test_simulate_absurd_step_count_is_refused_quickly():
 
 
 def test_tiny_dt_is_named_dt():
+    # The trapezoidal rule's step matrix K + (4/dt^2) M overflows there.
     with pytest.raises(InvalidParameterError) as info:
-        fq.simulate(n_nodes=8, dt=1e-160, t_end=0.0)
+        fq.simulate(n_nodes=8, dt=1e-160, t_end=0.0, scheme="implicit")
     assert info.value.name == "dt", info.value.name
+    # The exact step (the default) is e^(A dt), close to the identity: it runs, and the
+    # shape has not moved.
+    res = fq.simulate(n_nodes=8, dt=1e-160, t_end=1e-158, stride=1)
+    assert res.n_steps == 100 and np.isfinite(res.theta).all()
+    assert res.tip[-1] == res.tip[0]
 
 
 # ------------------------------------------------------------ actuator parts

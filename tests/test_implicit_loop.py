@@ -92,6 +92,17 @@ def test_exponential_scheme_refuses_large_grids_by_name():
     fq.simulate(fq.Scenario(scheme="exponential", n_nodes=64, t_end=0.002, dt=1e-3))
 
 
+def test_the_default_scheme_names_itself_on_a_grid_too_large_for_it():
+    # The default is the exact step; a grid beyond it is refused before any stepping, by the
+    # parameter to change, and runs once scheme = "implicit" is set.
+    assert fq.Scenario().scheme == "exponential"
+    sc = fq.Scenario(n_nodes=100, t_end=0.001)
+    with pytest.raises(fq.errors.InvalidParameterError) as e:
+        fq.simulate(sc)
+    assert e.value.name == "scheme" and 'scheme = "implicit"' in str(e.value)
+    assert fq.simulate(sc, scheme="implicit").n_steps == 10
+
+
 def test_exponential_and_trapezoidal_schemes_agree_as_dt_shrinks():
     # Same grid, same loop: the trapezoidal rule's difference from the exact
     # step falls as dt shrinks (measured 0.31% at 1e-4 s and 0.18% at 5e-5 s

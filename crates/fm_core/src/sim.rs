@@ -53,7 +53,7 @@ params! {
     /// disturbance, controller, actuator chain and recording. The defaults
     /// are the paper's plant, initial shape and disturbance with no control
     /// and the ideal actuator, on the default grid and step (see README
-    /// "Accuracy of the defaults").
+    /// "What is computed, and how accurately").
     pub struct SimConfig {
         /// The link's physical parameters.
         pub plant: Plant = Plant::paper(), Rule::Any;
@@ -63,8 +63,10 @@ params! {
         pub dt: f64 = 1e-4, Rule::Positive;
         /// Horizon [s]; the run takes ceil(t_end / dt) steps.
         pub t_end: f64 = 10.0, Rule::NonNegative;
-        /// Time-stepping scheme.
-        pub scheme: Scheme = Scheme::Implicit, Rule::OneOf { names: SCHEMES };
+        /// Time-stepping scheme. The default, exact in time for the plant,
+        /// keeps the default grid within 0.5% of the exact free response;
+        /// it takes grids up to 64 Hermite elements (larger: "implicit").
+        pub scheme: Scheme = Scheme::Exponential, Rule::OneOf { names: SCHEMES };
         /// Spatial discretisation.
         pub discretization: Discretization = Discretization::Hermite,
             Rule::OneOf { names: DISCRETIZATIONS };
@@ -1279,6 +1281,7 @@ mod tests {
         // grant it and start the run).
         let mut c = short();
         c.n_nodes = 100_000;
+        c.scheme = Scheme::Implicit;
         c.initial = InitialConfig::paper();
         c.dt = 1e-4;
         c.t_end = 1e8;

@@ -161,7 +161,7 @@ impl Operators {
                 format!(
                     "takes at most {MAX_UNKNOWNS} beam unknowns (n_nodes <= 64 Hermite elements or \
                      <= 128 finite-difference nodes); this grid has {n}: use fewer nodes or \
-                     scheme \"implicit\""
+                     set scheme = \"implicit\" (banded, any grid)"
                 ),
             ));
         }

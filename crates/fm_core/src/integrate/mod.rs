@@ -23,12 +23,11 @@ impl crate::schema::Checked for Scheme {
 }
 
 /// Time-stepping scheme.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Scheme {
     /// Trapezoidal rule (Newmark average acceleration): unconditionally stable,
     /// second order, conserves the discrete energy exactly when undamped.
-    #[default]
     Implicit,
     /// Central differences (velocity Verlet, damping centred): second order,
     /// stable only for dt < 2 / omega_max.

@@ -56,6 +56,13 @@ fn wavenumbers(w: f64, p: &Plant) -> (f64, f64) {
 /// The equilibrated characteristic matrix at angular frequency `w` > 0, acting
 /// on (A, B, C, D[, Th]); singular exactly at the natural frequencies.
 pub fn characteristic_matrix(w: f64, p: &Plant, clamped_hub: bool) -> DMatrix<f64> {
+    equilibrated(w, p, clamped_hub).0
+}
+
+/// The characteristic matrix with rows, then columns, scaled to unit max-abs
+/// entry, and the column scales (the unscaled null vector is the scaled one
+/// divided by them entrywise).
+fn equilibrated(w: f64, p: &Plant, clamped_hub: bool) -> (DMatrix<f64>, Vec<f64>) {
     let (a, b) = wavenumbers(w, p);
     let (l, ei, t, hub) = (p.length, p.ei, p.tension, p.hub_inertia);
     let e = (-a * l).exp();
@@ -81,11 +88,12 @@ pub fn characteristic_matrix(w: f64, p: &Plant, clamped_hub: bool) -> DMatrix<f6
         let r = m.row(i).amax();
         m.row_mut(i).unscale_mut(r);
     }
-    for j in 0..n {
-        let r = m.column(j).amax();
-        m.column_mut(j).unscale_mut(r);
+    let mut col = vec![0.0; n];
+    for (j, c) in col.iter_mut().enumerate() {
+        *c = m.column(j).amax();
+        m.column_mut(j).unscale_mut(*c);
     }
-    m
+    (m, col)
 }
 
 /// Smallest over largest singular value.
@@ -267,5 +275,105 @@ pub fn rel_errors(a: &[f64], b: &[f64]) -> Vec<f64> {
     a.iter()
         .zip(b)
         .map(|(x, y)| (x - y).abs() / y.abs())
+        .collect()
+}
+
+// ------------------------------------------------ free response
+
+/// One flexible natural mode of the continuum: its angular frequency and
+/// the coefficients (A, B, C, D, Th) of the absolute shape K(z) =
+/// A e^{-s1 z} + B e^{s1 (z - L)} + C cos(s2 z) + D sin(s2 z), hub angle Th.
+#[derive(Debug, Clone, Copy)]
+pub struct Mode {
+    pub w: f64,
+    s1: f64,
+    s2: f64,
+    coef: [f64; 5],
+}
+
+impl Mode {
+    /// The mode at the natural frequency `w` (a root of the characteristic
+    /// equation): the null vector of the equilibrated matrix, for the
+    /// singular value that vanishes, mapped back through its column scales.
+    pub fn at(w: f64, p: &Plant) -> Mode {
+        let (s1, s2) = wavenumbers(w, p);
+        let (m, col) = equilibrated(w, p, false);
+        let svd = m.svd(false, true);
+        let v_t = svd.v_t.expect("right singular vectors were asked for");
+        let k = svd.singular_values.imin();
+        let mut coef = [0.0; 5];
+        for (j, c) in coef.iter_mut().enumerate() {
+            *c = v_t[(k, j)] / col[j];
+        }
+        Mode { w, s1, s2, coef }
+    }
+
+    /// The absolute shape K(z) and the hub angle Th.
+    pub fn absolute(&self, z: f64, l: f64) -> f64 {
+        let [a, b, c, d, _] = self.coef;
+        a * (-self.s1 * z).exp()
+            + b * (self.s1 * (z - l)).exp()
+            + c * (self.s2 * z).cos()
+            + d * (self.s2 * z).sin()
+    }
+
+    /// The deflection shape phi(z) = K(z) - z Th.
+    pub fn deflection(&self, z: f64, l: f64) -> f64 {
+        self.absolute(z, l) - z * self.coef[4]
+    }
+
+    pub fn hub(&self) -> f64 {
+        self.coef[4]
+    }
+}
+
+/// Composite Gauss-Legendre rule on [0, l]: `panels` panels of 16 points
+/// (exact for polynomials of degree 31 on each panel).
+pub fn composite_rule(l: f64, panels: usize) -> Vec<(f64, f64)> {
+    let (x, w) = gauss_legendre(16);
+    let h = l / panels as f64;
+    (0..panels)
+        .flat_map(|k| {
+            let a = k as f64 * h;
+            x.iter()
+                .zip(&w)
+                .map(move |(&xi, &wi)| (a + 0.5 * h * (xi + 1.0), 0.5 * h * wi))
+        })
+        .collect()
+}
+
+/// The undamped, unforced, free-hub response of the continuum from rest at
+/// theta = 0 with the deflection `alpha0`, as its modal series: the tip
+/// deflection alpha(L, t) = sum_n a_n cos(w_n t) phi_n(L) over the first
+/// `count` flexible modes at the times `t`. The coefficients are the
+/// projections a_n = <u0, U_n> / <U_n, U_n> in the kinetic-energy inner
+/// product <U, V> = rho Int K_U K_V dz + I Th_U Th_V, in which the modes
+/// (and the rigid rotation, K = z, Th = 1, which carries no deflection) are
+/// orthogonal; the integrals use [`composite_rule`] with 64 panels, which
+/// resolves the 60th mode's 30 half-waves to round-off.
+pub fn free_tip_series(
+    p: &Plant,
+    alpha0: impl Fn(f64) -> f64,
+    count: usize,
+    t: &[f64],
+) -> Vec<f64> {
+    let l = p.length;
+    let rule = composite_rule(l, 64);
+    let terms: Vec<(f64, f64)> = exact_frequencies(p, count, false)
+        .into_iter()
+        .map(|w| {
+            let m = Mode::at(w, p);
+            let (mut num, mut den) = (0.0, 0.0);
+            for &(z, wq) in &rule {
+                let k = m.absolute(z, l);
+                num += wq * p.rho * k * alpha0(z);
+                den += wq * p.rho * k * k;
+            }
+            den += p.hub_inertia * m.hub() * m.hub();
+            (w, num / den * m.deflection(l, l))
+        })
+        .collect();
+    t.iter()
+        .map(|&ti| terms.iter().map(|&(w, a)| a * (w * ti).cos()).sum())
         .collect()
 }
