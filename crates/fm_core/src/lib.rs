@@ -23,6 +23,7 @@ pub mod metrics;
 pub mod modes;
 pub mod plant;
 pub mod presets;
+mod run_loop;
 pub mod schema;
 pub mod sensors;
 pub mod signals;

@@ -30,15 +30,13 @@ use crate::actuator::{
     SaturationConfig, StageOrder, StepRate, CHAIN_NAMES,
 };
 use crate::beam::{Beam, Discretization, DISCRETIZATIONS, MAX_NODES, MIN_NODES};
-use crate::control::{
-    scaled, ControlSignals, Controller, ControllerConfig, HeldSignals, Measurement, Profile,
-};
-use crate::coupling;
+use crate::control::{scaled, Controller, ControllerConfig, HeldSignals, Measurement};
 use crate::disturbance::{Disturbance, DisturbanceConfig};
 use crate::error::{FmError, FmResult, Num};
 use crate::integrate::{Scheme, State, Stepper, SCHEMES};
 use crate::params;
 use crate::plant::Plant;
+use crate::run_loop::{Command, Loop, PlantStep, Recorder};
 use crate::schema::{Params, Rule};
 use crate::sensors::{Sensors, SensorsConfig};
 use crate::signals::{Layout, Record};
@@ -247,66 +245,7 @@ pub fn fields_of(slot: &str, kind: &str) -> Option<&'static [crate::schema::Fiel
 
 pub use crate::signals::SimOutput;
 
-/// Divergence guard: |alpha(L)| beyond this many link lengths is not a
-/// deflection any Euler-Bernoulli model describes.
-pub const DIVERGENCE_TIP_LENGTHS: f64 = 1e4;
-
-/// Most plant steps between polls of the cancel hook.
-pub const POLL_STEPS: usize = 512;
-
-/// Grid unknowns times plant steps between polls of the cancel hook at the
-/// start of a run: [`POLL_STEPS`] on grids of up to 32 unknowns (the paper's
-/// 16 Hermite elements), every step from 16384 unknowns on.
-pub const POLL_WORK: usize = 1 << 14;
-
-/// Wall time aimed at between polls of the cancel hook; the step budget
-/// between polls adapts to it, whatever the cost of a step.
-pub const POLL_INTERVAL: std::time::Duration = std::time::Duration::from_millis(10);
-
-/// When the run loop polls its cancel hook: every `every` steps, a budget
-/// that starts from the grid's size ([`POLL_WORK`]) and is rescaled at each
-/// poll from the wall time the last budget took, so that polls come about
-/// every [`POLL_INTERVAL`] (at most every [`POLL_STEPS`] steps, at least
-/// every step). The clock is read only at the polls.
-struct Poll {
-    every: usize,
-    next: usize,
-    last: std::time::Instant,
-}
-
-impl Poll {
-    fn new(unknowns: usize) -> Self {
-        let every = (POLL_WORK / unknowns.max(1)).clamp(1, POLL_STEPS);
-        Poll {
-            every,
-            next: every,
-            last: std::time::Instant::now(),
-        }
-    }
-
-    /// Whether `step` is a poll point; if so, the next budget is set.
-    #[inline]
-    fn due(&mut self, step: usize) -> bool {
-        if step < self.next {
-            return false;
-        }
-        let now = std::time::Instant::now();
-        self.rescale(now.duration_since(self.last).as_secs_f64());
-        self.last = now;
-        self.next = step + self.every;
-        true
-    }
-
-    /// The next budget, from the `took` seconds the last one took.
-    fn rescale(&mut self, took: f64) {
-        let target = POLL_INTERVAL.as_secs_f64();
-        if took > target {
-            self.every = ((self.every as f64 * target / took) as usize).max(1);
-        } else if took < 0.25 * target {
-            self.every = (self.every * 2).min(POLL_STEPS);
-        }
-    }
-}
+pub use crate::run_loop::{DIVERGENCE_TIP_LENGTHS, POLL_INTERVAL, POLL_STEPS, POLL_WORK};
 
 /// What the checks of a [`SimConfig`] establish for its run.
 struct Checked {
@@ -518,67 +457,6 @@ fn step_count(t_end: f64, dt: f64) -> FmResult<usize> {
     Ok(n as usize)
 }
 
-/// How the control loop is closed over the plant steps (see the module docs).
-enum LoopMode {
-    /// Continuous-time (`ts = None`) with a controller that can be evaluated
-    /// without side effects: each step's torque is solved together with the
-    /// state it produces ([`coupling`]).
-    Implicit {
-        /// The measurement's change per unit torque held over a step.
-        unit: Measurement,
-        /// Where the last step's solve ended (the next one's start).
-        warm: coupling::Warm,
-        /// For a controller that reads the deflection profile: the profile
-        /// at the end of the step with torque 0 (refilled each step) and
-        /// the unit response's.
-        profiles: Option<(Vec<f64>, Vec<f64>)>,
-    },
-    /// A digital controller: updated every `period` = Ts/dt plant steps, its
-    /// torque held in between.
-    Sampled { period: usize },
-    /// Continuous-time with a controller sampled at every plant step: a
-    /// callback (which cannot be evaluated without side effects) or a
-    /// controller that ignores the state (no control, open loop), for which
-    /// that is exact.
-    EveryStep,
-}
-
-impl LoopMode {
-    /// Whether the controller is sampled at the start of plant step `step`
-    /// (before the instant is recorded). Every mode samples at step 0.
-    fn samples_at(&self, step: usize) -> bool {
-        step == 0
-            || match self {
-                LoopMode::Implicit { .. } => false,
-                LoopMode::Sampled { period } => step % period == 0,
-                LoopMode::EveryStep => true,
-            }
-    }
-}
-
-/// The controller's side of the loop: its last signals, the chain's output
-/// they gave (the torque of the next step when held) and the last quantizer
-/// output, for counting switches.
-struct Command {
-    signals: ControlSignals,
-    act: ActuatorOutput,
-    last_v: f64,
-    /// (theta, theta_dot, tip) the sensors gave at the last control
-    /// instant; NaN without sensors.
-    read: [f64; 3],
-}
-
-impl Command {
-    /// Counts one control update whose quantizer output is `v`.
-    fn count_update(&mut self, v: f64, out: &mut SimOutput) {
-        if v != self.last_v {
-            out.n_switches += 1;
-            self.last_v = v;
-        }
-        out.n_updates += 1;
-    }
-}
-
 /// Sums of the commands of the plant steps since the last record.
 struct Held {
     sum: [f64; 3],
@@ -647,18 +525,6 @@ impl Simulation {
         })
     }
 
-    /// What the controller measures in state `s` at time `t`, after the
-    /// torque `tau_last` was applied over the step before.
-    fn measure(&self, s: &State, t: f64, tau_last: f64) -> Measurement {
-        Measurement::of_state(
-            &self.beam,
-            s,
-            t,
-            self.cfg.theta_d,
-            HeldSignals { tau: tau_last },
-        )
-    }
-
     pub fn beam(&self) -> &Beam {
         &self.beam
     }
@@ -693,292 +559,167 @@ impl Simulation {
         (out, err)
     }
 
-    /// The loop mode of this run, from the state it starts in.
-    fn loop_mode(&self, s: &State) -> LoopMode {
-        match self.cfg.ts {
-            Some(_) => LoopMode::Sampled {
-                period: self.period,
-            },
-            None if self
-                .controller
-                .command(&self.measure(s, 0.0, 0.0))
-                .is_some() =>
-            {
-                LoopMode::Implicit {
-                    unit: Measurement::of_state(
-                        &self.beam,
-                        self.stepper.unit(),
-                        0.0,
-                        0.0,
-                        HeldSignals::default(),
-                    ),
-                    warm: coupling::Warm::NONE,
-                    profiles: self.controller.reads_profile().then(|| {
-                        let mut unit = Vec::new();
-                        self.beam
-                            .push_profile(&self.stepper.unit().alpha, &mut unit);
-                        (Vec::new(), unit)
-                    }),
-                }
-            }
-            None => LoopMode::EveryStep,
-        }
-    }
-
     fn run_into(&mut self, out: &mut SimOutput, cancel: &dyn Fn() -> bool) -> FmResult<()> {
-        let dt = self.cfg.dt;
-        let stride = self.cfg.stride;
-        let n_steps = self.n_steps;
-        let mut s = start_state(&self.beam, &self.init);
-        self.controller.reset();
-        self.chain.reset();
-        self.chain.set_rate(StepRate::at(s.theta_dot));
-        if let Some(sensors) = self.sensors.as_mut() {
+        let Simulation {
+            cfg,
+            beam,
+            dist,
+            stepper,
+            controller,
+            chain,
+            sensors,
+            init,
+            n_steps,
+            period,
+            layout,
+        } = self;
+        let dt = cfg.dt;
+        let mut s = start_state(beam, init);
+        controller.reset();
+        chain.reset();
+        chain.set_rate(StepRate::at(s.theta_dot));
+        if let Some(sensors) = sensors.as_mut() {
             sensors.reset();
         }
-        self.stepper.start(&self.beam, &self.dist, 0.0, &s);
+        stepper.start(beam, dist, 0.0, &s);
 
         *out = SimOutput {
             dt,
-            ts: self.period as f64 * dt,
-            n_nodes: self.cfg.n_nodes,
-            n_steps,
-            command_unit: self.chain.command_unit(),
+            ts: *period as f64 * dt,
+            n_nodes: cfg.n_nodes,
+            n_steps: *n_steps,
+            command_unit: chain.command_unit(),
             ..Default::default()
         };
-        if out.try_reserve(&self.layout).is_err() {
+        if out.try_reserve(layout).is_err() {
             return Err(FmError::OutOfMemory {
                 what: "the recorded output",
-                bytes_needed: self.layout.bytes(),
-                bytes_limit: self.cfg.max_output_bytes,
+                bytes_needed: layout.bytes(),
+                bytes_limit: cfg.max_output_bytes,
                 remedy: "raise the stride, shorten the horizon, coarsen the grid \
                          or turn off store_profile",
             });
         }
 
-        let mut cmd = Command {
-            signals: ControlSignals::plain(0.0),
-            act: self.chain.apply(0.0),
-            last_v: f64::NAN,
-            read: [f64::NAN; 3],
+        let mut cmd = Command::new(chain);
+        let mut rec = Full {
+            out,
+            layout,
+            theta_d: cfg.theta_d,
+            held: Held {
+                sum: [0.0; 3],
+                steps: 0,
+            },
+            works: EnergyWorks::new(beam, cfg.energy_balance),
         };
-        let mut works = EnergyWorks::new(&self.beam, self.cfg.energy_balance);
-        let mut held = Held {
-            sum: [0.0; 3],
-            steps: 0,
+        let mut plant = Dense {
+            beam,
+            dist,
+            stepper,
+            dt,
         };
-        let mut mode = self.loop_mode(&s);
-        let mut poll = Poll::new(self.beam.ndof);
-        for step in 0..=n_steps {
-            let t = step as f64 * dt;
-            if mode.samples_at(step) {
-                self.sample(&mut cmd, &s, step, t, out)?;
-            }
-            if step % stride == 0 || step == n_steps {
-                self.record(&s, t, step, &cmd, &mut held, &works, out)?;
-            }
-            if step == n_steps {
-                break;
-            }
-            if poll.due(step) && cancel() {
-                return Err(FmError::Cancelled { t });
-            }
-            works.before_step(&s, self.stepper.f_now());
-            self.advance(&mut mode, &mut cmd, &mut s, step, t, out)?;
-            held.add(&cmd.act);
-            self.check_state(&s, step + 1, t + dt)?;
-            works.after_step(&self.beam, &s, self.stepper.f_now(), cmd.act.tau, dt);
+        let done = Loop {
+            controller: &mut **controller,
+            chain,
+            sensors: sensors.as_mut(),
+            dt,
+            n_steps: *n_steps,
+            stride: cfg.stride,
+            period: cfg.ts.map(|_| *period),
+            theta_d: cfg.theta_d,
+            length: cfg.plant.length,
         }
+        .run(&mut plant, &mut s, &mut cmd, &mut rec, cancel);
+        rec.out.n_updates = cmd.n_updates;
+        rec.out.n_switches = cmd.n_switches;
+        done
+    }
+}
 
+/// The dense plant step: the schemes of [`crate::integrate`] on the grid's
+/// unknowns.
+struct Dense<'a> {
+    beam: &'a Beam,
+    dist: &'a Disturbance,
+    stepper: &'a mut Stepper,
+    dt: f64,
+}
+
+impl PlantStep for Dense<'_> {
+    type State = State;
+
+    fn unit(&self) -> Measurement {
+        Measurement::of_state(
+            self.beam,
+            self.stepper.unit(),
+            0.0,
+            0.0,
+            HeldSignals::default(),
+        )
+    }
+
+    #[inline]
+    fn measure(&self, s: &State, t: f64, theta_d: f64, held: HeldSignals) -> Measurement {
+        Measurement::of_state(self.beam, s, t, theta_d, held)
+    }
+
+    #[inline]
+    fn step_held(&mut self, s: &mut State, step: usize, tau: f64) {
+        let t = step as f64 * self.dt;
+        self.stepper.step(self.beam, self.dist, t, tau, s);
+    }
+
+    #[inline]
+    fn add_torque(&mut self, s: &mut State, tau: f64) {
+        self.stepper.add_torque(tau, s);
+    }
+
+    #[inline]
+    fn guard(&self, s: &State) -> [f64; 3] {
+        [s.theta, s.theta_dot, self.beam.tip(&s.alpha)]
+    }
+
+    fn push_profile(&self, s: &State, out: &mut Vec<f64>) -> FmResult<()> {
+        self.beam.push_profile(&s.alpha, out);
         Ok(())
     }
 
-    /// A control update from the state `s` at the start of step `step`: the
-    /// command passes the chain and its torque is held over the next step(s).
-    fn sample(
-        &mut self,
-        cmd: &mut Command,
-        s: &State,
-        step: usize,
-        t: f64,
-        out: &mut SimOutput,
-    ) -> FmResult<()> {
-        let exact = self.measure(s, t, cmd.act.tau);
-        let meas = match self.sensors.as_mut() {
-            Some(sensors) => {
-                let m = sensors.read(&exact);
-                cmd.read = [m.theta, m.theta_dot, m.tip];
-                m
-            }
-            None => exact,
-        };
-        cmd.signals = if self.controller.reads_profile() {
-            let mut base = Vec::new();
-            self.beam.push_profile(&s.alpha, &mut base);
-            let profile = Profile {
-                base: &base,
-                unit: &base,
-                tau: 0.0,
-            };
-            self.controller.update_with(&meas, profile, out.ts)?
-        } else {
-            self.controller.update(&meas, out.ts)?
-        };
-        let u_d = cmd.signals.u_d;
-        if !u_d.is_finite() {
-            return Err(FmError::Diverged {
-                t,
-                step,
-                what: format!("the controller's command u_d = {}", Num(u_d)),
-            });
-        }
-        // The torque at this instant, at its hub rate.
-        self.chain.set_rate(StepRate::at(s.theta_dot));
-        cmd.act = self.chain.apply(u_d);
-        if !cmd.act.tau.is_finite() {
-            return Err(FmError::Diverged {
-                t,
-                step,
-                what: format!(
-                    "the actuator's torque tau = {} for u_d = {}",
-                    Num(cmd.act.tau),
-                    Num(u_d)
-                ),
-            });
-        }
-        cmd.count_update(cmd.act.v, out);
+    fn push_unit_profile(&self, out: &mut Vec<f64>) -> FmResult<()> {
+        self.beam.push_profile(&self.stepper.unit().alpha, out);
         Ok(())
     }
 
-    /// Advances the plant from t to t + dt: with the held torque, or, closed
-    /// implicitly, with the torque solved together with the state it
-    /// produces (after which the controller and the quantizer's state
-    /// advance from that state). `cmd.act` is then the step's output.
-    ///
-    /// A rate-dependent drive (a motor's back-EMF) sees the step's mean hub
-    /// rate, (w_n + w_{n+1}) / 2, which is affine in the step's torque: the
-    /// held command then fixes the voltage, and the step's torque is solved
-    /// with the rate it produces ([`ActuatorChain::set_rate`]); in the
-    /// implicit loop the same rate enters the solve of the law's torque.
-    fn advance(
-        &mut self,
-        mode: &mut LoopMode,
-        cmd: &mut Command,
-        s: &mut State,
-        step: usize,
-        t: f64,
-        out: &mut SimOutput,
-    ) -> FmResult<()> {
-        let dt = self.cfg.dt;
-        let rate_dependent = self.chain.rate_dependent();
-        let LoopMode::Implicit {
-            unit,
-            warm,
-            profiles,
-        } = mode
-        else {
-            if !rate_dependent {
-                self.stepper.step(&self.beam, &self.dist, t, cmd.act.tau, s);
-                return Ok(());
-            }
-            let w_start = s.theta_dot;
-            self.stepper.step(&self.beam, &self.dist, t, 0.0, s);
-            let w1 = self.stepper.unit().theta_dot;
-            self.chain.set_rate(StepRate {
-                start: w_start,
-                end0: s.theta_dot,
-                unit: w1,
-            });
-            cmd.act.tau = self.chain.torque(cmd.act.v);
-            self.stepper.add_torque(cmd.act.tau, s);
-            return Ok(());
-        };
-        let w_start = s.theta_dot;
-        self.stepper.step(&self.beam, &self.dist, t, 0.0, s);
-        let base = self.measure(s, t + dt, cmd.act.tau);
-        if rate_dependent {
-            self.chain.set_rate(StepRate {
-                start: w_start,
-                end0: base.theta_dot,
-                unit: unit.theta_dot,
-            });
-        }
-        if let Some((b, _)) = profiles.as_mut() {
-            b.clear();
-            self.beam.push_profile(&s.alpha, b);
-        }
-        let profile = profiles.as_ref().map(|(b, u)| (b.as_slice(), u.as_slice()));
-        let (sol, next) = coupling::Loop {
-            controller: &*self.controller,
-            chain: &self.chain,
-            base,
-            unit: *unit,
-            step: step + 1,
-            profile,
-        }
-        .solve(warm)?;
-        self.stepper.add_torque(sol.tau, s);
-        *warm = coupling::Warm {
-            reach: 2.0 * (sol.tau - cmd.act.tau).abs(),
-            rates: [warm.rates[1], s.theta_dot],
-            ..next
-        };
-        let end = self.measure(s, t + dt, cmd.act.tau);
-        cmd.signals = match profile {
-            Some((base, unit)) => {
-                let tau = sol.tau;
-                self.controller
-                    .update_with(&end, Profile { base, unit, tau }, dt)?
-            }
-            None => self.controller.update(&end, dt)?,
-        };
-        let committed = self.chain.apply(sol.threshold.unwrap_or(cmd.signals.u_d));
-        cmd.count_update(committed.v, out);
-        cmd.act = ActuatorOutput {
-            u_d: cmd.signals.u_d,
-            v: sol.v,
-            tau: sol.tau,
-        };
-        Ok(())
+    fn unknowns(&self) -> usize {
+        self.beam.ndof
     }
+}
 
-    /// The divergence guard on the state at the end of a step.
-    fn check_state(&self, s: &State, step: usize, t: f64) -> FmResult<()> {
-        let tip = self.beam.tip(&s.alpha);
-        if !(s.theta.is_finite() && s.theta_dot.is_finite() && tip.is_finite())
-            || tip.abs() > DIVERGENCE_TIP_LENGTHS * self.cfg.plant.length
-        {
-            return Err(FmError::Diverged {
-                t,
-                step,
-                what: format!(
-                    "theta = {}, theta_dot = {}, alpha(L) = {}",
-                    Num(s.theta),
-                    Num(s.theta_dot),
-                    Num(tip)
-                ),
-            });
-        }
-        Ok(())
-    }
+/// The full record of a dense run: every signal of [`SimOutput`], the held
+/// means and the energy balance's works.
+struct Full<'o> {
+    out: &'o mut SimOutput,
+    layout: &'o Layout,
+    theta_d: f64,
+    held: Held,
+    works: EnergyWorks,
+}
 
-    /// Records the instant t (plant step `step`).
-    #[allow(clippy::too_many_arguments)]
+impl Recorder<Dense<'_>> for Full<'_> {
     fn record(
-        &self,
+        &mut self,
+        plant: &Dense<'_>,
         s: &State,
-        t: f64,
         step: usize,
+        t: f64,
+        _: Option<&Measurement>,
         cmd: &Command,
-        held: &mut Held,
-        works: &EnergyWorks,
-        out: &mut SimOutput,
     ) -> FmResult<()> {
-        let energy = self.beam.energy(&s.alpha, s.theta_dot, &s.alpha_dot);
-        let theta_n = s.theta - self.cfg.theta_d;
+        let beam = plant.beam;
+        let energy = beam.energy(&s.alpha, s.theta_dot, &s.alpha_dot);
+        let theta_n = s.theta - self.theta_d;
         let act = &cmd.act;
-        let means = held.take_means(act);
-        let [w_tau, w_damp, w_dist] = works.totals();
+        let means = self.held.take_means(act);
+        let [w_tau, w_damp, w_dist] = self.works.totals();
         // The step guard watches theta, theta_dot and the tip; a record also
         // holds the energy (so every deflection and rate), the tracking
         // error, the held means and the works, any of which can overflow
@@ -1006,7 +747,7 @@ impl Simulation {
             t,
             theta: s.theta,
             theta_dot: s.theta_dot,
-            tip: self.beam.tip(&s.alpha),
+            tip: beam.tip(&s.alpha),
             energy,
             tau: act.tau,
             u_d: act.u_d,
@@ -1025,8 +766,20 @@ impl Simulation {
             work_damping: w_damp,
             work_disturbance: w_dist,
         };
-        out.push(&record, &self.beam, &self.layout);
+        self.out.push(&record, beam, self.layout);
         Ok(())
+    }
+
+    #[inline]
+    fn before_step(&mut self, plant: &Dense<'_>, s: &State) {
+        self.works.before_step(s, plant.stepper.f_now());
+    }
+
+    #[inline]
+    fn after_step(&mut self, plant: &Dense<'_>, s: &State, cmd: &Command) {
+        self.held.add(&cmd.act);
+        self.works
+            .after_step(plant.beam, s, plant.stepper.f_now(), cmd.act.tau, plant.dt);
     }
 }
 
@@ -1299,35 +1052,6 @@ mod tests {
             other => panic!("expected OutOfMemory, got {other:?}"),
         }
         assert!(out.t.is_empty() && out.t.capacity() == 0);
-    }
-
-    #[test]
-    fn the_poll_budget_follows_the_grid_and_the_clock() {
-        assert_eq!(Poll::new(32).every, POLL_STEPS);
-        assert_eq!(Poll::new(1).every, POLL_STEPS);
-        assert_eq!(Poll::new(2_000_000).every, 1);
-        assert_eq!(Poll::new(4096).every, 4);
-        // A budget that took 10x the interval is cut 10x, one that took
-        // 1000x to one step; a fast one doubles, up to POLL_STEPS.
-        let target = POLL_INTERVAL.as_secs_f64();
-        let mut p = Poll::new(32);
-        p.rescale(10.0 * target);
-        assert_eq!(p.every, POLL_STEPS / 10);
-        p.rescale(0.5 * target);
-        assert_eq!(p.every, POLL_STEPS / 10);
-        p.rescale(0.1 * target);
-        assert_eq!(p.every, POLL_STEPS / 5);
-        p.rescale(1000.0 * target);
-        assert_eq!(p.every, 1);
-        for _ in 0..20 {
-            p.rescale(0.0);
-        }
-        assert_eq!(p.every, POLL_STEPS);
-        // The poll points: every `every` steps from the last one.
-        assert!(!p.due(POLL_STEPS - 1));
-        assert!(p.due(POLL_STEPS));
-        assert_eq!(p.next, POLL_STEPS + p.every);
-        assert!(!p.due(p.next - 1));
     }
 
     #[test]

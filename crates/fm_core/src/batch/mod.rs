@@ -10,11 +10,11 @@
 //! Every other sample, and every sample whose configuration is refused, runs
 //! the present path ([`crate::sweep::run_batch`]'s), so the engine runs every
 //! scenario the single run does. The loop is the one of
-//! [`crate::Simulation`]: the same [`coupling::Loop`] solve, the same
-//! [`ActuatorChain`] (quantizer state, rate-dependent drive), the same
-//! controller calls in the same order; only the plant's numbers differ from
-//! the dense step's, by rounding (measured in `tests/batch.rs` and
-//! benches/README.md).
+//! [`crate::Simulation`], by construction: the engine is a plant step
+//! (`ModalStep`) and a recorder (`Few`) on the run loop (`run_loop.rs`), so
+//! the solve, the chain, the controller calls and the guards are the same
+//! code; only the plant's numbers differ from the dense step's, by rounding
+//! (measured in `tests/batch.rs` and benches/README.md).
 //!
 //! A sample's result depends only on its configuration: the shared forcing
 //! is a function of (plant, grid, dt, steps, disturbance) computed the same
@@ -27,18 +27,19 @@ pub mod modal;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-use crate::actuator::{ActuatorChain, ActuatorOutput, StepRate};
+use crate::actuator::StepRate;
+use crate::beam::Beam;
 use crate::cache::Recent;
-use crate::control::{Controller, HeldSignals, Measurement, Signals};
-use crate::coupling;
+use crate::control::{HeldSignals, Measurement, Signals};
 use crate::disturbance::Disturbance;
-use crate::error::{FmError, FmResult, Num};
-use crate::integrate::Scheme;
+use crate::error::{FmError, FmResult};
+use crate::integrate::{Scheme, State};
 use crate::metrics::MetricSettings;
-use crate::sim::{Parts, SimConfig, DIVERGENCE_TIP_LENGTHS, POLL_STEPS};
+use crate::run_loop::{Command, Loop, PlantStep, Recorder};
+use crate::sim::{Parts, SimConfig};
 use crate::sweep::{self, BatchInput, SampleResult};
 
-use modal::{Modal, Reader};
+use modal::{Modal, ModalState, Reader};
 
 /// Most bytes of one shared forcing table (steps x modes); beyond it each
 /// sample computes its forcing step by step (the same numbers).
@@ -209,7 +210,7 @@ fn shared_loads(
 /// The forcing of every step of `loads` into `values`, as a kernel for
 /// `pulp` to compile for the widest SIMD the processor has: the same
 /// numbers on any width (every mode's sum is its own lane), as
-/// [`Run::steps`] computes them.
+/// [`ModalStep::free_step`] computes them.
 struct Table<'s> {
     modal: &'s Modal,
     loads: &'s Loads,
@@ -278,7 +279,7 @@ fn run_modal(
         return Some(SampleResult::cancelled(index));
     }
     let controller = cfg.controller.build("controller").ok()?;
-    let parts = Parts::new(cfg, controller).ok()?;
+    let mut parts = Parts::new(cfg, controller).ok()?;
     // A law that reads the deflection profile runs on the dense path.
     if parts.controller.reads_profile() {
         return None;
@@ -316,13 +317,16 @@ fn run_modal(
             keep_trajectory,
         ));
     };
-    let err = Run {
+
+    let err = simd(Steps {
         cfg,
-        parts,
+        parts: &mut parts,
+        start: &start,
         modal: &modal,
         shared: shared.as_deref(),
-    }
-    .run(m0, &mut rec, polled)
+        rec: &mut rec,
+        cancel: polled,
+    })
     .err();
     Some(sweep::finish(
         index,
@@ -362,180 +366,216 @@ impl Recorded {
     }
 }
 
-/// [`Run::steps`] as a kernel for `pulp` to compile per SIMD width.
-struct Steps<'r, 'a> {
-    run: &'r mut Run<'a>,
-    m0: Measurement,
+/// The modal engine's plant step: the eigenbasis of the first-order system
+/// ([`Modal`]), read through a reader of the signals the run needs, with
+/// the disturbance's forcing from a shared table, from the run's own
+/// stream of loads, or none.
+struct ModalStep<'r, const R: usize> {
+    modal: &'r Modal,
+    reader: &'r Reader<R>,
+    beam: &'r Beam,
+    /// The state the run starts from (measured exactly at t = 0).
+    start: &'r State,
+    shared: Option<&'r Forcing>,
+    stream: Option<LoadStream<'r>>,
+    /// The forcing of the current step when computed from `stream`.
+    own: Vec<f64>,
+}
+
+impl<const R: usize> PlantStep for ModalStep<'_, R> {
+    type State = ModalState;
+
+    #[inline(always)]
+    fn unit(&self) -> Measurement {
+        self.modal.unit
+    }
+
+    #[inline(always)]
+    fn measure(&self, w: &ModalState, t: f64, theta_d: f64, held: HeldSignals) -> Measurement {
+        self.reader.measure(w, t, theta_d, held)
+    }
+
+    /// The exact measurement of the start state, from which `w` was projected.
+    fn measure_start(&self, _: &ModalState, theta_d: f64, held: HeldSignals) -> Measurement {
+        Measurement::of_state(self.beam, self.start, 0.0, theta_d, held)
+    }
+
+    #[inline(always)]
+    fn step_held(&mut self, w: &mut ModalState, step: usize, tau: f64) {
+        self.free_step(w, step);
+        self.modal.add_torque(w, tau);
+    }
+
+    #[inline(always)]
+    fn free_step(&mut self, w: &mut ModalState, step: usize) {
+        let m = self.modal.modes();
+        let forcing = match (self.shared, self.stream.as_mut()) {
+            (Some(f), _) => {
+                let row = &f.values[step * 2 * f.modes..(step + 1) * 2 * f.modes];
+                Some(row.split_at(m))
+            }
+            (None, Some(s)) => {
+                let (re, im) = self.own.split_at_mut(m);
+                self.modal.load_forcing(s.next(step), re, im);
+                Some(self.own.split_at(m))
+            }
+            (None, None) => None,
+        };
+        self.modal.free_step(w, forcing);
+    }
+
+    #[inline(always)]
+    fn add_torque(&mut self, w: &mut ModalState, tau: f64) {
+        self.modal.add_torque(w, tau);
+    }
+
+    /// `base` shifted by the unit response: the plant is linear in tau.
+    #[inline(always)]
+    fn after_torque(
+        &self,
+        _: &ModalState,
+        base: &Measurement,
+        tau: f64,
+        _: f64,
+        _: f64,
+        _: HeldSignals,
+    ) -> Measurement {
+        base.shifted(&self.modal.unit, tau)
+    }
+
+    #[inline(always)]
+    fn guard(&self, w: &ModalState) -> [f64; 3] {
+        let m = self.reader.measure(w, 0.0, 0.0, HeldSignals::default());
+        [m.theta, m.theta_dot, m.tip]
+    }
+
+    fn push_profile(&self, _: &ModalState, _: &mut Vec<f64>) -> FmResult<()> {
+        Err(no_profile())
+    }
+
+    fn push_unit_profile(&self, _: &mut Vec<f64>) -> FmResult<()> {
+        Err(no_profile())
+    }
+
+    fn unknowns(&self) -> usize {
+        2 * self.modal.modes()
+    }
+}
+
+/// Why a law that reads the deflection profile does not run here (such a
+/// sample takes the dense path before it gets this far).
+fn no_profile() -> FmError {
+    FmError::invalid(
+        "engine",
+        "\"modal\"",
+        "has no deflection profile for a law that reads it; such a law runs on \"dense\"",
+    )
+}
+
+/// The sweep's record: t, theta and the tip of each recorded instant.
+struct Few<'r> {
+    rec: &'r mut Recorded,
+    theta_d: f64,
+}
+
+impl<P: PlantStep> Recorder<P> for Few<'_> {
+    #[inline(always)]
+    fn record(
+        &mut self,
+        plant: &P,
+        s: &P::State,
+        _: usize,
+        t: f64,
+        m: Option<&Measurement>,
+        cmd: &Command,
+    ) -> FmResult<()> {
+        let held = HeldSignals { tau: cmd.act.tau };
+        let m = m
+            .copied()
+            .unwrap_or_else(|| plant.measure(s, t, self.theta_d, held));
+        self.rec.push(t, &m);
+        Ok(())
+    }
+}
+
+/// A modal run as a kernel for `pulp` to compile for the widest SIMD the
+/// processor has (chosen at run time; [`modal`]'s kernels give the same
+/// bits on every width).
+struct Steps<'r> {
+    cfg: &'r SimConfig,
+    parts: &'r mut Parts,
+    start: &'r State,
+    modal: &'r Modal,
+    shared: Option<&'r Forcing>,
     rec: &'r mut Recorded,
     cancel: &'r dyn Fn() -> bool,
 }
 
-impl pulp::WithSimd for Steps<'_, '_> {
+impl pulp::WithSimd for Steps<'_> {
     type Output = FmResult<()>;
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _: S) -> FmResult<()> {
         // The signals the controller and the run read: one SIMD vector of
         // them when they fit (the paper's laws read three), all otherwise.
-        let reads = self.run.parts.controller.reads().union(Signals::RUN);
-        match self.run.modal.reader::<4>(reads) {
-            Some(r) => self.run.steps(&r, self.m0, self.rec, self.cancel),
+        let reads = self.parts.controller.reads().union(Signals::RUN);
+        match self.modal.reader::<4>(reads) {
+            Some(r) => self.run(&r),
             None => {
-                let r = self.run.modal.full_reader();
-                self.run.steps(r, self.m0, self.rec, self.cancel)
+                let full = self.modal.full_reader();
+                self.run(full)
             }
         }
     }
 }
 
-struct Run<'a> {
-    cfg: &'a SimConfig,
-    parts: Parts,
-    modal: &'a Modal,
-    shared: Option<&'a Forcing>,
-}
-
-impl Run<'_> {
-    /// The loop of [`crate::Simulation`] in its implicit mode, from the
-    /// measurement `m0` of the initial state, compiled for the widest SIMD
-    /// the processor has (chosen at run time; [`modal`]'s kernels give the
-    /// same bits on every width).
-    fn run(
-        &mut self,
-        m0: Measurement,
-        rec: &mut Recorded,
-        cancel: &dyn Fn() -> bool,
-    ) -> FmResult<()> {
-        simd(Steps {
-            run: self,
-            m0,
-            rec,
-            cancel,
-        })
-    }
-
+impl Steps<'_> {
+    /// The run loop ([`Loop::run`]) on the modal plant step.
     #[inline(always)]
-    fn steps<const R: usize>(
-        &mut self,
-        reader: &Reader<R>,
-        m0: Measurement,
-        rec: &mut Recorded,
-        cancel: &dyn Fn() -> bool,
-    ) -> FmResult<()> {
-        let dt = self.cfg.dt;
-        let stride = self.cfg.stride;
-        let theta_d = self.cfg.theta_d;
-        let n_steps = self.parts.n_steps;
-        let length = self.cfg.plant.length;
-        let modal = self.modal;
-        let unit = modal.unit;
-        let start = self.parts.start_state();
-        let mut w = modal.project(&start);
-        let controller: &mut dyn Controller = &mut *self.parts.controller;
-        let chain: &mut ActuatorChain = &mut self.parts.chain;
+    fn run<const R: usize>(self, reader: &Reader<R>) -> FmResult<()> {
+        let cfg = self.cfg;
+        let Parts {
+            beam,
+            dist,
+            controller,
+            chain,
+            n_steps,
+            ..
+        } = self.parts;
         controller.reset();
         chain.reset();
-        chain.set_rate(StepRate::at(start.theta_dot));
-
-        // The control update at t = 0, as `Simulation::sample` makes it.
-        let signals = controller.update(&m0, dt)?;
-        let u_d = signals.u_d;
-        if !u_d.is_finite() {
-            return Err(FmError::Diverged {
-                t: 0.0,
-                step: 0,
-                what: format!("the controller's command u_d = {}", Num(u_d)),
-            });
-        }
-        let mut act = chain.apply(u_d);
-        if !act.tau.is_finite() {
-            return Err(FmError::Diverged {
-                t: 0.0,
-                step: 0,
-                what: format!("the actuator's torque tau = {}", Num(act.tau)),
-            });
-        }
-        rec.push(0.0, &m0);
-
-        let m = modal.modes();
-        let mut stream = match self.shared {
-            Some(_) => None,
-            None if self.parts.dist.is_zero() => None,
-            None => Some(LoadStream::new(&self.parts.dist, self.parts.beam.n + 1, dt)),
+        chain.set_rate(StepRate::at(self.start.theta_dot));
+        let mut w = self.modal.project(self.start);
+        let stream = match self.shared {
+            None if !dist.is_zero() => Some(LoadStream::new(dist, beam.n + 1, cfg.dt)),
+            _ => None,
         };
-        let mut own = vec![0.0; 2 * m];
-        let rate_dependent = chain.rate_dependent();
-        let mut warm = coupling::Warm::NONE;
-        let mut rate = m0.theta_dot;
-        for step in 0..n_steps {
-            let t = step as f64 * dt;
-            if step % POLL_STEPS == 0 && step > 0 && cancel() {
-                return Err(FmError::Cancelled { t });
-            }
-            let forcing = match (self.shared, stream.as_mut()) {
-                (Some(f), _) => {
-                    let row = &f.values[step * 2 * f.modes..(step + 1) * 2 * f.modes];
-                    Some(row.split_at(m))
-                }
-                (None, Some(s)) => {
-                    let (re, im) = own.split_at_mut(m);
-                    modal.load_forcing(s.next(step), re, im);
-                    Some(own.split_at(m))
-                }
-                (None, None) => None,
-            };
-            modal.free_step(&mut w, forcing);
-            let base = reader.measure(&w, t + dt, theta_d, HeldSignals { tau: act.tau });
-            if rate_dependent {
-                chain.set_rate(StepRate {
-                    start: rate,
-                    end0: base.theta_dot,
-                    unit: unit.theta_dot,
-                });
-            }
-            let (sol, next) = coupling::Loop {
-                controller: &*controller,
-                chain,
-                base,
-                unit,
-                step: step + 1,
-                profile: None,
-            }
-            .solve(&warm)?;
-            modal.add_torque(&mut w, sol.tau);
-            let end = base.shifted(&unit, sol.tau);
-            warm = coupling::Warm {
-                reach: 2.0 * (sol.tau - act.tau).abs(),
-                rates: [warm.rates[1], end.theta_dot],
-                ..next
-            };
-            let signals = controller.update(&end, dt)?;
-            chain.apply(sol.threshold.unwrap_or(signals.u_d));
-            act = ActuatorOutput {
-                u_d: signals.u_d,
-                v: sol.v,
-                tau: sol.tau,
-            };
-            rate = end.theta_dot;
-            if !(end.theta.is_finite() && end.theta_dot.is_finite() && end.tip.is_finite())
-                || end.tip.abs() > DIVERGENCE_TIP_LENGTHS * length
-            {
-                return Err(FmError::Diverged {
-                    t: t + dt,
-                    step: step + 1,
-                    what: format!(
-                        "theta = {}, theta_dot = {}, alpha(L) = {}",
-                        Num(end.theta),
-                        Num(end.theta_dot),
-                        Num(end.tip)
-                    ),
-                });
-            }
-            if (step + 1) % stride == 0 || step + 1 == n_steps {
-                rec.push((step + 1) as f64 * dt, &end);
-            }
+        let mut plant = ModalStep {
+            modal: self.modal,
+            reader,
+            beam,
+            start: self.start,
+            shared: self.shared,
+            stream,
+            own: vec![0.0; 2 * self.modal.modes()],
+        };
+        let mut cmd = Command::new(chain);
+        let mut few = Few {
+            rec: self.rec,
+            theta_d: cfg.theta_d,
+        };
+        Loop {
+            controller: &mut **controller,
+            chain,
+            sensors: None,
+            dt: cfg.dt,
+            n_steps: *n_steps,
+            stride: cfg.stride,
+            period: None,
+            theta_d: cfg.theta_d,
+            length: cfg.plant.length,
         }
-        Ok(())
+        .run(&mut plant, &mut w, &mut cmd, &mut few, self.cancel)
     }
 }
 

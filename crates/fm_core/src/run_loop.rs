@@ -1,0 +1,747 @@
+//! The one run loop: every run, whatever its plant step and whatever it
+//! records, goes through [`Loop::run`].
+//!
+//! The loop owns the order of a run (see [`crate::sim`]'s module docs): the
+//! control updates (sampled, every step, or closed implicitly through
+//! [`coupling::Loop`]), the actuator chain, the sensors, the divergence
+//! guards, the warm start of the implicit solve and the polls of the cancel
+//! hook. What differs between runs is behind two traits:
+//! - [`PlantStep`]: the plant in some coordinates (the dense schemes of
+//!   [`crate::integrate`] on the grid's unknowns, or the modal engine's
+//!   eigenbasis), stepped over a held torque and measured;
+//! - [`Recorder`]: what a recorded instant keeps (the full
+//!   [`crate::SimOutput`], or the sweep's t, theta and tip).
+//!
+//! A new plant step is one implementation of [`PlantStep`]; it then runs
+//! every loop mode, controller and chain the single run does.
+
+use crate::actuator::{ActuatorChain, ActuatorOutput, StepRate};
+use crate::control::{ControlSignals, Controller, HeldSignals, Measurement, Profile};
+use crate::coupling;
+use crate::error::{FmError, FmResult, Num};
+use crate::sensors::Sensors;
+
+/// Divergence guard: |alpha(L)| beyond this many link lengths is not a
+/// deflection any Euler-Bernoulli model describes.
+pub const DIVERGENCE_TIP_LENGTHS: f64 = 1e4;
+
+/// Most plant steps between polls of the cancel hook.
+pub const POLL_STEPS: usize = 512;
+
+/// Unknowns times plant steps between polls of the cancel hook at the start
+/// of a run: [`POLL_STEPS`] on plants of up to 32 unknowns (the paper's 16
+/// Hermite elements), every step from 16384 unknowns on.
+pub const POLL_WORK: usize = 1 << 14;
+
+/// Wall time aimed at between polls of the cancel hook; the step budget
+/// between polls adapts to it, whatever the cost of a step.
+pub const POLL_INTERVAL: std::time::Duration = std::time::Duration::from_millis(10);
+
+/// The plant of a run in some coordinates: its state, stepped over a held
+/// torque and measured. The plant is linear in the torque, so a step with
+/// torque tau is the step with torque 0 plus tau times [`PlantStep::unit`].
+pub(crate) trait PlantStep {
+    type State;
+
+    /// The measurement of the change of a step's end state per unit torque
+    /// held over it (t, theta_d and the held signals 0).
+    fn unit(&self) -> Measurement;
+
+    /// The measurement of `s` at time `t`, with `held` the values held over
+    /// the step before.
+    fn measure(&self, s: &Self::State, t: f64, theta_d: f64, held: HeldSignals) -> Measurement;
+
+    /// The measurement of the run's first state (at t = 0): by default
+    /// [`PlantStep::measure`].
+    fn measure_start(&self, s: &Self::State, theta_d: f64, held: HeldSignals) -> Measurement {
+        self.measure(s, 0.0, theta_d, held)
+    }
+
+    /// Advances `s` over plant step `step` with the torque `tau` held.
+    fn step_held(&mut self, s: &mut Self::State, step: usize, tau: f64);
+
+    /// Advances `s` over plant step `step` with torque 0.
+    fn free_step(&mut self, s: &mut Self::State, step: usize) {
+        self.step_held(s, step, 0.0);
+    }
+
+    /// Turns the end of a step taken with torque 0 into the end of the same
+    /// step taken with torque `tau`.
+    fn add_torque(&mut self, s: &mut Self::State, tau: f64);
+
+    /// The measurement at time `t` of `s` after [`PlantStep::add_torque`]
+    /// with `tau`, where `base` measured it before: by default measured
+    /// again; a plant may shift `base` by the unit response instead (the
+    /// same numbers to rounding).
+    fn after_torque(
+        &self,
+        s: &Self::State,
+        base: &Measurement,
+        tau: f64,
+        t: f64,
+        theta_d: f64,
+        held: HeldSignals,
+    ) -> Measurement {
+        let _ = (base, tau);
+        self.measure(s, t, theta_d, held)
+    }
+
+    /// theta, theta_dot and alpha(L) of `s`, for the divergence guard.
+    fn guard(&self, s: &Self::State) -> [f64; 3];
+
+    /// Appends the nodal deflection profile of `s`, for a law that reads
+    /// it; a plant step without nodal deflections refuses.
+    fn push_profile(&self, s: &Self::State, out: &mut Vec<f64>) -> FmResult<()>;
+
+    /// Appends the profile of the unit response ([`PlantStep::unit`]); a
+    /// plant step without nodal deflections refuses.
+    fn push_unit_profile(&self, out: &mut Vec<f64>) -> FmResult<()>;
+
+    /// The size of a step's work, for the first budget between polls.
+    fn unknowns(&self) -> usize;
+}
+
+/// What a run keeps of its instants.
+pub(crate) trait Recorder<P: PlantStep> {
+    /// Records the instant of plant step `step` (time `t`, state `s`; `m`
+    /// its measurement where the loop has one).
+    fn record(
+        &mut self,
+        plant: &P,
+        s: &P::State,
+        step: usize,
+        t: f64,
+        m: Option<&Measurement>,
+        cmd: &Command,
+    ) -> FmResult<()>;
+
+    /// Before each plant step, from its start state.
+    #[inline(always)]
+    fn before_step(&mut self, plant: &P, s: &P::State) {
+        let _ = (plant, s);
+    }
+
+    /// After each plant step that passed the divergence guard, with the
+    /// step's output in `cmd.act`.
+    #[inline(always)]
+    fn after_step(&mut self, plant: &P, s: &P::State, cmd: &Command) {
+        let _ = (plant, s, cmd);
+    }
+}
+
+/// The controller's side of the loop: its last signals, the chain's output
+/// they gave (the torque of the next step when held), the counts of
+/// updates and quantizer switches.
+pub(crate) struct Command {
+    pub signals: ControlSignals,
+    pub act: ActuatorOutput,
+    last_v: f64,
+    /// (theta, theta_dot, tip) the sensors gave at the last control
+    /// instant; NaN without sensors.
+    pub read: [f64; 3],
+    pub n_updates: usize,
+    pub n_switches: usize,
+}
+
+impl Command {
+    /// Before the first update: the chain's output for a zero command.
+    pub fn new(chain: &mut ActuatorChain) -> Self {
+        Command {
+            signals: ControlSignals::plain(0.0),
+            act: chain.apply(0.0),
+            last_v: f64::NAN,
+            read: [f64::NAN; 3],
+            n_updates: 0,
+            n_switches: 0,
+        }
+    }
+
+    /// Counts one control update whose quantizer output is `v`.
+    fn count_update(&mut self, v: f64) {
+        if v != self.last_v {
+            self.n_switches += 1;
+            self.last_v = v;
+        }
+        self.n_updates += 1;
+    }
+}
+
+/// When the run loop polls its cancel hook: every `every` steps, a budget
+/// that starts from the plant's size ([`POLL_WORK`]) and is rescaled at each
+/// poll from the wall time the last budget took, so that polls come about
+/// every [`POLL_INTERVAL`] (at most every [`POLL_STEPS`] steps, at least
+/// every step). The clock is read only at the polls.
+pub(crate) struct Poll {
+    pub every: usize,
+    next: usize,
+    last: std::time::Instant,
+}
+
+impl Poll {
+    pub fn new(unknowns: usize) -> Self {
+        let every = (POLL_WORK / unknowns.max(1)).clamp(1, POLL_STEPS);
+        Poll {
+            every,
+            next: every,
+            last: std::time::Instant::now(),
+        }
+    }
+
+    /// Whether `step` is a poll point; if so, the next budget is set.
+    #[inline]
+    fn due(&mut self, step: usize) -> bool {
+        if step < self.next {
+            return false;
+        }
+        let now = std::time::Instant::now();
+        self.rescale(now.duration_since(self.last).as_secs_f64());
+        self.last = now;
+        self.next = step + self.every;
+        true
+    }
+
+    /// The next budget, from the `took` seconds the last one took.
+    pub fn rescale(&mut self, took: f64) {
+        let target = POLL_INTERVAL.as_secs_f64();
+        if took > target {
+            self.every = ((self.every as f64 * target / took) as usize).max(1);
+        } else if took < 0.25 * target {
+            self.every = (self.every * 2).min(POLL_STEPS);
+        }
+    }
+}
+
+/// How the control loop is closed over the plant steps (see
+/// [`crate::sim`]'s module docs).
+enum Mode {
+    /// Continuous-time (`ts = None`) with a controller that can be evaluated
+    /// without side effects: each step's torque is solved together with the
+    /// state it produces ([`coupling`]).
+    Implicit {
+        /// Where the last step's solve ended (the next one's start).
+        warm: coupling::Warm,
+        /// For a controller that reads the deflection profile: the profile
+        /// at the end of the step with torque 0 (refilled each step) and
+        /// the unit response's.
+        profiles: Option<(Vec<f64>, Vec<f64>)>,
+    },
+    /// A digital controller: updated every `period` = Ts/dt plant steps, its
+    /// torque held in between.
+    Sampled { period: usize },
+    /// Continuous-time with a controller sampled at every plant step: a
+    /// callback (which cannot be evaluated without side effects) or a
+    /// controller that ignores the state (no control, open loop), for which
+    /// that is exact.
+    EveryStep,
+}
+
+impl Mode {
+    /// Whether the controller is sampled at the start of plant step `step`
+    /// (before the instant is recorded). Every mode samples at step 0.
+    #[inline(always)]
+    fn samples_at(&self, step: usize) -> bool {
+        step == 0
+            || match self {
+                Mode::Implicit { .. } => false,
+                Mode::Sampled { period } => step % period == 0,
+                Mode::EveryStep => true,
+            }
+    }
+}
+
+/// One run's loop: the controller, the chain and the sensors it closes
+/// around a [`PlantStep`], and the run's numbers.
+pub(crate) struct Loop<'a> {
+    pub controller: &'a mut dyn Controller,
+    pub chain: &'a mut ActuatorChain,
+    pub sensors: Option<&'a mut Sensors>,
+    /// Plant step [s].
+    pub dt: f64,
+    pub n_steps: usize,
+    pub stride: usize,
+    /// Plant steps per control update with `ts` set; None: continuous-time.
+    pub period: Option<usize>,
+    pub theta_d: f64,
+    /// The link's length (for the divergence guard).
+    pub length: f64,
+}
+
+impl Loop<'_> {
+    /// Runs from `s` (the state at t = 0) to the horizon, recording into
+    /// `rec`; `cmd` (from [`Command::new`] on this loop's chain, which the
+    /// caller resets with the controller and sensors) holds the loop's
+    /// last command and counts when it returns, also on an error.
+    #[inline(always)]
+    pub fn run<P: PlantStep, R: Recorder<P>>(
+        &mut self,
+        plant: &mut P,
+        s: &mut P::State,
+        cmd: &mut Command,
+        rec: &mut R,
+        cancel: &dyn Fn() -> bool,
+    ) -> FmResult<()> {
+        let (dt, stride, n_steps) = (self.dt, self.stride, self.n_steps);
+        let unit = plant.unit();
+        let mut mode = self.mode(plant, s)?;
+        let mut poll = Poll::new(plant.unknowns());
+        // The measurement of the state the loop is at, when it has one.
+        let mut at: Option<Measurement> = None;
+        for step in 0..=n_steps {
+            let t = step as f64 * dt;
+            if mode.samples_at(step) {
+                let held = HeldSignals { tau: cmd.act.tau };
+                let m = if step == 0 {
+                    plant.measure_start(s, self.theta_d, held)
+                } else {
+                    plant.measure(s, t, self.theta_d, held)
+                };
+                self.sample(plant, s, &m, cmd, step, t)?;
+                at = Some(m);
+            }
+            if step % stride == 0 || step == n_steps {
+                rec.record(plant, s, step, t, at.as_ref(), cmd)?;
+            }
+            if step == n_steps {
+                break;
+            }
+            if poll.due(step) && cancel() {
+                return Err(FmError::Cancelled { t });
+            }
+            rec.before_step(plant, s);
+            // The hub rate at the step's start.
+            let rate = match &at {
+                Some(m) => m.theta_dot,
+                None => plant.guard(s)[1],
+            };
+            at = self.advance(plant, &mut mode, &unit, rate, cmd, s, step, t)?;
+            let [theta, theta_dot, tip] = match &at {
+                Some(m) => [m.theta, m.theta_dot, m.tip],
+                None => plant.guard(s),
+            };
+            if !(theta.is_finite() && theta_dot.is_finite() && tip.is_finite())
+                || tip.abs() > DIVERGENCE_TIP_LENGTHS * self.length
+            {
+                return Err(FmError::Diverged {
+                    t: t + dt,
+                    step: step + 1,
+                    what: format!(
+                        "theta = {}, theta_dot = {}, alpha(L) = {}",
+                        Num(theta),
+                        Num(theta_dot),
+                        Num(tip)
+                    ),
+                });
+            }
+            rec.after_step(plant, s, cmd);
+        }
+        Ok(())
+    }
+
+    /// The loop mode of this run, from the state it starts in.
+    fn mode<P: PlantStep>(&self, plant: &P, s: &P::State) -> FmResult<Mode> {
+        if let Some(period) = self.period {
+            return Ok(Mode::Sampled { period });
+        }
+        let m0 = plant.measure_start(s, self.theta_d, HeldSignals::default());
+        if self.controller.command(&m0).is_none() {
+            return Ok(Mode::EveryStep);
+        }
+        let profiles = if self.controller.reads_profile() {
+            let mut unit = Vec::new();
+            plant.push_unit_profile(&mut unit)?;
+            Some((Vec::new(), unit))
+        } else {
+            None
+        };
+        Ok(Mode::Implicit {
+            warm: coupling::Warm::NONE,
+            profiles,
+        })
+    }
+
+    /// A control update from the state `s` (measured exactly as `exact`) at
+    /// the start of step `step`: the command passes the chain and its
+    /// torque is held over the next step(s).
+    fn sample<P: PlantStep>(
+        &mut self,
+        plant: &P,
+        s: &P::State,
+        exact: &Measurement,
+        cmd: &mut Command,
+        step: usize,
+        t: f64,
+    ) -> FmResult<()> {
+        let ts = self.period.unwrap_or(1) as f64 * self.dt;
+        let meas = match self.sensors.as_deref_mut() {
+            Some(sensors) => {
+                let m = sensors.read(exact);
+                cmd.read = [m.theta, m.theta_dot, m.tip];
+                m
+            }
+            None => *exact,
+        };
+        cmd.signals = if self.controller.reads_profile() {
+            let mut base = Vec::new();
+            plant.push_profile(s, &mut base)?;
+            let profile = Profile {
+                base: &base,
+                unit: &base,
+                tau: 0.0,
+            };
+            self.controller.update_with(&meas, profile, ts)?
+        } else {
+            self.controller.update(&meas, ts)?
+        };
+        let u_d = cmd.signals.u_d;
+        if !u_d.is_finite() {
+            return Err(FmError::Diverged {
+                t,
+                step,
+                what: format!("the controller's command u_d = {}", Num(u_d)),
+            });
+        }
+        // The torque at this instant, at its hub rate.
+        self.chain.set_rate(StepRate::at(exact.theta_dot));
+        cmd.act = self.chain.apply(u_d);
+        if !cmd.act.tau.is_finite() {
+            return Err(FmError::Diverged {
+                t,
+                step,
+                what: format!(
+                    "the actuator's torque tau = {} for u_d = {}",
+                    Num(cmd.act.tau),
+                    Num(u_d)
+                ),
+            });
+        }
+        cmd.count_update(cmd.act.v);
+        Ok(())
+    }
+
+    /// Advances the plant from t to t + dt: with the held torque, or, closed
+    /// implicitly, with the torque solved together with the state it
+    /// produces (after which the controller and the quantizer's state
+    /// advance from that state). `cmd.act` is then the step's output. The
+    /// implicit step returns the measurement of its end state. `unit` is the
+    /// plant's unit response, `rate` the hub rate at the step's start.
+    ///
+    /// A rate-dependent drive (a motor's back-EMF) sees the step's mean hub
+    /// rate, (w_n + w_{n+1}) / 2, which is affine in the step's torque: the
+    /// held command then fixes the voltage, and the step's torque is solved
+    /// with the rate it produces ([`ActuatorChain::set_rate`]); in the
+    /// implicit loop the same rate enters the solve of the law's torque.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn advance<P: PlantStep>(
+        &mut self,
+        plant: &mut P,
+        mode: &mut Mode,
+        unit: &Measurement,
+        rate: f64,
+        cmd: &mut Command,
+        s: &mut P::State,
+        step: usize,
+        t: f64,
+    ) -> FmResult<Option<Measurement>> {
+        let dt = self.dt;
+        let theta_d = self.theta_d;
+        let rate_dependent = self.chain.rate_dependent();
+        let Mode::Implicit { warm, profiles } = mode else {
+            if !rate_dependent {
+                plant.step_held(s, step, cmd.act.tau);
+                return Ok(None);
+            }
+            plant.free_step(s, step);
+            self.chain.set_rate(StepRate {
+                start: rate,
+                end0: plant.guard(s)[1],
+                unit: unit.theta_dot,
+            });
+            cmd.act.tau = self.chain.torque(cmd.act.v);
+            plant.add_torque(s, cmd.act.tau);
+            return Ok(None);
+        };
+        let held = HeldSignals { tau: cmd.act.tau };
+        plant.free_step(s, step);
+        let base = plant.measure(s, t + dt, theta_d, held);
+        if rate_dependent {
+            self.chain.set_rate(StepRate {
+                start: rate,
+                end0: base.theta_dot,
+                unit: unit.theta_dot,
+            });
+        }
+        if let Some((b, _)) = profiles.as_mut() {
+            b.clear();
+            plant.push_profile(s, b)?;
+        }
+        let profile = profiles.as_ref().map(|(b, u)| (b.as_slice(), u.as_slice()));
+        let (sol, next) = coupling::Loop {
+            controller: &*self.controller,
+            chain: self.chain,
+            base,
+            unit: *unit,
+            step: step + 1,
+            profile,
+        }
+        .solve(warm)?;
+        plant.add_torque(s, sol.tau);
+        let end = plant.after_torque(s, &base, sol.tau, t + dt, theta_d, held);
+        *warm = coupling::Warm {
+            reach: 2.0 * (sol.tau - cmd.act.tau).abs(),
+            rates: [warm.rates[1], end.theta_dot],
+            ..next
+        };
+        cmd.signals = match profile {
+            Some((base, unit)) => {
+                let tau = sol.tau;
+                self.controller
+                    .update_with(&end, Profile { base, unit, tau }, dt)?
+            }
+            None => self.controller.update(&end, dt)?,
+        };
+        let committed = self.chain.apply(sol.threshold.unwrap_or(cmd.signals.u_d));
+        cmd.count_update(committed.v);
+        cmd.act = ActuatorOutput {
+            u_d: cmd.signals.u_d,
+            v: sol.v,
+            tau: sol.tau,
+        };
+        Ok(Some(end))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+
+    use super::*;
+    use crate::actuator::{ActuatorConfig, DeadZoneConfig};
+    use crate::control::{ControllerConfig, PidParams};
+
+    /// A plant step that is not a beam: a rigid hub of inertia `inertia`
+    /// under the held torque, stepped exactly (theta += w dt + tau dt^2 /
+    /// (2 I), w += tau dt / I). It is the whole of what the loop needs.
+    struct Rigid {
+        inertia: f64,
+        dt: f64,
+    }
+
+    impl PlantStep for Rigid {
+        type State = [f64; 2];
+
+        fn unit(&self) -> Measurement {
+            let (dt, i) = (self.dt, self.inertia);
+            Measurement {
+                theta: dt * dt / (2.0 * i),
+                theta_dot: dt / i,
+                ..Measurement::ZERO
+            }
+        }
+
+        fn measure(&self, s: &[f64; 2], t: f64, theta_d: f64, held: HeldSignals) -> Measurement {
+            Measurement {
+                t,
+                theta_d,
+                theta: s[0],
+                theta_dot: s[1],
+                ..Measurement::ZERO
+            }
+            .with_held(held)
+        }
+
+        fn step_held(&mut self, s: &mut [f64; 2], _: usize, tau: f64) {
+            let (dt, i) = (self.dt, self.inertia);
+            s[0] += s[1] * dt + tau * dt * dt / (2.0 * i);
+            s[1] += tau * dt / i;
+        }
+
+        fn add_torque(&mut self, s: &mut [f64; 2], tau: f64) {
+            let u = self.unit();
+            s[0] += tau * u.theta;
+            s[1] += tau * u.theta_dot;
+        }
+
+        fn guard(&self, s: &[f64; 2]) -> [f64; 3] {
+            [s[0], s[1], 0.0]
+        }
+
+        fn push_profile(&self, _: &[f64; 2], _: &mut Vec<f64>) -> FmResult<()> {
+            Err(FmError::invalid("plant", "rigid", "has no profile"))
+        }
+
+        fn push_unit_profile(&self, _: &mut Vec<f64>) -> FmResult<()> {
+            Err(FmError::invalid("plant", "rigid", "has no profile"))
+        }
+
+        fn unknowns(&self) -> usize {
+            2
+        }
+    }
+
+    /// Records theta at the recorded instants.
+    struct Angles(Vec<f64>);
+
+    impl<P: PlantStep> Recorder<P> for Angles {
+        fn record(
+            &mut self,
+            plant: &P,
+            s: &P::State,
+            _: usize,
+            t: f64,
+            m: Option<&Measurement>,
+            _: &Command,
+        ) -> FmResult<()> {
+            let m = m
+                .copied()
+                .unwrap_or_else(|| plant.measure(s, t, 0.0, HeldSignals::default()));
+            self.0.push(m.theta);
+            Ok(())
+        }
+    }
+
+    const I: f64 = 0.01;
+    const DT: f64 = 1e-3;
+    const KP: f64 = 2.0;
+    const KD: f64 = 0.3;
+    const THETA_D: f64 = 0.5;
+
+    /// A PD law on the rigid hub through the loop, recording every step.
+    fn run(
+        period: Option<usize>,
+        dead_zone: Option<DeadZoneConfig>,
+        n: usize,
+    ) -> FmResult<Vec<f64>> {
+        let pd = ControllerConfig::Pid(PidParams {
+            kp: KP,
+            ki: 0.0,
+            kd: KD,
+        });
+        let mut controller = pd.build("controller")?;
+        let mut chain = ActuatorChain::new(&ActuatorConfig {
+            dead_zone,
+            ..Default::default()
+        })?;
+        let mut cmd = Command::new(&mut chain);
+        let mut rec = Angles(Vec::new());
+        let mut plant = Rigid { inertia: I, dt: DT };
+        Loop {
+            controller: &mut *controller,
+            chain: &mut chain,
+            sensors: None,
+            dt: DT,
+            n_steps: n,
+            stride: 1,
+            period,
+            theta_d: THETA_D,
+            length: 1.0,
+        }
+        .run(&mut plant, &mut [0.0, 0.0], &mut cmd, &mut rec, &|| false)?;
+        // Sampled: at every multiple of the period up to step n included;
+        // implicit: at t = 0 and after every step.
+        let updates = period.map_or(n + 1, |p| n / p + 1);
+        assert_eq!(cmd.n_updates, updates);
+        Ok(rec.0)
+    }
+
+    /// Closed implicitly, a step's torque is the law at the state it
+    /// produces: tau (1 + kp dt^2 / (2 I) + kd dt / I) = -kp (theta + w dt -
+    /// theta_d) - kd w, solved by hand here; the loop's solve agrees to
+    /// its tolerance (1e-9 of the torque), and the hub settles on theta_d.
+    #[test]
+    fn the_implicit_loop_on_a_rigid_hub_is_the_backward_euler_recurrence() {
+        let n = 4000;
+        let got = run(None, None, n).unwrap();
+        let (mut th, mut w) = (0.0, 0.0);
+        let mut want = vec![th];
+        for _ in 0..n {
+            let tau = (-KP * (th + w * DT - THETA_D) - KD * w)
+                / (1.0 + KP * DT * DT / (2.0 * I) + KD * DT / I);
+            th += w * DT + tau * DT * DT / (2.0 * I);
+            w += tau * DT / I;
+            want.push(th);
+        }
+        assert_eq!(got.len(), want.len());
+        let worst = got
+            .iter()
+            .zip(&want)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-9 * THETA_D, "largest difference {worst:e}");
+        assert!((got[n] - THETA_D).abs() < 1e-3, "theta(4 s) = {}", got[n]);
+    }
+
+    /// Sampled every 5 steps, the torque is the law at the sampled state,
+    /// held: the zero-order-hold recurrence, to rounding.
+    #[test]
+    fn the_sampled_loop_on_a_rigid_hub_is_the_zero_order_hold_recurrence() {
+        let (n, p) = (1000, 5);
+        let got = run(Some(p), None, n).unwrap();
+        let (mut th, mut w, mut tau) = (0.0, 0.0, 0.0);
+        let mut want = vec![th];
+        for k in 0..n {
+            if k % p == 0 {
+                tau = -KP * (th - THETA_D) - KD * w;
+            }
+            th += w * DT + tau * DT * DT / (2.0 * I);
+            w += tau * DT / I;
+            want.push(th);
+        }
+        let worst = got
+            .iter()
+            .zip(&want)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-12, "largest difference {worst:e}");
+    }
+
+    /// With a dead zone (band [-0.2, 0.2]) the implicitly closed hub comes
+    /// to rest where the command kp (theta_d - theta) is inside the band,
+    /// not on its target: the dead band's steady error, at most 0.2 / kp =
+    /// 0.1 rad here.
+    #[test]
+    fn a_dead_zone_stops_the_rigid_hub_off_its_target() {
+        let dz = DeadZoneConfig::SIMULATION;
+        let got = run(None, Some(dz), 20_000).unwrap();
+        let (end, before) = (got[got.len() - 1], got[got.len() - 1000]);
+        assert_eq!(end, before, "still moving in the last second");
+        let error = (end - THETA_D).abs();
+        assert!(
+            error > 1e-3,
+            "theta = {end}: on target despite the dead zone"
+        );
+        assert!(
+            error <= dz.l1 / KP + 1e-12,
+            "theta = {end}: beyond the band"
+        );
+    }
+
+    #[test]
+    fn the_poll_budget_follows_the_grid_and_the_clock() {
+        assert_eq!(Poll::new(32).every, POLL_STEPS);
+        assert_eq!(Poll::new(1).every, POLL_STEPS);
+        assert_eq!(Poll::new(2_000_000).every, 1);
+        assert_eq!(Poll::new(4096).every, 4);
+        // A budget that took 10x the interval is cut 10x, one that took
+        // 1000x to one step; a fast one doubles, up to POLL_STEPS.
+        let target = POLL_INTERVAL.as_secs_f64();
+        let mut p = Poll::new(32);
+        p.rescale(10.0 * target);
+        assert_eq!(p.every, POLL_STEPS / 10);
+        p.rescale(0.5 * target);
+        assert_eq!(p.every, POLL_STEPS / 10);
+        p.rescale(0.1 * target);
+        assert_eq!(p.every, POLL_STEPS / 5);
+        p.rescale(1000.0 * target);
+        assert_eq!(p.every, 1);
+        for _ in 0..20 {
+            p.rescale(0.0);
+        }
+        assert_eq!(p.every, POLL_STEPS);
+        // The poll points: every `every` steps from the last one.
+        assert!(!p.due(POLL_STEPS - 1));
+        assert!(p.due(POLL_STEPS));
+        assert_eq!(p.next, POLL_STEPS + p.every);
+        assert!(!p.due(p.next - 1));
+    }
+}
