@@ -20,9 +20,12 @@ modal frames are identical across thread counts and chunk sizes, the
 largest difference of the modal metrics from the dense ones, and the
 process's peak memory.
 
-``--preset rig`` runs ``scenarios.rig("proposed")`` instead (the rig model:
-1 kHz control through the sensors, 0.1 ms plant steps with the motor's
-back-EMF; a sampled loop, so the modal engine falls back to the dense path).
+``--preset FAMILY`` runs ``scenarios.preset(FAMILY, "proposed")`` instead.
+``quanser``: the paper's plant with 1 kHz control, a sampled loop, which
+the modal engine runs. ``rig`` and ``rig_volts``: the rig model (1 kHz
+control through the sensors, 0.1 ms plant steps with the motor's back-EMF);
+its structural damping leaves the hub undamped, a plant without an
+eigenbasis, so the modal engine falls back to the dense path.
 
 With ``--laws`` it compares instead, side by side in one process, the
 costs of one law written three ways: built in (``PIDController``), as
@@ -32,7 +35,7 @@ serial and in 2 worker processes): single runs of the paper's PID preset
 200) over the dead zone's l1 and the quantizer's u_min; and single runs of
 the proposed law built in and as expressions.
 
-Run:  python benches/sweep_throughput.py [--n 1000] [--scatter-n 200] [--rounds 2] [--preset rig]
+Run:  python benches/sweep_throughput.py [--n 1000] [--scatter-n 200] [--rounds 2] [--preset FAMILY]
       python benches/sweep_throughput.py --laws [--n 200]
 """
 
@@ -61,7 +64,7 @@ def main() -> None:
     ap.add_argument("--t-end", type=float, default=10.0, help="horizon [s] (default 10)")
     ap.add_argument("--chunk-size", type=int, default=64)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--preset", choices=("paper", "rig"), default="paper")
+    ap.add_argument("--preset", choices=fq.scenarios.FAMILIES, default="paper")
     ap.add_argument("--laws", action="store_true", help="built-in vs expression vs Python")
     args = ap.parse_args()
     if args.laws:

@@ -66,8 +66,11 @@ def test_modal_frames_do_not_depend_on_chunks_or_threads():
 
 
 def test_samples_outside_the_modal_engine_run_the_dense_path():
-    # A digital loop (ts set) and the trapezoidal rule: the dense path, bit for bit.
+    # A hub without damping (structural damping acts on the deflection only: the rigid mode
+    # is a Jordan block, no eigenbasis) and the trapezoidal rule: the dense path, bit for bit.
+    # A digital loop (ts set) is no longer one of them: it runs on the modal engine.
     sc = fq.scenarios.paper("pid").replace(t_end=0.3, dt=1e-3, ts=1e-3)
+    sc = sc.set("plant.damping", "structural")
     space = {"controller.kp": [10.0, 1e9], "scheme": ["exponential", "implicit"]}
     modal = fq.sweep(sc, space, engine="modal", progress=False)
     dense = fq.sweep(sc, space, progress=False)

@@ -643,11 +643,14 @@ def sweep(
         ``"dense"``: every sample as :func:`flexquant.simulate` runs it, bit
         for bit. ``"modal"``: the exponential scheme's step taken in the
         plant's eigenbasis, with the disturbance's forcing shared by the
-        samples of one plant (the continuous-time loop only; other samples
-        run the dense path). About 3x the throughput on the paper's preset
-        when the samples share the plant (about 1.4x when each has its own:
-        the set-up is per plant); its rows differ from the single run's by a few
-        1e-6 of max |tip| (ARCHITECTURE.md, "The modal sweep engine"). A
+        samples of one plant (the exponential scheme, a plant with a sound
+        eigenbasis; other samples run the dense path). About 3x the
+        throughput on the paper's preset when the samples share the plant
+        (about 1.4x when each has its own: the set-up is per plant; 5x on
+        the Quanser-like digital PID); its rows differ from the single run's
+        by a few 1e-6 of max |tip| in the continuous-time loop, by up to
+        1e-3 of the metrics in a quantized digital loop (ARCHITECTURE.md,
+        "The modal sweep engine"). A
         sample's row depends on neither the chunk it runs in, the thread
         count nor dask.
     out : path, optional

@@ -4,7 +4,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // fixed, known-valid inputs
 
 use fm_core::batch::{self, Engine};
-use fm_core::control::ControllerConfig;
+use fm_core::control::{ControllerConfig, PidParams};
 use fm_core::metrics::MetricSettings;
 use fm_core::presets::{self, Method};
 use fm_core::sweep::{SampleResult, SampleStatus};
@@ -199,10 +199,6 @@ fn a_row_depends_on_neither_its_batch_nor_the_thread_count() {
 
 #[test]
 fn samples_the_engine_does_not_cover_run_the_dense_path_bit_for_bit() {
-    let mut sampled = proposed(1.0, 1.0, 0.3);
-    // A digital loop at 2 kHz: sampled, the proposed law diverges.
-    sampled.dt = 5e-4;
-    sampled.ts = Some(5e-4);
     let mut implicit_scheme = presets::paper(Method::Pid);
     implicit_scheme.scheme = fm_core::Scheme::Implicit;
     implicit_scheme.dt = 1e-3;
@@ -210,25 +206,73 @@ fn samples_the_engine_does_not_cover_run_the_dense_path_bit_for_bit() {
     // No damping: the hub's rigid mode is a Jordan block, no eigenbasis.
     let mut undamped = proposed(1.0, 1.0, 0.5);
     undamped.plant.c = 0.0;
+    // Nor with structural damping (the rig's), which leaves the hub free.
+    let mut rig = presets::rig(Method::Pid);
+    rig.t_end = 0.3;
     let mut invalid = proposed(1.0, 1.0, 0.5);
     invalid.n_nodes = 1;
-    let mut open = presets::paper(Method::None);
-    open.t_end = 0.5;
     // A step beyond the dense scheme's set-up: refused there, so here too.
     let mut long = proposed(1.0, 1.0, 1e7);
     long.dt = 1e6;
-    let cfgs = vec![sampled, implicit_scheme, undamped, invalid, open, long];
+    let cfgs = vec![implicit_scheme, undamped, rig, invalid, long];
     let dense = run(&cfgs, Engine::Dense, 2);
     let modal = run(&cfgs, Engine::Modal, 2);
     for (i, (d, m)) in dense.iter().zip(&modal).enumerate() {
         assert_eq!(bits(d), bits(m), "sample {i}");
     }
-    assert!(modal[1].status.is_ok() && modal[2].status.is_ok() && modal[4].status.is_ok());
+    assert!(modal[0].status.is_ok() && modal[1].status.is_ok() && modal[2].status.is_ok());
     assert!(
         matches!(modal[3].status, SampleStatus::Invalid { .. }),
         "{:?}",
         modal[3].status
     );
+}
+
+/// The held loop modes run on the modal engine too, on the one run loop:
+/// a digital PID at 1 kHz (the Quanser-like preset, sampled, the torque
+/// held), the same with the rig's sensors (encoder, gauge with noise, rate
+/// filter), and no control (sampled every step). Each follows the dense
+/// run to rounding, amplified where a quantizer switch hangs on it
+/// (measured: 4.2e-7 / 2.5e-5 of the tip and theta, 6.7e-7 / 2.5e-8,
+/// 1.4e-6 / 4.6e-6).
+#[test]
+fn the_held_loop_modes_run_on_the_modal_engine() {
+    let mut digital = presets::quanser(Method::Pid);
+    digital.t_end = 3.0;
+    // With sensors the rate comes from the filtered encoder, and the
+    // paper's kd = 5 diverges on the 1 kHz loop (as on the rig); kd at the
+    // rig preset's rate gain keeps it stable. The encoder and the gauge's
+    // ADC are made fine (2^40 counts, 52 bits): at the rig's 4096 counts a
+    // difference of rounding flips a count now and then, and the runs part
+    // by a few percent (measured 6.8% of the tip), as any change of
+    // rounding would make them. The chain is ideal here, so that no
+    // quantizer switch amplifies the rounding either (with the chain:
+    // 5.5e-4 of the tip).
+    let mut sensed = digital.clone();
+    sensed.quantizer = None;
+    sensed.dead_zone = None;
+    sensed.sensors = Some(fm_core::sensors::SensorsConfig {
+        encoder_counts: 1 << 40,
+        gauge_bits: 52,
+        ..Default::default()
+    });
+    sensed.controller = ControllerConfig::Pid(PidParams {
+        kd: presets::RIG_RATE_GAIN,
+        ..Default::default()
+    });
+    let mut open = presets::paper(Method::None);
+    open.t_end = 2.0;
+    let cfgs = vec![digital, sensed, open];
+    let dense = run(&cfgs, Engine::Dense, 2);
+    let modal = run(&cfgs, Engine::Modal, 2);
+    for (i, (d, m)) in dense.iter().zip(&modal).enumerate() {
+        assert_eq!(d.status, SampleStatus::Ok, "sample {i}");
+        assert_eq!(m.status, SampleStatus::Ok, "sample {i}");
+        let (tip, theta) = rel_diff(m, d);
+        eprintln!("sample {i}: tip {tip:.3e}, theta {theta:.3e} of their max");
+        assert!(tip < 1e-4 && theta < 1e-4, "sample {i}: {tip:e}, {theta:e}");
+        assert!(m.trajectory != d.trajectory, "sample {i}: the same numbers");
+    }
 }
 
 #[test]

@@ -4,9 +4,12 @@
 //! step, horizon and disturbance, and only t, theta and the tip recorded.
 //!
 //! Where it applies (per sample, from its configuration alone): the
-//! exponential scheme, the continuous-time loop (`ts = None`) closed
-//! implicitly (a controller with [`Controller::command`]), a plant whose
-//! eigenbasis is sound ([`modal::Modal::new`]; not a plant without damping).
+//! exponential scheme, in every loop mode (continuous-time closed
+//! implicitly, sampled every Ts, sampled every step; with or without
+//! sensors), a law that does not read the deflection profile, and a plant
+//! whose eigenbasis is sound ([`modal::Modal::new`]; not a plant whose hub
+//! has no damping, such as the rig's with structural damping: its rigid
+//! mode is a Jordan block).
 //! Every other sample, and every sample whose configuration is refused, runs
 //! the present path ([`crate::sweep::run_batch`]'s), so the engine runs every
 //! scenario the single run does. The loop is the one of
@@ -36,6 +39,7 @@ use crate::error::{FmError, FmResult};
 use crate::integrate::{Scheme, State};
 use crate::metrics::MetricSettings;
 use crate::run_loop::{Command, Loop, PlantStep, Recorder};
+use crate::sensors::Sensors;
 use crate::sim::{Parts, SimConfig};
 use crate::sweep::{self, BatchInput, SampleResult};
 
@@ -95,9 +99,10 @@ pub fn run_batch<C: BatchInput + Sync>(
 }
 
 /// Whether the modal engine can run `cfg`, from its fields alone (the
-/// controller and the basis are checked when it is built).
+/// controller and the basis are checked when it is built): the exponential
+/// scheme, in any loop mode, with or without sensors.
 pub fn applies(cfg: &SimConfig) -> bool {
-    cfg.scheme == Scheme::Exponential && cfg.ts.is_none() && cfg.sensors.is_none()
+    cfg.scheme == Scheme::Exponential
 }
 
 /// The modal forcing of every step of a run, (re, im) per mode, step after step.
@@ -286,14 +291,6 @@ fn run_modal(
     }
     let modal = modal::cached(&parts.beam, cfg.dt)?;
     let start = parts.start_state();
-    let m0 = Measurement::of_state(
-        &parts.beam,
-        &start,
-        0.0,
-        cfg.theta_d,
-        HeldSignals::default(),
-    );
-    parts.controller.command(&m0)?;
     let shared = if parts.dist.is_zero() {
         None
     } else {
@@ -540,6 +537,7 @@ impl Steps<'_> {
             controller,
             chain,
             n_steps,
+            period,
             ..
         } = self.parts;
         controller.reset();
@@ -564,14 +562,18 @@ impl Steps<'_> {
             rec: self.rec,
             theta_d: cfg.theta_d,
         };
+        let mut sensors = cfg
+            .sensors
+            .as_ref()
+            .map(|c| Sensors::new(c, *period as f64 * cfg.dt, cfg.plant.length));
         Loop {
             controller: &mut **controller,
             chain,
-            sensors: None,
+            sensors: sensors.as_mut(),
             dt: cfg.dt,
             n_steps: *n_steps,
             stride: cfg.stride,
-            period: None,
+            period: cfg.ts.map(|_| *period),
             theta_d: cfg.theta_d,
             length: cfg.plant.length,
         }
