@@ -220,13 +220,63 @@ def test_atomic_write_keeps_the_old_file_on_failure(tmp_path):
             pass
 
 
-def test_a_symlink_is_written_through(tmp_path):
+def test_a_symlink_is_refused_and_its_target_left_alone(tmp_path):
+    # A link may point at a file the user never named: it is not written through.
     real = tmp_path / "real.toml"
     real.write_text("old")
     (tmp_path / "link.toml").symlink_to(real)
-    _pid().save(tmp_path / "link.toml")
-    assert (tmp_path / "link.toml").is_symlink()
-    assert fq.Scenario.load(real) == _pid()
+    with pytest.raises(FileExistsError, match="symbolic link"):
+        _pid().save(tmp_path / "link.toml")
+    assert real.read_text() == "old" and (tmp_path / "link.toml").is_symlink()
+
+
+def test_a_pipe_or_a_device_is_not_replaced(tmp_path):
+    fifo = tmp_path / "x.npz"
+    os.mkfifo(fifo)
+    res = fq.simulate(_pid(0.01))
+    with pytest.raises(FileExistsError, match="not a regular file"):
+        res.save(fifo)
+    assert fifo.is_fifo()
+    # A link to a device (here /dev/null) is refused as a link, before anything is written.
+    link = tmp_path / "null.npz"
+    link.symlink_to("/dev/null")
+    with pytest.raises(FileExistsError, match="symbolic link"):
+        res.save(link)
+    assert Path("/dev/null").is_char_device()
+
+
+def test_the_cli_refuses_an_out_that_is_a_link_in_one_line(tmp_path):
+    real = tmp_path / "real.npz"
+    real.write_bytes(b"previous")
+    (tmp_path / "link.npz").symlink_to(real)
+    cfg = tmp_path / "s.toml"
+    _pid(0.01).save(cfg)
+    out = subprocess.run(
+        [sys.executable, "-m", "flexquant.cli", "simulate", str(cfg),
+         "--out", str(tmp_path / "link.npz")],
+        capture_output=True, text=True, env=ENV, timeout=120,
+    )  # fmt: skip
+    assert out.returncode != 0 and "Traceback" not in out.stderr, out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1 and "symbolic link" in out.stderr
+    assert real.read_bytes() == b"previous"
+
+
+def test_kept_rows_never_go_to_a_shared_folder_nor_through_a_link(tmp_path, monkeypatch):
+    # Rows that cannot be written beside their output go to the current folder, as Parquet;
+    # a link planted at the recovery name is not written through.
+    df = sw.sweep(_pid(0.05), {"controller.kp": [10.0, 20.0]}, progress=False)
+    out = tmp_path / "a" / "rows.csv"
+    out.parent.mkdir()
+    victim = tmp_path / "victim"
+    victim.write_text("mine")
+    (out.parent / "rows.csv.rows.parquet").symlink_to(victim)
+    here = tmp_path / "here"
+    here.mkdir()
+    monkeypatch.chdir(here)
+    kept = sw.keep_rows(df, out)
+    assert kept == here / "rows.csv.rows.parquet" and victim.read_text() == "mine"
+    back = sw.load_parquet(kept)
+    assert list(back["controller.kp"]) == [10.0, 20.0] and set(back["status"]) == {"ok"}
 
 
 def test_a_new_file_gets_the_umask_mode_and_an_old_one_keeps_its_mode(tmp_path):

@@ -565,9 +565,9 @@ def test_rows_that_cannot_be_written_are_kept_and_named(tmp_path, capsys, monkey
     rc = cli_main(["sweep", str(cfg), "--out", str(out), "--quiet"])
     err = capsys.readouterr().err
     assert rc == 3
-    kept = tmp_path / "r.csv.rows.pkl"
+    kept = tmp_path / "r.csv.rows.parquet"
     assert "no space left" in err and str(kept) in err
-    rows = pd.read_pickle(kept)
+    rows = sw.load_parquet(kept)
     assert len(rows) == 6 and set(rows["status"]) == {"ok"}
     assert rows.attrs["space"]["controller.kp"]["values"] == [10.0, 20.0, 30.0]
     assert not out.exists()
@@ -593,18 +593,23 @@ def test_streamed_rows_that_cannot_be_written_are_kept_and_named(
     monkeypatch.setattr(pq.ParquetWriter, "write_table", write_table)
     cfg = _cfg(tmp_path, '"controller.kp" = [10.0, 20.0, 30.0, 40.0, 50.0]')
     out = tmp_path / "r.parquet"
+    out.write_bytes(b"a previous, good file")
     rc = cli_main(["sweep", str(cfg), "--out", str(out), "--quiet", "--chunk-size", "4"])
     err = capsys.readouterr().err
     assert rc == 3 and len(err.strip().splitlines()) == 1, err
-    kept = tmp_path / "r.parquet.rows.pkl"
-    assert "no space left" in err and str(kept) in err
-    rows = pd.read_pickle(kept)
-    written = sw.load_parquet(out)
-    assert f"{len(written)} rows are in it" in err and f"the other {len(rows)}" in err
+    # The output is left as it was; the rows written go beside it, the others too.
+    assert out.read_bytes() == b"a previous, good file"
+    kept = tmp_path / "r.parquet.rows.parquet"
+    written_at = tmp_path / "r.parquet.written.parquet"
+    assert "no space left" in err and str(kept) in err and "it is unchanged" in err
+    rows = sw.load_parquet(kept)
+    written = sw.load_parquet(written_at)
+    assert f"the {len(written)} rows written are in" in err and f"the other {len(rows)}" in err
     assert len(written) == (4 if failing == 2 else 0)
     both = pd.concat([written, rows], ignore_index=True)
     assert sorted(both["sample"]) == list(range(10)) and set(both["status"]) == {"ok"}
     assert written.attrs["interrupted"] is True
+    assert not list(tmp_path.glob(".r.parquet.*.tmp"))
 
 
 def test_flexquant_plot_makes_the_standard_plots_of_a_saved_sweep(tmp_path, capsys):

@@ -10,6 +10,7 @@ import numpy.typing as npt
 __all__ = [
     "COMMAND_UNIT",
     "METRIC_DEFAULTS",
+    "MAX_EXPRESSION_DEPTH",
     "MAX_NODES",
     "MIN_NODES",
     "PRESET_FAMILIES",
@@ -37,6 +38,8 @@ __version__: str
 TABLE1_KEYS: list[str]
 MIN_NODES: int
 MAX_NODES: int
+#: How deep an expression law may nest (fm_core::control::MAX_EXPRESSION_DEPTH).
+MAX_EXPRESSION_DEPTH: int
 #: The unit a signal of the core's table has when it is in the run's command unit.
 COMMAND_UNIT: str
 PRESET_FAMILIES: list[str]

@@ -103,14 +103,25 @@ def _read_scenario(path: str | Path) -> Scenario:
 
 def _output_file(option: str, path: str | Path) -> Path:
     """The path of an output file, refused before anything runs when it
-    cannot be one: an existing folder, or in a folder that does not exist."""
+    cannot be one: an empty name, an existing folder, a link, a device or a
+    pipe, or in a folder that does not exist or cannot be written."""
+    from .files import writable_target
+
     text = str(path)
+    if not text:
+        raise CliError(EXIT_USAGE, f"{option} '' is empty; give a file name")
     out = Path(text)
     if out.is_dir() or text.endswith(("/", os.sep)):
         raise CliError(EXIT_USAGE, f"{option} {text!r} is a folder; give a file name")
     parent = out.parent
     if not parent.is_dir():
         raise CliError(EXIT_USAGE, f"{option} {text!r}: the folder {str(parent)!r} does not exist")
+    try:
+        writable_target(out)
+    except OSError as e:
+        raise CliError(EXIT_USAGE, f"{option} {text!r} {e.strerror}") from e
+    if not os.access(parent, os.W_OK):
+        raise CliError(EXIT_USAGE, f"{option} {text!r}: the folder {str(parent)!r} is not writable")
     return out
 
 
@@ -171,15 +182,15 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     # Every output name is checked before the run: a run is never lost to one.
     out = None
-    if args.out:
+    if args.out is not None:
         out = _output_file("--out", args.out)
         if not out.suffix:  # numpy's convention; the name printed is the one written
             out = out.with_name(out.name + ".npz")
         result_format(out, "--out")
-    if args.plot:
+    if args.plot is not None:
         _output_file("--plot", args.plot)
         figure_format(args.plot, "--plot")
-    if args.animate:
+    if args.animate is not None:
         _output_file("--animate", args.animate)
         animation_format(args.animate, "--animate")
     sc = _read_scenario(args.scenario)
@@ -389,7 +400,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 def _write_rows(df: Any, out: Path) -> None:
     """Writes a sweep's rows to ``out``; if that fails for any reason, keeps
-    them in a pickle (flexquant.sweeps.keep_rows) and says where."""
+    them in Parquet beside the output (flexquant.sweeps.keep_rows) and says where."""
     from .sweeps import keep_rows, save_frame
 
     try:
@@ -398,7 +409,8 @@ def _write_rows(df: Any, out: Path) -> None:
         why = _why(e) if isinstance(e, OSError) else f"{type(e).__name__}: {e}"
         try:
             kept = (
-                f"the {len(df)} rows were kept in {str(keep_rows(df, out))!r} (pandas.read_pickle)"
+                f"the {len(df)} rows were kept in {str(keep_rows(df, out))!r} "
+                "(flexquant.sweeps.load_parquet)"
             )
         except Exception as e2:
             kept = f"the rows could not be kept either ({e2})"

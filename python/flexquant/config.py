@@ -456,9 +456,13 @@ class ExpressionController(Controller, kind="expression"):
     ``+ - * / ^``, abs, sign, min, max, sqrt, exp, log, tanh, sin, cos,
     sat (clip to [-1, 1]), clip(x, lo, hi) and ``pi``. The states advance as
     a :class:`PythonController`'s do, each rate's slope by its own state
-    differentiated exactly. An unknown name, a syntax error or a division
-    by a constant 0 is refused when the controller is built, naming the
-    expression's path and the column of the error::
+    differentiated exactly. An unknown name, a syntax error, a division
+    by a constant 0 or a law that nests deeper than
+    ``flexquant._core.MAX_EXPRESSION_DEPTH`` levels (each operator of a
+    chain, sign, call and parenthesis, with the definitions written out: a
+    sum of 1,000 terms is 999 levels, the same terms grouped by tens about
+    100) is refused when the controller is built, naming the expression's
+    path and the column of the error::
 
         ExpressionController(
             command="-kp*theta_n - kd*theta_dot - ki*integral",

@@ -13,6 +13,7 @@ a non-empty UTF-8 TOML document.
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import tempfile
 from collections.abc import Iterator
@@ -43,38 +44,88 @@ def _new_file_mode(target: Path) -> int:
         return 0o666 & ~mask
 
 
+def writable_target(path: str | os.PathLike[str]) -> Path:
+    """``path`` if it may be written: a new name or a regular file. An
+    existing directory raises ``IsADirectoryError``; a symbolic link, a
+    device, a pipe or a socket ``FileExistsError`` (a link is not followed:
+    the file it points to may be one the user never named)."""
+    target = Path(path)
+    if target.is_symlink():
+        raise FileExistsError(
+            errno.EEXIST,
+            "is a symbolic link; flexquant does not write through links (give the file itself)",
+            str(target),
+        )
+    if target.is_dir():
+        raise IsADirectoryError(errno.EISDIR, "Is a directory", str(target))
+    if target.exists() and not target.is_file():
+        raise FileExistsError(
+            errno.EEXIST,
+            "is not a regular file (a device, pipe or socket); refusing to replace it",
+            str(target),
+        )
+    return target
+
+
+class AtomicFile:
+    """A new temporary file beside ``path`` (created exclusively, never
+    through a link), which :meth:`commit` puts in place with fsync and
+    rename, or under another name; :meth:`abort` removes it. ``path`` is
+    checked with :func:`writable_target` first."""
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        self.target = writable_target(path)
+        fd, tmp = tempfile.mkstemp(
+            prefix=f".{self.target.name}.", suffix=".tmp", dir=self.target.parent
+        )
+        self.tmp = Path(tmp)
+        self.fh: IO[bytes] = os.fdopen(fd, "wb")
+
+    def commit(self, to: str | os.PathLike[str] | None = None) -> Path:
+        """Puts the file at ``path`` (or at ``to``, checked likewise) and
+        returns where; on an error the temporary file is removed."""
+        try:
+            dest = self.target if to is None else writable_target(to)
+            self.fh.flush()
+            os.fsync(self.fh.fileno())
+            self.fh.close()
+            os.chmod(self.tmp, _new_file_mode(dest))
+            os.replace(self.tmp, dest)
+        except BaseException:
+            self.abort()
+            raise
+        # The rename is durable once the folder's entry is on disk (best
+        # effort: not every file system lets a folder be opened and synced).
+        with contextlib.suppress(OSError):
+            dfd = os.open(dest.parent, os.O_RDONLY)
+            try:
+                os.fsync(dfd)
+            finally:
+                os.close(dfd)
+        return dest
+
+    def abort(self) -> None:
+        """Removes the temporary file; ``path`` is left as it was."""
+        with contextlib.suppress(OSError):
+            self.fh.close()
+        with contextlib.suppress(OSError):
+            os.unlink(self.tmp)
+
+
 @contextlib.contextmanager
 def atomic_write(path: str | os.PathLike[str]) -> Iterator[IO[bytes]]:
     """A binary file object whose content replaces ``path`` when the block
-    ends without an exception, atomically (temporary file in the same folder,
-    fsync, rename). On an exception the temporary file is removed and
-    ``path`` is left as it was. An existing directory at ``path`` raises
-    ``IsADirectoryError`` before anything is written."""
-    # A symbolic link is written through: its target file is replaced.
-    target = Path(os.path.realpath(path)) if os.path.islink(path) else Path(path)
-    if target.is_dir():
-        raise IsADirectoryError(21, "Is a directory", str(target))
-    folder = target.parent
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
+    ends without an exception, atomically (:class:`AtomicFile`). On an
+    exception the temporary file is removed and ``path`` is left as it was.
+    Only a new name or a regular file is written (:func:`writable_target`),
+    checked before anything is written."""
+    f = AtomicFile(path)
     try:
-        with os.fdopen(fd, "wb") as fh:
-            yield fh
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, _new_file_mode(target))
-        os.replace(tmp, target)
+        yield f.fh
     except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
+        f.abort()
         raise
-    # The rename is durable once the folder's entry is on disk (best effort:
-    # not every file system lets a folder be opened and synced).
-    with contextlib.suppress(OSError):
-        dfd = os.open(folder, os.O_RDONLY)
-        try:
-            os.fsync(dfd)
-        finally:
-            os.close(dfd)
+    f.commit()
 
 
 def read_toml(path: str | os.PathLike[str], what: str = "configuration") -> dict[str, Any]:

@@ -42,7 +42,7 @@ import numpy.typing as npt
 
 from . import _core
 from .config import Scenario
-from .errors import InvalidParameterError, invalid
+from .errors import InvalidParameterError, OutOfMemoryError, invalid
 from .files import why
 from .metrics import SETTLE_BAND, STEADY_WINDOW_S, TABLE1_KEYS, check_number
 from .schema import set_paths
@@ -734,6 +734,8 @@ def sweep(
     )
     axes = parse_space(space, scenario)
     design = _Design(axes, n, seed, method)
+    if keep_trajectory:
+        _check_trajectory_memory(scenario, design.size)
     run_args = (float(settle_band), float(steady_window_s), bool(keep_trajectory), engine)
 
     # The frame is built after the runs, also after a Ctrl-C: import pandas now,
@@ -853,9 +855,7 @@ class _Stream:
         certify: Scenario | None,
         attrs: dict[str, Any],
     ) -> None:
-        import contextlib
-
-        from .files import atomic_write
+        from .files import AtomicFile
 
         self.path = path
         self.axes, self.params, self.results = axes, params, results
@@ -869,8 +869,11 @@ class _Stream:
         self.pending: tuple[dict[int, dict[str, Any]], dict[int, dict[str, Any]]] = ({}, {})
         self.writer: Any = None
         self.schema: Any = None
-        self.files = contextlib.ExitStack()
-        self.fh: Any = self.files.enter_context(atomic_write(path))
+        #: Where the rows written before a failure went (the output keeps
+        #: its previous content).
+        self.partial: Path | None = None
+        self.file = AtomicFile(path)
+        self.fh: Any = self.file.fh
 
     def update(self, n: int) -> None:
         self.bar.update(n)
@@ -904,11 +907,19 @@ class _Stream:
             self.failed = self.failed or e
             self.lost, self.count = self.count, 0
             self.fh = None
-            self.files.__exit__(type(e), e, e.__traceback__)
+            self.file.abort()
             return self.interrupted
         self.fh = None
-        self.files.close()
-        self.committed = True
+        try:
+            if self.failed is None:
+                self.file.commit()
+                self.committed = True
+            else:  # the output is left as it was; the rows written go beside it
+                target = Path(self.path)
+                self.partial = self.file.commit(target.with_name(f"{target.name}.written.parquet"))
+        except Exception as e:
+            self.failed = self.failed or e
+            self.lost, self.count = self.count, 0
         return self.interrupted
 
     def rest(self) -> pd.DataFrame:
@@ -959,18 +970,69 @@ class _Stream:
             raise KeyboardInterrupt
 
 
+#: Bytes a kept trajectory takes per recorded instant: t, theta and the tip as
+#: float64, held by the core's result and again by the frame's arrays.
+TRAJECTORY_BYTES_PER_INSTANT = 2 * 3 * 8
+
+
+def _memory_available() -> int | None:
+    """Bytes this process can still allocate: the physical memory available
+    and, under an address-space limit (``ulimit -v``), what is left of it; None
+    where neither is known."""
+    limits = []
+    try:
+        limits.append(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, OSError, ValueError):
+        pass
+    try:
+        import resource
+
+        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+        if soft != resource.RLIM_INFINITY:
+            with open("/proc/self/statm") as fh:
+                used = int(fh.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+            limits.append(max(soft - used, 0))
+    except (ImportError, OSError, ValueError):
+        pass
+    return min(limits) if limits else None
+
+
+def _check_trajectory_memory(scenario: Scenario, samples: int) -> None:
+    """Refuses up front a sweep whose kept trajectories cannot fit in memory
+    (estimated from the base scenario's recorded instants), instead of
+    running until an allocation aborts the process and every row is lost."""
+    steps = math.ceil(scenario.t_end / scenario.dt - 1e-9)
+    instants = steps // scenario.stride + 2
+    need = samples * instants * TRAJECTORY_BYTES_PER_INSTANT
+    have = _memory_available()
+    if have is not None and need > have:
+        raise OutOfMemoryError(
+            f"keep_trajectory=True: the {samples} trajectories of {instants} instants would "
+            f"take about {need / 2**30:.1f} GiB, and {have / 2**30:.1f} GiB can be allocated; "
+            "raise the stride, shorten the horizon, run fewer samples, or keep the metrics "
+            "only (keep_trajectory=False)",
+            what="kept trajectories",
+            bytes_needed=need,
+            bytes_limit=have,
+        )
+
+
 def _stream_failed(stream: _Stream, out: Any) -> StreamError:
     """The error of a stream that could not write every row, with the rows
     it did not write kept beside the file (:func:`keep_rows`)."""
     rest = stream.rest()
-    where = (
-        f"{stream.count} rows are in it"
-        if stream.committed
-        else f"it could not be finished ({stream.lost} rows lost with it)"
-    )
+    if stream.committed:
+        where = f"{stream.count} rows are in it"
+    elif stream.partial is not None:
+        where = f"it is unchanged; the {stream.count} rows written are in {str(stream.partial)!r}"
+    elif stream.lost:
+        where = f"it is unchanged; the {stream.lost} rows written were lost with the temporary file"
+    else:
+        where = "it is unchanged"
     try:
         kept = (
-            f"the other {len(rest)} were kept in {str(keep_rows(rest, out))!r} (pandas.read_pickle)"
+            f"the other {len(rest)} were kept in {str(keep_rows(rest, out))!r} "
+            "(flexquant.sweeps.load_parquet)"
         )
     except Exception as e2:
         kept = f"the other {len(rest)} could not be kept either ({e2})"
@@ -1418,20 +1480,16 @@ def load_frame(path: Any) -> pd.DataFrame:
 
 
 def keep_rows(df: pd.DataFrame, path: Any) -> Path:
-    """Keeps a frame that could not be written to ``path``: as a pickle
-    (``pandas.read_pickle``; any column type, attrs included) beside it,
-    ``NAME.rows.pkl``, or in the system's temporary folder when that fails.
-    Returns where the rows are."""
-    import tempfile
-
-    from .files import atomic_write
-
+    """Keeps a frame that could not be written to ``path``: as Parquet
+    (:func:`load_parquet`; every column and the attrs kept) beside it,
+    ``NAME.rows.parquet``, or in the current folder when that fails; never
+    in a shared temporary folder, and never through a link
+    (:func:`~flexquant.files.atomic_write`). Returns where the rows are."""
     target = Path(path)
-    for folder in (target.parent, Path(tempfile.gettempdir())):
-        keep = folder / f"{target.name}.rows.pkl"
+    for folder in (target.parent, Path.cwd()):
+        keep = folder / f"{target.name}.rows.parquet"
         try:
-            with atomic_write(keep) as fh:
-                df.to_pickle(fh)
+            save_parquet(df, keep)
             return keep
         except Exception:  # the next place; the caller reports the first error
             continue

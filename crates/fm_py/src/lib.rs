@@ -589,10 +589,12 @@ fn lti<'py>(
     Ok(d)
 }
 
-/// Node coordinates z_i = i L / N of the grid (`fm_core::beam::grid`).
+/// Node coordinates z_i = i L / N of the grid (`fm_core::beam::grid`), after
+/// the grid's size is checked.
 #[pyfunction]
-fn grid(py: Python<'_>, n_nodes: usize, length: f64) -> Bound<'_, PyAny> {
-    vec1(py, fm_core::beam::grid(n_nodes, length))
+fn grid(py: Python<'_>, n_nodes: usize, length: f64) -> PyResult<Bound<'_, PyAny>> {
+    fm_core::beam::check_nodes(n_nodes).map_err(|e| to_pyerr(py, e.into()))?;
+    Ok(vec1(py, fm_core::beam::grid(n_nodes, length)))
 }
 
 fn ser<'py, T: serde::Serialize>(py: Python<'py>, v: &T) -> PyResult<Bound<'py, PyAny>> {
@@ -799,5 +801,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("COMMAND_UNIT", fm_core::signals::COMMAND_UNIT)?;
     // Largest grid (intervals) of every entry point, eigen-solves included.
     m.add("MAX_NODES", fm_core::beam::MAX_NODES)?;
+    m.add(
+        "MAX_EXPRESSION_DEPTH",
+        fm_core::control::MAX_EXPRESSION_DEPTH,
+    )?;
     Ok(())
 }

@@ -61,6 +61,26 @@ pub const MIN_NODES: usize = 4;
 /// Largest admissible number of grid intervals.
 pub const MAX_NODES: usize = 1_000_000;
 
+/// Whether `n` grid intervals are within [`MIN_NODES`, `MAX_NODES`]: the
+/// check that comes before anything of the grid's size is allocated.
+pub fn check_nodes(n: usize) -> FmResult<()> {
+    if n < MIN_NODES {
+        return Err(FmError::invalid(
+            "n_nodes",
+            n,
+            format!("must be >= {MIN_NODES}"),
+        ));
+    }
+    if n > MAX_NODES {
+        return Err(FmError::invalid(
+            "n_nodes",
+            n,
+            format!("must be <= {MAX_NODES}"),
+        ));
+    }
+    Ok(())
+}
+
 /// Node coordinates z_i = i L / N, i = 0..N, with z_N = L exactly (numpy's
 /// `linspace`, to the bit).
 pub fn grid(n: usize, length: f64) -> Vec<f64> {
@@ -117,20 +137,7 @@ pub struct Beam {
 impl Beam {
     pub fn new(plant: &Plant, n: usize, kind: Discretization) -> FmResult<Self> {
         plant.validate("plant")?;
-        if n < MIN_NODES {
-            return Err(FmError::invalid(
-                "n_nodes",
-                n,
-                format!("must be >= {MIN_NODES}"),
-            ));
-        }
-        if n > MAX_NODES {
-            return Err(FmError::invalid(
-                "n_nodes",
-                n,
-                format!("must be <= {MAX_NODES}"),
-            ));
-        }
+        check_nodes(n)?;
         let h = plant.length / n as f64;
         let (k, m, mz, mzz) = match kind {
             Discretization::FiniteDifference => finite_difference(plant, n, h),

@@ -140,13 +140,34 @@ impl ExprError {
             ["states", n, "rate"] => p.states.get(*n).map(|s| s.rate.clone()),
             _ => None,
         };
-        let value = text.clone().unwrap_or_else(|| "(name)".to_string());
+        let value = match &text {
+            Some(t) => excerpt(t, self.pos),
+            None => "(name)".to_string(),
+        };
         let reason = match text {
             Some(_) => format!("column {}: {}", self.pos + 1, self.message),
             None => self.message,
         };
-        FmError::invalid(join(path, &self.field), format!("{value:?}"), reason)
+        FmError::invalid(join(path, &self.field), value, reason)
     }
+}
+
+/// Characters of an expression an error quotes around its column.
+const EXCERPT_CHARS: usize = 60;
+
+/// The expression `text` quoted (escaped, so that control characters do not
+/// reach the terminal raw), or, when longer than [`EXCERPT_CHARS`], the part
+/// around the character `pos` with the length of the whole.
+fn excerpt(text: &str, pos: usize) -> String {
+    let n = text.chars().count();
+    if n <= EXCERPT_CHARS {
+        return format!("{text:?}");
+    }
+    let start = pos.saturating_sub(EXCERPT_CHARS / 2).min(n - EXCERPT_CHARS);
+    let part: String = text.chars().skip(start).take(EXCERPT_CHARS).collect();
+    let before = if start > 0 { "..." } else { "" };
+    let after = if start + EXCERPT_CHARS < n { "..." } else { "" };
+    format!("{before}{part:?}{after} ({n} characters)")
 }
 
 // ------------------------------------------------------------------ lexing
@@ -234,10 +255,31 @@ enum Ast {
     Call(String, Vec<Ast>, usize),
 }
 
+/// How deep an expression law may nest, with its definitions substituted:
+/// each operator of a chain (`a + b + c` is two), each unary sign, each
+/// call and each pair of parentheses is a level. The parser and the
+/// compiler recurse once per level, so this bounds their stack (well within
+/// a sweep worker thread's); a deeper law is refused, naming this limit.
+pub const MAX_DEPTH: usize = 400;
+
+/// The message of a law past [`MAX_DEPTH`].
+fn too_deep() -> String {
+    format!(
+        "nests deeper than {MAX_DEPTH} levels (each operator of a chain, sign, call, \
+         parenthesis and definition used counts one): split it into definitions of \
+         less depth or write it as a linear law"
+    )
+}
+
 struct Parser {
     toks: Vec<(Tok, usize)>,
     at: usize,
+    /// Recursion depth of `unary`, through which every nesting passes.
+    nesting: usize,
 }
+
+/// A parsed subtree and its depth (levels of [`MAX_DEPTH`]).
+type Parsed = (Ast, usize);
 
 type PResult<T> = Result<T, (usize, String)>;
 
@@ -279,68 +321,94 @@ impl Parser {
         }
     }
 
-    fn expr(&mut self) -> PResult<Ast> {
-        let mut a = self.term()?;
+    /// `depth`, or the error of a law past [`MAX_DEPTH`] at `pos`.
+    fn level(depth: usize, pos: usize) -> PResult<usize> {
+        if depth > MAX_DEPTH {
+            Err((pos, too_deep()))
+        } else {
+            Ok(depth)
+        }
+    }
+
+    fn expr(&mut self) -> PResult<Parsed> {
+        let (mut a, mut d) = self.term()?;
         loop {
             let pos = self.pos();
             let op = match self.peek() {
                 Tok::Op(c @ ('+' | '-')) => *c,
-                _ => return Ok(a),
+                _ => return Ok((a, d)),
             };
             self.at += 1;
-            let b = self.term()?;
+            let (b, db) = self.term()?;
+            d = Self::level(d.max(db) + 1, pos)?;
             a = Ast::Bin(op, Box::new(a), Box::new(b), pos);
         }
     }
 
-    fn term(&mut self) -> PResult<Ast> {
-        let mut a = self.unary()?;
+    fn term(&mut self) -> PResult<Parsed> {
+        let (mut a, mut d) = self.unary()?;
         loop {
             let pos = self.pos();
             let op = match self.peek() {
                 Tok::Op(c @ ('*' | '/')) => *c,
-                _ => return Ok(a),
+                _ => return Ok((a, d)),
             };
             self.at += 1;
-            let b = self.unary()?;
+            let (b, db) = self.unary()?;
+            d = Self::level(d.max(db) + 1, pos)?;
             a = Ast::Bin(op, Box::new(a), Box::new(b), pos);
         }
     }
 
-    fn unary(&mut self) -> PResult<Ast> {
+    fn unary(&mut self) -> PResult<Parsed> {
+        let pos = self.pos();
+        // The levels around this one (a leaf inside MAX_DEPTH calls is fine).
+        Self::level(self.nesting, pos)?;
+        self.nesting += 1;
+        let r = self.unary_inner(pos);
+        self.nesting -= 1;
+        r
+    }
+
+    fn unary_inner(&mut self, pos: usize) -> PResult<Parsed> {
         if self.eat('-') {
-            return Ok(Ast::Neg(Box::new(self.unary()?)));
+            let (x, d) = self.unary()?;
+            return Ok((Ast::Neg(Box::new(x)), Self::level(d + 1, pos)?));
         }
         if self.eat('+') {
             return self.unary();
         }
-        let base = self.atom()?;
+        let (base, db) = self.atom()?;
         let pos = self.pos();
         if self.eat('^') {
-            let e = self.unary()?;
-            return Ok(Ast::Bin('^', Box::new(base), Box::new(e), pos));
+            let (e, de) = self.unary()?;
+            let d = Self::level(db.max(de) + 1, pos)?;
+            return Ok((Ast::Bin('^', Box::new(base), Box::new(e), pos), d));
         }
-        Ok(base)
+        Ok((base, db))
     }
 
-    fn atom(&mut self) -> PResult<Ast> {
+    fn atom(&mut self) -> PResult<Parsed> {
         let pos = self.pos();
         match self.peek().clone() {
             Tok::Num(x) => {
                 self.at += 1;
-                Ok(Ast::Num(x))
+                Ok((Ast::Num(x), 0))
             }
             Tok::Name(n) => {
                 self.at += 1;
                 if self.eat('(') {
-                    let mut args = vec![self.expr()?];
+                    let (first, mut d) = self.expr()?;
+                    let mut args = vec![first];
                     while self.eat(',') {
-                        args.push(self.expr()?);
+                        let (a, da) = self.expr()?;
+                        d = d.max(da);
+                        args.push(a);
                     }
                     self.expect(')')?;
-                    Ok(Ast::Call(n, args, pos))
+                    Ok((Ast::Call(n, args, pos), Self::level(d + 1, pos)?))
                 } else {
-                    Ok(Ast::Name(n, pos))
+                    Ok((Ast::Name(n, pos), 0))
                 }
             }
             Tok::Op('(') => {
@@ -361,8 +429,9 @@ fn parse(src: &str) -> PResult<Ast> {
     let mut p = Parser {
         toks: lex(src)?,
         at: 0,
+        nesting: 0,
     };
-    let e = p.expr()?;
+    let (e, _) = p.expr()?;
     if *p.peek() != Tok::End {
         return Err((
             p.pos(),
@@ -404,7 +473,12 @@ enum Op {
 impl Op {
     #[inline(always)]
     fn apply(self, v: &[f64]) -> f64 {
-        let g = |i: u32| v[i as usize];
+        self.apply_with(|i| v[i as usize])
+    }
+
+    /// The operation on the operand values `g` gives.
+    #[inline(always)]
+    fn apply_with(self, g: impl Fn(u32) -> f64) -> f64 {
         match self {
             Op::Add(a, b) => g(a) + g(b),
             Op::Sub(a, b) => g(a) - g(b),
@@ -506,11 +580,8 @@ impl Graph {
             | Op::Cos(a) => std::slice::from_ref(a),
         };
         if operands.iter().all(|&i| c(self, i).is_some()) {
-            let mut v = vec![0.0; self.nodes.len()];
-            for &i in operands {
-                v[i as usize] = c(self, i).unwrap_or(f64::NAN);
-            }
-            return self.constant(op.apply(&v));
+            let x = op.apply_with(|i| c(self, i).unwrap_or(f64::NAN));
+            return self.constant(x);
         }
         let is = |g: &Self, i: u32, x: f64| c(g, i) == Some(x);
         match op {
@@ -735,6 +806,9 @@ struct Compiler<'a> {
     defs: &'a BTreeMap<String, String>,
     /// Defs compiled (their node) and being compiled (None).
     done: HashMap<String, Option<u32>>,
+    /// Recursion depth of `ast` through the definitions being substituted:
+    /// the depth of the law with them written out.
+    nesting: usize,
 }
 
 impl Compiler<'_> {
@@ -783,6 +857,26 @@ impl Compiler<'_> {
     }
 
     fn ast(&mut self, a: &Ast, field: &str) -> Result<u32, ExprError> {
+        // A leaf is at level 0, so a law of depth MAX_DEPTH recurses once
+        // more, into its deepest leaf.
+        if self.nesting > MAX_DEPTH {
+            let pos = match a {
+                Ast::Name(_, p) | Ast::Bin(_, _, _, p) | Ast::Call(_, _, p) => *p,
+                Ast::Num(_) | Ast::Neg(_) => 0,
+            };
+            return Err(ExprError {
+                field: field.to_string(),
+                pos,
+                message: too_deep(),
+            });
+        }
+        self.nesting += 1;
+        let r = self.ast_inner(a, field);
+        self.nesting -= 1;
+        r
+    }
+
+    fn ast_inner(&mut self, a: &Ast, field: &str) -> Result<u32, ExprError> {
         let err = |pos: usize, message: String| ExprError {
             field: field.to_string(),
             pos,
@@ -934,6 +1028,7 @@ impl Program {
             names,
             defs: &p.defs,
             done: HashMap::new(),
+            nesting: 0,
         };
         // Every def compiles (and is checked) even if nothing reads it.
         for n in p.defs.keys() {
@@ -1226,6 +1321,142 @@ mod tests {
             }) => (name, format!("{value} {reason}")),
             other => panic!("expected InvalidParameter, got {other:?}"),
         }
+    }
+
+    /// Laws past [`MAX_DEPTH`], each of which overflowed the stack (a
+    /// SIGSEGV) before the limit: refused by name, on a thread with a
+    /// quarter of a sweep worker's stack. Laws at the limit compile there
+    /// and evaluate as written.
+    #[test]
+    fn laws_past_the_depth_limit_are_refused_and_laws_at_it_run() {
+        let deep = |open: &str, close: &str, k: usize| {
+            format!("{}theta{}", open.repeat(k), close.repeat(k))
+        };
+        let sum = |k: usize| vec!["theta"; k].join(" + ");
+        let chain: Vec<(String, String)> = (1..10_000)
+            .map(|k| (format!("x{k}"), format!("x{} + 1", k - 1)))
+            .chain([("x0".to_string(), "theta".to_string())])
+            .collect();
+        let mut chained = law("x9999", &[], &[]);
+        chained.defs = chain.into_iter().collect();
+        let rate = ExpressionParams::with(
+            "x",
+            &[],
+            &[],
+            &[("x", &format!("{}theta", "-".repeat(30_000)), 0.0)],
+        );
+        let past = [
+            ("controller.command", law(&deep("(", ")", 8000), &[], &[])),
+            (
+                "controller.command",
+                law(&deep("abs(", ")", 8000), &[], &[]),
+            ),
+            (
+                "controller.command",
+                law(&format!("{}theta", "-".repeat(20_000)), &[], &[]),
+            ),
+            ("controller.command", law(&sum(100_000), &[], &[])),
+            ("controller.command", law(&sum(MAX_DEPTH + 2), &[], &[])),
+            ("controller.defs.x", chained),
+            ("controller.states.x.rate", rate),
+        ];
+        let at = [
+            (law(&deep("(", ")", MAX_DEPTH - 1), &[], &[]), 0.5),
+            (law(&deep("abs(", ")", MAX_DEPTH), &[], &[]), 0.5),
+            (
+                law(&format!("{}theta", "-".repeat(MAX_DEPTH)), &[], &[]),
+                0.5,
+            ),
+            (
+                law(&sum(MAX_DEPTH + 1), &[], &[]),
+                0.5 * (MAX_DEPTH + 1) as f64,
+            ),
+        ];
+        std::thread::Builder::new()
+            .stack_size(512 << 10)
+            .spawn(move || {
+                for (i, (field, p)) in past.iter().enumerate() {
+                    // A chain of definitions fails in the one past the limit.
+                    let (name, msg) = refused(p);
+                    assert!(name.starts_with(field), "case {i}: {name}");
+                    let limit = format!("nests deeper than {MAX_DEPTH} levels");
+                    assert!(msg.contains(&limit), "case {i}: {msg}");
+                }
+                let m = Measurement {
+                    theta: 0.5,
+                    ..Measurement::ZERO
+                };
+                for (i, (p, want)) in at.iter().enumerate() {
+                    assert_eq!(eval(p, &m), *want, "case {i}");
+                }
+            })
+            .unwrap()
+            .join()
+            .unwrap();
+    }
+
+    /// Random laws around the depth limit, built from `abs(E)`, `-abs(E)`
+    /// and `E + 1` (one, two and one levels): each compiles if and only if
+    /// its depth is at most [`MAX_DEPTH`], to the value of the same steps
+    /// taken by hand, and none overflows a 512 KiB stack.
+    #[test]
+    fn random_laws_compile_exactly_up_to_the_depth_limit() {
+        std::thread::Builder::new()
+            .stack_size(512 << 10)
+            .spawn(|| {
+                let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+                let mut next = move || {
+                    seed ^= seed << 13;
+                    seed ^= seed >> 7;
+                    seed ^= seed << 17;
+                    seed
+                };
+                let m = Measurement {
+                    theta: -0.25,
+                    ..Measurement::ZERO
+                };
+                let (mut accepted, mut refused_count) = (0, 0);
+                for case in 0..60 {
+                    let steps = (MAX_DEPTH - 40) + (next() % 80) as usize;
+                    let (mut src, mut depth, mut value) = ("theta".to_string(), 0, -0.25_f64);
+                    while depth < steps {
+                        match next() % 3 {
+                            0 => {
+                                src = format!("abs({src})");
+                                (depth, value) = (depth + 1, value.abs());
+                            }
+                            1 => {
+                                src = format!("-abs({src})");
+                                (depth, value) = (depth + 2, -value.abs());
+                            }
+                            _ => {
+                                src = format!("{src} + 1");
+                                (depth, value) = (depth + 1, value + 1.0);
+                            }
+                        }
+                    }
+                    let p = law(&src, &[], &[]);
+                    match Program::compile(&p) {
+                        Ok(prog) => {
+                            assert!(depth <= MAX_DEPTH, "case {case}: depth {depth} accepted");
+                            assert_eq!(prog.command(&m, &[]).unwrap(), value, "case {case}");
+                            accepted += 1;
+                        }
+                        Err(e) => {
+                            assert!(depth > MAX_DEPTH, "case {case}: depth {depth}: {e:?}");
+                            assert!(e.message.contains("nests deeper"), "case {case}: {e:?}");
+                            refused_count += 1;
+                        }
+                    }
+                }
+                assert!(
+                    accepted > 10 && refused_count > 10,
+                    "{accepted} {refused_count}"
+                );
+            })
+            .unwrap()
+            .join()
+            .unwrap();
     }
 
     #[test]

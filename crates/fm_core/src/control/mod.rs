@@ -36,7 +36,10 @@ mod pid;
 mod proposed;
 
 pub use adaptive::AdaptiveParams;
-pub use expression::{names as expression_names, ExprError, ExpressionParams, Program, StateSpec};
+pub use expression::{
+    names as expression_names, ExprError, ExpressionParams, Program, StateSpec,
+    MAX_DEPTH as MAX_EXPRESSION_DEPTH,
+};
 pub use law::{Law, LawController, ESTIMATE_NAMES};
 pub use linear::LinearParams;
 pub use measurement::{HeldSignals, MeasuredInfo, Measurement, Signals, MEASURED, N_MEASURED};
