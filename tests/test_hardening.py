@@ -371,3 +371,52 @@ def test_save_figure_checks_the_suffix_and_writes_atomically(tmp_path):
     assert list(tmp_path.iterdir()) == []
     save_figure(fig, tmp_path / "f.pdf")
     assert (tmp_path / "f.pdf").read_bytes().startswith(b"%PDF")
+
+
+def test_a_streamed_sweep_returns_its_own_rows_when_another_writer_replaces_the_file(
+    tmp_path, monkeypatch
+):
+    # Two sweeps writing one path: the frame returned was read back from the path after the
+    # rename, so it could be the other sweep's rows. It is read from this sweep's own file.
+    from flexquant import files
+
+    out = tmp_path / "r.parquet"
+    other = sw.sweep(_pid(0.05), {"controller.kp": [1.0]}, progress=False)
+    real = files.AtomicFile.commit
+    raced = []
+
+    def commit_then_overwritten(self, to=None):
+        where = real(self, to)
+        if where == out and not raced:
+            raced.append(True)
+            sw.save_parquet(other, out)  # the other writer, just after our rename
+        return where
+
+    monkeypatch.setattr(files.AtomicFile, "commit", commit_then_overwritten)
+    df = sw.sweep(_pid(0.05), {"controller.kp": [10.0, 20.0, 30.0]}, progress=False, out=out)
+    assert list(df["controller.kp"]) == [10.0, 20.0, 30.0]
+    assert list(sw.load_parquet(out)["controller.kp"]) == [1.0]
+
+
+def test_a_python_law_with_the_wrong_arguments_is_refused_when_built():
+    with pytest.raises(errors.InvalidParameterError, match=r"must take the arguments \(m\)") as e:
+        fq.PythonController(lambda: 0.0)
+    assert e.value.name == "controller.law"
+    with pytest.raises(errors.InvalidParameterError, match=r"\(m, x\)") as e:
+        fq.PythonController(lambda m: 0.0, states={"x": 0.0}, rates=lambda m, x: [0.0])
+    assert e.value.name == "controller.law"
+    with pytest.raises(errors.InvalidParameterError, match="no argument") as e:
+        fq.PythonController(lambda m: 0.0, reset=lambda x: None)
+    assert e.value.name == "controller.reset"
+
+
+def test_a_deeply_nested_toml_file_is_one_named_error(tmp_path):
+    deep = tmp_path / "deep.toml"
+    deep.write_text("x = " + "[" * 100_000 + "]" * 100_000 + "\n")
+    with pytest.raises(errors.ConfigFileError, match="too deeply"):
+        read_toml(deep)
+
+
+def test_an_unknown_distribution_names_the_nearest_one():
+    with pytest.raises(errors.InvalidParameterError, match="did you mean 'uniform'"):
+        fq.sweep(_pid(0.01), {"theta_d": ("unifrom", 0.1, 0.2)}, n=1, progress=False)

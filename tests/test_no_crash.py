@@ -166,3 +166,18 @@ def test_kept_trajectories_beyond_memory_are_refused_up_front():
     out = _child(code)
     assert out.returncode == 0, f"exit {out.returncode}: {out.stderr[-1500:]}"
     assert "REFUSED kept trajectories True" in out.stdout, out.stdout
+
+
+def test_the_cli_sweep_of_a_deep_law_leaves_no_file(tmp_path):
+    # It crashed in a worker thread and left a 0-byte temporary file, every row lost.
+    law = "abs(" * 1800 + "theta" + ")" * 1800
+    cfg = tmp_path / "sweep.toml"
+    cfg.write_text(
+        f'n = 2\n[scenario]\nt_end = 0.05\n[scenario.controller]\nkind = "expression"\n'
+        f'command = "{law}"\n[space]\n"theta_d" = [0.1, 0.2]\n'
+    )
+    out = _child("", "-m", "flexquant.cli", "sweep", str(cfg), "--out", str(tmp_path / "r.parquet"))
+    assert out.returncode == 2, (out.returncode, out.stderr[-500:])
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "controller.command" in lines[0] and "nests deeper" in lines[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sweep.toml"]

@@ -223,3 +223,16 @@ def test_cli_reports_bad_input_without_a_traceback(tmp_path):
                           capture_output=True, text=True, cwd=ROOT)  # fmt: skip
     assert proc.returncode == 2
     assert "n_nodes" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_reproduce_names_the_file_it_could_not_write(tmp_path, capsys, monkeypatch):
+    import flexquant.reproduce as rp
+
+    def full(out, **kw):
+        raise OSError(28, "No space left on device", str(Path(out) / ".fig3.png.x1y2.tmp"))
+
+    monkeypatch.setattr(rp, "reproduce", full)
+    rc = cli_main(["reproduce", "--out", str(tmp_path / "out"), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 3 and len(err.strip().splitlines()) == 1, err
+    assert str(tmp_path / "out" / "fig3.png") in err and "no space left on device" in err

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import flexquant as fq
 import numpy as np
@@ -58,3 +59,25 @@ def test_shapes_units_columns_and_components() -> None:
     assert df.index.name == "t"
     off = fq.simulate(sc.replace(store_profile=False, energy_balance=False))
     assert off.alpha.shape == (n_t, 0) and off.work_tau.shape == (0,)
+
+
+def test_the_type_checkers_simresult_lists_every_field_and_nothing_else():
+    # The TYPE_CHECKING class of simulate.py names each signal, so that mypy refuses a
+    # misspelt one (it had a __getattr__ that accepted res.thetaa); here it is held to the
+    # runtime class built from the core's table.
+    import ast
+    import importlib
+
+    simulate = importlib.import_module("flexquant.simulate")
+
+    tree = ast.parse(Path(simulate.__file__).read_text())
+    stub = next(
+        node
+        for node in ast.walk(tree)
+        if isinstance(node, ast.ClassDef) and node.name == "SimResult"
+    )
+    declared = {n.target.id for n in stub.body if isinstance(n, ast.AnnAssign)}
+    assert not any(isinstance(n, ast.FunctionDef) and n.name == "__getattr__" for n in stub.body)
+    runtime = {f.name for f in dataclasses.fields(fq.SimResult)}
+    components = {c for s in simulate.SIGNALS for c in s.components}
+    assert declared == runtime | components

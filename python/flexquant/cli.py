@@ -149,13 +149,22 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         bar.set_postfix_str(stage)
         bar.update(1)
 
-    res = reproduce(
-        args.out,
-        t_end=args.t_end,
-        progress=progress,
-        settle_band=args.settle_band,
-        steady_window_s=args.steady_window,
-    )
+    try:
+        res = reproduce(
+            args.out,
+            t_end=args.t_end,
+            progress=progress,
+            settle_band=args.settle_band,
+            steady_window_s=args.steady_window,
+        )
+    except OSError as e:
+        bar.close()
+        # The file it failed on (a temporary name stands for the file it replaces).
+        name = Path(e.filename).name if e.filename else ""
+        if name.startswith(".") and name.endswith(".tmp"):
+            name = name[1:].rsplit(".", 2)[0]
+        where = str(Path(args.out) / name) if name else str(args.out)
+        raise CliError(EXIT_OUTPUT, f"cannot write {where!r}: {_why(e)}") from e
     bar.close()
     print(f"\nTable I (ours vs paper), written to {Path(args.out) / 'table1.md'}:")
     print(f"{'method':<9} {'metric':<24} {'ours':>11} {'paper':>9} {'rel.diff':>9}")

@@ -482,6 +482,22 @@ class ExpressionController(Controller, kind="expression"):
         self.validate()  # compiles the law: a bad expression is refused here
 
 
+def _accepts(fn: Any, n: int) -> bool:
+    """Whether ``fn`` can be called with ``n`` positional arguments (True
+    when its signature cannot be read, as for some built-ins)."""
+    import inspect
+
+    try:
+        sig = inspect.signature(fn)
+    except (TypeError, ValueError):
+        return True
+    try:
+        sig.bind(*range(n))
+    except TypeError:
+        return False
+    return True
+
+
 @dataclasses.dataclass(frozen=True)
 class PythonController(Controller):
     """A control law written in Python, closed like the built-in laws.
@@ -555,6 +571,20 @@ class PythonController(Controller):
                 repr(self.rates),
                 "must be given exactly when the law has states",
             )
+        # Called as law(m) or, with states, law(m, x) and rates(m, x): a
+        # function that cannot take those arguments is refused here, not at
+        # the first step of a run.
+        takes = "(m, x)" if states else "(m)"
+        for name, fn in (("law", self.law), ("rates", self.rates)):
+            if fn is not None and not _accepts(fn, 2 if states else 1):
+                raise invalid(
+                    f"controller.{name}",
+                    repr(fn),
+                    f"must take the arguments {takes}: the measurement"
+                    + (" and the tuple of the states" if states else ""),
+                )
+        if self.reset is not None and not _accepts(self.reset, 0):
+            raise invalid("controller.reset", repr(self.reset), "must take no argument")
 
     def initial_states(self) -> list[tuple[str, float]]:
         """The states as (name, initial value) pairs, in order."""

@@ -15,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
+import sys
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -157,6 +158,13 @@ def read_toml(path: str | os.PathLike[str], what: str = "configuration") -> dict
     except tomllib.TOMLDecodeError as e:
         raise ConfigFileError(
             f"{what} file {str(p)!r} is not valid TOML: {e}", path=str(p), reason=str(e)
+        ) from None
+    except RecursionError:  # tomllib recurses once per level of nested arrays or tables
+        raise ConfigFileError(
+            f"{what} file {str(p)!r} nests its arrays or tables too deeply to be read "
+            f"(Python's recursion limit is {sys.getrecursionlimit()})",
+            path=str(p),
+            reason="too deep",
         ) from None
     if not table:
         raise ConfigFileError(

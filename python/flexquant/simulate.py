@@ -297,9 +297,37 @@ _RESULT_DOC = """Recorded trajectory of one run.
 if TYPE_CHECKING:
 
     class SimResult(_SimResultMethods):
-        """The fields of the class made below, as the type checker sees them;
-        the signals (names from the core's table) are arrays."""
+        """The fields of the class made below, as the type checker sees them:
+        the signals of the core's table, z and the vector components are
+        arrays (``tests/test_signals.py`` holds this list to the table, so a
+        misspelt signal is a type error)."""
 
+        t: npt.NDArray[np.float64]
+        theta: npt.NDArray[np.float64]
+        theta_dot: npt.NDArray[np.float64]
+        tip: npt.NDArray[np.float64]
+        energy: npt.NDArray[np.float64]
+        tau: npt.NDArray[np.float64]
+        u_d: npt.NDArray[np.float64]
+        v: npt.NDArray[np.float64]
+        theta_n: npt.NDArray[np.float64]
+        u_a: npt.NDArray[np.float64]
+        u_d_mean: npt.NDArray[np.float64]
+        v_mean: npt.NDArray[np.float64]
+        tau_mean: npt.NDArray[np.float64]
+        estimates: npt.NDArray[np.float64]
+        theta_measured: npt.NDArray[np.float64]
+        theta_dot_estimated: npt.NDArray[np.float64]
+        tip_measured: npt.NDArray[np.float64]
+        alpha: npt.NDArray[np.float64]
+        work_tau: npt.NDArray[np.float64]
+        work_damping: npt.NDArray[np.float64]
+        work_disturbance: npt.NDArray[np.float64]
+        z: npt.NDArray[np.float64]
+        e1_hat: npt.NDArray[np.float64]
+        I_hat: npt.NDArray[np.float64]
+        r_hat: npt.NDArray[np.float64]
+        T_hat: npt.NDArray[np.float64]
         n_steps: int
         n_updates: int
         n_switches: int
@@ -310,7 +338,6 @@ if TYPE_CHECKING:
         message: str
 
         def __init__(self, **fields: Any) -> None: ...
-        def __getattr__(self, signal: str) -> npt.NDArray[np.float64]: ...
 
 else:
     SimResult = dataclasses.make_dataclass(

@@ -178,6 +178,19 @@ def _number(path: str, x: Any, what: str) -> float:
     return value
 
 
+def _unknown_distribution(kind: Any) -> str:
+    """The message of an unknown distribution, with the nearest name if any."""
+    import difflib
+
+    near = (
+        difflib.get_close_matches(kind, DISTRIBUTIONS, n=1, cutoff=0.6)
+        if isinstance(kind, str)
+        else []
+    )
+    hint = f" (did you mean {near[0]!r}?)" if near else ""
+    return f"unknown distribution {kind!r}{hint}: one of {', '.join(DISTRIBUTIONS)}"
+
+
 def _parse_axis(path: Any, spec: Any) -> Axis:
     if not isinstance(path, str) or not path:
         raise _bad(path, "the key must be a non-empty dotted path string")
@@ -188,7 +201,7 @@ def _parse_axis(path: Any, spec: Any) -> Axis:
         elif kind in DISTRIBUTIONS:
             spec = (kind, *spec.get("params", ()))
         else:
-            raise _bad(path, f"unknown distribution {kind!r} (one of {', '.join(DISTRIBUTIONS)})")
+            raise _bad(path, _unknown_distribution(kind))
     if isinstance(spec, np.ndarray | range):
         spec = list(spec)
     if isinstance(spec, list):
@@ -204,7 +217,7 @@ def _parse_axis(path: Any, spec: Any) -> Axis:
         )
     kind = spec[0]
     if kind not in DISTRIBUTIONS:
-        raise _bad(path, f"unknown distribution {kind!r} (one of {', '.join(DISTRIBUTIONS)})")
+        raise _bad(path, _unknown_distribution(kind))
     if kind == "choice":
         if (
             len(spec) != 2
@@ -255,14 +268,9 @@ def _check_grid_values(path: str, values: list[Any], what: str = "a grid axis") 
         return
     head = values[0]
     if isinstance(head, str) and all(k == "number" for k in kinds[1:]):
-        import difflib
-
-        near = difflib.get_close_matches(head, DISTRIBUTIONS, n=1, cutoff=0.6)
-        hint = f" (did you mean {near[0]!r}?)" if near else ""
         raise _bad(
             path,
-            f"unknown distribution {head!r}{hint}: a distribution is one of "
-            f'{", ".join(DISTRIBUTIONS)}, e.g. ["uniform", lo, hi]; a grid axis lists '
+            f'{_unknown_distribution(head)}, e.g. ["uniform", lo, hi]; a grid axis lists '
             "values of one type, e.g. [0.14, 0.17]",
         )
     mixed = ", ".join(f"{v!r} ({k})" for v, k in zip(values, kinds, strict=True))
@@ -807,8 +815,8 @@ def sweep(
         done = len(results)
     if not interrupted and done != design.size:
         raise RuntimeError(f"sweep lost {design.size - done} of {design.size} samples")
-    if stream is not None:
-        read = load_parquet(out)
+    if stream is not None and stream.frame is not None:
+        read = stream.frame
         df = read.sort_values("sample", kind="stable", ignore_index=True)
         df.attrs = read.attrs
     else:
@@ -872,6 +880,8 @@ class _Stream:
         #: Where the rows written before a failure went (the output keeps
         #: its previous content).
         self.partial: Path | None = None
+        #: The rows written, read back from the file when it is complete.
+        self.frame: pd.DataFrame | None = None
         self.file = AtomicFile(path)
         self.fh: Any = self.file.fh
 
@@ -912,12 +922,18 @@ class _Stream:
         self.fh = None
         try:
             if self.failed is None:
+                # The frame returned is read from this sweep's own file before
+                # it takes its name: another writer of the same path cannot
+                # hand its rows back.
+                self.file.fh.flush()
+                self.frame = load_parquet(self.file.tmp)
                 self.file.commit()
                 self.committed = True
             else:  # the output is left as it was; the rows written go beside it
                 target = Path(self.path)
                 self.partial = self.file.commit(target.with_name(f"{target.name}.written.parquet"))
         except Exception as e:
+            self.file.abort()
             self.failed = self.failed or e
             self.lost, self.count = self.count, 0
         return self.interrupted

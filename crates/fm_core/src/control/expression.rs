@@ -27,11 +27,13 @@
 
 use std::cell::RefCell;
 use std::collections::{BTreeMap, HashMap};
+use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
 use super::law::{Law, LawController};
 use super::{Controller, ControllerKind, Measurement, Signals, MEASURED, N_MEASURED};
+use crate::cache::Recent;
 use crate::error::{FmError, FmResult};
 use crate::params;
 use crate::schema::{join, Checked, Rule};
@@ -248,7 +250,7 @@ fn lex(src: &str) -> Result<Vec<(Tok, usize)>, (usize, String)> {
 
 #[derive(Debug, Clone)]
 enum Ast {
-    Num(f64),
+    Num(f64, usize),
     Name(String, usize),
     Neg(Box<Ast>),
     Bin(char, Box<Ast>, Box<Ast>, usize),
@@ -393,7 +395,7 @@ impl Parser {
         match self.peek().clone() {
             Tok::Num(x) => {
                 self.at += 1;
-                Ok((Ast::Num(x), 0))
+                Ok((Ast::Num(x, pos), 0))
             }
             Tok::Name(n) => {
                 self.at += 1;
@@ -861,8 +863,8 @@ impl Compiler<'_> {
         // more, into its deepest leaf.
         if self.nesting > MAX_DEPTH {
             let pos = match a {
-                Ast::Name(_, p) | Ast::Bin(_, _, _, p) | Ast::Call(_, _, p) => *p,
-                Ast::Num(_) | Ast::Neg(_) => 0,
+                Ast::Num(_, p) | Ast::Name(_, p) | Ast::Bin(_, _, _, p) | Ast::Call(_, _, p) => *p,
+                Ast::Neg(_) => 0,
             };
             return Err(ExprError {
                 field: field.to_string(),
@@ -873,7 +875,26 @@ impl Compiler<'_> {
         self.nesting += 1;
         let r = self.ast_inner(a, field);
         self.nesting -= 1;
-        r
+        let i = r?;
+        // A constant that overflows (1e999, 10^400) or is undefined
+        // (0 * 1e999) would fail every run: refused here, where it is written.
+        match self.graph.value(i) {
+            Some(x) if !x.is_finite() => {
+                let pos = match a {
+                    Ast::Num(_, p)
+                    | Ast::Name(_, p)
+                    | Ast::Bin(_, _, _, p)
+                    | Ast::Call(_, _, p) => *p,
+                    Ast::Neg(_) => 0,
+                };
+                Err(ExprError {
+                    field: field.to_string(),
+                    pos,
+                    message: format!("a constant that is {x}: every constant must be finite"),
+                })
+            }
+            _ => Ok(i),
+        }
     }
 
     fn ast_inner(&mut self, a: &Ast, field: &str) -> Result<u32, ExprError> {
@@ -883,7 +904,7 @@ impl Compiler<'_> {
             message,
         };
         Ok(match a {
-            Ast::Num(x) => self.graph.constant(*x),
+            Ast::Num(x, _) => self.graph.constant(*x),
             Ast::Name(n, pos) => self.name(n, *pos, field)?,
             Ast::Neg(x) => {
                 let x = self.ast(x, field)?;
@@ -927,6 +948,16 @@ impl Compiler<'_> {
                 for x in args {
                     v.push(self.ast(x, field)?);
                 }
+                if f == "clip" {
+                    if let (Some(lo), Some(hi)) = (self.graph.value(v[1]), self.graph.value(v[2])) {
+                        if lo > hi {
+                            return Err(err(
+                                *pos,
+                                format!("clip's lower bound {lo} is above its upper bound {hi}"),
+                            ));
+                        }
+                    }
+                }
                 let g = &mut self.graph;
                 match f.as_str() {
                     "min" => g.op(Op::Min(v[0], v[1])),
@@ -950,13 +981,21 @@ impl Compiler<'_> {
     }
 }
 
-/// A compiled expression law.
+/// A compiled expression law: its code, shared by every copy of the law,
+/// and its own node values.
 pub struct Program {
-    state_names: Vec<String>,
-    initial: Vec<f64>,
+    code: Arc<Code>,
     /// The node values: inputs (the measurement in [`Measurement::values`]
     /// order, then the states), constants, operations.
     values: RefCell<Vec<f64>>,
+}
+
+/// What compiling a law gives: the schedules of its outputs and the node
+/// values it starts from.
+struct Code {
+    state_names: Vec<String>,
+    initial: Vec<f64>,
+    values: Vec<f64>,
     command: (Vec<(u32, Op)>, u32),
     /// The rates, then each rate's slope by its own state.
     rates: (Vec<(u32, Op)>, Vec<u32>, Vec<u32>),
@@ -965,9 +1004,20 @@ pub struct Program {
     reads: Signals,
 }
 
+/// The laws compiled most recently, by their parameters written out: a law
+/// is validated, built and run from the same parameters, and compiled once.
+static COMPILED: Recent<String, Arc<Code>> = Recent::new(8);
+
 impl Program {
-    /// Compiles the law of `p`, or says which expression is wrong, where.
+    /// Compiles the law of `p` (once for the most recent laws), or says
+    /// which expression is wrong, where.
     pub fn compile(p: &ExpressionParams) -> Result<Program, ExprError> {
+        let code = COMPILED.get_or_try(format!("{p:?}"), || Self::code(p).map(Arc::new))?;
+        let values = RefCell::new(code.values.clone());
+        Ok(Program { code, values })
+    }
+
+    fn code(p: &ExpressionParams) -> Result<Code, ExprError> {
         let n_states = p.states.len();
         let mut names: HashMap<String, Meaning> = HashMap::new();
         let inputs = ["t", "theta_d"]
@@ -1072,13 +1122,13 @@ impl Program {
             values[N_MEASURED + k] = s.initial;
         }
         let both: Vec<u32> = rates.iter().chain(&slopes).copied().collect();
-        Ok(Program {
+        Ok(Code {
             state_names: p.states.keys().cloned().collect(),
             initial: p.states.values().map(|s| s.initial).collect(),
             command: (g.schedule(&[command]), command),
             rates: (g.schedule(&both), rates, slopes),
             u_a: u_a.map(|i| (g.schedule(&[i]), i)),
-            values: RefCell::new(values),
+            values,
             reads,
         })
     }
@@ -1086,13 +1136,16 @@ impl Program {
     /// A law whose command is NaN.
     fn nan() -> Program {
         Program {
-            state_names: Vec::new(),
-            initial: Vec::new(),
+            code: Arc::new(Code {
+                state_names: Vec::new(),
+                initial: Vec::new(),
+                values: vec![f64::NAN],
+                command: (Vec::new(), 0),
+                rates: (Vec::new(), Vec::new(), Vec::new()),
+                u_a: None,
+                reads: Signals::ALL,
+            }),
             values: RefCell::new(vec![f64::NAN]),
-            command: (Vec::new(), 0),
-            rates: (Vec::new(), Vec::new(), Vec::new()),
-            u_a: None,
-            reads: Signals::ALL,
         }
     }
 
@@ -1118,24 +1171,24 @@ impl Program {
 
 impl Law for Program {
     fn state_names(&self) -> Vec<String> {
-        self.state_names.clone()
+        self.code.state_names.clone()
     }
 
     fn initial(&self) -> Vec<f64> {
-        self.initial.clone()
+        self.code.initial.clone()
     }
 
     fn command(&self, m: &Measurement, x: &[f64]) -> FmResult<f64> {
-        let (ops, out) = &self.command;
+        let (ops, out) = &self.code.command;
         Ok(self.run(m, x, ops, |v| v[*out as usize]))
     }
 
     fn reads(&self) -> Signals {
-        self.reads
+        self.code.reads
     }
 
     fn rates(&self, m: &Measurement, x: &[f64], out: &mut [f64]) -> FmResult<()> {
-        let (ops, rates, _) = &self.rates;
+        let (ops, rates, _) = &self.code.rates;
         self.run(m, x, ops, |v| {
             for (o, &r) in out.iter_mut().zip(rates) {
                 *o = v[r as usize];
@@ -1148,14 +1201,14 @@ impl Law for Program {
         // Evaluated by `rates` at the same (m, x), which the controller
         // always calls first.
         let v = self.values.borrow();
-        for (o, &s) in out.iter_mut().zip(&self.rates.2) {
+        for (o, &s) in out.iter_mut().zip(&self.code.rates.2) {
             *o = v[s as usize];
         }
         Ok(())
     }
 
     fn u_a(&self, m: &Measurement, x: &[f64]) -> f64 {
-        match &self.u_a {
+        match &self.code.u_a {
             Some((ops, out)) => self.run(m, x, ops, |v| v[*out as usize]),
             None => f64::NAN,
         }
@@ -1459,6 +1512,30 @@ mod tests {
             .unwrap();
     }
 
+    /// A law is compiled once for its validation, its build and its runs:
+    /// the copies share the code and keep their own values.
+    #[test]
+    fn a_law_is_compiled_once_and_its_copies_keep_their_own_values() {
+        let p = ExpressionParams::with("x", &[("k", 2.0)], &[], &[("x", "-k*x + theta", 1.0)]);
+        let (a, b) = (Program::compile(&p).unwrap(), Program::compile(&p).unwrap());
+        assert!(Arc::ptr_eq(&a.code, &b.code));
+        let m = Measurement {
+            theta: 0.5,
+            ..Measurement::ZERO
+        };
+        assert_eq!(a.command(&m, &[3.0]).unwrap(), 3.0);
+        assert_eq!(b.command(&m, &[-1.0]).unwrap(), -1.0);
+        let mut r = [0.0];
+        a.rates(&m, &[3.0], &mut r).unwrap();
+        assert_eq!(r[0], -2.0 * 3.0 + 0.5);
+        let mut q = p.clone();
+        q.params.insert("k".to_string(), 3.0);
+        let c = Program::compile(&q).unwrap();
+        assert!(!Arc::ptr_eq(&a.code, &c.code));
+        c.rates(&m, &[3.0], &mut r).unwrap();
+        assert_eq!(r[0], -3.0 * 3.0 + 0.5);
+    }
+
     #[test]
     fn bad_expressions_are_refused_with_the_column_of_the_error() {
         let cases: &[(ExpressionParams, &str, &str)] = &[
@@ -1481,6 +1558,31 @@ mod tests {
                 law("theta theta", &[], &[]),
                 "controller.command",
                 "column 7: expected an operator",
+            ),
+            (
+                law("theta + 1e999", &[], &[]),
+                "controller.command",
+                "column 9: a constant that is inf",
+            ),
+            (
+                law("theta * (0*1e999)", &[], &[]),
+                "controller.command",
+                "column 12: a constant that is inf",
+            ),
+            (
+                law("theta * sqrt(-1)", &[], &[]),
+                "controller.command",
+                "column 9: a constant that is NaN",
+            ),
+            (
+                law("10^400 * theta", &[], &[]),
+                "controller.command",
+                "column 3: a constant that is inf",
+            ),
+            (
+                law("clip(theta, 1, -1)", &[], &[]),
+                "controller.command",
+                "column 1: clip's lower bound 1 is above its upper bound -1",
             ),
             (
                 law("theta / g", &[("g", 0.0)], &[]),
@@ -1632,7 +1734,7 @@ mod tests {
             &[],
         );
         let prog = Program::compile(&p).unwrap();
-        assert_eq!(prog.command.0.len(), 3, "{:?}", prog.command.0);
+        assert_eq!(prog.code.command.0.len(), 3, "{:?}", prog.code.command.0);
     }
 
     #[test]
