@@ -239,7 +239,7 @@ fn lex(src: &str) -> Result<Vec<(Tok, usize)>, (usize, String)> {
             out.push((Tok::Op(c), i));
             i += 1;
         } else {
-            return Err((i, format!("unexpected character `{c}`")));
+            return Err((i, format!("unexpected character `{}`", c.escape_debug())));
         }
     }
     out.push((Tok::End, chars.len()));
@@ -1608,6 +1608,11 @@ mod tests {
                 law("theta $ 2", &[], &[]),
                 "controller.command",
                 "column 7: unexpected character `$`",
+            ),
+            (
+                law("theta + \u{0}", &[], &[]),
+                "controller.command",
+                "column 9: unexpected character `\\0`",
             ),
             (
                 law("a", &[], &[("a", "b"), ("b", "2*a")]),
