@@ -511,6 +511,60 @@ impl Loop<'_> {
     }
 }
 
+/// The recorded instants of a run.
+pub(crate) struct Recorded {
+    pub t: Vec<f64>,
+    pub theta: Vec<f64>,
+    pub tip: Vec<f64>,
+}
+
+impl Recorded {
+    /// Room for `n` instants, or None when the memory cannot hold them.
+    pub fn try_with_capacity(n: usize) -> Option<Self> {
+        let column = || {
+            let mut v = Vec::new();
+            v.try_reserve_exact(n).ok().map(|_| v)
+        };
+        Some(Recorded {
+            t: column()?,
+            theta: column()?,
+            tip: column()?,
+        })
+    }
+
+    fn push(&mut self, t: f64, m: &Measurement) {
+        self.t.push(t);
+        self.theta.push(m.theta);
+        self.tip.push(m.tip);
+    }
+}
+
+/// The sweep's record: t, theta and the tip of each recorded instant.
+pub(crate) struct Few<'r> {
+    pub rec: &'r mut Recorded,
+    pub theta_d: f64,
+}
+
+impl<P: PlantStep> Recorder<P> for Few<'_> {
+    #[inline(always)]
+    fn record(
+        &mut self,
+        plant: &P,
+        s: &P::State,
+        _: usize,
+        t: f64,
+        m: Option<&Measurement>,
+        cmd: &Command,
+    ) -> FmResult<()> {
+        let held = HeldSignals { tau: cmd.act.tau };
+        let m = m
+            .copied()
+            .unwrap_or_else(|| plant.measure(s, t, self.theta_d, held));
+        self.rec.push(t, &m);
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -579,27 +633,6 @@ mod tests {
         }
     }
 
-    /// Records theta at the recorded instants.
-    struct Angles(Vec<f64>);
-
-    impl<P: PlantStep> Recorder<P> for Angles {
-        fn record(
-            &mut self,
-            plant: &P,
-            s: &P::State,
-            _: usize,
-            t: f64,
-            m: Option<&Measurement>,
-            _: &Command,
-        ) -> FmResult<()> {
-            let m = m
-                .copied()
-                .unwrap_or_else(|| plant.measure(s, t, 0.0, HeldSignals::default()));
-            self.0.push(m.theta);
-            Ok(())
-        }
-    }
-
     const I: f64 = 0.01;
     const DT: f64 = 1e-3;
     const KP: f64 = 2.0;
@@ -623,7 +656,11 @@ mod tests {
             ..Default::default()
         })?;
         let mut cmd = Command::new(&mut chain);
-        let mut rec = Angles(Vec::new());
+        let mut recorded = Recorded::try_with_capacity(n + 2).unwrap();
+        let mut rec = Few {
+            rec: &mut recorded,
+            theta_d: THETA_D,
+        };
         let mut plant = Rigid { inertia: I, dt: DT };
         Loop {
             controller: &mut *controller,
@@ -641,7 +678,7 @@ mod tests {
         // implicit: at t = 0 and after every step.
         let updates = period.map_or(n + 1, |p| n / p + 1);
         assert_eq!(cmd.n_updates, updates);
-        Ok(rec.0)
+        Ok(recorded.theta)
     }
 
     /// Closed implicitly, a step's torque is the law at the state it

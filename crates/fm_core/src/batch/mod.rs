@@ -14,7 +14,7 @@
 //! the present path ([`crate::sweep::run_batch`]'s), so the engine runs every
 //! scenario the single run does. The loop is the one of
 //! [`crate::Simulation`], by construction: the engine is a plant step
-//! (`ModalStep`) and a recorder (`Few`) on the run loop (`run_loop.rs`), so
+//! (`ModalStep`) and the three-signal recorder (`run_loop::Few`) on the run loop, so
 //! the solve, the chain, the controller calls and the guards are the same
 //! code; only the plant's numbers differ from the dense step's, by rounding
 //! (measured in `tests/batch.rs` and benches/README.md).
@@ -38,7 +38,7 @@ use crate::disturbance::Disturbance;
 use crate::error::{FmError, FmResult};
 use crate::integrate::{Scheme, State};
 use crate::metrics::MetricSettings;
-use crate::run_loop::{Command, Loop, PlantStep, Recorder};
+use crate::run_loop::{Command, Few, Loop, PlantStep, Recorded};
 use crate::sensors::Sensors;
 use crate::sim::{Parts, SimConfig};
 use crate::sweep::{self, BatchInput, SampleResult};
@@ -335,34 +335,6 @@ fn run_modal(
     ))
 }
 
-/// The recorded instants of a run.
-struct Recorded {
-    t: Vec<f64>,
-    theta: Vec<f64>,
-    tip: Vec<f64>,
-}
-
-impl Recorded {
-    /// Room for `n` instants, or None when the memory cannot hold them.
-    fn try_with_capacity(n: usize) -> Option<Self> {
-        let column = || {
-            let mut v = Vec::new();
-            v.try_reserve_exact(n).ok().map(|_| v)
-        };
-        Some(Recorded {
-            t: column()?,
-            theta: column()?,
-            tip: column()?,
-        })
-    }
-
-    fn push(&mut self, t: f64, m: &Measurement) {
-        self.t.push(t);
-        self.theta.push(m.theta);
-        self.tip.push(m.tip);
-    }
-}
-
 /// The modal engine's plant step: the eigenbasis of the first-order system
 /// ([`Modal`]), read through a reader of the signals the run needs, with
 /// the disturbance's forcing from a shared table, from the run's own
@@ -467,32 +439,6 @@ fn no_profile() -> FmError {
         "\"modal\"",
         "has no deflection profile for a law that reads it; such a law runs on \"dense\"",
     )
-}
-
-/// The sweep's record: t, theta and the tip of each recorded instant.
-struct Few<'r> {
-    rec: &'r mut Recorded,
-    theta_d: f64,
-}
-
-impl<P: PlantStep> Recorder<P> for Few<'_> {
-    #[inline(always)]
-    fn record(
-        &mut self,
-        plant: &P,
-        s: &P::State,
-        _: usize,
-        t: f64,
-        m: Option<&Measurement>,
-        cmd: &Command,
-    ) -> FmResult<()> {
-        let held = HeldSignals { tau: cmd.act.tau };
-        let m = m
-            .copied()
-            .unwrap_or_else(|| plant.measure(s, t, self.theta_d, held));
-        self.rec.push(t, &m);
-        Ok(())
-    }
 }
 
 /// A modal run as a kernel for `pulp` to compile for the widest SIMD the
