@@ -226,8 +226,8 @@ enum Mode {
         profiles: Option<(Vec<f64>, Vec<f64>)>,
     },
     /// A digital controller: updated every `period` = Ts/dt plant steps, its
-    /// torque held in between.
-    Sampled { period: usize },
+    /// torque held in between; `next` is the step of the next update.
+    Sampled { period: usize, next: usize },
     /// Continuous-time with a controller sampled at every plant step: a
     /// callback (which cannot be evaluated without side effects) or a
     /// controller that ignores the state (no control, open loop), for which
@@ -237,15 +237,21 @@ enum Mode {
 
 impl Mode {
     /// Whether the controller is sampled at the start of plant step `step`
-    /// (before the instant is recorded). Every mode samples at step 0.
+    /// (before the instant is recorded), asked once per step in order.
+    /// Every mode samples at step 0.
     #[inline(always)]
-    fn samples_at(&self, step: usize) -> bool {
-        step == 0
-            || match self {
-                Mode::Implicit { .. } => false,
-                Mode::Sampled { period } => step % period == 0,
-                Mode::EveryStep => true,
+    fn samples_at(&mut self, step: usize) -> bool {
+        match self {
+            Mode::Implicit { .. } => step == 0,
+            Mode::Sampled { period, next } => {
+                let due = step == *next;
+                if due {
+                    *next = next.saturating_add(*period);
+                }
+                due
             }
+            Mode::EveryStep => true,
+        }
     }
 }
 
@@ -286,6 +292,8 @@ impl Loop<'_> {
         let mut poll = Poll::new(plant.unknowns());
         // The measurement of the state the loop is at, when it has one.
         let mut at: Option<Measurement> = None;
+        // The next step recorded on the stride (the last one is recorded too).
+        let mut next_record = 0;
         for step in 0..=n_steps {
             let t = step as f64 * dt;
             if mode.samples_at(step) {
@@ -298,7 +306,11 @@ impl Loop<'_> {
                 self.sample(plant, s, &m, cmd, step, t)?;
                 at = Some(m);
             }
-            if step % stride == 0 || step == n_steps {
+            let on_stride = step == next_record;
+            if on_stride {
+                next_record = next_record.saturating_add(stride);
+            }
+            if on_stride || step == n_steps {
                 rec.record(plant, s, step, t, at.as_ref(), cmd)?;
             }
             if step == n_steps {
@@ -340,7 +352,7 @@ impl Loop<'_> {
     /// The loop mode of this run, from the state it starts in.
     fn mode<P: PlantStep>(&self, plant: &P, s: &P::State) -> FmResult<Mode> {
         if let Some(period) = self.period {
-            return Ok(Mode::Sampled { period });
+            return Ok(Mode::Sampled { period, next: 0 });
         }
         let m0 = plant.measure_start(s, self.theta_d, HeldSignals::default());
         if self.controller.command(&m0).is_none() {
