@@ -227,9 +227,13 @@ def test_cli_reports_bad_input_without_a_traceback(tmp_path):
 
 def test_reproduce_names_the_file_it_could_not_write(tmp_path, capsys, monkeypatch):
     import flexquant.reproduce as rp
+    from flexquant.files import atomic_write
 
     def full(out, **kw):
-        raise OSError(28, "No space left on device", str(Path(out) / ".fig3.png.x1y2.tmp"))
+        # The disk fills while a figure is written: write() names no file.
+        Path(out).mkdir()
+        with atomic_write(Path(out) / "fig3.png"):
+            raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(rp, "reproduce", full)
     rc = cli_main(["reproduce", "--out", str(tmp_path / "out"), "--quiet"])

@@ -159,11 +159,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         )
     except OSError as e:
         bar.close()
-        # The file it failed on (a temporary name stands for the file it replaces).
-        name = Path(e.filename).name if e.filename else ""
-        if name.startswith(".") and name.endswith(".tmp"):
-            name = name[1:].rsplit(".", 2)[0]
-        where = str(Path(args.out) / name) if name else str(args.out)
+        # The file it failed on (flexquant's writer names the file, not its temporary).
+        where = e.filename if isinstance(e.filename, str) else str(args.out)
         raise CliError(EXIT_OUTPUT, f"cannot write {where!r}: {_why(e)}") from e
     bar.close()
     print(f"\nTable I (ours vs paper), written to {Path(args.out) / 'table1.md'}:")

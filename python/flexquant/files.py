@@ -76,11 +76,23 @@ class AtomicFile:
 
     def __init__(self, path: str | os.PathLike[str]) -> None:
         self.target = writable_target(path)
-        fd, tmp = tempfile.mkstemp(
-            prefix=f".{self.target.name}.", suffix=".tmp", dir=self.target.parent
-        )
+        try:
+            fd, tmp = tempfile.mkstemp(
+                prefix=f".{self.target.name}.", suffix=".tmp", dir=self.target.parent
+            )
+        except OSError as e:
+            self.blame(e)
+            raise
         self.tmp = Path(tmp)
         self.fh: IO[bytes] = os.fdopen(fd, "wb")
+
+    def blame(self, e: BaseException) -> None:
+        """Makes ``e``, an OS error that names the temporary file (or no
+        file), name the file the caller asked for."""
+        if isinstance(e, OSError):
+            name = Path(e.filename).name if isinstance(e.filename, str) else ""
+            if e.filename is None or name.startswith(f".{self.target.name}."):
+                e.filename = str(self.target)
 
     def commit(self, to: str | os.PathLike[str] | None = None) -> Path:
         """Puts the file at ``path`` (or at ``to``, checked likewise) and
@@ -92,8 +104,9 @@ class AtomicFile:
             self.fh.close()
             os.chmod(self.tmp, _new_file_mode(dest))
             os.replace(self.tmp, dest)
-        except BaseException:
+        except BaseException as e:
             self.abort()
+            self.blame(e)
             raise
         # The rename is durable once the folder's entry is on disk (best
         # effort: not every file system lets a folder be opened and synced).
@@ -123,8 +136,9 @@ def atomic_write(path: str | os.PathLike[str]) -> Iterator[IO[bytes]]:
     f = AtomicFile(path)
     try:
         yield f.fh
-    except BaseException:
+    except BaseException as e:
         f.abort()
+        f.blame(e)
         raise
     f.commit()
 

@@ -872,7 +872,6 @@ class _Stream:
         self.count = 0
         self.interrupted = False
         self.failed: BaseException | None = None
-        self.committed = False
         self.lost = 0
         self.pending: tuple[dict[int, dict[str, Any]], dict[int, dict[str, Any]]] = ({}, {})
         self.writer: Any = None
@@ -928,7 +927,6 @@ class _Stream:
                 self.file.fh.flush()
                 self.frame = load_parquet(self.file.tmp)
                 self.file.commit()
-                self.committed = True
             else:  # the output is left as it was; the rows written go beside it
                 target = Path(self.path)
                 self.partial = self.file.commit(target.with_name(f"{target.name}.written.parquet"))
@@ -1017,8 +1015,10 @@ def _check_trajectory_memory(scenario: Scenario, samples: int) -> None:
     """Refuses up front a sweep whose kept trajectories cannot fit in memory
     (estimated from the base scenario's recorded instants), instead of
     running until an allocation aborts the process and every row is lost."""
-    steps = math.ceil(scenario.t_end / scenario.dt - 1e-9)
-    instants = steps // scenario.stride + 2
+    # As a sweep runs each sample: without the profile and the works.
+    instants = _core.recorded_instants(
+        scenario.replace(store_profile=False, energy_balance=False).to_core()
+    )
     need = samples * instants * TRAJECTORY_BYTES_PER_INSTANT
     have = _memory_available()
     if have is not None and need > have:
@@ -1037,9 +1037,7 @@ def _stream_failed(stream: _Stream, out: Any) -> StreamError:
     """The error of a stream that could not write every row, with the rows
     it did not write kept beside the file (:func:`keep_rows`)."""
     rest = stream.rest()
-    if stream.committed:
-        where = f"{stream.count} rows are in it"
-    elif stream.partial is not None:
+    if stream.partial is not None:
         where = f"it is unchanged; the {stream.count} rows written are in {str(stream.partial)!r}"
     elif stream.lost:
         where = f"it is unchanged; the {stream.lost} rows written were lost with the temporary file"

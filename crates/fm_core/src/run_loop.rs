@@ -290,8 +290,10 @@ impl Loop<'_> {
         let unit = plant.unit();
         let mut mode = self.mode(plant, s)?;
         let mut poll = Poll::new(plant.unknowns());
-        // The measurement of the state the loop is at, when it has one.
+        // The measurement of the state the loop is at, when it has one, and
+        // the state's hub rate (from that measurement or the last guard).
         let mut at: Option<Measurement> = None;
+        let mut rate = f64::NAN;
         // The next step recorded on the stride (the last one is recorded too).
         let mut next_record = 0;
         for step in 0..=n_steps {
@@ -304,6 +306,7 @@ impl Loop<'_> {
                     plant.measure(s, t, self.theta_d, held)
                 };
                 self.sample(plant, s, &m, cmd, step, t)?;
+                rate = m.theta_dot;
                 at = Some(m);
             }
             let on_stride = step == next_record;
@@ -320,16 +323,12 @@ impl Loop<'_> {
                 return Err(FmError::Cancelled { t });
             }
             rec.before_step(plant, s);
-            // The hub rate at the step's start.
-            let rate = match &at {
-                Some(m) => m.theta_dot,
-                None => plant.guard(s)[1],
-            };
             at = self.advance(plant, &mut mode, &unit, rate, cmd, s, step, t)?;
             let [theta, theta_dot, tip] = match &at {
                 Some(m) => [m.theta, m.theta_dot, m.tip],
                 None => plant.guard(s),
             };
+            rate = theta_dot;
             if !(theta.is_finite() && theta_dot.is_finite() && tip.is_finite())
                 || tip.abs() > DIVERGENCE_TIP_LENGTHS * self.length
             {

@@ -270,6 +270,12 @@ impl SimConfig {
         self.checked().map(|_| ())
     }
 
+    /// What a run of this config records (after the checks of
+    /// [`SimConfig::validate`]): its instants and the bytes they take.
+    pub fn layout(&self) -> FmResult<Layout> {
+        self.checked().map(|c| c.layout)
+    }
+
     fn checked(&self) -> FmResult<Checked> {
         Params::validate(self, "")?;
         let beam = Beam::new(&self.plant, self.n_nodes, self.discretization)?;

@@ -545,6 +545,16 @@ fn validate(py: Python<'_>, config: &Bound<'_, PyAny>) -> PyResult<()> {
     cfg.validate().map_err(|e| to_pyerr(py, e.into()))
 }
 
+/// The number of instants a run of a scenario dict records
+/// (`SimConfig::layout`), after the checks of [`validate`].
+#[pyfunction]
+fn recorded_instants(py: Python<'_>, config: &Bound<'_, PyAny>) -> PyResult<usize> {
+    let cfg: SimConfig = from_py(py, config, "")?;
+    cfg.layout()
+        .map(|l| l.records)
+        .map_err(|e| to_pyerr(py, e.into()))
+}
+
 fn matrix<'py>(py: Python<'py>, m: &fm_core::lti::Matrix) -> Bound<'py, PyAny> {
     Array2::from_shape_fn((m.nrows(), m.ncols()), |(i, j)| m[(i, j)])
         .into_pyarray(py)
@@ -784,6 +794,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(schema, m)?)?;
     m.add_function(wrap_pyfunction!(check, m)?)?;
     m.add_function(wrap_pyfunction!(validate, m)?)?;
+    m.add_function(wrap_pyfunction!(recorded_instants, m)?)?;
     m.add_function(wrap_pyfunction!(grid, m)?)?;
     m.add_function(wrap_pyfunction!(measured, m)?)?;
     m.add_function(wrap_pyfunction!(lti, m)?)?;

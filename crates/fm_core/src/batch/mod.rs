@@ -296,7 +296,7 @@ fn run_modal(
     } else {
         shared_forcing(cfg, &modal, &parts, parts.n_steps)
     };
-    let instants = parts.n_steps / cfg.stride + 2;
+    let instants = parts.layout.records;
     let Some(mut rec) = Recorded::try_with_capacity(instants) else {
         // As the dense path reports an output the memory cannot hold.
         let e = FmError::OutOfMemory {
