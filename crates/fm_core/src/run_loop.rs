@@ -86,6 +86,34 @@ pub(crate) trait PlantStep {
         self.measure(s, t, theta_d, held)
     }
 
+    /// The damping b the plant step has taken in from the drive's affine
+    /// part ([`ActuatorChain::affine_damping`]): its input u is then the
+    /// drive's effort, the torque on the hub being u - b theta_dot. 0: its
+    /// input is the torque.
+    fn folded_damping(&self) -> f64 {
+        0.0
+    }
+
+    /// The plant steps of a hold the plant steps over in one
+    /// ([`PlantStep::hold`]), if it does.
+    fn hold_steps(&self) -> Option<usize> {
+        None
+    }
+
+    /// A bound on how far the hub rate moves from its value at `s` within
+    /// a hold with an input of magnitude `u_abs` held.
+    fn hold_reach(&self, s: &Self::State, u_abs: f64) -> f64 {
+        let _ = (s, u_abs);
+        f64::INFINITY
+    }
+
+    /// Advances `s` over a hold of [`PlantStep::hold_steps`] plant steps
+    /// with the input `u` held; false (and `s` unchanged) if it does not.
+    fn hold(&mut self, s: &mut Self::State, u: f64) -> bool {
+        let _ = (s, u);
+        false
+    }
+
     /// theta, theta_dot and alpha(L) of `s`, for the divergence guard.
     fn guard(&self, s: &Self::State) -> [f64; 3];
 
@@ -103,6 +131,11 @@ pub(crate) trait PlantStep {
 
 /// What a run keeps of its instants.
 pub(crate) trait Recorder<P: PlantStep> {
+    /// Whether it sees every plant step ([`Recorder::before_step`],
+    /// [`Recorder::after_step`]); if not, the loop may step over a whole
+    /// hold in one ([`PlantStep::hold`]).
+    const PER_STEP: bool;
+
     /// Records the instant of plant step `step` (time `t`, state `s`; `m`
     /// its measurement where the loop has one).
     fn record(
@@ -296,9 +329,16 @@ impl Loop<'_> {
         let mut rate = f64::NAN;
         // The next step recorded on the stride (the last one is recorded too).
         let mut next_record = 0;
-        for step in 0..=n_steps {
+        let holds = if R::PER_STEP {
+            None
+        } else {
+            plant.hold_steps()
+        };
+        let mut step = 0;
+        while step <= n_steps {
             let t = step as f64 * dt;
-            if mode.samples_at(step) {
+            let sampled = mode.samples_at(step);
+            if sampled {
                 let held = HeldSignals { tau: cmd.act.tau };
                 let m = if step == 0 {
                     plant.measure_start(s, self.theta_d, held)
@@ -322,19 +362,50 @@ impl Loop<'_> {
             if poll.due(step) && cancel() {
                 return Err(FmError::Cancelled { t });
             }
-            rec.before_step(plant, s);
-            at = self.advance(plant, &mut mode, &unit, rate, cmd, s, step, t)?;
+            // A hold the plant steps over in one: from a control update to
+            // the next, none recorded in between, the drive affine in the
+            // hub rate throughout.
+            let held = match (holds, &mode, &at) {
+                (Some(n), Mode::Sampled { next, .. }, Some(m))
+                    if sampled
+                        && *next == step + n
+                        && next_record >= step + n
+                        && step + n <= n_steps =>
+                {
+                    self.hold(plant, s, cmd, m).then_some((n, m.theta))
+                }
+                _ => None,
+            };
+            let span = match held {
+                Some((n, _)) => {
+                    at = None;
+                    n
+                }
+                None => {
+                    rec.before_step(plant, s);
+                    at = self.advance(plant, &mut mode, &unit, rate, cmd, s, step, t)?;
+                    1
+                }
+            };
             let [theta, theta_dot, tip] = match &at {
                 Some(m) => [m.theta, m.theta_dot, m.tip],
                 None => plant.guard(s),
             };
             rate = theta_dot;
+            if let Some((n, theta_start)) = held {
+                // The torque held over the hold, on average: the effort less
+                // the damping times the mean rate.
+                let b = plant.folded_damping();
+                if b != 0.0 {
+                    cmd.act.tau -= b * (theta - theta_start) / (n as f64 * dt);
+                }
+            }
             if !(theta.is_finite() && theta_dot.is_finite() && tip.is_finite())
                 || tip.abs() > DIVERGENCE_TIP_LENGTHS * self.length
             {
                 return Err(FmError::Diverged {
-                    t: t + dt,
-                    step: step + 1,
+                    t: t + span as f64 * dt,
+                    step: step + span,
                     what: format!(
                         "theta = {}, theta_dot = {}, alpha(L) = {}",
                         Num(theta),
@@ -343,9 +414,47 @@ impl Loop<'_> {
                     ),
                 });
             }
-            rec.after_step(plant, s, cmd);
+            if span == 1 {
+                rec.after_step(plant, s, cmd);
+            }
+            step += span;
         }
         Ok(())
+    }
+
+    /// Steps over the hold from a control update (the state `s`, measured
+    /// exactly as `exact`) to the next in one, when the plant can and the
+    /// drive is affine in the hub rate over every rate the hold can reach:
+    /// its input, the drive's effort for the held command, is then constant
+    /// and the plant's step exact. `cmd.act.tau` becomes that effort (the
+    /// caller takes the damping's part off). False, with nothing changed,
+    /// where it cannot.
+    fn hold<P: PlantStep>(
+        &self,
+        plant: &mut P,
+        s: &mut P::State,
+        cmd: &mut Command,
+        exact: &Measurement,
+    ) -> bool {
+        let u = if self.chain.rate_dependent() {
+            let w = exact.theta_dot;
+            let Some(e) = self.chain.affine(cmd.act.v, w, w) else {
+                return false;
+            };
+            let reach = plant.hold_reach(s, e.abs());
+            if self.chain.affine(cmd.act.v, w - reach, w + reach) != Some(e) {
+                return false;
+            }
+            e
+        } else {
+            cmd.act.tau
+        };
+        debug_assert_eq!(plant.folded_damping(), self.chain.affine_damping());
+        if !plant.hold(s, u) {
+            return false;
+        }
+        cmd.act.tau = u;
+        true
     }
 
     /// The loop mode of this run, from the state it starts in.
@@ -457,31 +566,29 @@ impl Loop<'_> {
         let dt = self.dt;
         let theta_d = self.theta_d;
         let rate_dependent = self.chain.rate_dependent();
+        let b = plant.folded_damping();
         let Mode::Implicit { warm, profiles } = mode else {
             if !rate_dependent {
                 plant.step_held(s, step, cmd.act.tau);
                 return Ok(None);
             }
             plant.free_step(s, step);
-            self.chain.set_rate(StepRate {
-                start: rate,
-                end0: plant.guard(s)[1],
-                unit: unit.theta_dot,
-            });
+            let fold = Fold::of(b, rate, plant.guard(s)[1], unit.theta_dot);
+            self.chain.set_rate(fold.rate);
             cmd.act.tau = self.chain.torque(cmd.act.v);
-            plant.add_torque(s, cmd.act.tau);
+            plant.add_torque(s, fold.input(cmd.act.tau));
             return Ok(None);
         };
         let held = HeldSignals { tau: cmd.act.tau };
         plant.free_step(s, step);
         let base = plant.measure(s, t + dt, theta_d, held);
+        let fold = Fold::of(b, rate, base.theta_dot, unit.theta_dot);
         if rate_dependent {
-            self.chain.set_rate(StepRate {
-                start: rate,
-                end0: base.theta_dot,
-                unit: unit.theta_dot,
-            });
+            self.chain.set_rate(fold.rate);
         }
+        // What the solve sees: the step's end as a function of the torque.
+        let (base_tau, unit_tau) = fold.in_torque(&base, unit);
+        debug_assert!(b == 0.0 || profiles.is_none());
         if let Some((b, _)) = profiles.as_mut() {
             b.clear();
             plant.push_profile(s, b)?;
@@ -490,14 +597,15 @@ impl Loop<'_> {
         let (sol, next) = coupling::Loop {
             controller: &*self.controller,
             chain: self.chain,
-            base,
-            unit: *unit,
+            base: base_tau,
+            unit: unit_tau,
             step: step + 1,
             profile,
         }
         .solve(warm)?;
-        plant.add_torque(s, sol.tau);
-        let end = plant.after_torque(s, &base, sol.tau, t + dt, theta_d, held);
+        let u = fold.input(sol.tau);
+        plant.add_torque(s, u);
+        let end = plant.after_torque(s, &base, u, t + dt, theta_d, held);
         *warm = coupling::Warm {
             reach: 2.0 * (sol.tau - cmd.act.tau).abs(),
             rates: [warm.rates[1], end.theta_dot],
@@ -519,6 +627,69 @@ impl Loop<'_> {
             tau: sol.tau,
         };
         Ok(Some(end))
+    }
+}
+
+/// A plant step's input as a function of the torque, where the plant has
+/// taken in the drive's damping b ([`PlantStep::folded_damping`]): the
+/// drive sees the step's mean rate w = (start + end) / 2 and gives the
+/// torque tau = u - b w, with the end rate end0 + unit u affine in the
+/// input u, so u = shift + scale tau, and the rates are affine in tau too
+/// ([`Fold::rate`]). Without damping (b = 0) the input is the torque.
+#[derive(Debug, Clone, Copy)]
+struct Fold {
+    shift: f64,
+    scale: f64,
+    rate: StepRate,
+}
+
+impl Fold {
+    #[inline(always)]
+    fn of(b: f64, start: f64, end0: f64, unit: f64) -> Fold {
+        if b == 0.0 {
+            return Fold {
+                shift: 0.0,
+                scale: 1.0,
+                rate: StepRate { start, end0, unit },
+            };
+        }
+        // u = tau + b (m0 + m1 u), m0 + m1 u the mean rate.
+        let (m0, m1) = (0.5 * (start + end0), 0.5 * unit);
+        let scale = 1.0 / (1.0 - b * m1);
+        let shift = b * m0 * scale;
+        Fold {
+            shift,
+            scale,
+            rate: StepRate {
+                start,
+                end0: end0 + unit * shift,
+                unit: unit * scale,
+            },
+        }
+    }
+
+    /// The input that gives the torque `tau`.
+    #[inline(always)]
+    fn input(&self, tau: f64) -> f64 {
+        if self.scale == 1.0 && self.shift == 0.0 {
+            tau
+        } else {
+            self.shift + self.scale * tau
+        }
+    }
+
+    /// The measurements of a step's end at torque 0 and per unit torque,
+    /// from those at input 0 (`base`) and per unit input (`unit`).
+    #[inline(always)]
+    fn in_torque(&self, base: &Measurement, unit: &Measurement) -> (Measurement, Measurement) {
+        if self.scale == 1.0 && self.shift == 0.0 {
+            (*base, *unit)
+        } else {
+            (
+                base.shifted(unit, self.shift),
+                Measurement::ZERO.shifted(unit, self.scale),
+            )
+        }
     }
 }
 
@@ -557,6 +728,8 @@ pub(crate) struct Few<'r> {
 }
 
 impl<P: PlantStep> Recorder<P> for Few<'_> {
+    const PER_STEP: bool = false;
+
     #[inline(always)]
     fn record(
         &mut self,

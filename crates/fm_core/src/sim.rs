@@ -711,6 +711,8 @@ struct Full<'o> {
 }
 
 impl Recorder<Dense<'_>> for Full<'_> {
+    const PER_STEP: bool = true;
+
     fn record(
         &mut self,
         plant: &Dense<'_>,

@@ -57,7 +57,7 @@ fn rel_diff(a: &SampleResult, b: &SampleResult) -> (f64, f64) {
 }
 
 #[test]
-fn modal_runs_follow_the_dense_runs_to_1e_5_of_the_tip() {
+fn modal_runs_follow_the_dense_runs_to_3e_5_of_the_tip() {
     let mut cfgs = vec![
         proposed(1.0, 1.0, 10.0),
         proposed(0.8, 1.2, 10.0),
@@ -79,13 +79,16 @@ fn modal_runs_follow_the_dense_runs_to_1e_5_of_the_tip() {
         assert_eq!(m.status, SampleStatus::Ok, "sample {i}");
         let (tip, theta) = rel_diff(m, d);
         eprintln!("sample {i}: tip {tip:.3e}, theta {theta:.3e} of their max");
-        // Measured on the proposed law (gains and plant scatter): 1.7e-6 to
-        // 5.5e-6 on the tip, 6e-9 to 1.2e-8 on theta: the two exact steps
+        // Measured on the proposed law (gains and plant scatter): 1.9e-6 to
+        // 1.2e-5 on the tip, 3.6e-9 to 2.2e-8 on theta: the two exact steps
         // differ by a drift of about 1e-8 in the first mode's frequency (see
-        // `the_modal_step_is_exact_for_held_inputs`). The baselines come to
+        // `the_modal_step_is_exact_for_held_inputs`: 3.4e-6 of the tip in
+        // 10 s), which the quantizer's switches then carry (the largest,
+        // EI + 10% and rho - 10%, was 5.5e-6 with the basis decomposed
+        // whole, by the luck of its switch instants). The baselines come to
         // rest inside the dead band at a point that hangs on their last
-        // quantizer switches: PID 8e-7 / 6e-7, adaptive 2.8e-6 / 1.5e-5.
-        let bound = if i < 5 { (1e-5, 1e-6) } else { (1e-4, 1e-4) };
+        // quantizer switches: PID 3.5e-7 / 4.2e-8, adaptive 1.9e-7 / 6.0e-7.
+        let bound = if i < 5 { (3e-5, 1e-6) } else { (1e-4, 1e-4) };
         assert!(
             tip < bound.0 && theta < bound.1,
             "sample {i}: {tip:e}, {theta:e}"
@@ -112,7 +115,8 @@ fn dense_free(dt: f64, t_end: f64) -> Vec<f64> {
 fn modal_free(dt: f64, t_end: f64) -> Vec<f64> {
     let c = presets::paper(Method::None);
     let beam = fm_core::beam::Beam::new(&c.plant, c.n_nodes, c.discretization).unwrap();
-    let m = batch::modal::Modal::new(&beam, dt).expect("the paper's plant has a modal step");
+    let m = batch::modal::Modal::new(&beam, dt, batch::modal::Fold::NONE)
+        .expect("the paper's plant has a modal step");
     let init = c.initial.on_grid(c.n_nodes, c.plant.length).unwrap();
     let s = fm_core::integrate::State {
         alpha: beam.unknowns(&init.alpha, init.alpha_z.as_deref()),
@@ -206,9 +210,11 @@ fn samples_the_engine_does_not_cover_run_the_dense_path_bit_for_bit() {
     // No damping: the hub's rigid mode is a Jordan block, no eigenbasis.
     let mut undamped = proposed(1.0, 1.0, 0.5);
     undamped.plant.c = 0.0;
-    // Nor with structural damping (the rig's), which leaves the hub free.
+    // Nor with structural damping and a drive without back-EMF, which
+    // leaves the hub free.
     let mut rig = presets::rig(Method::Pid);
     rig.t_end = 0.3;
+    rig.drive = fm_core::actuator::DriveConfig::Gain(fm_core::actuator::GainDrive { k: 0.1284 });
     let mut invalid = proposed(1.0, 1.0, 0.5);
     invalid.n_nodes = 1;
     // A step beyond the dense scheme's set-up: refused there, so here too.
@@ -233,8 +239,8 @@ fn samples_the_engine_does_not_cover_run_the_dense_path_bit_for_bit() {
 /// held), the same with the rig's sensors (encoder, gauge with noise, rate
 /// filter), and no control (sampled every step). Each follows the dense
 /// run to rounding, amplified where a quantizer switch hangs on it
-/// (measured: 4.2e-7 / 2.5e-5 of the tip and theta, 6.7e-7 / 2.5e-8,
-/// 1.4e-6 / 4.6e-6).
+/// (measured: 1.9e-7 / 5.1e-8 of the tip and theta, 2.5e-7 / 1.0e-8,
+/// 1.1e-6 / 2.9e-7).
 #[test]
 fn the_held_loop_modes_run_on_the_modal_engine() {
     let mut digital = presets::quanser(Method::Pid);
@@ -330,4 +336,114 @@ fn a_record_the_memory_cannot_hold_is_an_invalid_row_not_an_abort() {
             other => panic!("expected Invalid, got {other:?}"),
         }
     }
+}
+
+/// The rig with its plant step refined `k` times (the same instants
+/// recorded).
+fn refined(c: &SimConfig, k: usize) -> SimConfig {
+    let mut x = c.clone();
+    x.dt /= k as f64;
+    x.stride *= k;
+    x
+}
+
+/// The rig's plant and motor under a square wave of +-5 V (0.25 s each way,
+/// held at the 1 kHz control rate; no sensors, quantizer, DAC limit or dead
+/// zone, so that nothing but the plant and the drive differ): the current
+/// stays below its limit, so the modal engine steps every 1 ms hold in one,
+/// exactly, with the motor's damping in its basis. Refined, the dense path
+/// (the back-EMF at each step's mean rate) converges to it.
+#[test]
+fn the_rig_plant_and_motor_step_exactly_over_whole_holds() {
+    let mut c = presets::rig(Method::None);
+    c.t_end = 5.0;
+    c.sensors = None;
+    c.quantizer = None;
+    c.saturation = None;
+    c.dead_zone = None;
+    c.chain = vec!["drive".to_string()];
+    c.command_gain = 1.0;
+    c.controller = ControllerConfig::OpenLoop(fm_core::control::OpenLoopParams {
+        torque: fm_core::control::Torque::Samples(
+            (0..21)
+                .map(|i| if i % 2 == 0 { 5.0 } else { -5.0 })
+                .collect(),
+        ),
+        dt: Some(0.25),
+    });
+    let modal = run(&[c.clone(), refined(&c, 16)], Engine::Modal, 2);
+    let dense = run(
+        &[c.clone(), refined(&c, 64), refined(&c, 256)],
+        Engine::Dense,
+        2,
+    );
+    for r in modal.iter().chain(&dense) {
+        assert_eq!(r.status, SampleStatus::Ok);
+    }
+    // Exact in dt: the same at 0.1 ms and at 6.25 us (measured 1e-13).
+    let (tip, theta) = rel_diff(&modal[0], &modal[1]);
+    assert!(tip < 1e-11 && theta < 1e-11, "{tip:e} {theta:e}");
+    // The dense path converges (measured: 4.1e-7 / 1.2e-7 of the tip and
+    // theta at 0.1 ms, 1.1e-8 / 4.4e-9 at 1.6 us, against 0.4 us) to the
+    // modal run (measured 6.2e-8 / 1.0e-8 from it at 0.4 us: the two
+    // bases' rounding, as on the paper's plant).
+    let (d_tip, d_theta) = rel_diff(&dense[1], &dense[2]);
+    let (m_tip, m_theta) = rel_diff(&modal[0], &dense[2]);
+    let (c_tip, _) = rel_diff(&dense[0], &dense[2]);
+    eprintln!("dense at 1.6 us: {d_tip:.2e} / {d_theta:.2e}; modal: {m_tip:.2e} / {m_theta:.2e}; dense at 0.1 ms: {c_tip:.2e}");
+    assert!(d_tip < 5e-8 && d_theta < 5e-8, "{d_tip:e} {d_theta:e}");
+    assert!(m_tip < 2e-7 && m_theta < 5e-8, "{m_tip:e} {m_theta:e}");
+    assert!(m_tip < c_tip);
+}
+
+/// The rig presets on the modal engine: their sampled loop through the
+/// sensors, the chain and the motor, each hold one exact step where the
+/// drive stays affine (measured over 10 s: 9999, 10000 and 8295 of the
+/// 10000 holds for PID, adaptive and proposed; the proposed law's command
+/// switches between the DAC's limits in the rise, and near the current
+/// limit a hold is stepped as the dense path steps it). Against the dense
+/// path at a quarter of the rig's step, closer than the dense path at the
+/// rig's step is.
+#[test]
+fn the_rig_runs_on_the_modal_engine() {
+    let mut cfgs = Vec::new();
+    for method in [Method::Pid, Method::Adaptive] {
+        let mut c = presets::rig(method);
+        c.t_end = 5.0;
+        cfgs.push(c);
+    }
+    let modal = run(&cfgs, Engine::Modal, 2);
+    let dense = run(&cfgs, Engine::Dense, 2);
+    let fine: Vec<_> = cfgs.iter().map(|c| refined(c, 4)).collect();
+    let fine = run(&fine, Engine::Dense, 2);
+    for i in 0..cfgs.len() {
+        for r in [&modal[i], &dense[i], &fine[i]] {
+            assert_eq!(r.status, SampleStatus::Ok, "sample {i}");
+        }
+        // Measured: modal 7.1e-8 / 3.0e-8 and 6.8e-8 / 1.5e-8 of the tip
+        // and theta from the refined run; the dense path 7.0e-7 / 4.1e-7
+        // and 7.5e-7 / 2.4e-7. The rig's encoder (4096 counts) and the
+        // quantizer make these loops switch on rounding: a count read the
+        // other way parts two runs by about 1e-2 of the tip.
+        let (m_tip, m_theta) = rel_diff(&modal[i], &fine[i]);
+        let (d_tip, d_theta) = rel_diff(&dense[i], &fine[i]);
+        eprintln!("rig {i}: modal {m_tip:.2e} / {m_theta:.2e}, dense {d_tip:.2e} / {d_theta:.2e}");
+        assert!(
+            m_tip < 3e-7 && m_theta < 1e-7,
+            "sample {i}: {m_tip:e} {m_theta:e}"
+        );
+        assert!(m_tip < d_tip && m_theta < d_theta, "sample {i}");
+    }
+    let mut proposed = presets::rig(Method::Proposed);
+    proposed.t_end = 5.0;
+    let p = run(&[proposed.clone()], Engine::Modal, 1);
+    let d = run(&[proposed], Engine::Dense, 1);
+    assert_eq!(
+        (&p[0].status, &d[0].status),
+        (&SampleStatus::Ok, &SampleStatus::Ok)
+    );
+    // Measured 3.6e-6 / 3.9e-7: its switching between the DAC's limits
+    // amplifies the difference of the two plant steps.
+    let (tip, theta) = rel_diff(&p[0], &d[0]);
+    assert!(tip < 2e-5 && theta < 2e-6, "{tip:e} {theta:e}");
 }

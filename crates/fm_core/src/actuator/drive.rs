@@ -59,6 +59,25 @@ pub trait DriveStage {
         self.torque(x, rate.mean().0)
     }
 
+    /// The damping b of the drive's affine part: where the drive is affine
+    /// in the hub rate, its torque is e - b w for an effort e that depends
+    /// on the input alone ([`DriveStage::affine`]). A plant step may take b
+    /// into the hub's own damping and the effort as its input, which is
+    /// then exact over a whole hold. 0 for a drive that ignores the rate.
+    fn affine_damping(&self) -> f64 {
+        0.0
+    }
+
+    /// The effort e with torque(x, w) = e - b w for every hub rate w in
+    /// `[lo, hi]` (b = [`DriveStage::affine_damping`]), or None where the
+    /// drive is not affine over that range (a limit reached or a friction
+    /// changing side within it). By default (a torque that does not depend
+    /// on the rate) the torque.
+    fn affine(&self, x: f64, lo: f64, hi: f64) -> Option<f64> {
+        let _ = (lo, hi);
+        Some(self.torque(x, 0.0))
+    }
+
     /// Unit of the stage's input, and so of the chain's commands.
     fn input_unit(&self) -> &'static str {
         "N m"
@@ -265,6 +284,31 @@ impl DriveStage for MotorDrive {
         }
     }
 
+    fn affine_damping(&self) -> f64 {
+        self.damping()
+    }
+
+    /// Below the current limit at both ends of the range (the current is
+    /// affine in the rate, so then within it), and with the friction on
+    /// one side of rest throughout: e = eta_g kg eta_m kt V / rm -+ tau_c.
+    fn affine(&self, x: f64, lo: f64, hi: f64) -> Option<f64> {
+        let v = self.amplified(x);
+        let within = |w: f64| ((v - self.kg * self.km * w) / self.rm).abs() <= self.i_max;
+        if !(lo <= hi && within(lo) && within(hi)) {
+            return None;
+        }
+        let e = self.torque_per_amp() * v / self.rm;
+        if self.tau_c == 0.0 {
+            Some(e)
+        } else if lo > 0.0 {
+            Some(e - self.tau_c)
+        } else if hi < 0.0 {
+            Some(e + self.tau_c)
+        } else {
+            None
+        }
+    }
+
     fn linearised(&self) -> (f64, f64) {
         // The slopes without friction: at rest it has none.
         (self.torque_per_volt(), -self.damping())
@@ -328,6 +372,50 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Where the motor says it is affine over a range of rates, its torque
+    /// is e - b w at every rate of the range; where it says not, some rate
+    /// of the range has the current limited or the friction on the other
+    /// side (or at rest).
+    #[test]
+    fn motor_is_affine_exactly_where_it_says() {
+        for tau_c in [0.0, 0.05] {
+            let m = MotorDrive {
+                tau_c,
+                ..MotorDrive::default()
+            };
+            let b = m.affine_damping();
+            for x in [-30.0, -10.0, -0.3, 0.0, 0.7, 10.0, 24.0] {
+                for (lo, hi) in [
+                    (-40.0, -30.0),
+                    (-3.0, -0.5),
+                    (-0.5, 0.5),
+                    (0.2, 2.0),
+                    (1.0, 25.0),
+                ] {
+                    let ws = (0..=20).map(|i| lo + (hi - lo) * f64::from(i) / 20.0);
+                    let fits = |e: f64, w: f64| {
+                        let tau = m.torque(x, w);
+                        (tau - (e - b * w)).abs() <= 1e-12 * (1.0 + tau.abs())
+                    };
+                    match m.affine(x, lo, hi) {
+                        Some(e) => assert!(ws.clone().all(|w| fits(e, w)), "{x} {lo} {hi}"),
+                        None => {
+                            let limited = ws.clone().any(|w| {
+                                ((m.amplified(x) - m.kg * m.km * w) / m.rm).abs() > m.i_max
+                            });
+                            assert!(limited || (tau_c > 0.0 && lo <= 0.0 && hi >= 0.0));
+                        }
+                    }
+                }
+            }
+        }
+        let d = GainDrive { k: 2.0 };
+        assert_eq!(
+            (d.affine(0.3, -1e9, 1e9), d.affine_damping()),
+            (Some(0.6), 0.0)
+        );
     }
 
     /// With Coulomb friction the step's torque solves its equation with the

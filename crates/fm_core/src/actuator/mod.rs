@@ -346,6 +346,19 @@ impl ActuatorChain {
         self.drive_torque(x)
     }
 
+    /// The drive's effort for the recorded command `v` where it is affine
+    /// in the hub rate over `[lo, hi]` (the torque is then the effort less
+    /// [`ActuatorChain::affine_damping`] times the rate), or None.
+    pub fn affine(&self, v: f64, lo: f64, hi: f64) -> Option<f64> {
+        let x = self.stages[self.split..].iter().fold(v, |x, s| s.output(x));
+        self.drive.as_dyn().affine(x, lo, hi)
+    }
+
+    /// The damping of the drive's affine part ([`DriveStage::affine_damping`]).
+    pub fn affine_damping(&self) -> f64 {
+        self.drive.as_dyn().affine_damping()
+    }
+
     /// The hub rate the drive sees, as a function of the torque it gives:
     /// a plant step's rates are affine in the torque held over it
     /// ([`StepRate`]); at an instant, [`StepRate::at`].

@@ -8,8 +8,19 @@
 //! implicitly, sampled every Ts, sampled every step; with or without
 //! sensors), a law that does not read the deflection profile, and a plant
 //! whose eigenbasis is sound ([`modal::Modal::new`]; not a plant whose hub
-//! has no damping, such as the rig's with structural damping: its rigid
-//! mode is a Jordan block).
+//! rate is undamped, such as the rig's link with structural damping on a
+//! drive without back-EMF: its rigid mode is a Jordan block).
+//!
+//! The drive's damping is folded into the basis ([`modal::Fold`]): with the
+//! motor's back-EMF the rig's hub is damped, and the plant's input is the
+//! drive's effort (the torque less the damping's part), which is constant
+//! over a hold of the sampled loop wherever the drive is affine in the hub
+//! rate. So a sampled loop without disturbance steps over each hold in one
+//! exact step (one per control period, not one per plant step) when no
+//! instant within it is recorded and the hub rate cannot leave the drive's
+//! affine range within it (a bound from the modes' amplitudes,
+//! [`modal::Modal::hold_reach`]); other holds are stepped plant step by
+//! plant step as the dense path steps them.
 //! Every other sample, and every sample whose configuration is refused, runs
 //! the present path ([`crate::sweep::run_batch`]'s), so the engine runs every
 //! scenario the single run does. The loop is the one of
@@ -43,7 +54,7 @@ use crate::sensors::Sensors;
 use crate::sim::{Parts, SimConfig};
 use crate::sweep::{self, BatchInput, SampleResult};
 
-use modal::{Modal, ModalState, Reader};
+use modal::{Fold, Modal, ModalState, Reader};
 
 /// Most bytes of one shared forcing table (steps x modes); beyond it each
 /// sample computes its forcing step by step (the same numbers).
@@ -289,7 +300,18 @@ fn run_modal(
     if parts.controller.reads_profile() {
         return None;
     }
-    let modal = modal::cached(&parts.beam, cfg.dt)?;
+    // The drive's damping taken into the plant (the motor's back-EMF: the
+    // hub is damped, and the plant's input is the drive's effort), and a
+    // sampled loop's hold stepped over in one where nothing changes within
+    // it (no disturbance).
+    let fold = Fold {
+        damping: parts.chain.affine_damping(),
+        hold: match cfg.ts {
+            Some(_) if parts.dist.is_zero() => parts.period,
+            _ => 1,
+        },
+    };
+    let modal = modal::cached(&parts.beam, cfg.dt, fold)?;
     let start = parts.start_state();
     let shared = if parts.dist.is_zero() {
         None
@@ -416,6 +438,26 @@ impl<const R: usize> PlantStep for ModalStep<'_, R> {
     fn guard(&self, w: &ModalState) -> [f64; 3] {
         let m = self.reader.measure(w, 0.0, 0.0, HeldSignals::default());
         [m.theta, m.theta_dot, m.tip]
+    }
+
+    fn folded_damping(&self) -> f64 {
+        self.modal.fold.damping
+    }
+
+    /// The basis's hold, where no disturbance forces the steps within it.
+    fn hold_steps(&self) -> Option<usize> {
+        let h = self.modal.fold.hold;
+        (h > 1 && self.shared.is_none() && self.stream.is_none()).then_some(h)
+    }
+
+    #[inline(always)]
+    fn hold_reach(&self, w: &ModalState, u_abs: f64) -> f64 {
+        self.modal.hold_reach(w, u_abs)
+    }
+
+    #[inline(always)]
+    fn hold(&mut self, w: &mut ModalState, u: f64) -> bool {
+        self.hold_steps().is_some() && self.modal.hold_step(w, u)
     }
 
     fn push_profile(&self, _: &ModalState, _: &mut Vec<f64>) -> FmResult<()> {
@@ -548,7 +590,7 @@ mod tests {
     fn a_reader_of_some_signals_reads_them_as_the_full_one() {
         let cfg = paper(Method::Proposed);
         let beam = crate::beam::Beam::new(&cfg.plant, cfg.n_nodes, cfg.discretization).unwrap();
-        let modal = modal::cached(&beam, cfg.dt).unwrap();
+        let modal = modal::cached(&beam, cfg.dt, Fold::NONE).unwrap();
         let mut s = crate::integrate::State::zeros(beam.ndof);
         for (i, a) in s.alpha.iter_mut().chain(s.alpha_dot.iter_mut()).enumerate() {
             *a = 1e-3 * (i as f64).cos();

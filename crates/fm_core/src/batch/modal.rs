@@ -55,9 +55,12 @@ const MAX_RESIDUAL: f64 = 1e-11;
 /// are two real modes with nearly parallel vectors, more nearly so as the
 /// damping c falls: measured 1.7e8 on the paper's plant (c = 0.02), 3.5e8 at
 /// c = 0.01, 8.1e8 at c = 0.005 (where the modal runs still follow the dense
-/// ones to 1.2e-5 of max |tip| and 8e-8 of max |theta|), 1.8e9 at c = 0.001
-/// and 1.7e9 without damping, where the hub is a Jordan block that rounding
-/// splits into two real modes. Those run on the dense step.
+/// ones to 1.2e-5 of max |tip| and 8e-8 of max |theta|), 1.8e9 at c = 0.001;
+/// without damping of the hub rate (no damping, or the rig's structural
+/// damping with a drive that has none) the hub is a Jordan block, and the
+/// lifted rate mode is parallel to the angle's (measured 1.8e19). Those
+/// run on the dense step. The rig's plant with the motor's damping folded
+/// in (0.084 N m s/rad): 3.1e6.
 const MAX_CONDITION: f64 = 1e9;
 
 /// Fastest growth accepted of a mode [1/s]. The plant is passive, so no mode
@@ -65,6 +68,40 @@ const MAX_CONDITION: f64 = 1e9;
 /// split by rounding: +0.004 without damping, +0.0018 at c = 0.001, against
 /// at most +1.3e-4 on the paper's plant under +-10% EI and rho scatter.
 const MAX_GROWTH: f64 = 1e-3;
+
+/// What a modal step takes in beside the beam: the damping of the drive's
+/// affine part at the hub (its input is then the drive's effort, not the
+/// torque; see [`crate::actuator::DriveStage::affine`]), and the plant
+/// steps of a hold, over which it also steps in one (1: no hold).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fold {
+    pub damping: f64,
+    pub hold: usize,
+}
+
+impl Fold {
+    /// Nothing folded in: the beam alone, no hold.
+    pub const NONE: Fold = Fold {
+        damping: 0.0,
+        hold: 1,
+    };
+}
+
+/// The step over a whole hold of [`Fold::hold`] plant steps with the input
+/// held, and a bound on how far the hub rate moves within it.
+#[derive(Debug)]
+struct Hold {
+    mu_re: Vec<f64>,
+    mu_im: Vec<f64>,
+    /// The response to a unit input held over the hold (real parts, then
+    /// imaginary parts).
+    g: Vec<f64>,
+    /// Per mode, the most the hub rate moves within the hold per unit of
+    /// |Re w_k| + |Im w_k| at its start ...
+    reach: Vec<f64>,
+    /// ... and per unit of |input|.
+    reach_input: f64,
+}
 
 /// The step of one (plant, grid, dt) in modal coordinates.
 #[derive(Debug)]
@@ -93,6 +130,9 @@ pub struct Modal {
     read: Reader<READ_ROWS>,
     /// The measurement of the unit torque response.
     pub unit: Measurement,
+    pub fold: Fold,
+    /// With [`Fold::hold`] > 1.
+    hold: Option<Hold>,
 }
 
 /// A run's modal state: one complex coordinate per kept mode, the real
@@ -170,12 +210,18 @@ impl Modal {
     /// The modal step of `beam` at `dt`, or None where the eigenbasis is not
     /// a sound one (see the module docs) or the grid is beyond the
     /// exponential scheme's size.
-    pub fn new(beam: &Beam, dt: f64) -> Option<Self> {
-        if beam.ndof > MAX_UNKNOWNS || !(dt.is_finite() && dt > 0.0) {
+    pub fn new(beam: &Beam, dt: f64, fold: Fold) -> Option<Self> {
+        if beam.ndof > MAX_UNKNOWNS || !(dt.is_finite() && dt > 0.0) || fold.hold == 0 {
             return None;
         }
-        let fo = FirstOrder::new(beam).ok()?;
+        let mut fo = FirstOrder::new(beam).ok()?;
         let n1 = beam.ndof + 1;
+        if fold.damping != 0.0 {
+            // tau = u - b theta': the hub's column of M^-1 C gains b M^-1 e.
+            for i in 0..n1 {
+                fo.minv_c[(i, n1 - 1)] += fold.damping * fo.minv_e[(i, 0)];
+            }
+        }
         let ns = 2 * n1;
         let nf = beam.n + 1;
         // The dense scheme refuses a step whose Van Loan matrix has a 1-norm
@@ -215,19 +261,11 @@ impl Modal {
         if !norm_a.is_finite() {
             return None;
         }
-        // Eigenvalues and eigenvectors (faer: Hessenberg reduction, real
-        // Schur form, eigenvectors of the quasi-triangular factor).
-        let eig = ar.eigen().ok()?;
-        let (u, s) = (eig.U(), eig.S().column_vector());
-        let vecs = DMatrix::<C64>::from_fn(ns, ns, |i, j| {
-            let x = u[(i, j)];
-            C64::new(x.re, x.im)
-        });
-        let lambda: Vec<C64> = (0..ns).map(|k| C64::new(s[k].re, s[k].im)).collect();
+        let tol = 1e-9 * norm_a;
+        let (lambda, vecs) = eigenpairs(&ar, n1 - 1, omega)?;
         // Keep one mode of each conjugate pair and the real modes; the basis
         // holds each pair as v, conj(v) exactly, so that V^-1 maps a real
         // state to conjugate coordinates.
-        let tol = 1e-9 * norm_a;
         let mut kept = Vec::new();
         let mut reals = Vec::new();
         let mut negatives = 0;
@@ -301,23 +339,31 @@ impl Modal {
             return None;
         }
 
-        let mut mu = Vec::with_capacity(m);
-        let mut phi = Vec::with_capacity(m);
-        for l in &lam[..m] {
-            let z = l * dt;
-            let e = z.exp();
-            mu.push(e);
-            phi.push(if z.norm() < 1e-4 {
-                // (e^z - 1) / lambda by its series, exact to rounding there.
-                C64::new(dt, 0.0) * (C64::new(1.0, 0.0) + z * (0.5 + z * (1.0 / 6.0 + z / 24.0)))
-            } else {
-                (e - 1.0) / l
-            });
-        }
+        // e^{lambda h} and (e^{lambda h} - 1) / lambda of each mode.
+        let exp_phi = |h: f64| -> (Vec<C64>, Vec<C64>) {
+            lam[..m]
+                .iter()
+                .map(|l| {
+                    let z = l * h;
+                    let e = z.exp();
+                    let phi = if z.norm() < 1e-4 {
+                        // By its series, exact to rounding there.
+                        C64::new(h, 0.0)
+                            * (C64::new(1.0, 0.0) + z * (0.5 + z * (1.0 / 6.0 + z / 24.0)))
+                    } else {
+                        (e - 1.0) / l
+                    };
+                    (e, phi)
+                })
+                .unzip()
+        };
+        let (mu, phi) = exp_phi(dt);
         // Inputs in the balanced coordinates: accelerations scaled by 1/omega.
         let mut load_re = vec![0.0; m * nf];
         let mut load_im = vec![0.0; m * nf];
         let mut g = vec![0.0; 2 * m];
+        // (V^-1 B_tau)_k: the input's rate of change of each mode.
+        let mut beta = vec![C64::new(0.0, 0.0); m];
         let mut proj_re = vec![0.0; m * ns];
         let mut proj_im = vec![0.0; m * ns];
         for k in 0..m {
@@ -334,6 +380,7 @@ impl Modal {
             for i in 0..n1 {
                 s += vinv[(k, n1 + i)] * (fo.minv_e[(i, 0)] / omega);
             }
+            beta[k] = s;
             let x = phi[k] * s;
             g[k] = x.re;
             g[m + k] = x.im;
@@ -370,6 +417,36 @@ impl Modal {
             cols,
             lanes: std::array::from_fn(|i| (i < STATE_SIGNALS).then_some(i)),
         };
+        let hold = (fold.hold > 1).then(|| {
+            let span = fold.hold as f64 * dt;
+            let (mu, phi) = exp_phi(span);
+            let g = (0..m).map(|k| phi[k] * beta[k]);
+            let g: Vec<C64> = g.collect();
+            // Within the hold (0 <= t <= span), w_k(t) - w_k(0) =
+            // (e^{lambda t} - 1) w_k(0) + phi_k(t) beta_k u, with
+            // |e^{lambda t} - 1| <= min(|lambda| t, 2) g_k and |phi_k(t)|
+            // <= t g_k, g_k = e^{max(Re lambda, 0) span}; the hub rate reads
+            // each mode by c_k omega v_k[theta'].
+            let mut reach = Vec::with_capacity(m);
+            let mut reach_input = 0.0;
+            for k in 0..m {
+                let c = if k < pairs { 2.0 } else { 1.0 };
+                let rate = c * omega * v[(ns - 1, k)].norm();
+                let grow = (lam[k].re.max(0.0) * span).exp();
+                reach.push(rate * (lam[k].norm() * span).min(2.0) * grow);
+                reach_input += rate * beta[k].norm() * span * grow;
+            }
+            Hold {
+                mu_re: mu.iter().map(|x| x.re).collect(),
+                mu_im: mu.iter().map(|x| x.im).collect(),
+                g: g.iter()
+                    .map(|x| x.re)
+                    .chain(g.iter().map(|x| x.im))
+                    .collect(),
+                reach,
+                reach_input,
+            }
+        });
         let mut out = Modal {
             m,
             n1,
@@ -383,6 +460,8 @@ impl Modal {
             omega,
             read,
             unit: Measurement::ZERO,
+            fold,
+            hold,
         };
         let g = ModalState { x: out.g.clone() };
         out.unit = out.measure(&g, 0.0, 0.0, HeldSignals::default());
@@ -453,6 +532,43 @@ impl Modal {
         }
     }
 
+    /// One step over a whole hold ([`Fold::hold`] plant steps) with the
+    /// input `u` held and no disturbance; false (and `w` unchanged) for a
+    /// step without holds.
+    #[inline(always)]
+    pub fn hold_step(&self, w: &mut ModalState, u: f64) -> bool {
+        let Some(h) = &self.hold else {
+            return false;
+        };
+        let m = self.m;
+        let (wr, wi) = w.x.split_at_mut(m);
+        let (wi, mr, mi) = (&mut wi[..m], &h.mu_re[..m], &h.mu_im[..m]);
+        let (gr, gi) = h.g.split_at(m);
+        for k in 0..m {
+            let (a, b) = (wr[k], wi[k]);
+            wr[k] = mr[k] * a - mi[k] * b + u * gr[k];
+            wi[k] = mr[k] * b + mi[k] * a + u * gi[k];
+        }
+        true
+    }
+
+    /// A bound on how far the hub rate moves from its value at `w` within
+    /// a hold with the input held at a value of magnitude `u_abs` (infinite
+    /// for a step without holds).
+    #[inline(always)]
+    pub fn hold_reach(&self, w: &ModalState, u_abs: f64) -> f64 {
+        let Some(h) = &self.hold else {
+            return f64::INFINITY;
+        };
+        let m = self.m;
+        let (wr, wi) = w.x.split_at(m);
+        let mut sum = h.reach_input * u_abs;
+        for k in 0..m {
+            sum += h.reach[k] * (wr[k].abs() + wi[k].abs());
+        }
+        sum
+    }
+
     /// Adds the response to the torque `tau` held over the step just taken.
     #[inline(always)]
     pub fn add_torque(&self, w: &mut ModalState, tau: f64) {
@@ -498,14 +614,66 @@ impl Modal {
     }
 }
 
+/// The eigenvalues and eigenvectors of the balanced first-order matrix `ar`
+/// (faer: Hessenberg reduction, real Schur form, eigenvectors of the
+/// quasi-triangular factor), with the hub's angle (index `angle`) taken
+/// out of the decomposition where nothing depends on it (its column of
+/// `ar` is 0: the beam's deflection is measured from the hub), as it is in
+/// every plant here.
+///
+/// The angle is then an exact mode (lambda = 0, the vector e_theta), and
+/// every other mode is one of the system without the angle (z: the
+/// deflections and all the rates), lifted: its angle component is
+/// omega z_rate / lambda (theta' = lambda theta on a mode, and the balanced
+/// rate is theta' / omega). Decomposed whole instead, the angle and the
+/// slow decay of the hub rate form a nearly defective pair whose
+/// eigenvalues rounding moves far: the angle's came out at -9.0e-5 1/s on
+/// the paper's plant and -1.8e-6 on the rig's with the motor's damping, a
+/// drift of theta of that fraction of itself per second. None where a
+/// mode without the angle has lambda = 0 (an undamped hub rate: a Jordan
+/// block with the angle) or faer fails.
+fn eigenpairs(ar: &faer::Mat<f64>, angle: usize, omega: f64) -> Option<(Vec<C64>, DMatrix<C64>)> {
+    let ns = ar.nrows();
+    let to_c = |x: faer::c64| C64::new(x.re, x.im);
+    if (0..ns).any(|i| ar[(i, angle)] != 0.0) {
+        let eig = ar.eigen().ok()?;
+        let (u, s) = (eig.U(), eig.S().column_vector());
+        let vecs = DMatrix::<C64>::from_fn(ns, ns, |i, j| to_c(u[(i, j)]));
+        return Some(((0..ns).map(|k| to_c(s[k])).collect(), vecs));
+    }
+    // Without the angle's row and column.
+    let skip = |i: usize| if i < angle { i } else { i + 1 };
+    let reduced = faer::Mat::<f64>::from_fn(ns - 1, ns - 1, |i, j| ar[(skip(i), skip(j))]);
+    let eig = reduced.eigen().ok()?;
+    let (u, s) = (eig.U(), eig.S().column_vector());
+    let mut lambda = vec![C64::new(0.0, 0.0); ns];
+    let mut vecs = DMatrix::<C64>::zeros(ns, ns);
+    // The rate of the hub in the reduced coordinates (the last one).
+    let rate = ns - 2;
+    for k in 0..ns - 1 {
+        let l = to_c(s[k]);
+        if l.norm() == 0.0 {
+            return None;
+        }
+        lambda[k] = l;
+        for i in 0..ns - 1 {
+            vecs[(skip(i), k)] = to_c(u[(i, k)]);
+        }
+        vecs[(angle, k)] = to_c(u[(rate, k)]) * omega / l;
+    }
+    vecs[(angle, ns - 1)] = C64::new(1.0, 0.0);
+    Some((lambda, vecs))
+}
+
 /// What identifies a modal step: the plant's parameters, the grid and dt,
-/// bit for bit.
-type Key = crate::beam::StepKey;
+/// bit for bit, and what is folded in (damping bits, hold).
+type Key = (crate::beam::StepKey, u64, usize);
 
 /// Modal steps of the most recent grids and steps (8; None: not applicable).
 static CACHE: Recent<Key, Option<Arc<Modal>>> = Recent::new(8);
 
-/// [`Modal::new`], cached per (plant, grid, dt).
-pub fn cached(beam: &Beam, dt: f64) -> Option<Arc<Modal>> {
-    CACHE.get_or(beam.step_key(dt), || Modal::new(beam, dt).map(Arc::new))
+/// [`Modal::new`], cached per (plant, grid, dt, fold).
+pub fn cached(beam: &Beam, dt: f64, fold: Fold) -> Option<Arc<Modal>> {
+    let key = (beam.step_key(dt), fold.damping.to_bits(), fold.hold);
+    CACHE.get_or(key, || Modal::new(beam, dt, fold).map(Arc::new))
 }
