@@ -23,9 +23,16 @@ process's peak memory.
 ``--preset FAMILY`` runs ``scenarios.preset(FAMILY, "proposed")`` instead.
 ``quanser``: the paper's plant with 1 kHz control, a sampled loop, which
 the modal engine runs. ``rig`` and ``rig_volts``: the rig model (1 kHz
-control through the sensors, 0.1 ms plant steps with the motor's back-EMF);
-its structural damping leaves the hub undamped, a plant without an
-eigenbasis, so the modal engine falls back to the dense path.
+control through the sensors, 0.1 ms plant steps with the motor's back-EMF).
+
+With ``--rig`` it measures instead, side by side in one process on 2
+threads, the rig's Monte Carlo against the paper preset's: ``rig("pid")``
+over kp, kd (+-20%) and the strain gauge's noise (0 to 20 mV), and
+``rig("proposed")`` over k, k_theta (+-20%) and the same noise, each on
+both engines, beside ``paper("proposed")`` over k, k_theta on the modal
+engine (N samples each, default 200); then whether the modal rig frames
+are identical across thread counts and chunk sizes, and how far their
+metrics are from the dense ones.
 
 With ``--laws`` it compares instead, side by side in one process, the
 costs of one law written three ways: built in (``PIDController``), as
@@ -37,6 +44,7 @@ the proposed law built in and as expressions.
 
 Run:  python benches/sweep_throughput.py [--n 1000] [--scatter-n 200] [--rounds 2] [--preset FAMILY]
       python benches/sweep_throughput.py --laws [--n 200]
+      python benches/sweep_throughput.py --rig [--n 200] [--rounds 2]
 """
 
 from __future__ import annotations
@@ -66,9 +74,13 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--preset", choices=fq.scenarios.FAMILIES, default="paper")
     ap.add_argument("--laws", action="store_true", help="built-in vs expression vs Python")
+    ap.add_argument("--rig", action="store_true", help="the rig's sweeps beside the paper's")
     args = ap.parse_args()
     if args.laws:
         compare_laws(200 if args.n == 1000 else args.n, args.t_end, args.seed)
+        return
+    if args.rig:
+        compare_rig(200 if args.n == 1000 else args.n, args.rounds, args.t_end, args.seed)
         return
 
     sc = fq.scenarios.preset(args.preset, "proposed").replace(t_end=args.t_end)
@@ -175,6 +187,94 @@ def main() -> None:
         print("    " + ", ".join(diffs))
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak resident memory of this process: {peak:.0f} MB")
+
+
+def _gains(sc: fq.Scenario, names: tuple[str, ...]) -> dict[str, Any]:
+    """Each of the controller's gains ``names`` uniform within +-20%."""
+    out: dict[str, Any] = {}
+    for name in names:
+        g = getattr(sc.controller, name)
+        out[f"controller.{name}"] = ("uniform", 0.8 * g, 1.2 * g)
+    return out
+
+
+def compare_rig(n: int, rounds: int, t_end: float, seed: int) -> None:
+    noise = {"sensors.gauge_noise": ("uniform", 0.0, 0.02)}
+    paper = fq.scenarios.paper("proposed").replace(t_end=t_end)
+    cases: dict[str, tuple[fq.Scenario, dict[str, Any], tuple[str, ...]]] = {
+        "paper proposed": (paper, _gains(paper, ("k", "k_theta")), ("modal",)),
+    }
+    for method, gains in (("pid", ("kp", "kd")), ("proposed", ("k", "k_theta"))):
+        sc = fq.scenarios.rig(method).replace(t_end=t_end)
+        cases[f"rig {method}"] = (sc, {**_gains(sc, gains), **noise}, ("dense", "modal"))
+    print(f"N = {n} samples a case, {t_end:g} s each, 2 threads, best of {rounds} rounds")
+
+    def run(name: str, engine: str, threads: int = 2, chunk: int = 64) -> pd.DataFrame:
+        sc, space, _ = cases[name]
+        return fq.sweep(
+            sc, space, n=n, seed=seed, threads=threads, chunk_size=chunk,
+            progress=False, engine=engine,
+        )  # fmt: skip
+
+    best: dict[tuple[str, str], float] = {}
+    frames: dict[tuple[str, str], pd.DataFrame] = {}
+    for _ in range(rounds):
+        for name, (_, _, engines) in cases.items():
+            for engine in engines:
+                t0 = time.perf_counter()
+                frames[(name, engine)] = run(name, engine)
+                rate = n / (time.perf_counter() - t0)
+                best[(name, engine)] = max(best.get((name, engine), 0.0), rate)
+    base = best[("paper proposed", "modal")]
+    for (name, engine), rate in best.items():
+        counts = ", ".join(
+            f"{s} {c}" for s, c in frames[(name, engine)]["status"].value_counts().items()
+        )
+        print(
+            f"{name:15s} {engine:5s} {rate:8.1f} runs/s  ({rate / base:5.2f}x the paper's"
+            f" modal; {counts})"
+        )
+    for name in ("rig pid", "rig proposed"):
+        m, d = best[(name, "modal")], best[(name, "dense")]
+        modal, dense = frames[(name, "modal")], frames[(name, "dense")]
+        same = modal.equals(run(name, "modal", threads=1)) and modal.equals(
+            run(name, "modal", chunk=17)
+        )
+        print(
+            f"{name}: modal / dense {m / d:.2f}x; "
+            f"modal frames identical (1 thread, chunks of 17): {same}"
+        )
+        diffs = []
+        for metric in METRICS:
+            a, b = modal[metric].to_numpy(float), dense[metric].to_numpy(float)
+            scale = np.nanmax(np.abs(b)) if np.isfinite(b).any() else 1.0
+            with np.errstate(invalid="ignore"):
+                diff = np.nanmax(np.abs(a - b)) / scale if np.isfinite(a - b).any() else 0.0
+            diffs.append(f"{metric} {diff:.1e}")
+        equal = (modal["status"] == dense["status"]).all()
+        print(f"    statuses equal {equal}; max |modal - dense| / max |dense|: " + ", ".join(diffs))
+        # The same model on the dense path at a quarter of the step, for the
+        # first samples: how far two numerics of these loops part anyway.
+        sc, space, _ = cases[name]
+        k = min(n, 20)
+        fine_sc = sc.replace(dt=sc.dt / 4, stride=sc.stride * 4)
+        # (A random design's first k samples do not depend on n.)
+        fine = fq.sweep(fine_sc, space, n=k, seed=seed, threads=2, progress=False)
+        print(
+            f"    over the first {k}: max |x - dense at dt/4| / max |dense at dt/4|: "
+            + "; ".join(
+                f"{label} "
+                + ", ".join(f"{m} {_spread(df.iloc[:k], fine.iloc[:k], m):.1e}" for m in METRICS)
+                for label, df in (("dense", dense), ("modal", modal))
+            )
+        )
+
+
+def _spread(a: pd.DataFrame, b: pd.DataFrame, metric: str) -> float:
+    x, y = a[metric].to_numpy(float), b[metric].to_numpy(float)
+    scale = np.nanmax(np.abs(y)) if np.isfinite(y).any() else 1.0
+    with np.errstate(invalid="ignore"):
+        return float(np.nanmax(np.abs(x - y)) / scale) if np.isfinite(x - y).any() else 0.0
 
 
 def _interleaved(cases: dict[str, fq.Scenario], rounds: int = 9) -> dict[str, float]:

@@ -65,6 +65,31 @@ def test_modal_frames_do_not_depend_on_chunks_or_threads():
     assert a.attrs["engine"] == "modal"
 
 
+def test_the_rig_sweeps_on_the_modal_engine():
+    # The rig's sampled loop (sensors, quantizer, DAC, dead zone, motor): the
+    # motor's damping in the basis, each 1 ms hold one step. Its rows follow
+    # the dense ones (measured over 2 s on these samples: 1e-6 of the metrics
+    # and below), do not depend on chunks or threads, and with the gauge's
+    # noise on an axis each sample draws its own noise, the same on both
+    # engines.
+    sc = fq.scenarios.rig("pid").replace(t_end=2.0)
+    space = {
+        "controller.kp": ("uniform", 0.8 * sc.controller.kp, 1.2 * sc.controller.kp),
+        "sensors.gauge_noise": ("uniform", 0.0, 0.02),
+    }
+    modal = fq.sweep(sc, space, n=4, seed=3, engine="modal", threads=2, progress=False)
+    again = fq.sweep(
+        sc, space, n=4, seed=3, engine="modal", threads=1, chunk_size=3, progress=False
+    )
+    dense = fq.sweep(sc, space, n=4, seed=3, progress=False)
+    pd.testing.assert_frame_equal(modal, again, check_exact=True)
+    assert (modal["status"] == "ok").all() and (dense["status"] == "ok").all()
+    for m in ("overshoot_pct", "steady_state_error_rad", "tip_max_m", "tip_peak_to_peak_m"):
+        a, b = modal[m].to_numpy(float), dense[m].to_numpy(float)
+        assert np.max(np.abs(a - b)) <= 1e-4 * np.max(np.abs(b)), m
+    assert not modal[["tip_max_m"]].equals(dense[["tip_max_m"]])
+
+
 def test_samples_outside_the_modal_engine_run_the_dense_path():
     # A hub without damping (structural damping acts on the deflection only: the rigid mode
     # is a Jordan block, no eigenbasis) and the trapezoidal rule: the dense path, bit for bit.

@@ -652,10 +652,13 @@ def sweep(
         for bit. ``"modal"``: the exponential scheme's step taken in the
         plant's eigenbasis, with the disturbance's forcing shared by the
         samples of one plant (the exponential scheme, a plant with a sound
-        eigenbasis; other samples run the dense path). About 3x the
+        eigenbasis; other samples run the dense path; a drive's back-EMF
+        goes into the basis, and a sampled loop's holds are stepped in one
+        where the drive stays affine). About 3x the
         throughput on the paper's preset when the samples share the plant
         (about 1.4x when each has its own: the set-up is per plant; 5x on
-        the Quanser-like digital PID); its rows differ from the single run's
+        the Quanser-like digital PID; see benches/README.md for the rig's);
+        its rows differ from the single run's
         by a few 1e-6 of max |tip| in the continuous-time loop, by up to
         1e-3 of the metrics in a quantized digital loop (ARCHITECTURE.md,
         "The modal sweep engine"). A

@@ -157,6 +157,44 @@ fn bench_batch(c: &mut Criterion) {
 
 /// One second (500 steps) of each paper preset; the set-up (the matrix
 /// exponential, cached per plant, grid and dt) is outside the timing.
+/// 4 samples of each rig preset's law (PID, proposed; gains scaled), 1 s
+/// each, one thread, on both engines: the sampled loop through the sensors
+/// and the motor, each 1 ms hold a step of the modal engine.
+fn bench_rig_batch(c: &mut Criterion) {
+    use fm_core::batch::{run_batch, Engine};
+    let cfgs: Vec<_> = [Method::Pid, Method::Proposed]
+        .into_iter()
+        .flat_map(|m| (0..4).map(move |i| (m, i)))
+        .map(|(method, i)| {
+            let mut c = presets::rig(method);
+            c.t_end = 1.0;
+            let f = 0.9 + 0.05 * i as f64;
+            match &mut c.controller {
+                ControllerConfig::Pid(p) => p.kp *= f,
+                ControllerConfig::Proposed(p) => p.k_theta *= f,
+                _ => {}
+            }
+            c
+        })
+        .collect();
+    let mut group = c.benchmark_group("rig_batch_8x1s");
+    for (name, engine) in [("dense", Engine::Dense), ("modal", Engine::Modal)] {
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                black_box(run_batch(
+                    &cfgs,
+                    &fm_core::MetricSettings::DEFAULT,
+                    false,
+                    Some(1),
+                    engine,
+                    &|| false,
+                ))
+            })
+        });
+    }
+    group.finish();
+}
+
 fn bench_presets(c: &mut Criterion) {
     let mut group = c.benchmark_group("paper_preset_1s");
     for method in Method::ALL {
@@ -217,6 +255,7 @@ criterion_group!(
     bench_presets,
     bench_rig,
     bench_expression_laws,
-    bench_batch
+    bench_batch,
+    bench_rig_batch
 );
 criterion_main!(benches);
