@@ -366,9 +366,17 @@ def test_rig_noise_realisations_are_the_same_on_dask(dask_client):
 
 
 @needs_dask
-def test_modal_engine_on_dask_equals_local_bit_for_bit(dask_client):
-    sc = scenarios.paper("proposed").replace(t_end=0.5)
-    space = {"controller.k": ("uniform", 8.0, 12.0), "plant.EI": [0.15, 0.16]}
+@pytest.mark.parametrize("family", ["paper", "rig"])
+def test_modal_engine_on_dask_equals_local_bit_for_bit(dask_client, family):
+    # The rig's: its sampled loop with the motor's damping in the basis and
+    # each hold one step, with the gauge's noise drawn per sample.
+    sc = scenarios.preset(family, "proposed").replace(t_end=0.5)
+    k = sc.controller.k
+    space: dict[str, object] = {"controller.k": ("uniform", 0.8 * k, 1.2 * k)}
+    if family == "paper":
+        space["plant.EI"] = [0.15, 0.16]
+    else:
+        space["sensors.gauge_noise"] = ("uniform", 0.0, 0.02)
     local = fq.sweep(sc, space, n=2, seed=1, engine="modal", progress=False)
     remote = fq.sweep(
         sc, space, n=2, seed=1, engine="modal", chunk_size=3, client=dask_client, progress=False
