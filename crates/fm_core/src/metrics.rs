@@ -35,7 +35,7 @@ use crate::error::{FmError, FmResult, Num};
 pub struct MetricSettings {
     /// Settling band, as a fraction of the step |theta_d - theta(t_0)|; in (0, 1).
     pub settle_band: f64,
-    /// Length of the steady-state window at the end of the run [s]; > 0.
+    /// Length of the steady-state window at the end of the run \[s\]; > 0.
     pub steady_window_s: f64,
 }
 

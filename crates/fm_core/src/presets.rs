@@ -19,7 +19,7 @@ use crate::plant::{Damping, Plant};
 use crate::sensors::SensorsConfig;
 use crate::sim::{InitialConfig, SimConfig};
 
-/// Plant step of the paper presets [s]. The exponential scheme integrates
+/// Plant step of the paper presets \[s\]. The exponential scheme integrates
 /// the linear plant exactly over a step and the continuous-time loop is
 /// closed implicitly at every step, so the step is limited neither by the
 /// beam's stiffness nor by the proposed law's boundary layer; at 2 ms the tip
@@ -30,10 +30,10 @@ pub const PAPER_DT: f64 = 2e-3;
 /// Recording stride of the paper presets (every step).
 pub const PAPER_STRIDE: usize = 1;
 
-/// Horizon of the presets [s].
+/// Horizon of the presets \[s\].
 pub const T_END: f64 = 10.0;
 
-/// Desired hub angle of the presets, 15 degrees [rad].
+/// Desired hub angle of the presets, 15 degrees \[rad\].
 pub fn theta_d() -> f64 {
     15f64.to_radians()
 }
@@ -41,7 +41,7 @@ pub fn theta_d() -> f64 {
 /// Grid of the presets: 16 Hermite elements.
 pub const N_NODES: usize = 16;
 
-/// Control period and plant step of the Quanser-like presets (1 kHz) [s]:
+/// Control period and plant step of the Quanser-like presets (1 kHz) \[s\]:
 /// the digital loop is simulated exactly under zero-order hold.
 pub const QUANSER_TS: f64 = 1e-3;
 
@@ -144,8 +144,9 @@ pub fn quanser(method: Method) -> SimConfig {
     c
 }
 
-/// The link of the Quanser rotary flexible link on the SRV02's hub
-/// (`../shared/spec/rig.md`), from its physical properties:
+/// The link of the Quanser rotary flexible link on the SRV02's hub, from
+/// its physical properties as Quanser's documentation of the module and a
+/// course lab report of its free oscillation give them:
 /// * L = 0.419 m and rho = 0.065 kg / L = 0.155 kg/m, as measured;
 /// * EI set so that the first frequency with the hub held is the measured
 ///   free oscillation, 18.49 rad/s (2.94 Hz): EI = 0.1321 N m^2. The
@@ -188,7 +189,7 @@ pub const RIG_EI: f64 = 0.132_117;
 /// the DAC's limit; the dead zone is the amplifier's and the motor's.
 pub const RIG_CHAIN: [&str; 4] = ["quantizer", "saturation", "dead_zone", "drive"];
 
-/// Plant step of the rig presets [s]: ten per control period. The motor's
+/// Plant step of the rig presets \[s\]: ten per control period. The motor's
 /// back-EMF sees each step's mean hub rate (a second-order rule), and the
 /// voltage is held over the period; at 0.1 ms the trajectories are within
 /// REPRODUCTION.md's stated tolerance of those at 25 us.
@@ -246,9 +247,10 @@ pub fn rig_controller(method: Method) -> ControllerConfig {
 pub const RIG_PROPOSED_W: f64 = 100.0;
 
 /// A model of the paper's Section V experiment, the Quanser SRV02 with the
-/// rotary flexible link (`../shared/spec/rig.md`), with `method`'s law:
+/// rotary flexible link (its facts from Quanser's SRV02 user manual and
+/// set-up scripts), with `method`'s law:
 /// * the link of [`rig_plant`], straight and at rest, no disturbance;
-/// * the chain as the rig has it: command [V] -> the paper's hysteresis
+/// * the chain as the rig has it: command \[V\] -> the paper's hysteresis
 ///   quantizer (software, in the control computer) -> the +-10 V DAC -> the
 ///   dead zone measured on the rig (-0.2 V to 0.1 V) -> amplifier and motor
 ///   with back-EMF ([`MotorDrive`]'s defaults), so that the full 10 V

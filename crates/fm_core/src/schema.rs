@@ -2,7 +2,7 @@
 //!
 //! Every configurable component (the plant, a controller, a quantizer, the
 //! dead zone, a disturbance, an initial state) is one params struct declared
-//! with [`params!`]: each field with its type, default, allowed values
+//! with `params!`: each field with its type, default, allowed values
 //! ([`Rule`]) and a one-line doc. From that one declaration come the serde
 //! form (the layout users write in TOML and in dotted paths: unknown keys
 //! refused, missing keys defaulted), `Default`, the field-by-field
@@ -10,7 +10,7 @@
 //! that the Python layer reads for its defaults, docs and ranges.
 //!
 //! Components that share a slot (every controller sits at `controller`) are
-//! gathered by [`kinds!`] into one enum tagged by `kind`.
+//! gathered by `kinds!` into one enum tagged by `kind`.
 //!
 //! Sequence elements are named 1-based (`controller.mu.3` is the paper's
 //! mu_3), the same path `Scenario.set` accepts.
@@ -124,7 +124,7 @@ pub struct FieldInfo {
     pub rule: Rule,
 }
 
-/// A params struct declared with [`params!`].
+/// A params struct declared with `params!`.
 pub trait Params: Default + Clone + Serialize + serde::de::DeserializeOwned {
     /// The struct's doc comment.
     const DOC: &'static str;

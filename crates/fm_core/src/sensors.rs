@@ -85,7 +85,9 @@ pub fn check_controller(c: &ControllerConfig) -> FmResult<()> {
 params! {
     /// Sensors of a digital loop: hub encoder, root strain gauge and the
     /// filtered derivative that estimates the hub rate. Needs `ts`. The
-    /// defaults are the Quanser rig's (`../shared/spec/rig.md`): 4096
+    /// defaults are the Quanser rig's (its encoder, the flexible link
+    /// module's strain gauge on the Q8-USB board's ADC, the rate filter of
+    /// Quanser's set-up scripts): 4096
     /// counts per revolution, a gauge of 0.0606 rad/V on a +-10 V 16-bit
     /// ADC, no noise, and wc = 2 pi 50 rad/s, zeta = 0.9.
     pub struct SensorsConfig {

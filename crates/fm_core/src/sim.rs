@@ -15,7 +15,7 @@
 //! one), step 1 happens only at n = 0, and step 3 closes the loop: the plant
 //! is stepped with torque 0, and the torque of the step is solved so that it
 //! is the chain's response to the law at the state it produces
-//! ([`crate::coupling`]); the controller's state then advances from that
+//! (`crate::coupling`); the controller's state then advances from that
 //! state. A Python callback controller is sampled every step instead, and
 //! so are the controllers that ignore the state (no control, open loop),
 //! for which that is exact: an open-loop series sample holds over
@@ -43,7 +43,7 @@ use crate::signals::{Layout, Record};
 
 pub use crate::initial::{InitialConfig, InitialState, NodalState, PolynomialState};
 
-/// Default budget of the recorded output [bytes] (2 GiB).
+/// Default budget of the recorded output \[bytes\] (2 GiB).
 pub const DEFAULT_MAX_OUTPUT_BYTES: u64 = 2 << 30;
 
 params! {

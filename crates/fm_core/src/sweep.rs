@@ -23,7 +23,7 @@ pub const CANCELLED: &str = "cancelled";
 pub enum SampleStatus {
     /// Ran to the horizon; metrics are available.
     Ok,
-    /// The state diverged at time `t` [s].
+    /// The state diverged at time `t` \[s\].
     Diverged { t: f64 },
     /// The configuration was rejected before running (malformed, out of
     /// range, or its output too large for the budget or for the memory).

@@ -5,7 +5,7 @@
 //!
 //! Construction either succeeds or returns `InvalidParameter` naming the
 //! offending parameter; a built stage never panics, never hangs (every
-//! sequence runs under a watchdog) and keeps the properties of model.md
+//! sequence runs under a watchdog) and keeps the properties of docs/user_guide/model.md
 //! section 2.
 //!
 //! The sector bound checked for the hysteresis quantizer is the one eq. (5) is
@@ -243,7 +243,7 @@ fn build_hysteresis(u_min: f64, eps: f64) -> Result<Option<HysteresisQuantizer>,
     })
 }
 
-/// The invariants of model.md section 2 along one observed sequence.
+/// The invariants of docs/user_guide/model.md, section 2 along one observed sequence.
 fn check_hysteresis_trace(u_min: f64, eps: f64, obs: &[Obs]) -> Result<(), TestCaseError> {
     let delta = delta_of(eps);
     let mut prev_state = 0_i64;

@@ -126,9 +126,10 @@ params! {
     /// i = clamp((V - kg km w) / rm, +-i_max) (back-EMF; the inductance is
     /// neglected, its time constant being far below a control period), and
     /// the hub torque tau = eta_g kg eta_m kt i - beq w. The defaults are the
-    /// Quanser SRV02 in high gear with a gain-1, 24 V / 4 A amplifier
-    /// (`../shared/spec/rig.md`): tau = 0.1284 V - 0.0840 w [N m] below the
-    /// current limit.
+    /// Quanser SRV02 in high gear with a gain-1, 24 V / 4 A amplifier (the
+    /// SRV02 user manual's motor and gearbox tables, Quanser's VoltPAQ
+    /// amplifier ratings): tau = 0.1284 V - 0.0840 w (N m, V, rad/s) below
+    /// the current limit.
     pub struct MotorDrive: Copy {
         /// Armature resistance rm [ohm], > 0.
         pub rm: f64 = 2.6, Rule::Positive;

@@ -1,7 +1,7 @@
 //! Actuator chain: u_d -> its stages, in the order the scenario lists them
 //! (saturation, quantizer, dead zone; each optional) -> drive -> tau.
 //!
-//! Every controller acts through the same chain (model.md section 2); each
+//! Every controller acts through the same chain (docs/user_guide/model.md, section 2); each
 //! stage may be absent so that the ideal actuator, either nonlinearity alone,
 //! or both can be simulated. The paper's order limits the command, quantizes
 //! it, and passes it through the dead zone; a rig whose quantizer is
@@ -255,7 +255,7 @@ impl ActuatorChain {
     }
 
     /// Whether the quantizer's staircase is coarse against the dead zone:
-    /// at most [`MAX_BAND_FLATS`] flats to a side of its band. Walking a
+    /// at most `MAX_BAND_FLATS` flats to a side of its band. Walking a
     /// coarse staircase flat by flat is cheap; a fine one (levels far
     /// finer than the dead zone) is better bracketed.
     pub fn coarse(&self) -> bool {
@@ -269,8 +269,8 @@ impl ActuatorChain {
     /// edge of the highest (an end reached by a saturation before the
     /// quantizer is infinite, as in [`ActuatorChain::peek`]). Every command
     /// inside gives the same torque; a command just past an edge
-    /// ([`beside`]) gives another flat. None without such a pair, outside
-    /// the band, or past [`MAX_BAND_FLATS`] flats to a side (then at once
+    /// (`beside`) gives another flat. None without such a pair, outside
+    /// the band, or past `MAX_BAND_FLATS` flats to a side (then at once
     /// when the quantizer's levels say so, [`Quantizer::flats_within`]).
     /// Found by walking the flats out from the flat of command 0 once per
     /// staircase of the quantizer, then looked up, so the answer depends on

@@ -462,7 +462,7 @@ impl Modal {
     }
 
     /// What the controller measures in modal state `w` at time `t`: every
-    /// signal of the state is one row of [`Modal::read`] times the modal
+    /// signal of the state is one row of `Modal::read` times the modal
     /// coordinates, summed coordinate after coordinate (the same order on
     /// every SIMD width).
     #[inline(always)]

@@ -34,7 +34,7 @@ impl SymBand {
         self.p
     }
 
-    /// A[i][j] (zero outside the band).
+    /// `A[i][j]` (zero outside the band).
     pub fn get(&self, i: usize, j: usize) -> f64 {
         let (a, b) = if i <= j { (i, j) } else { (j, i) };
         if b - a > self.p || b >= self.n {
@@ -43,7 +43,7 @@ impl SymBand {
         self.a[a * (self.p + 1) + (b - a)]
     }
 
-    /// Adds `v` to A[i][j] (and so to A[j][i]); |i - j| must be at most p.
+    /// Adds `v` to `A[i][j]` (and so to `A[j][i]`); |i - j| must be at most p.
     pub fn add(&mut self, i: usize, j: usize, v: f64) {
         let (a, b) = if i <= j { (i, j) } else { (j, i) };
         debug_assert!(b - a <= self.p && b < self.n, "entry outside the band");

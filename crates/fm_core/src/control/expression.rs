@@ -1252,7 +1252,7 @@ impl ExpressionParams {
         )
     }
 
-    /// The adaptive baseline of ref. [32] restated as expressions.
+    /// The adaptive baseline of ref. \[32\] restated as expressions.
     pub fn adaptive(p: &super::AdaptiveParams) -> Self {
         Self::with(
             "-k*u_a - (k1 + T_hat)*tip - I_hat*beta*theta_dot - k_theta*theta_n",

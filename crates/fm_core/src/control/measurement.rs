@@ -135,9 +135,9 @@ macro_rules! measured {
         /// measured and estimated values replace them.
         #[derive(Debug, Clone, Copy, PartialEq)]
         pub struct Measurement {
-            /// Time of the control instant [s].
+            /// Time of the control instant \[s\].
             pub t: f64,
-            /// Desired hub angle theta_d [rad].
+            /// Desired hub angle theta_d \[rad\].
             pub theta_d: f64,
             $( $(#[doc = $doc])+ pub $name: f64, )*
             $( $(#[doc = $hdoc])+ pub $hname: f64, )*

@@ -1,4 +1,4 @@
-//! Controllers and adaptive laws (model.md section 3).
+//! Controllers and adaptive laws (docs/user_guide/model.md, section 3).
 //!
 //! Every controller is digital: [`Controller::update`] is called once per
 //! control period `ts`, computes the command from the measurement and the
@@ -332,7 +332,7 @@ impl TorqueSource {
     }
 
     /// Check that the series defines the torque over the whole run `[0, t_end)`,
-    /// i.e. `values.len()*dt >= t_end` (up to [`GRID_SNAP`]); a short series
+    /// i.e. `values.len()*dt >= t_end` (up to `GRID_SNAP`); a short series
     /// is reported under `name` (`"controller.torque"`).
     pub fn covers(&self, t_end: f64, name: &str) -> FmResult<()> {
         check::non_negative("t_end", t_end)?;

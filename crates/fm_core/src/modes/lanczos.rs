@@ -257,7 +257,7 @@ fn lanczos_top(p: &Pencil) -> f64 {
     tridiag_max(&alpha, &beta)
 }
 
-/// Relative width of the bracket [lo, hi] of lambda_max that [`lambda_max`]
+/// Relative width of the bracket [lo, hi] of lambda_max that `lambda_max`
 /// returns.
 pub const LAMBDA_MAX_RTOL: f64 = 1e-10;
 
@@ -303,7 +303,7 @@ pub(crate) fn lambda_max(p: &Pencil) -> FmResult<(f64, f64)> {
     Ok((lo, hi))
 }
 
-/// Residual tolerance of a Ritz value of [`lowest`], relative to it.
+/// Residual tolerance of a Ritz value of `lowest`, relative to it.
 pub const MODE_RTOL: f64 = 1e-10;
 
 /// The `count` smallest eigenvalues of the pencil, ascending, by shift-invert

@@ -163,7 +163,7 @@ impl Run {
     }
 }
 
-/// The actuator chain of the paper's simulation (model.md section 2).
+/// The actuator chain of the paper's simulation (docs/user_guide/model.md, section 2).
 pub fn paper_chain() -> ActuatorConfig {
     ActuatorConfig {
         quantizer: Some(Default::default()),

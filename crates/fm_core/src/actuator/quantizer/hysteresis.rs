@@ -14,7 +14,7 @@ use super::{signed, Flat, INDEX_CAP};
 /// `s = 0` outputs 0, `s = 2i-1` outputs `u_i`, `s = 2i` outputs
 /// `u_i (1+delta)`. Each state has an up-threshold (left upwards while `|u|`
 /// rises above it) and a down-threshold (left downwards while `|u|` falls below
-/// it); see [`Self::up_threshold`] and [`Self::down_threshold`].
+/// it); see `Self::up_threshold` and `Self::down_threshold`.
 ///
 /// Choices where eq. (5) is silent, stated here:
 /// * "rising"/"falling" is the change of `|u|` since the previous update; an
@@ -175,7 +175,7 @@ impl HysteresisQuantizer {
         m.min(f64::MAX)
     }
 
-    /// `|u|` above which state `s` moves up (table of model.md section 2):
+    /// `|u|` above which state `s` moves up (table of docs/user_guide/model.md, section 2):
     /// 0 -> `u_min`; `u_i` -> `u_i/(1-delta)`; `u_i(1+delta)` -> `u_{i+1}`.
     fn up_threshold(&self, s: i64) -> f64 {
         if s <= 0 {
