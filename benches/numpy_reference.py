@@ -9,7 +9,8 @@ Python user would simulate the link without flexquant:
   form, integrated by ``scipy.integrate.solve_ivp(method="BDF")`` with its
   exact (constant, sparse and banded) Jacobian.
 
-Both are written here from the model (``shared/spec/model.md``), not from
+Both are written here from the model (the paper's equations, as the
+documentation's model page states them), not from
 flexquant's code. The plant is the paper's, the disturbance the paper's sine
 series, the control either none or the PID law u = -kp theta_n - kd theta_t
 - ki Int theta_n acting on the ideal actuator (tau = u: no quantizer, no dead
@@ -53,7 +54,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: The paper's Section IV plant and disturbance (model.md section 1).
+#: The paper's Section IV plant and disturbance (docs/user_guide/model.md, section 1).
 PAPER_PLANT = {"L": 0.419, "EI": 0.157, "T": 0.01, "I": 0.0038, "c": 0.02, "rho": 0.1}
 PAPER_DIST = {"offset": 0.6, "amplitudes": (1.0, 1.0, 1.0), "omega": math.pi, "scale": 0.01}
 #: PID gains of the paper (Section IV) and its target angle.

@@ -1,5 +1,5 @@
 """Closed-loop runs of the controllers through the actuator chain
-(model.md sections 2-3): steady errors of the PID baseline with and without
+(docs/user_guide/model.md, sections 2-3): steady errors of the PID baseline with and without
 the dead zone, boundedness of the proposed and adaptive laws over the paper's
 run, sampled-data control, Python-written controllers, and validation.
 """

@@ -2,7 +2,7 @@
 
     D(v) = g (v - l1) for v > l1,  0 for l2 <= v <= l1,  g (v - l2) for v < l2,
 
-with g > 0 and l1 > 0 > l2 (model.md section 2); with ``one_sided=True`` a
+with g > 0 and l1 > 0 > l2 (docs/user_guide/model.md, section 2); with ``one_sided=True`` a
 side of zero width is switched off.
 """
 

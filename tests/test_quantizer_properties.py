@@ -1,4 +1,4 @@
-"""Property tests of the quantizers of the control channel (model.md section 2).
+"""Property tests of the quantizers of the control channel (docs/user_guide/model.md, section 2).
 
 Every test states its property in its name. The hysteresis quantizer is
 checked against facts computed independently here (the level set, the
@@ -54,7 +54,7 @@ def _level_set(u_min: float, eps: float, top: float) -> np.ndarray:
 
 
 def _thresholds(u_min: float, eps: float, top: float) -> np.ndarray:
-    """Every switching threshold of the table in model.md section 2:
+    """Every switching threshold of the table in docs/user_guide/model.md, section 2:
     u_min/(1+delta) (u_1 -> 0), u_i (0 -> u_1 and u_i(1+delta) <-> u_i /
     u_{i-1}(1+delta) -> u_i) and u_i/(1-delta) (u_i -> u_i(1+delta) and
     u_{i+1} -> u_i(1+delta), since u_{i+1}/(1+delta) = u_i/(1-delta))."""

@@ -1,5 +1,7 @@
 """The model of the paper's Section V rig (``scenarios.rig``) against what is
-known of the rig (``../shared/spec/rig.md``) and against exact solutions of
+known of the rig (the Quanser SRV02 user manual, Quanser's set-up scripts
+and a lab report of the link's free oscillation; the documentation's rig
+page lists each fact with its source) and against exact solutions of
 the model: the drive's stall torque and no-load speed, the rigid-body
 voltage step, the link's free oscillation with the hub held, the limits of
 every record, the sensors' resolution, the rate-loop limit behind the
@@ -37,7 +39,7 @@ def _open_loop(volts: float, **changes: object) -> fq.Scenario:
 
 
 def test_drive_constants_are_the_rig_arithmetic() -> None:
-    # rig.md: tau = 0.1284 V - (0.0690 + Beq) w, Beq = 0.015.
+    # docs/user_guide/rig.md: tau = 0.1284 V - (0.0690 + Beq) w, Beq = 0.015.
     assert TORQUE_PER_VOLT == pytest.approx(0.1284, abs=5e-5)
     assert DAMPING == pytest.approx(0.0690 + 0.015, abs=5e-5)
     assert fq.scenarios.rig("pid").command_gain == pytest.approx(1.0 / TORQUE_PER_VOLT, rel=1e-12)
@@ -48,7 +50,7 @@ def test_stall_torque_and_no_load_speed_at_10_volts() -> None:
     # At rest the torque is the stall torque: 10 V / 2.6 ohm = 3.85 A, below 4 A.
     assert res.tau[0] == pytest.approx(10.0 * TORQUE_PER_VOLT, rel=1e-12)
     assert res.tau[0] == pytest.approx(1.284, abs=1e-3)
-    # The motor alone turns at 10 V * 0.1284 / 0.0840 = 15.3 rad/s (rig.md).
+    # The motor alone turns at 10 V * 0.1284 / 0.0840 = 15.3 rad/s (docs/user_guide/rig.md).
     w_free = 10.0 * TORQUE_PER_VOLT / DAMPING
     assert w_free == pytest.approx(15.3, abs=0.05)
     # The rig's link is damped structurally (on its deflection only), so
@@ -181,7 +183,7 @@ def test_implicit_loop_includes_the_back_emf() -> None:
 
 
 def test_free_oscillation_with_the_hub_held_is_the_measured_one() -> None:
-    """rig.md: the link held at the hub oscillates at 18.49 rad/s (2.94 Hz)
+    """docs/user_guide/rig.md: the link held at the hub oscillates at 18.49 rad/s (2.94 Hz)
     with damping ratio 0.034. The preset's EI is set to that frequency and its
     c = 2 rho omega zeta from that ratio; a run with the hub held (an inertia
     1e9 times the link's) released from the static shape under a uniform load
@@ -361,7 +363,7 @@ def test_the_lowest_poles_are_those_of_quansers_one_mode_model() -> None:
     """Quanser's lumped model of the rig: the hub (Jeq, damped by the motor)
     and a rigid link of inertia Jl = m L^2 / 3 on a torsional spring Ks whose
     frequency with the hub held is the measured one, Ks = Jl omega^2 = 1.30 N
-    m/rad. rig.md gives its poles as 0, -8.17 +- 22.52j and -24.07 1/s, which
+    m/rad. docs/user_guide/rig.md gives its poles as 0, -8.17 +- 22.52j and -24.07 1/s, which
     the lumped model with Quanser's Jeq = 2.08e-3 reproduces. Our hub also
     carries the flexible-link module (2.28e-3 in all): the same lumped model
     with that hub moves the real pole to -21.6 and the pair to -7.62 +-
