@@ -88,7 +88,25 @@ class InitialState:
     alpha_dot_poly=..., theta=..., theta_dot=..., alpha_nodes=...,
     alpha_dot_nodes=...)`` gives a :class:`PolynomialState`, or a
     :class:`NodalState` when nodal values are given (a polynomial beside them
-    is then evaluated at the nodes)."""
+    is then evaluated at the nodes).
+
+    Parameters
+    ----------
+    alpha_poly : sequence of float, optional
+        Coefficients c_0, c_1, ... of the deflection alpha(z, 0) = sum c_k z^k
+        [m]; the default 0.5 z^2 is the paper's initial shape.
+    alpha_dot_poly : sequence of float, optional
+        The same for the deflection rate [m/s]; empty: at rest.
+    theta : float, optional
+        Initial hub angle [rad].
+    theta_dot : float, optional
+        Initial hub rate [rad/s].
+    alpha_nodes : optional
+        Nodal values of the deflection, or a function of z, in place of
+        ``alpha_poly`` (as :class:`NodalState` takes them).
+    alpha_dot_nodes : optional
+        The same for the deflection rate.
+    """
 
     def __new__(  # type: ignore[misc]
         cls,
@@ -535,6 +553,21 @@ class PythonController(Controller):
     time and can be saved. A Python law cannot be written to a file; sweeps
     run it in this process or in worker processes
     (``flexquant.sweep(..., processes=n)``, or on Dask with ``client=``).
+
+    Parameters
+    ----------
+    law : callable
+        ``law(m)``, or ``law(m, x)`` with states: the command u_d (a float)
+        for the :class:`~flexquant.Measurement` ``m`` and the states ``x``.
+    rates : callable, optional
+        ``rates(m, x)``: the states' time derivatives, in the order of
+        ``states``; given exactly when there are states.
+    states : mapping of str to float, optional
+        The law's own states, name to initial value, in order.
+    profile : bool, optional
+        Whether ``m.alpha`` carries the deflection profile.
+    reset : callable, optional
+        Called with no arguments once before each run.
     """
 
     law: Callable[..., float]

@@ -11,7 +11,16 @@ from typing import Any
 
 
 class FlexquantError(Exception):
-    """Root of every flexquant exception. Extra facts are attributes."""
+    """Root of every flexquant exception. Extra facts are attributes.
+
+    Parameters
+    ----------
+    message : str
+        The error's text, as ``str(exc)`` shows it.
+    **info
+        Facts about the failure; each is also an attribute of the exception
+        (``exc.t``, ``exc.name``, ...), and all of them are ``exc.info``.
+    """
 
     def __init__(self, message: str, **info: Any) -> None:
         super().__init__(message)
@@ -21,7 +30,15 @@ class FlexquantError(Exception):
 
 
 class InvalidParameterError(FlexquantError, ValueError):
-    """A parameter is outside its allowed range; ``.name`` names it."""
+    """A parameter is outside its allowed range; ``.name`` names it.
+
+    Parameters
+    ----------
+    message : str
+        The error's text.
+    **info
+        ``name`` (the dotted path), ``value`` and ``reason``, also attributes.
+    """
 
 
 def invalid(name: str, value: str, reason: str) -> InvalidParameterError:
@@ -35,32 +52,89 @@ def invalid(name: str, value: str, reason: str) -> InvalidParameterError:
 
 class ConfigFileError(FlexquantError, ValueError):
     """A configuration file is not a non-empty UTF-8 TOML document; ``.path``
-    names the file, ``.reason`` says what is wrong."""
+    names the file, ``.reason`` says what is wrong.
+
+    Parameters
+    ----------
+    message : str
+        The error's text.
+    **info
+        ``path`` and ``reason``, also attributes.
+    """
 
 
 class UnstableStepError(FlexquantError, ValueError):
-    """The explicit scheme was given ``dt`` at or above ``dt_max``."""
+    """The explicit scheme was given ``dt`` at or above ``dt_max``.
+
+    Parameters
+    ----------
+    message : str
+        The error's text.
+    **info
+        ``name``, ``dt`` and ``dt_max``, also attributes.
+    """
 
 
 class OutputTooLargeError(FlexquantError, ValueError):
-    """The recorded output would exceed ``bytes_limit``; ``bytes_needed`` says by how much."""
+    """The recorded output would exceed ``bytes_limit``; ``bytes_needed`` says by how much.
+
+    Parameters
+    ----------
+    message : str
+        The error's text.
+    **info
+        ``bytes_needed`` and ``bytes_limit``, also attributes.
+    """
 
 
 class OutOfMemoryError(OutputTooLargeError, MemoryError):
     """The recorded output is within ``bytes_limit`` but ``bytes_needed`` could
-    not be allocated; ``.what`` says which buffer. Refused before running."""
+    not be allocated; ``.what`` says which buffer. Refused before running.
+
+    Parameters
+    ----------
+    message : str
+        The error's text.
+    **info
+        ``what``, ``bytes_needed`` and ``bytes_limit``, also attributes.
+    """
 
 
 class DivergedError(FlexquantError, ArithmeticError):
-    """The state went non-finite or beyond the divergence guard at time ``.t``."""
+    """The state went non-finite or beyond the divergence guard at time ``.t``.
+
+    Parameters
+    ----------
+    message : str
+        The error's text.
+    **info
+        ``t`` and ``step``, also attributes. A run that diverged also sets
+        ``partial``, what it had recorded until then.
+    """
 
 
 class ControllerError(FlexquantError, RuntimeError):
-    """A controller failed at time ``.t``."""
+    """A controller failed at time ``.t``.
+
+    Parameters
+    ----------
+    message : str
+        The error's text.
+    **info
+        ``t``, also an attribute.
+    """
 
 
 class CancelledError(FlexquantError):
-    """A run was stopped by its cancel hook at time ``.t``."""
+    """A run was stopped by its cancel hook at time ``.t``.
+
+    Parameters
+    ----------
+    message : str
+        The error's text.
+    **info
+        ``t``, also an attribute.
+    """
 
 
 __all__ = [

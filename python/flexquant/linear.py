@@ -43,8 +43,23 @@ class LTI:
     inputs, outputs and states (see the module docs). ``mass``, ``damping``,
     ``stiffness`` and ``forces`` are the second-order form
     M x'' + C x' + K x = F u on (q, theta) (for a modal model: on the modal
-    coordinates, M = I). ``frequencies`` are the kept modes' omega [rad/s]
-    (rigid mode first) of a modal model, else None."""
+    coordinates, M = I). Made by :func:`~flexquant.lti`.
+
+    Attributes
+    ----------
+    a, b, c, d : numpy.ndarray
+        The state-space matrices.
+    states, inputs, outputs : tuple of str
+        The names of x, u and y, in order.
+    mass, damping, stiffness, forces : numpy.ndarray
+        M, C, K and F of the second-order form.
+    static_residual : numpy.ndarray
+        The static gain of the dropped modes, outputs x inputs (zeros for the
+        full model): ``d`` holds it with ``static_correction``.
+    frequencies : numpy.ndarray or None
+        The kept modes' omega [rad/s] (rigid mode first) of a modal model,
+        else None.
+    """
 
     a: Array
     b: Array
@@ -231,7 +246,20 @@ def lti(
 def modal_basis(sys: LTI) -> tuple[Array, Array]:
     """omega^2 (ascending, the rigid mode's set to 0) and the mass-normalised
     mode shapes (columns) of a full model's undamped pencil (K, M); each
-    shape's sign makes its theta (rigid mode) or tip entry positive."""
+    shape's sign makes its theta (rigid mode) or tip entry positive.
+
+    Parameters
+    ----------
+    sys : LTI
+        A full model (``flexquant.lti`` without ``modes``).
+
+    Returns
+    -------
+    omega2 : numpy.ndarray
+        The squared natural frequencies [rad^2/s^2].
+    shapes : numpy.ndarray
+        The mode shapes, one per column.
+    """
     from scipy import linalg
 
     w2, phi = linalg.eigh(sys.stiffness, sys.mass)
@@ -253,7 +281,20 @@ def modal_damping(sys: LTI) -> tuple[Array, Array]:
     """The flexible modes' omega [rad/s] and damping ratios
     zeta_k = (phi_k^T C phi_k) / (2 omega_k) of a full model (the diagonal of
     the modal damping; its off-diagonal terms shift the poles at second
-    order only)."""
+    order only).
+
+    Parameters
+    ----------
+    sys : LTI
+        A full model (``flexquant.lti`` without ``modes``).
+
+    Returns
+    -------
+    omega : numpy.ndarray
+        The flexible modes' natural frequencies [rad/s].
+    zeta : numpy.ndarray
+        Their damping ratios.
+    """
     w2, phi = modal_basis(sys)
     cm = phi.T @ sys.damping @ phi
     w = np.sqrt(w2[1:])

@@ -240,13 +240,36 @@ class Component:
 
 
 def kinds_of(slot: str) -> dict[str, type[Component]]:
-    """The mirrored kinds of a slot."""
+    """The mirrored kinds of a slot.
+
+    Parameters
+    ----------
+    slot : str
+        ``"controller"``, ``"quantizer"``, ``"drive"``, ... (``""``: the scenario).
+
+    Returns
+    -------
+    dict
+        Kind name to its configuration class; empty for an unknown slot.
+    """
     return Component.registry.get(slot, {})
 
 
 def from_dict(slot: str, d: Any) -> Any:
     """The component at ``slot`` from its dict/TOML form; unknown kinds and
-    fields are refused naming the dotted path."""
+    fields are refused naming the dotted path.
+
+    Parameters
+    ----------
+    slot : str
+        The component's slot (``""`` for a whole scenario).
+    d : mapping
+        Its table, as TOML gives it (``{"kind": "pid", "kp": 20.0}``).
+
+    Returns
+    -------
+    Component
+    """
     if not isinstance(d, Mapping):
         raise invalid(slot or "scenario", repr(d), "must be a table")
     if slot in MIGRATIONS:
@@ -286,14 +309,42 @@ def set_path(obj: C, path: str, value: Any) -> C:
     (``"controller.kp"``, ``"plant.EI"``, ``"controller.mu.3"`` for the
     third element, 1-based). Setting a ``kind`` replaces the component by
     that kind's defaults; a table (dict) given for a component is read as
-    its dict form."""
+    its dict form.
+
+    Parameters
+    ----------
+    obj : Component
+        A scenario or any component.
+    path : str
+        The dotted path below ``obj``.
+    value : object
+        The new value.
+
+    Returns
+    -------
+    Component
+        The changed copy; ``obj`` itself is not changed.
+    """
     # _set rebuilds obj's own class, except that a top-level "kind" of a slot
     # component gives that slot's other kind.
     return cast(C, _set(obj, path.split("."), value, path, []))
 
 
 def set_paths(obj: C, changes: Mapping[str, Any]) -> C:
-    """Several dotted-path changes at once, in order (see :func:`set_path`)."""
+    """Several dotted-path changes at once, in order (see :func:`set_path`).
+
+    Parameters
+    ----------
+    obj : Component
+        A scenario or any component.
+    changes : mapping
+        Dotted path to new value.
+
+    Returns
+    -------
+    Component
+        The changed copy.
+    """
     for path, value in changes.items():
         obj = set_path(obj, path, value)
     return obj
@@ -350,7 +401,32 @@ def _set(node: Any, parts: list[str], value: Any, path: str, done: list[str]) ->
 
 
 def choices(slot: str, kind: str, field: str) -> tuple[str, ...]:
-    """The names a field of the core admits (its rule `one_of`)."""
+    """The names a field of the core admits (its rule ``one_of``).
+
+    Parameters
+    ----------
+    slot : str
+        The component's slot (``"quantizer"``; ``""`` for the scenario itself).
+    kind : str
+        The kind within the slot (``""`` for a slot with one kind).
+    field : str
+        The field's name.
+
+    Returns
+    -------
+    tuple of str
+
+    Raises
+    ------
+    KeyError
+        When the core has no such field.
+
+    Examples
+    --------
+    >>> from flexquant.schema import choices
+    >>> choices("", "", "scheme")
+    ('implicit', 'explicit', 'exponential')
+    """
     for f in CATALOG[(slot, kind)]["fields"]:
         if f["name"] == field:
             return tuple(f["rule"]["names"])

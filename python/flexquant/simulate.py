@@ -60,15 +60,19 @@ _MEASUREMENT_FIELDS = ("t", "theta_d", *(s.name for s in MEASURED), "ts", "alpha
 #: deflection profile alpha(z_0..z_N) [m] for a law built with
 #: ``profile=True`` (else None). A named tuple, its fields from the core's table.
 Measurement = collections.namedtuple("Measurement", _MEASUREMENT_FIELDS)  # type: ignore[misc]
-Measurement.__doc__ = "What a PythonController law receives at a control instant:\n\n" + "\n".join(
-    [
-        "- t [s]: time of the control instant",
-        "- theta_d [rad]: desired hub angle",
-        *(f"- {s.name}: {s.doc}" for s in MEASURED),
-        "- ts [s]: the control period (dt when closed implicitly)",
-        "- alpha [m]: the deflection profile alpha(z_0..z_N), an array, for a law built"
-        " with profile=True (else None)",
-    ]
+Measurement.__doc__ = (
+    "What a PythonController law receives at a control instant (a named tuple).\n\n"
+    "Parameters\n----------\n"
+    + "\n".join(
+        [
+            "t : float\n    Time of the control instant [s].",
+            "theta_d : float\n    Desired hub angle [rad].",
+            *(f"{s.name} : float\n    {s.doc}" for s in MEASURED),
+            "ts : float\n    The control period [s] (dt when the loop is closed implicitly).",
+            "alpha : numpy.ndarray or None\n    The deflection profile alpha(z_0..z_N) [m] for"
+            " a law built with ``profile=True``, else None.",
+        ]
+    )
 )
 
 
@@ -251,8 +255,10 @@ def _component(signal: str, k: int, name: str, unit: str) -> property:
 
 def _signal_doc(s: Signal) -> str:
     shape = _SHAPE_TEXT[s.shape].format(width=len(s.components))
-    line = f"{s.name} : {shape} {s.doc} [{s.unit}]"
-    return textwrap.fill(line, 79, initial_indent="    ", subsequent_indent="        ")
+    text = textwrap.fill(
+        f"{s.doc} [{s.unit}]", 79, initial_indent=" " * 8, subsequent_indent=" " * 8
+    )
+    return f"    {s.name} : numpy.ndarray, shape {shape}\n{text}"
 
 
 _RESULT_DOC = """Recorded trajectory of one run.
@@ -270,28 +276,35 @@ _RESULT_DOC = """Recorded trajectory of one run.
     ``tau`` is the mean of D over the two levels, which differs from D(v)
     when they lie on either side of a dead-zone edge.
 
+    The attributes up to ``work_disturbance`` are the recorded signals, from
+    the core's table (also ``SimResult.signals``; their units are
+    ``res.units``); the columns of a vector signal are also properties of
+    their own (``e1_hat`` is ``estimates[:, 0]``).
+
     Attributes
     ----------
-    The recorded signals (from the core's table, also ``SimResult.signals``
-    and ``res.units``):
-
 {signals}
-
-    Vector columns, as properties:
 {components}
-
-    z : (N+1,) node coordinates [m]
-    kappa : (n_t, N+1) total displacement alpha + z theta [m] (property)
-    scenario : the :class:`Scenario` that produced it
-    n_steps, n_updates : plant steps taken and control updates made
-    n_switches : number of control updates at which the quantizer's state
-        (its output level) changed
-    ts : control period [s] (dt in the continuous-time loop)
-    command_unit : unit of the commands u_d, v and their means: the drive's
-        input, "N m" (the paper's chain) or "V" (a motor drive); signals
-        listed in unit "command" above are in it
-    success, message : False and the reason for a run that stopped early
-        (the ``partial`` of its exception)
+    z : numpy.ndarray, shape (N+1,)
+        Node coordinates [m].
+    kappa : numpy.ndarray, shape (n_t, N+1)
+        Total displacement alpha + z theta [m] (a property).
+    scenario : Scenario
+        The scenario that produced it.
+    n_steps, n_updates : int
+        Plant steps taken and control updates made.
+    n_switches : int
+        Number of control updates at which the quantizer's state (its output
+        level) changed.
+    ts : float
+        Control period [s] (dt in the continuous-time loop).
+    command_unit : str
+        Unit of the commands u_d, v and their means: the drive's input,
+        "N m" (the paper's chain) or "V" (a motor drive); signals listed in
+        unit "command" above are in it.
+    success, message : bool, str
+        False and the reason for a run that stopped early (the ``partial`` of
+        its exception).
     """
 
 if TYPE_CHECKING:
@@ -360,7 +373,8 @@ else:
             "__doc__": _RESULT_DOC.format(
                 signals="\n".join(_signal_doc(s) for s in SIGNALS),
                 components="\n".join(
-                    f"    {c} : (n_t,) ``{s.name}[:, {k}]`` [{s.unit}]"
+                    f"    {c} : numpy.ndarray, shape (n_t,)\n"
+                    f"        ``{s.name}[:, {k}]`` [{s.unit}]"
                     for s in SIGNALS
                     for k, c in enumerate(s.components)
                 ),
@@ -386,9 +400,35 @@ def simulate(scenario: Scenario | None = None, /, **changes: Any) -> SimResult:
     ``simulate(paper_scenario, t_end=2.0)``.
 
     The run releases the GIL and stops with ``KeyboardInterrupt`` on Ctrl-C.
-    Bad parameters raise :class:`~flexquant.errors.InvalidParameterError`
-    (a ``ValueError``) naming the parameter; a diverging run raises
-    :class:`~flexquant.errors.DivergedError` stating the time.
+
+    Parameters
+    ----------
+    scenario : Scenario, optional
+        What to run (positional only); the default :class:`Scenario` when omitted.
+    **changes
+        Fields of the scenario to change first, as :meth:`Scenario.replace`
+        takes them.
+
+    Returns
+    -------
+    SimResult
+
+    Raises
+    ------
+    InvalidParameterError
+        A bad parameter (also a ``ValueError``), naming it.
+    DivergedError
+        The run diverged; the exception states the time and holds the record
+        until then in ``partial``.
+
+    Examples
+    --------
+    >>> import flexquant as fq
+    >>> res = fq.simulate(fq.scenarios.paper("pid"), t_end=0.5)
+    >>> res.alpha.shape == (len(res.t), res.scenario.n_nodes + 1)
+    True
+    >>> round(float(res.tip[0]), 4)  # alpha(L, 0) = 0.5 L^2
+    0.0878
     """
     sc = scenario if scenario is not None else Scenario()
     if not isinstance(sc, Scenario):
@@ -492,7 +532,32 @@ def natural_frequencies(
 
     In floating point the assembled operators fix omega_1 only to about
     eps (omega_max / omega_1)^2 relative (the stiffness's condition grows like
-    N^4): about 1e-5 at 1000 finite-difference intervals, 1e-4 at 2000."""
+    N^4): about 1e-5 at 1000 finite-difference intervals, 1e-4 at 2000.
+
+    Parameters
+    ----------
+    plant : PlantParams, optional
+        The link and hub; the default :class:`PlantParams` when omitted.
+    n_nodes : int, optional
+        Grid intervals N.
+    count : int, optional
+        How many frequencies, at most the grid's unknowns.
+    clamped_hub : bool, optional
+        Hold theta = 0 instead of a free hub.
+    discretization : {"hermite", "finite_difference"}, optional
+        The grid's kind.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``count`` angular frequencies [rad/s], ascending.
+
+    Examples
+    --------
+    >>> import flexquant as fq
+    >>> fq.natural_frequencies(fq.PlantParams.paper(), count=3).round(1)
+    array([ 32. , 158.6, 440.9])
+    """
     plant = plant if plant is not None else PlantParams()
     per = _per_node(discretization)
     n = check_int("n_nodes", n_nodes, _core.MIN_NODES, _core.MAX_NODES)
@@ -512,7 +577,22 @@ def explicit_dt_max(
     sigma M - K), so the value returned is never above the true limit and
     below it by at most 5e-11 relative. It is the limit of the plant alone: a
     stiff feedback law (large kd) can make the sampled closed loop unstable
-    below it."""
+    below it.
+
+    Parameters
+    ----------
+    plant : PlantParams, optional
+        The link and hub; the default :class:`PlantParams` when omitted.
+    n_nodes : int, optional
+        Grid intervals N.
+    discretization : {"hermite", "finite_difference"}, optional
+        The grid's kind.
+
+    Returns
+    -------
+    float
+        The step limit [s].
+    """
     plant = plant if plant is not None else PlantParams()
     _per_node(discretization)
     n = check_int("n_nodes", n_nodes, _core.MIN_NODES, _core.MAX_NODES)

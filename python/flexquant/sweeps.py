@@ -90,7 +90,20 @@ __all__ = [
 
 
 class Axis:
-    """One parsed axis of a space: ``kind`` is "grid" or a distribution name."""
+    """One parsed axis of a space: ``kind`` is "grid" or a distribution name.
+
+    Parameters
+    ----------
+    path : str
+        The dotted path of the field the axis sets (``"controller.kp"``).
+    kind : str
+        ``"grid"`` for a list of values, else the distribution's name
+        (one of :data:`DISTRIBUTIONS`).
+    params : tuple of float, optional
+        The distribution's parameters, in the order the space gave them.
+    values : list, optional
+        The values of a grid or a ``"choice"`` axis.
+    """
 
     __slots__ = ("path", "kind", "params", "values")
 
@@ -280,7 +293,25 @@ def _check_grid_values(path: str, values: list[Any], what: str = "a grid axis") 
 def parse_space(space: Mapping[str, Any], scenario: Scenario | None = None) -> list[Axis]:
     """Parses and validates a space spec; with ``scenario``, also checks every
     path by applying it once (any representative value accepted by the
-    scenario's structure will do). Raises InvalidParameterError naming the path."""
+    scenario's structure will do).
+
+    Parameters
+    ----------
+    space : mapping
+        Dotted path to a list of values (a grid) or to a distribution,
+        ``(name, *params)``, as :func:`~flexquant.sweep` takes it.
+    scenario : Scenario, optional
+        The scenario the paths must exist in.
+
+    Returns
+    -------
+    list of Axis
+
+    Raises
+    ------
+    InvalidParameterError
+        Naming the path of the first axis that is wrong.
+    """
     if not isinstance(space, Mapping):
         raise InvalidParameterError(
             f"invalid parameter `space`: must be a mapping of dotted paths, got "
@@ -1409,7 +1440,15 @@ _META_KEY = b"flexquant.attrs"
 def save_parquet(df: pd.DataFrame, path: Any) -> None:
     """Writes a sweep frame to Parquet; ``df.attrs`` go into the file metadata
     as JSON. The file is replaced atomically (:func:`flexquant.files.atomic_write`):
-    a failed write leaves the previous results as they were."""
+    a failed write leaves the previous results as they were.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The sweep's frame.
+    path : str or os.PathLike
+        The Parquet file to write.
+    """
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -1431,7 +1470,17 @@ def _json_default(o: Any) -> Any:
 
 
 def load_parquet(path: Any) -> pd.DataFrame:
-    """Reads a frame written by :func:`save_parquet`, attrs included."""
+    """Reads a frame written by :func:`save_parquet`, attrs included.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The Parquet file.
+
+    Returns
+    -------
+    pandas.DataFrame
+    """
     import pyarrow.parquet as pq
 
     pf = pq.ParquetFile(path)
@@ -1473,7 +1522,15 @@ def sweep_format(path: Any, name: str = "path") -> str:
 
 def save_frame(df: pd.DataFrame, path: Any) -> None:
     """Writes a sweep's frame in the format of the extension of ``path``
-    (.parquet with :func:`save_parquet`, .csv), atomically."""
+    (.parquet with :func:`save_parquet`, .csv), atomically.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The sweep's frame.
+    path : str or os.PathLike
+        The file to write; its extension is ``.parquet`` or ``.csv``.
+    """
     from .files import atomic_write
 
     if sweep_format(path) == ".parquet":
@@ -1485,7 +1542,17 @@ def save_frame(df: pd.DataFrame, path: Any) -> None:
 
 
 def load_frame(path: Any) -> pd.DataFrame:
-    """Reads a frame written by :func:`save_frame` (a CSV file has no attrs)."""
+    """Reads a frame written by :func:`save_frame` (a CSV file has no attrs).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A ``.parquet`` or ``.csv`` file; the extension says which.
+
+    Returns
+    -------
+    pandas.DataFrame
+    """
     if sweep_format(path) == ".parquet":
         return load_parquet(path)
     import pandas as pd
@@ -1498,7 +1565,20 @@ def keep_rows(df: pd.DataFrame, path: Any) -> Path:
     (:func:`load_parquet`; every column and the attrs kept) beside it,
     ``NAME.rows.parquet``, or in the current folder when that fails; never
     in a shared temporary folder, and never through a link
-    (:func:`~flexquant.files.atomic_write`). Returns where the rows are."""
+    (:func:`~flexquant.files.atomic_write`).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The sweep's frame.
+    path : str or os.PathLike
+        The file that could not be written.
+
+    Returns
+    -------
+    pathlib.Path
+        Where the rows are.
+    """
     target = Path(path)
     for folder in (target.parent, Path.cwd()):
         keep = folder / f"{target.name}.rows.parquet"
@@ -1567,5 +1647,15 @@ def summary(df: pd.DataFrame) -> SweepSummary:
     """The frame's attributes (space, seed, method, settings, scenario,
     interruption) and status counts as a :class:`SweepSummary`, which prints
     short and shows as a table in a notebook. (``df.attrs`` itself stays a
-    plain dict: pandas copies it as one.)"""
+    plain dict: pandas copies it as one.)
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A frame returned by :func:`~flexquant.sweep` or read by :func:`load_frame`.
+
+    Returns
+    -------
+    SweepSummary
+    """
     return SweepSummary(df)

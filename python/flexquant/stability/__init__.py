@@ -47,6 +47,7 @@ formulas as they stand, for comparison.
 7. eq. (54): Omega_1 contains 1/2 T Int alpha_z^2 without beta, so
    |alpha| <= sqrt(2 L epsilon / (T gamma_1 gamma)); the paper's extra beta in
    the denominator only loosens (29) (beta < 1 here).
+
 Also (37) prints I u_a u_a_t^2 for I u_a u_a_t, and (39) u_a e2 + u_a r_bar
 for |u_a| (e2 + r_bar); neither changes a condition. The estimate rates
 mu1, mu3, mu5, mu7 must be > 0 for eta (26) to be defined; the report lists

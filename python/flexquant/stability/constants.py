@@ -27,12 +27,28 @@ from ..errors import InvalidParameterError
 class ProofConstants:
     """The constants of the proof, derived from the scenario.
 
-    g : dead-zone slope (1 without a dead zone).
-    d : width below which q1 = 1 and q2 = Q(u_d) - u_d (eqs. 12-13).
-    q1_min : inf of Q(u)/u over |u| >= d.
-    q_min = g q1_min, e1 = 1/q_min, q2_bar = sup |Q(u) - u| over |u| < d,
-    e2 = g q2_bar, r_bar = sup |r| (eq. 14) = g max(l1, -l2),
-    F_bar = sup |F(z, t)| (Assumption 1).
+    Attributes
+    ----------
+    g : float
+        Dead-zone slope (1 without a dead zone).
+    d : float
+        Width below which q1 = 1 and q2 = Q(u_d) - u_d (eqs. 12-13).
+    q1_min : float
+        inf of Q(u)/u over |u| >= d.
+    q_min : float
+        g q1_min.
+    e1 : float
+        1/q_min.
+    q2_bar : float
+        sup |Q(u) - u| over |u| < d.
+    e2 : float
+        g q2_bar.
+    r_bar : float
+        sup |r| (eq. 14) = g max(l1, -l2).
+    F_bar : float
+        sup |F(z, t)| (Assumption 1).
+    derivation : tuple of str
+        How each constant was obtained, in words.
     """
 
     g: float
@@ -135,7 +151,17 @@ def _disturbance_sup(sc: Scenario) -> tuple[float, str]:
 
 def proof_constants(scenario: Scenario) -> ProofConstants:
     """F_bar, r_bar, q2_bar, e1 = 1/q_min, e2 for the scenario's actuator chain
-    and disturbance (see :class:`ProofConstants`)."""
+    and disturbance.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its quantizer, dead zone and disturbance are read.
+
+    Returns
+    -------
+    ProofConstants
+    """
     d, q1_min, q2_bar, how_q = _quantizer_constants(scenario.quantizer)
     dz = scenario.dead_zone
     if dz is None:

@@ -27,7 +27,7 @@ class Certifiability:
     proof), decided in closed form.
 
     sigma_1, sigma_2, sigma_3, sigma_7 only cost (they can shrink towards 0),
-    so the conditions hold for some sigma exactly when
+    so the conditions hold for some sigma exactly when::
 
       chi_1 < 1, mu_i > 0, k > 0, k_theta > 0,
       Phi_k = T - (T + k1)^2 L / (beta k) > 0                (zeta_3 with zeta_4)
@@ -36,6 +36,19 @@ class Certifiability:
 
     (sigma_4 > c L^2 / Phi_k is what zeta_3 and zeta_4 leave, sigma_5 >
     c L^2 / k_theta what zeta_5 leaves; zeta_1 must afford both).
+
+    Attributes
+    ----------
+    certifiable : bool
+        Whether some sigma satisfies every condition.
+    limiting : str
+        The condition that decides it (``"chi_1"``, ``"mu3"``, ``"zeta_3"``,
+        ``"zeta_1"``, ...): the first that fails, or the last one checked.
+    margin : float
+        That condition's margin (Phi_k / T for zeta_3, Phi_c / c for zeta_1,
+        1 - chi_1 for chi_1, the rate itself for a mu); > 0 when it holds.
+    reason : str
+        The verdict in words, with the numbers.
     """
 
     certifiable: bool

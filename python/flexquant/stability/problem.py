@@ -29,7 +29,22 @@ LAMBDA = 0.2785
 
 @dataclass(frozen=True)
 class Problem:
-    """The scalars the conditions depend on, and the variant that reads them."""
+    """The scalars the conditions depend on, and the variant that reads them.
+
+    Attributes
+    ----------
+    L, EI, T, I, c, rho : float
+        The plant's length, bending stiffness, tension, hub inertia, damping
+        and linear density (:class:`~flexquant.PlantParams`).
+    k, k_theta, beta, k1, o2, w : float
+        The proposed controller's gains (:class:`~flexquant.ProposedController`).
+    mu : tuple of float
+        Its adaptation rates mu1..mu8.
+    const : ProofConstants
+        The constants of the actuator chain and disturbance.
+    variant : Variant
+        The reading of the proof.
+    """
 
     L: float
     EI: float

@@ -27,10 +27,23 @@ __all__ = ["BoundComparison", "Condition", "StabilityReport", "certifiable", "ch
 class Condition:
     """One inequality of the proof.
 
-    ``value`` is the evaluated left side; ``required`` is "> 0" or "< 1";
-    ``margin`` is value - 0 (or 1 - value); ``relative_margin`` divides it by
-    the condition's leading positive term (c for zeta_1, beta EI for zeta_2,
-    ...), so it reads as the share of that term left over.
+    Attributes
+    ----------
+    name : str
+        The condition (``"zeta_1"``, ``"chi_1"``, ``"mu_rates"``, ...).
+    equation : str
+        The paper's equation it comes from (``"(45)"``).
+    expression : str
+        Its left side as a formula of the symbols.
+    value : float
+        The evaluated left side.
+    required : str
+        ``"> 0"`` or ``"< 1"``.
+    margin : float
+        value - 0 (or 1 - value).
+    relative_margin : float
+        The margin divided by the condition's leading positive term (c for
+        zeta_1, beta EI for zeta_2, ...): the share of that term left over.
     """
 
     name: str
@@ -67,8 +80,34 @@ class StabilityReport:
     """Result of :func:`check`: every condition with its value and margin, the
     rate and offset of dOmega/dt <= -gamma Omega + epsilon, and the bounds.
 
-    alpha_bound, theta_n_bound : ultimate bounds (29), (30) (t -> inf).
-    omega0 : Omega(0) for the scenario's initial state and estimates.
+    Attributes
+    ----------
+    variant : str
+        The reading of the proof: ``"corrected"`` or ``"paper"``.
+    objective : str or None
+        The search's objective, ``None`` when the sigmas were given.
+    sigmas : tuple of float
+        sigma_1..sigma_7 used.
+    sigmas_searched : bool
+        Whether they were searched.
+    constants : ProofConstants
+        The constants of the actuator chain and disturbance.
+    conditions : tuple of Condition
+        Every condition, in the order of :meth:`table`.
+    chi1, gamma1, gamma2, gamma3 : float
+        chi_1 of (31) and the gammas of (51).
+    gamma : float
+        The rate of dOmega/dt <= -gamma Omega + epsilon.
+    epsilon : float
+        Its offset.
+    alpha_bound, theta_n_bound : float
+        Ultimate bounds (29), (30) (t -> inf); infinite when not certified.
+    omega0 : float
+        Omega(0) for the scenario's initial state and estimates.
+    certifiability : Certifiability or None
+        The closed-form decision, for a variant that has one.
+    notes : tuple of str
+        Caveats (a sampled controller, the variant's note).
     """
 
     variant: str
@@ -400,7 +439,17 @@ def _condition(req: Requirement, values: dict[str, Any]) -> Condition:
 
 def certifiable(scenario: Scenario) -> Certifiability:
     """Closed-form decision of whether the (corrected) proof certifies the
-    scenario's gains for some choice of sigma; see :class:`Certifiability`."""
+    scenario's gains for some choice of sigma.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its controller must be a :class:`~flexquant.ProposedController`.
+
+    Returns
+    -------
+    Certifiability
+    """
     pr = build_problem(scenario, CORRECTED.name)
     closed = CORRECTED.closed_form
     assert closed is not None  # the corrected proof has its closed form

@@ -38,15 +38,28 @@ def _req(name: str, equation: str, text: str, required: str = "> 0") -> Requirem
 class Variant:
     """A reading of the proof.
 
-    zetas : zeta_1..zeta_5 of (45)-(49), functions of the symbols and s1..s7.
-    leakages : zeta_6..zeta_9, mu_rates : min(mu1, mu3, mu5, mu7) > 0 (eta's
-        weights, eq. 26); both free of sigma.
-    chi1 : chi_1 < 1 of (31).
-    rate_cap : the sigma-free candidates of gamma_3 (the estimate terms).
-    gamma : the rate from gamma_1, gamma_2, gamma_3.
-    alpha_factor : alpha_inf^2 = alpha_factor epsilon/gamma, eq. (29).
-    closed_form : the closed-form feasibility derived for these formulas, if any.
-    note : what the report says about this reading.
+    Attributes
+    ----------
+    name : str
+        ``"corrected"`` or ``"paper"``.
+    zetas : tuple of Requirement
+        zeta_1..zeta_5 of (45)-(49), functions of the symbols and s1..s7.
+    chi1 : Requirement
+        chi_1 < 1 of (31).
+    rate_cap : Formula
+        The sigma-free candidates of gamma_3 (the estimate terms).
+    gamma : Formula
+        The rate from gamma_1, gamma_2, gamma_3.
+    alpha_factor : Formula
+        alpha_inf^2 = alpha_factor epsilon/gamma, eq. (29).
+    closed_form : ClosedForm or None
+        The closed-form feasibility derived for these formulas, if any.
+    note : str or None
+        What the report says about this reading.
+    leakages : tuple of Requirement
+        zeta_6..zeta_9, free of sigma.
+    mu_rates : Requirement
+        min(mu1, mu3, mu5, mu7) > 0 (eta's weights, eq. 26), free of sigma.
     """
 
     name: str
