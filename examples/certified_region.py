@@ -1,4 +1,7 @@
-"""Where Theorem 1 certifies the proposed controller's gains, against where the
+"""Certified gains against stable gains
+====================================
+
+Where Theorem 1 certifies the proposed controller's gains, against where the
 simulated loop is stable: a (k, beta) grid around the paper's (10, 0.18).
 
 Each cell is one 10 s run of the paper's proposed-controller scenario (the
@@ -6,7 +9,7 @@ paper preset: exponential scheme, dt = 2 ms, the loop closed implicitly) with
 k and beta changed; `certify=True` adds the
 closed-form certificate of each cell. "Stable" here means the run went to the
 end without the divergence stop and its final hub error is below the initial
-one (|theta_n| over the last second < 15 deg). The map shades that share, and
+one (``|theta_n|`` over the last second < 15 deg). The map shades that share, and
 hatches the cells the certificate does not cover.
 
 Run:  python examples/certified_region.py [--t-end 10] [--out certified_region.png]
@@ -30,7 +33,7 @@ BETA = [0.02, 0.05, 0.1, 0.15, 0.18, 0.19, 0.3, 1.0, 3.0, 10.0]
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.partition("\n")[0])
     ap.add_argument("--t-end", type=float, default=10.0, help="horizon [s]")
     ap.add_argument("--dt", type=float, default=None, help="plant step [s] (default: the preset's)")
     ap.add_argument("--out", default="certified_region.png", help="PNG of the map")

@@ -1,4 +1,7 @@
-"""Your own control law, written two ways, run through the paper's actuator chain.
+"""Your own control law, written two ways
+======================================
+
+Your own control law, written two ways, run through the paper's actuator chain.
 
 The law is a PD on the hub angle plus a feedback of the tip rate, which the
 core measures (``m.tip_dot``; ``fq.MEASURED`` lists every signal), and an

@@ -1,4 +1,7 @@
-"""(kp, kd) robustness map of the paper's PID baseline with a random dead-zone width.
+"""Robustness map of the PID baseline
+==================================
+
+(kp, kd) robustness map of the paper's PID baseline with a random dead-zone width.
 
 A 6 x 5 grid of (kp, kd) around the paper's (20, 5); at each grid point
 ``--n`` draws of the dead-zone widths l1 ~ U(0.05, 0.4), l2 ~ U(-0.4, -0.05).
@@ -25,7 +28,7 @@ matplotlib.use("Agg")
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.partition("\n")[0])
     ap.add_argument("--n", type=int, default=8, help="dead-zone draws per grid point")
     ap.add_argument("--t-end", type=float, default=5.0, help="horizon [s]")
     ap.add_argument("--dt", type=float, default=1e-4, help="plant step [s]")

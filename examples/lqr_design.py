@@ -1,4 +1,7 @@
-"""An LQR design on a reduced model, run on the full PDE through the paper's
+"""An LQR design on a reduced model
+================================
+
+An LQR design on a reduced model, run on the full PDE through the paper's
 quantizer and dead zone, beside PID and the proposed law, then over plant
 scatter.
 
@@ -107,7 +110,7 @@ def scatter(df: Any) -> str:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.partition("\n")[0])
     ap.add_argument("--n", type=int, default=1000, help="plant-scatter samples per law")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--pid-scatter", action="store_true", help="also sweep PID's scatter")

@@ -1,4 +1,7 @@
-"""Reproduce the paper's simulation study from Python (what `flexquant reproduce` does).
+"""Reproducing the paper's simulation study
+========================================
+
+Reproduce the paper's simulation study from Python (what `flexquant reproduce` does).
 
 Run:  python examples/paper_reproduction.py [OUT_DIR]
 """

@@ -1,4 +1,7 @@
-"""The numbers behind REPRODUCTION.md: Table I under several readings of the
+"""The numbers behind the reproduction notes
+=========================================
+
+The numbers behind REPRODUCTION.md: Table I under several readings of the
 paper, the dependence of the proposed law on the control period, and the
 sliding-surface analysis.
 

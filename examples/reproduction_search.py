@@ -1,10 +1,13 @@
-"""Search the parameters the paper leaves unstated for the closest match to
+"""Searching the parameters the paper leaves unstated
+==================================================
+
+Search the parameters the paper leaves unstated for the closest match to
 its Table I, and measure how sensitive each cell is to them.
 
 Unstated: the adaptation rates mu1..mu8 (a1..a4 for the baseline), the initial
 estimates, the quantizer's u_min and eps, and the step / control period. The
 search is a seeded random search (log-uniform where a scale is unknown); the
-match loss of a sample is the mean |log(ours / paper)| over the method's
+match loss of a sample is the mean ``|log(ours / paper)|`` over the method's
 Table I cells that are numbers in the paper (tip max is excluded: it is the
 initial condition). Sensitivity is the Spearman rank correlation between each
 parameter and each cell over all samples.
@@ -139,7 +142,7 @@ def report(method: str, rows: list[dict[str, float]]) -> None:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.partition("\n")[0])
     ap.add_argument("--samples", type=int, default=200)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--methods", nargs="+", default=["proposed", "pid", "adaptive"])
