@@ -32,13 +32,13 @@ impl crate::schema::Checked for Damping {
     }
 }
 
-/// Allowed link length L [m]: from a millimetre to a kilometre. Beyond these
+/// Allowed link length L \[m\]: from a millimetre to a kilometre. Beyond these
 /// the grid operators (EI N^3/L^3, rho L/N, the paper's initial shape
 /// 0.5 z^2) leave the floating-point range long before anything is run.
 pub const LENGTH_RANGE: (f64, f64) = (1e-3, 1e3);
 
-/// Allowed magnitude of EI [N m^2], I [kg m^2] and rho [kg/m] (and of T [N]
-/// and c [N s/m^2] when not 0), in SI units: far wider than any physical link
+/// Allowed magnitude of EI \[N m^2\], I \[kg m^2\] and rho \[kg/m\] (and of T \[N\]
+/// and c \[N s/m^2\] when not 0), in SI units: far wider than any physical link
 /// (Quanser: EI = 0.157, rho = 0.1; a steel boom: EI ~ 1e8), narrow enough
 /// that the stiffness, mass and step matrices stay finite on any accepted grid.
 pub const COEFF_RANGE: (f64, f64) = (1e-12, 1e12);

@@ -236,7 +236,7 @@ impl DriveStage for MotorDrive {
     }
 
     /// The motor's torque at the step's mean rate w = w0 + w1 tau in closed
-    /// form ([`MotorDrive::closed_with`]). The friction acts against the
+    /// form (`MotorDrive::closed_with`). The friction acts against the
     /// rate at the step's end, end0 + unit tau. Then
     /// tau - motor(w0 + w1 tau) - friction rises strictly in tau (both fall
     /// with the rate), so the solution is unique: the torque that brings
