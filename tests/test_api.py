@@ -1,11 +1,11 @@
-"""The Python surface: GIL release, Ctrl-C, thread safety, the typed stub, the
-README example, and agreement of the Python and Rust defaults."""
+"""The Python surface: GIL release, Ctrl-C, thread safety, the typed stub and
+agreement of the Python and Rust defaults (the README's examples are run by
+test_doc_examples.py)."""
 
 from __future__ import annotations
 
 import ast
 import dataclasses
-import re
 import signal
 import subprocess
 import sys
@@ -143,16 +143,6 @@ def test_metric_defaults_come_from_the_core():
     t = np.linspace(0.0, 3.0, 31)
     m = fq.metrics.step_metrics(t, np.ones_like(t), np.zeros_like(t), 1.0)
     assert {k: m[k] for k in want} == want
-
-
-def test_readme_python_example_runs(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)  # the example writes files
-    text = (ROOT / "README.md").read_text()
-    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
-    assert blocks, "README has no python example"
-    namespace: dict = {}  # the blocks build on each other, as a reader runs them
-    for block in blocks:
-        exec(compile(block, "README.md", "exec"), namespace)
 
 
 def test_result_carries_its_scenario_and_shapes():
