@@ -10,8 +10,10 @@ from typing import Any
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-# The package of this checkout (with its compiled core) when it is not installed.
-sys.path.insert(0, str(ROOT / "python"))
+# The package of this checkout when its compiled core is there (a developer's
+# build); else the installed one (`pip install .`, as CI does).
+if any((ROOT / "python" / "flexquant").glob("_core*")):
+    sys.path.insert(0, str(ROOT / "python"))
 sys.path.insert(0, str(HERE))  # gallery_args
 
 import flexquant  # noqa: E402
@@ -178,6 +180,9 @@ html_theme_options = {
     "secondary_sidebar_items": ["page-toc", "sourcelink"],
 }
 html_show_sourcelink = True
+html_favicon = "_static/favicon.png"
+# The theme's colour mode before a reader picks one (else its script logs an error).
+html_context = {"default_mode": "auto"}
 
 
 # -- docstrings -------------------------------------------------------------------
