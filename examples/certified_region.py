@@ -12,7 +12,7 @@ end without the divergence stop and its final hub error is below the initial
 one (``|theta_n|`` over the last second < 15 deg). The map shades that share, and
 hatches the cells the certificate does not cover.
 
-Run:  python examples/certified_region.py [--t-end 10] [--out certified_region.png]
+Run: ``python examples/certified_region.py [--t-end 10] [--out certified_region.png]``
 """
 
 from __future__ import annotations

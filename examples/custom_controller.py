@@ -13,7 +13,7 @@ built-in PID (``ts=None``: each step's torque is solved with the state it
 produces), so the two agree to rounding; the expression law runs at the
 built-in's speed, the Python one a few times slower.
 
-Run:  python examples/custom_controller.py
+Run: ``python examples/custom_controller.py``
 """
 
 from __future__ import annotations

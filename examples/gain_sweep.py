@@ -10,7 +10,7 @@ within the horizon); cells where some draws diverged or were invalid are
 marked with a red cross. ``--dask`` runs the same sweep on a local dask
 cluster (2 worker processes) and checks it equals the in-process run.
 
-Run:  python examples/gain_sweep.py [--n 8] [--t-end 5] [--dask] [--out gain_sweep.png]
+Run: ``python examples/gain_sweep.py [--n 8] [--t-end 5] [--dask] [--out gain_sweep.png]``
 """
 
 from __future__ import annotations

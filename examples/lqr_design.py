@@ -23,7 +23,7 @@ scatter.
    ``--pid-scatter`` for PID), in parallel in the core.
 5. The cost of a run with the linear law against PID, side by side.
 
-Run:  python examples/lqr_design.py [--n 1000] [--pid-scatter]
+Run: ``python examples/lqr_design.py [--n 1000] [--pid-scatter]``
 """
 
 from __future__ import annotations

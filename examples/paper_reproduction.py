@@ -3,7 +3,7 @@
 
 Reproduce the paper's simulation study from Python (what `flexquant reproduce` does).
 
-Run:  python examples/paper_reproduction.py [OUT_DIR]
+Run: ``python examples/paper_reproduction.py [OUT_DIR]``
 """
 
 from __future__ import annotations

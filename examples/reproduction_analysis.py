@@ -5,7 +5,7 @@ The numbers behind REPRODUCTION.md: Table I under several readings of the
 paper, the dependence of the proposed law on the control period, and the
 sliding-surface analysis.
 
-Run:  python examples/reproduction_analysis.py   (about two minutes on 2 cores)
+Run: ``python examples/reproduction_analysis.py``   (about two minutes on 2 cores)
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ Table I cells that are numbers in the paper (tip max is excluded: it is the
 initial condition). Sensitivity is the Spearman rank correlation between each
 parameter and each cell over all samples.
 
-Run:  python examples/reproduction_search.py [--samples 200] [--seed 1]
+Run: ``python examples/reproduction_search.py [--samples 200] [--seed 1]``
 Prints markdown tables (REPRODUCTION.md quotes them).
 """
 

@@ -1,6 +1,6 @@
 """The command line's failures, as a user meets them (a subprocess): one line
 on stderr, ``flexquant: error: ...``, never a traceback (unless --debug), and
-the exit code of the failure's kind (cli module docstring, README)."""
+the exit code of the failure's kind (cli module docstring, docs/user_guide/results.md)."""
 
 from __future__ import annotations
 

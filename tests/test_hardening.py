@@ -1,5 +1,5 @@
-"""Regression tests of the Python API's guarantees (README "Errors and
-guarantees"): errors stay FlexquantErrors, a controller's reset() error
+"""Regression tests of the Python API's guarantees (docs/user_guide/errors.md):
+errors stay FlexquantErrors, a controller's reset() error
 surfaces, sweeps neither lose nor mislabel rows and refuse an oversized
 design up front, and files are written atomically."""
 

@@ -31,7 +31,7 @@ def test_paper_presets_are_within_one_percent_of_the_converged_trajectory(method
     # trajectory agrees with dt = 1e-5 s to better than 0.03% for every
     # method (measured), so this reference is converged in time; the grid is
     # the same 16 elements (its own error, 0.3% against 48 elements, is in
-    # README). Measured tip RMS errors: < 0.001% (none), 0.52% (PID), 0.39%
+    # docs/user_guide/model.md). Measured tip RMS errors: < 0.001% (none), 0.52% (PID), 0.39%
     # (adaptive), 0.36% (proposed).
     sc = scenarios.paper(method).replace(store_profile=False)
     ref = fq.simulate(sc, dt=1e-4, stride=20)

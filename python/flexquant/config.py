@@ -637,8 +637,8 @@ class PythonController(Controller):
 
 #: Spatial discretisations of the core, in its words.
 DISCRETIZATIONS: tuple[str, ...] = choices("", "", "discretization")
-#: The core's default grid, step and discretisation (README, "What is computed, and how
-#: accurately").
+#: The core's default grid, step and discretisation (docs/user_guide/model.md, "How it is
+#: computed, and how accurately").
 _SCENARIO_DEFAULTS = CATALOG[("", "")]["default"]
 DEFAULT_N_NODES: int = _SCENARIO_DEFAULTS["n_nodes"]
 DEFAULT_DT: float = _SCENARIO_DEFAULTS["dt"]

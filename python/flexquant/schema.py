@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import inspect
 from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any, ClassVar, TypeVar, cast, dataclass_transform
 
@@ -152,7 +153,10 @@ class Component:
                     setattr(cls, name, dataclasses.field(default_factory=default.copy))
                 else:
                     setattr(cls, name, default)
-        cls.__doc__ = (cls.__doc__ or entry["doc"]).rstrip() + "\n" + _parameters_doc(entry)
+        # cleandoc: the summary's indentation (the core's text keeps the space
+        # after `///`) must match the unindented Parameters section.
+        summary = inspect.cleandoc(cls.__doc__ or entry["doc"])
+        cls.__doc__ = summary + "\n" + _parameters_doc(entry)
         dataclasses.dataclass(frozen=True)(cls)
         Component.registry.setdefault(cls.slot, {})[kind] = cls
 

@@ -50,8 +50,8 @@ params! {
     /// One complete run: plant, grid, step, horizon, initial state,
     /// disturbance, controller, actuator chain and recording. The defaults
     /// are the paper's plant, initial shape and disturbance with no control
-    /// and the ideal actuator, on the default grid and step (see README
-    /// "What is computed, and how accurately").
+    /// and the ideal actuator, on the default grid and step (see the user
+    /// guide's model page, "How it is computed, and how accurately").
     pub struct SimConfig {
         /// The link's physical parameters.
         pub plant: Plant = Plant::paper(), Rule::Any;

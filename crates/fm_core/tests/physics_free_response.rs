@@ -21,8 +21,8 @@ use fm_core::{FmResult, Plant, Scheme, SimConfig, Simulation};
 /// beyond 60 modes is about 1e-5 of the tip (`series_has_converged`).
 const MODES: usize = 60;
 
-/// The fidelity the defaults promise (README, "What is computed, and how
-/// accurately").
+/// The fidelity the defaults promise (docs/user_guide/model.md, "How it is
+/// computed, and how accurately").
 const DEFAULTS_RMS: f64 = 5e-3;
 
 fn undamped() -> Plant {
