@@ -2,7 +2,7 @@
 a linear model (python-control, SciPy) and for checking them on the PDE.
 
 :func:`lti` exports the plant of a run (the same discretisation and grid,
-built by the core, ``fm_core::lti``) in first-order form
+built by the core, ``fm_core::lti``) in first-order form::
 
     x' = A x + B u,   y = C x + D u,   x = (q, theta, q', theta'),
 

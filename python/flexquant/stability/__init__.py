@@ -1,7 +1,7 @@
 """Theorem 1 of the paper as a tool: are a scenario's gains certified by the
 Lyapunov argument, and what bounds does the certificate promise?
 
-The proof (Appendices A-C) bounds the derivative of
+The proof (Appendices A-C) bounds the derivative of::
 
     Omega = Omega_1 + Omega_2 + Omega_3 + eta
     Omega_1 = 1/2 rho Int kappa_t^2 + 1/2 EI Int alpha_zz^2 + 1/2 T Int alpha_z^2
@@ -9,7 +9,7 @@ The proof (Appendices A-C) bounds the derivative of
     Omega_3 = beta rho Int kappa_t (alpha + z theta_n)
     eta     = e1~^2/(2 mu1 e1) + I~^2/(2 mu3) + r~^2/(2 mu5) + T~^2/(2 mu7)
 
-by Young's inequality with free constants sigma_1..sigma_7 > 0, and asks for
+by Young's inequality with free constants sigma_1..sigma_7 > 0, and asks for::
 
     zeta_1..zeta_5 > 0  (eqs. 45-49)       zeta_6..zeta_9 = mu_{2,4,6,8}/(2 e1 | 2) > 0
     chi_1 < 1           (eq. 31; gamma_1 = 1 - chi_1 > 0)
