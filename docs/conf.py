@@ -50,7 +50,47 @@ autodoc_typehints = "none"  # numpydoc's "Parameters" sections carry the types
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
 numpydoc_attributes_as_param_list = False
-numpydoc_xref_param_type = False
+# Types in "Parameters" link to their pages, here and in the other projects.
+numpydoc_xref_param_type = True
+numpydoc_xref_aliases = {
+    "Scenario": "flexquant.Scenario",
+    "SimResult": "flexquant.SimResult",
+    "PlantParams": "flexquant.PlantParams",
+    "LTI": "flexquant.LTI",
+    "Component": "flexquant.schema.Component",
+    "Axis": "flexquant.sweeps.Axis",
+    "SweepSummary": "flexquant.sweeps.SweepSummary",
+    "ProofConstants": "flexquant.stability.ProofConstants",
+    "Certifiability": "flexquant.stability.Certifiability",
+    "Condition": "flexquant.stability.Condition",
+    "Variant": "flexquant.stability.Variant",
+    "StabilityReport": "flexquant.stability.StabilityReport",
+    "InvalidParameterError": "flexquant.errors.InvalidParameterError",
+    "DivergedError": "flexquant.errors.DivergedError",
+    "DataFrame": "pandas.DataFrame",
+    "ndarray": "numpy.ndarray",
+    "Path": "pathlib.Path",
+}
+numpydoc_xref_ignore = {
+    "optional",
+    "or",
+    "of",
+    "default",
+    "shape",
+    "callable",
+    "mapping",
+    "sequence",
+    "to",
+    "floats",
+    "n_t",
+    "N+1",
+    "None",
+    "True",
+    "False",
+    "array-like",
+    "str)",
+    "(n_t,)",
+}
 
 
 def _write_api_index() -> None:

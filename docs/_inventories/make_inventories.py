@@ -25,6 +25,10 @@ OBJECTS: dict[str, list[tuple[str, str, str]]] = {
         ("MemoryError", "py:exception", "library/exceptions.html#MemoryError"),
         ("KeyboardInterrupt", "py:exception", "library/exceptions.html#KeyboardInterrupt"),
         ("pathlib.Path", "py:class", "library/pathlib.html#pathlib.Path"),
+        ("os.PathLike", "py:class", "library/os.html#os.PathLike"),
+        # numpydoc links the type words "bool" and "sequence" to these.
+        ("bltin-boolean-values", "std:label", "library/stdtypes.html#boolean-type-bool"),
+        ("sequence", "std:term", "glossary.html#term-sequence"),
     ],
     "numpy": [
         ("numpy.ndarray", "py:class", "reference/generated/numpy.ndarray.html#numpy.ndarray"),
@@ -72,7 +76,10 @@ OBJECTS: dict[str, list[tuple[str, str, str]]] = {
 def write(project: str, objects: list[tuple[str, str, str]]) -> None:
     head = f"# Sphinx inventory version 2\n# Project: {project}\n# Version: \n"
     head += "# The remainder of this file is compressed using zlib.\n"
-    body = "".join(f"{name} {role} 1 {uri} -\n" for name, role, uri in objects)
+    body = "".join(
+        f"{name} {role} {-1 if role.startswith('std:') else 1} {uri} {name}\n"
+        for name, role, uri in objects
+    )
     (HERE / f"{project}.inv").write_bytes(head.encode() + zlib.compress(body.encode()))
 
 
