@@ -1,12 +1,13 @@
 """Every public function and class documents its parameters (numpydoc style).
 
 For each function and class named in ``flexquant.__all__`` and in the
-``__all__`` of the public submodules it lists, the names in the docstring's
+``__all__`` of the public submodules it lists (or, for a submodule without
+one, each it defines under a public name), the names in the docstring's
 ``Parameters`` section must be exactly the names of the signature: none
-missing, none documented that the signature does not take. A dataclass may
-document its fields under ``Attributes`` instead. The checker is exercised on
-deliberately wrong docstrings first, so that a checker that stopped finding
-anything would fail here too.
+missing, none documented that the signature does not take. A dataclass or a
+named tuple may document its fields under ``Attributes`` instead. The checker
+is exercised on deliberately wrong docstrings first, so that a checker that
+stopped finding anything would fail here too.
 """
 
 from __future__ import annotations
@@ -51,9 +52,9 @@ def problems(obj: Any) -> list[str]:
     if inspect.isclass(obj):
         if not documented and obj.__init__ is not object.__init__:
             documented = _documented(obj.__init__, "Parameters")
-        if hasattr(obj, "__dataclass_fields__"):
-            # A dataclass's fields are its parameters; "Attributes" may also
-            # list its properties.
+        if hasattr(obj, "__dataclass_fields__") or hasattr(obj, "_fields"):
+            # A dataclass's or named tuple's fields are its parameters;
+            # "Attributes" may also list its properties.
             attributes = _documented(obj, "Attributes")
     out = [
         f"parameter {n!r} is not documented"
@@ -79,7 +80,15 @@ def public_objects() -> Iterator[tuple[str, Any]]:
         if isinstance(value, types.ModuleType):
             modules.append((f"flexquant.{name}", value))
     for prefix, mod in modules:
-        for name in getattr(mod, "__all__", []):
+        # A module without __all__ publishes what it defines under a public name.
+        names = getattr(mod, "__all__", None)
+        if names is None:
+            names = [
+                n
+                for n, v in vars(mod).items()
+                if not n.startswith("_") and getattr(v, "__module__", None) == mod.__name__
+            ]
+        for name in names:
             value = getattr(mod, name)
             if isinstance(value, types.ModuleType) or id(value) in seen:
                 continue

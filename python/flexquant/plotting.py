@@ -31,7 +31,17 @@ METHOD_STYLE: dict[str, dict[str, Any]] = {
 
 class ResultPlot(NamedTuple):
     """What :func:`plot_result` (``res.plot()``) returns; unpacks as
-    ``fig, axes, lines``."""
+    ``fig, axes, lines``.
+
+    Attributes
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    axes : list of matplotlib.axes.Axes
+        Its panels, top to bottom (:data:`RESULT_PANELS`).
+    lines : list of matplotlib.lines.Line2D
+        The lines drawn, in the order they were drawn.
+    """
 
     fig: Figure
     axes: list[Axes]
@@ -50,7 +60,20 @@ def plot_result(result: Any, ax: Any = None) -> ResultPlot:
     delivers; with ``stride=1`` the recorded values themselves), and their
     y range ignores a brief initial spike (named in the panel's corner).
     ``ax``: one axes or a sequence of axes to draw the first panels into
-    (a new figure of four when None)."""
+    (a new figure of four when None).
+
+    Parameters
+    ----------
+    result : SimResult
+        The run to draw.
+    ax : matplotlib.axes.Axes or sequence of them, optional
+        Where to draw the first panels; a new figure of four when None.
+
+    Returns
+    -------
+    ResultPlot
+        ``fig, axes, lines``.
+    """
     import matplotlib.pyplot as plt
 
     if ax is None:
@@ -124,7 +147,24 @@ def envelope_rows(
     maximum (at the bin's last). Every node's envelope, its recorded minimum
     and maximum included, is kept; oscillations faster than a bin show as a
     band between the two rows, never as slower waves that are not in the
-    data (which picking every k-th row would draw)."""
+    data (which picking every k-th row would draw).
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        The recorded instants, shape (n_t,).
+    field : numpy.ndarray
+        The field at those instants, shape (n_t, N+1).
+    max_rows : int, optional
+        The most rows to return.
+
+    Returns
+    -------
+    t_rows : numpy.ndarray
+        The instant of each row drawn.
+    rows : numpy.ndarray
+        The rows, one per instant of ``t_rows``.
+    """
     n = len(t)
     if n <= max_rows:
         return t, field
@@ -156,7 +196,25 @@ def surface(
     rows would alias the tip's oscillation into slow waves); beyond
     ``max_rows`` instants the rows are decimated by :func:`envelope_rows`.
     Colours share one scale centred on zero (blue below, red above, the same
-    in every figure), with a colour bar."""
+    in every figure), with a colour bar.
+
+    Parameters
+    ----------
+    result : SimResult
+        The run (its ``t`` and ``z`` are the surface's axes).
+    field : numpy.ndarray
+        The field to draw, shape (n_t, N+1).
+    ax : mpl_toolkits.mplot3d.axes3d.Axes3D, optional
+        A 3-D axes to draw into; a new figure when None.
+    zlabel : str, optional
+        The label of the vertical axis.
+    max_rows : int, optional
+        The most rows drawn (:func:`envelope_rows`).
+
+    Returns
+    -------
+    mpl_toolkits.mplot3d.art3d.Poly3DCollection
+    """
     import matplotlib.pyplot as plt
     from matplotlib.colors import Normalize
 
@@ -235,7 +293,19 @@ def _lines(path: Path, results: Mapping[str, Any], key: str, ylabel: str, title:
 def rig_figures(results: Mapping[str, Any], out: str | Path) -> list[Path]:
     """Writes the analogues of the paper's Figs. 13-15 (the experiment: hub
     angle, tip deflection, control input in volts) from the rig model's runs
-    (keys "proposed", "pid", "adaptive"); returns the paths written."""
+    (keys "proposed", "pid", "adaptive"); returns the paths written.
+
+    Parameters
+    ----------
+    results : mapping of str to SimResult
+        The rig model's runs by method.
+    out : str or pathlib.Path
+        The folder to write into.
+
+    Returns
+    -------
+    list of pathlib.Path
+    """
     import matplotlib.pyplot as plt
 
     out = Path(out)
@@ -270,7 +340,17 @@ def chain_labels(scenario: Any) -> tuple[str, str]:
     formulas of its chain in order, e.g. ``("sat(Q(u_d))", "motor(D(v))")``
     on the rig: the stages that are set, before the dead zone for ``v``; the
     dead zone and the stages after it, then a drive other than the direct
-    one, for ``tau``."""
+    one, for ``tau``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its ``chain`` and stages are read.
+
+    Returns
+    -------
+    v_label, tau_label : str
+    """
     stages = [s for s in scenario.chain if s != "drive" and getattr(scenario, s) is not None]
     split = stages.index("dead_zone") if "dead_zone" in stages else len(stages)
     v = "u_d"
@@ -287,7 +367,19 @@ def chain_labels(scenario: Any) -> tuple[str, str]:
 def paper_figures(results: Mapping[str, Any], out: str | Path) -> list[Path]:
     """Writes Figs. 3-11 as PNG files into ``out`` from the results of the
     four paper scenarios (keys "none", "proposed", "pid", "adaptive");
-    returns the paths written."""
+    returns the paths written.
+
+    Parameters
+    ----------
+    results : mapping of str to SimResult
+        The four runs by method.
+    out : str or pathlib.Path
+        The folder to write into.
+
+    Returns
+    -------
+    list of pathlib.Path
+    """
     import matplotlib.pyplot as plt
 
     out = Path(out)
@@ -360,7 +452,17 @@ def plot_histograms(
     squeeze the rest into one bar: the samples outside are counted in the
     title, as are the ok samples without a value (a settling time of a run
     that never settled). A metric with one value over all samples is drawn
-    as one bar labelled with that value."""
+    as one bar labelled with that value.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A sweep's frame.
+    metrics : sequence of str, optional
+        The metric columns to draw; the six Table I metrics when None.
+    bins : int, optional
+        Bars per histogram.
+    """
     import matplotlib.pyplot as plt
     from matplotlib.ticker import MaxNLocator
 
@@ -408,7 +510,19 @@ def plot_scatter(df: pd.DataFrame, param: str, metric: str, ax: Any = None) -> t
     """``metric`` against ``param``: ok samples as dots; ok samples without a
     value (a run that never settled) as triangles along the top edge; samples
     that diverged, were invalid or failed as red crosses along the bottom.
-    Returns (fig, ax)."""
+    Returns (fig, ax).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A sweep's frame.
+    param : str
+        The column on the horizontal axis (a swept path).
+    metric : str
+        The metric column on the vertical axis.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw; a new figure when None.
+    """
     import matplotlib.pyplot as plt
 
     own = ax is None
@@ -479,7 +593,21 @@ def plot_robustness_map(
     samples without a value (for settling: runs that never settled, "n/s"),
     which the median leaves out; a cell with samples but no median is grey,
     one without samples white.
-    Returns (fig, ax)."""
+    Returns (fig, ax).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A sweep's frame.
+    x, y : str
+        The swept paths of the map's two axes.
+    metric : str, optional
+        The metric whose median colours the cells.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw; a new figure when None.
+    max_cells : int, optional
+        The most cells along an axis before it is binned.
+    """
     import matplotlib.pyplot as plt
 
     cx, xs = _map_axis(df, x, max_cells)
@@ -542,7 +670,19 @@ def plot_certified_map(
     (status "ok" and a finite settling time; "ok" alone only means the run
     did not diverge), the uncertified cells hatched and the certified region
     outlined. Axes are binned as in :func:`plot_robustness_map`. Returns
-    (fig, ax)."""
+    (fig, ax).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A sweep's frame with the ``certified`` column.
+    x, y : str
+        The swept paths of the map's two axes.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw; a new figure when None.
+    max_cells : int, optional
+        The most cells along an axis before it is binned.
+    """
     import matplotlib.pyplot as plt
     from matplotlib.patches import Rectangle
 
@@ -600,7 +740,19 @@ def sweep_figures(df: pd.DataFrame, out: str | Path) -> list[Path]:
     ``out`` (created if missing): the metric histograms, each axis against
     the settling time and the tip maximum, the robustness map of the first
     two axes and, for a sweep with ``certify=True``, its certified map.
-    Returns the paths written."""
+    Returns the paths written.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A sweep's frame.
+    out : str or pathlib.Path
+        The folder to write into.
+
+    Returns
+    -------
+    list of pathlib.Path
+    """
     import matplotlib.pyplot as plt
 
     out = Path(out)

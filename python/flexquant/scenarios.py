@@ -31,8 +31,19 @@ FAMILIES: tuple[str, ...] = tuple(_core.PRESET_FAMILIES)
 
 
 def preset(family: str, method: str) -> Scenario:
-    """The preset ``family`` (``"paper"`` or ``"quanser"``) with ``method``'s
-    controller (one of :data:`METHODS`)."""
+    """The preset ``family`` with ``method``'s controller.
+
+    Parameters
+    ----------
+    family : str
+        One of :data:`FAMILIES`.
+    method : str
+        One of :data:`METHODS`.
+
+    Returns
+    -------
+    Scenario
+    """
     return Scenario.from_dict(_core.preset(family, method))
 
 
@@ -44,6 +55,15 @@ def paper(method: str = "proposed") -> Scenario:
     quantizer, then the dead zone): the baselines are designed without
     considering these nonlinearities, not simulated without them. Use
     ``.replace(quantizer=None, dead_zone=None)`` for the ideal chain.
+
+    Parameters
+    ----------
+    method : str, optional
+        The controller, one of :data:`METHODS`.
+
+    Returns
+    -------
+    Scenario
     """
     return preset("paper", method)
 
@@ -57,6 +77,15 @@ def quanser(method: str = "proposed") -> Scenario:
     not the experiment: motor electrics, amplifier, strain-gauge filtering and
     the rig's true parameters are not modelled, so Table II is not expected
     to be matched.
+
+    Parameters
+    ----------
+    method : str, optional
+        The controller, one of :data:`METHODS`.
+
+    Returns
+    -------
+    Scenario
     """
     return preset("quanser", method)
 
@@ -87,6 +116,15 @@ def rig(method: str = "proposed") -> Scenario:
     rate filter (:class:`~flexquant.Sensors`) read at 1 kHz. See
     REPRODUCTION.md for Table II, and :func:`rig_volts` for the other reading
     of the gains.
+
+    Parameters
+    ----------
+    method : str, optional
+        The controller, one of :data:`METHODS`.
+
+    Returns
+    -------
+    Scenario
     """
     return preset("rig", method)
 
@@ -95,5 +133,15 @@ def rig_volts(method: str = "proposed") -> Scenario:
     """:func:`rig` with the paper's gains read as volts sent to the DAC
     (``command_gain`` = 1): the PID and adaptive gains as printed, the
     proposed law's rate gain k and boundary layer w set to the loop's limit
-    in volts (``fm_core::presets::rig_volts``)."""
+    in volts (``fm_core::presets::rig_volts``).
+
+    Parameters
+    ----------
+    method : str, optional
+        The controller, one of :data:`METHODS`.
+
+    Returns
+    -------
+    Scenario
+    """
     return preset("rig_volts", method)
