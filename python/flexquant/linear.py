@@ -193,6 +193,20 @@ def lti(
         feedthrough D (residual flexibility), so that the truncated model's
         low-frequency response equals the full one's; its value is
         :attr:`LTI.static_residual` either way.
+
+    Returns
+    -------
+    LTI
+
+    Examples
+    --------
+    The rigid mode and two flexible modes of the paper's plant, from the hub
+    torque and a uniform load to the hub angle and the tip:
+
+    >>> import flexquant as fq
+    >>> model = fq.lti(fq.scenarios.paper("pid"), outputs=["theta", "tip"], modes=2)
+    >>> model.a.shape, model.inputs, model.outputs
+    ((6, 6), ('tau', 'disturbance'), ('theta', 'tip'))
     """
     if system is None:
         sc = Scenario()

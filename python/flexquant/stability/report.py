@@ -449,6 +449,12 @@ def certifiable(scenario: Scenario) -> Certifiability:
     Returns
     -------
     Certifiability
+
+    Examples
+    --------
+    >>> import flexquant as fq
+    >>> fq.stability.certifiable(fq.scenarios.paper("proposed")).certifiable
+    True
     """
     pr = build_problem(scenario, CORRECTED.name)
     closed = CORRECTED.closed_form
