@@ -1,4 +1,7 @@
-"""Your own control law, written two ways, run through the paper's actuator chain.
+"""Your own control law, written two ways
+======================================
+
+Your own control law, written two ways, run through the paper's actuator chain.
 
 The law is a PD on the hub angle plus a feedback of the tip rate, which the
 core measures (``m.tip_dot``; ``fq.MEASURED`` lists every signal), and an
@@ -10,7 +13,7 @@ built-in PID (``ts=None``: each step's torque is solved with the state it
 produces), so the two agree to rounding; the expression law runs at the
 built-in's speed, the Python one a few times slower.
 
-Run:  python examples/custom_controller.py
+Run: ``python examples/custom_controller.py``
 """
 
 from __future__ import annotations
