@@ -582,18 +582,29 @@ impl Loop<'_> {
         let held = HeldSignals { tau: cmd.act.tau };
         plant.free_step(s, step);
         let base = plant.measure(s, t + dt, theta_d, held);
-        let fold = Fold::of(b, rate, base.theta_dot, unit.theta_dot);
+        // With a folded damping, what the solve sees: the step's end as a
+        // function of the torque.
+        let fold = (b != 0.0).then(|| Fold::of(b, rate, base.theta_dot, unit.theta_dot));
         if rate_dependent {
-            self.chain.set_rate(fold.rate);
+            self.chain.set_rate(match &fold {
+                Some(f) => f.rate,
+                None => StepRate {
+                    start: rate,
+                    end0: base.theta_dot,
+                    unit: unit.theta_dot,
+                },
+            });
         }
-        // What the solve sees: the step's end as a function of the torque.
-        let (base_tau, unit_tau) = fold.in_torque(&base, unit);
-        debug_assert!(b == 0.0 || profiles.is_none());
+        debug_assert!(fold.is_none() || profiles.is_none());
         if let Some((b, _)) = profiles.as_mut() {
             b.clear();
             plant.push_profile(s, b)?;
         }
         let profile = profiles.as_ref().map(|(b, u)| (b.as_slice(), u.as_slice()));
+        let (base_tau, unit_tau) = match &fold {
+            Some(f) => f.in_torque(&base, unit),
+            None => (base, *unit),
+        };
         let (sol, next) = coupling::Loop {
             controller: &*self.controller,
             chain: self.chain,
@@ -603,7 +614,7 @@ impl Loop<'_> {
             profile,
         }
         .solve(warm)?;
-        let u = fold.input(sol.tau);
+        let u = fold.map_or(sol.tau, |f| f.input(sol.tau));
         plant.add_torque(s, u);
         let end = plant.after_torque(s, &base, u, t + dt, theta_d, held);
         *warm = coupling::Warm {
