@@ -204,9 +204,6 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 # -- Markdown -------------------------------------------------------------------
 myst_heading_anchors = 3
 myst_enable_extensions = ["dollarmath"]
-# REPRODUCTION.md, ARCHITECTURE.md and benches/README.md are included as they
-# are; their links to the repository's source files are not pages of the site.
-suppress_warnings = ["myst.xref_missing"]
 
 # -- HTML -----------------------------------------------------------------------
 html_theme = "pydata_sphinx_theme"
