@@ -208,8 +208,11 @@ def test_an_interrupted_sweep_writes_what_finished_and_exits_130(tmp_path):
     with subprocess.Popen(
         cmd, cwd=tmp_path, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     ) as p:
+        # Interrupted after 6 CPU seconds: the imports and the 4000 samples'
+        # set-up take about 1.5 (3 was once too few beside other builds, and
+        # no row had finished); the whole sweep takes about 80.
         deadline = time.monotonic() + 60
-        while _cpu_seconds(p.pid) < 3.0 and time.monotonic() < deadline:
+        while _cpu_seconds(p.pid) < 6.0 and time.monotonic() < deadline:
             time.sleep(0.02)
         p.send_signal(signal.SIGINT)
         out, err = p.communicate(timeout=60)
