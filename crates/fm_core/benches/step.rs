@@ -86,9 +86,7 @@ fn bench_steps(c: &mut Criterion) {
         // The modal step of one sample in a batch: the free step with the
         // shared forcing row, the torque's response and the measurement the
         // loop reads; and the forcing of a step (shared by a batch's samples).
-        if let Some(m) =
-            fm_core::batch::modal::Modal::new(&beam, 1e-3, fm_core::batch::modal::Fold::NONE)
-        {
+        if let Some(m) = fm_core::batch::modal::Modal::new(&beam, 1e-3, 0.0) {
             let modes = m.modes();
             let mut w = m.project(&s0);
             let (mut re, mut im) = (vec![0.0; modes], vec![0.0; modes]);

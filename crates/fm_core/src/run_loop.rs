@@ -16,7 +16,9 @@
 //! every loop mode, controller and chain the single run does.
 
 use crate::actuator::{ActuatorChain, ActuatorOutput, StepRate};
-use crate::control::{ControlSignals, Controller, HeldSignals, Measurement, Profile};
+use crate::control::{
+    ControlSignals, Controller, HeldSignals, Measurement, Profile, Signals, MEASURED,
+};
 use crate::coupling;
 use crate::error::{FmError, FmResult, Num};
 use crate::sensors::Sensors;
@@ -270,8 +272,9 @@ enum Mode {
 
 impl Mode {
     /// Whether the controller is sampled at the start of plant step `step`
-    /// (before the instant is recorded), asked once per step in order.
-    /// Every mode samples at step 0.
+    /// (before the instant is recorded), asked in order of the steps, of
+    /// every step but those a hold steps over (a hold ends on the next
+    /// sample). Every mode samples at step 0.
     #[inline(always)]
     fn samples_at(&mut self, step: usize) -> bool {
         match self {
@@ -329,7 +332,11 @@ impl Loop<'_> {
         let mut rate = f64::NAN;
         // The next step recorded on the stride (the last one is recorded too).
         let mut next_record = 0;
-        let holds = if R::PER_STEP {
+        // No holds where a step is recorded one by one, nor for a law that
+        // reads what was held over the last plant step (in a hold, the torque
+        // is e - b theta' throughout, not one number).
+        let reads_held = Signals::matching(|i| MEASURED[i].held);
+        let holds = if R::PER_STEP || self.controller.reads().intersects(reads_held) {
             None
         } else {
             plant.hold_steps()
@@ -437,6 +444,8 @@ impl Loop<'_> {
         exact: &Measurement,
     ) -> bool {
         let u = if self.chain.rate_dependent() {
+            // The effort at the start's rate, for the bound; then the drive
+            // must give that same effort over every rate within it.
             let w = exact.theta_dot;
             let Some(e) = self.chain.affine(cmd.act.v, w, w) else {
                 return false;
@@ -569,11 +578,13 @@ impl Loop<'_> {
         let b = plant.folded_damping();
         let Mode::Implicit { warm, profiles } = mode else {
             if !rate_dependent {
+                // A plant folds only a rate-dependent drive's damping.
+                debug_assert_eq!(b, 0.0);
                 plant.step_held(s, step, cmd.act.tau);
                 return Ok(None);
             }
             plant.free_step(s, step);
-            let fold = Fold::of(b, rate, plant.guard(s)[1], unit.theta_dot);
+            let fold = TorqueInput::of(b, rate, plant.guard(s)[1], unit.theta_dot);
             self.chain.set_rate(fold.rate);
             cmd.act.tau = self.chain.torque(cmd.act.v);
             plant.add_torque(s, fold.input(cmd.act.tau));
@@ -584,7 +595,7 @@ impl Loop<'_> {
         let base = plant.measure(s, t + dt, theta_d, held);
         // With a folded damping, what the solve sees: the step's end as a
         // function of the torque.
-        let fold = (b != 0.0).then(|| Fold::of(b, rate, base.theta_dot, unit.theta_dot));
+        let fold = (b != 0.0).then(|| TorqueInput::of(b, rate, base.theta_dot, unit.theta_dot));
         if rate_dependent {
             self.chain.set_rate(match &fold {
                 Some(f) => f.rate,
@@ -646,29 +657,32 @@ impl Loop<'_> {
 /// drive sees the step's mean rate w = (start + end) / 2 and gives the
 /// torque tau = u - b w, with the end rate end0 + unit u affine in the
 /// input u, so u = shift + scale tau, and the rates are affine in tau too
-/// ([`Fold::rate`]). Without damping (b = 0) the input is the torque.
+/// ([`TorqueInput::rate`]). Without damping (b = 0) the input is the torque.
 #[derive(Debug, Clone, Copy)]
-struct Fold {
+struct TorqueInput {
     shift: f64,
     scale: f64,
     rate: StepRate,
 }
 
-impl Fold {
+impl TorqueInput {
     #[inline(always)]
-    fn of(b: f64, start: f64, end0: f64, unit: f64) -> Fold {
+    fn of(b: f64, start: f64, end0: f64, unit: f64) -> TorqueInput {
         if b == 0.0 {
-            return Fold {
+            return TorqueInput {
                 shift: 0.0,
                 scale: 1.0,
                 rate: StepRate { start, end0, unit },
             };
         }
-        // u = tau + b (m0 + m1 u), m0 + m1 u the mean rate.
+        // u = tau + b (m0 + m1 u), m0 + m1 u the mean rate. b m1 < 1/2:
+        // the hub's rate responds to a unit input held over a step by less
+        // than 1/b (its damping b alone would bring it to 1/b).
         let (m0, m1) = (0.5 * (start + end0), 0.5 * unit);
+        debug_assert!(b * m1 < 1.0, "b m1 = {}", b * m1);
         let scale = 1.0 / (1.0 - b * m1);
         let shift = b * m0 * scale;
-        Fold {
+        TorqueInput {
             shift,
             scale,
             rate: StepRate {

@@ -115,8 +115,7 @@ fn dense_free(dt: f64, t_end: f64) -> Vec<f64> {
 fn modal_free(dt: f64, t_end: f64) -> Vec<f64> {
     let c = presets::paper(Method::None);
     let beam = fm_core::beam::Beam::new(&c.plant, c.n_nodes, c.discretization).unwrap();
-    let m = batch::modal::Modal::new(&beam, dt, batch::modal::Fold::NONE)
-        .expect("the paper's plant has a modal step");
+    let m = batch::modal::Modal::new(&beam, dt, 0.0).expect("the paper's plant has a modal step");
     let init = c.initial.on_grid(c.n_nodes, c.plant.length).unwrap();
     let s = fm_core::integrate::State {
         alpha: beam.unknowns(&init.alpha, init.alpha_z.as_deref()),

@@ -71,11 +71,12 @@ pub trait DriveStage {
     /// The effort e with torque(x, w) = e - b w for every hub rate w in
     /// `[lo, hi]` (b = [`DriveStage::affine_damping`]), or None where the
     /// drive is not affine over that range (a limit reached or a friction
-    /// changing side within it). By default (a torque that does not depend
-    /// on the rate) the torque.
+    /// changing side within it). By default the torque for a drive whose
+    /// torque does not depend on the rate, and None for one whose does (it
+    /// says where it is affine by its own implementation).
     fn affine(&self, x: f64, lo: f64, hi: f64) -> Option<f64> {
         let _ = (lo, hi);
-        Some(self.torque(x, 0.0))
+        (!self.rate_dependent()).then(|| self.torque(x, 0.0))
     }
 
     /// Unit of the stage's input, and so of the chain's commands.

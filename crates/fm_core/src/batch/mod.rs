@@ -11,7 +11,7 @@
 //! rate is undamped, such as the rig's link with structural damping on a
 //! drive without back-EMF: its rigid mode is a Jordan block).
 //!
-//! The drive's damping is folded into the basis ([`modal::Fold`]): with the
+//! The drive's damping is folded into the basis ([`modal::Modal::new`]): with the
 //! motor's back-EMF the rig's hub is damped, and the plant's input is the
 //! drive's effort (the torque less the damping's part), which is constant
 //! over a hold of the sampled loop wherever the drive is affine in the hub
@@ -19,7 +19,7 @@
 //! exact step (one per control period, not one per plant step) when no
 //! instant within it is recorded and the hub rate cannot leave the drive's
 //! affine range within it (a bound from the modes' amplitudes,
-//! [`modal::Modal::hold_reach`]); other holds are stepped plant step by
+//! [`modal::Modal::hold`]); other holds are stepped plant step by
 //! plant step as the dense path steps them.
 //! Every other sample, and every sample whose configuration is refused, runs
 //! the present path ([`crate::sweep::run_batch`]'s), so the engine runs every
@@ -54,7 +54,7 @@ use crate::sensors::Sensors;
 use crate::sim::{Parts, SimConfig};
 use crate::sweep::{self, BatchInput, SampleResult};
 
-use modal::{Fold, Modal, ModalState, Reader};
+use modal::{Hold, Modal, ModalState, Reader};
 
 /// Most bytes of one shared forcing table (steps x modes); beyond it each
 /// sample computes its forcing step by step (the same numbers).
@@ -301,17 +301,8 @@ fn run_modal(
         return None;
     }
     // The drive's damping taken into the plant (the motor's back-EMF: the
-    // hub is damped, and the plant's input is the drive's effort), and a
-    // sampled loop's hold stepped over in one where nothing changes within
-    // it (no disturbance).
-    let fold = Fold {
-        damping: parts.chain.affine_damping(),
-        hold: match cfg.ts {
-            Some(_) if parts.dist.is_zero() => parts.period,
-            _ => 1,
-        },
-    };
-    let modal = modal::cached(&parts.beam, cfg.dt, fold)?;
+    // hub is damped, and the plant's input is the drive's effort).
+    let modal = modal::cached(&parts.beam, cfg.dt, parts.chain.affine_damping())?;
     let start = parts.start_state();
     let shared = if parts.dist.is_zero() {
         None
@@ -371,6 +362,9 @@ struct ModalStep<'r, const R: usize> {
     stream: Option<LoadStream<'r>>,
     /// The forcing of the current step when computed from `stream`.
     own: Vec<f64>,
+    /// A sampled loop's hold (its plant steps and its step), where no
+    /// disturbance forces the steps within it.
+    hold: Option<(usize, Hold)>,
 }
 
 impl<const R: usize> PlantStep for ModalStep<'_, R> {
@@ -441,23 +435,32 @@ impl<const R: usize> PlantStep for ModalStep<'_, R> {
     }
 
     fn folded_damping(&self) -> f64 {
-        self.modal.fold.damping
+        self.modal.damping
     }
 
-    /// The basis's hold, where no disturbance forces the steps within it.
     fn hold_steps(&self) -> Option<usize> {
-        let h = self.modal.fold.hold;
-        (h > 1 && self.shared.is_none() && self.stream.is_none()).then_some(h)
+        self.hold.as_ref().map(|(n, _)| *n)
     }
 
     #[inline(always)]
     fn hold_reach(&self, w: &ModalState, u_abs: f64) -> f64 {
-        self.modal.hold_reach(w, u_abs)
+        match &self.hold {
+            Some((_, h)) => self.modal.hold_reach(h, w, u_abs),
+            None => f64::INFINITY,
+        }
     }
 
     #[inline(always)]
     fn hold(&mut self, w: &mut ModalState, u: f64) -> bool {
-        self.hold_steps().is_some() && self.modal.hold_step(w, u)
+        match &self.hold {
+            Some((_, h)) => {
+                self.modal.hold_step(h, w, u);
+                #[cfg(test)]
+                tests::HOLDS.with(|c| c.set(c.get() + 1));
+                true
+            }
+            None => false,
+        }
     }
 
     fn push_profile(&self, _: &ModalState, _: &mut Vec<f64>) -> FmResult<()> {
@@ -544,6 +547,12 @@ impl Steps<'_> {
             shared: self.shared,
             stream,
             own: vec![0.0; 2 * self.modal.modes()],
+            hold: match cfg.ts {
+                Some(_) if dist.is_zero() && *period > 1 => {
+                    Some((*period, self.modal.hold(*period)))
+                }
+                _ => None,
+            },
         };
         let mut cmd = Command::new(chain);
         let mut few = Few {
@@ -581,6 +590,33 @@ mod tests {
         /// Runs the loop as compiled for the baseline instruction set, not
         /// for the processor's widest SIMD.
         pub(super) static BASELINE_ONLY: Cell<bool> = const { Cell::new(false) };
+        /// Holds stepped over in one on this thread.
+        pub(super) static HOLDS: Cell<usize> = const { Cell::new(0) };
+    }
+
+    /// The rig's sampled loop steps over its holds in one: over 1 s of the
+    /// PID preset, all but a few of its 1000 holds; none where the loop has
+    /// no hold to take (the paper's continuous-time loop) or where nothing
+    /// could be folded into the basis (a structural-damping hub on a drive
+    /// without back-EMF runs the dense path).
+    #[test]
+    fn the_rig_takes_its_holds_in_one_step() {
+        let holds = |cfg: &SimConfig| {
+            HOLDS.with(|c| c.set(0));
+            let stop = AtomicBool::new(false);
+            let r = run_modal(0, cfg, &MetricSettings::DEFAULT, false, &stop, &|| false);
+            (r.map(|r| r.status), HOLDS.with(|c| c.get()))
+        };
+        let mut rig = crate::presets::rig(Method::Pid);
+        rig.t_end = 1.0;
+        let (status, n) = holds(&rig);
+        assert_eq!(status, Some(crate::sweep::SampleStatus::Ok));
+        assert!((990..=1000).contains(&n), "{n} holds");
+        let mut paper = paper(Method::Proposed);
+        paper.t_end = 0.2;
+        assert_eq!(holds(&paper).1, 0);
+        rig.drive = crate::actuator::DriveConfig::Gain(crate::actuator::GainDrive { k: 0.1284 });
+        assert_eq!(holds(&rig), (None, 0));
     }
 
     /// A reader of some signals gives them with the bits of the reader of
@@ -590,7 +626,7 @@ mod tests {
     fn a_reader_of_some_signals_reads_them_as_the_full_one() {
         let cfg = paper(Method::Proposed);
         let beam = crate::beam::Beam::new(&cfg.plant, cfg.n_nodes, cfg.discretization).unwrap();
-        let modal = modal::cached(&beam, cfg.dt, Fold::NONE).unwrap();
+        let modal = modal::cached(&beam, cfg.dt, 0.0).unwrap();
         let mut s = crate::integrate::State::zeros(beam.ndof);
         for (i, a) in s.alpha.iter_mut().chain(s.alpha_dot.iter_mut()).enumerate() {
             *a = 1e-3 * (i as f64).cos();

@@ -69,28 +69,11 @@ const MAX_CONDITION: f64 = 1e9;
 /// at most +1.3e-4 on the paper's plant under +-10% EI and rho scatter.
 const MAX_GROWTH: f64 = 1e-3;
 
-/// What a modal step takes in beside the beam: the damping of the drive's
-/// affine part at the hub (its input is then the drive's effort, not the
-/// torque; see [`crate::actuator::DriveStage::affine`]), and the plant
-/// steps of a hold, over which it also steps in one (1: no hold).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Fold {
-    pub damping: f64,
-    pub hold: usize,
-}
-
-impl Fold {
-    /// Nothing folded in: the beam alone, no hold.
-    pub const NONE: Fold = Fold {
-        damping: 0.0,
-        hold: 1,
-    };
-}
-
-/// The step over a whole hold of [`Fold::hold`] plant steps with the input
-/// held, and a bound on how far the hub rate moves within it.
+/// The step over a whole hold of a sampled loop's plant steps with the
+/// input held, and a bound on how far the hub rate moves within it
+/// ([`Modal::hold`]: built per run for its period, from the basis).
 #[derive(Debug)]
-struct Hold {
+pub struct Hold {
     mu_re: Vec<f64>,
     mu_im: Vec<f64>,
     /// The response to a unit input held over the hold (real parts, then
@@ -130,9 +113,16 @@ pub struct Modal {
     read: Reader<READ_ROWS>,
     /// The measurement of the unit torque response.
     pub unit: Measurement,
-    pub fold: Fold,
-    /// With [`Fold::hold`] > 1.
-    hold: Option<Hold>,
+    /// The damping of the drive's affine part folded into the hub's
+    /// (see [`Modal::new`]); 0: none.
+    pub damping: f64,
+    dt: f64,
+    /// For [`Modal::hold`], per kept mode: lambda, the input's rate of
+    /// change beta = (V^-1 B_tau)_k, and how much of the hub rate a unit
+    /// of the mode carries, c_k omega |v_k[theta']|.
+    lam: Vec<C64>,
+    beta: Vec<C64>,
+    rate: Vec<f64>,
 }
 
 /// A run's modal state: one complex coordinate per kept mode, the real
@@ -210,16 +200,20 @@ impl Modal {
     /// The modal step of `beam` at `dt`, or None where the eigenbasis is not
     /// a sound one (see the module docs) or the grid is beyond the
     /// exponential scheme's size.
-    pub fn new(beam: &Beam, dt: f64, fold: Fold) -> Option<Self> {
-        if beam.ndof > MAX_UNKNOWNS || !(dt.is_finite() && dt > 0.0) || fold.hold == 0 {
+    ///
+    /// `damping` is the damping b of the drive's affine part
+    /// ([`crate::actuator::DriveStage::affine`]), taken into the hub's: the
+    /// step's input is then the drive's effort u, the torque u - b theta'.
+    pub fn new(beam: &Beam, dt: f64, damping: f64) -> Option<Self> {
+        if beam.ndof > MAX_UNKNOWNS || !(dt.is_finite() && dt > 0.0) {
             return None;
         }
         let mut fo = FirstOrder::new(beam).ok()?;
         let n1 = beam.ndof + 1;
-        if fold.damping != 0.0 {
+        if damping != 0.0 {
             // tau = u - b theta': the hub's column of M^-1 C gains b M^-1 e.
             for i in 0..n1 {
-                fo.minv_c[(i, n1 - 1)] += fold.damping * fo.minv_e[(i, 0)];
+                fo.minv_c[(i, n1 - 1)] += damping * fo.minv_e[(i, 0)];
             }
         }
         let ns = 2 * n1;
@@ -417,36 +411,12 @@ impl Modal {
             cols,
             lanes: std::array::from_fn(|i| (i < STATE_SIGNALS).then_some(i)),
         };
-        let hold = (fold.hold > 1).then(|| {
-            let span = fold.hold as f64 * dt;
-            let (mu, phi) = exp_phi(span);
-            let g = (0..m).map(|k| phi[k] * beta[k]);
-            let g: Vec<C64> = g.collect();
-            // Within the hold (0 <= t <= span), w_k(t) - w_k(0) =
-            // (e^{lambda t} - 1) w_k(0) + phi_k(t) beta_k u, with
-            // |e^{lambda t} - 1| <= min(|lambda| t, 2) g_k and |phi_k(t)|
-            // <= t g_k, g_k = e^{max(Re lambda, 0) span}; the hub rate reads
-            // each mode by c_k omega v_k[theta'].
-            let mut reach = Vec::with_capacity(m);
-            let mut reach_input = 0.0;
-            for k in 0..m {
+        let rate = (0..m)
+            .map(|k| {
                 let c = if k < pairs { 2.0 } else { 1.0 };
-                let rate = c * omega * v[(ns - 1, k)].norm();
-                let grow = (lam[k].re.max(0.0) * span).exp();
-                reach.push(rate * (lam[k].norm() * span).min(2.0) * grow);
-                reach_input += rate * beta[k].norm() * span * grow;
-            }
-            Hold {
-                mu_re: mu.iter().map(|x| x.re).collect(),
-                mu_im: mu.iter().map(|x| x.im).collect(),
-                g: g.iter()
-                    .map(|x| x.re)
-                    .chain(g.iter().map(|x| x.im))
-                    .collect(),
-                reach,
-                reach_input,
-            }
-        });
+                c * omega * v[(ns - 1, k)].norm()
+            })
+            .collect();
         let mut out = Modal {
             m,
             n1,
@@ -460,8 +430,11 @@ impl Modal {
             omega,
             read,
             unit: Measurement::ZERO,
-            fold,
-            hold,
+            damping,
+            dt,
+            lam: lam[..m].to_vec(),
+            beta,
+            rate,
         };
         let g = ModalState { x: out.g.clone() };
         out.unit = out.measure(&g, 0.0, 0.0, HeldSignals::default());
@@ -532,14 +505,46 @@ impl Modal {
         }
     }
 
-    /// One step over a whole hold ([`Fold::hold`] plant steps) with the
-    /// input `u` held and no disturbance; false (and `w` unchanged) for a
-    /// step without holds.
-    #[inline(always)]
-    pub fn hold_step(&self, w: &mut ModalState, u: f64) -> bool {
-        let Some(h) = &self.hold else {
-            return false;
+    /// The step over a hold of `steps` plant steps, and its bound on the
+    /// hub rate's excursion. Within the hold (0 <= t <= T), w_k(t) - w_k(0)
+    /// = (e^{lambda t} - 1) w_k(0) + phi_k(t) beta_k u, with |e^{lambda t} -
+    /// 1| <= min(|lambda| t, 2) g_k and |phi_k(t)| <= t g_k, g_k =
+    /// e^{max(Re lambda, 0) T}; the hub rate reads each mode by its `rate`.
+    pub fn hold(&self, steps: usize) -> Hold {
+        let span = steps as f64 * self.dt;
+        let m = self.m;
+        let mut h = Hold {
+            mu_re: Vec::with_capacity(m),
+            mu_im: Vec::with_capacity(m),
+            g: vec![0.0; 2 * m],
+            reach: Vec::with_capacity(m),
+            reach_input: 0.0,
         };
+        for k in 0..m {
+            let (l, b) = (self.lam[k], self.beta[k]);
+            let z = l * span;
+            let e = z.exp();
+            let phi = if z.norm() < 1e-4 {
+                C64::new(span, 0.0) * (C64::new(1.0, 0.0) + z * (0.5 + z * (1.0 / 6.0 + z / 24.0)))
+            } else {
+                (e - 1.0) / l
+            };
+            h.mu_re.push(e.re);
+            h.mu_im.push(e.im);
+            let g = phi * b;
+            (h.g[k], h.g[m + k]) = (g.re, g.im);
+            let grow = (l.re.max(0.0) * span).exp();
+            h.reach
+                .push(self.rate[k] * (l.norm() * span).min(2.0) * grow);
+            h.reach_input += self.rate[k] * b.norm() * span * grow;
+        }
+        h
+    }
+
+    /// One step over the hold `h` with the input `u` held and no
+    /// disturbance.
+    #[inline(always)]
+    pub fn hold_step(&self, h: &Hold, w: &mut ModalState, u: f64) {
         let m = self.m;
         let (wr, wi) = w.x.split_at_mut(m);
         let (wi, mr, mi) = (&mut wi[..m], &h.mu_re[..m], &h.mu_im[..m]);
@@ -549,17 +554,12 @@ impl Modal {
             wr[k] = mr[k] * a - mi[k] * b + u * gr[k];
             wi[k] = mr[k] * b + mi[k] * a + u * gi[k];
         }
-        true
     }
 
     /// A bound on how far the hub rate moves from its value at `w` within
-    /// a hold with the input held at a value of magnitude `u_abs` (infinite
-    /// for a step without holds).
+    /// the hold `h` with the input held at a value of magnitude `u_abs`.
     #[inline(always)]
-    pub fn hold_reach(&self, w: &ModalState, u_abs: f64) -> f64 {
-        let Some(h) = &self.hold else {
-            return f64::INFINITY;
-        };
+    pub fn hold_reach(&self, h: &Hold, w: &ModalState, u_abs: f64) -> f64 {
         let m = self.m;
         let (wr, wi) = w.x.split_at(m);
         let mut sum = h.reach_input * u_abs;
@@ -635,6 +635,8 @@ impl Modal {
 fn eigenpairs(ar: &faer::Mat<f64>, angle: usize, omega: f64) -> Option<(Vec<C64>, DMatrix<C64>)> {
     let ns = ar.nrows();
     let to_c = |x: faer::c64| C64::new(x.re, x.im);
+    // Every plant here has the angle's column 0; the whole decomposition
+    // stays for one that would not.
     if (0..ns).any(|i| ar[(i, angle)] != 0.0) {
         let eig = ar.eigen().ok()?;
         let (u, s) = (eig.U(), eig.S().column_vector());
@@ -666,14 +668,14 @@ fn eigenpairs(ar: &faer::Mat<f64>, angle: usize, omega: f64) -> Option<(Vec<C64>
 }
 
 /// What identifies a modal step: the plant's parameters, the grid and dt,
-/// bit for bit, and what is folded in (damping bits, hold).
-type Key = (crate::beam::StepKey, u64, usize);
+/// bit for bit, and the damping folded in (its bits).
+type Key = (crate::beam::StepKey, u64);
 
 /// Modal steps of the most recent grids and steps (8; None: not applicable).
 static CACHE: Recent<Key, Option<Arc<Modal>>> = Recent::new(8);
 
-/// [`Modal::new`], cached per (plant, grid, dt, fold).
-pub fn cached(beam: &Beam, dt: f64, fold: Fold) -> Option<Arc<Modal>> {
-    let key = (beam.step_key(dt), fold.damping.to_bits(), fold.hold);
-    CACHE.get_or(key, || Modal::new(beam, dt, fold).map(Arc::new))
+/// [`Modal::new`], cached per (plant, grid, dt, damping).
+pub fn cached(beam: &Beam, dt: f64, damping: f64) -> Option<Arc<Modal>> {
+    let key = (beam.step_key(dt), damping.to_bits());
+    CACHE.get_or(key, || Modal::new(beam, dt, damping).map(Arc::new))
 }

@@ -92,6 +92,11 @@ impl Signals {
         i < MEASURED.len() && self.0 & (1 << i) != 0
     }
 
+    /// Whether the two sets share a signal.
+    pub const fn intersects(self, other: Signals) -> bool {
+        self.0 & other.0 != 0
+    }
+
     /// The signals in either set.
     pub const fn union(self, other: Signals) -> Signals {
         Signals(self.0 | other.0)
