@@ -176,13 +176,7 @@ def main() -> None:
         ("plant scatter", frames[("scatter", "dense")], frames[("scatter", "modal")]),
     ):
         same_status = (dense["status"] == modal["status"]).all()
-        diffs = []
-        for m in METRICS:
-            a, b = modal[m].to_numpy(float), dense[m].to_numpy(float)
-            scale = np.nanmax(np.abs(b)) if np.isfinite(b).any() else 1.0
-            with np.errstate(invalid="ignore"):
-                d = np.nanmax(np.abs(a - b)) / scale if np.isfinite(a - b).any() else 0.0
-            diffs.append(f"{m} {d:.1e}")
+        diffs = [f"{m} {_spread(modal, dense, m):.1e}" for m in METRICS]
         print(f"{name}: statuses equal {same_status}; max |modal - dense| / max |dense|: ")
         print("    " + ", ".join(diffs))
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -244,13 +238,7 @@ def compare_rig(n: int, rounds: int, t_end: float, seed: int) -> None:
             f"{name}: modal / dense {m / d:.2f}x; "
             f"modal frames identical (1 thread, chunks of 17): {same}"
         )
-        diffs = []
-        for metric in METRICS:
-            a, b = modal[metric].to_numpy(float), dense[metric].to_numpy(float)
-            scale = np.nanmax(np.abs(b)) if np.isfinite(b).any() else 1.0
-            with np.errstate(invalid="ignore"):
-                diff = np.nanmax(np.abs(a - b)) / scale if np.isfinite(a - b).any() else 0.0
-            diffs.append(f"{metric} {diff:.1e}")
+        diffs = [f"{m} {_spread(modal, dense, m):.1e}" for m in METRICS]
         equal = (modal["status"] == dense["status"]).all()
         print(f"    statuses equal {equal}; max |modal - dense| / max |dense|: " + ", ".join(diffs))
         # The same model on the dense path at a quarter of the step, for the
@@ -271,6 +259,7 @@ def compare_rig(n: int, rounds: int, t_end: float, seed: int) -> None:
 
 
 def _spread(a: pd.DataFrame, b: pd.DataFrame, metric: str) -> float:
+    """max |a - b| / max |b| of a metric's column, ignoring NaN."""
     x, y = a[metric].to_numpy(float), b[metric].to_numpy(float)
     scale = np.nanmax(np.abs(y)) if np.isfinite(y).any() else 1.0
     with np.errstate(invalid="ignore"):

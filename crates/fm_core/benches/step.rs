@@ -122,25 +122,15 @@ fn bench_steps(c: &mut Criterion) {
 
 /// A batch of 8 samples of the proposed preset (1 s each, gains within
 /// +-20%) on one thread, on each engine.
-fn bench_batch(c: &mut Criterion) {
+/// `cfgs` as one batch on one thread, on each engine, in the group `name`.
+fn bench_engines(c: &mut Criterion, name: &str, cfgs: &[fm_core::SimConfig]) {
     use fm_core::batch::{run_batch, Engine};
-    use fm_core::control::ControllerConfig;
-    let cfgs: Vec<_> = (0..8)
-        .map(|i| {
-            let mut c = presets::paper(Method::Proposed);
-            c.t_end = 1.0;
-            if let ControllerConfig::Proposed(p) = &mut c.controller {
-                p.k *= 0.8 + 0.05 * i as f64;
-            }
-            c
-        })
-        .collect();
-    let mut group = c.benchmark_group("batch_8x1s");
+    let mut group = c.benchmark_group(name);
     for (name, engine) in [("dense", Engine::Dense), ("modal", Engine::Modal)] {
         group.bench_function(name, |b| {
             b.iter(|| {
                 black_box(run_batch(
-                    &cfgs,
+                    cfgs,
                     &fm_core::MetricSettings::DEFAULT,
                     false,
                     Some(1),
@@ -153,13 +143,25 @@ fn bench_batch(c: &mut Criterion) {
     group.finish();
 }
 
-/// One second (500 steps) of each paper preset; the set-up (the matrix
-/// exponential, cached per plant, grid and dt) is outside the timing.
+/// 8 samples of the paper's proposed preset (k scaled), 1 s each.
+fn bench_batch(c: &mut Criterion) {
+    let cfgs: Vec<_> = (0..8)
+        .map(|i| {
+            let mut c = presets::paper(Method::Proposed);
+            c.t_end = 1.0;
+            if let ControllerConfig::Proposed(p) = &mut c.controller {
+                p.k *= 0.8 + 0.05 * i as f64;
+            }
+            c
+        })
+        .collect();
+    bench_engines(c, "batch_8x1s", &cfgs);
+}
+
 /// 4 samples of each rig preset's law (PID, proposed; gains scaled), 1 s
-/// each, one thread, on both engines: the sampled loop through the sensors
-/// and the motor, each 1 ms hold a step of the modal engine.
+/// each: the sampled loop through the sensors and the motor, each 1 ms hold
+/// a step of the modal engine.
 fn bench_rig_batch(c: &mut Criterion) {
-    use fm_core::batch::{run_batch, Engine};
     let cfgs: Vec<_> = [Method::Pid, Method::Proposed]
         .into_iter()
         .flat_map(|m| (0..4).map(move |i| (m, i)))
@@ -175,24 +177,11 @@ fn bench_rig_batch(c: &mut Criterion) {
             c
         })
         .collect();
-    let mut group = c.benchmark_group("rig_batch_8x1s");
-    for (name, engine) in [("dense", Engine::Dense), ("modal", Engine::Modal)] {
-        group.bench_function(name, |b| {
-            b.iter(|| {
-                black_box(run_batch(
-                    &cfgs,
-                    &fm_core::MetricSettings::DEFAULT,
-                    false,
-                    Some(1),
-                    engine,
-                    &|| false,
-                ))
-            })
-        });
-    }
-    group.finish();
+    bench_engines(c, "rig_batch_8x1s", &cfgs);
 }
 
+/// One second (500 steps) of each paper preset; the set-up (the matrix
+/// exponential, cached per plant, grid and dt) is outside the timing.
 fn bench_presets(c: &mut Criterion) {
     let mut group = c.benchmark_group("paper_preset_1s");
     for method in Method::ALL {
