@@ -16,14 +16,14 @@ test-py:
 lint:
 	cargo fmt --all -- --check
 	cargo clippy --all-targets -- -D warnings
-	ruff check python tests benches examples
-	ruff format --check python tests benches examples
+	ruff check python tests benches examples docs
+	ruff format --check python tests benches examples docs
 	mypy --strict python/flexquant
 	python -m mypy.stubtest flexquant._core
 
 fmt:
 	cargo fmt --all
-	ruff format python tests benches examples
+	ruff format python tests benches examples docs
 
 bench:
 	cargo bench -p fm_core

@@ -12,7 +12,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 # The package of this checkout when its compiled core is there (a developer's
 # build); else the installed one (`pip install .`, as CI does).
-if any((ROOT / "python" / "flexquant").glob("_core*")):
+if any(p.suffix in (".so", ".pyd") for p in (ROOT / "python" / "flexquant").glob("_core*")):
     sys.path.insert(0, str(ROOT / "python"))
 sys.path.insert(0, str(HERE))  # gallery_args
 
@@ -121,7 +121,10 @@ def _write_api_index() -> None:
         ),
         (
             "Components of a scenario",
-            "The parts a :class:`~flexquant.Scenario` is made of: plant, initial state, disturbance, controllers, the actuator chain's stages and sensors. Each mirrors a table of the core's schema: its fields, defaults and ranges are the core's.",
+            "The parts a :class:`~flexquant.Scenario` is made of: plant, initial state, "
+            "disturbance, controllers, the actuator chain's stages and sensors. Each "
+            "mirrors a table of the core's schema: its fields, defaults and ranges are "
+            "the core's.",
             components,
         ),
         ("Constants", "", data),
