@@ -595,27 +595,17 @@ impl Loop<'_> {
         let base = plant.measure(s, t + dt, theta_d, held);
         // With a folded damping, what the solve sees: the step's end as a
         // function of the torque.
-        let fold = (b != 0.0).then(|| TorqueInput::of(b, rate, base.theta_dot, unit.theta_dot));
+        let fold = TorqueInput::of(b, rate, base.theta_dot, unit.theta_dot);
         if rate_dependent {
-            self.chain.set_rate(match &fold {
-                Some(f) => f.rate,
-                None => StepRate {
-                    start: rate,
-                    end0: base.theta_dot,
-                    unit: unit.theta_dot,
-                },
-            });
+            self.chain.set_rate(fold.rate);
         }
-        debug_assert!(fold.is_none() || profiles.is_none());
+        debug_assert!(fold.folded.is_none() || profiles.is_none());
         if let Some((b, _)) = profiles.as_mut() {
             b.clear();
             plant.push_profile(s, b)?;
         }
         let profile = profiles.as_ref().map(|(b, u)| (b.as_slice(), u.as_slice()));
-        let (base_tau, unit_tau) = match &fold {
-            Some(f) => f.in_torque(&base, unit),
-            None => (base, *unit),
-        };
+        let (base_tau, unit_tau) = fold.in_torque(&base, unit);
         let (sol, next) = coupling::Loop {
             controller: &*self.controller,
             chain: self.chain,
@@ -625,7 +615,7 @@ impl Loop<'_> {
             profile,
         }
         .solve(warm)?;
-        let u = fold.map_or(sol.tau, |f| f.input(sol.tau));
+        let u = fold.input(sol.tau);
         plant.add_torque(s, u);
         let end = plant.after_torque(s, &base, u, t + dt, theta_d, held);
         *warm = coupling::Warm {
@@ -660,8 +650,9 @@ impl Loop<'_> {
 /// ([`TorqueInput::rate`]). Without damping (b = 0) the input is the torque.
 #[derive(Debug, Clone, Copy)]
 struct TorqueInput {
-    shift: f64,
-    scale: f64,
+    /// (shift, scale); None: no damping folded in.
+    folded: Option<(f64, f64)>,
+    /// The rates the drive sees, affine in the torque.
     rate: StepRate,
 }
 
@@ -670,8 +661,7 @@ impl TorqueInput {
     fn of(b: f64, start: f64, end0: f64, unit: f64) -> TorqueInput {
         if b == 0.0 {
             return TorqueInput {
-                shift: 0.0,
-                scale: 1.0,
+                folded: None,
                 rate: StepRate { start, end0, unit },
             };
         }
@@ -683,8 +673,7 @@ impl TorqueInput {
         let scale = 1.0 / (1.0 - b * m1);
         let shift = b * m0 * scale;
         TorqueInput {
-            shift,
-            scale,
+            folded: Some((shift, scale)),
             rate: StepRate {
                 start,
                 end0: end0 + unit * shift,
@@ -696,10 +685,9 @@ impl TorqueInput {
     /// The input that gives the torque `tau`.
     #[inline(always)]
     fn input(&self, tau: f64) -> f64 {
-        if self.scale == 1.0 && self.shift == 0.0 {
-            tau
-        } else {
-            self.shift + self.scale * tau
+        match self.folded {
+            None => tau,
+            Some((shift, scale)) => shift + scale * tau,
         }
     }
 
@@ -707,13 +695,12 @@ impl TorqueInput {
     /// from those at input 0 (`base`) and per unit input (`unit`).
     #[inline(always)]
     fn in_torque(&self, base: &Measurement, unit: &Measurement) -> (Measurement, Measurement) {
-        if self.scale == 1.0 && self.shift == 0.0 {
-            (*base, *unit)
-        } else {
-            (
-                base.shifted(unit, self.shift),
-                Measurement::ZERO.shifted(unit, self.scale),
-            )
+        match self.folded {
+            None => (*base, *unit),
+            Some((shift, scale)) => (
+                base.shifted(unit, shift),
+                Measurement::ZERO.shifted(unit, scale),
+            ),
         }
     }
 }

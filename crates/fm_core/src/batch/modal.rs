@@ -333,25 +333,7 @@ impl Modal {
             return None;
         }
 
-        // e^{lambda h} and (e^{lambda h} - 1) / lambda of each mode.
-        let exp_phi = |h: f64| -> (Vec<C64>, Vec<C64>) {
-            lam[..m]
-                .iter()
-                .map(|l| {
-                    let z = l * h;
-                    let e = z.exp();
-                    let phi = if z.norm() < 1e-4 {
-                        // By its series, exact to rounding there.
-                        C64::new(h, 0.0)
-                            * (C64::new(1.0, 0.0) + z * (0.5 + z * (1.0 / 6.0 + z / 24.0)))
-                    } else {
-                        (e - 1.0) / l
-                    };
-                    (e, phi)
-                })
-                .unzip()
-        };
-        let (mu, phi) = exp_phi(dt);
+        let (mu, phi): (Vec<C64>, Vec<C64>) = lam[..m].iter().map(|&l| exp_phi(l, dt)).unzip();
         // Inputs in the balanced coordinates: accelerations scaled by 1/omega.
         let mut load_re = vec![0.0; m * nf];
         let mut load_im = vec![0.0; m * nf];
@@ -522,13 +504,7 @@ impl Modal {
         };
         for k in 0..m {
             let (l, b) = (self.lam[k], self.beta[k]);
-            let z = l * span;
-            let e = z.exp();
-            let phi = if z.norm() < 1e-4 {
-                C64::new(span, 0.0) * (C64::new(1.0, 0.0) + z * (0.5 + z * (1.0 / 6.0 + z / 24.0)))
-            } else {
-                (e - 1.0) / l
-            };
+            let (e, phi) = exp_phi(l, span);
             h.mu_re.push(e.re);
             h.mu_im.push(e.im);
             let g = phi * b;
@@ -612,6 +588,20 @@ impl Modal {
     pub fn full_reader(&self) -> &Reader<READ_ROWS> {
         &self.read
     }
+}
+
+/// e^{lambda h} and phi = (e^{lambda h} - 1) / lambda, the step's response
+/// to a unit rate held over h (phi by its series where lambda h is small,
+/// exact to rounding there).
+fn exp_phi(l: C64, h: f64) -> (C64, C64) {
+    let z = l * h;
+    let e = z.exp();
+    let phi = if z.norm() < 1e-4 {
+        C64::new(h, 0.0) * (C64::new(1.0, 0.0) + z * (0.5 + z * (1.0 / 6.0 + z / 24.0)))
+    } else {
+        (e - 1.0) / l
+    };
+    (e, phi)
 }
 
 /// The eigenvalues and eigenvectors of the balanced first-order matrix `ar`
