@@ -203,10 +203,16 @@ def test_the_built_in_laws_restated_as_expressions_equal_them(method):
     res = fq.simulate(sc, controller=RESTATED[method](sc.controller))
     assert _theta_gap(res, ref) <= 1e-9
     assert res.n_switches == ref.n_switches
+    # u_a = theta_dot + beta theta_n reads the hub rate, which a step's
+    # torque moves at once by up to dt / I per N m: the two solves' jump
+    # tolerances (1e-9 of the torque, each) allow 2e-9 max|tau| dt / I
+    # between them (2.1e-8 on the proposed preset; measured 4.4e-9).
+    u_a_bound = 2e-9 * np.max(np.abs(ref.tau)) * sc.dt / sc.plant.I
     for name in ("e1_hat", "I_hat", "r_hat", "T_hat", "u_a"):
         a, b = getattr(res, name), getattr(ref, name)
         assert np.array_equal(np.isnan(a), np.isnan(b)), name
-        np.testing.assert_allclose(a, b, rtol=0, atol=1e-9, err_msg=name)
+        atol = u_a_bound if name == "u_a" else 1e-9
+        np.testing.assert_allclose(a, b, rtol=0, atol=atol, err_msg=name)
 
 
 def test_an_expression_law_round_trips_through_toml_and_the_cli(tmp_path):

@@ -41,10 +41,16 @@
 //!   then moves threshold by threshold, testing each output level as a fixed
 //!   point, and passes thresholds where the torque does not change (levels
 //!   inside the dead band, in one lookup: `ActuatorChain::dead_band`). The
-//!   steps stop on the torque ([`JUMP_TOL`]), and a Newton step whose
-//!   predicted error is below that is taken without evaluating the law at
-//!   its end. Evaluations of the law per step in the solve, on the proposed
-//!   preset: 3.05 with its closed-form slope; 4.0 with secant steps (4.7
+//!   previous step's threshold comes with its two flats ([`Edge`]) while the
+//!   staircase holds, and the edges walked to are kept by the chain
+//!   (`ActuatorChain::next_edge`), so a loop moving between a few
+//!   thresholds looks them up. The steps stop on the torque
+//!   ([`JUMP_TOL`]), and a Newton step whose predicted error is below that
+//!   is taken without evaluating the law at its end (from the first point
+//!   on, whose closed-form slope the prediction's evaluation gives).
+//!   Evaluations of the law per step in the solve, on the proposed preset:
+//!   2.69 with its closed-form slope (3.05 before the first point's slope
+//!   entered the error estimate); 4.0 with secant steps (4.7
 //!   with the tolerance on the command, 8.0 when the secant also started on
 //!   the previous threshold).
 //! * **Otherwise, or when that does not settle** ([`Loop::bracketed`]). A
@@ -110,6 +116,36 @@ pub(crate) struct Warm {
     pub reach: f64,
     /// theta_dot at the ends of the last two steps, older first.
     pub rates: [f64; 2],
+    /// On a jump: the threshold and the flats on its two sides, for the
+    /// next step's solve to start from while the staircase holds.
+    pub edge: Option<Edge>,
+}
+
+/// A threshold `e` of the staircase with key `key`
+/// ([`ActuatorChain::flat_key`]) and the flats just below and above it,
+/// kept only where they are what peeks just beside `e` would give (`e` is
+/// an end of both and lies strictly inside neither).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Edge {
+    key: (i64, u64),
+    e: f64,
+    below: Peek,
+    above: Peek,
+}
+
+impl Edge {
+    fn of(key: Option<(i64, u64)>, e: f64, below: Peek, above: Peek) -> Option<Edge> {
+        let fits = below.hi == e
+            && above.lo == e
+            && below.lo < beside(e, -1.0)
+            && beside(e, 1.0) < above.hi;
+        key.filter(|_| fits).map(|key| Edge {
+            key,
+            e,
+            below,
+            above,
+        })
+    }
 }
 
 impl Warm {
@@ -119,6 +155,7 @@ impl Warm {
         slope: f64::NAN,
         reach: f64::NAN,
         rates: [f64::NAN; 2],
+        edge: None,
     };
 
     fn at(tau: f64, u_d: f64) -> Warm {
@@ -280,27 +317,36 @@ impl Loop<'_> {
         let mut t = guess;
         let (mut u, d) = self.command_slope(t, true)?;
         let mut s = if falls(d) { d } else { warm.slope };
+        let mut exact = falls(d);
         // The threshold to aim at: the previous solution's command, or the
         // nearest edge of the flat the guess lands on.
         let start = if warm.u_d.is_finite() { warm.u_d } else { u };
-        // The flats just below and above start. Usually start is the
+        let key = self.chain.flat_key();
+        // e and the flats just below and above it: the previous step's,
+        // while the staircase is the same and the solve starts on its
+        // threshold (they are what the peeks below would give), else from
+        // the flats just below and above start. Usually start is the
         // previous threshold, which the quantizer computes afresh at every
         // lookup (an end of a flat); inputs strictly inside flats are
         // answered from its memory.
-        let left = self.chain.peek(beside(start, -1.0));
-        let right = self.chain.peek(beside(start, 1.0));
-        if !(left.is_flat() && right.is_flat()) {
-            return Ok(None);
-        }
-        // e and the flats just below and above it.
-        let (mut e, mut below, mut above) = if left.hi <= right.lo {
-            // Two flats meet at start (or within a rounding of it).
-            let e = if start == right.lo { start } else { left.hi };
-            (e, left, right)
-        } else if (start - right.lo).abs() <= (right.hi - start).abs() {
-            (right.lo, self.chain.peek(beside(right.lo, -1.0)), right)
+        let kept = warm.edge.filter(|k| Some(k.key) == key && k.e == start);
+        let (mut e, mut below, mut above) = if let Some(k) = kept {
+            (k.e, k.below, k.above)
         } else {
-            (right.hi, right, self.chain.peek(beside(right.hi, 1.0)))
+            let left = self.chain.peek(beside(start, -1.0));
+            let right = self.chain.peek(beside(start, 1.0));
+            if !(left.is_flat() && right.is_flat()) {
+                return Ok(None);
+            }
+            if left.hi <= right.lo {
+                // Two flats meet at start (or within a rounding of it).
+                let e = if start == right.lo { start } else { left.hi };
+                (e, left, right)
+            } else if (start - right.lo).abs() <= (right.hi - start).abs() {
+                (right.lo, self.chain.peek(beside(right.lo, -1.0)), right)
+            } else {
+                (right.hi, right, self.chain.peek(beside(right.hi, 1.0)))
+            }
         };
         // Move to the edge where the staircase's torque passes the guess:
         // the prediction is good to O(dt^2) and the outputs are far apart,
@@ -317,17 +363,17 @@ impl Loop<'_> {
                 break;
             }
             let up = guess > c_hi;
-            match self.next_edge(if up { above } else { below }, up) {
+            match self.chain.next_edge(if up { above } else { below }, up) {
                 Some(next) => (e, below, above) = next,
                 None => break,
             }
         }
         for _ in 0..6 {
             let tol_tau = JUMP_TOL * above.out.tau.abs().max(below.out.tau.abs());
-            let Some((t1, u1, s1)) = self.hit(e, tol_tau, t, u, s)? else {
+            let Some((t1, u1, s1, x1)) = self.hit(e, tol_tau, (t, u, s, exact))? else {
                 return Ok(None);
             };
-            (t, u, s) = (t1, u1, s1);
+            (t, u, s, exact) = (t1, u1, s1, x1);
             let (c_hi, c_lo) = (above.out.tau, below.out.tau);
             if !(above.is_flat() && below.is_flat() && c_lo <= c_hi) {
                 return Ok(None);
@@ -351,7 +397,8 @@ impl Loop<'_> {
                     v,
                     threshold: Some(e),
                 };
-                return Ok(Some((sol, warm)));
+                let edge = Edge::of(key, e, below, above);
+                return Ok(Some((sol, Warm { edge, ..warm })));
             }
             // Beyond the jump: the fixed point is on the flat above (t > c_hi,
             // a smaller torque, a larger command) or below, or further on.
@@ -376,42 +423,12 @@ impl Loop<'_> {
                     },
                 )));
             }
-            match self.next_edge(side, up) {
+            match self.chain.next_edge(side, up) {
                 Some(next) => (e, below, above) = next,
                 None => return Ok(None),
             }
         }
         Ok(None)
-    }
-
-    /// From the flat `side`, the next edge in the direction `up` where the
-    /// torque changes, with the flats below and above it. Edges between
-    /// flats of one torque (quantizer levels inside the dead band) are no
-    /// fixed points, and are passed by chain lookups alone (a dead band in
-    /// one). None where no such edge is within reach.
-    fn next_edge(&self, mut side: Peek, up: bool) -> Option<(f64, Peek, Peek)> {
-        let dir = if up { 1.0 } else { -1.0 };
-        if let Some((lo, hi)) = self.chain.dead_band(side.out.u_d) {
-            let edge = if up { hi } else { lo };
-            if !edge.is_finite() {
-                return None;
-            }
-            if edge != (if up { side.hi } else { side.lo }) {
-                side = self.chain.peek(beside(edge, -dir));
-            }
-        }
-        for _ in 0..64 {
-            let e = if up { side.hi } else { side.lo };
-            if !e.is_finite() {
-                return None;
-            }
-            let next = self.chain.peek(beside(e, dir));
-            if next.out.tau != side.out.tau {
-                return Some(if up { (e, side, next) } else { (e, next, side) });
-            }
-            side = next;
-        }
-        None
     }
 
     /// Solves u_d(tau) = e from (t, u = u_d(t)) with slope `s` (du_d/dtau,
@@ -421,22 +438,25 @@ impl Loop<'_> {
     /// otherwise; once the crossing is bracketed, a step that leaves the
     /// bracket is replaced by an Illinois step inside it, and without a
     /// bracket a step that does not halve |g| is doubled (the law is a steep
-    /// sigmoid across its boundary layer, flat outside it). Returns (tau,
-    /// u_d(tau), slope), or None if no crossing is found.
+    /// sigmoid across its boundary layer, flat outside it). `exact`: `s`
+    /// is the closed-form du_d/dtau at `t`. Returns (tau, u_d(tau), slope,
+    /// whether that slope is the closed form at tau), or None if no
+    /// crossing is found.
     fn hit(
         &self,
         e: f64,
         tol_tau: f64,
-        t: f64,
-        u: f64,
-        s: f64,
-    ) -> FmResult<Option<(f64, f64, f64)>> {
+        (t, u, s, exact): (f64, f64, f64, bool),
+    ) -> FmResult<Option<(f64, f64, f64, bool)>> {
         let tol_u = JUMP_TOL * e.abs().max(1e-300);
         let near = |g: f64, slope: f64| g.abs() <= tol_u || (g / slope).abs() <= tol_tau;
         let (mut x0, mut g0) = (t, u - e);
         if near(g0, s) {
-            return Ok(Some((t, u, s)));
+            return Ok(Some((t, u, s, exact)));
         }
+        // The closed-form slope at x0 where it is known: from the start
+        // point's own evaluation, else once x0 is one of this solve's points.
+        let mut d0 = if exact { s } else { f64::NAN };
         let mut s = s;
         if !falls(s) {
             let t1 = t + 1e-7 * t.abs().max(1.0);
@@ -448,8 +468,6 @@ impl Loop<'_> {
         let mut x1 = x0 - g0 / s;
         let (u1, mut d1) = self.command_slope(x1, true)?;
         let mut g1 = u1 - e;
-        // The closed-form slope at x0 once x0 is one of this solve's points.
-        let mut d0 = f64::NAN;
         // The bracket (a, ga) / (b, gb) once g has changed sign, with the
         // Illinois weights of its ends.
         let mut bracket: Option<(f64, f64, f64, f64)> = None;
@@ -478,7 +496,7 @@ impl Loop<'_> {
                 (if falls(slope) { slope } else { s }, secant)
             };
             if near(g1, slope) {
-                return Ok(Some((x1, g1 + e, slope)));
+                return Ok(Some((x1, g1 + e, slope, falls(d1))));
             }
             let inside = |x: f64| bracket.is_none_or(|(a, _, b, _)| x > a.min(b) && x < a.max(b));
             // Newton's error after the step is about kappa * step^2, kappa =
@@ -489,13 +507,13 @@ impl Loop<'_> {
                 let kappa = (d1 - d0).abs() / (2.0 * d1.abs() * (x1 - x0).abs());
                 let delta = step - x1;
                 if NEWTON_SAFETY * kappa * delta * delta <= tol_tau {
-                    return Ok(Some((step, e, d1)));
+                    return Ok(Some((step, e, d1, false)));
                 }
             }
             let x2 = match bracket {
                 Some((a, ga, b, gb)) => {
                     if (b - a).abs() <= JUMP_TOL * a.abs().max(b.abs()).max(1.0) {
-                        return Ok(Some((x1, g1 + e, s)));
+                        return Ok(Some((x1, g1 + e, s, false)));
                     }
                     if step.is_finite() && inside(step) {
                         step
@@ -707,5 +725,83 @@ fn shared_edge(p: &Point, q: &Point) -> Option<f64> {
         Some(0.5 * (p.hi + q.lo))
     } else {
         None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::actuator::{ActuatorConfig, DeadZoneConfig, QuantizerConfig};
+    use crate::control::{ControllerConfig, PidParams};
+
+    /// A step that starts from the previous step's kept edge solves exactly
+    /// as one that looks its flats up afresh: a stiff PD law through the
+    /// paper's quantizer and dead zone on a rigid hub (inertia I, stepped
+    /// exactly), each step solved both ways.
+    #[test]
+    fn a_kept_edge_solves_as_a_fresh_start() -> FmResult<()> {
+        let (inertia, dt, theta_d) = (0.01, 1e-3, 0.5);
+        let pd = ControllerConfig::Pid(PidParams {
+            kp: 40.0,
+            ki: 0.0,
+            kd: 3.0,
+        });
+        let mut controller = pd.build("controller")?;
+        let mut chain = ActuatorChain::new(&ActuatorConfig {
+            quantizer: Some(QuantizerConfig::default()),
+            dead_zone: Some(DeadZoneConfig::SIMULATION),
+            ..Default::default()
+        })?;
+        let unit = Measurement {
+            theta: dt * dt / (2.0 * inertia),
+            theta_dot: dt / inertia,
+            ..Measurement::ZERO
+        };
+        let at = |t: f64, theta: f64, theta_dot: f64| Measurement {
+            t,
+            theta_d,
+            theta,
+            theta_dot,
+            ..Measurement::ZERO
+        };
+        let (mut theta, mut w) = (0.0, 0.0);
+        let mut warm = Warm::NONE;
+        let (mut kept, mut jumps) = (0, 0);
+        for step in 0..3000 {
+            let t = (step + 1) as f64 * dt;
+            let solve = Loop {
+                controller: &*controller,
+                chain: &chain,
+                base: at(t, theta + w * dt, w),
+                unit,
+                step,
+                profile: None,
+            };
+            let (sol, next) = solve.solve(&warm)?;
+            let (fresh, fresh_next) = solve.solve(&Warm { edge: None, ..warm })?;
+            assert_eq!(sol, fresh, "step {step}");
+            let bits = |w: &Warm| [w.tau, w.u_d, w.slope].map(f64::to_bits);
+            assert_eq!(bits(&next), bits(&fresh_next), "step {step}");
+            kept += usize::from(
+                warm.edge
+                    .is_some_and(|k| chain.flat_key() == Some(k.key) && k.e == warm.u_d),
+            );
+            jumps += usize::from(sol.threshold.is_some());
+            theta += w * dt + sol.tau * unit.theta;
+            w += sol.tau * unit.theta_dot;
+            let signals = controller.update(&at(t, theta, w), dt)?;
+            chain.apply(sol.threshold.unwrap_or(signals.u_d));
+            warm = Warm {
+                reach: 2.0 * (sol.tau - warm.tau).abs(),
+                rates: [warm.rates[1], w],
+                ..next
+            };
+        }
+        // Measured: 1406 of the 1407 steps on a jump.
+        assert!(
+            kept > 1000,
+            "{kept} steps of {jumps} on a jump started from a kept edge"
+        );
+        Ok(())
     }
 }

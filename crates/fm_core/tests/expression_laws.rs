@@ -52,7 +52,21 @@ fn pid_adaptive_and_proposed_restated_as_expressions_run_as_the_built_ins() -> F
             }
         }
         if method != "pid" {
-            assert!(max_gap(&b.u_a, &e.u_a) <= 1e-9, "{method}: u_a");
+            // u_a = theta_dot + beta theta_n reads the hub rate, which a
+            // step's torque moves at once by up to dt / I per N m (the hub
+            // alone against the step's fast response): the two solves'
+            // jump tolerances (relative 1e-9 on the torque, each) allow
+            // 2e-9 max|tau| dt / I between them, 2.1e-8 on the proposed
+            // preset (measured 4.4e-9; 1e-9 before the Newton step from the
+            // solve's first point was taken without an evaluation).
+            let cfg = presets::preset("paper", method)?;
+            let tau_max = b.tau.iter().fold(0.0, |m: f64, x| m.max(x.abs()));
+            let bound = 2e-9 * tau_max * cfg.dt / cfg.plant.hub_inertia;
+            let gap = max_gap(&b.u_a, &e.u_a);
+            assert!(
+                gap <= bound,
+                "{method}: u_a apart by {gap:e}, bound {bound:e}"
+            );
         }
     }
     Ok(())

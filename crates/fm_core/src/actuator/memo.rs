@@ -102,3 +102,70 @@ impl<K: Copy + Default + PartialEq, V: Clone + Default, const N: usize> Keyed<K,
         &mut self.items[i].1
     }
 }
+
+/// A key that picks its own place in a [`Slots`] table.
+pub(crate) trait Slot: Copy + Default + PartialEq {
+    /// Mixed bits of the key; the table takes the place they name.
+    fn mix(&self) -> u64;
+}
+
+/// Up to `N` values by key (`N` a power of two), each key in the one place
+/// its bits name: a lookup reads one place, a store overwrites it. For
+/// caches read far more often than written, where a scan of
+/// [`Keyed`]'s places would cost more than what it saves.
+pub(crate) struct Slots<K, V, const N: usize> {
+    items: Box<[Option<(K, V)>]>,
+}
+
+impl<K: Slot, V: Clone, const N: usize> Default for Slots<K, V, N> {
+    fn default() -> Self {
+        const { assert!(N.is_power_of_two()) };
+        Slots {
+            items: vec![None; N].into_boxed_slice(),
+        }
+    }
+}
+
+impl<K: Slot, V: Clone, const N: usize> Slots<K, V, N> {
+    fn place(key: &K) -> usize {
+        // The high bits of a multiplicative hash.
+        (key.mix().wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - N.trailing_zeros())) as usize
+    }
+
+    pub(crate) fn get(&self, key: K) -> Option<&V> {
+        match &self.items[Self::place(&key)] {
+            Some((k, v)) if *k == key => Some(v),
+            _ => None,
+        }
+    }
+
+    pub(crate) fn put(&mut self, key: K, value: V) {
+        self.items[Self::place(&key)] = Some((key, value));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    impl Slot for (u64, u64) {
+        fn mix(&self) -> u64 {
+            self.0 ^ self.1.rotate_left(32)
+        }
+    }
+
+    /// A table keeps the last value stored for each key until another key
+    /// takes its place, and never answers for a key with another's value.
+    #[test]
+    fn slots_answer_only_for_their_own_key() {
+        let mut t: Slots<(u64, u64), u64, 8> = Slots::default();
+        for i in 0..100_u64 {
+            t.put((i, 7 * i), i);
+            assert_eq!(t.get((i, 7 * i)), Some(&i));
+            for j in 0..i {
+                assert!(t.get((j, 7 * j)).is_none_or(|v| *v == j));
+                assert!(t.get((j, 7 * j + 1)).is_none());
+            }
+        }
+    }
+}

@@ -17,7 +17,7 @@ mod saturation;
 mod stage;
 
 use crate::error::FmResult;
-use memo::{Keyed, Memo};
+use memo::{Keyed, Memo, Slot, Slots};
 use stage::Stage;
 
 pub use dead_zone::{DeadZone, DeadZoneConfig};
@@ -42,7 +42,7 @@ pub struct ActuatorConfig {
 }
 
 /// Signals of one pass through the chain.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ActuatorOutput {
     /// Command from the controller.
     pub u_d: f64,
@@ -56,7 +56,7 @@ pub struct ActuatorOutput {
 }
 
 /// A look at the chain's response to one command (see [`ActuatorChain::peek`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Peek {
     pub out: ActuatorOutput,
     pub lo: f64,
@@ -94,6 +94,9 @@ pub struct ActuatorChain {
     /// The dead bands found, by the quantizer's staircase (see
     /// [`ActuatorChain::dead_band`]).
     bands: Memo<Keyed<(i64, u64), (f64, f64), BAND_ENTRIES>>,
+    /// The edges found, by the staircase, the flat walked from and the
+    /// direction (see [`ActuatorChain::next_edge`]).
+    edges: Memo<Slots<EdgeKey, (f64, Peek, Peek), EDGE_ENTRIES>>,
     /// See [`ActuatorChain::coarse`].
     coarse: bool,
 }
@@ -106,6 +109,32 @@ const MAX_BAND_FLATS: usize = 16;
 
 /// Dead bands [`ActuatorChain::bands`] keeps (one per staircase).
 const BAND_ENTRIES: usize = 16;
+
+/// Flats [`ActuatorChain::next_edge`] passes at most, looking for an edge
+/// where the torque changes.
+const MAX_EDGE_FLATS: usize = 64;
+
+/// What an edge found by [`ActuatorChain::next_edge`] is kept by: the
+/// staircase, the ends' bits of the flat walked from, the direction.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct EdgeKey {
+    staircase: (i64, u64),
+    lo: u64,
+    hi: u64,
+    up: bool,
+}
+
+impl Slot for EdgeKey {
+    fn mix(&self) -> u64 {
+        let (state, sign) = self.staircase;
+        (state as u64) ^ sign.rotate_left(17) ^ self.lo.rotate_left(29) ^ self.hi ^ (self.up as u64)
+    }
+}
+
+/// Places in [`ActuatorChain::edges`]: a loop sliding across a dead band
+/// moves between a few thresholds of a few staircases (the paper's preset
+/// between states 7-10 of both signs).
+const EDGE_ENTRIES: usize = 256;
 
 /// A command just past the edge `e` on the side `dir` (+1 above, -1 below).
 pub(crate) fn beside(e: f64, dir: f64) -> f64 {
@@ -183,6 +212,7 @@ impl ActuatorChain {
             rate: StepRate::at(0.0),
             band,
             bands: Memo::default(),
+            edges: Memo::default(),
             coarse,
         })
     }
@@ -388,6 +418,71 @@ impl ActuatorChain {
             Stage::Quantizer(q) => Some(q),
             _ => None,
         })
+    }
+
+    /// From the flat `side` (a peek of this chain), the next edge in the
+    /// direction `up` where the torque changes, with the flats below and
+    /// above it. Edges between flats of one torque (quantizer levels inside
+    /// the dead band) are no fixed points, and are passed by lookups alone
+    /// (a dead band in one). None where no such edge is within reach.
+    /// Where [`ActuatorChain::flat_key`] holds, an edge found is kept by the
+    /// staircase and the flat it was walked from, and looked up after.
+    pub(crate) fn next_edge(&self, side: Peek, up: bool) -> Option<(f64, Peek, Peek)> {
+        let key = self.flat_key().map(|staircase| EdgeKey {
+            staircase,
+            lo: side.lo.to_bits(),
+            hi: side.hi.to_bits(),
+            up,
+        });
+        if let Some(found) = key.and_then(|k| self.edges.read(|m| m.get(k).copied())) {
+            return Some(found);
+        }
+        let found = self.walk_edge(side, up)?;
+        if let Some(k) = key {
+            self.edges.write(|m| m.put(k, found));
+        }
+        Some(found)
+    }
+
+    /// [`ActuatorChain::next_edge`] without the memo.
+    fn walk_edge(&self, mut side: Peek, up: bool) -> Option<(f64, Peek, Peek)> {
+        let dir = if up { 1.0 } else { -1.0 };
+        if let Some((lo, hi)) = self.dead_band(side.out.u_d) {
+            let edge = if up { hi } else { lo };
+            if !edge.is_finite() {
+                return None;
+            }
+            if edge != (if up { side.hi } else { side.lo }) {
+                side = self.peek(beside(edge, -dir));
+            }
+        }
+        for _ in 0..MAX_EDGE_FLATS {
+            let e = if up { side.hi } else { side.lo };
+            if !e.is_finite() {
+                return None;
+            }
+            let next = self.peek(beside(e, dir));
+            if next.out.tau != side.out.tau {
+                return Some(if up { (e, side, next) } else { (e, next, side) });
+            }
+            side = next;
+        }
+        None
+    }
+
+    /// The quantizer's staircase key ([`Quantizer::staircase_key`]) where
+    /// every command inside one of the chain's flats peeks the same numbers
+    /// (all but `out.u_d`): the drive ignores the hub rate and the recorded
+    /// command `v` is taken after the quantizer. While the key holds, flats
+    /// peeked once can stand for fresh peeks inside them. None otherwise.
+    pub fn flat_key(&self) -> Option<(i64, u64)> {
+        if self.rate_dependent() || self.split <= self.anchor {
+            return None;
+        }
+        match &self.stages[self.anchor] {
+            Stage::Quantizer(q) => Some(q.staircase_key()),
+            _ => None,
+        }
     }
 
     /// The dead-zone stage, if any.
@@ -719,6 +814,66 @@ mod tests {
             skipped > 50,
             "only {skipped} commands in the fine quantizer's band"
         );
+        Ok(())
+    }
+
+    /// The kept edges change no result: along random command histories, in
+    /// the paper's order and a rig's, with a coarse and a fine quantizer,
+    /// every edge `next_edge` returns (asked twice, so that the second
+    /// answer comes from the memo where it is kept) equals a fresh walk's,
+    /// and is an edge: its flats meet there and differ in torque.
+    #[test]
+    fn kept_edges_are_the_walks_own() -> FmResult<()> {
+        let dz = DeadZoneConfig {
+            g: 1.0,
+            l1: 0.3,
+            l2: -0.17,
+            one_sided: false,
+        };
+        let fine = QuantizerConfig::Hysteresis(LogLevels {
+            u_min: 1e-3,
+            eps: 0.9,
+        });
+        let rig = order(&["quantizer", "saturation", "dead_zone"]);
+        let mut unit = uniform(0x9E37_79B9_7F4A_7C15);
+        let mut kept = 0;
+        for q in [Q, fine] {
+            for order in [StageOrder::default(), rig] {
+                let mut c = ActuatorChain::new(&ActuatorConfig {
+                    saturation: Some(SaturationConfig { lo: -2.0, hi: 2.0 }),
+                    quantizer: Some(q),
+                    dead_zone: Some(dz),
+                    order,
+                    ..Default::default()
+                })?;
+                assert!(c.flat_key().is_some(), "{q:?}: every peek of a flat alike");
+                for _ in 0..300 {
+                    for _ in 0..4 {
+                        let side = c.peek(3.0 * (unit() - 0.5));
+                        if !side.is_flat() {
+                            continue;
+                        }
+                        for up in [false, true] {
+                            let fresh = c.walk_edge(side, up);
+                            let first = c.next_edge(side, up);
+                            let again = c.next_edge(side, up);
+                            let strip = |x: Option<(f64, Peek, Peek)>| {
+                                x.map(|(e, b, a)| (e, b.lo, b.hi, b.out.v, b.out.tau, a.lo, a.hi))
+                            };
+                            assert_eq!(strip(first), strip(fresh), "{q:?}: first");
+                            assert_eq!(strip(again), strip(fresh), "{q:?}: kept");
+                            if let Some((e, below, above)) = again {
+                                kept += 1;
+                                assert!(below.hi == e && above.lo == e, "{q:?}: flats meet at {e}");
+                                assert_ne!(below.out.tau, above.out.tau, "{q:?}: an edge");
+                            }
+                        }
+                    }
+                    c.apply(3.0 * (unit() - 0.5));
+                }
+            }
+        }
+        assert!(kept > 2000, "only {kept} edges found");
         Ok(())
     }
 }
