@@ -1,0 +1,110 @@
+//! The core's tables and checks: signals, measured values, presets, the
+//! configuration schema, and a scenario checked without running it.
+
+use fm_core::control::MEASURED;
+use fm_core::SimConfig;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use crate::convert::ser;
+use crate::errors::{from_py, to_pyerr};
+
+/// The core's table of recorded signals: a list of dicts with `name`,
+/// `unit`, `doc`, `shape` ("scalar", "vector", "profile", "energy_balance"),
+/// `components` (names of a vector's values), `nan_without_controller` and
+/// `nan_without_sensors`.
+#[pyfunction]
+pub(crate) fn signals(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
+    ser(py, &fm_core::SIGNALS)
+}
+
+/// The core's table of measured signals (`fm_core::control::MEASURED`): a
+/// list of dicts with `name`, `unit`, `doc` and `held`, in the order a
+/// Python law's measurement takes them (after `t` and `theta_d`).
+#[pyfunction]
+pub(crate) fn measured(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
+    ser(py, &MEASURED)
+}
+
+/// A preset of `fm_core::presets` as the dict form of `SimConfig`: `family`
+/// "paper" or "quanser", `method` "proposed", "pid", "adaptive" or "none".
+#[pyfunction]
+pub(crate) fn preset<'py>(
+    py: Python<'py>,
+    family: &str,
+    method: &str,
+) -> PyResult<Bound<'py, PyAny>> {
+    let cfg = fm_core::presets::preset(family, method).map_err(|e| to_pyerr(py, e.into()))?;
+    ser(py, &cfg)
+}
+
+/// The configuration schema (`fm_core::sim::catalog`): for every slot of a
+/// scenario and every kind it takes, the doc, the fields (name, doc, rule)
+/// and the defaults as a dict.
+#[pyfunction]
+pub(crate) fn schema(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
+    let out = PyList::empty(py);
+    for e in fm_core::sim::catalog() {
+        let d = PyDict::new(py);
+        d.set_item("slot", e.slot)?;
+        d.set_item("kind", e.kind)?;
+        d.set_item("doc", e.doc)?;
+        let fields = PyList::empty(py);
+        for f in e.fields {
+            let fd = PyDict::new(py);
+            fd.set_item("name", f.name)?;
+            fd.set_item("doc", f.doc)?;
+            fd.set_item("rule", ser(py, &f.rule)?)?;
+            fd.set_item("allowed", f.rule.describe())?;
+            fields.append(fd)?;
+        }
+        d.set_item("fields", fields)?;
+        let all = ser(py, &e.default)?;
+        let default = if e.slot.is_empty() {
+            all
+        } else {
+            all.get_item(e.slot)?
+        };
+        d.set_item("default", default)?;
+        out.append(d)?;
+    }
+    Ok(out)
+}
+
+/// Reads a (possibly partial) scenario dict, missing keys at their
+/// defaults, and returns it complete and normalised: every value of the
+/// type its field takes (or an error naming the user's dotted path). With
+/// `ranges`, also checks every field's allowed values.
+#[pyfunction]
+#[pyo3(signature = (config, ranges=false))]
+pub(crate) fn check<'py>(
+    py: Python<'py>,
+    config: &Bound<'py, PyAny>,
+    ranges: bool,
+) -> PyResult<Bound<'py, PyAny>> {
+    let cfg: SimConfig = from_py(py, config, "")?;
+    if ranges {
+        fm_core::schema::Params::validate(&cfg, "").map_err(|e| to_pyerr(py, e.into()))?;
+    }
+    ser(py, &cfg)
+}
+
+/// Checks a whole scenario dict as a run would before it starts
+/// (`SimConfig::validate`: every field's rule, the initial state on the grid,
+/// the step count, `ts`, an open-loop series' coverage, the output budget),
+/// without running it.
+#[pyfunction]
+pub(crate) fn validate(py: Python<'_>, config: &Bound<'_, PyAny>) -> PyResult<()> {
+    let cfg: SimConfig = from_py(py, config, "")?;
+    cfg.validate().map_err(|e| to_pyerr(py, e.into()))
+}
+
+/// The number of instants a run of a scenario dict records
+/// (`SimConfig::layout`), after the checks of [`validate`].
+#[pyfunction]
+pub(crate) fn recorded_instants(py: Python<'_>, config: &Bound<'_, PyAny>) -> PyResult<usize> {
+    let cfg: SimConfig = from_py(py, config, "")?;
+    cfg.layout()
+        .map(|l| l.records)
+        .map_err(|e| to_pyerr(py, e.into()))
+}
