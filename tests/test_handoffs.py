@@ -39,7 +39,7 @@ def test_to_xarray_has_time_and_node_coordinates_units_and_the_scenario(run):
     assert back == run.scenario
 
 
-@pytest.mark.parametrize("ext", [".npz", ".nc", ".csv", ".parquet"])
+@pytest.mark.parametrize("ext", list(fq.io.RESULTS))
 def test_every_file_format_round_trips(run, tmp_path, ext):
     path = run.save(tmp_path / f"r{ext}")
     assert path.is_file()
@@ -56,6 +56,7 @@ def test_every_file_format_round_trips(run, tmp_path, ext):
             assert ds["theta"].attrs["units"] == "rad"
             text = ds.attrs["scenario_toml"]
     else:
+        assert ext in (".csv", ".parquet"), f"{ext}: add its check here"
         df = pd.read_csv(path, index_col="t") if ext == ".csv" else pd.read_parquet(path)
         expected = run.to_pandas()
         assert list(df.columns) == list(expected.columns)

@@ -9,7 +9,7 @@ Quick use::
     print(res.metrics())
 """
 
-from . import config, errors, linear, plotting, scenarios, schema, stability, sweeps
+from . import config, errors, io, linear, plotting, scenarios, schema, stability, sweeps
 from .config import *  # noqa: F403 - every configuration class, listed in config.__all__
 from .errors import FlexquantError, InvalidParameterError
 from .linear import LTI, lti
@@ -35,6 +35,7 @@ __all__ = [
     "config",
     "linear",
     "errors",
+    "io",
     "plotting",
     "scenarios",
     "schema",

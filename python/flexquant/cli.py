@@ -31,6 +31,7 @@ from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
+from . import io
 from .files import why as _why
 
 if TYPE_CHECKING:
@@ -599,9 +600,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument(
         "--out",
         default=None,
-        help="write the result to this file; the extension names the format: .npz (all "
-        "signals; added to a name without one), .nc (netCDF, needs xarray), .csv or "
-        ".parquet (time series)",
+        help="write the result to this file; the extension names the format: "
+        f"{io.RESULTS.describe()}; .npz is added to a name without one",
     )
     s.add_argument(
         "--plot",
@@ -629,8 +629,7 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument(
         "--out",
         required=True,
-        help="results file; the extension names the format: .parquet (rows and the sweep's "
-        "settings) or .csv (rows)",
+        help=f"results file; the extension names the format: {io.FRAMES.describe()}",
     )
     w.add_argument(
         "--workers", type=_positive_int, default=None, help="run on a local dask cluster (>= 1)"
@@ -656,11 +655,11 @@ def build_parser() -> argparse.ArgumentParser:
         "plot",
         parents=[debug],
         help="the standard plots of a saved sweep",
-        description="Reads the results of 'flexquant sweep' (.parquet or .csv) and writes "
+        description=f"Reads the results of 'flexquant sweep' ({' or '.join(io.FRAMES)}) and writes "
         "histograms.png, scatter_AXIS_METRIC.png for every axis, robustness_map.png (first two "
         "axes) and certified_map.png (a sweep with certify = true) into --out.",
     )
-    pl.add_argument("results", help="sweep results file (.parquet or .csv)")
+    pl.add_argument("results", help=f"sweep results file ({' or '.join(io.FRAMES)})")
     pl.add_argument("--out", default="plots", help="output folder (default: plots)")
     pl.set_defaults(func=_cmd_plot)
 

@@ -1,5 +1,5 @@
 """A result in the forms other tools read: an xarray Dataset, and files by
-extension (``.npz``, ``.nc``, ``.csv``, ``.parquet``).
+extension, as :data:`flexquant.io.RESULTS` lists them:
 
 =========  =================================================================
 ``.npz``   every recorded signal, ``z``, the run's counts and the scenario
@@ -26,19 +26,16 @@ import numpy as np
 
 from .errors import invalid
 from .files import atomic_write
+from .io import RESULTS
 
 if TYPE_CHECKING:
     import xarray
 
     from .simulate import SimResult
 
-#: The file formats of a result, by extension, and what each holds.
-RESULT_FORMATS: dict[str, str] = {
-    ".npz": "every signal, z, counts and the scenario (numpy)",
-    ".nc": "every signal with units and the scenario (netCDF 3, needs xarray)",
-    ".csv": "the time series (one row per recorded instant)",
-    ".parquet": "the time series, units and the scenario in the metadata",
-}
+#: The file formats of a result, by extension (the registry
+#: :data:`flexquant.io.RESULTS`).
+RESULT_FORMATS = RESULTS
 
 #: Key of the scenario's TOML text in a file's metadata (netCDF attrs, Parquet
 #: schema metadata, an entry of the .npz).
@@ -50,16 +47,7 @@ def result_format(path: str | os.PathLike[str], name: str = "path") -> str:
     (:data:`RESULT_FORMATS`); otherwise an
     :class:`~flexquant.errors.InvalidParameterError` naming ``name`` and the
     formats. Checked before a run, so that a run is never lost to a name."""
-    ext = Path(path).suffix.lower()
-    if ext not in RESULT_FORMATS:
-        raise invalid(
-            name,
-            repr(str(path)),
-            f"the extension names the format: one of {', '.join(RESULT_FORMATS)}",
-        )
-    if ext == ".nc":
-        _import_xarray(name)
-    return ext
+    return RESULTS.check(path, name).ext
 
 
 def _import_xarray(what: str = "to_xarray") -> Any:
@@ -142,38 +130,48 @@ def to_xarray(result: SimResult) -> xarray.Dataset:
 def save_result(result: SimResult, path: str | os.PathLike[str]) -> Path:
     """Writes ``result`` to ``path`` in the format of its extension
     (:data:`RESULT_FORMATS`), atomically; returns the path written."""
-    ext = result_format(path)
-    target = Path(path)
-    if ext == ".npz":
-        arrays: dict[str, Any] = {
-            s: np.asarray(getattr(result, s)) for s in _signal_names() if s != "estimates"
-        }
-        arrays["estimates"] = np.asarray(result.estimates)
-        arrays["z"] = np.asarray(result.z)
-        for k, v in _run_attrs(result).items():
-            arrays[k] = np.asarray(v)
-        with atomic_write(target) as fh:
-            np.savez_compressed(fh, **arrays)
-    elif ext == ".nc":
-        blob = to_xarray(result).to_netcdf(engine="scipy")
-        with atomic_write(target) as fh:
-            fh.write(bytes(blob))
-    elif ext == ".csv":
-        text = result.to_pandas().to_csv()
-        with atomic_write(target) as fh:
-            fh.write(text.encode("utf-8"))
-    else:
-        import pyarrow as pa
-        import pyarrow.parquet as pq
+    return RESULTS.write(result, path)
 
-        table = pa.Table.from_pandas(result.to_pandas(), preserve_index=True)
-        meta = dict(table.schema.metadata or {})
-        attrs = _run_attrs(result)
-        attrs["units"] = result.units
-        meta[b"flexquant.result"] = json.dumps(attrs).encode()
-        with atomic_write(target) as fh:
-            pq.write_table(table.replace_schema_metadata(meta), fh)
-    return target
+
+def write_npz(result: SimResult, path: Path) -> None:
+    """The ``.npz`` writer of :data:`RESULT_FORMATS`."""
+    arrays: dict[str, Any] = {
+        s: np.asarray(getattr(result, s)) for s in _signal_names() if s != "estimates"
+    }
+    arrays["estimates"] = np.asarray(result.estimates)
+    arrays["z"] = np.asarray(result.z)
+    for k, v in _run_attrs(result).items():
+        arrays[k] = np.asarray(v)
+    with atomic_write(path) as fh:
+        np.savez_compressed(fh, **arrays)
+
+
+def write_netcdf(result: SimResult, path: Path) -> None:
+    """The ``.nc`` writer of :data:`RESULT_FORMATS`."""
+    blob = to_xarray(result).to_netcdf(engine="scipy")
+    with atomic_write(path) as fh:
+        fh.write(bytes(blob))
+
+
+def write_csv(result: SimResult, path: Path) -> None:
+    """The ``.csv`` writer of :data:`RESULT_FORMATS`."""
+    text = result.to_pandas().to_csv()
+    with atomic_write(path) as fh:
+        fh.write(text.encode("utf-8"))
+
+
+def write_parquet(result: SimResult, path: Path) -> None:
+    """The ``.parquet`` writer of :data:`RESULT_FORMATS`."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pandas(result.to_pandas(), preserve_index=True)
+    meta = dict(table.schema.metadata or {})
+    attrs = _run_attrs(result)
+    attrs["units"] = result.units
+    meta[b"flexquant.result"] = json.dumps(attrs).encode()
+    with atomic_write(path) as fh:
+        pq.write_table(table.replace_schema_metadata(meta), fh)
 
 
 def _signal_names() -> list[str]:

@@ -35,7 +35,7 @@ import os
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -44,6 +44,7 @@ from . import _core
 from .config import Scenario
 from .errors import InvalidParameterError, OutOfMemoryError, invalid
 from .files import why
+from .io import FRAMES
 from .metrics import SETTLE_BAND, STEADY_WINDOW_S, TABLE1_KEYS, check_number
 from .schema import set_paths
 
@@ -1502,30 +1503,22 @@ def load_parquet(path: Any) -> pd.DataFrame:
 
 # ------------------------------------------------------------ by extension
 
-#: The file formats of a sweep's frame, by extension.
-SWEEP_FORMATS: dict[str, str] = {
-    ".parquet": "the rows and df.attrs (space, seed, scenario, ...) in the metadata",
-    ".csv": "the rows only (array columns of keep_trajectory as text)",
-}
+#: The file formats of a sweep's frame, by extension (the registry
+#: :data:`flexquant.io.FRAMES`).
+SWEEP_FORMATS = FRAMES
 
 
 def sweep_format(path: Any, name: str = "path") -> str:
     """The extension of ``path`` if it names a sweep format
     (:data:`SWEEP_FORMATS`); otherwise an
     :class:`~flexquant.errors.InvalidParameterError` naming ``name``."""
-    ext = Path(path).suffix.lower()
-    if ext not in SWEEP_FORMATS:
-        raise invalid(
-            name,
-            repr(str(path)),
-            f"the extension names the format: one of {', '.join(SWEEP_FORMATS)}",
-        )
-    return ext
+    return FRAMES.check(path, name).ext
 
 
 def save_frame(df: pd.DataFrame, path: Any) -> None:
     """Writes a sweep's frame in the format of the extension of ``path``
-    (.parquet with :func:`save_parquet`, .csv), atomically.
+    (:data:`SWEEP_FORMATS`: .parquet with :func:`save_parquet`, .csv),
+    atomically.
 
     Parameters
     ----------
@@ -1534,14 +1527,7 @@ def save_frame(df: pd.DataFrame, path: Any) -> None:
     path : str or os.PathLike
         The file to write; its extension is ``.parquet`` or ``.csv``.
     """
-    from .files import atomic_write
-
-    if sweep_format(path) == ".parquet":
-        save_parquet(df, path)
-        return
-    text = df.to_csv(index=False)
-    with atomic_write(path) as fh:
-        fh.write(text.encode("utf-8"))
+    FRAMES.write(df, path)
 
 
 def load_frame(path: Any) -> pd.DataFrame:
@@ -1556,8 +1542,38 @@ def load_frame(path: Any) -> pd.DataFrame:
     -------
     pandas.DataFrame
     """
-    if sweep_format(path) == ".parquet":
-        return load_parquet(path)
+    return cast("pd.DataFrame", FRAMES.read(path))
+
+
+def write_csv(df: pd.DataFrame, path: Any) -> None:
+    """The ``.csv`` writer of :data:`SWEEP_FORMATS`: the rows only.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The sweep's frame.
+    path : str or os.PathLike
+        The file to write.
+    """
+    from .files import atomic_write
+
+    text = df.to_csv(index=False)
+    with atomic_write(path) as fh:
+        fh.write(text.encode("utf-8"))
+
+
+def read_csv(path: Any) -> pd.DataFrame:
+    """The ``.csv`` reader of :data:`SWEEP_FORMATS`.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to read.
+
+    Returns
+    -------
+    pandas.DataFrame
+    """
     import pandas as pd
 
     return pd.read_csv(path, keep_default_na=False, na_values=["", "NaN", "nan"])
