@@ -420,3 +420,17 @@ def test_a_deeply_nested_toml_file_is_one_named_error(tmp_path):
 def test_an_unknown_distribution_names_the_nearest_one():
     with pytest.raises(errors.InvalidParameterError, match="did you mean 'uniform'"):
         fq.sweep(_pid(0.01), {"theta_d": ("unifrom", 0.1, 0.2)}, n=1, progress=False)
+
+
+def test_parameter_errors_are_built_by_the_one_helper():
+    # errors.invalid words a parameter error as the core does; a module that
+    # built its own could drift from that wording (and from .name/.value).
+    pkg = Path(fq.__file__).parent
+    own = [
+        f"{p.relative_to(pkg)}:{i}"
+        for p in sorted(pkg.rglob("*.py"))
+        if p.name != "errors.py"
+        for i, line in enumerate(p.read_text().splitlines(), 1)
+        if "InvalidParameterError(" in line
+    ]
+    assert own == [], own

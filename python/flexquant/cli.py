@@ -267,10 +267,10 @@ def _sweep_scenario(cfg: Mapping[str, Any], base: Path) -> Scenario:
             if not path.is_absolute():
                 path = base / path
             if not path.exists():
-                raise InvalidParameterError(
-                    f"invalid parameter `scenario` = {spec!r}: not a preset "
-                    f"({_preset_names()}) nor an existing TOML file",
-                    name="scenario",
+                raise invalid(
+                    "scenario",
+                    repr(spec),
+                    f"not a preset ({_preset_names()}) nor an existing TOML file",
                 )
             try:
                 sc = Scenario.load(path)
@@ -280,10 +280,7 @@ def _sweep_scenario(cfg: Mapping[str, Any], base: Path) -> Scenario:
                     "scenario", repr(spec), f"{str(path)!r} is not a valid scenario file: {why}"
                 ) from e
     else:
-        raise InvalidParameterError(
-            "invalid parameter `scenario`: a preset name, a TOML path or a [scenario] table",
-            name="scenario",
-        )
+        raise invalid("scenario", None, "a preset name, a TOML path or a [scenario] table")
     overrides = cfg.get("overrides", {})
     if not isinstance(overrides, Mapping):
         raise invalid(
@@ -299,7 +296,7 @@ def _sweep_scenario(cfg: Mapping[str, Any], base: Path) -> Scenario:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from .errors import InvalidParameterError, invalid
+    from .errors import invalid
     from .files import read_toml
     from .metrics import SETTLE_BAND, STEADY_WINDOW_S
     from .sweeps import DISTRIBUTIONS, StreamError, sweep, sweep_format
@@ -316,10 +313,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
              "settle_band", "steady_window_s", "certify", "engine"}  # fmt: skip
     unknown = sorted(set(cfg) - known)
     if unknown:
-        raise InvalidParameterError(
-            f"invalid parameter `{unknown[0]}`: unknown sweep config key "
-            f"(known: {', '.join(sorted(known))})",
-            name=unknown[0],
+        raise invalid(
+            unknown[0], None, f"unknown sweep config key (known: {', '.join(sorted(known))})"
         )
     sc = _sweep_scenario(cfg, cfg_path.parent)
     raw_space = cfg.get("space", {})
@@ -479,6 +474,7 @@ def _connect(address: str, timeout: float) -> Client:
 
 
 def _cmd_check_gains(args: argparse.Namespace) -> int:
+    from .errors import invalid
     from .stability import check
 
     sc = _sweep_scenario({"scenario": args.scenario}, Path.cwd())
@@ -487,12 +483,7 @@ def _cmd_check_gains(args: argparse.Namespace) -> int:
         try:
             sigmas = [float(v) for v in args.sigmas.split(",")]
         except ValueError:
-            from .errors import InvalidParameterError
-
-            raise InvalidParameterError(
-                f"invalid parameter `sigmas` = {args.sigmas!r}: 7 comma-separated numbers > 0",
-                name="sigmas",
-            ) from None
+            raise invalid("sigmas", repr(args.sigmas), "7 comma-separated numbers > 0") from None
     rep = check(sc, sigmas=sigmas, variant=args.variant, objective=args.objective)
     print(rep.table())
     if args.simulate:

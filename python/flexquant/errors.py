@@ -41,12 +41,15 @@ class InvalidParameterError(FlexquantError, ValueError):
     """
 
 
-def invalid(name: str, value: str, reason: str) -> InvalidParameterError:
+def invalid(name: str, value: str | None, reason: str) -> InvalidParameterError:
     """The one way Python builds a parameter error, worded as the core's:
-    ``invalid parameter `name` = value: reason``. ``name`` is the dotted
-    path that :meth:`~flexquant.Scenario.set` and a TOML file accept."""
+    ``invalid parameter `name` = value: reason`` (``invalid parameter
+    `name`: reason`` where no one value is at fault, ``value`` None).
+    ``name`` is the dotted path that :meth:`~flexquant.Scenario.set` and a
+    TOML file accept."""
+    shown = "" if value is None else f" = {value}"
     return InvalidParameterError(
-        f"invalid parameter `{name}` = {value}: {reason}", name=name, value=value, reason=reason
+        f"invalid parameter `{name}`{shown}: {reason}", name=name, value=value, reason=reason
     )
 
 

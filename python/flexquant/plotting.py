@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from .errors import InvalidParameterError
+from .errors import invalid
 from .files import save_figure
 from .metrics import TABLE1_KEYS
 
@@ -687,10 +687,7 @@ def plot_certified_map(
     from matplotlib.patches import Rectangle
 
     if "certified" not in df.columns:
-        raise InvalidParameterError(
-            "invalid parameter `df`: no 'certified' column; run the sweep with certify=True",
-            name="df",
-        )
+        raise invalid("df", None, "no 'certified' column; run the sweep with certify=True")
     cx, xs = _map_axis(df, x, max_cells)
     cy, ys = _map_axis(df, y, max_cells)
     settled = (_ok(df) & np.isfinite(df["settling_time_s"].to_numpy(dtype=float))).astype(float)

@@ -24,7 +24,7 @@ from .config import (
     check_int,
     grid,
 )
-from .errors import InvalidParameterError
+from .errors import invalid
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -505,10 +505,8 @@ def _result(
 
 def _per_node(discretization: str) -> int:
     if discretization not in DISCRETIZATIONS:
-        raise InvalidParameterError(
-            f"invalid parameter `discretization` = {discretization!r}: must be one of "
-            f"{', '.join(DISCRETIZATIONS)}",
-            name="discretization",
+        raise invalid(
+            "discretization", repr(discretization), f"must be one of {', '.join(DISCRETIZATIONS)}"
         )
     return 2 if discretization == "hermite" else 1
 

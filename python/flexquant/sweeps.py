@@ -180,7 +180,7 @@ def _plain(v: Any) -> Any:
 
 def _bad(path: str, why: str) -> InvalidParameterError:
     name = path if isinstance(path, str) and path else f"space[{path!r}]"
-    return InvalidParameterError(f"invalid sweep space entry `{name}`: {why}", name=name)
+    return invalid(name, None, f"in the sweep's space: {why}")
 
 
 def _number(path: str, x: Any, what: str) -> float:
@@ -314,10 +314,8 @@ def parse_space(space: Mapping[str, Any], scenario: Scenario | None = None) -> l
         Naming the path of the first axis that is wrong.
     """
     if not isinstance(space, Mapping):
-        raise InvalidParameterError(
-            f"invalid parameter `space`: must be a mapping of dotted paths, got "
-            f"{type(space).__name__}",
-            name="space",
+        raise invalid(
+            "space", None, f"must be a mapping of dotted paths, got {type(space).__name__}"
         )
     axes = [_parse_axis(p, s) for p, s in space.items()]
     _check_overlaps(axes)
@@ -342,9 +340,7 @@ def _check_axis_values(scenario: Scenario, ax: Axis) -> None:
                     f"takes integers, which a {ax.kind} distribution does not draw; give a "
                     'grid axis [16, 32, 64] or ["choice", [16, 32, 64]]',
                 ) from e
-            raise InvalidParameterError(
-                f"invalid sweep space path `{ax.path}`: {e}", name=ax.path
-            ) from e
+            raise invalid(ax.path, None, f"in the sweep's space: {e}") from e
 
 
 def _takes_integers(scenario: Scenario, ax: Axis) -> bool:
@@ -394,26 +390,20 @@ class _Design:
         self.grid_axes = [a for a in axes if a.is_grid]
         self.rand_axes = [a for a in axes if not a.is_grid]
         if method not in ("random", "lhs"):
-            raise InvalidParameterError(
-                f"invalid parameter `method` = {method!r}: one of 'random', 'lhs'", name="method"
-            )
+            raise invalid("method", repr(method), "one of 'random', 'lhs'")
         if n is None:
             if self.rand_axes:
-                raise InvalidParameterError(
-                    "invalid parameter `n`: required when the space has random axes "
+                raise invalid(
+                    "n",
+                    None,
+                    "required when the space has random axes "
                     f"({', '.join(a.path for a in self.rand_axes)})",
-                    name="n",
                 )
             n = 1
         if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
-            raise InvalidParameterError(
-                f"invalid parameter `n` = {n!r}: must be a positive integer", name="n"
-            )
+            raise invalid("n", repr(n), "must be a positive integer")
         if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-            raise InvalidParameterError(
-                f"invalid parameter `seed` = {seed!r}: must be a non-negative integer",
-                name="seed",
-            )
+            raise invalid("seed", repr(seed), "must be a non-negative integer")
         self.n = int(n)
         self.seed = int(seed)
         self.method = method
@@ -724,23 +714,19 @@ def sweep(
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario must be a flexquant.Scenario, got {type(scenario).__name__}")
     if not isinstance(certify, bool | np.bool_):
-        raise InvalidParameterError(
-            f"invalid parameter `certify` = {certify!r}: must be True or False", name="certify"
-        )
+        raise invalid("certify", repr(certify), "must be True or False")
     if certify:
         from .config import ProposedController
 
         if not isinstance(scenario.controller, ProposedController):
-            raise InvalidParameterError(
-                "invalid parameter `certify`: the certificate (Theorem 1) covers the proposed "
-                f"controller; the scenario's is {type(scenario.controller).__name__}",
-                name="certify",
+            raise invalid(
+                "certify",
+                None,
+                "the certificate (Theorem 1) covers the proposed controller; the scenario's is "
+                f"{type(scenario.controller).__name__}",
             )
     if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
-        raise InvalidParameterError(
-            f"invalid parameter `chunk_size` = {chunk_size!r}: must be a positive integer",
-            name="chunk_size",
-        )
+        raise invalid("chunk_size", repr(chunk_size), "must be a positive integer")
     for flag_name, flag in (("keep_trajectory", keep_trajectory), ("progress", progress)):
         if not isinstance(flag, bool | np.bool_):
             raise invalid(flag_name, repr(flag), "must be True or False")
@@ -751,10 +737,7 @@ def sweep(
     if threads is not None and (
         isinstance(threads, bool) or not isinstance(threads, int) or threads < 1
     ):
-        raise InvalidParameterError(
-            f"invalid parameter `threads` = {threads!r}: must be a positive integer or None",
-            name="threads",
-        )
+        raise invalid("threads", repr(threads), "must be a positive integer or None")
     from .config import PythonController
 
     python_law = isinstance(scenario.controller, PythonController)

@@ -20,7 +20,7 @@ from ..config import (
     UniformQuantizer,
     grid,
 )
-from ..errors import InvalidParameterError
+from ..errors import invalid
 
 
 @dataclass(frozen=True)
@@ -99,10 +99,7 @@ def _quantizer_constants(q: Any) -> tuple[float, float, float, str]:
             f"uniform quantizer: d = step/2 = {s / 2:.6g}, q1 >= 2/3 (just below 3 step/2), "
             "|q2| = |u| < step/2",
         )
-    raise InvalidParameterError(
-        f"invalid parameter `quantizer`: no proof constants for {type(q).__name__}",
-        name="quantizer",
-    )
+    raise invalid("quantizer", None, f"no proof constants for {type(q).__name__}")
 
 
 def _sine_sup(d: SineDisturbance, L: float) -> tuple[float, str]:
@@ -144,9 +141,7 @@ def _disturbance_sup(sc: Scenario) -> tuple[float, str]:
     if isinstance(dist, FieldDisturbance):
         v = float(np.max(np.abs(np.asarray(dist.values, dtype=float))))
         return v, "tabulated field: max |values| (linear interpolation keeps the max)"
-    raise InvalidParameterError(
-        f"invalid parameter `disturbance`: no bound for {type(dist).__name__}", name="disturbance"
-    )
+    raise invalid("disturbance", None, f"no bound for {type(dist).__name__}")
 
 
 def proof_constants(scenario: Scenario) -> ProofConstants:

@@ -13,7 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..config import ProposedController, Scenario
-from ..errors import InvalidParameterError
+from ..errors import invalid
 from .constants import ProofConstants, proof_constants
 from .variants import Variant, variant
 
@@ -180,16 +180,10 @@ def _check_gains(ctl: ProposedController) -> tuple[float, ...]:
     for name in ("k", "k_theta", "k1"):
         v = getattr(ctl, name)
         if not (_real(v) and math.isfinite(v)):
-            raise InvalidParameterError(
-                f"invalid parameter `controller.{name}` = {v!r}: must be finite",
-                name=f"controller.{name}",
-            )
+            raise invalid(f"controller.{name}", repr(v), "must be finite")
     mu = tuple(ctl.mu)
     if len(mu) != 8 or not all(_real(m) and math.isfinite(m) and m >= 0 for m in mu):
-        raise InvalidParameterError(
-            f"invalid parameter `controller.mu` = {ctl.mu!r}: needs 8 finite values >= 0",
-            name="controller.mu",
-        )
+        raise invalid("controller.mu", repr(ctl.mu), "needs 8 finite values >= 0")
     return tuple(float(m) for m in mu)
 
 
@@ -202,10 +196,11 @@ def build_problem(scenario: Scenario, variant_name: str) -> Problem:
     var = variant(variant_name)
     ctl = scenario.controller
     if not isinstance(ctl, ProposedController):
-        raise InvalidParameterError(
-            "invalid parameter `controller`: Theorem 1 covers the proposed controller "
-            f"(ProposedController), got {type(ctl).__name__}",
-            name="controller",
+        raise invalid(
+            "controller",
+            None,
+            f"Theorem 1 covers the proposed controller (ProposedController), got "
+            f"{type(ctl).__name__}",
         )
     p = scenario.plant
     p.validate()

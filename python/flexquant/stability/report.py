@@ -13,7 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..config import NodalState, PolynomialState, ProposedController, Scenario, grid
-from ..errors import InvalidParameterError
+from ..errors import invalid
 from .constants import ProofConstants
 from .feasibility import Certifiability
 from .problem import Problem, build_problem
@@ -165,10 +165,7 @@ class StabilityReport:
         ``*_factor`` = bound / simulated (> 1: the simulation is inside)."""
         t = np.asarray(result.t)
         if not window_s > 0 or not math.isfinite(window_s):
-            raise InvalidParameterError(
-                f"invalid parameter `window_s` = {window_s!r}: must be finite and > 0",
-                name="window_s",
-            )
+            raise invalid("window_s", repr(window_s), "must be finite and > 0")
         sel = t >= t[-1] - window_s
         alpha = np.asarray(result.alpha)
         if alpha.size == 0 or alpha.shape[1] == 0:
@@ -363,20 +360,12 @@ def check(
     searched = sigmas is None
     if searched:
         if objective not in OBJECTIVES:
-            raise InvalidParameterError(
-                f"invalid parameter `objective` = {objective!r}: must be one of "
-                f"{', '.join(OBJECTIVES)}",
-                name="objective",
-            )
+            raise invalid("objective", repr(objective), f"must be one of {', '.join(OBJECTIVES)}")
         s = search(pr, objective)
     else:
         s = np.asarray(sigmas, dtype=float).ravel()
         if s.size != 7 or not np.all(np.isfinite(s)) or not np.all(s > 0):
-            raise InvalidParameterError(
-                f"invalid parameter `sigmas` = {sigmas!r}: needs 7 finite values > 0 "
-                "(sigma_1..sigma_7)",
-                name="sigmas",
-            )
+            raise invalid("sigmas", repr(sigmas), "needs 7 finite values > 0 (sigma_1..sigma_7)")
     values = pr.with_sigmas(s)
     values.update((req.name, z) for req, z in zip(pr.variant.zetas, pr.zetas(s), strict=True))
     conds = tuple(_condition(req, values) for req in pr.variant.requirements)

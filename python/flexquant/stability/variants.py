@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from ..errors import InvalidParameterError
+from ..errors import invalid
 from . import feasibility
 from .formula import Formula
 
@@ -129,8 +129,5 @@ VARIANTS = tuple(_BY_NAME)
 def variant(name: str) -> Variant:
     """The variant called ``name``; raises InvalidParameterError otherwise."""
     if not isinstance(name, str) or name not in _BY_NAME:
-        raise InvalidParameterError(
-            f"invalid parameter `variant` = {name!r}: must be one of {', '.join(VARIANTS)}",
-            name="variant",
-        )
+        raise invalid("variant", repr(name), f"must be one of {', '.join(VARIANTS)}")
     return _BY_NAME[name]
