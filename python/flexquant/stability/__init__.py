@@ -70,10 +70,10 @@ the closed form. ``search``: the sigma search. ``report``: :func:`check`,
 from __future__ import annotations
 
 from .constants import ProofConstants, proof_constants
-from .feasibility import Certifiability
+from .feasibility import SIGMA_MAX, SIGMA_MIN, Certifiability
 from .problem import LAMBDA, Problem, build_problem
 from .report import Condition, StabilityReport, certifiable, check
-from .search import OBJECTIVES, SIGMA_MAX, SIGMA_MIN
+from .search import OBJECTIVES
 from .variants import CORRECTED, PAPER, VARIANTS, Variant
 
 #: The scalars of a scenario as one variant reads them (used by the tests).

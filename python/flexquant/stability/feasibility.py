@@ -13,12 +13,16 @@ import numpy as np
 import numpy.typing as npt
 
 from .formula import Formula
-from .search import SIGMA_MAX, SIGMA_MIN
+from .variants import CORRECTED, Variant
 
 if TYPE_CHECKING:
     from .problem import Problem
 
-__all__ = ["CLOSED_FORM", "Certifiability", "ClosedForm"]
+__all__ = ["CLOSED_FORM", "SIGMA_MAX", "SIGMA_MIN", "Certifiability", "ClosedForm", "closed_form"]
+
+#: The box of each sigma (log-uniform bounds of the search, and the clip of
+#: the closed form's feasible start).
+SIGMA_MIN, SIGMA_MAX = 1e-12, 1e12
 
 
 @dataclass(frozen=True)
@@ -153,3 +157,22 @@ def _feasible_start(pr: Problem) -> npt.NDArray[np.float64]:
 
 #: The closed form of the corrected conditions.
 CLOSED_FORM = ClosedForm(decide=_decide, sigmas_exist=_sigmas_exist, feasible_start=_feasible_start)
+
+#: The variants that have a closed form, by name.
+_CLOSED_FORMS = {CORRECTED.name: CLOSED_FORM}
+
+
+def closed_form(v: Variant) -> ClosedForm | None:
+    """The closed-form feasibility of the variant ``v``'s conditions, if it
+    has one (the corrected proof does, the printed one does not).
+
+    Parameters
+    ----------
+    v : Variant
+        The reading of the proof.
+
+    Returns
+    -------
+    ClosedForm or None
+    """
+    return _CLOSED_FORMS.get(v.name)

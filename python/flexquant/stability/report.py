@@ -15,7 +15,7 @@ import numpy.typing as npt
 from ..config import NodalState, PolynomialState, ProposedController, Scenario, grid
 from ..errors import invalid
 from .constants import ProofConstants
-from .feasibility import Certifiability
+from .feasibility import Certifiability, closed_form
 from .problem import Problem, build_problem
 from .search import OBJECTIVES, search
 from .variants import CORRECTED, Requirement
@@ -388,7 +388,7 @@ def check(
         )
     if pr.variant.note is not None:
         notes.append(pr.variant.note)
-    closed = pr.variant.closed_form
+    closed = closed_form(pr.variant)
     return StabilityReport(
         variant=pr.variant.name,
         objective=objective if searched else None,
@@ -446,6 +446,6 @@ def certifiable(scenario: Scenario) -> Certifiability:
     True
     """
     pr = build_problem(scenario, CORRECTED.name)
-    closed = CORRECTED.closed_form
+    closed = closed_form(CORRECTED)
     assert closed is not None  # the corrected proof has its closed form
     return closed.decide(pr)

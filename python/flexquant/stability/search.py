@@ -8,14 +8,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.typing as npt
 
+from .feasibility import SIGMA_MAX, SIGMA_MIN, closed_form
+
 if TYPE_CHECKING:
     from .problem import Problem
 
-__all__ = ["OBJECTIVES", "SIGMA_MAX", "SIGMA_MIN", "search"]
+__all__ = ["OBJECTIVES", "search"]
 
 OBJECTIVES = ("bound", "rate")
-#: Search box for each sigma (log-uniform bounds).
-SIGMA_MIN, SIGMA_MAX = 1e-12, 1e12
 
 
 def search(pr: Problem, objective: str) -> npt.NDArray[np.float64]:
@@ -29,7 +29,7 @@ def search(pr: Problem, objective: str) -> npt.NDArray[np.float64]:
     cap = pr.rate_cap()
     lo, hi = math.log(SIGMA_MIN), math.log(SIGMA_MAX)
     starts = [np.zeros(7)]
-    closed = pr.variant.closed_form
+    closed = closed_form(pr.variant)
     if closed is not None and closed.sigmas_exist(pr).certifiable:
         start = closed.feasible_start(pr)
         # The start is clipped to the search box; only use it if it is still feasible.

@@ -14,7 +14,6 @@ import dataclasses
 from dataclasses import dataclass
 
 from ..errors import invalid
-from . import feasibility
 from .formula import Formula
 
 __all__ = ["CORRECTED", "PAPER", "VARIANTS", "Requirement", "Variant", "variant"]
@@ -52,8 +51,6 @@ class Variant:
         The rate from gamma_1, gamma_2, gamma_3.
     alpha_factor : Formula
         alpha_inf^2 = alpha_factor epsilon/gamma, eq. (29).
-    closed_form : ClosedForm or None
-        The closed-form feasibility derived for these formulas, if any.
     note : str or None
         What the report says about this reading.
     leakages : tuple of Requirement
@@ -68,7 +65,6 @@ class Variant:
     rate_cap: Formula
     gamma: Formula
     alpha_factor: Formula
-    closed_form: feasibility.ClosedForm | None
     note: str | None
     leakages: tuple[Requirement, ...] = (
         _req("zeta_6", "(46)", "mu2/(2 e1)"),
@@ -97,7 +93,6 @@ CORRECTED = Variant(
     rate_cap=Formula("min(mu1 mu2, mu3 mu4, mu5 mu6, mu7 mu8)"),
     gamma=Formula("gamma_3/gamma_2"),
     alpha_factor=Formula("2 L/(T gamma_1)"),
-    closed_form=feasibility.CLOSED_FORM,
     note=None,
 )
 
@@ -114,7 +109,6 @@ PAPER = dataclasses.replace(
     rate_cap=Formula("2 min(zeta_6, zeta_7, zeta_8, zeta_9)"),
     gamma=Formula("gamma_3/gamma_1"),
     alpha_factor=Formula("2 L/(T gamma_1 beta)"),
-    closed_form=None,
     note=(
         "printed formulas, with the slips listed in flexquant.stability; "
         "use variant='corrected' for the re-derived proof"
