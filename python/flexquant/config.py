@@ -794,14 +794,11 @@ class Scenario(Component, kind=""):
         each setting after a comment with its meaning and unit (the core's
         field docs), removed stages written as ``"none"``, ``ts`` absent
         (the continuous-time loop) said in a comment."""
-        import tomli_w
-
         d = self.to_dict()
         for slot, default in _SCENARIO_DEFAULTS.items():
             if slot in Component.registry and default is None and getattr(self, slot) is None:
                 d[slot] = NONE_STAGE
-        body = tomli_w.dumps({"schema_version": SCHEMA_VERSION, **d})
-        return _commented(body, d, self.ts is None)
+        return _commented({"schema_version": SCHEMA_VERSION, **d}, self.ts is None)
 
     def save(self, path: str | Path) -> None:
         """Writes the scenario to a TOML file (:meth:`to_toml`), atomically:
@@ -895,13 +892,18 @@ def _field_docs(slot: str, kind: str) -> dict[str, str]:
     return {f["name"]: " ".join(f["doc"].split()) for f in entry["fields"]}
 
 
-def _commented(body: str, d: Mapping[str, Any], continuous: bool) -> str:
-    """TOML text with each top-level and table key preceded by its field's
-    doc (meaning and unit) as a comment."""
-    head = [
-        "# flexquant scenario. Units are SI (m, s, rad, N, kg) as each comment says.",
-        "# Load with flexquant.Scenario.load(path) or `flexquant simulate PATH`.",
-    ]
+def _commented(d: Mapping[str, Any], continuous: bool) -> str:
+    """The TOML document of the scenario dict ``d``, each top-level and
+    table key preceded by its field's doc (meaning and unit) as a comment."""
+    import tomlkit
+
+    doc = tomlkit.document()
+    doc.add(
+        tomlkit.comment("flexquant scenario. Units are SI (m, s, rad, N, kg) as each comment says.")
+    )
+    doc.add(
+        tomlkit.comment("Load with flexquant.Scenario.load(path) or `flexquant simulate PATH`.")
+    )
     docs = _field_docs("", "")
     docs["schema_version"] = "Layout of this file (flexquant.config.SCHEMA_VERSION)."
     if "theta_d" in d:
@@ -912,26 +914,39 @@ def _commented(body: str, d: Mapping[str, Any], continuous: bool) -> str:
     for slot, default in _SCENARIO_DEFAULTS.items():
         if default is None and d.get(slot) == NONE_STAGE:
             docs[slot] = f'{docs.get(slot, slot)} "{NONE_STAGE}": the stage is removed.'
-    out = list(head)
-    table = ""
-    for line in body.splitlines():
-        if line.startswith("[") and line.rstrip().endswith("]"):
-            table = line.strip("[] ")
-            sub = d.get(table)
-            kind = sub.get("kind", "") if isinstance(sub, Mapping) else ""
-            docs = _field_docs(table, str(kind))
-            kinds = sorted(k for k in Component.registry.get(table, {}) if k)
-            if kinds and "kind" not in docs:
-                docs["kind"] = f"One of {', '.join(kinds)}."
-        elif line and not line[0].isspace() and " = " in line:
-            key = line.split(" = ", 1)[0]
-            if key == "name" and not table and continuous:
-                out.append("# ts is not set: the continuous-time control loop.")
-            doc = docs.get(key)
-            if doc:
-                out.append(f"# {doc}")
-        out.append(line)
-    return "\n".join(out) + "\n"
+    _add_commented(doc, d, docs, continuous)
+    for name, sub in d.items():
+        if not isinstance(sub, Mapping):
+            continue
+        table = tomlkit.table()
+        docs = _field_docs(name, str(sub.get("kind", "")))
+        kinds = sorted(k for k in Component.registry.get(name, {}) if k)
+        if kinds and "kind" not in docs:
+            docs["kind"] = f"One of {', '.join(kinds)}."
+        _add_commented(table, sub, docs, False)
+        for key, value in sub.items():
+            if isinstance(value, Mapping):
+                table.add(key, value)
+        doc.add(name, table)
+    return tomlkit.dumps(doc)
+
+
+def _add_commented(
+    container: Any, d: Mapping[str, Any], docs: Mapping[str, str], continuous: bool
+) -> None:
+    """The values of ``d`` that are not tables, into ``container``, each after
+    its doc as a comment (and, at the top of a continuous-time scenario, a
+    comment that ``ts`` is not set, before the name)."""
+    import tomlkit
+
+    for key, value in d.items():
+        if isinstance(value, Mapping):
+            continue
+        if key == "name" and continuous:
+            container.add(tomlkit.comment("ts is not set: the continuous-time control loop."))
+        if docs.get(key):
+            container.add(tomlkit.comment(docs[key]))
+        container.add(key, value)
 
 
 def _short(v: Any) -> str:
