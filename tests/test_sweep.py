@@ -567,7 +567,7 @@ def test_rows_that_cannot_be_written_are_kept_and_named(tmp_path, capsys, monkey
     def fail(df, path):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(sw, "save_frame", fail)
+    monkeypatch.setattr(sw, "write_csv", fail)  # the .csv writer of io.FRAMES
     cfg = _cfg(tmp_path, '"controller.kp" = [10.0, 20.0, 30.0]')
     out = tmp_path / "r.csv"
     rc = cli_main(["sweep", str(cfg), "--out", str(out), "--quiet"])

@@ -13,7 +13,6 @@ from __future__ import annotations
 import contextlib
 import math
 import os
-import shutil
 import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -23,12 +22,14 @@ import numpy.typing as npt
 
 from .errors import invalid
 from .files import _new_file_mode
+from .io import ANIMATIONS
 
 if TYPE_CHECKING:
     from .simulate import SimResult
 
-#: The animation formats, by extension.
-ANIMATION_FORMATS = (".gif", ".mp4")
+#: The animation formats, by extension (the registry
+#: :data:`flexquant.io.ANIMATIONS`).
+ANIMATION_FORMATS = ANIMATIONS
 #: Default most frames of one animation (a GIF holds them all, ~0.15 MB each).
 MAX_FRAMES = 300
 
@@ -37,16 +38,7 @@ def animation_format(path: str | os.PathLike[str], name: str = "path") -> str:
     """The extension of an animation file if it can be written here: .gif
     (Pillow) or .mp4 (needs ffmpeg on the PATH); otherwise an
     :class:`~flexquant.errors.InvalidParameterError` naming ``name``."""
-    ext = Path(path).suffix.lower()
-    if ext not in ANIMATION_FORMATS:
-        raise invalid(
-            name,
-            repr(str(path)),
-            f"the extension names the format: one of {', '.join(ANIMATION_FORMATS)}",
-        )
-    if ext == ".mp4" and shutil.which("ffmpeg") is None:
-        raise invalid(name, repr(str(path)), "an .mp4 needs ffmpeg on the PATH; write a .gif")
-    return ext
+    return ANIMATIONS.check(path, name).ext
 
 
 def frame_indices(

@@ -182,8 +182,6 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .animation import animation_format
-    from .export import result_format
     from .files import figure_format
     from .simulate import simulate
 
@@ -193,13 +191,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         out = _output_file("--out", args.out)
         if not out.suffix:  # numpy's convention; the name printed is the one written
             out = out.with_name(out.name + ".npz")
-        result_format(out, "--out")
+        io.RESULTS.check(out, "--out")
     if args.plot is not None:
         _output_file("--plot", args.plot)
         figure_format(args.plot, "--plot")
     if args.animate is not None:
         _output_file("--animate", args.animate)
-        animation_format(args.animate, "--animate")
+        io.ANIMATIONS.check(args.animate, "--animate")
     sc = _read_scenario(args.scenario)
     if args.t_end is not None:
         sc = sc.replace(t_end=args.t_end)
@@ -299,11 +297,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from .errors import invalid
     from .files import read_toml
     from .metrics import SETTLE_BAND, STEADY_WINDOW_S
-    from .sweeps import DISTRIBUTIONS, StreamError, sweep, sweep_format
+    from .sweeps import DISTRIBUTIONS, StreamError, sweep
 
     out = _output_file("--out", args.out)
     # Parquet rows are streamed to the file as they finish (bounded memory).
-    stream = sweep_format(out, "--out") == ".parquet"
+    stream = io.FRAMES.check(out, "--out").ext == ".parquet"
     cfg_path = Path(args.config)
     try:
         cfg = read_toml(cfg_path, "sweep config")
@@ -403,10 +401,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 def _write_rows(df: Any, out: Path) -> None:
     """Writes a sweep's rows to ``out``; if that fails for any reason, keeps
     them in Parquet beside the output (flexquant.sweeps.keep_rows) and says where."""
-    from .sweeps import keep_rows, save_frame
+    from .sweeps import keep_rows
 
     try:
-        save_frame(df, out)
+        io.FRAMES.write(df, out)
     except Exception as e:
         why = _why(e) if isinstance(e, OSError) else f"{type(e).__name__}: {e}"
         try:
@@ -424,14 +422,13 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
     matplotlib.use("Agg")
     from .plotting import sweep_figures
-    from .sweeps import load_frame, sweep_format
 
-    sweep_format(args.results, "results")
+    io.FRAMES.check(args.results, "results")
     folder = Path(args.out)
     if folder.exists() and not folder.is_dir():
         raise CliError(EXIT_USAGE, f"--out {args.out!r} is an existing file; give a folder")
     try:
-        df = load_frame(args.results)
+        df = io.FRAMES.read(args.results, "results")
     except OSError as e:
         raise CliError(EXIT_USAGE, f"cannot read {args.results!r}: {_why(e)}") from e
     except Exception as e:
@@ -602,7 +599,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument(
         "--animate",
         default=None,
-        help="write an animation of the link to this .gif (or .mp4, with ffmpeg)",
+        help="write an animation of the link to this file; the extension names the format: "
+        f"{io.ANIMATIONS.describe()}",
     )
     s.set_defaults(func=_cmd_simulate)
 

@@ -24,22 +24,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .errors import invalid
 from .files import atomic_write
 from .io import RESULTS
+from .simulate import SIGNALS, SimResult
 
 if TYPE_CHECKING:
     import xarray
 
-    from .simulate import SimResult
-
 #: The file formats of a result, by extension (the registry
 #: :data:`flexquant.io.RESULTS`).
 RESULT_FORMATS = RESULTS
-
-#: Key of the scenario's TOML text in a file's metadata (netCDF attrs, Parquet
-#: schema metadata, an entry of the .npz).
-SCENARIO_KEY = "scenario_toml"
 
 
 def result_format(path: str | os.PathLike[str], name: str = "path") -> str:
@@ -50,81 +44,19 @@ def result_format(path: str | os.PathLike[str], name: str = "path") -> str:
     return RESULTS.check(path, name).ext
 
 
-def _import_xarray(what: str = "to_xarray") -> Any:
-    try:
-        import xarray
-    except ImportError:
-        raise invalid(
-            what, "(xarray not installed)", "needs xarray: pip install 'flexquant[xarray]'"
-        ) from None
-    return xarray
-
-
-def scenario_text(result: SimResult) -> str | None:
-    """The scenario of a result as TOML text; None for one that cannot be
-    written (a Python controller, nodal values given as functions)."""
-    from .errors import InvalidParameterError
-
-    try:
-        return result.scenario.to_toml()
-    except InvalidParameterError:
-        return None
-
-
-def _run_attrs(result: SimResult) -> dict[str, Any]:
-    from . import __version__
-
-    attrs: dict[str, Any] = {
-        "title": result.scenario.name or "flexquant run",
-        "source": f"flexquant {__version__}",
-        "n_steps": int(result.n_steps),
-        "n_updates": int(result.n_updates),
-        "n_switches": int(result.n_switches),
-        "ts": float(result.ts),
-        # netCDF has no booleans
-        "success": int(bool(result.success)),
-        "message": str(result.message),
-    }
-    text = scenario_text(result)
-    if text is not None:
-        attrs[SCENARIO_KEY] = text
-    return attrs
-
-
 def to_xarray(result: SimResult) -> xarray.Dataset:
-    """The result as an ``xarray.Dataset``: coordinates ``t`` [s] and ``z``
-    [m]; the time series on (t), the deflection profile ``alpha`` on (t, z)
-    (absent when the run stored none), each vector signal's components as
-    their own variables, the energy works when recorded. Every variable has
-    ``units`` and ``long_name`` attributes (from the core's signal table);
-    the Dataset's attributes hold the run's counts, ``success``/``message``
-    and the scenario as TOML text (``scenario_toml``, absent for a scenario
-    that cannot be written). Needs xarray (``pip install 'flexquant[xarray]'``)."""
-    from .simulate import SIGNALS
+    """The result as an ``xarray.Dataset`` (:meth:`SimResult.to_xarray`).
 
-    xr = _import_xarray()
-    data: dict[str, Any] = {}
-    for s in SIGNALS:
-        values = np.asarray(getattr(result, s.name))
-        meta = {"units": s.unit, "long_name": s.doc}
-        if s.name == "t":
-            continue
-        if s.shape == "scalar":
-            data[s.name] = (("t",), values, meta)
-        elif s.shape == "vector":
-            for k, c in enumerate(s.components):
-                data[c] = (("t",), values[:, k], {**meta, "long_name": f"{c}: {s.doc}"})
-        elif s.shape == "profile":
-            if values.size:
-                data[s.name] = (("t", "z"), values, meta)
-        elif values.size:  # energy works, recorded with energy_balance=True
-            data[s.name] = (("t",), values, meta)
-    coords = {
-        "t": ("t", np.asarray(result.t), {"units": "s", "long_name": "time"}),
-        "z": ("z", np.asarray(result.z), {"units": "m", "long_name": "node coordinate"}),
-    }
-    ds: xarray.Dataset = xr.Dataset(data, coords=coords, attrs=_run_attrs(result))
-    return ds
+    Parameters
+    ----------
+    result : SimResult
+        The run.
+
+    Returns
+    -------
+    xarray.Dataset
+    """
+    return result.to_xarray()
 
 
 def save_result(result: SimResult, path: str | os.PathLike[str]) -> Path:
@@ -136,11 +68,11 @@ def save_result(result: SimResult, path: str | os.PathLike[str]) -> Path:
 def write_npz(result: SimResult, path: Path) -> None:
     """The ``.npz`` writer of :data:`RESULT_FORMATS`."""
     arrays: dict[str, Any] = {
-        s: np.asarray(getattr(result, s)) for s in _signal_names() if s != "estimates"
+        s: np.asarray(getattr(result, s)) for s in (s.name for s in SIGNALS) if s != "estimates"
     }
     arrays["estimates"] = np.asarray(result.estimates)
     arrays["z"] = np.asarray(result.z)
-    for k, v in _run_attrs(result).items():
+    for k, v in result.run_attrs().items():
         arrays[k] = np.asarray(v)
     with atomic_write(path) as fh:
         np.savez_compressed(fh, **arrays)
@@ -167,14 +99,8 @@ def write_parquet(result: SimResult, path: Path) -> None:
 
     table = pa.Table.from_pandas(result.to_pandas(), preserve_index=True)
     meta = dict(table.schema.metadata or {})
-    attrs = _run_attrs(result)
+    attrs = result.run_attrs()
     attrs["units"] = result.units
     meta[b"flexquant.result"] = json.dumps(attrs).encode()
     with atomic_write(path) as fh:
         pq.write_table(table.replace_schema_metadata(meta), fh)
-
-
-def _signal_names() -> list[str]:
-    from .simulate import SIGNALS
-
-    return [s.name for s in SIGNALS]

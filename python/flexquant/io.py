@@ -1,12 +1,14 @@
 """The file formats flexquant writes, by extension: one registry per kind of
 data (:data:`RESULTS` for a run's result, :data:`FRAMES` for a sweep's
-frame), which the checks before a run, the writers and readers and the
-command line's help all read.
+frame, :data:`ANIMATIONS` for a run's animation), which the checks before
+a run, the writers and readers and the command line's help all read.
 
 A format names its writer (and reader) as ``"module:function"``, imported
 when a file is written, so that the registry, and the command line that
-lists it, import neither pandas nor xarray. A new format is one entry here
-and its writer in the module of its kind.
+lists it, import neither pandas nor xarray, and so that the modules that
+hold the data (:class:`~flexquant.SimResult`) need not import the modules
+that write it. A new format is one entry here and its writer in the module
+of its kind.
 
 Examples
 --------
@@ -21,6 +23,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import shutil
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,7 +31,7 @@ from typing import Any, cast
 
 from .errors import invalid
 
-__all__ = ["FRAMES", "RESULTS", "Format", "Formats"]
+__all__ = ["ANIMATIONS", "FRAMES", "RESULTS", "Format", "Formats"]
 
 
 @dataclass(frozen=True)
@@ -51,6 +54,8 @@ class Format:
     needs : str or None, optional
         A module the format needs that flexquant does not require, with the
         extra that installs it (``"xarray"``: ``flexquant[xarray]``).
+    program : str or None, optional
+        A program the format needs on the ``PATH`` (``"ffmpeg"``).
     """
 
     ext: str
@@ -59,16 +64,23 @@ class Format:
     writer: str
     reader: str | None = None
     needs: str | None = None
+    program: str | None = None
 
     def available(self, name: str = "path") -> None:
         """Raises an :class:`~flexquant.errors.InvalidParameterError` naming
-        ``name`` when the module the format needs is not installed.
+        ``name`` when the module or the program the format needs is missing.
 
         Parameters
         ----------
         name : str, optional
             The parameter the path was given as.
         """
+        if self.program is not None and shutil.which(self.program) is None:
+            raise invalid(
+                name,
+                f"(a {self.ext} file; {self.program} not found)",
+                f"a {self.ext} file needs {self.program} on the PATH",
+            )
         if self.needs is None:
             return
         try:
@@ -144,7 +156,7 @@ class Formats(Mapping[str, Format]):
         fmt.available(name)
         return fmt
 
-    def write(self, data: Any, path: str | os.PathLike[str]) -> Path:
+    def write(self, data: Any, path: str | os.PathLike[str], **options: Any) -> Path:
         """Writes ``data`` to ``path`` in the format of its extension.
 
         Parameters
@@ -153,13 +165,15 @@ class Formats(Mapping[str, Format]):
             What the kind's writers take (a result, a frame).
         path : str or os.PathLike
             The file.
+        **options
+            Passed on to the writer (an animation's ``fps``, ...).
 
         Returns
         -------
         pathlib.Path
             The path written.
         """
-        _function(self.check(path).writer)(data, Path(path))
+        _function(self.check(path).writer)(data, Path(path), **options)
         return Path(path)
 
     def read(self, path: str | os.PathLike[str], name: str = "path") -> Any:
@@ -245,6 +259,27 @@ FRAMES = Formats(
             "rows",
             "flexquant.sweeps:write_csv",
             "flexquant.sweeps:read_csv",
+        ),
+    ],
+)
+
+#: The formats of a run's animation (:meth:`SimResult.animate`,
+#: ``flexquant simulate --animate``).
+ANIMATIONS = Formats(
+    "an animation",
+    [
+        Format(
+            ".gif",
+            "the frames as palette images (Pillow)",
+            "Pillow",
+            "flexquant.animation:animate",
+        ),
+        Format(
+            ".mp4",
+            "the frames as H.264 video, streamed to ffmpeg",
+            "needs ffmpeg",
+            "flexquant.animation:animate",
+            program="ffmpeg",
         ),
     ],
 )

@@ -8,7 +8,7 @@ import os
 import textwrap
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple, cast
+from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -24,7 +24,8 @@ from .config import (
     check_int,
     grid,
 )
-from .errors import invalid
+from .errors import InvalidParameterError, invalid
+from .io import ANIMATIONS, RESULTS
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -109,6 +110,10 @@ SIGNALS: tuple[Signal, ...] = tuple(
 #: The time axis of every signal (the index of :meth:`SimResult.to_pandas`).
 _TIME = "t"
 
+#: Key of the scenario's TOML text in a result file's metadata (netCDF attrs,
+#: Parquet schema metadata, an entry of the .npz): :meth:`SimResult.run_attrs`.
+SCENARIO_KEY = "scenario_toml"
+
 _SHAPE_TEXT = {
     "scalar": "(n_t,)",
     "vector": "(n_t, {width})",
@@ -136,6 +141,7 @@ class _SimResultMethods:
     n_steps: int
     n_updates: int
     n_switches: int
+    ts: float
 
     @property
     def units(self) -> dict[str, str]:
@@ -188,26 +194,82 @@ class _SimResultMethods:
 
     def animate(self, path: str | os.PathLike[str], **options: Any) -> Path:
         """Writes an animation of the link to ``path`` (.gif with Pillow, .mp4
-        when ffmpeg is installed); see :func:`flexquant.animation.animate`."""
-        from .animation import animate
-
-        return animate(cast("SimResult", self), path, **options)
+        when ffmpeg is installed: :data:`flexquant.io.ANIMATIONS`); see
+        :func:`flexquant.animation.animate` for the options."""
+        return ANIMATIONS.write(self, path, **options)
 
     def to_xarray(self) -> xarray.Dataset:
-        """An ``xarray.Dataset`` with (t) and (t, z) coordinates, units as
-        attributes and the scenario as TOML text; see
-        :func:`flexquant.export.to_xarray` (needs xarray)."""
-        from .export import to_xarray
+        """The result as an ``xarray.Dataset``: coordinates ``t`` [s] and
+        ``z`` [m]; the time series on (t), the deflection profile ``alpha`` on
+        (t, z) (absent when the run stored none), each vector signal's
+        components as their own variables, the energy works when recorded.
+        Every variable has ``units`` and ``long_name`` attributes (from the
+        core's signal table); the Dataset's attributes are
+        :meth:`run_attrs`. Needs xarray (``pip install 'flexquant[xarray]'``)."""
+        try:
+            import xarray as xr
+        except ImportError:
+            raise invalid(
+                "to_xarray",
+                "(xarray not installed)",
+                "needs xarray: pip install 'flexquant[xarray]'",
+            ) from None
+        data: dict[str, Any] = {}
+        for s in SIGNALS:
+            values = np.asarray(getattr(self, s.name))
+            meta = {"units": s.unit, "long_name": s.doc}
+            if s.name == _TIME:
+                continue
+            if s.shape == "scalar":
+                data[s.name] = ((_TIME,), values, meta)
+            elif s.shape == "vector":
+                for k, c in enumerate(s.components):
+                    data[c] = ((_TIME,), values[:, k], {**meta, "long_name": f"{c}: {s.doc}"})
+            elif s.shape == "profile":
+                if values.size:
+                    data[s.name] = ((_TIME, "z"), values, meta)
+            elif values.size:  # energy works, recorded with energy_balance=True
+                data[s.name] = ((_TIME,), values, meta)
+        coords = {
+            _TIME: (_TIME, np.asarray(self.t), {"units": "s", "long_name": "time"}),
+            "z": ("z", np.asarray(self.z), {"units": "m", "long_name": "node coordinate"}),
+        }
+        ds: xarray.Dataset = xr.Dataset(data, coords=coords, attrs=self.run_attrs())
+        return ds
 
-        return to_xarray(cast("SimResult", self))
+    def run_attrs(self) -> dict[str, Any]:
+        """What a file of the result says about the run: ``title`` (the
+        scenario's name), ``source`` (flexquant's version), the counts
+        ``n_steps``, ``n_updates``, ``n_switches``, ``ts``, ``success`` (0 or
+        1: netCDF has no booleans), ``message``, and the scenario as TOML text
+        under :data:`SCENARIO_KEY` (absent for one that cannot be written: a
+        Python controller, nodal values given as functions).
+
+        Returns
+        -------
+        dict
+        """
+        attrs: dict[str, Any] = {
+            "title": self.scenario.name or "flexquant run",
+            "source": f"flexquant {_core.__version__}",
+            "n_steps": int(self.n_steps),
+            "n_updates": int(self.n_updates),
+            "n_switches": int(self.n_switches),
+            "ts": float(self.ts),
+            "success": int(bool(self.success)),
+            "message": str(self.message),
+        }
+        try:
+            attrs[SCENARIO_KEY] = self.scenario.to_toml()
+        except InvalidParameterError:
+            pass
+        return attrs
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Writes the result in the format of the extension of ``path``
-        (.npz, .nc, .csv, .parquet; :data:`flexquant.export.RESULT_FORMATS`),
+        (.npz, .nc, .csv, .parquet; :data:`flexquant.io.RESULTS`),
         atomically; returns the path."""
-        from .export import save_result
-
-        return save_result(cast("SimResult", self), path)
+        return RESULTS.write(self, path)
 
     def _summary(self) -> list[tuple[str, str]]:
         sc = self.scenario
