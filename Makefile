@@ -32,7 +32,7 @@ bench:
 # `make build-dev`, or `pip install .`): docs/_build/html/index.html, with
 # the Rust core's `cargo doc` under rust/. Warnings are errors.
 docs:
-	cargo doc -p fm_core --no-deps
+	RUSTDOCFLAGS="-D warnings" cargo doc -p fm_core --no-deps
 	python -m sphinx -W --keep-going -b html docs docs/_build/html
 	rm -rf docs/_build/html/rust && cp -r target/doc docs/_build/html/rust
 

@@ -271,6 +271,9 @@ macro_rules! params {
         $(check($self_:ident, $path:ident) $body:block)?
     ) => {
         $(#[doc = $sdoc])*
+        // Field docs end in their units in brackets, which are text, not
+        // links: the same text is the schema's, read by Python unescaped.
+        #[allow(rustdoc::broken_intra_doc_links)]
         #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize $(, $extra)*)]
         #[serde(deny_unknown_fields, default)]
         pub struct $name {

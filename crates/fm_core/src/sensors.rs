@@ -244,7 +244,7 @@ impl Sensors {
         self.started = false;
     }
 
-    /// One encoder count [rad].
+    /// One encoder count \[rad\].
     pub fn count(&self) -> f64 {
         self.count
     }

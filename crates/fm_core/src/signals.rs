@@ -139,7 +139,7 @@ macro_rules! signal_table {
         #[derive(Debug, Clone, Default, PartialEq)]
         pub struct SimOutput {
             $(
-                #[doc = concat!($doc, " [", $unit, "]")]
+                #[doc = concat!($doc, " \\[", $unit, "\\]")]
                 pub $name: signal_table!(@column $shape $([$($comp),+])?),
             )*
             pub n_steps: usize,

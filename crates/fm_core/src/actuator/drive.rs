@@ -343,7 +343,7 @@ mod tests {
     #[test]
     fn motor_matches_the_rig_arithmetic() {
         let m = MotorDrive::default();
-        // rig.md: tau = 0.1284 V - (0.0690 + beq) w below the current limit.
+        // docs/user_guide/rig.md: tau = 0.1284 V - (0.0690 + beq) w below the current limit.
         assert!((m.torque_per_volt() - 0.12840).abs() < 5e-5);
         assert!((m.damping() - (0.0690 + 0.015)).abs() < 5e-5);
         // Stall at 10 V: 3.85 A, below the 4 A limit, 1.284 N m.

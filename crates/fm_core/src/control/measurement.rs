@@ -138,6 +138,9 @@ macro_rules! measured {
         /// What the controller measures at a control instant. Without
         /// sensors the signals are exact; with sensors (a sampled loop), the
         /// measured and estimated values replace them.
+        // The fields' docs end in their units in brackets, which are text,
+        // not links: the same text is the signal table's, unescaped.
+        #[allow(rustdoc::broken_intra_doc_links)]
         #[derive(Debug, Clone, Copy, PartialEq)]
         pub struct Measurement {
             /// Time of the control instant \[s\].
