@@ -345,13 +345,13 @@ macro_rules! kinds {
     (
         $(#[doc = $edoc:literal])*
         pub enum $name:ident $(: $extra:ident)* => dyn $tr:path {
-            $( $variant:ident($params:ty) = $tag:literal, )*
+            $( $(#[doc = $vdoc:literal])* $variant:ident($params:ty) = $tag:literal, )*
         }
     ) => {
         $crate::kinds! {
             $(#[doc = $edoc])*
             pub enum $name $(: $extra)* {
-                $( $variant($params) = $tag, )*
+                $( $(#[doc = $vdoc])* $variant($params) = $tag, )*
             }
         }
 
@@ -365,14 +365,14 @@ macro_rules! kinds {
     (
         $(#[doc = $edoc:literal])*
         pub enum $name:ident $(: $extra:ident)* {
-            $( $variant:ident($params:ty) = $tag:literal, )*
+            $( $(#[doc = $vdoc:literal])* $variant:ident($params:ty) = $tag:literal, )*
         }
     ) => {
         $(#[doc = $edoc])*
         #[derive(Debug, Clone, PartialEq, serde::Serialize $(, $extra)*)]
         #[serde(tag = "kind")]
         pub enum $name {
-            $( #[serde(rename = $tag)] $variant($params), )*
+            $( $(#[doc = $vdoc])* #[serde(rename = $tag)] $variant($params), )*
         }
 
         /// A table whose first key is `kind`; the rest are the kind's fields,
@@ -432,12 +432,21 @@ macro_rules! kinds {
                 }
             }
 
-            /// Every kind of this slot with its fields and defaults.
+            /// Every kind of this slot with its fields and defaults; a
+            /// kind's doc is its own where the enum gives one (kinds that
+            /// share a params struct), else its params struct's.
             pub fn catalog() -> Vec<$crate::schema::KindInfo<$name>> {
                 vec![$(
                     $crate::schema::KindInfo {
                         kind: $tag,
-                        doc: <$params as $crate::schema::Params>::DOC,
+                        doc: {
+                            const OWN: &str = concat!($($vdoc, "\n",)*);
+                            if OWN.is_empty() {
+                                <$params as $crate::schema::Params>::DOC
+                            } else {
+                                OWN
+                            }
+                        },
                         fields: <$params as $crate::schema::Params>::FIELDS,
                         default: $name::$variant(<$params>::default()),
                     },

@@ -51,20 +51,27 @@ kinds! {
     /// Which quantizer the chain has; at `quantizer` in a scenario, e.g.
     /// `{kind = "hysteresis", u_min = 0.02, eps = 0.5}`.
     pub enum QuantizerConfig: Copy {
+        /// The hysteresis quantizer of eq. (5) on the logarithmic levels
+        /// u_i = eps^(1-i) u_min and u_i (1 + delta), delta = (1 - eps)/(1 +
+        /// eps), sign kept: it holds its output while the input stays within
+        /// a level's band and switches only when |u| crosses a threshold in
+        /// the direction it moves (a sign reversal passes through 0). Sector
+        /// |Q(u) - u| <= delta |u| outside its dead band. The paper gives
+        /// neither u_min nor eps.
         Hysteresis(LogLevels) = "hysteresis",
+        /// A memoryless logarithmic quantizer on the hysteresis quantizer's
+        /// levels u_i = eps^(1-i) u_min: Q(u) = sign(u) u_i for u_i/(1 +
+        /// delta) < |u| <= u_i/(1 - delta), delta = (1 - eps)/(1 + eps), and
+        /// 0 for |u| <= u_min/(1 + delta); the same sector |Q(u) - u| <=
+        /// delta |u| outside that band.
         Logarithmic(LogLevels) = "logarithmic",
         Uniform(UniformParams) = "uniform",
     }
 }
 
 params! {
-    /// Logarithmic levels u_i = eps^(1-i) u_min and u_i (1 + delta), delta =
-    /// (1 - eps)/(1 + eps), sign kept: the hysteresis quantizer of eq. (5)
-    /// holds its output while the input stays within a level's band and
-    /// switches only when |u| crosses a threshold in the direction it moves
-    /// (a sign reversal passes through 0); the logarithmic one is memoryless,
-    /// with the same sector |Q(u) - u| <= delta |u| (0 for |u| <= u_min /
-    /// (1 + delta)). The paper gives neither value.
+    /// The logarithmic level set u_i = eps^(1-i) u_min of the hysteresis and
+    /// the logarithmic quantizer (each kind's doc says how it uses it).
     pub struct LogLevels: Copy {
         /// Smallest level u_min [N m], the quantizer's dead band.
         pub u_min: f64 = DEFAULT_U_MIN, Rule::Positive;
@@ -216,6 +223,25 @@ pub(super) fn signed(sign: f64, a_lo: f64, a_hi: f64) -> (f64, f64) {
 mod tests {
     use super::*;
     use crate::error::FmError;
+
+    /// The two kinds on one params struct each carry their own doc in the
+    /// catalogue (the schema, Python's classes); a kind without one carries
+    /// its params struct's.
+    #[test]
+    fn kinds_that_share_their_params_have_their_own_docs() {
+        let catalog = QuantizerConfig::catalog();
+        let doc = |kind: &str| catalog.iter().find(|k| k.kind == kind).map(|k| k.doc);
+        let (hyst, log) = (doc("hysteresis").unwrap(), doc("logarithmic").unwrap());
+        assert!(hyst.contains("hysteresis quantizer of eq. (5)"), "{hyst}");
+        assert!(
+            log.contains("memoryless") && !log.contains("eq. (5)"),
+            "{log}"
+        );
+        assert_eq!(
+            doc("uniform"),
+            Some(<UniformParams as crate::schema::Params>::DOC)
+        );
+    }
 
     // Helpers up to `EPS` are shared with the test modules of the kinds; the
     // tests here cover the configuration and more than one kind.
