@@ -104,7 +104,7 @@ impl<K: Copy + Default + PartialEq, V: Clone + Default, const N: usize> Keyed<K,
 }
 
 /// A key that picks its own place in a [`Slots`] table.
-pub(crate) trait Slot: Copy + Default + PartialEq {
+pub(crate) trait Slot: Copy + PartialEq {
     /// Mixed bits of the key; the table takes the place they name.
     fn mix(&self) -> u64;
 }

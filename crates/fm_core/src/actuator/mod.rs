@@ -42,7 +42,7 @@ pub struct ActuatorConfig {
 }
 
 /// Signals of one pass through the chain.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ActuatorOutput {
     /// Command from the controller.
     pub u_d: f64,
@@ -56,7 +56,7 @@ pub struct ActuatorOutput {
 }
 
 /// A look at the chain's response to one command (see [`ActuatorChain::peek`]).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Peek {
     pub out: ActuatorOutput,
     pub lo: f64,
@@ -116,7 +116,7 @@ const MAX_EDGE_FLATS: usize = 64;
 
 /// What an edge found by [`ActuatorChain::next_edge`] is kept by: the
 /// staircase, the ends' bits of the flat walked from, the direction.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 struct EdgeKey {
     staircase: (i64, u64),
     lo: u64,
