@@ -27,18 +27,8 @@ from .io import ANIMATIONS
 if TYPE_CHECKING:
     from .simulate import SimResult
 
-#: The animation formats, by extension (the registry
-#: :data:`flexquant.io.ANIMATIONS`).
-ANIMATION_FORMATS = ANIMATIONS
 #: Default most frames of one animation (a GIF holds them all, ~0.15 MB each).
 MAX_FRAMES = 300
-
-
-def animation_format(path: str | os.PathLike[str], name: str = "path") -> str:
-    """The extension of an animation file if it can be written here: .gif
-    (Pillow) or .mp4 (needs ffmpeg on the PATH); otherwise an
-    :class:`~flexquant.errors.InvalidParameterError` naming ``name``."""
-    return ANIMATIONS.check(path, name).ext
 
 
 def frame_indices(
@@ -84,7 +74,7 @@ def animate(
     temporary name in its folder and renamed into place."""
     from matplotlib.figure import Figure
 
-    ext = animation_format(path)
+    ext = ANIMATIONS.check(path).ext
     fps = _check_positive("fps", fps)
     speed = _check_positive("speed", speed)
     if isinstance(max_frames, bool) or not isinstance(max_frames, int) or max_frames < 1:

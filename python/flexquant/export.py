@@ -1,11 +1,11 @@
-"""A result in the forms other tools read: an xarray Dataset, and files by
-extension, as :data:`flexquant.io.RESULTS` lists them:
+"""The writers of a result's files, by extension, as :data:`flexquant.io.RESULTS`
+lists them:
 
 =========  =================================================================
 ``.npz``   every recorded signal, ``z``, the run's counts and the scenario
            as TOML text (``numpy.load``)
 ``.nc``    netCDF (version 3, written through xarray's scipy engine): the
-           Dataset of :func:`to_xarray`, every signal with its unit
+           Dataset of :meth:`SimResult.to_xarray`, every signal with its unit
 ``.csv``   the time series only (:meth:`SimResult.to_pandas`), one row per
            recorded instant
 ``.parquet``  the same time series, the scenario's TOML text and the units
@@ -18,9 +18,8 @@ Every file is written with :func:`flexquant.files.atomic_write`.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -28,49 +27,14 @@ from .files import atomic_write
 from .io import RESULTS
 from .simulate import SIGNALS, SimResult
 
-if TYPE_CHECKING:
-    import xarray
-
 #: The file formats of a result, by extension (the registry
 #: :data:`flexquant.io.RESULTS`).
 RESULT_FORMATS = RESULTS
 
 
-def result_format(path: str | os.PathLike[str], name: str = "path") -> str:
-    """The extension of ``path`` if it names a result format
-    (:data:`RESULT_FORMATS`); otherwise an
-    :class:`~flexquant.errors.InvalidParameterError` naming ``name`` and the
-    formats. Checked before a run, so that a run is never lost to a name."""
-    return RESULTS.check(path, name).ext
-
-
-def to_xarray(result: SimResult) -> xarray.Dataset:
-    """The result as an ``xarray.Dataset`` (:meth:`SimResult.to_xarray`).
-
-    Parameters
-    ----------
-    result : SimResult
-        The run.
-
-    Returns
-    -------
-    xarray.Dataset
-    """
-    return result.to_xarray()
-
-
-def save_result(result: SimResult, path: str | os.PathLike[str]) -> Path:
-    """Writes ``result`` to ``path`` in the format of its extension
-    (:data:`RESULT_FORMATS`), atomically; returns the path written."""
-    return RESULTS.write(result, path)
-
-
 def write_npz(result: SimResult, path: Path) -> None:
     """The ``.npz`` writer of :data:`RESULT_FORMATS`."""
-    arrays: dict[str, Any] = {
-        s: np.asarray(getattr(result, s)) for s in (s.name for s in SIGNALS) if s != "estimates"
-    }
-    arrays["estimates"] = np.asarray(result.estimates)
+    arrays: dict[str, Any] = {s.name: np.asarray(getattr(result, s.name)) for s in SIGNALS}
     arrays["z"] = np.asarray(result.z)
     for k, v in result.run_attrs().items():
         arrays[k] = np.asarray(v)
@@ -80,7 +44,7 @@ def write_npz(result: SimResult, path: Path) -> None:
 
 def write_netcdf(result: SimResult, path: Path) -> None:
     """The ``.nc`` writer of :data:`RESULT_FORMATS`."""
-    blob = to_xarray(result).to_netcdf(engine="scipy")
+    blob = result.to_xarray().to_netcdf(engine="scipy")
     with atomic_write(path) as fh:
         fh.write(bytes(blob))
 

@@ -31,7 +31,7 @@ from typing import Any, cast
 
 from .errors import invalid
 
-__all__ = ["ANIMATIONS", "FRAMES", "RESULTS", "Format", "Formats"]
+__all__ = ["ANIMATIONS", "FRAMES", "RESULTS", "Format", "Formats", "optional"]
 
 
 @dataclass(frozen=True)
@@ -81,16 +81,37 @@ class Format:
                 f"(a {self.ext} file; {self.program} not found)",
                 f"a {self.ext} file needs {self.program} on the PATH",
             )
-        if self.needs is None:
-            return
-        try:
-            importlib.import_module(self.needs)
-        except ImportError:
-            raise invalid(
-                name,
-                f"(a {self.ext} file; {self.needs} not installed)",
-                f"needs {self.needs}: pip install 'flexquant[{self.needs}]'",
-            ) from None
+        if self.needs is not None:
+            optional(self.needs, name, f"(a {self.ext} file; {self.needs} not installed)")
+
+
+def optional(module: str, name: str, value: str | None = None) -> Any:
+    """The optional dependency ``module`` (installed by flexquant's extra of
+    the same name), imported; where it is missing, an
+    :class:`~flexquant.errors.InvalidParameterError` naming ``name`` that
+    says what to install.
+
+    Parameters
+    ----------
+    module : str
+        The module, also the name of the extra (``"xarray"``).
+    name : str
+        The parameter or method that needs it, for the error.
+    value : str or None, optional
+        The value the error shows; ``"(MODULE not installed)"`` by default.
+
+    Returns
+    -------
+    module
+    """
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise invalid(
+            name,
+            value or f"({module} not installed)",
+            f"needs {module}: pip install 'flexquant[{module}]'",
+        ) from None
 
 
 def _function(spec: str) -> Callable[..., Any]:

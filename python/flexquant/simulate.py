@@ -25,7 +25,7 @@ from .config import (
     grid,
 )
 from .errors import InvalidParameterError, invalid
-from .io import ANIMATIONS, RESULTS
+from .io import ANIMATIONS, RESULTS, optional
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -206,14 +206,7 @@ class _SimResultMethods:
         Every variable has ``units`` and ``long_name`` attributes (from the
         core's signal table); the Dataset's attributes are
         :meth:`run_attrs`. Needs xarray (``pip install 'flexquant[xarray]'``)."""
-        try:
-            import xarray as xr
-        except ImportError:
-            raise invalid(
-                "to_xarray",
-                "(xarray not installed)",
-                "needs xarray: pip install 'flexquant[xarray]'",
-            ) from None
+        xr = optional("xarray", "to_xarray")
         data: dict[str, Any] = {}
         for s in SIGNALS:
             values = np.asarray(getattr(self, s.name))

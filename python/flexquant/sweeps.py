@@ -788,7 +788,7 @@ def sweep(
         pass
     stream = None
     if out is not None:
-        if sweep_format(out, "out") != ".parquet":
+        if FRAMES.check(out, "out").ext != ".parquet":
             raise invalid("out", repr(str(out)), "rows are streamed to a .parquet file")
         cert = scenario if certify else None
         try:
@@ -1489,13 +1489,6 @@ def load_parquet(path: Any) -> pd.DataFrame:
 #: The file formats of a sweep's frame, by extension (the registry
 #: :data:`flexquant.io.FRAMES`).
 SWEEP_FORMATS = FRAMES
-
-
-def sweep_format(path: Any, name: str = "path") -> str:
-    """The extension of ``path`` if it names a sweep format
-    (:data:`SWEEP_FORMATS`); otherwise an
-    :class:`~flexquant.errors.InvalidParameterError` naming ``name``."""
-    return FRAMES.check(path, name).ext
 
 
 def save_frame(df: pd.DataFrame, path: Any) -> None:
