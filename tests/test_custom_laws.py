@@ -196,11 +196,28 @@ RESTATED = {
 }
 
 
+def _restated(controller: fq.Controller, by: str) -> fq.ExpressionController:
+    """The law restated by this file's own text, or by the core's
+    (``Controller.restated``)."""
+    law = RESTATED[controller.kind](controller) if by == "test" else controller.restated()
+    assert isinstance(law, fq.ExpressionController)
+    return law
+
+
+def test_only_the_papers_laws_have_a_restatement():
+    assert fq.NoControl().restated() is None
+    assert fq.OpenLoop(torque=1.0).restated() is None
+    assert fq.PythonController(lambda m: 0.0).restated() is None
+    law = fq.PIDController(kp=3.0).restated()
+    assert law is not None and law.params["kp"] == 3.0
+
+
+@pytest.mark.parametrize("by", ["test", "core"])
 @pytest.mark.parametrize("method", METHODS)
-def test_the_built_in_laws_restated_as_expressions_equal_them(method):
+def test_the_built_in_laws_restated_as_expressions_equal_them(method, by):
     sc = fq.scenarios.paper(method)
     ref = fq.simulate(sc)
-    res = fq.simulate(sc, controller=RESTATED[method](sc.controller))
+    res = fq.simulate(sc, controller=_restated(sc.controller, by))
     assert _theta_gap(res, ref) <= 1e-9
     assert res.n_switches == ref.n_switches
     # u_a = theta_dot + beta theta_n reads the hub rate, which a step's
@@ -388,13 +405,14 @@ def test_a_law_reading_the_profile_sees_the_state_it_is_evaluated_at(ts):
     assert ei.value.name == "controller.profile"
 
 
+@pytest.mark.parametrize("by", ["test", "core"])
 @pytest.mark.parametrize("method", METHODS)
-def test_restated_laws_equal_the_built_ins_on_the_rig(method):
+def test_restated_laws_equal_the_built_ins_on_the_rig(method, by):
     """On the rig model (command_gain, DAC, motor, sensors at 1 kHz) the
     restated laws read the sensors' signals as the built-ins do."""
     sc = fq.scenarios.rig(method).replace(t_end=3.0)
     ref = fq.simulate(sc)
-    res = fq.simulate(sc, controller=RESTATED[method](sc.controller))
+    res = fq.simulate(sc, controller=_restated(sc.controller, by))
     assert _theta_gap(res, ref) <= 1e-9
     np.testing.assert_array_equal(res.theta_measured, ref.theta_measured)
 

@@ -313,6 +313,14 @@ class Sensors(Component, slot="sensors", kind=""):
 class Controller(Component, slot="controller"):
     """Base of the controllers."""
 
+    def restated(self) -> ExpressionController | None:
+        """The same law as an :class:`ExpressionController`, where the core
+        has one (the paper's PID, adaptive and proposed laws): a starting
+        point for a variant of a built-in law. It runs as the built-in does,
+        to the implicit solve's tolerance. None for other kinds."""
+        d = _core.restated(self.to_dict())
+        return None if d is None else from_dict("controller", d)
+
 
 class NoControl(Controller, kind="none"):
     """u_d = 0."""
@@ -618,6 +626,10 @@ class PythonController(Controller):
                 )
         if self.reset is not None and not _accepts(self.reset, 0):
             raise invalid("controller.reset", repr(self.reset), "must take no argument")
+
+    def restated(self) -> None:
+        """A Python law has no restatement in the core."""
+        return None
 
     def initial_states(self) -> list[tuple[str, float]]:
         """The states as (name, initial value) pairs, in order."""

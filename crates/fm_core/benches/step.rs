@@ -8,7 +8,7 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use fm_core::beam::{Beam, Discretization};
-use fm_core::control::{ControllerConfig, ExpressionParams};
+use fm_core::control::ControllerConfig;
 use fm_core::disturbance::{Disturbance, DisturbanceConfig};
 use fm_core::integrate::{Scheme, State, Stepper};
 use fm_core::presets::{self, Method};
@@ -212,18 +212,13 @@ fn bench_rig(c: &mut Criterion) {
 }
 
 /// One second of each paper preset with its law built in and restated as
-/// expressions (`ExpressionParams::{pid, adaptive, proposed}`), side by side.
+/// expressions (`ControllerConfig::restated`), side by side.
 fn bench_expression_laws(c: &mut Criterion) {
     let mut group = c.benchmark_group("law_1s");
     for method in [Method::Pid, Method::Adaptive, Method::Proposed] {
         let mut cfg = presets::paper(method);
         cfg.t_end = 1.0;
-        let restated = match &cfg.controller {
-            ControllerConfig::Pid(p) => ExpressionParams::pid(p),
-            ControllerConfig::Adaptive(p) => ExpressionParams::adaptive(p),
-            ControllerConfig::Proposed(p) => ExpressionParams::proposed(p),
-            _ => unreachable!("a preset with a law"),
-        };
+        let restated = cfg.controller.restated().expect("a preset with a law");
         let mut expr = cfg.clone();
         expr.controller = ControllerConfig::Expression(restated);
         for (what, cfg) in [("built_in", cfg), ("expression", expr)] {

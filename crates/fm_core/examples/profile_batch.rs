@@ -2,7 +2,7 @@
 //! of the sweep engines: `profile_batch [dense|modal] [samples] [scatter|expression]`
 //! (`scatter`: EI and rho spread by +-10% instead of the gains, so every
 //! sample has its own plant; `expression`: the law restated as
-//! expressions, `ExpressionParams::proposed`).
+//! expressions, `ControllerConfig::restated`).
 //!
 //! ```sh
 //! cargo build --profile profiling -p fm_core --example profile_batch
@@ -10,7 +10,7 @@
 //! ```
 
 use fm_core::batch::{run_batch, Engine};
-use fm_core::control::{ControllerConfig, ExpressionParams};
+use fm_core::control::ControllerConfig;
 use fm_core::presets::{paper, Method};
 use fm_core::MetricSettings;
 
@@ -33,10 +33,8 @@ fn main() {
                 p.k *= 0.8 + 0.4 * x;
                 p.k_theta *= 1.2 - 0.4 * x;
             }
-            if expression {
-                if let ControllerConfig::Proposed(p) = &c.controller {
-                    c.controller = ControllerConfig::Expression(ExpressionParams::proposed(p));
-                }
+            if let Some(e) = c.controller.restated().filter(|_| expression) {
+                c.controller = ControllerConfig::Expression(e);
             }
             c
         })

@@ -11,7 +11,7 @@ use crate::actuator::{
     ActuatorConfig, DeadZoneConfig, DriveConfig, MotorDrive, QuantizerConfig, SaturationConfig,
 };
 use crate::beam::Discretization;
-use crate::control::ControllerConfig;
+use crate::control::{AdaptiveParams, ControllerConfig, PidParams, ProposedParams};
 use crate::disturbance::DisturbanceConfig;
 use crate::error::{FmError, FmResult};
 use crate::integrate::Scheme;
@@ -212,25 +212,21 @@ pub const RIG_RATE_GAIN: f64 = 0.615;
 /// [`RIG_RATE_GAIN`], and the proposed law's boundary layer w to
 /// [`RIG_PROPOSED_W`]. Every other gain is the paper's.
 pub fn rig_controller(method: Method) -> ControllerConfig {
-    match method.controller() {
-        ControllerConfig::Pid(p) => ControllerConfig::Pid(crate::control::PidParams {
+    match method {
+        Method::Pid => ControllerConfig::Pid(PidParams {
             kd: RIG_RATE_GAIN,
-            ..p
+            ..Default::default()
         }),
-        ControllerConfig::Adaptive(p) => {
-            ControllerConfig::Adaptive(crate::control::AdaptiveParams {
-                k: RIG_RATE_GAIN,
-                ..p
-            })
-        }
-        ControllerConfig::Proposed(p) => {
-            ControllerConfig::Proposed(crate::control::ProposedParams {
-                k: RIG_RATE_GAIN,
-                w: RIG_PROPOSED_W,
-                ..p
-            })
-        }
-        other => other,
+        Method::Adaptive => ControllerConfig::Adaptive(AdaptiveParams {
+            k: RIG_RATE_GAIN,
+            ..Default::default()
+        }),
+        Method::Proposed => ControllerConfig::Proposed(ProposedParams {
+            k: RIG_RATE_GAIN,
+            w: RIG_PROPOSED_W,
+            ..Default::default()
+        }),
+        Method::None => method.controller(),
     }
 }
 
@@ -302,17 +298,18 @@ pub fn rig(method: Method) -> SimConfig {
 /// 0.1284 N m/V, w = (k_theta theta_d)^2 / k.
 pub fn rig_volts(method: Method) -> SimConfig {
     let volts_per_nm = 1.0 / MotorDrive::default().torque_per_volt();
-    let controller = match method.controller() {
-        ControllerConfig::Proposed(p) => {
+    let controller = match method {
+        Method::Proposed => {
+            let p = ProposedParams::default();
             let k = RIG_RATE_GAIN * volts_per_nm;
             let n0 = p.k_theta * theta_d();
-            ControllerConfig::Proposed(crate::control::ProposedParams {
+            ControllerConfig::Proposed(ProposedParams {
                 k,
                 w: n0 * n0 / k,
                 ..p
             })
         }
-        other => other,
+        _ => method.controller(),
     };
     SimConfig {
         controller,

@@ -18,7 +18,7 @@
 //!   curvature and shear, the torque of the last step: the drive's current
 //!   is not measured) are NaN, so that a law that reads them cannot run on
 //!   exact values it would not have; a linear or expression law that names
-//!   one is refused before the run ([`check_controller`]).
+//!   one is refused before the run (`ControllerKind::check_run`).
 //!
 //! Sensors exist only on a sampled loop (`ts` set): the continuous-time
 //! loop, closed implicitly within each step, has no instants at which a
@@ -28,7 +28,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::control::{expression_names, ControllerConfig, Measurement, MEASURED};
+use crate::control::{Measurement, MEASURED};
 use crate::error::{FmError, FmResult, Num};
 use crate::params;
 use crate::schema::{join, Rule};
@@ -36,51 +36,6 @@ use crate::schema::{join, Rule};
 /// The signals of [`MEASURED`] the sensors give; with sensors every other
 /// one is NaN.
 pub const SENSED: [&str; 4] = ["theta", "theta_dot", "tip", "tip_dot"];
-
-/// Refuses a controller that reads, by name, a measured signal that no
-/// sensor gives (a linear law's inputs, the names an expression law's
-/// expressions read, as its lexer finds them):
-/// with sensors it would read NaN. Built-in laws read theta, theta_dot
-/// and tip; a Python law is not inspected (it reads NaN).
-pub fn check_controller(c: &ControllerConfig) -> FmResult<()> {
-    let unsensed = |name: &str| {
-        MEASURED
-            .iter()
-            .any(|s| s.name == name && !SENSED.contains(&s.name))
-    };
-    let mut read: Vec<(String, String)> = Vec::new();
-    let mut reads = |path: String, src: &str| {
-        read.extend(expression_names(src).into_iter().map(|w| (path.clone(), w)));
-    };
-    match c {
-        ControllerConfig::Linear(p) => {
-            for (k, name) in p.inputs.iter().enumerate() {
-                read.push((format!("controller.inputs.{}", k + 1), name.clone()));
-            }
-        }
-        ControllerConfig::Expression(p) => {
-            reads("controller.command".to_string(), &p.command);
-            for (n, e) in &p.defs {
-                reads(format!("controller.defs.{n}"), e);
-            }
-            for (n, st) in &p.states {
-                reads(format!("controller.states.{n}"), &st.rate);
-            }
-        }
-        _ => {}
-    }
-    match read.into_iter().find(|(_, w)| unsensed(w)) {
-        None => Ok(()),
-        Some((path, w)) => Err(FmError::invalid(
-            path,
-            format!("(reads {w})"),
-            format!(
-                "reads `{w}`, which no sensor gives: with sensors a law reads {} (and t, theta_d)",
-                SENSED.join(", ")
-            ),
-        )),
-    }
-}
 
 params! {
     /// Sensors of a digital loop: hub encoder, root strain gauge and the

@@ -30,7 +30,7 @@ use crate::actuator::{
     SaturationConfig, StageOrder, StepRate, CHAIN_NAMES,
 };
 use crate::beam::{Beam, Discretization, DISCRETIZATIONS, MAX_NODES, MIN_NODES};
-use crate::control::{scaled, Controller, ControllerConfig, HeldSignals, Measurement};
+use crate::control::{scaled, Controller, ControllerConfig, HeldSignals, Measurement, RunContext};
 use crate::disturbance::{Disturbance, DisturbanceConfig};
 use crate::error::{FmError, FmResult, Num};
 use crate::integrate::{Scheme, State, Stepper, SCHEMES};
@@ -315,15 +315,12 @@ impl SimConfig {
         };
         if let Some(c) = &self.sensors {
             c.check_loop("sensors", self.ts)?;
-            crate::sensors::check_controller(&self.controller)?;
         }
-        if let ControllerConfig::OpenLoop(p) = &self.controller {
-            p.source()
-                .covers(n_steps as f64 * self.dt, "controller.torque")?;
-        }
-        if let ControllerConfig::Linear(p) = &self.controller {
-            p.check_period(self.ts)?;
-        }
+        self.controller.check_run(&RunContext {
+            t_end: n_steps as f64 * self.dt,
+            ts: self.ts,
+            sensed: self.sensors.as_ref().map(|_| &crate::sensors::SENSED[..]),
+        })?;
         let layout = Layout::new(
             n_steps,
             self.stride,

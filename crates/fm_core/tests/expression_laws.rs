@@ -1,7 +1,7 @@
 //! The built-in laws restated as expressions run as the built-ins on the
-//! paper presets (`ExpressionParams::{pid, adaptive, proposed}`).
+//! paper presets (`ControllerConfig::restated`).
 
-use fm_core::control::{ControllerConfig, ExpressionParams};
+use fm_core::control::ControllerConfig;
 use fm_core::{presets, simulate, FmResult, SimOutput};
 
 fn never() -> bool {
@@ -11,11 +11,8 @@ fn never() -> bool {
 /// The preset's run and the run of its law restated as expressions.
 fn both(method: &str) -> FmResult<(SimOutput, SimOutput)> {
     let cfg = presets::preset("paper", method)?;
-    let restated = match &cfg.controller {
-        ControllerConfig::Pid(p) => ExpressionParams::pid(p),
-        ControllerConfig::Adaptive(p) => ExpressionParams::adaptive(p),
-        ControllerConfig::Proposed(p) => ExpressionParams::proposed(p),
-        other => panic!("no restatement of {other:?}"),
+    let Some(restated) = cfg.controller.restated() else {
+        panic!("no restatement of {:?}", cfg.controller);
     };
     let mut e = cfg.clone();
     e.controller = ControllerConfig::Expression(restated);

@@ -27,6 +27,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(schema::check, m)?)?;
     m.add_function(wrap_pyfunction!(schema::validate, m)?)?;
     m.add_function(wrap_pyfunction!(schema::recorded_instants, m)?)?;
+    m.add_function(wrap_pyfunction!(schema::restated, m)?)?;
     m.add_function(wrap_pyfunction!(runs::grid, m)?)?;
     m.add_function(wrap_pyfunction!(schema::measured, m)?)?;
     m.add_function(wrap_pyfunction!(runs::lti, m)?)?;

@@ -108,3 +108,20 @@ pub(crate) fn recorded_instants(py: Python<'_>, config: &Bound<'_, PyAny>) -> Py
         .map(|l| l.records)
         .map_err(|e| to_pyerr(py, e.into()))
 }
+
+/// A controller dict's law restated as an expression law
+/// (`ControllerKind::restated`), as the dict of an `expression` controller;
+/// None for a kind without a restatement.
+#[pyfunction]
+pub(crate) fn restated<'py>(
+    py: Python<'py>,
+    controller: &Bound<'py, PyAny>,
+) -> PyResult<Option<Bound<'py, PyAny>>> {
+    let c: fm_core::control::ControllerConfig = from_py(py, controller, "controller")?;
+    c.validate("controller")
+        .map_err(|e| to_pyerr(py, e.into()))?;
+    let e = c
+        .restated()
+        .map(fm_core::control::ControllerConfig::Expression);
+    e.map(|e| ser(py, &e)).transpose()
+}

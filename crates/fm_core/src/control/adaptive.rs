@@ -2,7 +2,10 @@
 //! u = -k*u_a - (k1 + T_hat)*alpha_L - I_hat*beta*theta_dot - k_theta*theta_n,
 //! T_hat' = a1*alpha_L*u_a - a1*a2*T_hat, I_hat' = a3*beta*theta_dot*u_a - a3*a4*I_hat.
 
-use super::{check_ts, tracking_error, ControlSignals, Controller, Leakage, Measurement, Signals};
+use super::{
+    check_ts, tracking_error, ControlSignals, Controller, ExpressionParams, Leakage, Measurement,
+    Signals,
+};
 use crate::error::FmResult;
 use crate::params;
 use crate::schema::Rule;
@@ -37,7 +40,34 @@ params! {
     }
 }
 
-builds!(AdaptiveParams => AdaptiveController);
+builds!(
+    AdaptiveParams => AdaptiveController,
+    /// The adaptive baseline of ref. \[32\] restated as expressions.
+    fn restated(&self) -> Option<ExpressionParams> {
+        let p = self;
+        Some(ExpressionParams::with(
+            "-k*u_a - (k1 + T_hat)*tip - I_hat*beta*theta_dot - k_theta*theta_n",
+            &[
+                ("k", p.k),
+                ("k1", p.k1),
+                ("beta", p.beta),
+                ("k_theta", p.k_theta),
+                ("a1", p.a1),
+                ("a2", p.a2),
+                ("a3", p.a3),
+                ("a4", p.a4),
+            ],
+            &[
+                ("theta_n", "theta - theta_d"),
+                ("u_a", "theta_dot + beta*theta_n"),
+            ],
+            &[
+                ("T_hat", "a1*tip*u_a - a1*a2*T_hat", p.t_hat0),
+                ("I_hat", "a3*beta*theta_dot*u_a - a3*a4*I_hat", p.i_hat0),
+            ],
+        ))
+    }
+);
 
 #[derive(Debug, Clone)]
 pub(crate) struct AdaptiveController {

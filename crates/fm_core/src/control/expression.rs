@@ -32,7 +32,7 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use super::law::{Law, LawController};
-use super::{Controller, ControllerKind, Measurement, Signals, MEASURED, N_MEASURED};
+use super::{Controller, ControllerKind, Measurement, RunContext, Signals, MEASURED, N_MEASURED};
 use crate::cache::Recent;
 use crate::error::{FmError, FmResult};
 use crate::params;
@@ -120,6 +120,37 @@ impl ControllerKind for ExpressionParams {
             // command that is NaN stops the run as diverged.
             Err(_) => Box::new(LawController::new(Program::nan())),
         }
+    }
+
+    /// With sensors, every signal the law reads is one they give: the
+    /// compiled law's reads, each reported at the first expression naming
+    /// it.
+    fn check_run(&self, run: &RunContext, path: &str) -> FmResult<()> {
+        let Some(sensed) = run.sensed else {
+            return Ok(());
+        };
+        let reads = Program::compile(self)
+            .map_err(|e| e.clone().at(self, path))?
+            .reads();
+        let Some(i) =
+            (0..MEASURED.len()).find(|&i| reads.contains(i) && !sensed.contains(&MEASURED[i].name))
+        else {
+            return Ok(());
+        };
+        let name = MEASURED[i].name;
+        let parts = std::iter::once(("command".to_string(), &self.command))
+            .chain(self.defs.iter().map(|(n, e)| (format!("defs.{n}"), e)))
+            .chain(
+                self.states
+                    .iter()
+                    .map(|(n, s)| (format!("states.{n}.rate"), &s.rate)),
+            );
+        let at = parts
+            .filter(|(_, e)| names(e).iter().any(|w| w == name))
+            .map(|(f, _)| f)
+            .next()
+            .unwrap_or_else(|| "command".to_string());
+        run.check_sensed(&join(path, &at), name)
     }
 }
 
@@ -1216,7 +1247,8 @@ impl Law for Program {
 }
 
 impl ExpressionParams {
-    fn with(
+    /// A law from its parts, as `&str`s (the built-in laws' restatements).
+    pub(crate) fn with(
         command: &str,
         params: &[(&str, f64)],
         defs: &[(&str, &str)],
@@ -1240,82 +1272,6 @@ impl ExpressionParams {
                 })
                 .collect(),
         }
-    }
-
-    /// The PID baseline restated as expressions.
-    pub fn pid(p: &super::PidParams) -> Self {
-        Self::with(
-            "-kp*theta_n - kd*theta_dot - ki*integral",
-            &[("kp", p.kp), ("ki", p.ki), ("kd", p.kd)],
-            &[("theta_n", "theta - theta_d")],
-            &[("integral", "theta_n", 0.0)],
-        )
-    }
-
-    /// The adaptive baseline of ref. \[32\] restated as expressions.
-    pub fn adaptive(p: &super::AdaptiveParams) -> Self {
-        Self::with(
-            "-k*u_a - (k1 + T_hat)*tip - I_hat*beta*theta_dot - k_theta*theta_n",
-            &[
-                ("k", p.k),
-                ("k1", p.k1),
-                ("beta", p.beta),
-                ("k_theta", p.k_theta),
-                ("a1", p.a1),
-                ("a2", p.a2),
-                ("a3", p.a3),
-                ("a4", p.a4),
-            ],
-            &[
-                ("theta_n", "theta - theta_d"),
-                ("u_a", "theta_dot + beta*theta_n"),
-            ],
-            &[
-                ("T_hat", "a1*tip*u_a - a1*a2*T_hat", p.t_hat0),
-                ("I_hat", "a3*beta*theta_dot*u_a - a3*a4*I_hat", p.i_hat0),
-            ],
-        )
-    }
-
-    /// The proposed law, eqs. (16)-(21), restated as expressions.
-    pub fn proposed(p: &super::ProposedParams) -> Self {
-        let mu = p.mu;
-        Self::with(
-            // eq. (17)
-            "-e1_hat^2 * n^2 * u_a / (abs(e1_hat*n*u_a) + w)",
-            &[
-                ("k", p.k),
-                ("k_theta", p.k_theta),
-                ("beta", p.beta),
-                ("k1", p.k1),
-                ("o2", p.o2),
-                ("w", p.w),
-                ("mu1", mu[0]),
-                ("mu2", mu[1]),
-                ("mu3", mu[2]),
-                ("mu4", mu[3]),
-                ("mu5", mu[4]),
-                ("mu6", mu[5]),
-                ("mu7", mu[6]),
-                ("mu8", mu[7]),
-            ],
-            &[
-                ("theta_n", "theta - theta_d"),
-                ("u_a", "theta_dot + beta*theta_n"),
-                // eq. (16)
-                (
-                    "n",
-                    "k*u_a + I_hat*beta*theta_dot + T_hat*tip + k1*tip + k_theta*theta_n \
-                     + tanh(u_a/o2)*r_hat",
-                ),
-            ],
-            &[
-                ("e1_hat", "mu1*u_a*n - mu1*mu2*e1_hat", p.e1_hat0), // eq. (18)
-                ("I_hat", "mu3*u_a*beta*theta_dot - mu3*mu4*I_hat", p.i_hat0), // eq. (19)
-                ("r_hat", "mu5*u_a*tanh(u_a/o2) - mu5*mu6*r_hat", p.r_hat0), // eq. (20)
-                ("T_hat", "mu7*u_a*tip - mu7*mu8*T_hat", p.t_hat0),  // eq. (21)
-            ],
-        )
     }
 }
 
@@ -1713,12 +1669,7 @@ mod tests {
         );
         use super::super::ControllerConfig as C;
         for c in [C::paper_proposed(), C::paper_pid(), C::paper_adaptive()] {
-            let restated = match &c {
-                C::Proposed(q) => ExpressionParams::proposed(q),
-                C::Pid(q) => ExpressionParams::pid(q),
-                C::Adaptive(q) => ExpressionParams::adaptive(q),
-                _ => unreachable!(),
-            };
+            let restated = c.restated().unwrap();
             let (mut full, mut part) = (restated.build(), restated.build());
             let built = c.build("c").unwrap();
             assert_eq!(

@@ -17,7 +17,7 @@
 
 use nalgebra::DMatrix;
 
-use super::{check_ts, ControlSignals, Controller, Measurement, MEASURED};
+use super::{check_ts, ControlSignals, Controller, Measurement, RunContext, MEASURED};
 use crate::error::{FmError, FmResult, Num};
 use crate::params;
 use crate::schema::{join, Rule};
@@ -143,16 +143,15 @@ impl LinearParams {
     }
 
     /// A discrete law runs only in a sampled loop of its own period: checked
-    /// against the run's `ts` before the run (errors name
-    /// `controller.period`).
-    pub fn check_period(&self, ts: Option<f64>) -> FmResult<()> {
+    /// against the run's `ts` before the run (errors name `{path}.period`).
+    fn check_period(&self, ts: Option<f64>, path: &str) -> FmResult<()> {
         let Some(period) = self.period else {
             return Ok(());
         };
-        let name = "controller.period";
+        let name = join(path, "period");
         match ts {
             None => Err(FmError::invalid(
-                name,
+                &name,
                 Num(period),
                 format!(
                     "a discrete law runs in a sampled loop: set ts = {} s, or drop period \
@@ -161,7 +160,7 @@ impl LinearParams {
                 ),
             )),
             Some(ts) if (ts - period).abs() > PERIOD_RTOL * period => Err(FmError::invalid(
-                name,
+                &name,
                 Num(period),
                 format!("must equal the control period ts = {} s", Num(ts)),
             )),
@@ -173,6 +172,16 @@ impl LinearParams {
 impl super::ControllerKind for LinearParams {
     fn build(&self) -> Box<dyn Controller> {
         Box::new(LinearController::new(self))
+    }
+
+    /// A discrete law's period is the loop's; with sensors, every input is
+    /// one they give.
+    fn check_run(&self, run: &RunContext, path: &str) -> FmResult<()> {
+        self.check_period(run.ts, path)?;
+        for (k, name) in self.inputs.iter().enumerate() {
+            run.check_sensed(&join(path, &format!("inputs.{}", k + 1)), name)?;
+        }
+        Ok(())
     }
 }
 
@@ -442,10 +451,15 @@ mod tests {
             assert_eq!(ctl.update(&m, 0.01).unwrap().u_d, expect);
         }
         expect_invalid(ctl.update(&m, 0.02), "ts");
-        p.check_period(Some(0.01)).unwrap();
-        expect_invalid(p.check_period(Some(0.001)), "controller.period");
-        expect_invalid(p.check_period(None), "controller.period");
-        LinearParams::default().check_period(None).unwrap();
+        p.check_period(Some(0.01), "controller").unwrap();
+        expect_invalid(
+            p.check_period(Some(0.001), "controller"),
+            "controller.period",
+        );
+        expect_invalid(p.check_period(None, "controller"), "controller.period");
+        LinearParams::default()
+            .check_period(None, "controller")
+            .unwrap();
     }
 
     #[test]

@@ -17,11 +17,12 @@ use crate::{kinds, params};
 
 /// `$params` builds `$controller::new(&params)`.
 macro_rules! builds {
-    ($params:ty => $controller:ident) => {
+    ($params:ty => $controller:ident $(, $item:item)*) => {
         impl super::ControllerKind for $params {
             fn build(&self) -> Box<dyn Controller> {
                 Box::new($controller::new(self))
             }
+            $($item)*
         }
     };
 }
@@ -37,8 +38,7 @@ mod proposed;
 
 pub use adaptive::AdaptiveParams;
 pub use expression::{
-    names as expression_names, ExprError, ExpressionParams, Program, StateSpec,
-    MAX_DEPTH as MAX_EXPRESSION_DEPTH,
+    ExprError, ExpressionParams, Program, StateSpec, MAX_DEPTH as MAX_EXPRESSION_DEPTH,
 };
 pub use law::{Law, LawController, ESTIMATE_NAMES};
 pub use linear::LinearParams;
@@ -154,10 +154,63 @@ impl Profile<'_> {
     }
 }
 
-/// What every controller's params struct does: build the controller.
+/// What a kind is checked against before a run
+/// ([`ControllerKind::check_run`]): the parts of the scenario outside the
+/// controller's own table.
+#[derive(Debug, Clone, Copy)]
+pub struct RunContext {
+    /// The run's length [s] (its steps times dt).
+    pub t_end: f64,
+    /// The control period [s]; `None` for the continuous-time loop.
+    pub ts: Option<f64>,
+    /// With sensors, the signals of [`MEASURED`] they give (every other
+    /// one reads NaN); `None` without sensors.
+    pub sensed: Option<&'static [&'static str]>,
+}
+
+impl RunContext {
+    /// Refuses a law that reads the signal `name` (at `path` of the
+    /// scenario) when the run's sensors do not give it: it would read NaN.
+    /// Names outside [`MEASURED`] (`t`, `theta_d`, a law's own) pass.
+    pub fn check_sensed(&self, path: &str, name: &str) -> FmResult<()> {
+        let Some(sensed) = self.sensed else {
+            return Ok(());
+        };
+        if !MEASURED.iter().any(|s| s.name == name) || sensed.contains(&name) {
+            return Ok(());
+        }
+        Err(FmError::invalid(
+            path,
+            format!("(reads {name})"),
+            format!(
+                "reads `{name}`, which no sensor gives: with sensors a law reads {} \
+                 (and t, theta_d)",
+                sensed.join(", ")
+            ),
+        ))
+    }
+}
+
+/// What every controller's params struct knows of itself: how to build the
+/// controller, what it needs of the run, and how it reads as an expression
+/// law. A new kind implements this and joins [`ControllerConfig`].
 pub trait ControllerKind {
     /// The controller in its initial state (the params are validated).
     fn build(&self) -> Box<dyn Controller>;
+
+    /// The checks against the rest of the scenario (the run's length, its
+    /// control period, its sensors); errors name `{path}.{field}`. The
+    /// built-in laws read theta, theta_dot and tip, which every sensor set
+    /// gives, and need nothing of the run.
+    fn check_run(&self, _run: &RunContext, _path: &str) -> FmResult<()> {
+        Ok(())
+    }
+
+    /// The same law restated as an expression law, where one exists (the
+    /// paper's laws): it runs as the built-in does, to the solve's tolerance.
+    fn restated(&self) -> Option<ExpressionParams> {
+        None
+    }
 }
 
 kinds! {
@@ -259,6 +312,11 @@ impl ControllerKind for NoControlParams {
 impl ControllerKind for OpenLoopParams {
     fn build(&self) -> Box<dyn Controller> {
         Box::new(OpenLoopController::new(self.source()))
+    }
+
+    /// A series must cover the run.
+    fn check_run(&self, run: &RunContext, path: &str) -> FmResult<()> {
+        self.source().covers(run.t_end, &join(path, "torque"))
     }
 }
 
@@ -371,6 +429,17 @@ impl ControllerConfig {
     /// Adaptive baseline with the paper's gains ([`AdaptiveParams`] defaults).
     pub fn paper_adaptive() -> Self {
         ControllerConfig::Adaptive(AdaptiveParams::default())
+    }
+
+    /// The kind's checks against the run ([`ControllerKind::check_run`]),
+    /// its errors under `controller`.
+    pub fn check_run(&self, run: &RunContext) -> FmResult<()> {
+        self.as_dyn().check_run(run, "controller")
+    }
+
+    /// The law restated as an expression law ([`ControllerKind::restated`]).
+    pub fn restated(&self) -> Option<ExpressionParams> {
+        self.as_dyn().restated()
     }
 
     /// Validate, then build the controller in its initial state.

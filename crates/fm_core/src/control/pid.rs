@@ -1,7 +1,9 @@
 //! PID baseline (paper Section IV):
 //! u = -kp*theta_n - kd*theta_dot - ki*Int theta_n.
 
-use super::{check_ts, tracking_error, ControlSignals, Controller, Measurement, Signals};
+use super::{
+    check_ts, tracking_error, ControlSignals, Controller, ExpressionParams, Measurement, Signals,
+};
 use crate::error::FmResult;
 use crate::params;
 use crate::schema::Rule;
@@ -19,7 +21,19 @@ params! {
     }
 }
 
-builds!(PidParams => PidController);
+builds!(
+    PidParams => PidController,
+    /// The PID baseline restated as expressions.
+    fn restated(&self) -> Option<ExpressionParams> {
+        let p = self;
+        Some(ExpressionParams::with(
+            "-kp*theta_n - kd*theta_dot - ki*integral",
+            &[("kp", p.kp), ("ki", p.ki), ("kd", p.kd)],
+            &[("theta_n", "theta - theta_d")],
+            &[("integral", "theta_n", 0.0)],
+        ))
+    }
+);
 
 #[derive(Debug, Clone)]
 pub(crate) struct PidController {

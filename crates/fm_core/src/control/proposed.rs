@@ -1,6 +1,9 @@
 //! Proposed adaptive robust quantized control, eqs. (16)-(21).
 
-use super::{check_ts, tracking_error, ControlSignals, Controller, Leakage, Measurement, Signals};
+use super::{
+    check_ts, tracking_error, ControlSignals, Controller, ExpressionParams, Leakage, Measurement,
+    Signals,
+};
 use crate::error::FmResult;
 use crate::params;
 use crate::schema::Rule;
@@ -50,7 +53,50 @@ struct Estimates {
     t: f64,
 }
 
-builds!(ProposedParams => ProposedController);
+builds!(
+    ProposedParams => ProposedController,
+    /// The proposed law, eqs. (16)-(21), restated as expressions.
+    fn restated(&self) -> Option<ExpressionParams> {
+        let p = self;
+        let mu = p.mu;
+        Some(ExpressionParams::with(
+            // eq. (17)
+            "-e1_hat^2 * n^2 * u_a / (abs(e1_hat*n*u_a) + w)",
+            &[
+                ("k", p.k),
+                ("k_theta", p.k_theta),
+                ("beta", p.beta),
+                ("k1", p.k1),
+                ("o2", p.o2),
+                ("w", p.w),
+                ("mu1", mu[0]),
+                ("mu2", mu[1]),
+                ("mu3", mu[2]),
+                ("mu4", mu[3]),
+                ("mu5", mu[4]),
+                ("mu6", mu[5]),
+                ("mu7", mu[6]),
+                ("mu8", mu[7]),
+            ],
+            &[
+                ("theta_n", "theta - theta_d"),
+                ("u_a", "theta_dot + beta*theta_n"),
+                // eq. (16)
+                (
+                    "n",
+                    "k*u_a + I_hat*beta*theta_dot + T_hat*tip + k1*tip + k_theta*theta_n \
+                     + tanh(u_a/o2)*r_hat",
+                ),
+            ],
+            &[
+                ("e1_hat", "mu1*u_a*n - mu1*mu2*e1_hat", p.e1_hat0), // eq. (18)
+                ("I_hat", "mu3*u_a*beta*theta_dot - mu3*mu4*I_hat", p.i_hat0), // eq. (19)
+                ("r_hat", "mu5*u_a*tanh(u_a/o2) - mu5*mu6*r_hat", p.r_hat0), // eq. (20)
+                ("T_hat", "mu7*u_a*tip - mu7*mu8*T_hat", p.t_hat0),  // eq. (21)
+            ],
+        ))
+    }
+);
 
 #[derive(Debug, Clone)]
 pub(crate) struct ProposedController {
