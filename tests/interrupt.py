@@ -34,7 +34,7 @@ def interrupt_chunk(monkeypatch: Any, sw: Any, which: int, keep: int) -> None:
     """Makes the sweep's ``which``-th chunk (from 1) stop as a Ctrl-C in the
     core stops it: its first ``keep`` runs finished, the rest "cancelled",
     all of them on the KeyboardInterrupt as ``exc.partial``."""
-    real = sw._run_chunk
+    real = sw.execute.run_batch
     calls = {"n": 0}
 
     def run(configs: Any, *args: Any, **kwargs: Any) -> Any:
@@ -42,10 +42,10 @@ def interrupt_chunk(monkeypatch: Any, sw: Any, which: int, keep: int) -> None:
         out = real(configs, *args, **kwargs)
         if calls["n"] == which:
             for r in out[keep:]:
-                r.update(sw._nan_result("cancelled", "interrupted"))
+                r.update(sw.execute.nan_result("cancelled", "interrupted"))
             exc = KeyboardInterrupt()
             exc.partial = out  # type: ignore[attr-defined]
             raise exc
         return out
 
-    monkeypatch.setattr(sw, "_run_chunk", run)
+    monkeypatch.setattr(sw.execute, "run_batch", run)

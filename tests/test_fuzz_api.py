@@ -426,17 +426,17 @@ def test_sweep_space_validation(space):
 
     # The space must be validated before anything runs.
     calls = []
-    orig = sw._run_chunk
+    orig = sw.execute.run_batch
 
     def spy(*a, **k):
         calls.append(1)
         return orig(*a, **k)
 
-    sw._run_chunk = spy
+    sw.execute.run_batch = spy
     try:
         df, exc = _call(fq.sweep, SWEEP_BASE, space, n=2, progress=False)
     finally:
-        sw._run_chunk = orig
+        sw.execute.run_batch = orig
     if exc is not None:
         assert isinstance(exc, InvalidParameterError), f"{type(exc).__name__}: {exc}"
         assert not calls, "the sweep ran samples before rejecting the space"

@@ -113,7 +113,7 @@ def test_an_oversized_sweep_is_refused_before_any_bookkeeping(monkeypatch, metho
     def boom(*a, **k):
         raise AssertionError("ran")
 
-    monkeypatch.setattr(sw, "_run_chunk", boom)
+    monkeypatch.setattr(sw.execute, "run_batch", boom)
     with pytest.raises(fq.InvalidParameterError) as ei:
         fq.sweep(_pid(), {"controller.kp": ("uniform", 1, 2)}, n=10**9, method=method)
     assert ei.value.name == "n"
@@ -153,17 +153,17 @@ def test_aliased_axes_are_refused():
 
 
 def test_ctrl_c_keeps_the_chunks_samples_refused_in_python(monkeypatch):
-    real = sw._run_chunk
+    real = sw.execute.run_batch
 
     def interrupted(configs, *args, **kwargs):
         out = real(configs, *args, **kwargs)
         for r in out[1:]:
-            r.update(sw._nan_result("cancelled", "interrupted"))
+            r.update(sw.execute.nan_result("cancelled", "interrupted"))
         exc = KeyboardInterrupt()
         exc.partial = out
         raise exc
 
-    monkeypatch.setattr(sw, "_run_chunk", interrupted)
+    monkeypatch.setattr(sw.execute, "run_batch", interrupted)
     # A profile function giving 17 values on 8 intervals is refused when the
     # sample's config is built, in Python (Scenario.to_core evaluates it)
     sc = _pid().replace(initial=fq.NodalState(alpha=lambda z: np.zeros(17)))

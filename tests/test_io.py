@@ -4,7 +4,6 @@ line's help."""
 
 from __future__ import annotations
 
-import flexquant as fq
 import pytest
 from flexquant import io
 from flexquant.cli import build_parser
@@ -63,10 +62,3 @@ def test_the_command_line_lists_every_format_of_its_registry(command, registry):
     text = _help(command)
     for ext, fmt in registry.items():
         assert f"{ext} ({fmt.brief})" in text, ext
-
-
-def test_the_old_names_are_the_registries():
-    assert fq.sweeps.SWEEP_FORMATS is io.FRAMES
-    from flexquant.export import RESULT_FORMATS
-
-    assert RESULT_FORMATS is io.RESULTS

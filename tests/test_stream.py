@@ -36,7 +36,7 @@ def _same(a: pd.DataFrame, b: pd.DataFrame) -> None:
 
 @pytest.mark.parametrize("keep_trajectory", [False, True])
 def test_a_streamed_sweep_is_the_in_memory_sweep(tmp_path, monkeypatch, keep_trajectory):
-    monkeypatch.setattr(sw, "STREAM_ROWS", 5)
+    monkeypatch.setattr(sw.sinks, "STREAM_ROWS", 5)
     kw = dict(n=9, seed=3, chunk_size=4, progress=False, keep_trajectory=keep_trajectory)
     ref = fq.sweep(_pid(), SPACE, **kw)
     out = tmp_path / "rows.parquet"
@@ -58,22 +58,22 @@ def test_a_streamed_sweep_is_the_in_memory_sweep(tmp_path, monkeypatch, keep_tra
 
 
 def test_a_streamed_sweep_holds_at_most_a_row_group_in_memory(tmp_path, monkeypatch):
-    monkeypatch.setattr(sw, "STREAM_ROWS", 6)
+    monkeypatch.setattr(sw.sinks, "STREAM_ROWS", 6)
     held: list[int] = []
-    real = sw._Stream.update
+    real = sw.sinks.Stream.add
 
-    def update(self, n):
-        real(self, n)
-        held.append(len(self.pending[1]) + len(self.results))
+    def add(self, params, rows):
+        real(self, params, rows)
+        held.append(len(self.pending[1]))
 
-    monkeypatch.setattr(sw._Stream, "update", update)
+    monkeypatch.setattr(sw.sinks.Stream, "add", add)
     df = fq.sweep(_pid(), SPACE, n=10, chunk_size=4, progress=False, out=tmp_path / "r.parquet")
     assert len(df) == 20 and list(df["sample"]) == list(range(20))
     assert len(held) == 5 and max(held) < 6 + 4, held
 
 
 def test_ctrl_c_keeps_the_finished_rows_in_the_file(tmp_path, monkeypatch):
-    monkeypatch.setattr(sw, "STREAM_ROWS", 4)
+    monkeypatch.setattr(sw.sinks, "STREAM_ROWS", 4)
     interrupt_chunk(monkeypatch, sw, which=3, keep=1)
     out = tmp_path / "r.parquet"
     space = {"controller.kp": ("uniform", 10.0, 30.0)}
@@ -89,8 +89,8 @@ def test_ctrl_c_keeps_the_finished_rows_in_the_file(tmp_path, monkeypatch):
 
 
 def test_an_error_keeps_the_finished_rows_and_names_itself(tmp_path, monkeypatch):
-    monkeypatch.setattr(sw, "STREAM_ROWS", 4)
-    real = sw._run_chunk
+    monkeypatch.setattr(sw.sinks, "STREAM_ROWS", 4)
+    real = sw.execute.run_batch
     calls = {"n": 0}
 
     def failing_third_chunk(configs, *args, **kwargs):
@@ -99,7 +99,7 @@ def test_an_error_keeps_the_finished_rows_and_names_itself(tmp_path, monkeypatch
             raise MemoryError("no room for the chunk")
         return real(configs, *args, **kwargs)
 
-    monkeypatch.setattr(sw, "_run_chunk", failing_third_chunk)
+    monkeypatch.setattr(sw.execute, "run_batch", failing_third_chunk)
     out = tmp_path / "r.parquet"
     with pytest.raises(MemoryError):
         fq.sweep(
@@ -112,7 +112,7 @@ def test_an_error_keeps_the_finished_rows_and_names_itself(tmp_path, monkeypatch
 
 
 def test_certificates_are_streamed_with_their_rows(tmp_path, monkeypatch):
-    monkeypatch.setattr(sw, "STREAM_ROWS", 2)
+    monkeypatch.setattr(sw.sinks, "STREAM_ROWS", 2)
     sc = scenarios.paper("proposed").replace(t_end=0.05)
     space = {"controller.k": [5.0, 10.0, 14.0], "controller.k_theta": [20.0, 40.0]}
     ref = fq.sweep(sc, space, certify=True, progress=False)
@@ -132,10 +132,10 @@ def test_out_must_name_a_parquet_file(tmp_path):
 def test_an_empty_stream_still_has_its_columns(tmp_path, monkeypatch):
     def interrupted_at_once(configs, *args, **kwargs):
         exc = KeyboardInterrupt()
-        exc.partial = [sw._nan_result("cancelled", "interrupted") for _ in configs]
+        exc.partial = [sw.execute.nan_result("cancelled", "interrupted") for _ in configs]
         raise exc
 
-    monkeypatch.setattr(sw, "_run_chunk", interrupted_at_once)
+    monkeypatch.setattr(sw.execute, "run_batch", interrupted_at_once)
     out = tmp_path / "r.parquet"
     with pytest.warns(RuntimeWarning, match="interrupted"):
         df = fq.sweep(_pid(), {"controller.kp": [10.0, 20.0]}, progress=False, out=out)

@@ -74,7 +74,7 @@ def test_bad_space_names_path_before_running(monkeypatch, path, spec, needle):
     def boom(*a, **k):
         raise AssertionError("ran before validating")
 
-    monkeypatch.setattr(sw, "_run_chunk", boom)
+    monkeypatch.setattr(sw.execute, "run_batch", boom)
     with pytest.raises(fq.InvalidParameterError) as ei:
         fq.sweep(_pid(), {"controller.kd": [5.0], path: spec}, n=2, progress=False)
     assert ei.value.name == path
@@ -389,7 +389,7 @@ def test_modal_engine_on_dask_equals_local_bit_for_bit(dask_client, family):
 def test_a_sweep_streamed_from_dask_equals_local(dask_client, tmp_path, monkeypatch):
     # Chunks finish in any order on dask; the file's rows are read back in
     # sample order.
-    monkeypatch.setattr(sw, "STREAM_ROWS", 3)
+    monkeypatch.setattr(sw.sinks, "STREAM_ROWS", 3)
     local = fq.sweep(_pid(0.2), SPACE, n=4, seed=5, progress=False)
     out = tmp_path / "d.parquet"
     remote = fq.sweep(
@@ -501,7 +501,7 @@ def _no_runs(monkeypatch):
     def boom(*a, **k):
         raise AssertionError("a sample ran before the config was checked")
 
-    monkeypatch.setattr(sw, "_run_chunk", boom)
+    monkeypatch.setattr(sw.execute, "run_batch", boom)
 
 
 def _cfg(tmp_path, space_line, extra=""):
@@ -567,7 +567,7 @@ def test_rows_that_cannot_be_written_are_kept_and_named(tmp_path, capsys, monkey
     def fail(df, path):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(sw, "write_csv", fail)  # the .csv writer of io.FRAMES
+    monkeypatch.setattr(sw.frames, "write_csv", fail)  # the .csv writer of io.FRAMES
     cfg = _cfg(tmp_path, '"controller.kp" = [10.0, 20.0, 30.0]')
     out = tmp_path / "r.csv"
     rc = cli_main(["sweep", str(cfg), "--out", str(out), "--quiet"])
@@ -588,7 +588,7 @@ def test_streamed_rows_that_cannot_be_written_are_kept_and_named(
     # The second row group fails (the first stays in the file), or the first.
     import pyarrow.parquet as pq
 
-    monkeypatch.setattr(sw, "STREAM_ROWS", 4)
+    monkeypatch.setattr(sw.sinks, "STREAM_ROWS", 4)
     real = pq.ParquetWriter.write_table
     calls = {"n": 0}
 

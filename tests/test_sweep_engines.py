@@ -1,7 +1,7 @@
 """The sweep engines (``fq.sweep(engine=...)``): the modal engine's rows
 against the single runs (the stated bound), their independence of chunking,
 threads and dask, the fallback to the dense path, and the sample dicts built
-from the base scenario's (``sweeps._Template``) against the full build."""
+from the base scenario's (``sweeps.execute.Template``) against the full build."""
 
 from __future__ import annotations
 
@@ -127,8 +127,8 @@ def test_an_unknown_engine_is_refused_naming_it(engine):
 def test_sample_dicts_from_the_template_are_the_full_builds(space):
     sc = _proposed(0.3)
     random = any(isinstance(v, tuple) for v in space.values())
-    design = sw._Design(sw.parse_space(space, sc), 4 if random else None, 3, "random")
-    tpl = sw._Template(sc, [a.path for a in design.axes])
+    design = sw.space.Design(sw.parse_space(space, sc), 4 if random else None, 3, "random")
+    tpl = sw.execute.Template(sc, [a.path for a in design.axes])
     assert tpl.base is not None
     built = [tpl.build(design.values(i)) for i in range(design.size)]
     full = [set_paths(sc, design.values(i)).to_core() for i in range(design.size)]
@@ -140,7 +140,7 @@ def test_sample_dicts_from_the_template_are_the_full_builds(space):
 def test_the_template_steps_aside_where_the_grid_or_a_kind_changes():
     sc = _proposed(0.3)
     for paths in (["n_nodes"], ["plant.L"], ["controller.kind"], ["quantizer"], ["nope.x"]):
-        assert sw._Template(sc, paths).base is None, paths
+        assert sw.execute.Template(sc, paths).base is None, paths
 
 
 def test_the_cli_takes_the_engine_from_the_sweep_config(tmp_path, capsys):

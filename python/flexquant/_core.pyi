@@ -26,6 +26,7 @@ __all__ = [
     "natural_frequencies",
     "preset",
     "recorded_instants",
+    "restated",
     "schema",
     "settling_time",
     "signals",

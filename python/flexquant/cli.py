@@ -23,11 +23,12 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import os
 import sys
 import time
 import warnings
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
@@ -39,6 +40,7 @@ if TYPE_CHECKING:
     from distributed import Client
 
     from .config import Scenario
+    from .sweeps import SweepSpec
 
 EXIT_OK = 0
 EXIT_NOT_CERTIFIED = 1
@@ -61,38 +63,20 @@ class CliError(Exception):
         self.code = code
 
 
-def _preset(spec: str) -> Scenario | None:
-    """The preset named FAMILY-METHOD (``paper-proposed``, ``rig-pid``, ...),
-    or None when ``spec`` names none."""
-    from . import scenarios
-
-    family, _, method = spec.partition("-")
-    if family in scenarios.FAMILIES and method in scenarios.METHODS:
-        return scenarios.preset(family, method)
-    return None
-
-
-def _preset_names() -> str:
-    """The preset names in words, for messages: the families and methods."""
-    from . import scenarios
-
-    families = ", ".join(f"{f}-METHOD" for f in scenarios.FAMILIES)
-    return f"{families}; METHOD one of {', '.join(scenarios.METHODS)}"
-
-
 def _read_scenario(path: str | Path) -> Scenario:
     """A preset (FAMILY-METHOD) or a scenario file, an unreadable one
     reported as an input error."""
     from .config import Scenario
     from .errors import InvalidParameterError
+    from .scenarios import named, names
 
-    preset = _preset(str(path))
+    preset = named(str(path))
     if preset is not None:
         return preset
     if not Path(path).exists():
         raise CliError(
             EXIT_USAGE,
-            f"{str(path)!r} is neither a scenario file nor a preset ({_preset_names()})",
+            f"{str(path)!r} is neither a scenario file nor a preset ({names()})",
         )
     try:
         return Scenario.load(path)
@@ -245,89 +229,25 @@ def _print_metrics(m: Mapping[str, Any], theta_d: float, theta0: float) -> None:
         print(f"  {k:<24} {m[k]:.6g}")
 
 
-def _sweep_scenario(cfg: Mapping[str, Any], base: Path) -> Scenario:
-    from .config import Scenario
-    from .errors import ConfigFileError, InvalidParameterError, invalid
-
-    spec = cfg.get("scenario", "paper-proposed")
-    if isinstance(spec, dict):
-        if not spec:
-            raise invalid(
-                "scenario", "{}", "an empty [scenario] table; name a preset or a file, or fill it"
-            )
-        sc = Scenario.from_dict(spec)
-    elif isinstance(spec, str):
-        preset = _preset(spec)
-        if preset is not None:
-            sc = preset
-        else:
-            path = Path(spec)
-            if not path.is_absolute():
-                path = base / path
-            if not path.exists():
-                raise invalid(
-                    "scenario",
-                    repr(spec),
-                    f"not a preset ({_preset_names()}) nor an existing TOML file",
-                )
-            try:
-                sc = Scenario.load(path)
-            except (OSError, ConfigFileError, InvalidParameterError) as e:
-                why = _why(e) if isinstance(e, OSError) else str(e)
-                raise invalid(
-                    "scenario", repr(spec), f"{str(path)!r} is not a valid scenario file: {why}"
-                ) from e
-    else:
-        raise invalid("scenario", None, "a preset name, a TOML path or a [scenario] table")
-    overrides = cfg.get("overrides", {})
-    if not isinstance(overrides, Mapping):
-        raise invalid(
-            "overrides",
-            repr(overrides),
-            "must be a table of dotted path = value, e.g. [overrides] t_end = 2.0",
-        )
-    if overrides:
-        from .schema import set_paths
-
-        sc = set_paths(sc, dict(overrides))
-    return sc
-
-
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from .errors import invalid
-    from .files import read_toml
-    from .metrics import SETTLE_BAND, STEADY_WINDOW_S
-    from .sweeps import DISTRIBUTIONS, StreamError, sweep
+    from .sweeps import StreamError, SweepSpec
 
     out = _output_file("--out", args.out)
     # Parquet rows are streamed to the file as they finish (bounded memory).
     stream = io.FRAMES.check(out, "--out").ext == ".parquet"
-    cfg_path = Path(args.config)
     try:
-        cfg = read_toml(cfg_path, "sweep config")
+        spec = SweepSpec.load(args.config)
     except OSError as e:
         raise CliError(EXIT_USAGE, f"cannot read sweep config {args.config!r}: {_why(e)}") from e
-    known = {"scenario", "overrides", "space", "n", "seed", "method", "chunk_size", "threads",
-             "settle_band", "steady_window_s", "certify", "engine"}  # fmt: skip
-    unknown = sorted(set(cfg) - known)
-    if unknown:
-        raise invalid(
-            unknown[0], None, f"unknown sweep config key (known: {', '.join(sorted(known))})"
+    given = {"threads": args.threads, "chunk_size": args.chunk_size}
+    spec = dataclasses.replace(spec, **{k: v for k, v in given.items() if v is not None})
+    if spec.keep_trajectory and not stream:
+        raise CliError(
+            EXIT_USAGE,
+            f"--out {str(out)!r}: keep_trajectory = true keeps arrays, which a CSV cell cannot "
+            "hold; write to .parquet",
         )
-    sc = _sweep_scenario(cfg, cfg_path.parent)
-    raw_space = cfg.get("space", {})
-    if not isinstance(raw_space, Mapping):
-        raise invalid(
-            "space",
-            repr(raw_space),
-            'must be a table of dotted path = spec, e.g. [space] "controller.kp" = [10, 20]',
-        )
-    space = {}
-    for path, spec in raw_space.items():
-        if isinstance(spec, list) and spec and spec[0] in DISTRIBUTIONS:
-            space[path] = tuple(spec)
-        else:
-            space[path] = spec
+    sc = spec.scenario
     client: Any = None  # a scheduler address, or the client of a local cluster
     cluster = None
     if args.scheduler:
@@ -344,25 +264,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             raise CliError(EXIT_SCHEDULER, f"cannot start a local dask cluster: {e}") from e
     start = time.perf_counter()
     try:
-        df = _quiet_sweep(
-            sweep,
-            sc,
-            space,
-            n=cfg.get("n"),
-            seed=cfg.get("seed", 0),
-            method=cfg.get("method", "random"),
-            chunk_size=args.chunk_size
-            if args.chunk_size is not None
-            else cfg.get("chunk_size", 64),
-            client=client,
-            threads=args.threads if args.threads is not None else cfg.get("threads"),
-            progress=not args.quiet,
-            settle_band=cfg.get("settle_band", SETTLE_BAND),
-            steady_window_s=cfg.get("steady_window_s", STEADY_WINDOW_S),
-            certify=cfg.get("certify", False),
-            engine=cfg.get("engine", "dense"),
-            out=out if stream else None,
-        )
+        df = _quiet_sweep(spec, client=client, progress=not args.quiet, out=out if stream else None)
     except StreamError as e:
         raise CliError(EXIT_OUTPUT, str(e)) from e
     finally:
@@ -447,12 +349,12 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
-def _quiet_sweep(sweep: Callable[..., pd.DataFrame], *args: Any, **kwargs: Any) -> pd.DataFrame:
+def _quiet_sweep(spec: SweepSpec, **kwargs: Any) -> pd.DataFrame:
     """The sweep, without its interruption warning: the command line says it
     in its own line after writing the results."""
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="sweep interrupted", category=RuntimeWarning)
-        return sweep(*args, **kwargs)
+        return spec.run(**kwargs)
 
 
 def _connect(address: str, timeout: float) -> Client:
@@ -473,8 +375,9 @@ def _connect(address: str, timeout: float) -> Client:
 def _cmd_check_gains(args: argparse.Namespace) -> int:
     from .errors import invalid
     from .stability import check
+    from .sweeps.spec import scenario_from
 
-    sc = _sweep_scenario({"scenario": args.scenario}, Path.cwd())
+    sc = scenario_from(args.scenario, Path.cwd())
     sigmas = None
     if args.sigmas:
         try:

@@ -24,16 +24,11 @@ from typing import Any
 import numpy as np
 
 from .files import atomic_write
-from .io import RESULTS
 from .simulate import SIGNALS, SimResult
-
-#: The file formats of a result, by extension (the registry
-#: :data:`flexquant.io.RESULTS`).
-RESULT_FORMATS = RESULTS
 
 
 def write_npz(result: SimResult, path: Path) -> None:
-    """The ``.npz`` writer of :data:`RESULT_FORMATS`."""
+    """The ``.npz`` writer of :data:`flexquant.io.RESULTS`."""
     arrays: dict[str, Any] = {s.name: np.asarray(getattr(result, s.name)) for s in SIGNALS}
     arrays["z"] = np.asarray(result.z)
     for k, v in result.run_attrs().items():
@@ -43,21 +38,21 @@ def write_npz(result: SimResult, path: Path) -> None:
 
 
 def write_netcdf(result: SimResult, path: Path) -> None:
-    """The ``.nc`` writer of :data:`RESULT_FORMATS`."""
+    """The ``.nc`` writer of :data:`flexquant.io.RESULTS`."""
     blob = result.to_xarray().to_netcdf(engine="scipy")
     with atomic_write(path) as fh:
         fh.write(bytes(blob))
 
 
 def write_csv(result: SimResult, path: Path) -> None:
-    """The ``.csv`` writer of :data:`RESULT_FORMATS`."""
+    """The ``.csv`` writer of :data:`flexquant.io.RESULTS`."""
     text = result.to_pandas().to_csv()
     with atomic_write(path) as fh:
         fh.write(text.encode("utf-8"))
 
 
 def write_parquet(result: SimResult, path: Path) -> None:
-    """The ``.parquet`` writer of :data:`RESULT_FORMATS`."""
+    """The ``.parquet`` writer of :data:`flexquant.io.RESULTS`."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 

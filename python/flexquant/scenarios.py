@@ -47,6 +47,33 @@ def preset(family: str, method: str) -> Scenario:
     return Scenario.from_dict(_core.preset(family, method))
 
 
+def named(name: str) -> Scenario | None:
+    """The preset named ``FAMILY-METHOD`` (``"paper-proposed"``,
+    ``"rig-pid"``, ...), as the command line and a sweep file name them;
+    None when ``name`` names none (:func:`names` says which do).
+
+    Parameters
+    ----------
+    name : str
+        ``FAMILY-METHOD``, FAMILY one of :data:`FAMILIES`, METHOD one of
+        :data:`METHODS`.
+
+    Returns
+    -------
+    Scenario or None
+    """
+    family, _, method = name.partition("-")
+    if family in FAMILIES and method in METHODS:
+        return preset(family, method)
+    return None
+
+
+def names() -> str:
+    """The preset names of :func:`named` in words, for messages."""
+    families = ", ".join(f"{f}-METHOD" for f in FAMILIES)
+    return f"{families}; METHOD one of {', '.join(METHODS)}"
+
+
 def paper(method: str = "proposed") -> Scenario:
     """The paper's Section IV simulation for ``method`` in
     ``"proposed"``, ``"pid"``, ``"adaptive"``, ``"none"``.

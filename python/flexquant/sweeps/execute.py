@@ -1,0 +1,446 @@
+"""How a sweep runs: its samples in chunks, each chunk one task on a
+:class:`concurrent.futures.Executor`, which is this process
+(:class:`InlineExecutor`), a pool of worker processes, a dask cluster
+(``Client.get_executor()``) or any executor a user brings. One runner
+(:func:`run`) serves them all: it submits the chunks, hands each finished
+chunk's rows to the sweep's sink, answers a Ctrl-C (the rows that finished
+are kept, the chunks still out are cancelled) and reports a task that failed
+on a worker as its samples' status.
+
+A chunk of a core law is a list of config dicts for the Rust batch
+(``_core.simulate_batch``, the GIL released, parallel over ``threads``); a
+chunk of a :class:`~flexquant.PythonController` is a list of scenarios run
+one after another as :func:`flexquant.simulate` runs them (shipped to other
+processes with cloudpickle).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import math
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from .. import _core
+from ..config import PythonController, Scenario
+from ..errors import InvalidParameterError, invalid
+from ..metrics import TABLE1_KEYS as METRICS
+from ..schema import set_paths
+from .space import Design
+
+
+class Settings(NamedTuple):
+    """What every sample of a sweep runs with (the metrics' settings, the
+    trajectory kept or not, the engine)."""
+
+    settle_band: float
+    steady_window_s: float
+    keep_trajectory: bool
+    engine: str
+
+
+#: One sample's result: the metrics, "status", "reason", "t_diverged" (and
+#: the trajectory's arrays when kept).
+Row = dict[str, Any]
+
+
+class InlineExecutor(cf.Executor):
+    """Runs each task in this thread as it is submitted; what the task
+    raises, a Ctrl-C included, is its future's exception. The runner keeps
+    one task of it out at a time, so a sweep in this process runs its
+    chunks one after another (each chunk parallel in the core)."""
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> cf.Future[Any]:
+        fut: cf.Future[Any] = cf.Future()
+        try:
+            fut.set_result(fn(*args, **kwargs))
+        except BaseException as e:  # the caller's, through result()
+            fut.set_exception(e)
+        return fut
+
+
+@dataclass
+class Chunk:
+    """Consecutive samples of a sweep, built for one task."""
+
+    #: Every sample's parameter values, by sample index.
+    params: dict[int, dict[str, Any]]
+    #: The results of the samples that could not be built (status "invalid").
+    refused: dict[int, Row]
+    #: The samples the task runs, in the order of its results.
+    ids: list[int]
+    #: The task (a function and its arguments), None when no sample runs.
+    task: tuple[Callable[..., list[Row]], tuple[Any, ...]] | None
+
+
+class Tasks:
+    """Builds a sweep's chunks into tasks: config dicts for the core's batch
+    (from the base's dict where :class:`Template` applies), or scenarios for
+    a Python law (pickled with cloudpickle when ``shipped`` to other
+    processes). A sample that cannot be built is a result ("invalid"), not
+    an abort. A scenario with sensors gives each sample its own noise seed
+    (:func:`noise_seed`) unless ``sensors.seed`` is an axis."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        design: Design,
+        settings: Settings,
+        threads: int | None,
+        shipped: bool,
+    ) -> None:
+        self.scenario, self.design, self.settings = scenario, design, settings
+        self.threads = threads
+        self.shipped = shipped
+        self.python = isinstance(scenario.controller, PythonController)
+        paths = [a.path for a in design.axes]
+        self.template = None if self.python else Template(scenario, paths)
+
+    def chunk(self, samples: range) -> Chunk:
+        params: dict[int, dict[str, Any]] = {}
+        refused: dict[int, Row] = {}
+        built: list[Any] = []
+        ids: list[int] = []
+        for pos, i in enumerate(samples):
+            vals = self.design.values(i)
+            params[i] = vals
+            try:
+                item = self._sample(i, vals, check=pos == 0)
+            except Exception as e:  # a sample that cannot be built is a result
+                refused[i] = nan_result("invalid", str(e))
+                continue
+            built.append(item)
+            ids.append(i)
+        task: tuple[Callable[..., list[Row]], tuple[Any, ...]] | None = None
+        st = self.settings
+        if built and self.python:
+            run_args = (st.settle_band, st.steady_window_s, st.keep_trajectory)
+            payload: Any = built
+            if self.shipped:
+                import cloudpickle
+
+                payload = cloudpickle.dumps(built)
+            task = (_python_chunk, (payload, run_args))
+        elif built:
+            task = (
+                run_batch,
+                (
+                    built,
+                    st.settle_band,
+                    st.steady_window_s,
+                    st.keep_trajectory,
+                    st.engine,
+                    self.threads,
+                ),
+            )
+        return Chunk(params, refused, ids, task)
+
+    def _sample(self, i: int, vals: dict[str, Any], check: bool) -> Any:
+        """Sample ``i``'s scenario (a Python law) or config dict; ``check``
+        compares the template's dict with the full build's."""
+        sc = self.scenario
+        own = "sensors.seed" not in vals  # the sample's own noise, unless an axis sets it
+        if self.python:
+            out = set_paths(sc, vals)
+            if own and out.sensors is not None:
+                out = out.set("sensors.seed", noise_seed(self.design.seed, i))
+            return out
+        t = self.template
+        cfg = t.build(vals) if t is not None else None
+        if cfg is None or check:
+            full = set_paths(sc, vals).to_core()
+            if cfg is not None and t is not None and not _same(cfg, full):
+                t.base = None  # not the same dict: build every sample in full
+            cfg = full
+        if own and cfg.get("sensors") is not None:
+            cfg["sensors"] = dict(cfg["sensors"], seed=noise_seed(self.design.seed, i))
+        return cfg
+
+
+def run(
+    tasks: Tasks,
+    chunks: Iterable[range],
+    executor: cf.Executor,
+    window: int,
+    add: Callable[[dict[int, dict[str, Any]], dict[int, Row]], None],
+) -> bool:
+    """Runs the chunks on ``executor``, at most ``window`` out at a time, and
+    gives each sample's values and result to ``add`` as they finish (the
+    samples refused as they are built). Returns whether a Ctrl-C stopped
+    it: the rows that finished have been added (of a chunk the core was
+    running in this process, its samples that finished), the chunks still
+    out are cancelled. A task that fails on another executor (a lost
+    worker, a task that could not be sent) makes its samples "failed" with
+    the reason; in this process it is raised."""
+    out: dict[cf.Future[Any], Chunk] = {}
+    inline = isinstance(executor, InlineExecutor)
+
+    def finish(fut: cf.Future[Any]) -> None:
+        chunk = out.pop(fut)
+        got: dict[int, Row] = {}
+        try:
+            _take(fut.result(), chunk.ids, got)
+        except KeyboardInterrupt as exc:
+            # the chunk's finished runs (the core marks the rest "cancelled")
+            partial = getattr(exc, "partial", None) or []
+            if len(partial) == len(chunk.ids):
+                _take(partial, chunk.ids, got)
+            got = {i: r for i, r in got.items() if r.get("status") != "cancelled"}
+            add({i: chunk.params[i] for i in got}, got)
+            raise
+        except Exception as e:
+            if inline:
+                raise
+            got = {i: nan_result("failed", f"worker failed: {e!r}") for i in chunk.ids}
+        add({i: chunk.params[i] for i in got}, got)
+
+    try:
+        for samples in chunks:
+            chunk = tasks.chunk(samples)
+            if chunk.refused:
+                add({i: chunk.params[i] for i in chunk.refused}, chunk.refused)
+            if chunk.task is None:
+                continue
+            fn, args = chunk.task
+            out[executor.submit(fn, *args)] = chunk
+            while len(out) >= window:
+                _finish_some(out, finish)
+        while out:
+            _finish_some(out, finish)
+    except KeyboardInterrupt:
+        for fut in out:
+            fut.cancel()
+        return True
+    return False
+
+
+def _finish_some(
+    out: Mapping[cf.Future[Any], Chunk], finish: Callable[[cf.Future[Any]], None]
+) -> None:
+    """Waits for one of the futures out, then finishes every one done."""
+    done, _ = cf.wait(list(out), return_when=cf.FIRST_COMPLETED)
+    for fut in done:
+        finish(fut)
+
+
+def nan_result(status: str, reason: str, t_div: float = math.nan) -> dict[str, Any]:
+    out: dict[str, Any] = {k: math.nan for k in METRICS}
+    out.update(status=status, reason=reason, t_diverged=t_div)
+    return out
+
+
+def run_batch(
+    configs: list[dict[str, Any]],
+    settle_band: float,
+    steady_window_s: float,
+    keep_trajectory: bool,
+    engine: str,
+    threads: int | None,
+) -> list[dict[str, Any]]:
+    """Runs one chunk of config dicts in the Rust batch (in this process or in a worker)."""
+    return _core.simulate_batch(
+        configs,
+        settle_band=settle_band,
+        steady_window_s=steady_window_s,
+        keep_trajectory=keep_trajectory,
+        threads=threads,
+        engine=engine,
+    )
+
+
+def noise_seed(seed: int, i: int) -> int:
+    """The sensor-noise seed of sample ``i`` of a sweep seeded ``seed``: a
+    sweep of a scenario with sensors gives each sample its own noise
+    realisation (unless ``sensors.seed`` is an axis of the space), from
+    ``SeedSequence([seed, i, 1])``, a stream apart from the sample's parameter
+    draws. ``scenario.set("sensors.seed", noise_seed(seed, i))`` rebuilds
+    the sample's run.
+
+    Parameters
+    ----------
+    seed : int
+        The sweep's seed.
+    i : int
+        The sample's index.
+
+    Returns
+    -------
+    int
+    """
+    state = np.random.SeedSequence([seed, i, 1]).generate_state(1, np.uint64)
+    return int(state[0])
+
+
+class Template:
+    """Sample configs built from the base scenario's core dict by setting the
+    axes' leaves in it, which gives the dict ``set_paths(sc, values).to_core()``
+    gives, in a fraction of the time (building each sample's scenario costs
+    about a millisecond, as much as a modal run; the runs are parallel, this
+    is not). Applies when every axis is a number at a plain numeric leaf of
+    the base's dict (not ``n_nodes`` or ``plant.L``, which move the grid the
+    nodal profiles are evaluated on, nor a ``kind``); otherwise, or when a
+    sample's dict differs from the full build's (checked on the first sample
+    of every chunk), the sweep builds every sample in full."""
+
+    #: Paths whose change re-evaluates nodal profiles on another grid.
+    GRID_PATHS = frozenset({"n_nodes", "plant.L"})
+
+    def __init__(self, sc: Scenario, paths: Sequence[str]) -> None:
+        self.base: dict[str, Any] | None = None
+        self.keys: list[list[str | int]] = []
+        if any(p in self.GRID_PATHS for p in paths):
+            return
+        try:
+            base = sc.to_core()
+        except Exception:
+            return
+        for path in paths:
+            keys: list[str | int] = []
+            node: Any = base
+            for part in path.split("."):
+                if isinstance(node, dict) and part in node and part != "kind":
+                    keys.append(part)
+                    node = node[part]
+                elif isinstance(node, list) and part.isdigit() and 1 <= int(part) <= len(node):
+                    keys.append(int(part) - 1)
+                    node = node[int(part) - 1]
+                else:
+                    return
+            if isinstance(node, bool) or not isinstance(node, float | int):
+                return
+            self.keys.append(keys)
+        self.base = base
+
+    def build(self, values: Mapping[str, Any]) -> dict[str, Any] | None:
+        """The sample's core dict, or None where the template does not apply."""
+        if self.base is None:
+            return None
+        out = dict(self.base)
+        for keys, value in zip(self.keys, values.values(), strict=True):
+            leaf: Any = _leaf(self.base, keys)
+            if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.number):
+                return None
+            if isinstance(leaf, float):
+                value = float(value)
+            elif isinstance(value, int | np.integer):
+                value = int(value)
+            else:
+                return None
+            node: Any = out
+            for k in keys[:-1]:
+                child = node[k]
+                child = dict(child) if isinstance(child, dict) else list(child)
+                node[k] = child
+                node = child
+            node[keys[-1]] = value
+        return out
+
+
+def _same(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    try:
+        return bool(a == b)
+    except ValueError:  # arrays inside: not compared, taken as different
+        return False
+
+
+def _leaf(node: Any, keys: Sequence[str | int]) -> Any:
+    for k in keys:
+        node = node[k]
+    return node
+
+
+def _take(results: list[dict[str, Any]], ids: list[int], out: dict[int, dict[str, Any]]) -> None:
+    if len(results) != len(ids):
+        raise RuntimeError(f"batch returned {len(results)} results for {len(ids)} configs")
+    for pos, r in enumerate(results):
+        k = int(r.get("index", pos))
+        if not 0 <= k < len(ids):
+            raise RuntimeError(f"batch result index {k} out of range")
+        i = ids[k]
+        if i in out:
+            raise RuntimeError(f"sample {i} returned twice")
+        out[i] = r
+
+
+def check_shippable(ctl: Any) -> None:
+    """A Python law must survive cloudpickle to run in other processes."""
+    try:
+        import cloudpickle
+    except ImportError as e:
+        raise invalid(
+            "processes",
+            "(given)",
+            "a Python law is shipped to workers with cloudpickle: pip install flexquant[processes]",
+        ) from e
+
+    try:
+        cloudpickle.loads(cloudpickle.dumps(ctl))
+    except Exception as e:
+        raise invalid(
+            "controller.law",
+            repr(ctl.law),
+            f"cannot be shipped to worker processes with cloudpickle ({type(e).__name__}: {e}); "
+            "sweep it with processes=None and no client (in this process)",
+        ) from e
+
+
+def _python_sample(
+    sc: Scenario, settle_band: float, steady_window_s: float, keep_trajectory: bool
+) -> dict[str, Any]:
+    """One sample of a Python law, with the statuses and reasons of the
+    core's batch."""
+    from ..errors import DivergedError
+    from ..metrics import step_metrics
+    from ..simulate import simulate
+
+    out: dict[str, Any]
+    res = None
+    try:
+        res = simulate(sc.replace(store_profile=False, energy_balance=False))
+    except InvalidParameterError as e:
+        return nan_result("invalid", str(e))
+    except DivergedError as e:
+        t = float(getattr(e, "t", math.nan))
+        out = nan_result("diverged", f"simulation diverged at t = {t:.6f} s", t)
+        res = getattr(e, "partial", None)
+    except Exception as e:  # the law failed: the sample's status, not an abort
+        out = nan_result("failed", f"{type(e).__name__}: {e}")
+        res = getattr(e, "partial", None)
+    else:
+        out = {"status": "ok", "reason": "", "t_diverged": math.nan}
+        out.update(
+            step_metrics(
+                res.t,
+                res.theta,
+                res.tip,
+                sc.theta_d,
+                settle_band=settle_band,
+                steady_window_s=steady_window_s,
+            )
+        )
+    if keep_trajectory:
+        empty = np.zeros(0)
+        out.update(
+            t=res.t if res is not None else empty,
+            theta=res.theta if res is not None else empty,
+            tip=res.tip if res is not None else empty,
+        )
+    return out
+
+
+def _python_chunk(payload: Any, run_args: tuple[float, float, bool]) -> list[dict[str, Any]]:
+    """Runs the scenarios of a chunk (a list, or cloudpickle bytes of one)
+    one after another; results in the order of the list."""
+    if isinstance(payload, bytes):
+        import cloudpickle
+
+        payload = cloudpickle.loads(payload)
+    out = []
+    for k, sc in enumerate(payload):
+        r = _python_sample(sc, *run_args)
+        r["index"] = k
+        out.append(r)
+    return out

@@ -1,0 +1,166 @@
+"""A sweep as a spec (`SweepSpec`: one validation for the API and the sweep
+file) and its one runner over any `concurrent.futures.Executor`."""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import dataclasses
+
+import flexquant as fq
+import numpy as np
+import pandas as pd
+import pytest
+from flexquant import scenarios
+from flexquant import sweeps as sw
+
+
+def _pid(t_end: float = 0.3) -> fq.Scenario:
+    return scenarios.paper("pid").replace(t_end=t_end, dt=1e-4, ts=1e-4, stride=100)
+
+
+SPACE = {"controller.kp": ("uniform", 10.0, 30.0), "controller.kd": [3.0, 5.0]}
+
+
+def _same(a: pd.DataFrame, b: pd.DataFrame) -> None:
+    pd.testing.assert_frame_equal(a, b, check_exact=True)
+
+
+def test_a_sweep_file_is_the_spec_of_the_api(tmp_path):
+    (tmp_path / "base.toml").write_text(_pid().to_toml())
+    cfg = tmp_path / "sweep.toml"
+    cfg.write_text(
+        'scenario = "base.toml"\nn = 3\nseed = 7\nengine = "modal"\nchunk_size = 2\n'
+        '[overrides]\nt_end = 0.2\n[space]\n"controller.kp" = ["uniform", 10.0, 30.0]\n'
+        '"controller.kd" = [3.0, 5.0]\n'
+    )
+    spec = sw.SweepSpec.load(cfg)
+    assert spec == sw.SweepSpec(_pid(0.2), SPACE, n=3, seed=7, engine="modal", chunk_size=2)
+    assert spec.design.size == 6
+    df = spec.run(progress=False)
+    _same(df, fq.sweep(_pid(0.2), SPACE, n=3, seed=7, engine="modal", chunk_size=2,
+                       progress=False))  # fmt: skip
+
+
+def test_the_spec_refuses_an_unknown_key_naming_the_known_ones():
+    with pytest.raises(fq.InvalidParameterError) as ei:
+        sw.SweepSpec.from_dict({"scenario": "paper-pid", "sead": 3})
+    assert ei.value.name == "sead"
+    known = {f.name for f in dataclasses.fields(sw.SweepSpec) if f.init} | {"overrides"}
+    for key in known:
+        assert key in str(ei.value)
+    assert "design" not in str(ei.value)
+
+
+@pytest.mark.parametrize(
+    ("changes", "name"),
+    [
+        ({"n": 0}, "n"),
+        ({"seed": -1}, "seed"),
+        ({"method": "sobol"}, "method"),
+        ({"engine": "fast"}, "engine"),
+        ({"chunk_size": 0}, "chunk_size"),
+        ({"threads": 0}, "threads"),
+        ({"certify": "yes"}, "certify"),
+        ({"certify": True}, "certify"),  # the PID is not the proposed law
+        ({"settle_band": float("nan")}, "settle_band"),
+        ({"space": {"controller.kpp": [1.0]}}, "controller.kpp"),
+    ],
+)
+def test_a_spec_is_checked_when_built(changes, name):
+    good = sw.SweepSpec(_pid(), SPACE, n=2)
+    with pytest.raises(fq.InvalidParameterError) as ei:
+        dataclasses.replace(good, **changes)
+    assert ei.value.name == name
+
+
+def test_the_api_and_the_file_refuse_the_same_value_the_same_way():
+    with pytest.raises(fq.InvalidParameterError) as api:
+        fq.sweep(_pid(), SPACE, n=2, engine="fast", progress=False)
+    with pytest.raises(fq.InvalidParameterError) as file:
+        sw.SweepSpec.from_dict({"scenario": "paper-pid", "n": 2, "engine": "fast"})
+    assert str(api.value) == str(file.value)
+
+
+@pytest.mark.parametrize("kind", ["threads", "processes"])
+def test_a_users_executor_gives_the_rows_of_the_sweep_in_this_process(kind):
+    ref = fq.sweep(_pid(), SPACE, n=3, seed=2, chunk_size=2, progress=False)
+    pool = cf.ThreadPoolExecutor(2) if kind == "threads" else cf.ProcessPoolExecutor(2)
+    with pool:
+        df = fq.sweep(_pid(), SPACE, n=3, seed=2, chunk_size=2, progress=False, executor=pool)
+    _same(df, ref)
+
+
+class _FailsSecond(cf.Executor):
+    """Runs tasks here, but the second one fails as a lost worker would."""
+
+    def __init__(self) -> None:
+        self.calls = 0
+
+    def submit(self, fn, /, *args, **kwargs):
+        self.calls += 1
+        fut: cf.Future = cf.Future()
+        if self.calls == 2:
+            fut.set_exception(OSError("worker lost"))
+        else:
+            fut.set_result(fn(*args, **kwargs))
+        return fut
+
+
+def test_a_task_that_fails_elsewhere_is_its_samples_status():
+    ref = fq.sweep(_pid(), SPACE, n=2, chunk_size=1, progress=False)
+    df = fq.sweep(_pid(), SPACE, n=2, chunk_size=1, progress=False, executor=_FailsSecond())
+    assert list(df["status"]) == ["ok", "failed", "ok", "ok"]
+    assert "worker lost" in df["reason"][1]
+    keep = df["sample"] != 1
+    _same(df[keep].reset_index(drop=True), ref[keep].reset_index(drop=True))
+
+
+def test_one_place_to_run_at_most():
+    with pytest.raises(fq.InvalidParameterError) as ei:
+        fq.sweep(_pid(), SPACE, n=2, progress=False, client="tcp://x:1",
+                 executor=cf.ThreadPoolExecutor(1))  # fmt: skip
+    assert ei.value.name == "executor" and "client" in str(ei.value)
+    with pytest.raises(fq.InvalidParameterError) as ei:
+        fq.sweep(_pid(), SPACE, n=2, progress=False, executor="pool")
+    assert ei.value.name == "executor"
+
+
+def test_a_python_law_gets_each_samples_own_sensor_noise():
+    """As the core's laws do: sample i's noise seed is noise_seed(seed, i),
+    so its row is the single run with that seed."""
+    base = scenarios.rig("pid").replace(t_end=0.05)
+    law = base.controller
+    noisy = base.replace(sensors=dataclasses.replace(base.sensors, gauge_noise=0.05, seed=1))
+
+    def pd_law(m):
+        return -law.kp * (m.theta - m.theta_d) - law.kd * m.theta_dot
+
+    sc = noisy.replace(controller=fq.PythonController(pd_law))
+    space = {"theta_d": [noisy.theta_d]}  # one grid point, n replicates
+    df = fq.sweep(sc, space, n=3, seed=5, progress=False, keep_trajectory=True)
+    tips = []
+    for i in range(3):
+        one = fq.simulate(sc.set("sensors.seed", sw.noise_seed(5, i)))
+        np.testing.assert_array_equal(df["tip"][i], one.tip)
+        tips.append(one.tip_measured)
+    assert not np.array_equal(tips[0], tips[1])
+
+
+def test_kept_trajectories_are_not_written_to_csv(tmp_path, capsys):
+    from flexquant.cli import main as cli_main
+
+    cfg = tmp_path / "sweep.toml"
+    cfg.write_text(
+        'scenario = "paper-pid"\nn = 2\nkeep_trajectory = true\n[overrides]\nt_end = 0.2\n'
+        '[space]\n"controller.kp" = ["uniform", 10.0, 30.0]\n'
+    )
+    assert cli_main(["sweep", str(cfg), "--out", str(tmp_path / "r.csv"), "--quiet"]) == 2
+    assert ".parquet" in capsys.readouterr().err
+    assert not (tmp_path / "r.csv").exists()  # refused before any run
+    df = sw.SweepSpec.load(cfg).run(progress=False)
+    with pytest.raises(fq.InvalidParameterError) as ei:
+        sw.save_frame(df, tmp_path / "r.csv")
+    assert "tip" in str(ei.value)
+    sw.save_frame(df, tmp_path / "r.parquet")
+    back = sw.load_frame(tmp_path / "r.parquet")
+    np.testing.assert_array_equal(back["tip"][1], df["tip"][1])
