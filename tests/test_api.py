@@ -152,7 +152,9 @@ def test_result_carries_its_scenario_and_shapes():
     n_t = len(res.t)
     assert res.alpha.shape == (n_t, sc.n_nodes + 1)
     assert res.kappa.shape == res.alpha.shape
-    assert res.estimates.shape == (n_t, 4)
+    # The PID declares its integral, recorded beside the plant's signals.
+    assert [s.name for s in res.declared] == ["integral"]
+    assert res.outputs["integral"].shape == (n_t,) and res.integral is res.outputs["integral"]
     df = res.to_pandas()
     assert list(df.index) == list(res.t)
     fig, axes, lines = res.plot()

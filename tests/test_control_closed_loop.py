@@ -17,7 +17,7 @@ THETA_D = math.radians(15.0)
 KP, KI, KD = 20.0, 0.01, 5.0  # paper's PID gains (Section IV)
 L = fq.PlantParams().L
 
-SERIES = ("t", "theta", "theta_dot", "tip", "energy", "tau", "u_d", "v", "theta_n", "u_a")
+SERIES = ("t", "theta", "theta_dot", "tip", "energy", "tau", "u_d", "v", "theta_n")
 
 
 def _paper_scenario(**changes) -> fq.Scenario:
@@ -102,26 +102,23 @@ def test_pid_with_dead_zone_steady_error_is_consistent_with_the_band():
 # ------------------------------------------------- proposed / adaptive, 10 s
 
 
-def _all_finite(r: fq.SimResult, estimate_cols) -> None:
-    for name in (*SERIES, "alpha", "work_tau", "work_damping", "work_disturbance"):
-        a = getattr(r, name)
+def _all_finite(r: fq.SimResult) -> None:
+    for name in (*SERIES, "alpha", "work_tau", "work_damping", "work_disturbance", *r.outputs):
+        a = r.series(name)
         assert a.size > 0, name
         assert np.all(np.isfinite(a)), name
-    assert np.all(np.isfinite(r.estimates[:, estimate_cols]))
 
 
 @pytest.mark.parametrize(
-    ("controller", "estimates", "absent"),
+    ("controller", "outputs"),
     [
-        (fq.ProposedController(), [0, 1, 2, 3], []),
-        # The baseline has I_hat and T_hat only; e1_hat and r_hat are NaN.
-        (fq.AdaptiveController(), [1, 3], [0, 2]),
+        (fq.ProposedController(), ["u_a", "e1_hat", "I_hat", "r_hat", "T_hat"]),
+        # The baseline has I_hat and T_hat only.
+        (fq.AdaptiveController(), ["u_a", "T_hat", "I_hat"]),
     ],
     ids=["proposed", "adaptive"],
 )
-def test_law_with_paper_quantizer_and_dead_zone_keeps_every_signal_finite(
-    controller, estimates, absent
-):
+def test_law_with_paper_quantizer_and_dead_zone_keeps_every_signal_finite(controller, outputs):
     sc = fq.Scenario()
     r = fq.simulate(
         sc,
@@ -135,8 +132,8 @@ def test_law_with_paper_quantizer_and_dead_zone_keeps_every_signal_finite(
     assert r.success and r.t[-1] == pytest.approx(10.0)
     assert r.n_steps == round(10.0 / sc.dt)
     assert r.alpha.shape == (r.t.size, sc.n_nodes + 1)
-    _all_finite(r, estimates)
-    assert np.all(np.isnan(r.estimates[:, absent]))
+    assert list(r.outputs) == outputs
+    _all_finite(r)
     if isinstance(controller, fq.ProposedController):
         assert r.n_switches > 0
 
@@ -215,9 +212,9 @@ def test_a_pure_python_law_is_closed_like_the_built_ins_with_and_without_ts():
     for ts in (None, sc.dt):
         a = fq.simulate(sc, ts=ts, controller=ctl)
         b = fq.simulate(sc, ts=ts, controller=fq.PIDController(KP, KI, KD))
-        for name in SERIES:
+        for name in (*SERIES, "integral"):
             np.testing.assert_allclose(
-                getattr(a, name), getattr(b, name), rtol=1e-9, atol=1e-12, err_msg=name
+                a.series(name), b.series(name), rtol=1e-9, atol=1e-12, err_msg=name
             )
         gaps.append(a.theta)
     # The two loops differ, so the comparison tells them apart.
@@ -354,17 +351,23 @@ def test_recorded_estimates_at_t0_are_the_initial_estimates():
     sc = fq.Scenario(theta_d=THETA_D, t_end=0.01)
     r = fq.simulate(sc, controller=fq.ProposedController())
     assert r.t[0] == 0.0
-    assert r.estimates[0].tolist() == [1.0, 0.0, 0.0, 0.0]
+    names = ["e1_hat", "I_hat", "r_hat", "T_hat"]
+
+    def first(r: fq.SimResult) -> list[float]:
+        return [float(r.outputs[n][0]) for n in names]
+
+    assert first(r) == [1.0, 0.0, 0.0, 0.0]
     init = {"e1_hat0": 0.7, "i_hat0": 0.011, "r_hat0": -0.02, "t_hat0": 0.03}
     r = fq.simulate(sc, controller=fq.ProposedController(**init))
-    assert r.estimates[0].tolist() == [0.7, 0.011, -0.02, 0.03]
+    assert first(r) == [0.7, 0.011, -0.02, 0.03]
     # ... and they then move (the estimates are live, not a constant copy).
-    assert not np.array_equal(r.estimates[-1], r.estimates[0])
+    assert all(r.outputs[n][-1] != r.outputs[n][0] for n in names)
     # Adaptive baseline: I_hat and T_hat only.
     r = fq.simulate(sc, controller=fq.AdaptiveController(t_hat0=0.4, i_hat0=-0.3))
-    assert r.estimates[0, 1] == -0.3 and r.estimates[0, 3] == 0.4
-    # PID has no estimates (and no u_a): all NaN.
+    assert (r.I_hat[0], r.T_hat[0]) == (-0.3, 0.4)
+    assert "e1_hat" not in r.outputs and "r_hat" not in r.outputs
+    # PID has no estimates and no u_a, only its integral (0 at t = 0).
     r = fq.simulate(sc, controller=fq.PIDController())
-    assert np.all(np.isnan(r.estimates))
-    assert np.all(np.isnan(r.u_a))
-    assert r.e1_hat.shape == r.t.shape
+    assert list(r.outputs) == ["integral"] and r.integral[0] == 0.0
+    with pytest.raises(AttributeError, match="no signal 'u_a'.*integral"):
+        _ = r.u_a

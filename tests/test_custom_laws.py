@@ -225,11 +225,14 @@ def test_the_built_in_laws_restated_as_expressions_equal_them(method, by):
     # tolerances (1e-9 of the torque, each) allow 2e-9 max|tau| dt / I
     # between them (2.1e-8 on the proposed preset; measured 4.4e-9).
     u_a_bound = 2e-9 * np.max(np.abs(ref.tau)) * sc.dt / sc.plant.I
-    for name in ("e1_hat", "I_hat", "r_hat", "T_hat", "u_a"):
-        a, b = getattr(res, name), getattr(ref, name)
-        assert np.array_equal(np.isnan(a), np.isnan(b)), name
+    # The same outputs, by name: the law's states (the restatement lists
+    # them in its own order) and u_a where it has one.
+    assert sorted(res.outputs) == sorted(ref.outputs)
+    for name in ref.outputs:
         atol = u_a_bound if name == "u_a" else 1e-9
-        np.testing.assert_allclose(a, b, rtol=0, atol=atol, err_msg=name)
+        np.testing.assert_allclose(
+            res.outputs[name], ref.outputs[name], rtol=0, atol=atol, err_msg=name
+        )
 
 
 def test_an_expression_law_round_trips_through_toml_and_the_cli(tmp_path):

@@ -33,7 +33,10 @@ def test_to_xarray_has_time_and_node_coordinates_units_and_the_scenario(run):
             assert ds[s.name].dims == ("t",)
             assert ds[s.name].attrs["units"] == s.unit
             np.testing.assert_array_equal(ds[s.name].to_numpy(), getattr(run, s.name))
-    np.testing.assert_array_equal(ds["I_hat"].to_numpy(), run.I_hat)
+    for s in run.declared:  # the law's outputs, each a variable of its own
+        assert ds[s.name].dims == ("t",) and ds[s.name].attrs["units"] == s.unit
+        np.testing.assert_array_equal(ds[s.name].to_numpy(), run.outputs[s.name])
+    assert {s.name for s in run.declared} == {"u_a", "e1_hat", "I_hat", "r_hat", "T_hat"}
     assert ds["t"].attrs["units"] == "s" and ds["z"].attrs["units"] == "m"
     back = fq.Scenario.from_dict(tomllib.loads(ds.attrs["scenario_toml"]))
     assert back == run.scenario
@@ -47,7 +50,8 @@ def test_every_file_format_round_trips(run, tmp_path, ext):
         with np.load(path) as d:
             np.testing.assert_array_equal(d["theta"], run.theta)
             np.testing.assert_array_equal(d["alpha"], run.alpha)
-            np.testing.assert_array_equal(d["estimates"], run.estimates)
+            for name, values in run.outputs.items():
+                np.testing.assert_array_equal(d[name], values)
             text = str(d["scenario_toml"])
     elif ext == ".nc":
         with xr.open_dataset(path, engine="scipy") as ds:

@@ -247,9 +247,13 @@ def test_rig_runs_within_its_limits_in_every_record(method: str) -> None:
         assert np.max(np.abs(res.theta)) > 0.5 * sc.theta_d
 
 
-def test_measured_signals_are_nan_without_sensors() -> None:
-    res = fq.simulate(fq.scenarios.rig("pid").replace(sensors=None, t_end=0.05))
-    assert np.all(np.isnan(res.theta_measured)) and np.all(np.isnan(res.tip_measured))
+def test_the_sensors_record_what_the_controller_read_and_only_they() -> None:
+    sc = fq.scenarios.rig("pid").replace(t_end=0.05)
+    read = ["theta_measured", "theta_dot_estimated", "tip_measured"]
+    res = fq.simulate(sc)
+    assert [s.name for s in res.declared] == ["integral", *read]
+    assert all(np.all(np.isfinite(res.outputs[n])) for n in read)
+    assert list(fq.simulate(sc.replace(sensors=None)).outputs) == ["integral"]
 
 
 def _rate_loop_limit(J: float, ts: float, wc: float, zeta: float) -> float:
@@ -336,7 +340,11 @@ def test_sensor_noise_is_seeded_per_sample_and_reproducible() -> None:
         ({"drive": fq.MotorDrive(rm=-2.6)}, "drive.rm", "> 0"),
         ({"drive": fq.MotorDrive(i_max=0.0)}, "drive.i_max", "> 0"),
         ({"drive": fq.MotorDrive(eta_g=1.2)}, "drive.eta_g", "(0, 1]"),
-        ({"sensors": fq.Sensors(encoder_counts=0)}, "sensors.encoder_counts", "integer in [1,"),
+        (
+            {"sensors": fq.EncoderGauge(encoder_counts=0)},
+            "sensors.encoder_counts",
+            "integer in [1,",
+        ),
         ({"chain": ("quantizer", "quantizer")}, "chain.2", "once"),
         (
             {"chain": ("quantiser", "dead_zone")},
@@ -345,8 +353,8 @@ def test_sensor_noise_is_seeded_per_sample_and_reproducible() -> None:
         ),
         ({"chain": ("drive", "quantizer", "saturation", "dead_zone")}, "chain.1", "last"),
         ({"chain": ("quantizer", "dead_zone")}, "chain", "saturation"),
-        ({"sensors": fq.Sensors(rate_cutoff=4000.0)}, "sensors.rate_cutoff", "Nyquist"),
-        ({"sensors": fq.Sensors(gauge_noise=0.1)}, "sensors.seed", "seeded"),
+        ({"sensors": fq.EncoderGauge(rate_cutoff=4000.0)}, "sensors.rate_cutoff", "Nyquist"),
+        ({"sensors": fq.EncoderGauge(gauge_noise=0.1)}, "sensors.seed", "seeded"),
         ({"ts": None}, "sensors", "sampled loop"),
         ({"saturation": fq.Saturation(lo=1.0, hi=-1.0)}, "saturation.hi", "> saturation.lo"),
         ({"command_gain": 0.0}, "command_gain", "> 0"),
@@ -490,7 +498,8 @@ def test_the_proposed_law_settles_on_the_rig_with_its_boundary_layer() -> None:
 def test_the_repr_names_the_whole_loop_in_its_order() -> None:
     text = repr(fq.scenarios.rig("pid"))
     chain = (
-        "Sensors -> PIDController -> HysteresisQuantizer -> Saturation -> DeadZone -> MotorDrive"
+        "EncoderGauge -> PIDController -> HysteresisQuantizer -> Saturation -> DeadZone -> "
+        "MotorDrive"
     )
     assert chain in text
     assert "PIDController -> HysteresisQuantizer -> DeadZone -> DirectDrive" in repr(

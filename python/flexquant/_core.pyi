@@ -72,9 +72,6 @@ class _SignalEntry(TypedDict):
     unit: str
     doc: str
     shape: str
-    components: list[str]
-    nan_without_controller: bool
-    nan_without_sensors: bool
 
 class _MeasuredEntry(TypedDict):
     name: str

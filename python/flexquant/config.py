@@ -296,7 +296,16 @@ class MotorDrive(Drive, kind="motor"):
     tau_c: float = CORE
 
 
-class Sensors(Component, slot="sensors", kind=""):
+class Sensors(Component, slot="sensors"):
+    """Base of the sensors a digital loop reads."""
+
+
+def _sensors_of_a_single_kind(d: Mapping[str, Any]) -> Mapping[str, Any]:
+    """A sensors table of the layout before sensors had kinds: the rig's."""
+    return d if "kind" in d else {"kind": EncoderGauge.kind, **d}
+
+
+class EncoderGauge(Sensors, kind="encoder_gauge"):
     encoder_counts: int = CORE
     gauge_rad_per_volt: float = CORE
     gauge_range: float = CORE
@@ -306,6 +315,8 @@ class Sensors(Component, slot="sensors", kind=""):
     rate_cutoff: float = CORE
     rate_damping: float = CORE
 
+
+MIGRATIONS["sensors"] = _sensors_of_a_single_kind
 
 # ------------------------------------------------------------ controllers
 
@@ -537,9 +548,8 @@ class PythonController(Controller):
     as it does the built-in laws, and advances the states itself (the
     exponential Euler rule on each state's own rate: exact for leakage laws
     ``x' = a s - c x``, as the built-ins' adaptive laws; ARCHITECTURE.md).
-    With ``ts`` set the law is sampled once per control period. A state
-    named ``e1_hat``, ``I_hat``, ``r_hat`` or ``T_hat`` is recorded in
-    ``estimates``.
+    With ``ts`` set the law is sampled once per control period. Each state
+    is recorded under its name (``res.outputs["x"]``, or ``res.x``).
 
     With ``profile=True`` the measurement's ``alpha`` is the deflection
     profile alpha(z_0..z_N) at the same state (a numpy array; shifted with
@@ -996,6 +1006,7 @@ __all__ = [
     "Saturation",
     "Scenario",
     "Sensors",
+    "EncoderGauge",
     "SeparableDisturbance",
     "SineDisturbance",
     "UniformQuantizer",

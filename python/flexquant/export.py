@@ -24,12 +24,14 @@ from typing import Any
 import numpy as np
 
 from .files import atomic_write
-from .simulate import SIGNALS, SimResult
+from .simulate import SimResult
 
 
 def write_npz(result: SimResult, path: Path) -> None:
     """The ``.npz`` writer of :data:`flexquant.io.RESULTS`."""
-    arrays: dict[str, Any] = {s.name: np.asarray(getattr(result, s.name)) for s in SIGNALS}
+    arrays: dict[str, Any] = {
+        s.name: np.asarray(result.series(s.name)) for s in result.all_signals()
+    }
     arrays["z"] = np.asarray(result.z)
     for k, v in result.run_attrs().items():
         arrays[k] = np.asarray(v)

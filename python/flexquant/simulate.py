@@ -6,9 +6,9 @@ import collections
 import dataclasses
 import os
 import textwrap
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
+from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -78,33 +78,22 @@ Measurement.__doc__ = (
 
 
 class Signal(NamedTuple):
-    """One recorded signal, as the core's signal table (``_core.signals()``) gives it."""
+    """One recorded signal: of the plant, as the core's signal table
+    (``_core.signals()``) gives it, or declared by a run's controller or
+    sensors (:attr:`SimResult.declared`)."""
 
     name: str
     unit: str
     doc: str
-    #: "scalar" (n_t,), "vector" (n_t, len(components)), "profile" (n_t, N+1),
-    #: or "energy_balance" (n_t,), recorded only with ``energy_balance=True``.
-    shape: str
-    components: tuple[str, ...]
-    #: NaN by design where the controller has no such signal.
-    nan_without_controller: bool
-    #: NaN by design in a run without sensors.
-    nan_without_sensors: bool
+    #: "scalar" (n_t,), "profile" (n_t, N+1), or "energy_balance" (n_t,),
+    #: recorded only with ``energy_balance=True``; a declared output is a
+    #: scalar.
+    shape: str = "scalar"
 
 
-#: Every recorded signal, in the core's order (fm_core::signals::SIGNALS).
+#: The plant's recorded signals, in the core's order (fm_core::signals::SIGNALS).
 SIGNALS: tuple[Signal, ...] = tuple(
-    Signal(
-        name=d["name"],
-        unit=d["unit"],
-        doc=d["doc"],
-        shape=d["shape"],
-        components=tuple(d["components"]),
-        nan_without_controller=d["nan_without_controller"],
-        nan_without_sensors=d["nan_without_sensors"],
-    )
-    for d in _core.signals()
+    Signal(name=d["name"], unit=d["unit"], doc=d["doc"], shape=d["shape"]) for d in _core.signals()
 )
 
 #: The time axis of every signal (the index of :meth:`SimResult.to_pandas`).
@@ -116,7 +105,6 @@ SCENARIO_KEY = "scenario_toml"
 
 _SHAPE_TEXT = {
     "scalar": "(n_t,)",
-    "vector": "(n_t, {width})",
     "profile": "(n_t, N+1) or (n_t, 0)",
     "energy_balance": "(n_t,) or (0,)",
 }
@@ -142,18 +130,42 @@ class _SimResultMethods:
     n_updates: int
     n_switches: int
     ts: float
+    declared: tuple[Signal, ...]
+    outputs: Mapping[str, npt.NDArray[np.float64]]
+
+    if not TYPE_CHECKING:  # a type checker keeps refusing misspelt signals
+
+        def __getattr__(self, name):
+            # A declared output reads as an attribute too (res.e1_hat); only
+            # called for names that are not fields.
+            outputs = self.__dict__.get("outputs", {})
+            if name in outputs:
+                return outputs[name]
+            declared = ", ".join(outputs) or "none"
+            raise AttributeError(
+                f"{type(self).__name__} has no signal {name!r} (this run's declared "
+                f"outputs: {declared})"
+            )
+
+    def all_signals(self) -> tuple[Signal, ...]:
+        """The plant's signals (:data:`SIGNALS`), then the run's declared
+        outputs (:attr:`declared`)."""
+        return SIGNALS + self.declared
+
+    def series(self, name: str) -> npt.NDArray[np.float64]:
+        """The values of the signal ``name``, of the plant's or declared."""
+        if name in self.outputs:
+            return self.outputs[name]
+        return cast("npt.NDArray[np.float64]", getattr(self, name))
 
     @property
     def units(self) -> dict[str, str]:
-        """Unit of each recorded signal and of each vector component, by name
+        """Unit of each recorded signal, by name, the declared outputs' too
         (the commands' in this run's :attr:`command_unit`)."""
-
-        def unit(s: Signal) -> str:
-            return self.command_unit if s.unit == _core.COMMAND_UNIT else s.unit
-
-        units = {s.name: unit(s) for s in SIGNALS}
-        units.update({c: unit(s) for s in SIGNALS for c in s.components})
-        return units
+        return {
+            s.name: self.command_unit if s.unit == _core.COMMAND_UNIT else s.unit
+            for s in self.all_signals()
+        }
 
     @property
     def kappa(self) -> npt.NDArray[np.float64]:
@@ -167,22 +179,19 @@ class _SimResultMethods:
         return table1_metrics(self, **kwargs)
 
     def to_pandas(self) -> pd.DataFrame:
-        """The per-instant series (scalar signals and the columns of vector
-        signals, in the order of :data:`SIGNALS`) as a pandas DataFrame indexed
-        by t (pandas imported lazily). It holds the time series only: the
-        deflection profile ``alpha`` (t, z) and the node coordinates are in
-        :meth:`to_xarray` and the .npz / .nc files."""
+        """The per-instant series (the scalar signals in the order of
+        :data:`SIGNALS`, then the declared outputs) as a pandas DataFrame
+        indexed by t (pandas imported lazily). It holds the time series
+        only: the deflection profile ``alpha`` (t, z) and the node
+        coordinates are in :meth:`to_xarray` and the .npz / .nc files."""
         import pandas as pd
 
-        cols: dict[str, np.ndarray] = {}
-        for s in SIGNALS:
-            values = getattr(self, s.name)
-            if s.shape == "scalar" and s.name != _TIME:
-                cols[s.name] = values
-            elif s.shape == "vector":
-                for k, c in enumerate(s.components):
-                    cols[c] = values[:, k]
-        return pd.DataFrame(cols, index=pd.Index(getattr(self, _TIME), name=_TIME))
+        cols = {
+            s.name: self.series(s.name)
+            for s in self.all_signals()
+            if s.shape == "scalar" and s.name != _TIME
+        }
+        return pd.DataFrame(cols, index=pd.Index(self.t, name=_TIME))
 
     def plot(self, ax: Any = None) -> ResultPlot:
         """The hub angle with theta_d, the tip, the torque, and the command
@@ -201,23 +210,20 @@ class _SimResultMethods:
     def to_xarray(self) -> xarray.Dataset:
         """The result as an ``xarray.Dataset``: coordinates ``t`` [s] and
         ``z`` [m]; the time series on (t), the deflection profile ``alpha`` on
-        (t, z) (absent when the run stored none), each vector signal's
-        components as their own variables, the energy works when recorded.
+        (t, z) (absent when the run stored none), the declared outputs on (t),
+        the energy works when recorded.
         Every variable has ``units`` and ``long_name`` attributes (from the
         core's signal table); the Dataset's attributes are
         :meth:`run_attrs`. Needs xarray (``pip install 'flexquant[xarray]'``)."""
         xr = optional("xarray", "to_xarray")
         data: dict[str, Any] = {}
-        for s in SIGNALS:
-            values = np.asarray(getattr(self, s.name))
+        for s in self.all_signals():
+            values = np.asarray(self.series(s.name))
             meta = {"units": s.unit, "long_name": s.doc}
             if s.name == _TIME:
                 continue
             if s.shape == "scalar":
                 data[s.name] = ((_TIME,), values, meta)
-            elif s.shape == "vector":
-                for k, c in enumerate(s.components):
-                    data[c] = ((_TIME,), values[:, k], {**meta, "long_name": f"{c}: {s.doc}"})
             elif s.shape == "profile":
                 if values.size:
                     data[s.name] = ((_TIME, "z"), values, meta)
@@ -298,18 +304,8 @@ class _SimResultMethods:
         return html_table(repr(self), self._summary())
 
 
-def _component(signal: str, k: int, name: str, unit: str) -> property:
-    def get(self: Any) -> npt.NDArray[np.float64]:
-        column: npt.NDArray[np.float64] = getattr(self, signal)[:, k]
-        return column
-
-    get.__name__ = name
-    get.__doc__ = f"(n_t,) column {k} of ``{signal}`` [{unit}]."
-    return property(get)
-
-
 def _signal_doc(s: Signal) -> str:
-    shape = _SHAPE_TEXT[s.shape].format(width=len(s.components))
+    shape = _SHAPE_TEXT[s.shape]
     text = textwrap.fill(
         f"{s.doc} [{s.unit}]", 79, initial_indent=" " * 8, subsequent_indent=" " * 8
     )
@@ -331,15 +327,22 @@ _RESULT_DOC = """Recorded trajectory of one run.
     ``tau`` is the mean of D over the two levels, which differs from D(v)
     when they lie on either side of a dead-zone edge.
 
-    The attributes up to ``work_disturbance`` are the recorded signals, from
-    the core's table (also ``SimResult.signals``; their units are
-    ``res.units``); the columns of a vector signal are also properties of
-    their own (``e1_hat`` is ``estimates[:, 0]``).
+    The attributes up to ``work_disturbance`` are the plant's recorded
+    signals, from the core's table (also ``SimResult.signals``; their units
+    are ``res.units``). The controller and the sensors declare their own
+    when they are built (the proposed law's ``u_a``, ``e1_hat``, ``I_hat``,
+    ``r_hat``, ``T_hat``; an expression or Python law's states by their
+    names; the rig's sensors' ``theta_measured``, ``theta_dot_estimated``,
+    ``tip_measured``): they are in ``outputs`` and read as attributes too
+    (``res.e1_hat``).
 
     Attributes
     ----------
 {signals}
-{components}
+    declared : tuple of Signal
+        The outputs the run's controller and sensors declared.
+    outputs : dict of str to numpy.ndarray, each shape (n_t,)
+        Their values, by name.
     z : numpy.ndarray, shape (N+1,)
         Node coordinates [m].
     kappa : numpy.ndarray, shape (n_t, N+1)
@@ -366,9 +369,10 @@ if TYPE_CHECKING:
 
     class SimResult(_SimResultMethods):
         """The fields of the class made below, as the type checker sees them:
-        the signals of the core's table, z and the vector components are
-        arrays (``tests/test_signals.py`` holds this list to the table, so a
-        misspelt signal is a type error)."""
+        the signals of the core's table and z are arrays
+        (``tests/test_signals.py`` holds this list to the table, so a
+        misspelt signal is a type error; a declared output is read as
+        ``res.outputs[name]``)."""
 
         t: npt.NDArray[np.float64]
         theta: npt.NDArray[np.float64]
@@ -379,23 +383,16 @@ if TYPE_CHECKING:
         u_d: npt.NDArray[np.float64]
         v: npt.NDArray[np.float64]
         theta_n: npt.NDArray[np.float64]
-        u_a: npt.NDArray[np.float64]
         u_d_mean: npt.NDArray[np.float64]
         v_mean: npt.NDArray[np.float64]
         tau_mean: npt.NDArray[np.float64]
-        estimates: npt.NDArray[np.float64]
-        theta_measured: npt.NDArray[np.float64]
-        theta_dot_estimated: npt.NDArray[np.float64]
-        tip_measured: npt.NDArray[np.float64]
         alpha: npt.NDArray[np.float64]
         work_tau: npt.NDArray[np.float64]
         work_damping: npt.NDArray[np.float64]
         work_disturbance: npt.NDArray[np.float64]
         z: npt.NDArray[np.float64]
-        e1_hat: npt.NDArray[np.float64]
-        I_hat: npt.NDArray[np.float64]
-        r_hat: npt.NDArray[np.float64]
-        T_hat: npt.NDArray[np.float64]
+        declared: tuple[Signal, ...]
+        outputs: Mapping[str, npt.NDArray[np.float64]]
         n_steps: int
         n_updates: int
         n_switches: int
@@ -413,6 +410,8 @@ else:
         [(s.name, np.ndarray) for s in SIGNALS]
         + [
             ("z", np.ndarray),
+            ("declared", tuple),
+            ("outputs", dict),
             ("n_steps", int),
             ("n_updates", int),
             ("n_switches", int),
@@ -427,18 +426,7 @@ else:
             "__module__": __name__,
             "__doc__": _RESULT_DOC.format(
                 signals="\n".join(_signal_doc(s) for s in SIGNALS),
-                components="\n".join(
-                    f"    {c} : numpy.ndarray, shape (n_t,)\n"
-                    f"        ``{s.name}[:, {k}]`` [{s.unit}]"
-                    for s in SIGNALS
-                    for k, c in enumerate(s.components)
-                ),
             ),
-            **{
-                c: _component(s.name, k, c, s.unit)
-                for s in SIGNALS
-                for k, c in enumerate(s.components)
-            },
         },
         frozen=True,
         eq=False,
@@ -544,9 +532,12 @@ def _result(
 ) -> SimResult:
     z = grid(sc.n_nodes, sc.plant.L)
     arrays = {s.name: out[s.name] for s in SIGNALS}
+    declared = tuple(Signal(o["name"], o["unit"], o["doc"]) for o, _ in out["outputs"])
     return SimResult(
         **arrays,
         z=z,
+        declared=declared,
+        outputs={o["name"]: v for o, v in out["outputs"]},
         n_steps=out["n_steps"],
         n_updates=out["n_updates"],
         n_switches=out["n_switches"],

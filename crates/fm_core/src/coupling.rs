@@ -789,8 +789,8 @@ mod tests {
             jumps += usize::from(sol.threshold.is_some());
             theta += w * dt + sol.tau * unit.theta;
             w += sol.tau * unit.theta_dot;
-            let signals = controller.update(&at(t, theta, w), dt)?;
-            chain.apply(sol.threshold.unwrap_or(signals.u_d));
+            let u_d = controller.update(&at(t, theta, w), dt, &mut [f64::NAN])?;
+            chain.apply(sol.threshold.unwrap_or(u_d));
             warm = Warm {
                 reach: 2.0 * (sol.tau - warm.tau).abs(),
                 rates: [warm.rates[1], w],

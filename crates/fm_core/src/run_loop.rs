@@ -16,12 +16,10 @@
 //! every loop mode, controller and chain the single run does.
 
 use crate::actuator::{ActuatorChain, ActuatorOutput, StepRate};
-use crate::control::{
-    ControlSignals, Controller, HeldSignals, Measurement, Profile, Signals, MEASURED,
-};
+use crate::control::{Controller, HeldSignals, Measurement, Profile, Signals, MEASURED};
 use crate::coupling;
 use crate::error::{FmError, FmResult, Num};
-use crate::sensors::Sensors;
+use crate::sensors::SensorSet;
 
 /// Divergence guard: |alpha(L)| beyond this many link lengths is not a
 /// deflection any Euler-Bernoulli model describes.
@@ -164,31 +162,41 @@ pub(crate) trait Recorder<P: PlantStep> {
     }
 }
 
-/// The controller's side of the loop: its last signals, the chain's output
-/// they gave (the torque of the next step when held), the counts of
-/// updates and quantizer switches.
+/// The controller's side of the loop: its last command, the chain's
+/// output it gave (the torque of the next step when held), the declared
+/// outputs at the last control instant (the controller's, then the
+/// sensors'), the counts of updates and quantizer switches.
 pub(crate) struct Command {
-    pub signals: ControlSignals,
+    pub u_d: f64,
     pub act: ActuatorOutput,
     last_v: f64,
-    /// (theta, theta_dot, tip) the sensors gave at the last control
-    /// instant; NaN without sensors.
-    pub read: [f64; 3],
+    /// The controller's outputs, then the sensors'; NaN before the first
+    /// update.
+    pub outputs: Vec<f64>,
+    /// Where the sensors' outputs start.
+    split: usize,
     pub n_updates: usize,
     pub n_switches: usize,
 }
 
 impl Command {
-    /// Before the first update: the chain's output for a zero command.
-    pub fn new(chain: &mut ActuatorChain) -> Self {
+    /// Before the first update: the chain's output for a zero command, with
+    /// room for `controller` and then `sensors` declared outputs.
+    pub fn new(chain: &mut ActuatorChain, controller: usize, sensors: usize) -> Self {
         Command {
-            signals: ControlSignals::plain(0.0),
+            u_d: 0.0,
             act: chain.apply(0.0),
             last_v: f64::NAN,
-            read: [f64::NAN; 3],
+            outputs: vec![f64::NAN; controller + sensors],
+            split: controller,
             n_updates: 0,
             n_switches: 0,
         }
+    }
+
+    /// The controller's outputs and the sensors', to be written.
+    fn outputs_mut(&mut self) -> (&mut [f64], &mut [f64]) {
+        self.outputs.split_at_mut(self.split)
     }
 
     /// Counts one control update whose quantizer output is `v`.
@@ -296,7 +304,7 @@ impl Mode {
 pub(crate) struct Loop<'a> {
     pub controller: &'a mut dyn Controller,
     pub chain: &'a mut ActuatorChain,
-    pub sensors: Option<&'a mut Sensors>,
+    pub sensors: Option<&'a mut dyn SensorSet>,
     /// Plant step [s].
     pub dt: f64,
     pub n_steps: usize,
@@ -501,15 +509,12 @@ impl Loop<'_> {
         t: f64,
     ) -> FmResult<()> {
         let ts = self.period.unwrap_or(1) as f64 * self.dt;
+        let (out, read) = cmd.outputs_mut();
         let meas = match self.sensors.as_deref_mut() {
-            Some(sensors) => {
-                let m = sensors.read(exact);
-                cmd.read = [m.theta, m.theta_dot, m.tip];
-                m
-            }
+            Some(sensors) => sensors.read(exact, read),
             None => *exact,
         };
-        cmd.signals = if self.controller.reads_profile() {
+        cmd.u_d = if self.controller.reads_profile() {
             let mut base = Vec::new();
             plant.push_profile(s, &mut base)?;
             let profile = Profile {
@@ -517,11 +522,11 @@ impl Loop<'_> {
                 unit: &base,
                 tau: 0.0,
             };
-            self.controller.update_with(&meas, profile, ts)?
+            self.controller.update_with(&meas, profile, ts, out)?
         } else {
-            self.controller.update(&meas, ts)?
+            self.controller.update(&meas, ts, out)?
         };
-        let u_d = cmd.signals.u_d;
+        let u_d = cmd.u_d;
         if !u_d.is_finite() {
             return Err(FmError::Diverged {
                 t,
@@ -623,18 +628,19 @@ impl Loop<'_> {
             rates: [warm.rates[1], end.theta_dot],
             ..next
         };
-        cmd.signals = match profile {
+        let (out, _) = cmd.outputs_mut();
+        cmd.u_d = match profile {
             Some((base, unit)) => {
                 let tau = sol.tau;
                 self.controller
-                    .update_with(&end, Profile { base, unit, tau }, dt)?
+                    .update_with(&end, Profile { base, unit, tau }, dt, out)?
             }
-            None => self.controller.update(&end, dt)?,
+            None => self.controller.update(&end, dt, out)?,
         };
-        let committed = self.chain.apply(sol.threshold.unwrap_or(cmd.signals.u_d));
+        let committed = self.chain.apply(sol.threshold.unwrap_or(cmd.u_d));
         cmd.count_update(committed.v);
         cmd.act = ActuatorOutput {
-            u_d: cmd.signals.u_d,
+            u_d: cmd.u_d,
             v: sol.v,
             tau: sol.tau,
         };
@@ -851,7 +857,7 @@ mod tests {
             dead_zone,
             ..Default::default()
         })?;
-        let mut cmd = Command::new(&mut chain);
+        let mut cmd = Command::new(&mut chain, controller.outputs().len(), 0);
         let mut recorded = Recorded::try_with_capacity(n + 2).unwrap();
         let mut rec = Few {
             rec: &mut recorded,

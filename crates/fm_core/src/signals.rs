@@ -1,15 +1,21 @@
-//! The recorded signals: one table ([`SIGNALS`]) from which the output
-//! struct ([`SimOutput`]), the record of one instant, the reservation, the
-//! push and the byte budget are all generated. The Python layer reads the
-//! same table (`_core.signals()`) to build its result type.
+//! The recorded signals: the plant's fixed table ([`SIGNALS`]), from which
+//! the output struct ([`SimOutput`]), the record of one instant, the
+//! reservation, the push and the byte budget are all generated, and the
+//! outputs a run's components declare when they are built ([`Output`]: a
+//! law's states and u_a, the sensors' readings), recorded in
+//! [`SimOutput::outputs`] beside them. The Python layer reads the fixed
+//! table (`_core.signals()`) to build its result type and takes the
+//! declared part from each run.
 //!
-//! Adding a signal is one line in the `signal_table!` invocation below plus
-//! the line of the run loop that computes its value (the record is a struct
-//! literal there, so a missing value does not compile).
+//! Adding a plant signal is one line in the `signal_table!` invocation below
+//! plus the line of the run loop that computes its value (the record is a
+//! struct literal there, so a missing value does not compile). A component
+//! adds its own by declaring them ([`crate::control::Controller::outputs`]).
 
 use serde::Serialize;
 
 use crate::beam::Beam;
+use crate::error::{FmError, FmResult};
 
 /// The unit of the signals in the chain's command unit: the run's
 /// [`SimOutput::command_unit`] ("N m" for a torque drive, "V" for a motor).
@@ -21,9 +27,6 @@ pub const COMMAND_UNIT: &str = "command";
 pub enum Shape {
     /// One value per instant.
     Scalar,
-    /// A fixed number of values per instant, named by the signal's
-    /// `components` (a row per instant).
-    Vector,
     /// The nodal values z_0..z_N per instant (a row of N+1 values), only
     /// with `store_profile`.
     Profile,
@@ -40,12 +43,29 @@ pub struct Signal {
     /// One line: what the signal is.
     pub doc: &'static str,
     pub shape: Shape,
-    /// Names of the values of a [`Shape::Vector`] row (empty otherwise).
-    pub components: &'static [&'static str],
-    /// NaN by design where the controller has no such signal.
-    pub nan_without_controller: bool,
-    /// NaN by design in a run without sensors.
-    pub nan_without_sensors: bool,
+}
+
+/// A signal a component declares when it is built (a law's state, its u_a,
+/// a sensor's reading): one value per recorded instant, the value at the
+/// last control instant (of a state, the value the command was computed
+/// from, before the state advanced).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Output {
+    /// Its name in the result (unique among the run's signals).
+    pub name: String,
+    pub unit: String,
+    /// One line: what the signal is.
+    pub doc: String,
+}
+
+impl Output {
+    pub fn new(name: impl Into<String>, unit: impl Into<String>, doc: impl Into<String>) -> Self {
+        Output {
+            name: name.into(),
+            unit: unit.into(),
+            doc: doc.into(),
+        }
+    }
 }
 
 /// What a run records: how many instants, and which optional signals.
@@ -57,6 +77,8 @@ pub struct Layout {
     pub nodes: usize,
     pub store_profile: bool,
     pub energy_balance: bool,
+    /// The declared outputs recorded ([`Output`]), one value each per instant.
+    pub outputs: usize,
 }
 
 impl Layout {
@@ -75,37 +97,33 @@ impl Layout {
             nodes: n_intervals.saturating_add(1),
             store_profile,
             energy_balance,
+            outputs: 0,
         }
     }
 
     /// Values of `s` recorded per instant.
     pub fn width(&self, s: &Signal) -> usize {
-        self.width_of(s.shape, s.components.len())
+        self.width_of(s.shape)
     }
 
-    fn width_of(&self, shape: Shape, components: usize) -> usize {
+    fn width_of(&self, shape: Shape) -> usize {
         match shape {
             Shape::Scalar => 1,
-            Shape::Vector => components,
             Shape::Profile if self.store_profile => self.nodes,
             Shape::EnergyBalance if self.energy_balance => 1,
             Shape::Profile | Shape::EnergyBalance => 0,
         }
     }
 
-    /// Elements of a column's vector for the whole run (a vector signal
-    /// holds one array per instant).
+    /// Elements of a column's vector for the whole run.
     fn elements(&self, shape: Shape) -> usize {
-        let per = match shape {
-            Shape::Vector => 1,
-            _ => self.width_of(shape, 0),
-        };
-        self.records.saturating_mul(per)
+        self.records.saturating_mul(self.width_of(shape))
     }
 
-    /// Values recorded per instant, over every signal of [`SIGNALS`].
+    /// Values recorded per instant, over every signal of [`SIGNALS`] and
+    /// the declared outputs.
     pub fn values_per_record(&self) -> usize {
-        SIGNALS.iter().map(|s| self.width(s)).sum()
+        SIGNALS.iter().map(|s| self.width(s)).sum::<usize>() + self.outputs
     }
 
     /// Bytes of the recorded signals of the whole run (saturating).
@@ -116,10 +134,63 @@ impl Layout {
     }
 }
 
+/// Names a declared output cannot take: the run's own fields beside its
+/// signals (of [`SimOutput`], and of the result the Python layer builds
+/// from it: the grid `z`, `kappa`, the scenario, the status, the declared
+/// list itself).
+pub const RESERVED: &[&str] = &[
+    "n_steps",
+    "n_updates",
+    "n_switches",
+    "dt",
+    "ts",
+    "n_nodes",
+    "command_unit",
+    "outputs",
+    "declared",
+    "z",
+    "kappa",
+    "scenario",
+    "success",
+    "message",
+];
+
+/// The outputs a run records: each component's declared outputs, in order
+/// (`from` names the component, as the scenario does: "controller",
+/// "sensors"). A name that is a plant signal's or another output's is
+/// refused naming the component: the result could not hold both.
+pub fn declared(from: &[(&str, Vec<Output>)]) -> FmResult<Vec<Output>> {
+    let mut out: Vec<Output> = Vec::new();
+    for (path, outputs) in from {
+        for o in outputs {
+            let clash = if SIGNALS.iter().any(|s| s.name == o.name) {
+                Some("a signal of the plant".to_string())
+            } else if RESERVED.contains(&o.name.as_str()) {
+                Some("a field of the run's result".to_string())
+            } else {
+                out.iter()
+                    .any(|p| p.name == o.name)
+                    .then(|| "an output declared before it".to_string())
+            };
+            if let Some(what) = clash {
+                return Err(FmError::invalid(
+                    *path,
+                    format!("(declares {})", o.name),
+                    format!(
+                        "records an output named `{}`, which is the name of {what}; rename it",
+                        o.name
+                    ),
+                ));
+            }
+            out.push(o.clone());
+        }
+    }
+    Ok(out)
+}
+
 macro_rules! signal_table {
     ($(
-        $name:ident: $shape:ident $([$($comp:literal),+])?, $unit:literal,
-        $(nan_without_controller: $nan:literal,)? $(nan_without_sensors: $nans:literal,)? $doc:literal;
+        $name:ident: $shape:ident, $unit:literal, $doc:literal;
     )*) => {
         /// Every recorded signal, in recording order.
         pub const SIGNALS: &[Signal] = &[$(
@@ -128,9 +199,6 @@ macro_rules! signal_table {
                 unit: $unit,
                 doc: $doc,
                 shape: Shape::$shape,
-                components: &[$($($comp),+)?],
-                nan_without_controller: signal_table!(@nan $($nan)?),
-                nan_without_sensors: signal_table!(@nan $($nans)?),
             },
         )*];
 
@@ -140,8 +208,13 @@ macro_rules! signal_table {
         pub struct SimOutput {
             $(
                 #[doc = concat!($doc, " \\[", $unit, "\\]")]
-                pub $name: signal_table!(@column $shape $([$($comp),+])?),
+                pub $name: Vec<f64>,
             )*
+            /// The declared outputs ([`Output`]), in the order of
+            /// [`SimOutput::output_values`].
+            pub outputs: Vec<Output>,
+            /// One column per declared output, a value per instant.
+            pub output_values: Vec<Vec<f64>>,
             pub n_steps: usize,
             pub n_updates: usize,
             /// Number of control updates at which the quantizer output changed.
@@ -156,7 +229,9 @@ macro_rules! signal_table {
 
         /// The values of one recorded instant (a profile as the state's unknowns).
         pub(crate) struct Record<'a> {
-            $( pub $name: signal_table!(@value 'a, $shape $([$($comp),+])?), )*
+            $( pub $name: signal_table!(@value 'a, $shape), )*
+            /// The declared outputs' values, one per output.
+            pub outputs: &'a [f64],
         }
 
         impl SimOutput {
@@ -169,10 +244,17 @@ macro_rules! signal_table {
             ) -> Result<(), std::collections::TryReserveError> {
                 let reserved = (|| -> Result<(), std::collections::TryReserveError> {
                     $( self.$name.try_reserve_exact(layout.elements(Shape::$shape))?; )*
+                    self.output_values.try_reserve_exact(layout.outputs)?;
+                    for _ in 0..layout.outputs {
+                        let mut column = Vec::new();
+                        column.try_reserve_exact(layout.records)?;
+                        self.output_values.push(column);
+                    }
                     Ok(())
                 })();
                 if reserved.is_err() {
                     $( self.$name = Default::default(); )*
+                    self.output_values = Vec::new();
                 }
                 reserved
             }
@@ -180,6 +262,16 @@ macro_rules! signal_table {
             /// Appends one instant: [`Layout::width`] values of every signal.
             pub(crate) fn push(&mut self, r: &Record<'_>, beam: &Beam, layout: &Layout) {
                 $( signal_table!(@push $shape, layout, beam, self.$name, r.$name); )*
+                for (column, x) in self.output_values.iter_mut().zip(r.outputs) {
+                    column.push(*x);
+                }
+            }
+
+            /// The values of the declared output named `name`, if the run
+            /// has one.
+            pub fn output(&self, name: &str) -> Option<&[f64]> {
+                let i = self.outputs.iter().position(|o| o.name == name)?;
+                self.output_values.get(i).map(Vec::as_slice)
             }
 
             /// Every signal of [`SIGNALS`] with its values (rows flattened).
@@ -188,7 +280,7 @@ macro_rules! signal_table {
                 let mut out = Vec::with_capacity(SIGNALS.len());
                 $(
                     if let Some(s) = signals.next() {
-                        out.push((s, signal_table!(@slice $shape, self.$name)));
+                        out.push((s, &self.$name[..]));
                     }
                 )*
                 out
@@ -200,18 +292,13 @@ macro_rules! signal_table {
                 let mut out = Vec::with_capacity(SIGNALS.len());
                 $(
                     if let Some(s) = signals.next() {
-                        out.push((s, signal_table!(@flat $shape, self.$name)));
+                        out.push((s, self.$name));
                     }
                 )*
                 out
             }
         }
     };
-    (@nan) => { false };
-    (@nan $nan:literal) => { $nan };
-    (@column Vector [$($comp:literal),+]) => { Vec<[f64; [$($comp),+].len()]> };
-    (@column $shape:ident) => { Vec<f64> };
-    (@value $lt:lifetime, Vector [$($comp:literal),+]) => { [f64; [$($comp),+].len()] };
     (@value $lt:lifetime, Profile) => { &$lt [f64] };
     (@value $lt:lifetime, $shape:ident) => { f64 };
     (@push Profile, $layout:ident, $beam:ident, $col:expr, $v:expr) => {
@@ -227,10 +314,6 @@ macro_rules! signal_table {
     (@push $shape:ident, $layout:ident, $beam:ident, $col:expr, $v:expr) => {
         $col.push($v)
     };
-    (@slice Vector, $col:expr) => { $col.as_flattened() };
-    (@slice $shape:ident, $col:expr) => { &$col[..] };
-    (@flat Vector, $col:expr) => { $col.into_flattened() };
-    (@flat $shape:ident, $col:expr) => { $col };
 }
 
 signal_table! {
@@ -243,22 +326,12 @@ signal_table! {
     u_d: Scalar, "command", "Command at the chain's input (the law's output times command_gain)";
     v: Scalar, "command", "Command as the chain's stages before the dead zone leave it (Q(sat(u_d)) in the paper's order, sat(Q(u_d)) on the rig)";
     theta_n: Scalar, "rad", "Tracking error theta - theta_d";
-    u_a: Scalar, "rad/s", nan_without_controller: true,
-        "u_a = theta_t + beta theta_n (NaN for controllers without beta)";
     u_d_mean: Scalar, "command",
         "Mean of u_d over the plant steps of the recording interval ending at t (u_d itself at t = 0)";
     v_mean: Scalar, "command",
         "Mean of v over the plant steps of the recording interval ending at t (v itself at t = 0)";
     tau_mean: Scalar, "N m",
         "Mean of tau over the plant steps of the recording interval ending at t (tau itself at t = 0)";
-    estimates: Vector["e1_hat", "I_hat", "r_hat", "T_hat"], "mixed", nan_without_controller: true,
-        "Adaptive estimates [e1_hat, I_hat, r_hat, T_hat] (NaN where the controller has none)";
-    theta_measured: Scalar, "rad", nan_without_sensors: true,
-        "Hub angle the controller read at the last control instant: the encoder's (NaN without sensors)";
-    theta_dot_estimated: Scalar, "rad/s", nan_without_sensors: true,
-        "Hub rate the controller read at the last control instant: the rate filter's (NaN without sensors)";
-    tip_measured: Scalar, "m", nan_without_sensors: true,
-        "Tip deflection the controller read at the last control instant: the strain gauge's (NaN without sensors)";
     alpha: Profile, "m",
         "Deflection profile alpha(z_i, t) at the nodes z_0..z_N (no values when store_profile is off)";
     work_tau: EnergyBalance, "J",
@@ -274,15 +347,9 @@ mod tests {
     use super::*;
 
     #[test]
-    fn names_are_unique_and_vectors_name_their_components() {
+    fn names_are_unique() {
         for (i, s) in SIGNALS.iter().enumerate() {
             assert!(SIGNALS[..i].iter().all(|o| o.name != s.name), "{}", s.name);
-            assert_eq!(
-                s.shape == Shape::Vector,
-                !s.components.is_empty(),
-                "{}",
-                s.name
-            );
         }
         let out = SimOutput::default();
         let names: Vec<&str> = out.columns().iter().map(|(s, _)| s.name).collect();

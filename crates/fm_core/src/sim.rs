@@ -38,8 +38,8 @@ use crate::params;
 use crate::plant::Plant;
 use crate::run_loop::{Command, Loop, PlantStep, Recorder};
 use crate::schema::{Params, Rule};
-use crate::sensors::{Sensors, SensorsConfig};
-use crate::signals::{Layout, Record};
+use crate::sensors::{SensorSet, SensorsConfig};
+use crate::signals::{declared, Layout, Output, Record};
 
 pub use crate::initial::{InitialConfig, InitialState, NodalState, PolynomialState};
 
@@ -181,17 +181,6 @@ pub fn catalog() -> Vec<SlotKind> {
             },
         ),
         plain(
-            "sensors",
-            SensorsConfig::DOC,
-            SensorsConfig::FIELDS,
-            SimConfig {
-                sensors: Some(SensorsConfig::default()),
-                ts: Some(1e-3),
-                dt: 1e-3,
-                ..base()
-            },
-        ),
-        plain(
             "dead_zone",
             DeadZoneConfig::DOC,
             DeadZoneConfig::FIELDS,
@@ -232,6 +221,12 @@ pub fn catalog() -> Vec<SlotKind> {
         ..base()
     });
     slot!("drive", DriveConfig, |k| SimConfig { drive: k, ..base() });
+    slot!("sensors", SensorsConfig, |k| SimConfig {
+        sensors: Some(k),
+        ts: Some(1e-3),
+        dt: 1e-3,
+        ..base()
+    });
     out
 }
 
@@ -319,7 +314,7 @@ impl SimConfig {
         self.controller.check_run(&RunContext {
             t_end: n_steps as f64 * self.dt,
             ts: self.ts,
-            sensed: self.sensors.as_ref().map(|_| &crate::sensors::SENSED[..]),
+            sensed: self.sensors.as_ref().map(SensorsConfig::senses),
         })?;
         let layout = Layout::new(
             n_steps,
@@ -414,7 +409,9 @@ pub struct Simulation {
     stepper: Stepper,
     controller: Box<dyn Controller>,
     chain: ActuatorChain,
-    sensors: Option<Sensors>,
+    sensors: Option<Box<dyn SensorSet>>,
+    /// The outputs the controller and the sensors declare, recorded.
+    outputs: Vec<Output>,
     /// The initial state on the grid.
     init: InitialState,
     n_steps: usize,
@@ -506,13 +503,28 @@ impl Simulation {
             init,
             n_steps,
             period,
-            layout,
+            mut layout,
         } = Parts::new(cfg, controller)?;
         let stepper = Stepper::new(cfg.scheme, &beam, cfg.dt)?;
         let sensors = cfg
             .sensors
             .as_ref()
-            .map(|c| Sensors::new(c, period as f64 * cfg.dt, cfg.plant.length));
+            .map(|c| c.build(period as f64 * cfg.dt, cfg.plant.length));
+        let outputs = declared(&[
+            ("controller", controller.outputs()),
+            (
+                "sensors",
+                sensors.as_ref().map_or_else(Vec::new, |s| s.outputs()),
+            ),
+        ])?;
+        layout.outputs = outputs.len();
+        let bytes = layout.bytes();
+        if bytes > cfg.max_output_bytes {
+            return Err(FmError::OutputTooLarge {
+                bytes_needed: bytes,
+                bytes_limit: cfg.max_output_bytes,
+            });
+        }
         Ok(Simulation {
             cfg: cfg.clone(),
             beam,
@@ -521,6 +533,7 @@ impl Simulation {
             controller,
             chain,
             sensors,
+            outputs,
             init,
             n_steps,
             period,
@@ -571,6 +584,7 @@ impl Simulation {
             controller,
             chain,
             sensors,
+            outputs,
             init,
             n_steps,
             period,
@@ -592,6 +606,7 @@ impl Simulation {
             n_nodes: cfg.n_nodes,
             n_steps: *n_steps,
             command_unit: chain.command_unit(),
+            outputs: outputs.clone(),
             ..Default::default()
         };
         if out.try_reserve(layout).is_err() {
@@ -604,7 +619,8 @@ impl Simulation {
             });
         }
 
-        let mut cmd = Command::new(chain);
+        let split = controller.outputs().len();
+        let mut cmd = Command::new(chain, split, outputs.len() - split);
         let mut rec = Full {
             out,
             layout,
@@ -624,7 +640,7 @@ impl Simulation {
         let done = Loop {
             controller: &mut **controller,
             chain,
-            sensors: sensors.as_mut(),
+            sensors: sensors.as_mut().map(|s| &mut **s as &mut dyn SensorSet),
             dt,
             n_steps: *n_steps,
             stride: cfg.stride,
@@ -758,14 +774,10 @@ impl Recorder<Dense<'_>> for Full<'_> {
             u_d: act.u_d,
             v: act.v,
             theta_n,
-            u_a: cmd.signals.u_a,
             u_d_mean: means[0],
             v_mean: means[1],
             tau_mean: means[2],
-            estimates: cmd.signals.estimates,
-            theta_measured: cmd.read[0],
-            theta_dot_estimated: cmd.read[1],
-            tip_measured: cmd.read[2],
+            outputs: &cmd.outputs,
             alpha: &s.alpha,
             work_tau: w_tau,
             work_damping: w_damp,

@@ -256,11 +256,13 @@ fn the_held_loop_modes_run_on_the_modal_engine() {
     let mut sensed = digital.clone();
     sensed.quantizer = None;
     sensed.dead_zone = None;
-    sensed.sensors = Some(fm_core::sensors::SensorsConfig {
-        encoder_counts: 1 << 40,
-        gauge_bits: 52,
-        ..Default::default()
-    });
+    sensed.sensors = Some(fm_core::sensors::SensorsConfig::EncoderGauge(
+        fm_core::sensors::EncoderGauge {
+            encoder_counts: 1 << 40,
+            gauge_bits: 52,
+            ..Default::default()
+        },
+    ));
     sensed.controller = ControllerConfig::Pid(PidParams {
         kd: presets::RIG_RATE_GAIN,
         ..Default::default()

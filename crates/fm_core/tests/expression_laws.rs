@@ -39,14 +39,16 @@ fn pid_adaptive_and_proposed_restated_as_expressions_run_as_the_built_ins() -> F
         assert!(gap <= 1e-9, "{method}: theta apart by {gap:e}");
         assert!(max_gap(&b.tip, &e.tip) <= 1e-9, "{method}: tip");
         assert_eq!(b.n_switches, e.n_switches, "{method}");
-        for k in 0..4 {
-            let x: Vec<f64> = b.estimates.iter().map(|r| r[k]).collect();
-            let y: Vec<f64> = e.estimates.iter().map(|r| r[k]).collect();
-            if x.iter().all(|v| v.is_nan()) {
-                assert!(y.iter().all(|v| v.is_nan()), "{method}: estimate {k}");
-            } else {
-                assert!(max_gap(&x, &y) <= 1e-9, "{method}: estimate {k}");
-            }
+        // The same outputs, by name (the restatement lists its states in
+        // its own order), each within 1e-9 but u_a (below).
+        let mut names: Vec<&str> = b.outputs.iter().map(|o| o.name.as_str()).collect();
+        let mut restated: Vec<&str> = e.outputs.iter().map(|o| o.name.as_str()).collect();
+        names.sort_unstable();
+        restated.sort_unstable();
+        assert_eq!(names, restated, "{method}");
+        for name in names.iter().filter(|n| **n != "u_a") {
+            let (x, y) = (b.output(name).unwrap(), e.output(name).unwrap());
+            assert!(max_gap(x, y) <= 1e-9, "{method}: {name}");
         }
         if method != "pid" {
             // u_a = theta_dot + beta theta_n reads the hub rate, which a
@@ -59,7 +61,7 @@ fn pid_adaptive_and_proposed_restated_as_expressions_run_as_the_built_ins() -> F
             let cfg = presets::preset("paper", method)?;
             let tau_max = b.tau.iter().fold(0.0, |m: f64, x| m.max(x.abs()));
             let bound = 2e-9 * tau_max * cfg.dt / cfg.plant.hub_inertia;
-            let gap = max_gap(&b.u_a, &e.u_a);
+            let gap = max_gap(b.output("u_a").unwrap(), e.output("u_a").unwrap());
             assert!(
                 gap <= bound,
                 "{method}: u_a apart by {gap:e}, bound {bound:e}"

@@ -524,13 +524,9 @@ fn check_construction_error(c: &Case, e: &FmError) -> Result<(), TestCaseError> 
     Ok(())
 }
 
-/// Every recorded signal of the core's table, as (signal, values), but for
-/// those NaN by design for controllers that have none (`u_a`, the estimates).
+/// Every recorded signal of the core's table, as (signal, values).
 fn signals(o: &SimOutput) -> Vec<(&'static Signal, &[f64])> {
     o.columns()
-        .into_iter()
-        .filter(|(s, _)| !(s.nan_without_controller || s.nan_without_sensors))
-        .collect()
 }
 
 fn check_recorded(c: &Case, o: &SimOutput) -> Result<(), TestCaseError> {

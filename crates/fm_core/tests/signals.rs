@@ -33,7 +33,11 @@ fn byte_budget_is_the_bytes_pushed() -> FmResult<()> {
                 let layout = sim.layout();
                 let out = sim.run(&never)?;
                 let columns = out.columns();
-                let pushed: usize = columns.iter().map(|(_, v)| v.len() * 8).sum();
+                let declared: usize = out.output_values.iter().map(|v| v.len() * 8).sum();
+                let pushed = columns.iter().map(|(_, v)| v.len() * 8).sum::<usize>() + declared;
+                // The PID records its integral.
+                assert_eq!(layout.outputs, 1, "{case}");
+                assert!(out.output_values.iter().all(|v| v.len() == layout.records));
                 assert_eq!(pushed as u64, layout.bytes(), "{case}");
                 assert_eq!(layout.records, out.t.len(), "{case}");
                 for (s, v) in &columns {
@@ -45,9 +49,9 @@ fn byte_budget_is_the_bytes_pushed() -> FmResult<()> {
                     );
                 }
                 let alpha = c.n_nodes + 1;
-                // 16 scalars and the 4 estimates, then the optional signals.
+                // 12 scalars and the PID's integral, then the optional signals.
                 let per_record =
-                    20 + if store_profile { alpha } else { 0 } + if energy_balance { 3 } else { 0 };
+                    13 + if store_profile { alpha } else { 0 } + if energy_balance { 3 } else { 0 };
                 assert_eq!(layout.values_per_record(), per_record, "{case}");
 
                 // The budget is the limit: at it the run is accepted, a byte below refused.
@@ -76,7 +80,6 @@ fn table_shapes_match_the_output() {
     for s in SIGNALS {
         let want = match s.shape {
             Shape::Scalar | Shape::EnergyBalance => 1,
-            Shape::Vector => s.components.len(),
             Shape::Profile => 17,
         };
         assert_eq!(l.width(s), want, "{}", s.name);

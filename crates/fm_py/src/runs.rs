@@ -8,17 +8,21 @@ use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyReadonlyArray1};
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyList};
 use std::sync::Mutex;
 
-use crate::convert::{checked_input, discretization_arg, matrix, to_vec, vec1};
+use crate::convert::{checked_input, discretization_arg, matrix, ser, to_vec, vec1};
 use crate::errors::{detached, from_py, to_pyerr, SignalWatch};
 use crate::laws::PyLaw;
 
 /// The recorded signals as arrays, walking the core's signal table: a scalar
-/// signal is 1-D (n_t,), a vector signal (n_t, components), a profile
-/// (n_t, N+1) or (n_t, 0) when not stored.
-pub(crate) fn output_to_dict<'py>(py: Python<'py>, o: SimOutput) -> PyResult<Bound<'py, PyDict>> {
+/// signal is 1-D (n_t,), a profile (n_t, N+1) or (n_t, 0) when not stored;
+/// the declared outputs under "outputs", as a list of (output, array) with
+/// the output a dict of name, unit and doc.
+pub(crate) fn output_to_dict<'py>(
+    py: Python<'py>,
+    mut o: SimOutput,
+) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let rows = o.t.len();
     let nodes = o.n_nodes + 1;
@@ -34,10 +38,14 @@ pub(crate) fn output_to_dict<'py>(py: Python<'py>, o: SimOutput) -> PyResult<Bou
             .into_pyarray(py)
             .into_any())
     };
+    let declared = PyList::empty(py);
+    for (info, values) in o.outputs.iter().zip(std::mem::take(&mut o.output_values)) {
+        declared.append((ser(py, info)?, vec1(py, values)))?;
+    }
+    d.set_item("outputs", declared)?;
     for (s, v) in o.into_columns() {
         let array = match s.shape {
             Shape::Scalar | Shape::EnergyBalance => vec1(py, v),
-            Shape::Vector => rows_of(v, s.components.len())?,
             Shape::Profile => {
                 let cols = if v.is_empty() { 0 } else { nodes };
                 rows_of(v, cols)?

@@ -10,9 +10,8 @@ use crate::convert::ser;
 use crate::errors::{from_py, to_pyerr};
 
 /// The core's table of recorded signals: a list of dicts with `name`,
-/// `unit`, `doc`, `shape` ("scalar", "vector", "profile", "energy_balance"),
-/// `components` (names of a vector's values), `nan_without_controller` and
-/// `nan_without_sensors`.
+/// `unit`, `doc` and `shape` ("scalar", "profile", "energy_balance"); the
+/// outputs a run's components declare come with each run.
 #[pyfunction]
 pub(crate) fn signals(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
     ser(py, &fm_core::SIGNALS)

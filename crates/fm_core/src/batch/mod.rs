@@ -50,7 +50,7 @@ use crate::error::{FmError, FmResult};
 use crate::integrate::{Scheme, State};
 use crate::metrics::MetricSettings;
 use crate::run_loop::{Command, Few, Loop, PlantStep, Recorded};
-use crate::sensors::Sensors;
+use crate::sensors::SensorSet;
 use crate::sim::{Parts, SimConfig};
 use crate::sweep::{self, BatchInput, SampleResult};
 
@@ -554,7 +554,6 @@ impl Steps<'_> {
                 _ => None,
             },
         };
-        let mut cmd = Command::new(chain);
         let mut few = Few {
             rec: self.rec,
             theta_d: cfg.theta_d,
@@ -562,11 +561,13 @@ impl Steps<'_> {
         let mut sensors = cfg
             .sensors
             .as_ref()
-            .map(|c| Sensors::new(c, *period as f64 * cfg.dt, cfg.plant.length));
+            .map(|c| c.build(*period as f64 * cfg.dt, cfg.plant.length));
+        let read = sensors.as_ref().map_or(0, |s| s.outputs().len());
+        let mut cmd = Command::new(chain, controller.outputs().len(), read);
         Loop {
             controller: &mut **controller,
             chain,
-            sensors: sensors.as_mut(),
+            sensors: sensors.as_mut().map(|s| &mut **s as &mut dyn SensorSet),
             dt: cfg.dt,
             n_steps: *n_steps,
             stride: cfg.stride,

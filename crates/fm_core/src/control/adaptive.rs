@@ -3,8 +3,8 @@
 //! T_hat' = a1*alpha_L*u_a - a1*a2*T_hat, I_hat' = a3*beta*theta_dot*u_a - a3*a4*I_hat.
 
 use super::{
-    check_ts, tracking_error, ControlSignals, Controller, ExpressionParams, Leakage, Measurement,
-    Signals,
+    check_ts, outputs_named, tracking_error, Controller, ExpressionParams, Leakage, Measurement,
+    Output, Signals,
 };
 use crate::error::FmResult;
 use crate::params;
@@ -103,7 +103,7 @@ impl AdaptiveController {
 }
 
 impl Controller for AdaptiveController {
-    fn update(&mut self, m: &Measurement, ts: f64) -> FmResult<ControlSignals> {
+    fn update(&mut self, m: &Measurement, ts: f64, out: &mut [f64]) -> FmResult<f64> {
         let ts = check_ts(ts)?;
         let p = &self.p;
         let (t_hat, i_hat) = (self.t_hat, self.i_hat);
@@ -113,11 +113,12 @@ impl Controller for AdaptiveController {
         let [lt, li] = &mut self.laws;
         self.t_hat = lt.step(t_hat, alpha_l * u_a, ts);
         self.i_hat = li.step(i_hat, p.beta * m.theta_dot * u_a, ts);
-        Ok(ControlSignals {
-            u_d,
-            u_a,
-            estimates: [f64::NAN, i_hat, f64::NAN, t_hat],
-        })
+        out.copy_from_slice(&[u_a, t_hat, i_hat]);
+        Ok(u_d)
+    }
+
+    fn outputs(&self) -> Vec<Output> {
+        outputs_named(&["u_a", "T_hat", "I_hat"])
     }
 
     fn command(&self, m: &Measurement) -> Option<f64> {
@@ -138,7 +139,7 @@ impl Controller for AdaptiveController {
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-    use super::super::test_util::{assert_rel, meas};
+    use super::super::test_util::{assert_rel, meas, update};
     use super::*;
 
     fn params() -> AdaptiveParams {
@@ -160,26 +161,26 @@ mod tests {
     fn law_matches_hand_computation() {
         let mut c = AdaptiveController::new(&params());
         let m = meas(0.5, 0.1, 0.2, 0.3);
-        let s = c.update(&m, 0.1).unwrap();
+        let s = update(&mut c, &m, 0.1).unwrap();
         // theta_n = 0.2; u_a = 0.1 + 0.5*0.2 = 0.2
-        assert_rel(s.u_a, 0.2, 1e-12, "u_a");
+        assert_rel(s.get("u_a"), 0.2, 1e-12, "u_a");
         // u = -2*0.2 - (0.25 + 0.5)*0.2 - 4*0.5*0.1 - 3*0.2
         //   = -0.4 - 0.15 - 0.2 - 0.6 = -1.35
         assert_rel(s.u_d, -1.35, 1e-12, "u_d");
-        assert!(s.estimates[0].is_nan() && s.estimates[2].is_nan());
-        assert_eq!([s.estimates[1], s.estimates[3]], [4.0, 0.5]);
+        assert!(s.get("e1_hat").is_nan() && s.get("r_hat").is_nan());
+        assert_eq!([s.get("I_hat"), s.get("T_hat")], [4.0, 0.5]);
         // After ts = 0.1, x = s/b + (x0 - s/b)*exp(-a*b*ts):
         // T: s = 0.2*0.2 = 0.04, s/a2 = 0.2: 0.2 + 0.3*exp(-0.01)  = 0.49701495012475044
         // I: s = 0.5*0.1*0.2 = 0.01, s/a4 = 0.1: 0.1 + 3.9*exp(-0.004) = 3.984431158441567
-        let s2 = c.update(&m, 0.1).unwrap();
-        assert_rel(s2.estimates[3], 0.49701495012475044, 1e-12, "T_hat");
-        assert_rel(s2.estimates[1], 3.984431158441567, 1e-12, "I_hat");
+        let s2 = update(&mut c, &m, 0.1).unwrap();
+        assert_rel(s2.get("T_hat"), 0.49701495012475044, 1e-12, "T_hat");
+        assert_rel(s2.get("I_hat"), 3.984431158441567, 1e-12, "I_hat");
         c.reset();
-        let s3 = c.update(&m, 0.1).unwrap();
+        let s3 = update(&mut c, &m, 0.1).unwrap();
         // NaN slots compare unequal, so compare the meaningful fields.
         assert_eq!(
-            (s3.u_d, s3.u_a, s3.estimates[1], s3.estimates[3]),
-            (s.u_d, s.u_a, s.estimates[1], s.estimates[3])
+            (s3.u_d, s3.get("u_a"), s3.get("I_hat"), s3.get("T_hat")),
+            (s.u_d, s.get("u_a"), s.get("I_hat"), s.get("T_hat"))
         );
     }
 
@@ -204,9 +205,9 @@ mod tests {
         for ts in [1e-4, 1e-2] {
             let mut c = AdaptiveController::new(&p);
             for _ in 0..(t_end / ts).round() as usize {
-                c.update(&m, ts).unwrap();
+                update(&mut c, &m, ts).unwrap();
             }
-            let e = c.update(&m, ts).unwrap().estimates;
+            let e = update(&mut c, &m, ts).unwrap().estimates();
             assert_rel(e[3], want_t, 1e-12, "T_hat");
             assert_rel(e[1], want_i, 1e-12, "I_hat");
         }

@@ -103,8 +103,8 @@ params! {
         pub params: BTreeMap<String, f64> = BTreeMap::new(), Rule::Finite;
         /// Named sub-expressions (a def named u_a is recorded as u_a).
         pub defs: BTreeMap<String, String> = BTreeMap::new(), Rule::Any;
-        /// The law's states: name -> {rate, initial} (a state named e1_hat,
-        /// I_hat, r_hat or T_hat is recorded in estimates).
+        /// The law's states: name -> {rate, initial}, each recorded under its
+        /// name.
         pub states: BTreeMap<String, StateSpec> = BTreeMap::new(), Rule::Any;
     }
     check(p, path) {
@@ -1236,6 +1236,10 @@ impl Law for Program {
             *o = v[s as usize];
         }
         Ok(())
+    }
+
+    fn has_u_a(&self) -> bool {
+        self.code.u_a.is_some()
     }
 
     fn u_a(&self, m: &Measurement, x: &[f64]) -> f64 {

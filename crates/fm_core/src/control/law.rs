@@ -22,12 +22,8 @@
 //! zero-order-hold step the built-in laws take ([`super::leakage_step`]);
 //! otherwise it is first order, and stable for any decay rate.
 
-use super::{check_ts, phi, ControlSignals, Controller, Measurement, Profile, Signals};
+use super::{check_ts, output_named, phi, Controller, Measurement, Output, Profile, Signals};
 use crate::error::FmResult;
-
-/// The names of the state slots of [`ControlSignals::estimates`]: a law
-/// state of one of these names is reported there.
-pub const ESTIMATE_NAMES: [&str; 4] = ["e1_hat", "I_hat", "r_hat", "T_hat"];
 
 /// A control law: a pure command and the rates of its states.
 pub trait Law: Send {
@@ -79,8 +75,12 @@ pub trait Law: Send {
         self.command(m, x)
     }
 
-    /// u_a of the law at (m, x), reported as the signal `u_a`; NaN when
-    /// the law has none.
+    /// Whether the law has a u_a ([`Law::u_a`]), recorded as the output `u_a`.
+    fn has_u_a(&self) -> bool {
+        false
+    }
+
+    /// u_a of the law at (m, x); NaN when the law has none.
     fn u_a(&self, _m: &Measurement, _x: &[f64]) -> f64 {
         f64::NAN
     }
@@ -100,15 +100,14 @@ pub struct LawController<L: Law> {
     /// Per state, the last (slope, ts, phi(-slope, ts)): a rate affine in
     /// its state keeps its slope, and the exponential is paid once.
     phis: Vec<[f64; 3]>,
-    /// For each slot of [`ESTIMATE_NAMES`], the state reported there.
-    slots: [Option<usize>; 4],
+    /// Whether u_a is recorded, before the states.
+    u_a: bool,
 }
 
 impl<L: Law> LawController<L> {
     pub fn new(law: L) -> Self {
         let x0 = law.initial();
-        let names = law.state_names();
-        let slots = ESTIMATE_NAMES.map(|e| names.iter().position(|n| n == e));
+        let u_a = law.has_u_a();
         let n = x0.len();
         LawController {
             law,
@@ -117,7 +116,7 @@ impl<L: Law> LawController<L> {
             rates: vec![0.0; n],
             slopes: vec![0.0; n],
             phis: vec![[f64::NAN; 3]; n],
-            slots,
+            u_a,
         }
     }
 
@@ -133,11 +132,16 @@ impl<L: Law> LawController<L> {
 }
 
 impl<L: Law> LawController<L> {
-    /// The update with the command `u_d` at (m, x): the signals at the
-    /// instant, then the states advanced over `ts`.
-    fn advance(&mut self, m: &Measurement, u_d: f64, ts: f64) -> FmResult<ControlSignals> {
-        let u_a = self.law.u_a(m, &self.x);
-        let estimates = self.slots.map(|s| s.map_or(f64::NAN, |i| self.x[i]));
+    /// The update with the command `u_d` at (m, x): the outputs at the
+    /// instant (u_a, then the states), then the states advanced over `ts`.
+    fn advance(&mut self, m: &Measurement, u_d: f64, ts: f64, out: &mut [f64]) -> FmResult<f64> {
+        let states = if self.u_a {
+            out[0] = self.law.u_a(m, &self.x);
+            &mut out[1..]
+        } else {
+            out
+        };
+        states.copy_from_slice(&self.x);
         if !self.x.is_empty() {
             self.law.rates(m, &self.x, &mut self.rates)?;
             self.law.slopes(m, &self.x, &self.rates, &mut self.slopes)?;
@@ -149,19 +153,22 @@ impl<L: Law> LawController<L> {
                 *x += cached[2] * r;
             }
         }
-        Ok(ControlSignals {
-            u_d,
-            u_a,
-            estimates,
-        })
+        Ok(u_d)
     }
 }
 
 impl<L: Law> Controller for LawController<L> {
-    fn update(&mut self, m: &Measurement, ts: f64) -> FmResult<ControlSignals> {
+    fn update(&mut self, m: &Measurement, ts: f64, out: &mut [f64]) -> FmResult<f64> {
         let ts = check_ts(ts)?;
         let u_d = self.law.command(m, &self.x)?;
-        self.advance(m, u_d, ts)
+        self.advance(m, u_d, ts, out)
+    }
+
+    fn outputs(&self) -> Vec<Output> {
+        let u_a = self.u_a.then(|| output_named("u_a"));
+        u_a.into_iter()
+            .chain(self.law.state_names().iter().map(|n| output_named(n)))
+            .collect()
     }
 
     fn command(&self, m: &Measurement) -> Option<f64> {
@@ -189,10 +196,11 @@ impl<L: Law> Controller for LawController<L> {
         m: &Measurement,
         profile: Profile<'_>,
         ts: f64,
-    ) -> FmResult<ControlSignals> {
+        out: &mut [f64],
+    ) -> FmResult<f64> {
         let ts = check_ts(ts)?;
         let u_d = self.law.command_with(m, &self.x, profile)?;
-        self.advance(m, u_d, ts)
+        self.advance(m, u_d, ts, out)
     }
 
     fn reset(&mut self) {
@@ -261,13 +269,20 @@ mod tests {
                 tol,
                 "command",
             );
-            let (x, y) = (a.update(&m, 0.01).unwrap(), b.update(&m, 0.01).unwrap());
-            assert_rel(x.u_d, y.u_d, tol, "u_d");
-            for (e, f) in x.estimates.iter().zip(y.estimates) {
-                assert!(e.is_nan() == f.is_nan(), "{e} vs {f}");
-                if !e.is_nan() {
-                    assert_rel(*e, f, tol, "estimate");
-                }
+            let (na, nb) = (a.outputs(), b.outputs());
+            let (mut x, mut y) = (vec![0.0; na.len()], vec![0.0; nb.len()]);
+            let (u, v) = (
+                a.update(&m, 0.01, &mut x).unwrap(),
+                b.update(&m, 0.01, &mut y).unwrap(),
+            );
+            assert_rel(u, v, tol, "u_d");
+            // Each state of the law is the built-in's output of its name.
+            for (o, e) in na.iter().zip(&x) {
+                let k = nb
+                    .iter()
+                    .position(|p| p == o)
+                    .expect("the built-in records it");
+                assert_rel(*e, y[k], tol, &o.name);
             }
         }
     }
@@ -293,12 +308,13 @@ mod tests {
     fn reset_restores_the_initial_states_and_bad_ts_is_refused() {
         let mut c = LawController::new(Pid(PidParams::default()));
         let m = meas(1.0, 0.0, 0.0, 0.0);
-        c.update(&m, 0.5).unwrap();
-        assert_eq!(c.states(), [0.5]);
+        let mut out = [f64::NAN];
+        c.update(&m, 0.5, &mut out).unwrap();
+        assert_eq!((c.states(), out), (&[0.5][..], [0.0]));
         c.reset();
         assert_eq!(c.states(), [0.0]);
-        assert!(c.update(&m, 0.0).is_err());
-        assert!(c.update(&m, f64::NAN).is_err());
+        assert!(c.update(&m, 0.0, &mut out).is_err());
+        assert!(c.update(&m, f64::NAN, &mut out).is_err());
     }
 
     #[test]
@@ -324,7 +340,7 @@ mod tests {
         let mut c = LawController::new(Cubic);
         let m = meas(0.0, 0.0, 0.0, 0.0);
         for _ in 0..5 {
-            c.update(&m, 1.0).unwrap();
+            c.update(&m, 1.0, &mut [0.0]).unwrap();
             let x = c.states()[0];
             assert!(x > 0.0 && x < 1.0, "{x}");
         }

@@ -17,7 +17,7 @@
 
 use nalgebra::DMatrix;
 
-use super::{check_ts, ControlSignals, Controller, Measurement, RunContext, MEASURED};
+use super::{check_ts, Controller, Measurement, RunContext, MEASURED};
 use crate::error::{FmError, FmResult, Num};
 use crate::params;
 use crate::schema::{join, Rule};
@@ -327,7 +327,7 @@ fn zoh(a: &DMatrix<f64>, b: &DMatrix<f64>, ts: f64) -> (DMatrix<f64>, DMatrix<f6
 }
 
 impl Controller for LinearController {
-    fn update(&mut self, m: &Measurement, ts: f64) -> FmResult<ControlSignals> {
+    fn update(&mut self, m: &Measurement, ts: f64, _out: &mut [f64]) -> FmResult<f64> {
         let ts = check_ts(ts)?;
         let u_d = self.law(m);
         for (y, i) in self.y.iter_mut().zip(&self.inputs) {
@@ -351,7 +351,7 @@ impl Controller for LinearController {
             }
         }
         std::mem::swap(&mut self.x, &mut self.next);
-        Ok(ControlSignals::plain(u_d))
+        Ok(u_d)
     }
 
     fn command(&self, m: &Measurement) -> Option<f64> {
@@ -367,7 +367,7 @@ impl Controller for LinearController {
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-    use super::super::test_util::{assert_rel, expect_invalid, meas, names};
+    use super::super::test_util::{assert_rel, expect_invalid, meas, names, update};
     use super::*;
     use crate::schema::Params;
 
@@ -389,7 +389,7 @@ mod tests {
         let m = meas(1.0, 0.0, 0.0, 0.0);
         let mut t = 0.0;
         for ts in [0.01, 0.2, 0.05, 1.0] {
-            let u = ctl.update(&m, ts).unwrap().u_d;
+            let u = update(&mut ctl, &m, ts).unwrap().u_d;
             assert_rel(u, 1.0 - (-t / tc).exp(), 1e-14, "u at the instant");
             t += ts;
         }
@@ -430,7 +430,12 @@ mod tests {
         let m = meas(0.25, 0.5, 0.1, 1.0);
         let expect = -20.0 * 0.25 + 20.0 - 5.0 * 0.5 + 3.0 * 0.1;
         assert_rel(ctl.command(&m).unwrap(), expect, 1e-15, "command");
-        assert_rel(ctl.update(&m, 1e-3).unwrap().u_d, expect, 1e-15, "update");
+        assert_rel(
+            update(&mut ctl, &m, 1e-3).unwrap().u_d,
+            expect,
+            1e-15,
+            "update",
+        );
     }
 
     /// x_{k+1} = 0.5 x_k + y_k, u = x: 0, 1, 1.5, 1.75 for y = 1.
@@ -448,9 +453,9 @@ mod tests {
         let mut ctl = LinearController::new(&p);
         let m = meas(0.0, 0.0, 1.0, 0.0);
         for expect in [0.0, 1.0, 1.5, 1.75] {
-            assert_eq!(ctl.update(&m, 0.01).unwrap().u_d, expect);
+            assert_eq!(update(&mut ctl, &m, 0.01).unwrap().u_d, expect);
         }
-        expect_invalid(ctl.update(&m, 0.02), "ts");
+        expect_invalid(update(&mut ctl, &m, 0.02), "ts");
         p.check_period(Some(0.01), "controller").unwrap();
         expect_invalid(
             p.check_period(Some(0.001), "controller"),

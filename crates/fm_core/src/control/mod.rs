@@ -13,6 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{check, FmError, FmResult, Num};
 use crate::schema::{join, Rule};
+use crate::signals::Output;
 use crate::{kinds, params};
 
 /// `$params` builds `$controller::new(&params)`.
@@ -40,48 +41,84 @@ pub use adaptive::AdaptiveParams;
 pub use expression::{
     ExprError, ExpressionParams, Program, StateSpec, MAX_DEPTH as MAX_EXPRESSION_DEPTH,
 };
-pub use law::{Law, LawController, ESTIMATE_NAMES};
+pub use law::{Law, LawController};
 pub use linear::LinearParams;
 pub use measurement::{HeldSignals, MeasuredInfo, Measurement, Signals, MEASURED, N_MEASURED};
 use open_loop::{OpenLoopController, ZeroController};
 pub use pid::PidParams;
 pub use proposed::ProposedParams;
 
-/// What a controller reports at a control instant.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ControlSignals {
-    /// Designed command u_d (before the actuator chain).
-    pub u_d: f64,
-    /// u_a = theta_dot + beta*theta_n; NaN for controllers without beta.
-    pub u_a: f64,
-    /// `[e1_hat, I_hat, r_hat, T_hat]` at the instant, i.e. the values used
-    /// to compute `u_d` (before they are advanced); NaN where the controller
-    /// has no such estimate.
-    pub estimates: [f64; 4],
+/// The signals the paper's laws record, by name: a law's state or def of
+/// one of these names (an expression law's, a Python law's) is recorded
+/// with this unit and doc; any other state with its own name, unit "" and
+/// a generic doc.
+pub const KNOWN_OUTPUTS: &[(&str, &str, &str)] = &[
+    (
+        "u_a",
+        "rad/s",
+        "u_a = theta_t + beta theta_n at the last control instant",
+    ),
+    (
+        "e1_hat",
+        "",
+        "Estimate e1_hat of the dead zone's inverse slope, eq. (18)",
+    ),
+    (
+        "I_hat",
+        "kg m^2",
+        "Estimate I_hat of the hub inertia, eqs. (19) and ref. [32]",
+    ),
+    (
+        "r_hat",
+        "N m",
+        "Estimate r_hat of the bound of the lumped disturbance, eq. (20)",
+    ),
+    (
+        "T_hat",
+        "N",
+        "Estimate T_hat of the tension, eqs. (21) and ref. [32]",
+    ),
+    ("integral", "rad s", "The PID's integral Int theta_n dt"),
+];
+
+/// The recorded output of a law's state or def named `name`
+/// (the paper's names have their units).
+pub fn output_named(name: &str) -> Output {
+    match KNOWN_OUTPUTS.iter().find(|(n, _, _)| *n == name) {
+        Some((n, unit, doc)) => Output::new(*n, *unit, *doc),
+        None => Output::new(
+            name,
+            "",
+            format!("The law's state {name} at the last control instant"),
+        ),
+    }
 }
 
-impl ControlSignals {
-    /// The signals of a controller without beta or estimates: the command.
-    pub fn plain(u_d: f64) -> Self {
-        ControlSignals {
-            u_d,
-            u_a: f64::NAN,
-            estimates: [f64::NAN; 4],
-        }
-    }
+/// The recorded outputs named `names`, in order ([`output_named`]).
+fn outputs_named(names: &[&str]) -> Vec<Output> {
+    names.iter().map(|n| output_named(n)).collect()
 }
 
 /// A digital boundary controller.
 pub trait Controller: Send {
-    /// Compute the command from the measurement using the current internal
-    /// state, THEN advance the internal states (adaptive estimates, PID
-    /// integral) over one control period `ts` with their driving signals held
-    /// constant over the period (zero-order hold).
+    /// Compute the command u_d from the measurement using the current
+    /// internal state, write the declared outputs at this instant to `out`
+    /// (one value per [`Controller::outputs`], in order: of a state, the
+    /// value the command was computed from), THEN advance the internal
+    /// states (adaptive estimates, PID integral) over one control period
+    /// `ts` with their driving signals held constant over the period
+    /// (zero-order hold).
     ///
     /// Fails with [`FmError::InvalidParameter`] naming `ts` unless `ts` is
     /// finite and > 0. A non-finite measurement is not an error here (the
     /// simulator checks its state); it propagates as NaN without panicking.
-    fn update(&mut self, m: &Measurement, ts: f64) -> FmResult<ControlSignals>;
+    fn update(&mut self, m: &Measurement, ts: f64, out: &mut [f64]) -> FmResult<f64>;
+
+    /// The signals it records besides the plant's ([`Output`]): its states,
+    /// its u_a. Fixed when it is built; none unless it says otherwise.
+    fn outputs(&self) -> Vec<Output> {
+        Vec::new()
+    }
 
     /// The command u_d that [`Controller::update`] would return for `m`, without
     /// changing any state, for a command that depends on the state. `None`
@@ -128,8 +165,9 @@ pub trait Controller: Send {
         m: &Measurement,
         _profile: Profile<'_>,
         ts: f64,
-    ) -> FmResult<ControlSignals> {
-        self.update(m, ts)
+        out: &mut [f64],
+    ) -> FmResult<f64> {
+        self.update(m, ts, out)
     }
 }
 
@@ -159,9 +197,9 @@ impl Profile<'_> {
 /// controller's own table.
 #[derive(Debug, Clone, Copy)]
 pub struct RunContext {
-    /// The run's length [s] (its steps times dt).
+    /// The run's length \[s\] (its steps times dt).
     pub t_end: f64,
-    /// The control period [s]; `None` for the continuous-time loop.
+    /// The control period \[s\]; `None` for the continuous-time loop.
     pub ts: Option<f64>,
     /// With sensors, the signals of [`MEASURED`] they give (every other
     /// one reads NaN); `None` without sensors.
@@ -526,12 +564,12 @@ struct Scaled {
 }
 
 impl Controller for Scaled {
-    fn update(&mut self, m: &Measurement, ts: f64) -> FmResult<ControlSignals> {
-        let s = self.inner.update(m, ts)?;
-        Ok(ControlSignals {
-            u_d: self.k * s.u_d,
-            ..s
-        })
+    fn update(&mut self, m: &Measurement, ts: f64, out: &mut [f64]) -> FmResult<f64> {
+        Ok(self.k * self.inner.update(m, ts, out)?)
+    }
+
+    fn outputs(&self) -> Vec<Output> {
+        self.inner.outputs()
     }
 
     fn command(&self, m: &Measurement) -> Option<f64> {
@@ -564,12 +602,9 @@ impl Controller for Scaled {
         m: &Measurement,
         profile: Profile<'_>,
         ts: f64,
-    ) -> FmResult<ControlSignals> {
-        let s = self.inner.update_with(m, profile, ts)?;
-        Ok(ControlSignals {
-            u_d: self.k * s.u_d,
-            ..s
-        })
+        out: &mut [f64],
+    ) -> FmResult<f64> {
+        Ok(self.k * self.inner.update_with(m, profile, ts, out)?)
     }
 }
 
@@ -618,11 +653,51 @@ pub(crate) mod test_util {
             let n = Measurement::from_values(&v);
             let (a, b) = (full.command(&m), part.command(&n));
             assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits), "{what}: command");
-            let (a, b) = (full.update(&m, 0.01), part.update(&n, 0.01));
+            let width = full.outputs().len();
+            assert_eq!(part.outputs(), full.outputs(), "{what}: outputs");
+            let (mut x, mut y) = (vec![0.0; width], vec![0.0; width]);
+            let (a, b) = (full.update(&m, 0.01, &mut x), part.update(&n, 0.01, &mut y));
             let (a, b) = (a.expect(what), b.expect(what));
-            assert_eq!(a.u_d.to_bits(), b.u_d.to_bits(), "{what}: u_d");
-            assert_eq!(a.u_a.to_bits(), b.u_a.to_bits(), "{what}: u_a");
+            assert_eq!(a.to_bits(), b.to_bits(), "{what}: u_d");
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&x), bits(&y), "{what}: outputs");
         }
+    }
+
+    /// What one update gave: the command and the declared outputs.
+    #[derive(Debug, PartialEq)]
+    pub struct Updated {
+        pub u_d: f64,
+        pub outputs: Vec<crate::signals::Output>,
+        pub values: Vec<f64>,
+    }
+
+    impl Updated {
+        /// The output named `name`; NaN where the controller has none.
+        pub fn get(&self, name: &str) -> f64 {
+            self.outputs
+                .iter()
+                .position(|o| o.name == name)
+                .map_or(f64::NAN, |i| self.values[i])
+        }
+
+        /// The paper's estimates [e1_hat, I_hat, r_hat, T_hat], NaN where
+        /// the controller has none.
+        pub fn estimates(&self) -> [f64; 4] {
+            ["e1_hat", "I_hat", "r_hat", "T_hat"].map(|n| self.get(n))
+        }
+    }
+
+    /// [`Controller::update`] with room for its outputs.
+    pub fn update(c: &mut dyn Controller, m: &Measurement, ts: f64) -> crate::FmResult<Updated> {
+        let outputs = c.outputs();
+        let mut values = vec![f64::NAN; outputs.len()];
+        let u_d = c.update(m, ts, &mut values)?;
+        Ok(Updated {
+            u_d,
+            outputs,
+            values,
+        })
     }
 
     /// Owned names from string literals.
@@ -665,7 +740,7 @@ pub(crate) mod test_util {
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-    use super::test_util::{assert_rel, expect_invalid};
+    use super::test_util::{assert_rel, expect_invalid, update};
     use super::*;
     use crate::schema::Params;
 
@@ -826,10 +901,10 @@ mod tests {
                 theta_d: 1.0,
                 ..Measurement::ZERO
             };
-            let s = ctl.update(&m, 1e-3).unwrap();
+            let s = update(&mut *ctl, &m, 1e-3).unwrap();
             assert!(s.u_d.is_finite());
-            expect_invalid(ctl.update(&m, 0.0), "ts");
-            expect_invalid(ctl.update(&m, f64::NAN), "ts");
+            expect_invalid(update(&mut *ctl, &m, 0.0), "ts");
+            expect_invalid(update(&mut *ctl, &m, f64::NAN), "ts");
         }
     }
 

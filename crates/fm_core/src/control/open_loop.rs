@@ -1,6 +1,6 @@
 //! Controllers that ignore the measurement: no control, and an open-loop torque profile.
 
-use super::{check_ts, ControlSignals, Controller, Measurement, TorqueSource};
+use super::{check_ts, Controller, Measurement, TorqueSource};
 use crate::error::FmResult;
 
 /// `ControllerConfig::None(Default::default())`: u_d = 0.
@@ -8,10 +8,10 @@ use crate::error::FmResult;
 pub(crate) struct ZeroController;
 
 impl Controller for ZeroController {
-    fn update(&mut self, _m: &Measurement, ts: f64) -> FmResult<ControlSignals> {
+    fn update(&mut self, _m: &Measurement, ts: f64, _out: &mut [f64]) -> FmResult<f64> {
         // Checked anyway so every controller rejects the same bad periods.
         check_ts(ts)?;
-        Ok(ControlSignals::plain(0.0))
+        Ok(0.0)
     }
 
     fn reset(&mut self) {}
@@ -30,9 +30,9 @@ impl OpenLoopController {
 }
 
 impl Controller for OpenLoopController {
-    fn update(&mut self, m: &Measurement, ts: f64) -> FmResult<ControlSignals> {
+    fn update(&mut self, m: &Measurement, ts: f64, _out: &mut [f64]) -> FmResult<f64> {
         check_ts(ts)?;
-        Ok(ControlSignals::plain(self.torque.value_at(m.t)))
+        Ok(self.torque.value_at(m.t))
     }
 
     fn reset(&mut self) {}
@@ -42,6 +42,7 @@ impl Controller for OpenLoopController {
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+    use super::super::test_util::update;
     use super::*;
 
     fn at(t: f64) -> Measurement {
@@ -57,15 +58,15 @@ mod tests {
 
     #[test]
     fn zero_and_open_loop() {
-        let s = ZeroController.update(&at(0.5), 0.01).unwrap();
+        let s = update(&mut ZeroController, &at(0.5), 0.01).unwrap();
         assert_eq!(s.u_d, 0.0);
-        assert!(s.u_a.is_nan());
+        assert!(s.get("u_a").is_nan());
         let mut c = OpenLoopController::new(TorqueSource::Samples {
             dt: 0.5,
             values: vec![1.0, -2.0],
         });
-        assert_eq!(c.update(&at(0.0), 0.01).unwrap().u_d, 1.0);
-        assert_eq!(c.update(&at(0.5), 0.01).unwrap().u_d, -2.0);
-        assert!(c.update(&at(0.5), 0.0).is_err());
+        assert_eq!(update(&mut c, &at(0.0), 0.01).unwrap().u_d, 1.0);
+        assert_eq!(update(&mut c, &at(0.5), 0.01).unwrap().u_d, -2.0);
+        assert!(update(&mut c, &at(0.5), 0.0).is_err());
     }
 }

@@ -2,7 +2,8 @@
 //! u = -kp*theta_n - kd*theta_dot - ki*Int theta_n.
 
 use super::{
-    check_ts, tracking_error, ControlSignals, Controller, ExpressionParams, Measurement, Signals,
+    check_ts, outputs_named, tracking_error, Controller, ExpressionParams, Measurement, Output,
+    Signals,
 };
 use crate::error::FmResult;
 use crate::params;
@@ -61,13 +62,18 @@ impl PidController {
 }
 
 impl Controller for PidController {
-    fn update(&mut self, m: &Measurement, ts: f64) -> FmResult<ControlSignals> {
+    fn update(&mut self, m: &Measurement, ts: f64, out: &mut [f64]) -> FmResult<f64> {
         let ts = check_ts(ts)?;
         let theta_n = tracking_error(m);
         let u_d = self.law(m);
+        out[0] = self.integral;
         // theta_n is held over the period, so the rectangle rule is its exact integral.
         self.integral += theta_n * ts;
-        Ok(ControlSignals::plain(u_d))
+        Ok(u_d)
+    }
+
+    fn outputs(&self) -> Vec<Output> {
+        outputs_named(&["integral"])
     }
 
     fn command(&self, m: &Measurement) -> Option<f64> {
@@ -87,7 +93,7 @@ impl Controller for PidController {
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-    use super::super::test_util::assert_rel;
+    use super::super::test_util::{assert_rel, update};
     use super::*;
 
     fn meas(theta: f64, theta_dot: f64, theta_d: f64) -> Measurement {
@@ -103,18 +109,33 @@ mod tests {
         });
         let m = meas(0.25, 0.5, 1.0); // theta_n = -0.75
                                       // First instant, integral 0: u = -20*(-0.75) - 5*0.5 - 0 = 15 - 2.5 = 12.5
-        let s = c.update(&m, 0.1).unwrap();
+        let s = update(&mut c, &m, 0.1).unwrap();
         assert_rel(s.u_d, 12.5, 1e-12, "u first");
-        assert!(s.u_a.is_nan() && s.estimates.iter().all(|e| e.is_nan()));
+        assert!(s.get("u_a").is_nan() && s.estimates().iter().all(|e| e.is_nan()));
         // integral = -0.75*0.1 = -0.075: u = 12.5 - 0.5*(-0.075) = 12.5375
-        assert_rel(c.update(&m, 0.1).unwrap().u_d, 12.5375, 1e-12, "u second");
+        assert_rel(
+            update(&mut c, &m, 0.1).unwrap().u_d,
+            12.5375,
+            1e-12,
+            "u second",
+        );
         // integral = -0.15, then a period of 0.2 s: u = 12.5 + 0.5*0.15 = 12.575
-        assert_rel(c.update(&m, 0.2).unwrap().u_d, 12.575, 1e-12, "u third");
+        assert_rel(
+            update(&mut c, &m, 0.2).unwrap().u_d,
+            12.575,
+            1e-12,
+            "u third",
+        );
         // integral = -0.15 - 0.75*0.2 = -0.3
         assert_rel(c.integral, -0.3, 1e-12, "integral");
         c.reset();
         assert_eq!(c.integral, 0.0);
-        assert_rel(c.update(&m, 0.1).unwrap().u_d, 12.5, 1e-12, "after reset");
+        assert_rel(
+            update(&mut c, &m, 0.1).unwrap().u_d,
+            12.5,
+            1e-12,
+            "after reset",
+        );
     }
 
     #[test]
@@ -124,7 +145,7 @@ mod tests {
             ki: 1.0,
             kd: 1.0,
         });
-        assert!(c.update(&meas(0.0, 0.0, 0.0), -1.0).is_err());
+        assert!(update(&mut c, &meas(0.0, 0.0, 0.0), -1.0).is_err());
         assert_eq!(c.integral, 0.0);
     }
 }

@@ -1,8 +1,8 @@
 //! Proposed adaptive robust quantized control, eqs. (16)-(21).
 
 use super::{
-    check_ts, tracking_error, ControlSignals, Controller, ExpressionParams, Leakage, Measurement,
-    Signals,
+    check_ts, outputs_named, tracking_error, Controller, ExpressionParams, Leakage, Measurement,
+    Output, Signals,
 };
 use crate::error::FmResult;
 use crate::params;
@@ -44,7 +44,7 @@ params! {
     }
 }
 
-/// The estimates, in the order reported by [`ControlSignals::estimates`].
+/// The estimates, in the order they are recorded.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Estimates {
     e1: f64,
@@ -239,7 +239,7 @@ fn designed_command(e1_hat: f64, n: f64, u_a: f64, w: f64) -> (f64, f64) {
 }
 
 impl Controller for ProposedController {
-    fn update(&mut self, m: &Measurement, ts: f64) -> FmResult<ControlSignals> {
+    fn update(&mut self, m: &Measurement, ts: f64, out: &mut [f64]) -> FmResult<f64> {
         let ts = check_ts(ts)?;
         let p = &self.p;
         let e = self.est;
@@ -256,11 +256,12 @@ impl Controller for ProposedController {
             r: l3.step(e.r, u_a * sat, ts),                  // eq. (20)
             t: l4.step(e.t, u_a * alpha_l, ts),              // eq. (21)
         };
-        Ok(ControlSignals {
-            u_d,
-            u_a,
-            estimates: [e.e1, e.i, e.r, e.t],
-        })
+        out.copy_from_slice(&[u_a, e.e1, e.i, e.r, e.t]);
+        Ok(u_d)
+    }
+
+    fn outputs(&self) -> Vec<Output> {
+        outputs_named(&["u_a", "e1_hat", "I_hat", "r_hat", "T_hat"])
     }
 
     fn command(&self, m: &Measurement) -> Option<f64> {
@@ -285,7 +286,7 @@ impl Controller for ProposedController {
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-    use super::super::test_util::{assert_rel, meas};
+    use super::super::test_util::{assert_rel, meas, update};
     use super::*;
 
     fn params() -> ProposedParams {
@@ -307,9 +308,9 @@ mod tests {
     #[test]
     fn law_matches_hand_computation() {
         let mut c = ProposedController::new(&params());
-        let s = c.update(&meas(0.5, 0.1, 0.2, 0.3), 0.1).unwrap();
+        let s = update(&mut c, &meas(0.5, 0.1, 0.2, 0.3), 0.1).unwrap();
         // theta_n = 0.5 - 0.3 = 0.2; u_a = 0.1 + 0.5*0.2 = 0.2
-        assert_rel(s.u_a, 0.2, 1e-12, "u_a");
+        assert_rel(s.get("u_a"), 0.2, 1e-12, "u_a");
         // tanh(u_a/o2) = tanh(2) = 0.9640275800758169
         // n = 2*0.2 + 4*0.5*0.1 + 0.5*0.2 + 0.25*0.2 + 3*0.2 + 0.9640275800758169*1
         //   = 0.4 + 0.2 + 0.1 + 0.05 + 0.6 + 0.9640275800758169 = 2.314027580075817
@@ -318,24 +319,24 @@ mod tests {
         //     = -4.283727... /1.4256110320303268 = -3.004872168378468
         assert_rel(s.u_d, -3.004872168378468, 1e-12, "u_d");
         // Reported estimates are those used for u_d (the initial ones).
-        assert_eq!(s.estimates, [2.0, 4.0, 1.0, 0.5]);
+        assert_eq!(s.estimates(), [2.0, 4.0, 1.0, 0.5]);
         // After one period ts = 0.1, x = x0*E + (s/b)*(1 - E), E = exp(-a*b*ts):
         // e1: s = 0.2*2.314027580075817, E = exp(-0.5*0.2*0.1) -> 2.0031246266291007
         // I:  s = 0.2*0.5*0.1 = 0.01,     E = exp(-0.4*0.1*0.1) -> 3.984431158441567
         // r:  s = 0.2*tanh(2),            E = exp(-0.3*0.5*0.1) -> 0.9908529399376554
         // T:  s = 0.2*0.2 = 0.04,         E = exp(-0.2*0.3*0.1) -> 0.49780658681977624
-        let s2 = c.update(&meas(0.5, 0.1, 0.2, 0.3), 0.1).unwrap();
+        let s2 = update(&mut c, &meas(0.5, 0.1, 0.2, 0.3), 0.1).unwrap();
         let want = [
             2.0031246266291007,
             3.984431158441567,
             0.9908529399376554,
             0.49780658681977624,
         ];
-        for (g, w) in s2.estimates.iter().zip(want) {
+        for (g, w) in s2.estimates().iter().zip(want) {
             assert_rel(*g, w, 1e-12, "estimate after one step");
         }
         c.reset();
-        let s3 = c.update(&meas(0.5, 0.1, 0.2, 0.3), 0.1).unwrap();
+        let s3 = update(&mut c, &meas(0.5, 0.1, 0.2, 0.3), 0.1).unwrap();
         assert_eq!(s3, s);
     }
 
@@ -368,7 +369,7 @@ mod tests {
                     "u_a = {}: slope {d}, central difference {fd}",
                     m.theta_dot + p.beta * (m.theta - m.theta_d)
                 );
-                c.update(&m, 0.05).unwrap();
+                update(&mut c, &m, 0.05).unwrap();
             }
         }
     }
@@ -439,9 +440,9 @@ mod tests {
         let mut c = ProposedController::new(&p);
         let n = (t_end / ts).round() as usize;
         for _ in 0..n {
-            c.update(&m, ts).unwrap();
+            update(&mut c, &m, ts).unwrap();
         }
-        c.update(&m, ts).unwrap().estimates
+        update(&mut c, &m, ts).unwrap().estimates()
     }
 
     #[test]
@@ -495,9 +496,7 @@ mod tests {
     #[test]
     fn never_panics_on_non_finite_measurement() {
         let mut c = ProposedController::new(&params());
-        let s = c
-            .update(&meas(f64::NAN, f64::INFINITY, 0.0, 0.0), 0.01)
-            .unwrap();
+        let s = update(&mut c, &meas(f64::NAN, f64::INFINITY, 0.0, 0.0), 0.01).unwrap();
         assert!(!s.u_d.is_finite());
     }
 }

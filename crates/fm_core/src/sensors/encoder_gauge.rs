@@ -1,5 +1,5 @@
-//! Sensors of a digital loop: what a rig's controller reads instead of the
-//! exact state (the paper's future work: state and output quantization).
+//! The `encoder_gauge` sensors: the Quanser rig's hub encoder, root strain
+//! gauge and the filtered derivatives that estimate the rates.
 //!
 //! At each control instant the exact [`Measurement`] is replaced by:
 //! * `theta`: the hub encoder's reading, a whole number of counts
@@ -20,22 +20,22 @@
 //!   exact values it would not have; a linear or expression law that names
 //!   one is refused before the run (`ControllerKind::check_run`).
 //!
-//! Sensors exist only on a sampled loop (`ts` set): the continuous-time
-//! loop, closed implicitly within each step, has no instants at which a
-//! sensor is read.
+//! It records what the controller read: `theta_measured`,
+//! `theta_dot_estimated`, `tip_measured`.
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::control::{Measurement, MEASURED};
+use super::{only_sensed, SensorSet, SensorsKind};
+use crate::control::Measurement;
 use crate::error::{FmError, FmResult, Num};
 use crate::params;
 use crate::schema::{join, Rule};
+use crate::signals::Output;
 
-/// The signals of [`MEASURED`] the sensors give; with sensors every other
-/// one is NaN.
-pub const SENSED: [&str; 4] = ["theta", "theta_dot", "tip", "tip_dot"];
+/// The signals of `MEASURED` these sensors give; every other one is NaN.
+const SENSED: &[&str] = &["theta", "theta_dot", "tip", "tip_dot"];
 
 params! {
     /// Sensors of a digital loop: hub encoder, root strain gauge and the
@@ -45,7 +45,7 @@ params! {
     /// Quanser's set-up scripts): 4096
     /// counts per revolution, a gauge of 0.0606 rad/V on a +-10 V 16-bit
     /// ADC, no noise, and wc = 2 pi 50 rad/s, zeta = 0.9.
-    pub struct SensorsConfig {
+    pub struct EncoderGauge {
         /// Encoder counts per revolution of the hub, >= 1.
         pub encoder_counts: u64 = 4096, Rule::Int { lo: 1, hi: 1 << 40 };
         /// Gauge calibration: root deflection angle alpha(L)/L per volt [rad/V], > 0.
@@ -79,18 +79,18 @@ params! {
     }
 }
 
-impl SensorsConfig {
-    /// The checks that need the loop: sensors need a control period `ts`,
-    /// and the rate filter's cut-off must lie below its Nyquist frequency.
-    pub fn check_loop(&self, path: &str, ts: Option<f64>) -> FmResult<()> {
-        let Some(ts) = ts else {
-            return Err(FmError::invalid(
-                path,
-                "a sensors table",
-                "needs a sampled loop: set ts (sensors are read at the instants of a digital \
-                 controller; the continuous-time loop has none)",
-            ));
-        };
+impl SensorsKind for EncoderGauge {
+    fn build(&self, ts: f64, length: f64) -> Box<dyn SensorSet> {
+        Box::new(EncoderGaugeSensors::new(self, ts, length))
+    }
+
+    fn senses(&self) -> &'static [&'static str] {
+        SENSED
+    }
+
+    /// The rate filter's cut-off must lie below the Nyquist frequency of
+    /// the control period.
+    fn check_loop(&self, path: &str, ts: f64) -> FmResult<()> {
         let nyquist = std::f64::consts::PI / ts;
         if self.rate_cutoff >= nyquist {
             return Err(FmError::invalid(
@@ -158,11 +158,11 @@ impl RateFilter {
     }
 }
 
-/// The sensors of a run, with their memory (the filter's state, the noise
-/// generator).
+/// The encoder and gauge of a run, with their memory (the filters' states,
+/// the noise generator).
 #[derive(Debug, Clone)]
-pub struct Sensors {
-    cfg: SensorsConfig,
+pub struct EncoderGaugeSensors {
+    cfg: EncoderGauge,
     count: f64,
     /// ADC step [V].
     lsb: f64,
@@ -174,11 +174,11 @@ pub struct Sensors {
     started: bool,
 }
 
-impl Sensors {
+impl EncoderGaugeSensors {
     /// The sensors of a loop with period `ts` on a link of `length`
     /// (the config is validated by the scenario).
-    pub fn new(cfg: &SensorsConfig, ts: f64, length: f64) -> Self {
-        let mut s = Sensors {
+    pub fn new(cfg: &EncoderGauge, ts: f64, length: f64) -> Self {
+        let mut s = EncoderGaugeSensors {
             cfg: cfg.clone(),
             count: 2.0 * std::f64::consts::PI / cfg.encoder_counts as f64,
             lsb: 2.0 * cfg.gauge_range / (1u64 << cfg.gauge_bits) as f64,
@@ -190,13 +190,6 @@ impl Sensors {
         };
         s.reset();
         s
-    }
-
-    /// Back to the start of a run: the filter at rest, the noise stream
-    /// from its seed.
-    pub fn reset(&mut self) {
-        self.rng = ChaCha8Rng::seed_from_u64(self.cfg.seed.unwrap_or(0));
-        self.started = false;
     }
 
     /// One encoder count \[rad\].
@@ -222,10 +215,11 @@ impl Sensors {
             (tip / self.length / c.gauge_rad_per_volt + noise).clamp(-c.gauge_range, c.gauge_range);
         (volts / self.lsb).round() * self.lsb * c.gauge_rad_per_volt * self.length
     }
+}
 
-    /// What the controller reads at a control instant, from the exact
-    /// measurement `m`. Called once per control instant, in order.
-    pub fn read(&mut self, m: &Measurement) -> Measurement {
+impl SensorSet for EncoderGaugeSensors {
+    /// Called once per control instant, in order.
+    fn read(&mut self, m: &Measurement, out: &mut [f64]) -> Measurement {
         let theta = self.encoder(m.theta);
         let tip = self.gauge(m.tip);
         if !self.started {
@@ -240,13 +234,34 @@ impl Sensors {
             tip_dot: self.tip_rate.read(tip),
             ..*m
         };
-        let mut v = read.values();
-        for (i, s) in MEASURED.iter().enumerate() {
-            if !SENSED.contains(&s.name) {
-                v[i + 2] = f64::NAN;
-            }
-        }
-        Measurement::from_values(&v)
+        out.copy_from_slice(&[read.theta, read.theta_dot, read.tip]);
+        only_sensed(&read, SENSED)
+    }
+
+    /// The filters at rest, the noise stream from its seed.
+    fn reset(&mut self) {
+        self.rng = ChaCha8Rng::seed_from_u64(self.cfg.seed.unwrap_or(0));
+        self.started = false;
+    }
+
+    fn outputs(&self) -> Vec<Output> {
+        vec![
+            Output::new(
+                "theta_measured",
+                "rad",
+                "Hub angle the controller read at the last control instant: the encoder's",
+            ),
+            Output::new(
+                "theta_dot_estimated",
+                "rad/s",
+                "Hub rate the controller read at the last control instant: the rate filter's",
+            ),
+            Output::new(
+                "tip_measured",
+                "m",
+                "Tip deflection the controller read at the last control instant: the strain gauge's",
+            ),
+        ]
     }
 }
 
@@ -254,6 +269,7 @@ impl Sensors {
 mod tests {
     #![allow(clippy::unwrap_used)]
 
+    use super::super::SensorsConfig;
     use super::*;
 
     fn meas(theta: f64, tip: f64) -> Measurement {
@@ -266,10 +282,10 @@ mod tests {
 
     #[test]
     fn the_encoder_reads_whole_counts() {
-        let mut s = Sensors::new(&SensorsConfig::default(), 1e-3, 0.419);
+        let mut s = EncoderGaugeSensors::new(&EncoderGauge::default(), 1e-3, 0.419);
         let q = 2.0 * std::f64::consts::PI / 4096.0;
         for theta in [0.0, 1e-4, 0.26, -0.7, 3.3] {
-            let r = s.read(&meas(theta, 0.0)).theta;
+            let r = s.read(&meas(theta, 0.0), &mut [0.0; 3]).theta;
             let n = r / q;
             assert!((n - n.round()).abs() < 1e-9, "{theta}");
             assert!((r - theta).abs() <= 0.5 * q + 1e-15);
@@ -285,15 +301,17 @@ mod tests {
         // w). f is known in closed form: an independent check of Ad, Bd.
         let ts = 1e-3;
         let (wc, zeta): (f64, f64) = (2.0 * std::f64::consts::PI * 50.0, 0.9);
-        let cfg = SensorsConfig {
+        let cfg = EncoderGauge {
             encoder_counts: 1 << 40,
             ..Default::default()
         };
-        let mut s = Sensors::new(&cfg, ts, 0.419);
+        let mut s = EncoderGaugeSensors::new(&cfg, ts, 0.419);
         let w = 2.5;
         let mut last = 0.0;
         for k in 0..400 {
-            last = s.read(&meas(w * k as f64 * ts, 0.0)).theta_dot;
+            last = s
+                .read(&meas(w * k as f64 * ts, 0.0), &mut [0.0; 3])
+                .theta_dot;
         }
         let wd = wc * (1.0 - zeta * zeta).sqrt();
         let f = |t: f64| wc * wc / wd * (-zeta * wc * t).exp() * (wd * t).sin();
@@ -305,47 +323,51 @@ mod tests {
 
     #[test]
     fn the_gauge_rounds_to_the_adc_and_clips_to_its_range() {
-        let cfg = SensorsConfig::default();
-        let mut s = Sensors::new(&cfg, 1e-3, 0.419);
+        let cfg = EncoderGauge::default();
+        let mut s = EncoderGaugeSensors::new(&cfg, 1e-3, 0.419);
         let lsb_tip = 20.0 / 65536.0 * 0.0606 * 0.419;
         let tip = 0.0123;
-        let r = s.read(&meas(0.0, tip)).tip;
+        let r = s.read(&meas(0.0, tip), &mut [0.0; 3]).tip;
         assert!((r - tip).abs() <= 0.5 * lsb_tip * (1.0 + 1e-9));
         let n = r / lsb_tip;
         assert!((n - n.round()).abs() < 1e-6);
         // 10 V is 0.606 rad of root angle: beyond it the reading is clipped.
-        let big = s.read(&meas(0.0, 1.0)).tip;
+        let big = s.read(&meas(0.0, 1.0), &mut [0.0; 3]).tip;
         assert!((big - 10.0 * 0.0606 * 0.419).abs() < 1e-12);
     }
 
     #[test]
     fn noise_is_reproducible_from_its_seed_and_needs_one() {
-        let cfg = SensorsConfig {
+        let cfg = EncoderGauge {
             gauge_noise: 0.05,
             seed: Some(7),
             ..Default::default()
         };
-        let read = |cfg: &SensorsConfig| {
-            let mut s = Sensors::new(cfg, 1e-3, 0.419);
+        let read = |cfg: &EncoderGauge| {
+            let mut s = EncoderGaugeSensors::new(cfg, 1e-3, 0.419);
             (0..50)
-                .map(|_| s.read(&meas(0.0, 0.01)).tip)
+                .map(|_| s.read(&meas(0.0, 0.01), &mut [0.0; 3]).tip)
                 .collect::<Vec<_>>()
         };
         let a = read(&cfg);
         assert_eq!(a, read(&cfg));
         assert_ne!(
             a,
-            read(&SensorsConfig {
+            read(&EncoderGauge {
                 seed: Some(8),
                 ..cfg.clone()
             })
         );
-        let mut s = Sensors::new(&cfg, 1e-3, 0.419);
-        let first: Vec<_> = (0..50).map(|_| s.read(&meas(0.0, 0.01)).tip).collect();
+        let mut s = EncoderGaugeSensors::new(&cfg, 1e-3, 0.419);
+        let first: Vec<_> = (0..50)
+            .map(|_| s.read(&meas(0.0, 0.01), &mut [0.0; 3]).tip)
+            .collect();
         s.reset();
-        let again: Vec<_> = (0..50).map(|_| s.read(&meas(0.0, 0.01)).tip).collect();
+        let again: Vec<_> = (0..50)
+            .map(|_| s.read(&meas(0.0, 0.01), &mut [0.0; 3]).tip)
+            .collect();
         assert_eq!(first, again);
-        let unseeded = SensorsConfig { seed: None, ..cfg };
+        let unseeded = EncoderGauge { seed: None, ..cfg };
         assert!(matches!(
             crate::schema::Params::validate(&unseeded, "sensors"),
             Err(FmError::InvalidParameter { name, .. }) if name == "sensors.seed"
@@ -354,7 +376,7 @@ mod tests {
 
     #[test]
     fn sensors_need_a_sampled_loop_and_a_cutoff_below_nyquist() {
-        let c = SensorsConfig::default();
+        let c = SensorsConfig::EncoderGauge(EncoderGauge::default());
         let name = |r: FmResult<()>| match r {
             Err(FmError::InvalidParameter { name, .. }) => name,
             _ => String::new(),
