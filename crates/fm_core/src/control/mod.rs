@@ -36,6 +36,7 @@ mod measurement;
 mod open_loop;
 mod pid;
 mod proposed;
+mod sat_pd;
 
 pub use adaptive::AdaptiveParams;
 pub use expression::{
@@ -47,6 +48,7 @@ pub use measurement::{HeldSignals, MeasuredInfo, Measurement, Signals, MEASURED,
 use open_loop::{OpenLoopController, ZeroController};
 pub use pid::PidParams;
 pub use proposed::ProposedParams;
+pub use sat_pd::SatPdParams;
 
 /// The signals the paper's laws record, by name: a law's state or def of
 /// one of these names (an expression law's, a Python law's) is recorded
@@ -260,6 +262,7 @@ kinds! {
         Pid(PidParams) = "pid",
         Adaptive(AdaptiveParams) = "adaptive",
         Proposed(ProposedParams) = "proposed",
+        SatPd(SatPdParams) = "sat_pd",
         Linear(LinearParams) = "linear",
         Expression(ExpressionParams) = "expression",
     }
