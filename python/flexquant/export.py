@@ -65,11 +65,3 @@ def write_parquet(result: SimResult, path: Path) -> None:
     meta[b"flexquant.result"] = json.dumps(attrs).encode()
     with atomic_write(path) as fh:
         pq.write_table(table.replace_schema_metadata(meta), fh)
-
-
-def write_json(result: SimResult, path: Path) -> None:
-    """The ``.json`` writer of :data:`flexquant.io.RESULTS`."""
-    df = result.to_pandas().reset_index()
-    text = json.dumps({k: df[k].tolist() for k in df.columns})
-    with atomic_write(path) as fh:
-        fh.write(text.encode("utf-8"))

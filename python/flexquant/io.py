@@ -259,12 +259,6 @@ RESULTS = Formats(
             "time series",
             "flexquant.export:write_parquet",
         ),
-        Format(
-            ".json",
-            "the time series as one JSON object of arrays, by signal name",
-            "time series",
-            "flexquant.export:write_json",
-        ),
     ],
 )
 
