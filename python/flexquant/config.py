@@ -318,10 +318,6 @@ class EncoderGauge(Sensors, kind="encoder_gauge"):
 
 MIGRATIONS["sensors"] = _sensors_of_a_single_kind
 
-
-class RoundingSensors(Sensors, kind="rounding"):
-    step: float = CORE
-
 # ------------------------------------------------------------ controllers
 
 
@@ -1018,7 +1014,6 @@ __all__ = [
     "Scenario",
     "Sensors",
     "EncoderGauge",
-    "RoundingSensors",
     "SeparableDisturbance",
     "SineDisturbance",
     "UniformQuantizer",

@@ -10,10 +10,8 @@
 //! sensor is read.
 
 mod encoder_gauge;
-mod rounding;
 
 pub use encoder_gauge::{EncoderGauge, EncoderGaugeSensors};
-pub use rounding::Rounding;
 
 use crate::control::{Measurement, MEASURED};
 use crate::error::{FmError, FmResult};
@@ -60,7 +58,6 @@ kinds! {
     /// the controller reads the exact state. Needs `ts`.
     pub enum SensorsConfig => dyn SensorsKind {
         EncoderGauge(EncoderGauge) = "encoder_gauge",
-        Rounding(Rounding) = "rounding",
     }
 }
 
