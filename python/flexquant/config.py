@@ -342,12 +342,6 @@ class OpenLoop(Controller, kind="open_loop"):
     dt: float | None = CORE
 
 
-class SatPDController(Controller, kind="sat_pd"):
-    kp: float = CORE
-    kd: float = CORE
-    u_max: float = CORE
-
-
 class PIDController(Controller, kind="pid"):
     kp: float = CORE
     ki: float = CORE
@@ -1003,7 +997,6 @@ __all__ = [
     "NodalState",
     "OpenLoop",
     "PIDController",
-    "SatPDController",
     "PlantParams",
     "PolynomialState",
     "ProposedController",

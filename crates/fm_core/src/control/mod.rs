@@ -36,7 +36,6 @@ mod measurement;
 mod open_loop;
 mod pid;
 mod proposed;
-mod sat_pd;
 
 pub use adaptive::AdaptiveParams;
 pub use expression::{
@@ -48,7 +47,6 @@ pub use measurement::{HeldSignals, MeasuredInfo, Measurement, Signals, MEASURED,
 use open_loop::{OpenLoopController, ZeroController};
 pub use pid::PidParams;
 pub use proposed::ProposedParams;
-pub use sat_pd::SatPdParams;
 
 /// The signals the paper's laws record, by name: a law's state or def of
 /// one of these names (an expression law's, a Python law's) is recorded
@@ -262,7 +260,6 @@ kinds! {
         Pid(PidParams) = "pid",
         Adaptive(AdaptiveParams) = "adaptive",
         Proposed(ProposedParams) = "proposed",
-        SatPd(SatPdParams) = "sat_pd",
         Linear(LinearParams) = "linear",
         Expression(ExpressionParams) = "expression",
     }
