@@ -370,7 +370,7 @@ if TYPE_CHECKING:
     class SimResult(_SimResultMethods):
         """The fields of the class made below, as the type checker sees them:
         the signals of the core's table and z are arrays
-        (``tests/test_signals.py`` holds this list to the table, so a
+        (``tests/simulate/test_signals.py`` holds this list to the table, so a
         misspelt signal is a type error; a declared output is read as
         ``res.outputs[name]``)."""
 

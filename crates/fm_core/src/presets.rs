@@ -201,7 +201,7 @@ pub const RIG_DT: f64 = 1e-4;
 /// ([`RIG_HUB_INERTIA`], the motor's damping 0.084 N m s/rad, the 50 Hz rate
 /// filter, the 1 ms hold) becomes unstable. Above the link's first mode the
 /// hub turns without the link, so the hub's inertia, not the whole arm's,
-/// sets the limit (REPRODUCTION.md; `tests/test_rig.py` recomputes it).
+/// sets the limit (REPRODUCTION.md; `tests/scenarios/test_rig.py` recomputes it).
 pub const RIG_RATE_GAIN: f64 = 0.615;
 
 /// The paper's controller for `method`, with the one change the rig's

@@ -428,7 +428,7 @@ fn case(tame: bool) -> BoxedStrategy<Case> {
                     disturbance: dist.0,
                     controller: ctl.0,
                     // The rig's stages are checked by their own tests
-                    // (sensors.rs, drive.rs, saturation.rs, tests/test_rig.py).
+                    // (sensors.rs, drive.rs, saturation.rs, tests/scenarios/test_rig.py).
                     command_gain: 1.0,
                     chain: act.0.order.names(),
                     saturation: None,

@@ -18,7 +18,7 @@ from flexquant.reproduce import PAPER_TABLE1, PAPER_TABLE2, RIG_EFFECTS, reprodu
 from PIL import Image
 from scipy.optimize import brentq
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 # ------------------------------------------------------------------ presets

@@ -18,7 +18,7 @@ from flexquant import _core
 from flexquant.errors import InvalidParameterError
 from interrupt import interrupt_after_cpu
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 # The child's address space is capped, so that the oversized allocation fails
 # on any machine (whatever its memory and overcommit policy) and a run that

@@ -16,7 +16,7 @@ import pytest
 from flexquant import scenarios
 from flexquant import sweeps as sw
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 # Children import the flexquant this process imported (an editable tree or
 # the installed package, whichever the test run uses).
 ENV = {**os.environ, "PYTHONPATH": str(Path(fq.__file__).resolve().parents[1])}

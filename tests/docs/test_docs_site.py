@@ -24,7 +24,7 @@ from typing import Any
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SITE = Path(os.environ.get("FLEXQUANT_DOCS_HTML", ROOT / "docs" / "_build" / "html"))
 
 PAGES = {

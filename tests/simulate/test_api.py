@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from flexquant import _core
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 # A run long enough to be interrupted: about 1 s of stepping at N = 256 (a grid beyond the
 # default exact step's, so the banded trapezoidal rule).

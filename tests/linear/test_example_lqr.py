@@ -12,7 +12,7 @@ import pytest
 
 pytest.importorskip("control")
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "lqr_design.py"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "lqr_design.py"
 
 
 @pytest.mark.slow

@@ -18,7 +18,7 @@ from flexquant import errors, scenarios
 from flexquant import sweeps as sw
 from flexquant.files import atomic_write, read_toml, save_figure
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 # Children import the flexquant this process imported (an editable tree or
 # the installed package, whichever the test run uses).
 ENV = {**os.environ, "PYTHONPATH": str(Path(fq.__file__).resolve().parents[1])}
