@@ -164,3 +164,55 @@ def test_kept_trajectories_are_not_written_to_csv(tmp_path, capsys):
     sw.save_frame(df, tmp_path / "r.parquet")
     back = sw.load_frame(tmp_path / "r.parquet")
     np.testing.assert_array_equal(back["tip"][1], df["tip"][1])
+
+
+class _Never(cf.Executor):
+    """Takes every task and never runs one: a cluster whose workers are gone."""
+
+    def submit(self, fn, /, *args, **kwargs):
+        return cf.Future()
+
+
+def test_a_runner_that_can_no_longer_run_anything_fails_the_rest_instead_of_waiting(monkeypatch):
+    from flexquant.sweeps import execute
+
+    monkeypatch.setattr(execute, "POLL_S", 0.01)
+    spec = sw.SweepSpec(_pid(), SPACE, n=3, chunk_size=2)
+    settings = execute.Settings(spec.settle_band, spec.steady_window_s, False, "dense")
+    tasks = execute.Tasks(spec.scenario, spec.design, settings, 1, shipped=True)
+    rows: dict = {}
+    asked = []
+
+    def stalled():
+        asked.append(1)
+        return "no worker" if len(asked) > 2 else None
+
+    chunks = [range(s, min(s + 2, 6)) for s in range(0, 6, 2)]
+    done = execute.run(tasks, chunks, _Never(), 2, lambda p, r: rows.update(r), stalled)
+    assert done is False and sorted(rows) == list(range(6))  # every sample has its row
+    assert {r["status"] for r in rows.values()} == {"failed"}
+    assert {r["reason"] for r in rows.values()} == {"no worker", "not run: no worker"}
+    assert len(asked) == 3
+
+
+def test_a_dask_cluster_without_workers_is_given_up_after_its_grace(monkeypatch):
+    from flexquant.sweeps import spec as spec_module
+
+    class Client:
+        n = 1
+
+        def scheduler_info(self, n_workers):
+            return {"n_workers": self.n}
+
+    clock = [0.0]
+    monkeypatch.setattr("time.monotonic", lambda: clock[0])
+    client = Client()
+    stalled = spec_module._workerless(client, 30.0)
+    assert stalled() is None
+    client.n = 0
+    clock[0] = 29.0
+    assert stalled() is None
+    clock[0] = 31.0
+    assert "no worker for 30 s" in stalled()
+    client.n = 2
+    assert stalled() is None

@@ -160,12 +160,22 @@ class Tasks:
         return cfg
 
 
+#: Seconds between the runner's looks at a stalled executor
+#: (:func:`run`'s ``stalled``) while it waits for a chunk.
+POLL_S = 1.0
+
+
+class Stalled(Exception):
+    """The executor can no longer run tasks (a cluster without workers)."""
+
+
 def run(
     tasks: Tasks,
     chunks: Iterable[range],
     executor: cf.Executor,
     window: int,
     add: Callable[[dict[int, dict[str, Any]], dict[int, Row]], None],
+    stalled: Callable[[], str | None] | None = None,
 ) -> bool:
     """Runs the chunks on ``executor``, at most ``window`` out at a time, and
     gives each sample's values and result to ``add`` as they finish (the
@@ -174,7 +184,10 @@ def run(
     running in this process, its samples that finished), the chunks still
     out are cancelled. A task that fails on another executor (a lost
     worker, a task that could not be sent) makes its samples "failed" with
-    the reason; in this process it is raised."""
+    the reason; in this process it is raised. While it waits, ``stalled``
+    (if given) is asked every :data:`POLL_S` whether the executor can still
+    run anything; once it gives a reason, every sample not finished is
+    "failed" with it and the runner returns, instead of waiting forever."""
     out: dict[cf.Future[Any], Chunk] = {}
     inline = isinstance(executor, InlineExecutor)
 
@@ -197,6 +210,11 @@ def run(
             got = {i: nan_result("failed", f"worker failed: {e!r}") for i in chunk.ids}
         add({i: chunk.params[i] for i in got}, got)
 
+    def fail(chunk: Chunk, reason: str) -> None:
+        got = {i: nan_result("failed", reason) for i in chunk.ids}
+        add({i: chunk.params[i] for i in got}, got)
+
+    chunks = iter(chunks)
     try:
         for samples in chunks:
             chunk = tasks.chunk(samples)
@@ -207,23 +225,44 @@ def run(
             fn, args = chunk.task
             out[executor.submit(fn, *args)] = chunk
             while len(out) >= window:
-                _finish_some(out, finish)
+                _finish_some(out, finish, stalled)
         while out:
-            _finish_some(out, finish)
+            _finish_some(out, finish, stalled)
     except KeyboardInterrupt:
         for fut in out:
             fut.cancel()
         return True
+    except Stalled as e:
+        reason = str(e)
+        for fut, chunk in list(out.items()):
+            fut.cancel()
+            fail(chunk, reason)
+        out.clear()
+        for samples in chunks:  # the chunks not sent: their rows, not run
+            chunk = tasks.chunk(samples)
+            if chunk.refused:
+                add({i: chunk.params[i] for i in chunk.refused}, chunk.refused)
+            fail(chunk, f"not run: {reason}")
     return False
 
 
 def _finish_some(
-    out: Mapping[cf.Future[Any], Chunk], finish: Callable[[cf.Future[Any]], None]
+    out: Mapping[cf.Future[Any], Chunk],
+    finish: Callable[[cf.Future[Any]], None],
+    stalled: Callable[[], str | None] | None,
 ) -> None:
-    """Waits for one of the futures out, then finishes every one done."""
-    done, _ = cf.wait(list(out), return_when=cf.FIRST_COMPLETED)
-    for fut in done:
-        finish(fut)
+    """Waits for one of the futures out, then finishes every one done; raises
+    :class:`Stalled` when ``stalled`` says nothing will finish."""
+    while True:
+        timeout = None if stalled is None else POLL_S
+        done, _ = cf.wait(list(out), timeout=timeout, return_when=cf.FIRST_COMPLETED)
+        if done:
+            for fut in done:
+                finish(fut)
+            return
+        reason = stalled() if stalled is not None else None
+        if reason is not None:
+            raise Stalled(reason)
 
 
 def nan_result(status: str, reason: str, t_div: float = math.nan) -> dict[str, Any]:

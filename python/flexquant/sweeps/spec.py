@@ -14,7 +14,7 @@ import dataclasses
 import json
 import os
 import warnings
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -35,6 +35,11 @@ if TYPE_CHECKING:
 
 #: The batch engines (``engine=``).
 ENGINES = ("dense", "modal")
+#: Seconds a dask cluster may go without a worker before a sweep on it
+#: gives up: the samples not finished are "failed", their reason says so,
+#: and the rows that finished are kept (a cluster whose workers all died
+#: would otherwise be waited for forever).
+WORKERLESS_S = 30.0
 #: Chunks a sweep keeps out at a time on an executor other than this
 #: process: enough to keep a cluster's workers busy while the chunks not yet
 #: sent stay unbuilt (64 chunks of 64 samples hold about 4,000 configs).
@@ -371,13 +376,13 @@ class SweepSpec:
         chunks = (range(s, min(s + size, d.size)) for s in range(0, d.size, size))
         interrupted = False
         try:
-            with _executor(self, client, processes, executor) as (ex, window, threads):
+            with _executor(self, client, processes, executor) as (ex, window, threads, stalled):
                 settings = execute.Settings(
                     self.settle_band, self.steady_window_s, self.keep_trajectory, self.engine
                 )
                 shipped = not isinstance(ex, execute.InlineExecutor)
                 tasks = execute.Tasks(self.scenario, d, settings, threads, shipped)
-                interrupted = execute.run(tasks, chunks, ex, window, add)
+                interrupted = execute.run(tasks, chunks, ex, window, add, stalled)
         except BaseException as e:
             if stream is not None:  # the rows that finished stay in the file
                 stream.close(interrupted=True, error=f"{type(e).__name__}: {e}")
@@ -413,13 +418,14 @@ class SweepSpec:
 @contextlib.contextmanager
 def _executor(
     spec: SweepSpec, client: Any, processes: int | None, executor: cf.Executor | None
-) -> Iterator[tuple[cf.Executor, int, int | None]]:
-    """The executor a sweep runs on, how many chunks it keeps out there, and
-    the threads of each core batch (on another executor one, unless
-    ``threads`` says otherwise: its workers are the parallelism)."""
+) -> Iterator[tuple[cf.Executor, int, int | None, Callable[[], str | None] | None]]:
+    """The executor a sweep runs on, how many chunks it keeps out there, the
+    threads of each core batch (on another executor one, unless ``threads``
+    says otherwise: its workers are the parallelism), and what says when it
+    can no longer run anything (:func:`execute.run`'s ``stalled``)."""
     threads = 1 if spec.threads is None else spec.threads
     if executor is not None:
-        yield executor, WINDOW, threads
+        yield executor, WINDOW, threads, None
     elif processes is not None:
         import multiprocessing
 
@@ -428,7 +434,7 @@ def _executor(
             max_workers=processes, mp_context=multiprocessing.get_context("spawn")
         )
         try:
-            yield pool, WINDOW, threads
+            yield pool, WINDOW, threads, None
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
     elif client is not None:
@@ -444,14 +450,39 @@ def _executor(
         try:
             ex = client.get_executor(retries=2, pure=False)
             try:
-                yield ex, WINDOW, threads
+                yield ex, WINDOW, threads, _workerless(client, WORKERLESS_S)
             finally:
                 ex.shutdown(wait=False)
         finally:
             if own:
                 client.close()
     else:
-        yield execute.InlineExecutor(), 1, spec.threads
+        yield execute.InlineExecutor(), 1, spec.threads, None
+
+
+def _workerless(client: Any, grace: float) -> Callable[[], str | None]:
+    """Says when the dask cluster of ``client`` has had no worker for
+    ``grace`` seconds (the scheduler's count of workers, without their
+    details; a scheduler that cannot be asked counts as none)."""
+    import time
+
+    seen = time.monotonic()
+
+    def stalled() -> str | None:
+        nonlocal seen
+        now = time.monotonic()
+        try:
+            workers = int(client.scheduler_info(n_workers=0).get("n_workers", 0))
+        except Exception:  # the scheduler is gone: no worker either
+            workers = 0
+        if workers > 0:
+            seen = now
+            return None
+        if now - seen < grace:
+            return None
+        return f"the dask cluster has had no worker for {grace:g} s"
+
+    return stalled
 
 
 def scenario_from(value: Any, base: Path) -> Scenario:
