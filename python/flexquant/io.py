@@ -276,7 +276,7 @@ FRAMES = Formats(
         ),
         Format(
             ".csv",
-            "the rows only (array columns of keep_trajectory as text)",
+            "the rows only (a frame with kept trajectories is refused: write .parquet)",
             "rows",
             "flexquant.sweeps.frames:write_csv",
             "flexquant.sweeps.frames:read_csv",

@@ -121,6 +121,15 @@ class Component:
         # PythonController by its decorator): dataclasses.fields/replace apply.
         __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]
 
+    def __init__(self, *_args: Any, **_kwargs: Any) -> None:
+        # Only a slot's base has this __init__ (each kind's is its
+        # dataclass's): it is not a component by itself.
+        kinds = ", ".join(c.__name__ for c in kinds_of(self.slot).values())
+        raise TypeError(
+            f"{type(self).__name__} is the base of the {self.slot or 'scenario'} kinds; "
+            f"build one of them: {kinds}"
+        )
+
     def __init_subclass__(cls, slot: str | None = None, kind: str | None = None, **kw: Any) -> None:
         super().__init_subclass__(**kw)
         if slot is not None:
@@ -372,8 +381,8 @@ def _set(node: Any, parts: list[str], value: Any, path: str, done: list[str]) ->
             kinds = kinds_of(head)
             if rest == ["kind"]:
                 new = _set(next(iter(kinds.values()))(), rest, value, path, [*done, head])
-            elif "" in kinds:
-                new = _set(kinds[""](), rest, value, path, [*done, head])
+            elif len(kinds) == 1:
+                new = _set(next(iter(kinds.values()))(), rest, value, path, [*done, head])
             else:
                 raise invalid(
                     path, repr(value), f"`{'.'.join([*done, head])}` is not set: set its kind first"

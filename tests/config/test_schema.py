@@ -310,3 +310,11 @@ def test_nodal_values_must_be_real_numbers():
     e = named("initial.alpha", lambda: fq.simulate(t_end=0.01, initial=complex_alpha))
     assert "real numbers" in str(e)
     assert type(fq.NodalState(alpha=np.float64(0.1)).alpha) is float
+
+
+def test_a_slots_base_is_not_a_component_and_says_which_are():
+    import pytest
+
+    for base, kind in ((fq.Sensors, "EncoderGauge"), (fq.Controller, "PIDController")):
+        with pytest.raises(TypeError, match=f"base of the .* kinds.*{kind}"):
+            base()

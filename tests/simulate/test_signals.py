@@ -110,3 +110,20 @@ def test_an_output_named_as_a_plant_signal_is_refused_naming_the_component() -> 
     py = fq.PythonController(lambda m, x: 0.0, rates=lambda m, x: (0.0,), states={"z": 0.0})
     with pytest.raises(fq.InvalidParameterError, match="a field of the run's result"):
         fq.simulate(fq.Scenario(t_end=0.01, controller=py))
+
+
+def test_validate_refuses_an_output_name_as_the_run_does_and_blames_the_law() -> None:
+    import pytest
+
+    law = fq.ExpressionController(
+        command="-tip_measured", states={"tip_measured": ("-tip_measured", 1.0)}
+    )
+    sc = fq.scenarios.rig("pid").replace(controller=law, t_end=0.01)
+    for check in (sc.validate, lambda: fq.simulate(sc)):
+        with pytest.raises(fq.InvalidParameterError) as ei:
+            check()
+        assert ei.value.name == "controller" and "recorded by the sensors too" in str(ei.value)
+    # The modal sweep engine refuses it as the dense one does.
+    for engine in ("dense", "modal"):
+        df = fq.sweep(sc, {"theta_d": [0.1]}, progress=False, engine=engine)
+        assert list(df["status"]) == ["invalid"], engine

@@ -216,3 +216,34 @@ def test_a_dask_cluster_without_workers_is_given_up_after_its_grace(monkeypatch)
     assert "no worker for 30 s" in stalled()
     client.n = 2
     assert stalled() is None
+
+
+def test_ctrl_c_in_a_python_laws_sweep_keeps_the_rows_that_finished(monkeypatch):
+    from flexquant.sweeps import execute
+
+    real = execute._python_sample
+    calls = []
+
+    def interrupted_at_the_fifth(*args):
+        calls.append(1)
+        if len(calls) == 5:
+            raise KeyboardInterrupt
+        return real(*args)
+
+    monkeypatch.setattr(execute, "_python_sample", interrupted_at_the_fifth)
+    law = _pid().controller
+
+    def pd(m):
+        return -law.kp * (m.theta - m.theta_d) - law.kd * m.theta_dot
+
+    sc = _pid().replace(controller=fq.PythonController(pd))
+    with pytest.warns(RuntimeWarning, match="interrupted"):
+        df = fq.sweep(sc, {"theta_d": [0.1, 0.2]}, n=3, chunk_size=3, progress=False)
+    # The first chunk's three rows and the second's one before the Ctrl-C.
+    assert list(df["sample"]) == [0, 1, 2, 3] and set(df["status"]) == {"ok"}
+    assert df.attrs["interrupted"] is True
+
+
+def test_a_sensors_field_is_set_on_a_scenario_without_sensors():
+    sc = fq.scenarios.rig("pid").replace(sensors=None)
+    assert sc.set("sensors.gauge_noise", 0.01).sensors == fq.EncoderGauge(gauge_noise=0.01)

@@ -139,6 +139,21 @@ impl Layout {
 /// from it: the grid `z`, `kappa`, the scenario, the status, the declared
 /// list itself).
 pub const RESERVED: &[&str] = &[
+    // The result's attributes and methods, and the keys its files add.
+    "units",
+    "signals",
+    "all_signals",
+    "series",
+    "metrics",
+    "plot",
+    "animate",
+    "save",
+    "to_pandas",
+    "to_xarray",
+    "run_attrs",
+    "title",
+    "source",
+    "scenario_toml",
     "n_steps",
     "n_updates",
     "n_switches",
@@ -160,32 +175,45 @@ pub const RESERVED: &[&str] = &[
 /// "sensors"). A name that is a plant signal's or another output's is
 /// refused naming the component: the result could not hold both.
 pub fn declared(from: &[(&str, Vec<Output>)]) -> FmResult<Vec<Output>> {
-    let mut out: Vec<Output> = Vec::new();
+    let refuse = |path: &str, name: &str, what: String| {
+        FmError::invalid(
+            path,
+            format!("(records {name})"),
+            format!("records an output named `{name}`, which is {what}; rename it"),
+        )
+    };
+    let mut out: Vec<(&str, Output)> = Vec::new();
     for (path, outputs) in from {
         for o in outputs {
-            let clash = if SIGNALS.iter().any(|s| s.name == o.name) {
-                Some("a signal of the plant".to_string())
-            } else if RESERVED.contains(&o.name.as_str()) {
-                Some("a field of the run's result".to_string())
-            } else {
-                out.iter()
-                    .any(|p| p.name == o.name)
-                    .then(|| "an output declared before it".to_string())
-            };
-            if let Some(what) = clash {
-                return Err(FmError::invalid(
-                    *path,
-                    format!("(declares {})", o.name),
-                    format!(
-                        "records an output named `{}`, which is the name of {what}; rename it",
-                        o.name
-                    ),
+            if SIGNALS.iter().any(|s| s.name == o.name) {
+                return Err(refuse(
+                    path,
+                    &o.name,
+                    "the name of a signal of the plant".into(),
                 ));
             }
-            out.push(o.clone());
+            if RESERVED.contains(&o.name.as_str()) {
+                return Err(refuse(
+                    path,
+                    &o.name,
+                    "the name of a field of the run's result".into(),
+                ));
+            }
+            if let Some((first, _)) = out.iter().find(|(_, p)| p.name == o.name) {
+                // Blamed on the component that declared it first (the
+                // controller, whose states the user names), not on the
+                // one whose names are fixed.
+                let what = if first == path {
+                    "declared twice".to_string()
+                } else {
+                    format!("recorded by the {path} too")
+                };
+                return Err(refuse(first, &o.name, what));
+            }
+            out.push((path, o.clone()));
         }
     }
-    Ok(out)
+    Ok(out.into_iter().map(|(_, o)| o).collect())
 }
 
 macro_rules! signal_table {

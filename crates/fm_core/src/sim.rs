@@ -260,9 +260,11 @@ impl SimConfig {
     /// on it (shapes, clamp, finite energy), the number of steps, `ts` (a
     /// multiple of `dt`), an open-loop series' coverage of the horizon and
     /// the output budget `max_output_bytes`. A disturbance's data are
-    /// checked against the grid by `Disturbance::new`.
+    /// checked against the grid by `Disturbance::new`; the outputs the
+    /// controller and the sensors declare (their names, their bytes).
     pub fn validate(&self) -> FmResult<()> {
-        self.checked().map(|_| ())
+        let controller = self.controller.build("controller")?;
+        Parts::new(self, controller).map(|_| ())
     }
 
     /// What a run of this config records (after the checks of
@@ -359,6 +361,10 @@ pub(crate) struct Parts {
     /// The controller, scaled by `command_gain`.
     pub controller: Box<dyn Controller>,
     pub chain: ActuatorChain,
+    pub sensors: Option<Box<dyn SensorSet>>,
+    /// The outputs the controller and the sensors declare, recorded (their
+    /// count is in `layout`).
+    pub outputs: Vec<Output>,
     pub init: InitialState,
     pub n_steps: usize,
     /// Plant steps per control update (1 without `ts`).
@@ -373,8 +379,27 @@ impl Parts {
             init,
             n_steps,
             period,
-            layout,
+            mut layout,
         } = cfg.checked()?;
+        let sensors = cfg
+            .sensors
+            .as_ref()
+            .map(|c| c.build(period as f64 * cfg.dt, cfg.plant.length));
+        let outputs = declared(&[
+            ("controller", controller.outputs()),
+            (
+                "sensors",
+                sensors.as_ref().map_or_else(Vec::new, |s| s.outputs()),
+            ),
+        ])?;
+        layout.outputs = outputs.len();
+        let bytes = layout.bytes();
+        if bytes > cfg.max_output_bytes {
+            return Err(FmError::OutputTooLarge {
+                bytes_needed: bytes,
+                bytes_limit: cfg.max_output_bytes,
+            });
+        }
         let dist = Disturbance::new(
             &cfg.disturbance,
             cfg.n_nodes,
@@ -388,6 +413,8 @@ impl Parts {
             dist,
             controller,
             chain,
+            sensors,
+            outputs,
             init,
             n_steps,
             period,
@@ -500,31 +527,14 @@ impl Simulation {
             dist,
             controller,
             chain,
+            sensors,
+            outputs,
             init,
             n_steps,
             period,
-            mut layout,
+            layout,
         } = Parts::new(cfg, controller)?;
         let stepper = Stepper::new(cfg.scheme, &beam, cfg.dt)?;
-        let sensors = cfg
-            .sensors
-            .as_ref()
-            .map(|c| c.build(period as f64 * cfg.dt, cfg.plant.length));
-        let outputs = declared(&[
-            ("controller", controller.outputs()),
-            (
-                "sensors",
-                sensors.as_ref().map_or_else(Vec::new, |s| s.outputs()),
-            ),
-        ])?;
-        layout.outputs = outputs.len();
-        let bytes = layout.bytes();
-        if bytes > cfg.max_output_bytes {
-            return Err(FmError::OutputTooLarge {
-                bytes_needed: bytes,
-                bytes_limit: cfg.max_output_bytes,
-            });
-        }
         Ok(Simulation {
             cfg: cfg.clone(),
             beam,

@@ -198,8 +198,8 @@ def run(
             _take(fut.result(), chunk.ids, got)
         except KeyboardInterrupt as exc:
             # the chunk's finished runs (the core marks the rest "cancelled")
-            partial = getattr(exc, "partial", None) or []
-            if len(partial) == len(chunk.ids):
+            partial = getattr(exc, "partial", None)
+            if isinstance(partial, list) and len(partial) == len(chunk.ids):
                 _take(partial, chunk.ids, got)
             got = {i: r for i, r in got.items() if r.get("status") != "cancelled"}
             add({i: chunk.params[i] for i in got}, got)
@@ -235,9 +235,12 @@ def run(
     except Stalled as e:
         reason = str(e)
         for fut, chunk in list(out.items()):
-            fut.cancel()
-            fail(chunk, reason)
-        out.clear()
+            if fut.done():  # finished while the runner gave up: its rows stand
+                finish(fut)
+            else:
+                fut.cancel()
+                del out[fut]
+                fail(chunk, reason)
         for samples in chunks:  # the chunks not sent: their rows, not run
             chunk = tasks.chunk(samples)
             if chunk.refused:
@@ -477,9 +480,19 @@ def _python_chunk(payload: Any, run_args: tuple[float, float, bool]) -> list[dic
         import cloudpickle
 
         payload = cloudpickle.loads(payload)
-    out = []
-    for k, sc in enumerate(payload):
-        r = _python_sample(sc, *run_args)
-        r["index"] = k
-        out.append(r)
+    out: list[dict[str, Any]] = []
+    try:
+        for k, sc in enumerate(payload):
+            r = _python_sample(sc, *run_args)
+            r["index"] = k
+            out.append(r)
+    except KeyboardInterrupt as exc:
+        # The samples that finished, the rest "cancelled", as the core's
+        # batch hands them back on a Ctrl-C.
+        rest = [
+            dict(nan_result("cancelled", "interrupted"), index=k)
+            for k in range(len(out), len(payload))
+        ]
+        exc.partial = out + rest  # type: ignore[attr-defined]
+        raise
     return out

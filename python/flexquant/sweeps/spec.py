@@ -472,8 +472,12 @@ def _workerless(client: Any, grace: float) -> Callable[[], str | None]:
         nonlocal seen
         now = time.monotonic()
         try:
-            workers = int(client.scheduler_info(n_workers=0).get("n_workers", 0))
-        except Exception:  # the scheduler is gone: no worker either
+            try:  # the count alone, where the scheduler gives it
+                info = client.scheduler_info(n_workers=0)
+            except TypeError:  # distributed before 2025: every worker's details
+                info = client.scheduler_info()
+            workers = int(info.get("n_workers", len(info.get("workers", {}))))
+        except Exception:  # the scheduler cannot be asked: no worker either
             workers = 0
         if workers > 0:
             seen = now

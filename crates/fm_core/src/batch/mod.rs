@@ -527,6 +527,7 @@ impl Steps<'_> {
             dist,
             controller,
             chain,
+            sensors,
             n_steps,
             period,
             ..
@@ -558,10 +559,6 @@ impl Steps<'_> {
             rec: self.rec,
             theta_d: cfg.theta_d,
         };
-        let mut sensors = cfg
-            .sensors
-            .as_ref()
-            .map(|c| c.build(*period as f64 * cfg.dt, cfg.plant.length));
         let read = sensors.as_ref().map_or(0, |s| s.outputs().len());
         let mut cmd = Command::new(chain, controller.outputs().len(), read);
         Loop {

@@ -280,7 +280,7 @@ mod tests {
             for (o, e) in na.iter().zip(&x) {
                 let k = nb
                     .iter()
-                    .position(|p| p == o)
+                    .position(|p| p.name == o.name)
                     .expect("the built-in records it");
                 assert_rel(*e, y[k], tol, &o.name);
             }

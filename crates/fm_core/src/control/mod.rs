@@ -78,7 +78,6 @@ pub const KNOWN_OUTPUTS: &[(&str, &str, &str)] = &[
         "N",
         "Estimate T_hat of the tension, eqs. (21) and ref. [32]",
     ),
-    ("integral", "rad s", "The PID's integral Int theta_n dt"),
 ];
 
 /// The recorded output of a law's state or def named `name`

@@ -1,10 +1,7 @@
 //! PID baseline (paper Section IV):
 //! u = -kp*theta_n - kd*theta_dot - ki*Int theta_n.
 
-use super::{
-    check_ts, outputs_named, tracking_error, Controller, ExpressionParams, Measurement, Output,
-    Signals,
-};
+use super::{check_ts, tracking_error, Controller, ExpressionParams, Measurement, Output, Signals};
 use crate::error::FmResult;
 use crate::params;
 use crate::schema::Rule;
@@ -73,7 +70,11 @@ impl Controller for PidController {
     }
 
     fn outputs(&self) -> Vec<Output> {
-        outputs_named(&["integral"])
+        vec![Output::new(
+            "integral",
+            "rad s",
+            "The PID's integral Int theta_n dt at the last control instant",
+        )]
     }
 
     fn command(&self, m: &Measurement) -> Option<f64> {
