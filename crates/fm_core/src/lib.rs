@@ -29,6 +29,7 @@ pub mod sensors;
 pub mod signals;
 pub mod sim;
 pub mod sweep;
+pub mod twolink;
 
 pub use integrate::Scheme;
 pub use metrics::{step_metrics, MetricSettings, StepMetrics};

@@ -1,0 +1,469 @@
+//! Two flexible links in series (docs/background/two_link.md): the
+//! configuration-dependent mass matrix of the truncated Lagrangian, built on
+//! each link's own Hermite operators ([`Beam`]), its energy, and the
+//! implicit midpoint rule on (Q, P).
+//!
+//! Q = (theta_1, theta_2, q_1, q_2): the joint angles (theta_2 relative to
+//! link 1's tip section) and the two links' Hermite unknowns. Work in
+//! progress: undamped and unloaded, dense, for the checks of the page.
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::beam::{Beam, Discretization};
+use crate::error::{FmError, FmResult};
+use crate::plant::Plant;
+
+/// The bodies of the arm besides the two links.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bodies {
+    /// Elbow (joint 2's motor) mass at link 1's tip [kg].
+    pub elbow_mass: f64,
+    /// Elbow housing inertia, turning with link 1's tip section [kg m^2].
+    pub elbow_inertia: f64,
+    /// Payload mass at link 2's tip [kg].
+    pub payload_mass: f64,
+    /// Payload inertia, turning with link 2's tip section [kg m^2].
+    pub payload_inertia: f64,
+}
+
+/// The two-link arm's operators. Each link's `Plant::hub_inertia` is its
+/// hub's (hub 2 turns with link 2's base).
+#[derive(Debug, Clone)]
+pub struct TwoLink {
+    pub links: [Beam; 2],
+    pub bodies: Bodies,
+    /// Constant part of the mass matrix.
+    m0: DMatrix<f64>,
+    /// The rate forms (rows over Q_dot): theta_1, V, phi_dot, U-bar.
+    u: DVector<f64>,
+    v_v: DVector<f64>,
+    v_phi: DVector<f64>,
+    v_u: DVector<f64>,
+    /// c_2 = Int N d mu_2 (link 2's zeroth moment, payload included).
+    c2: DVector<f64>,
+    /// Where a_1, s_1 sit in Q.
+    a1: usize,
+    s1: usize,
+    /// Stiffness of Q (the joints' rows zero).
+    k: DMatrix<f64>,
+}
+
+impl TwoLink {
+    /// The arm of two links discretised with `n` Hermite elements each.
+    pub fn new(link1: &Plant, link2: &Plant, bodies: Bodies, n: usize) -> FmResult<Self> {
+        let b1 = Beam::new(link1, n, Discretization::Hermite)?;
+        let b2 = Beam::new(link2, n, Discretization::Hermite)?;
+        for (name, v) in [
+            ("elbow_mass", bodies.elbow_mass),
+            ("elbow_inertia", bodies.elbow_inertia),
+            ("payload_mass", bodies.payload_mass),
+            ("payload_inertia", bodies.payload_inertia),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(FmError::invalid(name, crate::error::Num(v), "must be >= 0"));
+            }
+        }
+        let (n1, n2) = (b1.ndof, b2.ndof);
+        let dim = 2 + n1 + n2;
+        let (q1, q2) = (2, 2 + n1);
+        // Hermite tip unknowns: deflection, then slope, of the last node.
+        let (a1, s1) = (q1 + n1 - 2, q1 + n1 - 1);
+        let (a2, s2) = (q2 + n2 - 2, q2 + n2 - 1);
+        let (l1, l2) = (link1.length, link2.length);
+        let mp = bodies.payload_mass;
+
+        // Link 2's moments over d mu_2 = rho_2 dx + m_p delta(x - L_2).
+        let mut ones = vec![0.0; n2];
+        b2.load(&vec![1.0; n + 1], &mut ones);
+        let mut c2 = DVector::zeros(dim);
+        for j in 0..n2 {
+            c2[q2 + j] = link2.rho * ones[j];
+        }
+        c2[a2] += mp;
+        let m2 = link2.rho * l2 + mp;
+        let s2_moment = link2.rho * l2 * l2 / 2.0 + mp * l2;
+
+        let unit = |i: usize| {
+            let mut e = DVector::zeros(dim);
+            e[i] = 1.0;
+            e
+        };
+        let u = unit(0);
+        let v_v = &u * l1 + unit(a1);
+        let v_phi = unit(0) + unit(1) + unit(s1);
+        let v_h = unit(0) + unit(s1);
+        let v_p = &v_phi + unit(s2);
+        let v_u = &v_phi * s2_moment + &c2;
+
+        let outer = |a: &DVector<f64>, b: &DVector<f64>| a * b.transpose();
+        let mut m0 = DMatrix::zeros(dim, dim);
+        // Hub 1 and link 1 in hub 1's frame: the single link's block.
+        let (mb1, _) = b1.dense_mass_stiffness();
+        m0.view_mut((q1, q1), (n1, n1))
+            .copy_from(&mb1.view((0, 0), (n1, n1)));
+        for j in 0..n1 {
+            m0[(0, q1 + j)] += mb1[(j, n1)];
+            m0[(q1 + j, 0)] += mb1[(j, n1)];
+        }
+        m0[(0, 0)] += mb1[(n1, n1)];
+        // The elbow: its translation with V, its housing with link 1's tip.
+        m0 += outer(&v_v, &v_v) * (bodies.elbow_mass + m2);
+        m0 += outer(&v_h, &v_h) * bodies.elbow_inertia;
+        // Hub 2 and link 2 in hub 2's frame, turning at phi_dot, with the
+        // payload's translation in its moments and its rotation apart.
+        let (mb2, _) = b2.dense_mass_stiffness();
+        let mut t2 = DMatrix::zeros(1 + n2, dim);
+        t2.row_mut(0).copy_from(&v_phi.transpose());
+        for j in 0..n2 {
+            t2[(1 + j, q2 + j)] = 1.0;
+        }
+        let mut block2 = DMatrix::zeros(1 + n2, 1 + n2);
+        block2[(0, 0)] = mb2[(n2, n2)] + mp * l2 * l2;
+        for j in 0..n2 {
+            for i in 0..n2 {
+                block2[(1 + i, 1 + j)] = mb2[(i, j)];
+            }
+            block2[(0, 1 + j)] = mb2[(j, n2)];
+            block2[(1 + j, 0)] = mb2[(j, n2)];
+        }
+        let ia2 = n2 - 2 + 1;
+        block2[(0, ia2)] += mp * l2;
+        block2[(ia2, 0)] += mp * l2;
+        block2[(ia2, ia2)] += mp;
+        m0 += t2.transpose() * block2 * &t2;
+        m0 += outer(&v_p, &v_p) * bodies.payload_inertia;
+
+        let mut k = DMatrix::zeros(dim, dim);
+        let (_, kb1) = b1.dense_mass_stiffness();
+        let (_, kb2) = b2.dense_mass_stiffness();
+        k.view_mut((q1, q1), (n1, n1))
+            .copy_from(&kb1.view((0, 0), (n1, n1)));
+        k.view_mut((q2, q2), (n2, n2))
+            .copy_from(&kb2.view((0, 0), (n2, n2)));
+        Ok(TwoLink {
+            links: [b1, b2],
+            bodies,
+            m0,
+            u,
+            v_v,
+            v_phi,
+            v_u,
+            c2,
+            a1,
+            s1,
+            k,
+        })
+    }
+
+    /// Unknowns of Q.
+    pub fn dim(&self) -> usize {
+        self.m0.nrows()
+    }
+
+    /// A = v_V v_U^T + v_U v_V^T, B = v_V v_phi^T + ..., C = u v_U^T + ...
+    fn forms(&self) -> [DMatrix<f64>; 3] {
+        let sym = |a: &DVector<f64>, b: &DVector<f64>| a * b.transpose() + b * a.transpose();
+        [
+            sym(&self.v_v, &self.v_u),
+            sym(&self.v_v, &self.v_phi),
+            sym(&self.u, &self.v_u),
+        ]
+    }
+
+    /// The mass matrix M(Q) of the truncated kinetic energy.
+    pub fn mass(&self, q: &DVector<f64>) -> DMatrix<f64> {
+        let (sin, cos) = q[1].sin_cos();
+        let (a1, s1, g) = (q[self.a1], q[self.s1], self.c2.dot(q));
+        let [a, b, c] = self.forms();
+        &self.m0 + a * (cos - s1 * sin) - b * (sin * g) + c * (sin * a1)
+    }
+
+    /// 1/2 Q_dot^T dM/dQ_k Q_dot for every k (the generalised force of the
+    /// configuration dependence, in the canonical equations).
+    pub fn quadratic_force(&self, q: &DVector<f64>, v: &DVector<f64>) -> DVector<f64> {
+        let (sin, cos) = q[1].sin_cos();
+        let (a1, s1, g) = (q[self.a1], q[self.s1], self.c2.dot(q));
+        let (vv, vu, vphi, w1) = (self.v_v.dot(v), self.v_u.dot(v), self.v_phi.dot(v), v[0]);
+        let mut f = DVector::zeros(self.dim());
+        f[1] = (-sin - s1 * cos) * vv * vu - cos * g * vv * vphi + cos * a1 * w1 * vu;
+        f[self.s1] += -sin * vv * vu;
+        f[self.a1] += sin * w1 * vu;
+        f -= &self.c2 * (sin * vv * vphi);
+        f
+    }
+
+    /// Total energy 1/2 v^T M v + 1/2 Q^T K Q.
+    pub fn energy(&self, q: &DVector<f64>, v: &DVector<f64>) -> f64 {
+        0.5 * (v.dot(&(self.mass(q) * v)) + q.dot(&(&self.k * q)))
+    }
+
+    /// dY/dt of Y = (Q, P) with the joint torques `tau`.
+    fn rate(&self, y: &DVector<f64>, tau: [f64; 2]) -> FmResult<DVector<f64>> {
+        let n = self.dim();
+        let q = y.rows(0, n).into_owned();
+        let p = y.rows(n, n).into_owned();
+        let v = self
+            .mass(&q)
+            .cholesky()
+            .ok_or_else(|| {
+                FmError::invalid(
+                    "state",
+                    "(deflections)",
+                    "the mass matrix is not positive definite there",
+                )
+            })?
+            .solve(&p);
+        let mut dp = self.quadratic_force(&q, &v) - &self.k * &q;
+        dp[0] += tau[0];
+        dp[1] += tau[1];
+        let mut out = DVector::zeros(2 * n);
+        out.rows_mut(0, n).copy_from(&v);
+        out.rows_mut(n, n).copy_from(&dp);
+        Ok(out)
+    }
+
+    /// One step of the implicit midpoint rule from (Q, P), Newton on a
+    /// finite-difference Jacobian, to a relative 1e-12.
+    pub fn step(&self, y: &DVector<f64>, h: f64, tau: [f64; 2]) -> FmResult<DVector<f64>> {
+        let m = y.len();
+        let mut y1 = y + self.rate(y, tau)? * h;
+        for _ in 0..50 {
+            let mid = (y + &y1) * 0.5;
+            let f = self.rate(&mid, tau)?;
+            let g = &y1 - y - &f * h;
+            let scale = y1.amax().max(1e-300);
+            if g.amax() <= 1e-12 * scale {
+                return Ok(y1);
+            }
+            let mut jac = DMatrix::identity(m, m);
+            for k in 0..m {
+                let d = 1e-7 * mid[k].abs().max(1e-7);
+                let mut moved = mid.clone();
+                moved[k] += d;
+                let df = (self.rate(&moved, tau)? - &f) / d;
+                // d mid / d y1 = 1/2.
+                for i in 0..m {
+                    jac[(i, k)] -= 0.5 * h * df[i];
+                }
+            }
+            let dy = jac.lu().solve(&g).ok_or_else(|| {
+                FmError::invalid("dt", h, "the implicit midpoint's Newton matrix is singular")
+            })?;
+            y1 -= dy;
+        }
+        Err(FmError::invalid(
+            "dt",
+            h,
+            "the implicit midpoint's Newton iteration did not converge",
+        ))
+    }
+
+    /// (Q, P) of the configuration q at rates v.
+    pub fn canonical(&self, q: &DVector<f64>, v: &DVector<f64>) -> DVector<f64> {
+        let n = self.dim();
+        let mut y = DVector::zeros(2 * n);
+        y.rows_mut(0, n).copy_from(q);
+        y.rows_mut(n, n).copy_from(&(self.mass(q) * v));
+        y
+    }
+
+    /// The energy of (Q, P).
+    pub fn energy_of(&self, y: &DVector<f64>) -> FmResult<f64> {
+        let n = self.dim();
+        let q = y.rows(0, n).into_owned();
+        let v = self.rate(y, [0.0; 2])?.rows(0, n).into_owned();
+        Ok(self.energy(&q, &v))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+
+    fn arm(n: usize, ei: f64) -> TwoLink {
+        let link = Plant {
+            ei,
+            tension: 0.0,
+            c: 0.0,
+            ..Plant::paper()
+        };
+        let bodies = Bodies {
+            elbow_mass: 0.05,
+            elbow_inertia: 1e-4,
+            payload_mass: 0.02,
+            payload_inertia: 2e-5,
+        };
+        TwoLink::new(&link, &link, bodies, n).unwrap()
+    }
+
+    /// At zero deflection the joints see the classic rigid two-link arm's
+    /// M(theta_2) (docs/background/two_link.md, "The checks").
+    #[test]
+    fn the_rigid_limit_is_the_classic_two_link_mass_matrix() {
+        let t = arm(8, 0.157);
+        let p = Plant::paper();
+        let (l, rho) = (p.length, p.rho);
+        let b = t.bodies;
+        let m2 = rho * l + b.payload_mass;
+        let s2 = rho * l * l / 2.0 + b.payload_mass * l;
+        let j = rho * l.powi(3) / 3.0;
+        let i1 = p.hub_inertia + j + b.elbow_inertia;
+        let i2 = p.hub_inertia + j + b.payload_mass * l * l + b.payload_inertia;
+        for th2 in [0.0, 0.7, 2.0, -1.3] {
+            let mut q = DVector::zeros(t.dim());
+            q[1] = th2;
+            let m = t.mass(&q);
+            let c = th2.cos();
+            let want = [
+                [
+                    i1 + i2 + (b.elbow_mass + m2) * l * l + 2.0 * l * s2 * c,
+                    i2 + l * s2 * c,
+                ],
+                [i2 + l * s2 * c, i2],
+            ];
+            for r in 0..2 {
+                for k in 0..2 {
+                    let got = m[(r, k)];
+                    assert!(
+                        (got - want[r][k]).abs() <= 1e-12 * want[0][0],
+                        "{th2}: M[{r}{k}] {got} vs {}",
+                        want[r][k]
+                    );
+                }
+            }
+        }
+    }
+
+    /// The force term is the gradient of the kinetic energy at fixed rates.
+    #[test]
+    fn the_quadratic_force_is_the_kinetic_energys_gradient() {
+        let t = arm(4, 0.157);
+        let n = t.dim();
+        let q = DVector::from_fn(n, |i, _| {
+            0.01 * ((i as f64) * 0.7).sin() + if i == 1 { 0.9 } else { 0.0 }
+        });
+        let v = DVector::from_fn(n, |i, _| ((i as f64) * 1.3).cos());
+        let f = t.quadratic_force(&q, &v);
+        for k in 0..n {
+            let d = 1e-6;
+            let (mut a, mut b) = (q.clone(), q.clone());
+            a[k] += d;
+            b[k] -= d;
+            let fd = 0.5 * (v.dot(&(t.mass(&a) * &v)) - v.dot(&(t.mass(&b) * &v))) / (2.0 * d);
+            assert!(
+                (f[k] - fd).abs() <= 1e-6 * (1.0 + fd.abs()),
+                "{k}: {} vs {fd}",
+                f[k]
+            );
+        }
+    }
+
+    /// Undamped and unforced from a bent state: the implicit midpoint keeps
+    /// the energy to O(h^2) without drift; halving h divides the error by 4.
+    #[test]
+    fn the_energy_is_kept_to_second_order() {
+        let t = arm(4, 0.157);
+        let n = t.dim();
+        let mut q = DVector::zeros(n);
+        q[1] = 0.8;
+        // Both links bent smoothly, w = A (z / L)^2 (deflection and slope
+        // at each node), so that the state is resolved by the grid.
+        let (l, elements) = (t.links[0].plant.length, t.links[0].n);
+        for (link, amp) in [(2, 0.02), (2 + t.links[0].ndof, -0.01)] {
+            for i in 1..=elements {
+                let z = i as f64 * l / elements as f64;
+                q[link + 2 * (i - 1)] = amp * (z / l).powi(2);
+                q[link + 2 * (i - 1) + 1] = 2.0 * amp * z / (l * l);
+            }
+        }
+        let mut v = DVector::zeros(n);
+        v[0] = 1.0;
+        v[1] = -0.5;
+        let y0 = t.canonical(&q, &v);
+        let e0 = t.energy_of(&y0).unwrap();
+        let drift = |h: f64, t_end: f64| {
+            let mut y = y0.clone();
+            let mut worst: f64 = 0.0;
+            for _ in 0..(t_end / h).round() as usize {
+                y = t.step(&y, h, [0.0; 2]).unwrap();
+                worst = worst.max((t.energy_of(&y).unwrap() - e0).abs() / e0);
+            }
+            worst
+        };
+        // Over 10 s (measured once, 1 min): 2.1e-6 and 5.2e-7, order 2.04.
+        let (a, b) = (drift(1e-3, 1.0), drift(5e-4, 1.0));
+        assert!(a < 1e-3, "relative energy error {a}");
+        let order = (a / b).log2();
+        assert!((order - 2.0).abs() < 0.3, "order {order} ({a} -> {b})");
+    }
+
+    /// With stiff links the joints follow the classic rigid two-link arm
+    /// M(q) q'' + C(q, q') q' = tau, integrated here on its own with RK4;
+    /// the gap closes like 1 / EI (measured: 2.0e-4 of the motion at 1e4
+    /// times the paper's EI, 1.4e-6 at 1e6 times).
+    #[test]
+    fn stiff_links_move_as_the_rigid_two_link_arm() {
+        let gap = |scale: f64| -> f64 {
+            let t = arm(4, 0.157 * scale);
+            let p = Plant::paper();
+            let b = t.bodies;
+            let l = p.length;
+            let (m2, s2) = (
+                p.rho * l + b.payload_mass,
+                p.rho * l * l / 2.0 + b.payload_mass * l,
+            );
+            let j = p.rho * l.powi(3) / 3.0;
+            let i1 = p.hub_inertia + j + b.elbow_inertia;
+            let i2 = p.hub_inertia + j + b.payload_mass * l * l + b.payload_inertia;
+            let (a, bb, c) = (i1 + i2 + (b.elbow_mass + m2) * l * l, l * s2, i2);
+            let tau = [0.05, 0.02];
+            let rigid = |x: [f64; 4]| {
+                let (th2, w1, w2) = (x[1], x[2], x[3]);
+                let (sn, cs) = th2.sin_cos();
+                let m = [[a + 2.0 * bb * cs, c + bb * cs], [c + bb * cs, c]];
+                let r = [
+                    tau[0] + bb * sn * (2.0 * w1 * w2 + w2 * w2),
+                    tau[1] - bb * sn * w1 * w1,
+                ];
+                let det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+                [
+                    w1,
+                    w2,
+                    (m[1][1] * r[0] - m[0][1] * r[1]) / det,
+                    (m[0][0] * r[1] - m[1][0] * r[0]) / det,
+                ]
+            };
+            let (t_end, hr): (f64, f64) = (0.3, 1e-5);
+            let mut x = [0.0, 0.4, 0.0, 0.0];
+            for _ in 0..(t_end / hr).round() as usize {
+                let add = |x: [f64; 4], k: [f64; 4], s: f64| {
+                    std::array::from_fn::<f64, 4, _>(|i| x[i] + s * k[i])
+                };
+                let k1 = rigid(x);
+                let k2 = rigid(add(x, k1, hr / 2.0));
+                let k3 = rigid(add(x, k2, hr / 2.0));
+                let k4 = rigid(add(x, k3, hr));
+                x = std::array::from_fn(|i| {
+                    x[i] + hr / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+                });
+            }
+            let n = t.dim();
+            let mut q = DVector::zeros(n);
+            q[1] = 0.4;
+            let mut y = t.canonical(&q, &DVector::zeros(n));
+            let h = 1e-3;
+            for _ in 0..(t_end / h).round() as usize {
+                y = t.step(&y, h, tau).unwrap();
+            }
+            ((y[0] - x[0]).abs() / x[0].abs()).max((y[1] - x[1]).abs() / (x[1] - 0.4).abs())
+        };
+        let (soft, stiff) = (gap(1e4), gap(1e6));
+        assert!(stiff < 1e-5, "{stiff:e}");
+        assert!(
+            soft / stiff > 50.0,
+            "{soft:e} -> {stiff:e}: not like 1 / EI"
+        );
+    }
+}
