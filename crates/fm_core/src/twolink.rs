@@ -16,13 +16,13 @@ use crate::plant::Plant;
 /// The bodies of the arm besides the two links.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Bodies {
-    /// Elbow (joint 2's motor) mass at link 1's tip [kg].
+    /// Elbow (joint 2's motor) mass at link 1's tip \[kg\].
     pub elbow_mass: f64,
-    /// Elbow housing inertia, turning with link 1's tip section [kg m^2].
+    /// Elbow housing inertia, turning with link 1's tip section \[kg m^2\].
     pub elbow_inertia: f64,
-    /// Payload mass at link 2's tip [kg].
+    /// Payload mass at link 2's tip \[kg\].
     pub payload_mass: f64,
-    /// Payload inertia, turning with link 2's tip section [kg m^2].
+    /// Payload inertia, turning with link 2's tip section \[kg m^2\].
     pub payload_inertia: f64,
 }
 
