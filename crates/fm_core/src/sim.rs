@@ -363,8 +363,9 @@ pub(crate) struct Parts {
     pub chain: ActuatorChain,
     pub sensors: Option<Box<dyn SensorSet>>,
     /// The outputs the controller and the sensors declare, recorded (their
-    /// count is in `layout`).
+    /// count is in `layout`): the controller's first, `split` of them.
     pub outputs: Vec<Output>,
+    pub split: usize,
     pub init: InitialState,
     pub n_steps: usize,
     /// Plant steps per control update (1 without `ts`).
@@ -385,8 +386,10 @@ impl Parts {
             .sensors
             .as_ref()
             .map(|c| c.build(period as f64 * cfg.dt, cfg.plant.length));
+        let own = controller.outputs();
+        let split = own.len();
         let outputs = declared(&[
-            ("controller", controller.outputs()),
+            ("controller", own),
             (
                 "sensors",
                 sensors.as_ref().map_or_else(Vec::new, |s| s.outputs()),
@@ -415,6 +418,7 @@ impl Parts {
             chain,
             sensors,
             outputs,
+            split,
             init,
             n_steps,
             period,
@@ -437,8 +441,10 @@ pub struct Simulation {
     controller: Box<dyn Controller>,
     chain: ActuatorChain,
     sensors: Option<Box<dyn SensorSet>>,
-    /// The outputs the controller and the sensors declare, recorded.
+    /// The outputs the controller and the sensors declare, recorded (the
+    /// controller's first, `split` of them).
     outputs: Vec<Output>,
+    split: usize,
     /// The initial state on the grid.
     init: InitialState,
     n_steps: usize,
@@ -529,6 +535,7 @@ impl Simulation {
             chain,
             sensors,
             outputs,
+            split,
             init,
             n_steps,
             period,
@@ -544,6 +551,7 @@ impl Simulation {
             chain,
             sensors,
             outputs,
+            split,
             init,
             n_steps,
             period,
@@ -595,6 +603,7 @@ impl Simulation {
             chain,
             sensors,
             outputs,
+            split,
             init,
             n_steps,
             period,
@@ -629,8 +638,7 @@ impl Simulation {
             });
         }
 
-        let split = controller.outputs().len();
-        let mut cmd = Command::new(chain, split, outputs.len() - split);
+        let mut cmd = Command::new(chain, *split, outputs.len() - *split);
         let mut rec = Full {
             out,
             layout,

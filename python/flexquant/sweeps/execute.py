@@ -191,6 +191,20 @@ def run(
     out: dict[cf.Future[Any], Chunk] = {}
     inline = isinstance(executor, InlineExecutor)
 
+    def hand(chunk: Chunk, rows: dict[int, Row]) -> None:
+        """Gives ``rows`` of ``chunk`` to the sink, with their values."""
+        add({i: chunk.params[i] for i in rows}, rows)
+
+    def fail(chunk: Chunk, reason: str) -> None:
+        hand(chunk, {i: nan_result("failed", reason) for i in chunk.ids})
+
+    def build(samples: range) -> Chunk:
+        """The chunk's task; its samples refused as it is built are final."""
+        chunk = tasks.chunk(samples)
+        if chunk.refused:
+            hand(chunk, chunk.refused)
+        return chunk
+
     def finish(fut: cf.Future[Any]) -> None:
         chunk = out.pop(fut)
         got: dict[int, Row] = {}
@@ -201,25 +215,19 @@ def run(
             partial = getattr(exc, "partial", None)
             if isinstance(partial, list) and len(partial) == len(chunk.ids):
                 _take(partial, chunk.ids, got)
-            got = {i: r for i, r in got.items() if r.get("status") != "cancelled"}
-            add({i: chunk.params[i] for i in got}, got)
+            hand(chunk, {i: r for i, r in got.items() if r.get("status") != "cancelled"})
             raise
         except Exception as e:
             if inline:
                 raise
-            got = {i: nan_result("failed", f"worker failed: {e!r}") for i in chunk.ids}
-        add({i: chunk.params[i] for i in got}, got)
-
-    def fail(chunk: Chunk, reason: str) -> None:
-        got = {i: nan_result("failed", reason) for i in chunk.ids}
-        add({i: chunk.params[i] for i in got}, got)
+            fail(chunk, f"worker failed: {e!r}")
+            return
+        hand(chunk, got)
 
     chunks = iter(chunks)
     try:
         for samples in chunks:
-            chunk = tasks.chunk(samples)
-            if chunk.refused:
-                add({i: chunk.params[i] for i in chunk.refused}, chunk.refused)
+            chunk = build(samples)
             if chunk.task is None:
                 continue
             fn, args = chunk.task
@@ -242,10 +250,7 @@ def run(
                 del out[fut]
                 fail(chunk, reason)
         for samples in chunks:  # the chunks not sent: their rows, not run
-            chunk = tasks.chunk(samples)
-            if chunk.refused:
-                add({i: chunk.params[i] for i in chunk.refused}, chunk.refused)
-            fail(chunk, f"not run: {reason}")
+            fail(build(samples), f"not run: {reason}")
     return False
 
 

@@ -528,6 +528,8 @@ impl Steps<'_> {
             controller,
             chain,
             sensors,
+            outputs,
+            split,
             n_steps,
             period,
             ..
@@ -559,8 +561,7 @@ impl Steps<'_> {
             rec: self.rec,
             theta_d: cfg.theta_d,
         };
-        let read = sensors.as_ref().map_or(0, |s| s.outputs().len());
-        let mut cmd = Command::new(chain, controller.outputs().len(), read);
+        let mut cmd = Command::new(chain, *split, outputs.len() - *split);
         Loop {
             controller: &mut **controller,
             chain,
