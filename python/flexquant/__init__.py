@@ -22,11 +22,22 @@ from .simulate import (
     simulate,
 )
 from .sweeps import sweep
-from .twolink import ArmFeedback, Joint, TwoLinkResult, TwoLinkScenario
+from .twolink import (
+    ARM_READS,
+    ArmController,
+    ArmExpression,
+    ArmFeedback,
+    Joint,
+    TwoLinkResult,
+    TwoLinkScenario,
+)
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "ARM_READS",
+    "ArmController",
+    "ArmExpression",
     "ArmFeedback",
     "FlexquantError",
     "InvalidParameterError",

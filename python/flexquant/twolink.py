@@ -42,7 +42,7 @@ from .config import (
 )
 from .errors import invalid
 from .linear import LTI
-from .schema import CATALOG, CORE, Component, from_dict, set_path
+from .schema import CATALOG, CORE, Component, choices, from_dict, set_path
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -75,13 +75,55 @@ class Joint(Component, slot="joint", kind=""):
         return self
 
 
-class ArmFeedback(Component, slot="arm_controller", kind=""):
+class ArmController(Component, slot="arm_controller"):
+    """Base of the laws across both joints, at a :class:`TwoLinkScenario`'s
+    ``arm_controller`` (the joints' own controllers then none). They read
+    both joints' signals named by :data:`flexquant.MEASURED` with the
+    joint's suffix (``theta_1``, ``tip_dot_2``, ``tau_last_1``; the list is
+    :data:`ARM_READS`), through each joint's sensors where it has them."""
+
+
+class ArmFeedback(ArmController, kind="feedback"):
     """A static feedback across both joints (an LQR for the pair; see
     :meth:`TwoLinkScenario.lti`). ``gain`` has two rows (joint 1, joint 2)
     of one value per input; each joint's angle is read as its error."""
 
     inputs: tuple[str, ...] = CORE
     gain: tuple[tuple[float, ...], ...] = CORE
+
+
+class ArmExpression(ArmController, kind="expression"):
+    """A law across both joints written as expressions, compiled and run in
+    the core as an :class:`~flexquant.ExpressionController` is:
+    ``command_1`` and ``command_2`` are the joints' commands, over both
+    joints' signals (:data:`ARM_READS`), ``t``, ``theta_d_1``,
+    ``theta_d_2`` and the law's ``params``, ``defs`` and ``states`` (shared
+    by both commands, each recorded under its name)::
+
+        ArmExpression(
+            command_1="-kp*e_1 - kd*theta_dot_1 - kc*tip_2",
+            command_2="-kp*e_2 - kd*theta_dot_2 - ki*z_2",
+            params={"kp": 2.0, "kd": 1.5, "kc": 0.5, "ki": 0.1},
+            defs={"e_1": "theta_1 - theta_d_1", "e_2": "theta_2 - theta_d_2"},
+            states={"z_2": ("e_2", 0.0)},
+        )
+    """
+
+    command_1: str = CORE
+    command_2: str = CORE
+    params: Mapping[str, float] = CORE
+    defs: Mapping[str, str] = CORE
+    states: Mapping[str, Any] = CORE
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.validate()  # compiles the law: a bad expression is refused here
+
+
+#: The signals a law across both joints reads (besides ``t`` and
+#: ``theta_d_1``, ``theta_d_2``): each joint's measured signals with its
+#: suffix, from the core.
+ARM_READS: tuple[str, ...] = choices("arm_controller", "feedback", "inputs")
 
 
 class TwoLinkScenario(Component, slot="twolink", kind=""):
@@ -91,7 +133,7 @@ class TwoLinkScenario(Component, slot="twolink", kind=""):
     field_slots: ClassVar[dict[str, str]] = {"joints": "joint"}
 
     joints: tuple[Joint, Joint] = CORE
-    arm_controller: ArmFeedback | None = CORE
+    arm_controller: ArmController | None = CORE
     elbow_mass: float = CORE
     elbow_inertia: float = CORE
     payload_mass: float = CORE
@@ -169,9 +211,9 @@ class TwoLinkScenario(Component, slot="twolink", kind=""):
         at ``theta_2`` [rad], as an :class:`~flexquant.LTI`: inputs
         ``u_1``, ``u_2`` (the joints' law outputs, through each joint's
         command_gain and drive; the quantizers and dead zones are the
-        nonlinearity left out), outputs the signals an :class:`ArmFeedback`
-        reads (``theta_1``, ``theta_dot_1``, ``tip_1``, ``tip_dot_1``,
-        ``tip_slope_1``, the same of joint 2). ``modes`` keeps the two
+        nonlinearity left out), outputs ``theta_1``, ``theta_dot_1``,
+        ``tip_1``, ``tip_dot_1``, ``tip_slope_1`` and the same of joint 2
+        (signals an :class:`ArmFeedback` reads). ``modes`` keeps the two
         rigid motions and the first ``modes`` flexible modes (the joints
         free); None: the full model."""
         from scipy import linalg
@@ -355,4 +397,9 @@ class TwoLinkResult:
         )
 
 
-__all__ = ["ArmFeedback", "ArmSignal", "Joint", "SIGNALS", "TwoLinkResult", "TwoLinkScenario"]
+__all__ = [
+    "ARM_READS",
+    "ArmController",
+    "ArmExpression",
+    "ArmFeedback",
+    "ArmSignal", "Joint", "SIGNALS", "TwoLinkResult", "TwoLinkScenario"]

@@ -341,7 +341,8 @@ def test_nodal_fields_given_as_functions_are_evaluated_on_each_links_grid():
 
 def test_an_arm_controller_given_as_a_table_is_a_component():
     arm = fq.scenarios.two_link("none")
-    arm = arm.replace(arm_controller={"inputs": ["theta_1"], "gain": [[-1.0], [0.0]]})
+    law = {"kind": "feedback", "inputs": ["theta_1"], "gain": [[-1.0], [0.0]]}
+    arm = arm.replace(arm_controller=law)
     assert isinstance(arm.arm_controller, fq.ArmFeedback)
     assert hash(arm) == hash(arm)
     again = arm.set("arm_controller.gain.1.1", -2.0)
@@ -374,8 +375,3 @@ def test_sensors_at_the_joints():
     assert np.array_equal(res.tip_measured_2, again.tip_measured_2)
     other = arm.set("joints.2.sensors.seed", 5).simulate()
     assert not np.array_equal(res.tip_measured_2, other.tip_measured_2)
-    law = fq.ArmFeedback(inputs=("theta_1",), gain=((-1.0,), (0.0,)))
-    free = arm.set("joints.1.controller", fq.NoControl()).set("joints.2.controller", fq.NoControl())
-    with pytest.raises(InvalidParameterError) as e:
-        free.replace(arm_controller=law).validate()
-    assert e.value.name == "joints.1.sensors"

@@ -2,8 +2,8 @@
 //! configuration schema, and a scenario checked without running it.
 
 use fm_core::control::MEASURED;
-use fm_core::schema::Params as _;
-use fm_core::twolink::{ArmFeedback, Joint, TwoLinkConfig};
+use fm_core::schema::Params;
+use fm_core::twolink::{ArmControllerConfig, Joint, TwoLinkConfig};
 use fm_core::SimConfig;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -55,8 +55,8 @@ pub(crate) fn schema(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
         out.append(entry(py, e.slot, e.kind, e.doc, e.fields, default)?)?;
     }
     // The two-link arm's own components (`fm_core::twolink`): the arm, one
-    // joint and the law across both; their slots hold the single link's
-    // components.
+    // joint and the kinds of law across both; their slots hold the single
+    // link's components.
     let arm = TwoLinkConfig::default();
     let own = [
         (
@@ -66,15 +66,20 @@ pub(crate) fn schema(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
             ser(py, &arm)?,
         ),
         (JOINT, Joint::DOC, Joint::FIELDS, ser(py, &arm.joints[0])?),
-        (
-            ARM_CONTROLLER,
-            ArmFeedback::DOC,
-            ArmFeedback::FIELDS,
-            ser(py, &ArmFeedback::default())?,
-        ),
     ];
     for (slot, doc, fields, default) in own {
         out.append(entry(py, slot, "", doc, fields, default)?)?;
+    }
+    for info in ArmControllerConfig::catalog() {
+        let default = ser(py, &info.default)?;
+        out.append(entry(
+            py,
+            ARM_CONTROLLER,
+            info.kind,
+            info.doc,
+            info.fields,
+            default,
+        )?)?;
     }
     Ok(out)
 }
@@ -128,15 +133,26 @@ pub(crate) fn check<'py>(
         if d.len() == 1 {
             if let Some(table) = d.get_item(TWOLINK)? {
                 let arm: TwoLinkConfig = from_py(py, &table, "")?;
-                return one(py, TWOLINK, &arm, ranges, "");
+                return one(
+                    py,
+                    TWOLINK,
+                    &arm,
+                    ranges.then(|| Params::validate(&arm, "")),
+                );
             }
             if let Some(table) = d.get_item(JOINT)? {
                 let joint: Joint = from_py(py, &table, JOINT)?;
-                return one(py, JOINT, &joint, ranges, JOINT);
+                let checked = ranges.then(|| Params::validate(&joint, JOINT));
+                return one(py, JOINT, &joint, checked);
             }
             if let Some(table) = d.get_item(ARM_CONTROLLER)? {
-                let law: ArmFeedback = from_py(py, &table, ARM_CONTROLLER)?;
-                return one(py, ARM_CONTROLLER, &law, ranges, ARM_CONTROLLER);
+                let law: ArmControllerConfig = from_py(py, &table, ARM_CONTROLLER)?;
+                return one(
+                    py,
+                    ARM_CONTROLLER,
+                    &law,
+                    ranges.then(|| law.validate(ARM_CONTROLLER)),
+                );
             }
         }
     }
@@ -147,16 +163,16 @@ pub(crate) fn check<'py>(
     ser(py, &cfg)
 }
 
-/// `{slot: value}` normalised, its rules checked at `path` with `ranges`.
-fn one<'py, T: fm_core::schema::Params + serde::Serialize>(
+/// `{slot: value}` normalised, after the result of its rules' check (None:
+/// not asked).
+fn one<'py, T: serde::Serialize>(
     py: Python<'py>,
     slot: &str,
     value: &T,
-    ranges: bool,
-    path: &str,
+    checked: Option<fm_core::FmResult<()>>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    if ranges {
-        value.validate(path).map_err(|e| to_pyerr(py, e.into()))?;
+    if let Some(r) = checked {
+        r.map_err(|e| to_pyerr(py, e.into()))?;
     }
     let d = PyDict::new(py);
     d.set_item(slot, ser(py, value)?)?;

@@ -32,7 +32,7 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use super::law::{Law, LawController};
-use super::{Controller, ControllerKind, Measurement, RunContext, Signals, MEASURED, N_MEASURED};
+use super::{Controller, ControllerKind, Measurement, RunContext, Signals, MEASURED};
 use crate::cache::Recent;
 use crate::error::{FmError, FmResult};
 use crate::params;
@@ -108,7 +108,7 @@ params! {
         pub states: BTreeMap<String, StateSpec> = BTreeMap::new(), Rule::Any;
     }
     check(p, path) {
-        Program::compile(p).map(|_| ()).map_err(|e| e.at(p, path))
+        Program::compile(p).map(|_| ()).map_err(|e| e.at(&p.source(), path))
     }
 }
 
@@ -118,7 +118,7 @@ impl ControllerKind for ExpressionParams {
             Ok(law) => Box::new(LawController::new(law)),
             // Unreachable after validation, which compiles the law; a
             // command that is NaN stops the run as diverged.
-            Err(_) => Box::new(LawController::new(Program::nan())),
+            Err(_) => Box::new(LawController::new(Program::nan(1))),
         }
     }
 
@@ -130,7 +130,7 @@ impl ControllerKind for ExpressionParams {
             return Ok(());
         };
         let reads = Program::compile(self)
-            .map_err(|e| e.clone().at(self, path))?
+            .map_err(|e| e.at(&self.source(), path))?
             .reads();
         let Some(i) =
             (0..MEASURED.len()).find(|&i| reads.contains(i) && !sensed.contains(&MEASURED[i].name))
@@ -138,18 +138,7 @@ impl ControllerKind for ExpressionParams {
             return Ok(());
         };
         let name = MEASURED[i].name;
-        let parts = std::iter::once(("command".to_string(), &self.command))
-            .chain(self.defs.iter().map(|(n, e)| (format!("defs.{n}"), e)))
-            .chain(
-                self.states
-                    .iter()
-                    .map(|(n, s)| (format!("states.{n}.rate"), &s.rate)),
-            );
-        let at = parts
-            .filter(|(_, e)| names(e).iter().any(|w| w == name))
-            .map(|(f, _)| f)
-            .next()
-            .unwrap_or_else(|| "command".to_string());
+        let at = self.source().first_reading(name);
         run.check_sensed(&join(path, &at), name)
     }
 }
@@ -166,13 +155,9 @@ pub struct ExprError {
 }
 
 impl ExprError {
-    fn at(self, p: &ExpressionParams, path: &str) -> FmError {
-        let text = match self.field.split('.').collect::<Vec<_>>().as_slice() {
-            ["command"] => Some(p.command.clone()),
-            ["defs", n] => p.defs.get(*n).cloned(),
-            ["states", n, "rate"] => p.states.get(*n).map(|s| s.rate.clone()),
-            _ => None,
-        };
+    /// The error as a named parameter error at `path` of the law `src`.
+    pub(crate) fn at(self, src: &Source<'_>, path: &str) -> FmError {
+        let text = src.text(&self.field);
         let value = match &text {
             Some(t) => excerpt(t, self.pos),
             None => "(name)".to_string(),
@@ -182,6 +167,61 @@ impl ExprError {
             None => self.message,
         };
         FmError::invalid(join(path, &self.field), value, reason)
+    }
+}
+
+/// A law's expressions, whatever runs it: its commands by field name
+/// (`command` for one joint or link; `command_1`, `command_2` across the
+/// arm's joints), its params, defs and states.
+pub(crate) struct Source<'a> {
+    pub commands: Vec<(&'static str, &'a str)>,
+    pub params: &'a BTreeMap<String, f64>,
+    pub defs: &'a BTreeMap<String, String>,
+    pub states: &'a BTreeMap<String, StateSpec>,
+}
+
+impl Source<'_> {
+    /// Every expression with its field: the commands, the defs, the rates.
+    fn parts(&self) -> impl Iterator<Item = (String, &str)> + '_ {
+        let commands = self.commands.iter().map(|(f, e)| (f.to_string(), *e));
+        let defs = self
+            .defs
+            .iter()
+            .map(|(n, e)| (format!("defs.{n}"), e.as_str()));
+        let rates = self
+            .states
+            .iter()
+            .map(|(n, s)| (format!("states.{n}.rate"), s.rate.as_str()));
+        commands.chain(defs).chain(rates)
+    }
+
+    /// The text of the expression `field` ("command", "defs.NAME",
+    /// "states.NAME.rate"), None for a name's own field.
+    fn text(&self, field: &str) -> Option<String> {
+        self.parts()
+            .find(|(f, _)| f == field)
+            .map(|(_, e)| e.to_string())
+    }
+
+    /// The field of the first expression that names `name` (the first
+    /// command when none does).
+    pub(crate) fn first_reading(&self, name: &str) -> String {
+        self.parts()
+            .find(|(_, e)| names(e).iter().any(|w| w == name))
+            .map(|(f, _)| f)
+            .unwrap_or_else(|| self.commands[0].0.to_string())
+    }
+}
+
+impl ExpressionParams {
+    /// The law's expressions.
+    pub(crate) fn source(&self) -> Source<'_> {
+        Source {
+            commands: vec![("command", &self.command)],
+            params: &self.params,
+            defs: &self.defs,
+            states: &self.states,
+        }
     }
 }
 
@@ -1016,49 +1056,70 @@ impl Compiler<'_> {
 /// and its own node values.
 pub struct Program {
     code: Arc<Code>,
-    /// The node values: inputs (the measurement in [`Measurement::values`]
-    /// order, then the states), constants, operations.
+    /// The node values: inputs (the input table's, then the states),
+    /// constants, operations.
     values: RefCell<Vec<f64>>,
 }
 
 /// What compiling a law gives: the schedules of its outputs and the node
 /// values it starts from.
 struct Code {
+    /// How many values the input table has (before the states).
+    n_inputs: usize,
     state_names: Vec<String>,
     initial: Vec<f64>,
     values: Vec<f64>,
-    command: (Vec<(u32, Op)>, u32),
+    /// The commands, in one schedule, and each command's node.
+    commands: (Vec<(u32, Op)>, Vec<u32>),
     /// The rates, then each rate's slope by its own state.
     rates: (Vec<(u32, Op)>, Vec<u32>, Vec<u32>),
     u_a: Option<(Vec<(u32, Op)>, u32)>,
-    /// The signals the command, the rates and u_a read.
-    reads: Signals,
+    /// Which inputs the commands, the rates and u_a read.
+    reads: Vec<bool>,
 }
 
 /// The laws compiled most recently, by their parameters written out: a law
 /// is validated, built and run from the same parameters, and compiled once.
 static COMPILED: Recent<String, Arc<Code>> = Recent::new(8);
 
+/// The single link's input table: `t`, `theta_d`, then [`MEASURED`] (the
+/// order of [`Measurement::values`]).
+static LINK_INPUTS: std::sync::LazyLock<Vec<String>> = std::sync::LazyLock::new(|| {
+    ["t", "theta_d"]
+        .into_iter()
+        .chain(MEASURED.iter().map(|s| s.name))
+        .map(String::from)
+        .collect()
+});
+
 impl Program {
     /// Compiles the law of `p` (once for the most recent laws), or says
     /// which expression is wrong, where.
     pub fn compile(p: &ExpressionParams) -> Result<Program, ExprError> {
-        let code = COMPILED.get_or_try(format!("{p:?}"), || Self::code(p).map(Arc::new))?;
+        Self::compile_on(&p.source(), &LINK_INPUTS, format!("{p:?}"))
+    }
+
+    /// Compiles the law `src` reading the input table `inputs` by name
+    /// (values in that order, then the states); `key` names the law and its
+    /// table for the cache of recent laws.
+    pub(crate) fn compile_on(
+        src: &Source<'_>,
+        inputs: &[String],
+        key: String,
+    ) -> Result<Program, ExprError> {
+        let code = COMPILED.get_or_try(key, || Self::code(src, inputs).map(Arc::new))?;
         let values = RefCell::new(code.values.clone());
         Ok(Program { code, values })
     }
 
-    fn code(p: &ExpressionParams) -> Result<Code, ExprError> {
+    fn code(p: &Source<'_>, inputs: &[String]) -> Result<Code, ExprError> {
         let n_states = p.states.len();
+        let n_inputs = inputs.len();
         let mut names: HashMap<String, Meaning> = HashMap::new();
-        let inputs = ["t", "theta_d"]
-            .into_iter()
-            .chain(MEASURED.iter().map(|s| s.name))
-            .enumerate();
-        for (i, n) in inputs {
-            names.insert(n.to_string(), Meaning::Node(i as u32));
+        for (i, n) in inputs.iter().enumerate() {
+            names.insert(n.clone(), Meaning::Node(i as u32));
         }
-        let mut graph = Graph::new(N_MEASURED + n_states);
+        let mut graph = Graph::new(n_inputs + n_states);
         let clash = |field: String, n: &str| ExprError {
             field,
             pos: 0,
@@ -1081,13 +1142,13 @@ impl Program {
                 return Err(bad_name(format!("states.{n}"), n));
             }
             if names
-                .insert(n.clone(), Meaning::Node((N_MEASURED + k) as u32))
+                .insert(n.clone(), Meaning::Node((n_inputs + k) as u32))
                 .is_some()
             {
                 return Err(clash(format!("states.{n}"), n));
             }
         }
-        for (n, x) in &p.params {
+        for (n, x) in p.params {
             if !is_name(n) {
                 return Err(bad_name(format!("params.{n}"), n));
             }
@@ -1107,7 +1168,7 @@ impl Program {
         let mut c = Compiler {
             graph,
             names,
-            defs: &p.defs,
+            defs: p.defs,
             done: HashMap::new(),
             nesting: 0,
         };
@@ -1115,31 +1176,25 @@ impl Program {
         for n in p.defs.keys() {
             c.name(n, 0, &format!("defs.{n}"))?;
         }
-        let command = c.source(&p.command, "command")?;
+        let mut commands = Vec::with_capacity(p.commands.len());
+        for (field, src) in &p.commands {
+            commands.push(c.source(src, field)?);
+        }
         let mut rates = Vec::with_capacity(n_states);
-        for (n, s) in &p.states {
+        for (n, s) in p.states {
             rates.push(c.source(&s.rate, &format!("states.{n}.rate"))?);
         }
         let slopes: Vec<u32> = rates
             .iter()
             .enumerate()
-            .map(|(k, &r)| {
-                c.graph
-                    .slope(r, (N_MEASURED + k) as u32, &mut HashMap::new())
-            })
+            .map(|(k, &r)| c.graph.slope(r, (n_inputs + k) as u32, &mut HashMap::new()))
             .collect();
         let u_a = match c.names.get("u_a") {
             Some(Meaning::Def(_)) => c.done.get("u_a").copied().flatten(),
             _ => None,
         };
-        let outputs: Vec<u32> = [command]
-            .iter()
-            .chain(&rates)
-            .chain(&u_a)
-            .copied()
-            .collect();
+        let outputs: Vec<u32> = commands.iter().chain(&rates).chain(&u_a).copied().collect();
         let need = c.graph.needed(&outputs);
-        let reads = Signals::matching(|i| need[2 + i]);
         let g = c.graph;
         let mut values: Vec<f64> = g
             .nodes
@@ -1150,53 +1205,102 @@ impl Program {
             })
             .collect();
         for (k, s) in p.states.values().enumerate() {
-            values[N_MEASURED + k] = s.initial;
+            values[n_inputs + k] = s.initial;
         }
         let both: Vec<u32> = rates.iter().chain(&slopes).copied().collect();
         Ok(Code {
+            n_inputs,
             state_names: p.states.keys().cloned().collect(),
             initial: p.states.values().map(|s| s.initial).collect(),
-            command: (g.schedule(&[command]), command),
+            commands: (g.schedule(&commands), commands),
             rates: (g.schedule(&both), rates, slopes),
             u_a: u_a.map(|i| (g.schedule(&[i]), i)),
             values,
-            reads,
+            reads: need[..n_inputs].to_vec(),
         })
     }
 
-    /// A law whose command is NaN.
-    fn nan() -> Program {
+    /// A law of `n` commands that are NaN.
+    pub(crate) fn nan(n: usize) -> Program {
         Program {
             code: Arc::new(Code {
+                n_inputs: 0,
                 state_names: Vec::new(),
                 initial: Vec::new(),
                 values: vec![f64::NAN],
-                command: (Vec::new(), 0),
+                commands: (Vec::new(), vec![0; n]),
                 rates: (Vec::new(), Vec::new(), Vec::new()),
                 u_a: None,
-                reads: Signals::ALL,
+                reads: Vec::new(),
             }),
             values: RefCell::new(vec![f64::NAN]),
         }
     }
 
-    /// Runs `ops` at (m, x) and hands the values to `read`.
+    /// Runs `ops` at the inputs and states `x` and hands the values to
+    /// `read`.
     fn run<T>(
         &self,
-        m: &Measurement,
+        inputs: &[f64],
         x: &[f64],
         ops: &[(u32, Op)],
         read: impl FnOnce(&[f64]) -> T,
     ) -> T {
         let mut v = self.values.borrow_mut();
-        if v.len() >= N_MEASURED + x.len() {
-            v[..N_MEASURED].copy_from_slice(&m.values());
-            v[N_MEASURED..N_MEASURED + x.len()].copy_from_slice(x);
+        let n = self.code.n_inputs;
+        if v.len() >= n + x.len() && inputs.len() == n {
+            v[..n].copy_from_slice(inputs);
+            v[n..n + x.len()].copy_from_slice(x);
         }
         for &(i, op) in ops {
             v[i as usize] = op.apply(&v);
         }
         read(&v)
+    }
+
+    /// The state names, in the order of `x`.
+    pub(crate) fn names_of_states(&self) -> &[String] {
+        &self.code.state_names
+    }
+
+    /// The states at the start of a run.
+    pub(crate) fn initial_states(&self) -> &[f64] {
+        &self.code.initial
+    }
+
+    /// Which values of the input table the law reads.
+    pub(crate) fn reads_inputs(&self) -> &[bool] {
+        &self.code.reads
+    }
+
+    /// The commands at the inputs and states `x`, written to `out`.
+    pub(crate) fn commands_at(&self, inputs: &[f64], x: &[f64], out: &mut [f64]) {
+        let (ops, nodes) = &self.code.commands;
+        self.run(inputs, x, ops, |v| {
+            for (o, &k) in out.iter_mut().zip(nodes) {
+                *o = v[k as usize];
+            }
+        });
+    }
+
+    /// The rates at the inputs and states `x`, written to `rates`, and each
+    /// rate's slope by its own state, to `slopes`.
+    pub(crate) fn rates_at(
+        &self,
+        inputs: &[f64],
+        x: &[f64],
+        rates: &mut [f64],
+        slopes: &mut [f64],
+    ) {
+        let (ops, r, s) = &self.code.rates;
+        self.run(inputs, x, ops, |v| {
+            for (o, &k) in rates.iter_mut().zip(r) {
+                *o = v[k as usize];
+            }
+            for (o, &k) in slopes.iter_mut().zip(s) {
+                *o = v[k as usize];
+            }
+        });
     }
 }
 
@@ -1210,17 +1314,18 @@ impl Law for Program {
     }
 
     fn command(&self, m: &Measurement, x: &[f64]) -> FmResult<f64> {
-        let (ops, out) = &self.code.command;
-        Ok(self.run(m, x, ops, |v| v[*out as usize]))
+        let mut u = [f64::NAN];
+        self.commands_at(&m.values(), x, &mut u);
+        Ok(u[0])
     }
 
     fn reads(&self) -> Signals {
-        self.code.reads
+        Signals::matching(|i| self.code.reads.get(2 + i).copied().unwrap_or(true))
     }
 
     fn rates(&self, m: &Measurement, x: &[f64], out: &mut [f64]) -> FmResult<()> {
         let (ops, rates, _) = &self.code.rates;
-        self.run(m, x, ops, |v| {
+        self.run(&m.values(), x, ops, |v| {
             for (o, &r) in out.iter_mut().zip(rates) {
                 *o = v[r as usize];
             }
@@ -1244,7 +1349,7 @@ impl Law for Program {
 
     fn u_a(&self, m: &Measurement, x: &[f64]) -> f64 {
         match &self.code.u_a {
-            Some((ops, out)) => self.run(m, x, ops, |v| v[*out as usize]),
+            Some((ops, out)) => self.run(&m.values(), x, ops, |v| v[*out as usize]),
             None => f64::NAN,
         }
     }
@@ -1694,7 +1799,7 @@ mod tests {
             &[],
         );
         let prog = Program::compile(&p).unwrap();
-        assert_eq!(prog.code.command.0.len(), 3, "{:?}", prog.code.command.0);
+        assert_eq!(prog.code.commands.0.len(), 3, "{:?}", prog.code.commands.0);
     }
 
     #[test]

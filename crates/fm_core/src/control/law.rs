@@ -89,10 +89,9 @@ pub trait Law: Send {
 /// Relative step of the forward differences of [`Law::slopes`].
 const SLOPE_STEP: f64 = 1.0 / (1u64 << 20) as f64;
 
-/// A [`Law`] run as a [`Controller`]: its states, advanced by the
-/// exponential Euler rule (module docs).
-pub struct LawController<L: Law> {
-    law: L,
+/// A law's states and their exponential Euler step (module docs), for
+/// any law that gives its rates and their slopes.
+pub(crate) struct States {
     x0: Vec<f64>,
     x: Vec<f64>,
     rates: Vec<f64>,
@@ -100,24 +99,66 @@ pub struct LawController<L: Law> {
     /// Per state, the last (slope, ts, phi(-slope, ts)): a rate affine in
     /// its state keeps its slope, and the exponential is paid once.
     phis: Vec<[f64; 3]>,
+}
+
+impl States {
+    pub(crate) fn new(x0: Vec<f64>) -> Self {
+        let n = x0.len();
+        States {
+            x: x0.clone(),
+            x0,
+            rates: vec![0.0; n],
+            slopes: vec![0.0; n],
+            phis: vec![[f64::NAN; 3]; n],
+        }
+    }
+
+    /// The current states.
+    pub(crate) fn x(&self) -> &[f64] {
+        &self.x
+    }
+
+    /// Back to the states at the start.
+    pub(crate) fn reset(&mut self) {
+        self.x.clone_from(&self.x0);
+    }
+
+    /// Advances the states over `ts` by the rates and slopes `eval` writes
+    /// at the current states (`eval(x, rates, slopes)`).
+    pub(crate) fn advance(
+        &mut self,
+        ts: f64,
+        eval: impl FnOnce(&[f64], &mut [f64], &mut [f64]) -> FmResult<()>,
+    ) -> FmResult<()> {
+        if self.x.is_empty() {
+            return Ok(());
+        }
+        eval(&self.x, &mut self.rates, &mut self.slopes)?;
+        let steps = self.x.iter_mut().zip(&self.rates).zip(&self.slopes);
+        for (((x, r), &j), cached) in steps.zip(&mut self.phis) {
+            if cached[0] != j || cached[1] != ts {
+                *cached = [j, ts, phi(-j, ts)];
+            }
+            *x += cached[2] * r;
+        }
+        Ok(())
+    }
+}
+
+/// A [`Law`] run as a [`Controller`]: its states, advanced by the
+/// exponential Euler rule (module docs).
+pub struct LawController<L: Law> {
+    law: L,
+    states: States,
     /// Whether u_a is recorded, before the states.
     u_a: bool,
 }
 
 impl<L: Law> LawController<L> {
     pub fn new(law: L) -> Self {
-        let x0 = law.initial();
+        let states = States::new(law.initial());
         let u_a = law.has_u_a();
-        let n = x0.len();
-        LawController {
-            law,
-            x: x0.clone(),
-            x0,
-            rates: vec![0.0; n],
-            slopes: vec![0.0; n],
-            phis: vec![[f64::NAN; 3]; n],
-            u_a,
-        }
+        LawController { law, states, u_a }
     }
 
     /// The law.
@@ -127,7 +168,7 @@ impl<L: Law> LawController<L> {
 
     /// The current states.
     pub fn states(&self) -> &[f64] {
-        &self.x
+        self.states.x()
     }
 }
 
@@ -136,23 +177,17 @@ impl<L: Law> LawController<L> {
     /// instant (u_a, then the states), then the states advanced over `ts`.
     fn advance(&mut self, m: &Measurement, u_d: f64, ts: f64, out: &mut [f64]) -> FmResult<f64> {
         let states = if self.u_a {
-            out[0] = self.law.u_a(m, &self.x);
+            out[0] = self.law.u_a(m, self.states.x());
             &mut out[1..]
         } else {
             out
         };
-        states.copy_from_slice(&self.x);
-        if !self.x.is_empty() {
-            self.law.rates(m, &self.x, &mut self.rates)?;
-            self.law.slopes(m, &self.x, &self.rates, &mut self.slopes)?;
-            let steps = self.x.iter_mut().zip(&self.rates).zip(&self.slopes);
-            for (((x, r), &j), cached) in steps.zip(&mut self.phis) {
-                if cached[0] != j || cached[1] != ts {
-                    *cached = [j, ts, phi(-j, ts)];
-                }
-                *x += cached[2] * r;
-            }
-        }
+        states.copy_from_slice(self.states.x());
+        let law = &self.law;
+        self.states.advance(ts, |x, rates, slopes| {
+            law.rates(m, x, rates)?;
+            law.slopes(m, x, rates, slopes)
+        })?;
         Ok(u_d)
     }
 }
@@ -160,7 +195,7 @@ impl<L: Law> LawController<L> {
 impl<L: Law> Controller for LawController<L> {
     fn update(&mut self, m: &Measurement, ts: f64, out: &mut [f64]) -> FmResult<f64> {
         let ts = check_ts(ts)?;
-        let u_d = self.law.command(m, &self.x)?;
+        let u_d = self.law.command(m, self.states.x())?;
         self.advance(m, u_d, ts, out)
     }
 
@@ -172,7 +207,7 @@ impl<L: Law> Controller for LawController<L> {
     }
 
     fn command(&self, m: &Measurement) -> Option<f64> {
-        Some(self.law.command(m, &self.x).unwrap_or(f64::NAN))
+        Some(self.law.command(m, self.states.x()).unwrap_or(f64::NAN))
     }
 
     fn reads(&self) -> Signals {
@@ -186,7 +221,7 @@ impl<L: Law> Controller for LawController<L> {
     fn command_with(&self, m: &Measurement, profile: Profile<'_>) -> Option<f64> {
         Some(
             self.law
-                .command_with(m, &self.x, profile)
+                .command_with(m, self.states.x(), profile)
                 .unwrap_or(f64::NAN),
         )
     }
@@ -199,12 +234,12 @@ impl<L: Law> Controller for LawController<L> {
         out: &mut [f64],
     ) -> FmResult<f64> {
         let ts = check_ts(ts)?;
-        let u_d = self.law.command_with(m, &self.x, profile)?;
+        let u_d = self.law.command_with(m, self.states.x(), profile)?;
         self.advance(m, u_d, ts, out)
     }
 
     fn reset(&mut self) {
-        self.x.clone_from(&self.x0);
+        self.states.reset();
     }
 }
 

@@ -38,9 +38,11 @@ mod pid;
 mod proposed;
 
 pub use adaptive::AdaptiveParams;
+pub(crate) use expression::Source;
 pub use expression::{
     ExprError, ExpressionParams, Program, StateSpec, MAX_DEPTH as MAX_EXPRESSION_DEPTH,
 };
+pub(crate) use law::States;
 pub use law::{Law, LawController};
 pub use linear::LinearParams;
 pub use measurement::{HeldSignals, MeasuredInfo, Measurement, Signals, MEASURED, N_MEASURED};

@@ -5,9 +5,11 @@
 //! the sampled-data loop that runs it in [`mod@run`].
 
 pub mod batch;
+pub mod law;
 pub mod model;
 pub mod run;
 
+pub use law::{ArmControllerConfig, ArmExpression, ArmFeedback, ARM_READS};
 pub use model::{Bodies, StepInput, TwoLink};
 pub use run::{run, TwoLinkOutput, SIGNALS};
 
@@ -88,64 +90,6 @@ impl Joint {
     }
 }
 
-/// The arm's signals a law across both joints reads ([`ArmFeedback`]), as
-/// the run records them.
-pub const ARM_READS: [&str; 10] = [
-    "theta_1",
-    "theta_dot_1",
-    "tip_1",
-    "tip_dot_1",
-    "tip_slope_1",
-    "theta_2",
-    "theta_dot_2",
-    "tip_2",
-    "tip_dot_2",
-    "tip_slope_2",
-];
-
-params! {
-    /// A static feedback across both joints (an LQR for the pair):
-    /// u_i = sum_j gain[i][j] e_j for joint i = 1, 2, on the arm's signals
-    /// `inputs` (of ARM_READS), each joint's angle read as its error
-    /// theta_i - theta_d_i. Each command passes that joint's command_gain
-    /// and chain; the joints' own controllers must be none.
-    pub struct ArmFeedback {
-        /// The signals e the law reads, in order: theta_1, theta_dot_1,
-        /// tip_1, tip_dot_1, tip_slope_1 and the same of joint 2.
-        pub inputs: Vec<String> = Vec::new(), Rule::OneOf { names: &ARM_READS };
-        /// Two rows (joint 1, joint 2) of one gain per input [N m per unit].
-        pub gain: Vec<Vec<f64>> = Vec::new(), Rule::Finite;
-    }
-    check(p, path) {
-        for (k, name) in p.inputs.iter().enumerate() {
-            if !ARM_READS.contains(&name.as_str()) {
-                return Err(FmError::invalid(
-                    join(path, &format!("inputs.{}", k + 1)),
-                    format!("{name:?}"),
-                    format!("must be one of {}", ARM_READS.join(", ")),
-                ));
-            }
-        }
-        if p.gain.len() != 2 {
-            return Err(FmError::invalid(
-                join(path, "gain"),
-                format!("{} rows", p.gain.len()),
-                "must have two rows, one per joint",
-            ));
-        }
-        for (i, row) in p.gain.iter().enumerate() {
-            if row.len() != p.inputs.len() {
-                return Err(FmError::invalid(
-                    join(path, &format!("gain.{}", i + 1)),
-                    format!("{} values", row.len()),
-                    format!("must have one value per input ({})", p.inputs.len()),
-                ));
-            }
-        }
-        Ok(())
-    }
-}
-
 params! {
     /// A planar arm of two flexible links in series (no gravity): joint 1
     /// on a fixed base turns link 1, the elbow (joint 2's motor) rides on
@@ -156,7 +100,7 @@ params! {
         /// The two joints, from the base out.
         pub joints: Vec<Joint> = vec![Joint::default(), Joint::default()], Rule::Any;
         /// A law across both joints; absent: each joint's own controller.
-        pub arm_controller: Option<ArmFeedback> = None, Rule::Any;
+        pub arm_controller: Option<ArmControllerConfig> = None, Rule::Any;
         /// Elbow mass (joint 2's motor and housing) at link 1's tip [kg].
         pub elbow_mass: f64 = 0.0, BODY;
         /// Elbow housing inertia, turning with link 1's tip section [kg m^2].
@@ -301,14 +245,6 @@ impl TwoLinkConfig {
             j.controller.validate(&join(&path, "controller"))?;
             if let Some(c) = &j.sensors {
                 c.check_loop(&join(&path, "sensors"), Some(self.ts))?;
-                if self.arm_controller.is_some() {
-                    return Err(FmError::invalid(
-                        join(&path, "sensors"),
-                        "a sensors table",
-                        "the arm_controller reads the arm's exact state: sensors apply to \
-                         the joints' own laws",
-                    ));
-                }
             }
             j.controller.as_dyn().check_run(
                 &RunContext {
@@ -318,6 +254,9 @@ impl TwoLinkConfig {
                 },
                 &join(&path, "controller"),
             )?;
+        }
+        if let Some(law) = &self.arm_controller {
+            self.check_sensed(law)?;
         }
         let records = steps / self.stride + 2;
         let per_record = run::signals().len()
@@ -342,6 +281,36 @@ impl TwoLinkConfig {
             loads,
             initial,
         })
+    }
+}
+
+impl TwoLinkConfig {
+    /// Refuses a law across the joints that reads a signal of a joint
+    /// whose sensors do not give it (it would read NaN).
+    fn check_sensed(&self, law: &ArmControllerConfig) -> FmResult<()> {
+        for (j, name, field) in law.as_dyn().reads() {
+            let Some(sensors) = &self.joints[j].sensors else {
+                continue;
+            };
+            let sensed = sensors.senses();
+            if sensed.contains(&name) {
+                continue;
+            }
+            let given: Vec<String> = sensed.iter().map(|s| format!("{s}_{}", j + 1)).collect();
+            return Err(FmError::invalid(
+                join("arm_controller", &field),
+                format!("(reads {name}_{})", j + 1),
+                format!(
+                    "reads `{name}_{}`, which no sensor of joint {} gives: with its sensors \
+                     a law reads {} (and t, theta_d_{})",
+                    j + 1,
+                    j + 1,
+                    given.join(", "),
+                    j + 1
+                ),
+            ));
+        }
+        Ok(())
     }
 }
 

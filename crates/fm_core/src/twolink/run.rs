@@ -219,6 +219,19 @@ fn run_into(
             tau: 0.0,
         });
     }
+    let mut across = cfg.arm_controller.as_ref().map(|c| c.build());
+    let n_across = across.as_ref().map_or(0, |law| law.outputs().len());
+    for o in across.iter().flat_map(|law| law.outputs()) {
+        if out.signals.iter().any(|s| s.name == o.name) {
+            return Err(FmError::invalid(
+                "arm_controller",
+                format!("(output {})", o.name),
+                format!("records `{}`, a name the arm's table already has", o.name),
+            ));
+        }
+        out.signals.push(o);
+    }
+    let mut across_out = vec![0.0; n_across];
     out.values = vec![Vec::new(); out.signals.len()];
     out.nodes = [arm.links[0].nodes(), arm.links[1].nodes()];
     out.n_steps = n_steps;
@@ -226,7 +239,6 @@ fn run_into(
     out.ts = cfg.ts;
 
     let dim = arm.dim();
-    let feedback = cfg.arm_controller.as_ref().map(Feedback::new);
     let mut y = initial_state(&arm, &initial);
     let nf = cfg.n_nodes + 1;
     let mut f = [vec![0.0; nf], vec![0.0; nf]];
@@ -237,18 +249,22 @@ fn run_into(
         let t = step as f64 * dt;
         let v = arm.velocities(&y).map_err(|e| diverged(e, t, step))?;
         if step % period == 0 {
-            let across = feedback.as_ref().map(|f| f.command(&arm, &y, &v, &joints));
+            let mut m = [Measurement::ZERO; 2];
             for (i, jl) in joints.iter_mut().enumerate() {
-                let u = match across {
+                let exact = measure(&arm, &y, &v, i, t, jl.theta_d, jl.tau);
+                m[i] = match jl.sensors.as_deref_mut() {
+                    Some(s) => s.read(&exact, &mut jl.readings),
+                    None => exact,
+                };
+            }
+            let both = match across.as_deref_mut() {
+                Some(law) => Some(law.update(&m, ts, &mut across_out)?),
+                None => None,
+            };
+            for (i, jl) in joints.iter_mut().enumerate() {
+                let u = match both {
                     Some(u) => u[i] * cfg.joints[i].command_gain,
-                    None => {
-                        let exact = measure(&arm, &y, &v, i, t, jl.theta_d, jl.tau);
-                        let m = match jl.sensors.as_deref_mut() {
-                            Some(s) => s.read(&exact, &mut jl.readings),
-                            None => exact,
-                        };
-                        jl.controller.update(&m, ts, &mut jl.outputs)?
-                    }
+                    None => jl.controller.update(&m[i], ts, &mut jl.outputs)?,
                 };
                 let a = jl.chain.apply(u);
                 jl.u_d = a.u_d;
@@ -281,7 +297,7 @@ fn run_into(
             next_record = next_record.saturating_add(cfg.stride);
         }
         if on_stride || step == n_steps {
-            record(&arm, cfg, &y, &v, t, &joints, out)?;
+            record(&arm, cfg, (t, &y, &v), &joints, &across_out, out)?;
         }
         if step == n_steps {
             return Ok(());
@@ -310,56 +326,6 @@ fn run_into(
         debug_assert_eq!(next.len(), 2 * dim);
         y = next;
         step += 1;
-    }
-}
-
-/// [`super::ArmFeedback`] resolved: each input's place in the state.
-struct Feedback {
-    /// (joint, what: 0 angle error, 1 rate, 2 tip, 3 tip rate, 4 tip slope).
-    reads: Vec<(usize, usize)>,
-    gain: Vec<Vec<f64>>,
-}
-
-impl Feedback {
-    fn new(p: &super::ArmFeedback) -> Self {
-        let reads = p
-            .inputs
-            .iter()
-            .map(|name| {
-                let k = super::ARM_READS.iter().position(|r| r == name).unwrap_or(0);
-                (k / 5, k % 5)
-            })
-            .collect();
-        Feedback {
-            reads,
-            gain: p.gain.clone(),
-        }
-    }
-
-    /// Both joints' commands at the state (y, v).
-    fn command(
-        &self,
-        arm: &TwoLink,
-        y: &DVector<f64>,
-        v: &DVector<f64>,
-        joints: &[JointLoop],
-    ) -> [f64; 2] {
-        let e: Vec<f64> = self
-            .reads
-            .iter()
-            .map(|&(j, what)| {
-                let beam = &arm.links[j];
-                let (a, s) = (arm.offset(j) + beam.ndof - 2, arm.offset(j) + beam.ndof - 1);
-                match what {
-                    0 => y[j] - joints[j].theta_d,
-                    1 => v[j],
-                    2 => y[a],
-                    3 => v[a],
-                    _ => y[s],
-                }
-            })
-            .collect();
-        std::array::from_fn(|i| self.gain[i].iter().zip(&e).map(|(g, x)| g * x).sum())
     }
 }
 
@@ -397,13 +363,14 @@ fn measure(
     Measurement::of_state(beam, &s, t, theta_d, HeldSignals { tau })
 }
 
+/// Records the instant `t` of the state (y, v): the arm's table, then the
+/// joints' outputs and readings, then the outputs of the law across them.
 fn record(
     arm: &TwoLink,
     cfg: &TwoLinkConfig,
-    y: &DVector<f64>,
-    v: &DVector<f64>,
-    t: f64,
+    (t, y, v): (f64, &DVector<f64>, &DVector<f64>),
     joints: &[JointLoop],
+    across: &[f64],
     out: &mut TwoLinkOutput,
 ) -> FmResult<()> {
     out.t.push(t);
@@ -446,6 +413,9 @@ fn record(
         for x in jl.outputs.iter().chain(&jl.readings) {
             push(*x, &mut col);
         }
+    }
+    for x in across {
+        push(*x, &mut col);
     }
     if cfg.store_profile {
         for i in 0..2 {
