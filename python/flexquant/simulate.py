@@ -482,13 +482,7 @@ def simulate(scenario: Scenario | None = None, /, **changes: Any) -> SimResult:
     ctl = sc.controller
     try:
         if isinstance(ctl, PythonController):
-            command, rates = _law_callbacks(ctl)
-            # reset() runs here, not from the core, so that an exception it
-            # raises reaches the caller unchanged (the core's controller reset
-            # has no error to return).
-            if ctl.reset is not None:
-                ctl.reset()
-            out = _core.simulate(cfg, command, rates, ctl.initial_states(), ctl.profile)
+            out = _core.simulate(cfg, *core_law(ctl))
         else:
             out = _core.simulate(cfg)
     except BaseException as exc:
@@ -501,21 +495,30 @@ def simulate(scenario: Scenario | None = None, /, **changes: Any) -> SimResult:
     return _result(out, sc)
 
 
-def _law_callbacks(
+def core_law(
     ctl: PythonController,
 ) -> tuple[
     Callable[[tuple[Any, ...], tuple[float, ...]], float],
     Callable[[tuple[Any, ...], tuple[float, ...]], Sequence[float]] | None,
+    list[tuple[str, float]],
+    bool,
 ]:
-    """The law's command and rates as the core calls them: with the
-    measurement's values in the core's order and the states as a tuple."""
+    """A Python law as the core runs it, before a run: its command and
+    rates called with the measurement's values in the core's order and the
+    states as a tuple, its states (name, initial value) and whether it
+    reads the profile. Calls the law's ``reset()`` here, not from the core,
+    so that an exception it raises reaches the caller unchanged (the core's
+    controller reset has no error to return)."""
+    if ctl.reset is not None:
+        ctl.reset()
     law, make = ctl.law, Measurement._make
+    states, profile = ctl.initial_states(), ctl.profile
     if ctl.rates is None:
 
         def command(values: tuple[Any, ...], x: tuple[float, ...]) -> float:
             return float(law(make(values)))
 
-        return command, None
+        return command, None, states, profile
     rate_law = ctl.rates
 
     def stateful(values: tuple[Any, ...], x: tuple[float, ...]) -> float:
@@ -524,7 +527,7 @@ def _law_callbacks(
     def rates(values: tuple[Any, ...], x: tuple[float, ...]) -> Sequence[float]:
         return [float(r) for r in rate_law(make(values), x)]
 
-    return stateful, rates
+    return stateful, rates, states, profile
 
 
 def _result(

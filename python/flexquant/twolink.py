@@ -43,6 +43,7 @@ from .config import (
 from .errors import invalid
 from .linear import LTI
 from .schema import CATALOG, CORE, Component, choices, from_dict, set_path
+from .simulate import core_law
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -94,7 +95,8 @@ class ArmFeedback(ArmController, kind="feedback"):
 
 class ArmExpression(ArmController, kind="expression"):
     """A law across both joints written as expressions, compiled and run in
-    the core as an :class:`~flexquant.ExpressionController` is:
+    the core as an :class:`~flexquant.ExpressionController` is.
+
     ``command_1`` and ``command_2`` are the joints' commands, over both
     joints' signals (:data:`ARM_READS`), ``t``, ``theta_d_1``,
     ``theta_d_2`` and the law's ``params``, ``defs`` and ``states`` (shared
@@ -169,17 +171,12 @@ class TwoLinkScenario(Component, slot="twolink", kind=""):
     def to_core(self) -> dict[str, Any]:
         """The dict the core runs: :meth:`to_dict` with each joint's nodal
         fields given as functions of z (or constants) evaluated on its
-        link's grid. A Python law at a joint is refused (not supported yet)."""
+        link's grid (a Python law at a joint as ``none``: :meth:`simulate`
+        hands it to the core)."""
         # The joints are written below, each on its own grid.
         out = self.to_dict(lambda path, f: None)
         joints = []
         for i, j in enumerate(self.joints, start=1):
-            if isinstance(j.controller, PythonController):
-                raise invalid(
-                    f"joints.{i}.controller",
-                    "(a Python law)",
-                    "a Python law at a joint is not supported yet; use an expression law",
-                )
             z = grid(self.n_nodes, j.link.L)
             joints.append(j.to_dict(on_grid(z, f"joints.{i}")))
         out["joints"] = joints
@@ -267,10 +264,16 @@ class TwoLinkScenario(Component, slot="twolink", kind=""):
     def simulate(self, **changes: Any) -> TwoLinkResult:
         """Runs the arm in the core (changing fields first, as
         :meth:`replace` takes them) and returns its :class:`TwoLinkResult`.
-        A run that stops early raises with its record in ``partial``."""
+        A run that stops early raises with its record in ``partial``. A
+        :class:`~flexquant.PythonController` at a joint reads that joint's
+        :class:`~flexquant.Measurement` (its ``alpha``, with
+        ``profile=True``, its link's deflection profile)."""
         sc = self.replace(**changes) if changes else self
+        cfg = sc.to_core()
         try:
-            out = _core.simulate_two_link(sc.to_core())
+            laws = [core_law(j.controller) if isinstance(j.controller, PythonController) else None
+                    for j in sc.joints]  # fmt: skip
+            out = _core.simulate_two_link(cfg, laws if any(laws) else None)
         except BaseException as exc:
             partial = getattr(exc, "partial", None)
             if isinstance(partial, dict):
@@ -402,4 +405,9 @@ __all__ = [
     "ArmController",
     "ArmExpression",
     "ArmFeedback",
-    "ArmSignal", "Joint", "SIGNALS", "TwoLinkResult", "TwoLinkScenario"]
+    "ArmSignal",
+    "Joint",
+    "SIGNALS",
+    "TwoLinkResult",
+    "TwoLinkScenario",
+]

@@ -333,10 +333,6 @@ def test_nodal_fields_given_as_functions_are_evaluated_on_each_links_grid():
     arm = arm.set("joints.2.initial", shape)
     res = arm.simulate()
     assert res.tip_2[0] == pytest.approx(1e-3, rel=1e-12)
-    law = fq.PythonController(lambda m: 0.0)
-    with pytest.raises(InvalidParameterError) as e:
-        arm.set("joints.1.controller", law).simulate()
-    assert e.value.name == "joints.1.controller"
 
 
 def test_an_arm_controller_given_as_a_table_is_a_component():

@@ -166,6 +166,15 @@ class SweepSpec:
             ):
                 if value:
                     raise invalid(name, None, f"a sweep of the two-link arm: {why_not}")
+            for i, joint in enumerate(sc.joints, start=1):
+                if isinstance(joint.controller, PythonController):
+                    raise invalid(
+                        f"scenario.joints.{i}.controller",
+                        "(a Python law)",
+                        "a sweep of the two-link arm runs its samples in the core, which "
+                        "a Python law at a joint is not; write it as an ExpressionController "
+                        "(TwoLinkScenario.simulate runs it)",
+                    )
         if (
             self.certify
             and isinstance(sc, Scenario)

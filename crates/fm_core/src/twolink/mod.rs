@@ -11,7 +11,7 @@ pub mod run;
 
 pub use law::{ArmControllerConfig, ArmExpression, ArmFeedback, ARM_READS};
 pub use model::{Bodies, StepInput, TwoLink};
-pub use run::{run, TwoLinkOutput, SIGNALS};
+pub use run::{run, run_with, JointLaws, TwoLinkOutput, SIGNALS};
 
 use crate::actuator::{
     ActuatorConfig, DeadZoneConfig, DriveConfig, QuantizerConfig, SaturationConfig, StageOrder,

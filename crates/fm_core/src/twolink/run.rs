@@ -10,7 +10,7 @@ use nalgebra::DVector;
 use super::Joint;
 use super::{Checked, StepInput, TwoLink, TwoLinkConfig};
 use crate::actuator::ActuatorChain;
-use crate::control::{scaled, Controller, HeldSignals, Measurement};
+use crate::control::{scaled, Controller, ControllerConfig, HeldSignals, Measurement, Profile};
 use crate::disturbance::Disturbance;
 use crate::error::{FmError, FmResult};
 use crate::initial::InitialState;
@@ -85,6 +85,32 @@ pub fn signals() -> Vec<Output> {
     out
 }
 
+/// Names a recorded output cannot take besides the table's: the fields and
+/// methods of the result the Python layer builds from a run (the profiles
+/// and nodes of each link, the scenario, the status).
+pub const RESERVED: &[&str] = &[
+    "t",
+    "scenario",
+    "signals",
+    "values",
+    "alpha_1",
+    "alpha_2",
+    "z_1",
+    "z_2",
+    "n_steps",
+    "success",
+    "message",
+    "series",
+    "units",
+    "to_pandas",
+];
+
+/// Whether `name` is already taken in the record `out` or by the result
+/// ([`RESERVED`]).
+fn taken(out: &TwoLinkOutput, name: &str) -> bool {
+    RESERVED.contains(&name) || out.signals.iter().any(|s| s.name == name)
+}
+
 /// The arm's signal table ([`signals`]), for the glue.
 pub static SIGNALS: std::sync::LazyLock<Vec<Output>> = std::sync::LazyLock::new(signals);
 
@@ -111,6 +137,10 @@ struct JointLoop {
     sensors: Option<Box<dyn crate::sensors::SensorSet>>,
     /// The sensors' readings at the last control instant.
     readings: Vec<f64>,
+    /// The link's deflection profile for a law that reads it, and zeros
+    /// (the profile does not move with the held torque).
+    profile: Vec<f64>,
+    flat: Vec<f64>,
     chain: ActuatorChain,
     load: Option<Disturbance>,
     theta_d: f64,
@@ -141,10 +171,27 @@ fn initial_state(arm: &TwoLink, initial: &[InitialState]) -> DVector<f64> {
 /// Runs the arm. Returns what was recorded and, if the run stopped early
 /// (divergence, a failed controller, `cancel`), why.
 pub fn run(cfg: &TwoLinkConfig, cancel: &dyn Fn() -> bool) -> (TwoLinkOutput, Option<FmError>) {
-    match cfg.checked() {
-        Ok(parts) => run_checked(cfg, parts, cancel),
-        Err(e) => (TwoLinkOutput::default(), Some(e)),
-    }
+    run_with(cfg, [None, None], cancel)
+}
+
+/// Joint laws given as built controllers (a law written in Python, from
+/// the glue): `laws[i]`, when set, runs at joint i in place of its
+/// configured controller, which must then be none, as must the
+/// `arm_controller`.
+pub type JointLaws = [Option<Box<dyn Controller>>; 2];
+
+/// [`run`] with the joint laws `laws` ([`JointLaws`]).
+pub fn run_with(
+    cfg: &TwoLinkConfig,
+    laws: JointLaws,
+    cancel: &dyn Fn() -> bool,
+) -> (TwoLinkOutput, Option<FmError>) {
+    let mut out = TwoLinkOutput::default();
+    let err = cfg
+        .checked()
+        .and_then(|parts| run_into(cfg, parts, laws, cancel, &mut out))
+        .err();
+    (out, err)
 }
 
 /// [`run`] from the parts its checks built.
@@ -154,13 +201,14 @@ pub(crate) fn run_checked(
     cancel: &dyn Fn() -> bool,
 ) -> (TwoLinkOutput, Option<FmError>) {
     let mut out = TwoLinkOutput::default();
-    let err = run_into(cfg, parts, cancel, &mut out).err();
+    let err = run_into(cfg, parts, [None, None], cancel, &mut out).err();
     (out, err)
 }
 
 fn run_into(
     cfg: &TwoLinkConfig,
     parts: Checked,
+    mut laws: JointLaws,
     cancel: &dyn Fn() -> bool,
     out: &mut TwoLinkOutput,
 ) -> FmResult<()> {
@@ -177,10 +225,25 @@ fn run_into(
     let built = chains.into_iter().zip(loads);
     for ((i, j), (chain, load)) in cfg.joints.iter().enumerate().zip(built) {
         let path = TwoLinkConfig::joint_path(i);
-        let controller = scaled(
-            j.controller.build(&format!("{path}.controller"))?,
-            j.command_gain,
-        );
+        let law = match laws[i].take() {
+            Some(_) if cfg.arm_controller.is_some() => {
+                return Err(FmError::invalid(
+                    format!("{path}.controller"),
+                    "(a law of its own)",
+                    "must be none with an arm_controller, which commands both joints",
+                ))
+            }
+            Some(_) if !matches!(j.controller, ControllerConfig::None(_)) => {
+                return Err(FmError::invalid(
+                    format!("{path}.controller"),
+                    format!("(kind {})", j.controller.kind()),
+                    "must be none where a law of its own is given",
+                ))
+            }
+            Some(law) => law,
+            None => j.controller.build(&format!("{path}.controller"))?,
+        };
+        let controller = scaled(law, j.command_gain);
         let sensors = j.sensors.as_ref().map(|c| c.build(cfg.ts, j.link.length));
         let read = sensors.as_ref().map(|s| s.outputs()).unwrap_or_default();
         let mut declared = controller.outputs();
@@ -188,7 +251,7 @@ fn run_into(
         declared.extend(read);
         for (k, o) in declared.iter().enumerate() {
             let name = format!("{}_{}", o.name, i + 1);
-            if out.signals.iter().any(|s| s.name == name) {
+            if taken(out, &name) {
                 let by = if k < n_controller {
                     "controller"
                 } else {
@@ -197,7 +260,7 @@ fn run_into(
                 return Err(FmError::invalid(
                     format!("{path}.{by}"),
                     format!("(output {})", o.name),
-                    format!("records `{name}`, a name the arm's table already has"),
+                    format!("records `{name}`, a name the arm's result already has; rename it"),
                 ));
             }
             out.signals.push(Output::new(
@@ -209,6 +272,8 @@ fn run_into(
         joints.push(JointLoop {
             outputs: vec![0.0; n_controller],
             readings: vec![0.0; declared.len() - n_controller],
+            profile: Vec::new(),
+            flat: Vec::new(),
             sensors,
             controller,
             chain,
@@ -222,11 +287,14 @@ fn run_into(
     let mut across = cfg.arm_controller.as_ref().map(|c| c.build());
     let n_across = across.as_ref().map_or(0, |law| law.outputs().len());
     for o in across.iter().flat_map(|law| law.outputs()) {
-        if out.signals.iter().any(|s| s.name == o.name) {
+        if taken(out, &o.name) {
             return Err(FmError::invalid(
                 "arm_controller",
                 format!("(output {})", o.name),
-                format!("records `{}`, a name the arm's table already has", o.name),
+                format!(
+                    "records `{}`, a name the arm's result already has; rename it",
+                    o.name
+                ),
             ));
         }
         out.signals.push(o);
@@ -264,6 +332,19 @@ fn run_into(
             for (i, jl) in joints.iter_mut().enumerate() {
                 let u = match both {
                     Some(u) => u[i] * cfg.joints[i].command_gain,
+                    None if jl.controller.reads_profile() => {
+                        let beam = &arm.links[i];
+                        let q = y.rows(arm.offset(i), beam.ndof);
+                        jl.profile.clear();
+                        beam.push_profile(q.as_slice(), &mut jl.profile);
+                        jl.flat.resize(jl.profile.len(), 0.0);
+                        let p = Profile {
+                            base: &jl.profile,
+                            unit: &jl.flat,
+                            tau: 0.0,
+                        };
+                        jl.controller.update_with(&m[i], p, ts, &mut jl.outputs)?
+                    }
                     None => jl.controller.update(&m[i], ts, &mut jl.outputs)?,
                 };
                 let a = jl.chain.apply(u);
