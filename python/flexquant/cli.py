@@ -30,7 +30,7 @@ import time
 import warnings
 from collections.abc import Iterator, Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 
 from . import io
 from .files import why as _why
@@ -39,8 +39,13 @@ if TYPE_CHECKING:
     import pandas as pd
     from distributed import Client
 
-    from .config import Scenario
     from .sweeps import SweepSpec
+    from .twolink import TwoLinkScenario
+
+#: A model a command runs (:class:`Scenario` or :class:`TwoLinkScenario`).
+S = TypeVar("S")
+#: The laws ``flexquant two-link`` runs the preset with unless told.
+DEFAULT_METHODS = "proposed,pid,adaptive"
 
 EXIT_OK = 0
 EXIT_NOT_CERTIFIED = 1
@@ -63,32 +68,35 @@ class CliError(Exception):
         self.code = code
 
 
-def _read_scenario(path: str | Path) -> Scenario:
-    """A preset (FAMILY-METHOD) or a scenario file, an unreadable one
-    reported as an input error."""
-    from .config import Scenario
-    from .errors import InvalidParameterError
-    from .scenarios import named, names
+def _read_scenario(path: str | Path, kind: type[S]) -> S:
+    """A preset (FAMILY-METHOD) or a scenario file of the model ``kind``
+    (:class:`Scenario`, :class:`TwoLinkScenario`), an unreadable one or one
+    of the other model reported as an input error."""
+    from .errors import ConfigFileError, InvalidParameterError
+    from .scenarios import load, named, names
+    from .twolink import TwoLinkScenario
 
     preset = named(str(path))
-    if isinstance(preset, Scenario):
+    if preset is None:
+        if not Path(path).exists():
+            raise CliError(
+                EXIT_USAGE,
+                f"{str(path)!r} is neither a scenario file nor a preset ({names()})",
+            )
+        try:
+            preset = load(path)
+        except OSError as e:
+            raise CliError(EXIT_USAGE, f"cannot read scenario file {str(path)!r}: {_why(e)}") from e
+        except (ConfigFileError, InvalidParameterError) as e:
+            raise CliError(EXIT_USAGE, f"scenario file {str(path)!r}: {e}") from e
+    if isinstance(preset, kind):
         return preset
-    if preset is not None:
-        raise CliError(
-            EXIT_USAGE,
-            f"{str(path)!r} is the two-link arm: run it with `flexquant two-link` or sweep it",
-        )
-    if not Path(path).exists():
-        raise CliError(
-            EXIT_USAGE,
-            f"{str(path)!r} is neither a scenario file nor a preset ({names()})",
-        )
-    try:
-        return Scenario.load(path)
-    except OSError as e:
-        raise CliError(EXIT_USAGE, f"cannot read scenario file {str(path)!r}: {_why(e)}") from e
-    except InvalidParameterError as e:
-        raise CliError(EXIT_USAGE, f"scenario file {str(path)!r}: {e}") from e
+    if isinstance(preset, TwoLinkScenario):
+        hint = f"run it with `flexquant two-link --scenario {path}` or sweep it"
+        raise CliError(EXIT_USAGE, f"{str(path)!r} is the two-link arm: {hint}")
+    raise CliError(
+        EXIT_USAGE, f"{str(path)!r} is a single link: run it with `flexquant simulate {path}`"
+    )
 
 
 def _output_file(option: str, path: str | Path) -> Path:
@@ -175,37 +183,55 @@ def _cmd_two_link(args: argparse.Namespace) -> int:
 
     from . import scenarios
     from .reproduce import TWO_LINK_COLUMNS, check_methods, two_link
+    from .twolink import TwoLinkScenario
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise CliError(EXIT_USAGE, f"--out {args.out!r} is an existing file; give a folder")
-    methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
-    check_methods(methods)
+    arms: dict[str, TwoLinkScenario] | None = None
+    if args.scenario is not None:
+        if args.methods is not None:
+            raise CliError(EXIT_USAGE, "give --methods or --scenario, not both")
+        arm = _read_scenario(args.scenario, TwoLinkScenario)
+        arms = {arm.name or Path(args.scenario).stem: arm}
+        first = arm
+    else:
+        given = (args.methods or DEFAULT_METHODS).split(",")
+        methods = tuple(m.strip() for m in given if m.strip())
+        check_methods(methods)
+        first = scenarios.two_link(methods[0])
     if args.t_end is not None:  # refused before any run
-        scenarios.two_link(methods[0]).replace(t_end=args.t_end).validate()
+        first.replace(t_end=args.t_end).validate()
     start = time.perf_counter()
-    bar = tqdm(total=len(methods) + 1, desc="two-link", unit="step", disable=args.quiet)
+    runs = len(arms) if arms is not None else len(methods)
+    bar = tqdm(total=runs + 1, desc="two-link", unit="step", disable=args.quiet)
 
     def progress(stage: str) -> None:
         bar.set_postfix_str(stage)
         bar.update(1)
 
     try:
-        res = two_link(args.out, methods=methods, t_end=args.t_end, progress=progress)
+        if arms is not None:
+            res = two_link(args.out, arms=arms, t_end=args.t_end, progress=progress)
+        else:
+            res = two_link(args.out, methods=methods, t_end=args.t_end, progress=progress)
     except OSError as e:
         where = e.filename if isinstance(e.filename, str) else str(args.out)
         raise CliError(EXIT_OUTPUT, f"cannot write {where!r}: {_why(e)}") from e
     finally:
         bar.close()
-    print(f"\nThe two-link preset, written to {Path(args.out) / 'two_link.md'}:")
-    print(f"{'method':<9} " + " ".join(f"{k:>16}" for k, _ in TWO_LINK_COLUMNS))
+    print(f"\nThe two-link arm, written to {Path(args.out) / 'two_link.md'}:")
+    width = max(9, *(len(r["method"]) for r in res["rows"]))
+    print(f"{'run':<{width}} " + " ".join(f"{k:>16}" for k, _ in TWO_LINK_COLUMNS))
     for r in res["rows"]:
-        print(f"{r['method']:<9} " + " ".join(f"{r[k]:>16.4g}" for k, _ in TWO_LINK_COLUMNS))
+        cells = " ".join(f"{r[k]:>16.4g}" for k, _ in TWO_LINK_COLUMNS)
+        print(f"{r['method']:<{width}} {cells}")
     print(f"\n{len(res['files'])} files in {args.out} ({time.perf_counter() - start:.1f} s)")
     return 0
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .config import Scenario
     from .files import figure_format
     from .simulate import simulate
 
@@ -222,7 +248,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.animate is not None:
         _output_file("--animate", args.animate)
         io.ANIMATIONS.check(args.animate, "--animate")
-    sc = _read_scenario(args.scenario)
+    sc = _read_scenario(args.scenario, Scenario)
     if args.t_end is not None:
         sc = sc.replace(t_end=args.t_end)
     if args.animate and not sc.store_profile:
@@ -528,7 +554,8 @@ def build_parser() -> argparse.ArgumentParser:
         parents=[debug],
         help="run the two-link arm's preset (beyond the paper); write its table and figures",
         description="Runs the two-link preset (De Luca and Siciliano's planar arm through "
-        "quantized, dead-zoned actuators at both joints) for each method and writes "
+        "quantized, dead-zoned actuators at both joints) for each method, or the arm of a "
+        "scenario file, and writes "
         "two_link.csv, two_link.md, the joint angles, tip deflections and commands (PNG) and "
         "an animation of the arm (GIF) into --out.",
     )
@@ -536,8 +563,15 @@ def build_parser() -> argparse.ArgumentParser:
     tl.add_argument("--t-end", type=float, default=None, help="horizon in s (default: 10)")
     tl.add_argument(
         "--methods",
-        default="proposed,pid,adaptive",
-        help="comma-separated laws, each at both joints (default: %(default)s)",
+        default=None,
+        help="comma-separated laws of the preset, each at both joints "
+        f"(default: {DEFAULT_METHODS})",
+    )
+    tl.add_argument(
+        "--scenario",
+        default=None,
+        metavar="FILE",
+        help="run the arm of this TOML file (TwoLinkScenario.save) instead of the preset",
     )
     tl.add_argument("--quiet", action="store_true", help="no progress bar")
     tl.set_defaults(func=_cmd_two_link)

@@ -751,7 +751,7 @@ class Scenario(Component, kind=""):
 
         def walk(prefix: str, slot: str, d: Mapping[str, Any]) -> None:
             kind = str(d.get("kind", "")) if slot else ""
-            docs = _field_docs(slot, kind)
+            docs = field_docs(slot, kind)
             for k, v in d.items():
                 path = f"{prefix}{k}"
                 if isinstance(v, Mapping):
@@ -861,12 +861,10 @@ SCHEMA_VERSION = 1
 NONE_STAGE = "none"
 
 
-def _file_layout(d: Any) -> Any:
-    """A scenario table as a file may write it, in the layout of
-    :meth:`Scenario.to_dict`: the version checked and dropped, degrees and
-    removed stages read."""
-    if not isinstance(d, Mapping):
-        return d
+def versioned(d: Mapping[str, Any]) -> dict[str, Any]:
+    """A file's table without its ``schema_version``, after checking that
+    this flexquant reads that version (a table without one is of the
+    layouts before versions)."""
     d = dict(d)
     if "schema_version" in d:
         v = d.pop("schema_version")
@@ -877,6 +875,16 @@ def _file_layout(d: Any) -> Any:
                 f"this flexquant reads scenario files of schema version 1 to {SCHEMA_VERSION}"
                 " (or without one)",
             )
+    return d
+
+
+def _file_layout(d: Any) -> Any:
+    """A scenario table as a file may write it, in the layout of
+    :meth:`Scenario.to_dict`: the version checked and dropped, degrees and
+    removed stages read."""
+    if not isinstance(d, Mapping):
+        return d
+    d = versioned(d)
     if "theta_d_deg" in d:
         deg = d.pop("theta_d_deg")
         if "theta_d" in d:
@@ -896,7 +904,8 @@ def _file_layout(d: Any) -> Any:
     return d
 
 
-def _field_docs(slot: str, kind: str) -> dict[str, str]:
+def field_docs(slot: str, kind: str) -> dict[str, str]:
+    """Each field's doc (its meaning and unit) of the core's ``slot`` and ``kind``, on one line."""
     entry = CATALOG.get((slot, kind))
     if entry is None:
         return {}
@@ -915,7 +924,7 @@ def _commented(d: Mapping[str, Any], continuous: bool) -> str:
     doc.add(
         tomlkit.comment("Load with flexquant.Scenario.load(path) or `flexquant simulate PATH`.")
     )
-    docs = _field_docs("", "")
+    docs = field_docs("", "")
     docs["schema_version"] = "Layout of this file (flexquant.config.SCHEMA_VERSION)."
     if "theta_d" in d:
         docs["theta_d"] = (
@@ -925,16 +934,16 @@ def _commented(d: Mapping[str, Any], continuous: bool) -> str:
     for slot, default in _SCENARIO_DEFAULTS.items():
         if default is None and d.get(slot) == NONE_STAGE:
             docs[slot] = f'{docs.get(slot, slot)} "{NONE_STAGE}": the stage is removed.'
-    _add_commented(doc, d, docs, continuous)
+    add_commented(doc, d, docs, continuous)
     for name, sub in d.items():
         if not isinstance(sub, Mapping):
             continue
         table = tomlkit.table()
-        docs = _field_docs(name, str(sub.get("kind", "")))
+        docs = field_docs(name, str(sub.get("kind", "")))
         kinds = sorted(k for k in Component.registry.get(name, {}) if k)
         if kinds and "kind" not in docs:
             docs["kind"] = f"One of {', '.join(kinds)}."
-        _add_commented(table, sub, docs, False)
+        add_commented(table, sub, docs, False)
         for key, value in sub.items():
             if isinstance(value, Mapping):
                 table.add(key, value)
@@ -942,7 +951,7 @@ def _commented(d: Mapping[str, Any], continuous: bool) -> str:
     return tomlkit.dumps(doc)
 
 
-def _add_commented(
+def add_commented(
     container: Any, d: Mapping[str, Any], docs: Mapping[str, str], continuous: bool
 ) -> None:
     """The values of ``d`` that are not tables, into ``container``, each after

@@ -8,7 +8,7 @@ from __future__ import annotations
 import csv
 import io
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +19,7 @@ from .files import atomic_write
 from .metrics import SETTLE_BAND, STEADY_WINDOW_S, TABLE1_KEYS
 from .plotting import paper_figures, rig_figures
 from .simulate import SimResult, simulate
+from .twolink import TwoLinkScenario
 
 #: Table I of the paper (simulation). None where the paper prints "N/A".
 PAPER_TABLE1: dict[str, dict[str, float | None]] = {
@@ -423,23 +424,26 @@ def two_link(
     methods: tuple[str, ...] = ("proposed", "pid", "adaptive"),
     t_end: float | None = None,
     progress: Callable[[str], None] | None = None,
+    arms: Mapping[str, TwoLinkScenario] | None = None,
 ) -> dict[str, Any]:
     """Runs the two-link preset (:func:`flexquant.scenarios.two_link`) for
-    each method and writes into ``out``: two_link.csv and two_link.md (the
-    columns of :data:`TWO_LINK_COLUMNS`), the joint angles, tip deflections
-    and commands, and the arm's animation; returns ``{"rows", "files",
-    "results"}``."""
+    each method, or the arms of ``arms`` (label to scenario) instead, and
+    writes into ``out``: two_link.csv and two_link.md (the columns of
+    :data:`TWO_LINK_COLUMNS`, a row per run), the joint angles, tip
+    deflections and commands, and the arm's animation; returns ``{"rows",
+    "files", "results"}``."""
     from .plotting import two_link_figures
 
-    check_methods(methods)
+    if arms is None:
+        check_methods(methods)
+        arms = {m: scenarios.two_link(m) for m in methods}
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     results = {}
-    for m in methods:
-        arm = scenarios.two_link(m)
-        results[m] = arm.simulate(**({} if t_end is None else {"t_end": t_end}))
+    for label, arm in arms.items():
+        results[label] = arm.simulate(**({} if t_end is None else {"t_end": t_end}))
         if progress is not None:
-            progress(m)
+            progress(label)
     rows = two_link_rows(results)
     csv_path, md_path = out / "two_link.csv", out / "two_link.md"
     buf = io.StringIO(newline="")
@@ -449,7 +453,7 @@ def two_link(
     with atomic_write(csv_path) as fh:
         fh.write(buf.getvalue().encode("utf-8"))
     lines = [
-        "# The two-link preset by method",
+        "# The two-link arm by run",
         "",
         "| method | " + " | ".join(f"{k} [{u}]" for k, u in TWO_LINK_COLUMNS) + " |",
         "|---|" + "---|" * len(TWO_LINK_COLUMNS),

@@ -21,8 +21,12 @@ benches/README.md.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
 from . import _core
-from .config import Scenario
+from .config import Scenario, versioned
 from .twolink import TwoLinkScenario
 
 #: The controllers of the presets, in the core's order.
@@ -199,3 +203,40 @@ def two_link(method: str = "proposed") -> TwoLinkScenario:
     TwoLinkScenario
     """
     return TwoLinkScenario.from_dict(_core.two_link_preset(method))
+
+
+def from_table(d: Mapping[str, Any]) -> Scenario | TwoLinkScenario:
+    """The scenario a file's table holds: the two-link arm's when it lists
+    ``joints``, else the single link's (:meth:`Scenario.from_dict`, with
+    the file layouts it reads).
+
+    Parameters
+    ----------
+    d : mapping
+        The table, as a TOML file gives it.
+
+    Returns
+    -------
+    Scenario or TwoLinkScenario
+    """
+    if "joints" in d:
+        return TwoLinkScenario.from_dict(versioned(d))
+    return Scenario.from_dict(dict(d))
+
+
+def load(path: str | Path) -> Scenario | TwoLinkScenario:
+    """The scenario of a TOML file of either kind (:func:`from_table`). A
+    file that is not UTF-8 TOML or is empty raises
+    :class:`~flexquant.errors.ConfigFileError`.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    Scenario or TwoLinkScenario
+    """
+    from .files import read_toml
+
+    return from_table(read_toml(path, "scenario"))

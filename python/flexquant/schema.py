@@ -252,8 +252,11 @@ class Component:
                 allowed = f"must be one of {names}" + (" or None" if optional else "")
                 raise invalid(self._path(name), short(v), allowed)
 
-    def _path(self, name: str) -> str:
-        return f"{self.slot}.{name}" if self.slot else name
+    @classmethod
+    def _path(cls, name: str) -> str:
+        """The path of the field ``name`` in errors: under the slot's name,
+        bare for a whole model (a scenario, an arm)."""
+        return f"{cls.slot}.{name}" if cls.slot else name
 
     def validate(self: C) -> C:
         """Checks every field against its allowed values in the core (a run
@@ -286,8 +289,8 @@ class Component:
         known = [f.name for f in dataclasses.fields(self)]
         for name in changes:
             if name not in known:
-                path = f"{self.slot}.{name}" if self.slot else name
-                raise invalid(path, "(given)", f"is not a known field (known: {', '.join(known)})")
+                reason = f"is not a known field (known: {', '.join(known)})"
+                raise invalid(self._path(name), "(given)", reason)
         return dataclasses.replace(self, **changes)
 
 
@@ -343,8 +346,9 @@ def from_dict(slot: str, d: Any) -> Any:
     known = [f.name for f in dataclasses.fields(cls)]
     for key in body:
         if key not in known:
-            path = f"{slot}.{key}" if slot else key
-            raise invalid(path, "(given)", f"is not a known field (known: {', '.join(known)})")
+            raise invalid(
+                cls._path(key), "(given)", f"is not a known field (known: {', '.join(known)})"
+            )
     kwargs = {}
     for key, v in body.items():
         field_slot = cls.slot_of(key)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple, cast
 
 import numpy as np
@@ -26,6 +27,7 @@ import numpy.typing as npt
 
 from . import _core
 from .config import (
+    SCHEMA_VERSION,
     Controller,
     DeadZone,
     Disturbance,
@@ -36,9 +38,12 @@ from .config import (
     Quantizer,
     Saturation,
     Sensors,
+    add_commented,
     check_int,
+    field_docs,
     grid,
     on_grid,
+    versioned,
 )
 from .errors import invalid
 from .linear import LTI
@@ -165,7 +170,8 @@ class TwoLinkScenario(Component, slot="twolink", kind=""):
             object.__setattr__(self, "arm_controller", from_dict("arm_controller", law))
         super()._normalise(ranges)
 
-    def _path(self, name: str) -> str:
+    @classmethod
+    def _path(cls, name: str) -> str:
         return name
 
     def to_core(self) -> dict[str, Any]:
@@ -181,6 +187,53 @@ class TwoLinkScenario(Component, slot="twolink", kind=""):
             joints.append(j.to_dict(on_grid(z, f"joints.{i}")))
         out["joints"] = joints
         return out
+
+    def to_toml(self) -> str:
+        """The arm as the text of a TOML file: ``schema_version`` first, each
+        setting after a comment with its meaning and unit (the core's field
+        docs), each joint a ``[[joints]]`` table. A Python law cannot be
+        written (an expression law can)."""
+        import tomlkit
+
+        d = self.to_dict()
+        doc = tomlkit.document()
+        doc.add(tomlkit.comment("flexquant two-link arm. Units are SI (m, s, rad, N, kg)."))
+        doc.add(
+            tomlkit.comment(
+                "Load with flexquant.TwoLinkScenario.load(path); run it with "
+                "`flexquant two-link --scenario PATH` or name it in a sweep file."
+            )
+        )
+        docs = field_docs(self.slot, "")
+        docs["schema_version"] = "Layout of this file (flexquant.config.SCHEMA_VERSION)."
+        top = {"schema_version": SCHEMA_VERSION, **{k: v for k, v in d.items() if k != "joints"}}
+        add_commented(doc, top, docs, False)
+        if "arm_controller" in d:
+            doc.add("arm_controller", _commented_table(d["arm_controller"], "arm_controller"))
+        joints = tomlkit.aot()
+        for j in d["joints"]:
+            joints.append(_commented_table(j, "joint"))
+        doc.add("joints", joints)
+        return tomlkit.dumps(doc)
+
+    def save(self, path: str | Path) -> None:
+        """Writes the arm to a TOML file (:meth:`to_toml`), atomically: a
+        reader of ``path`` sees the previous file or the new one, never a
+        part."""
+        from .files import atomic_write
+
+        text = self.to_toml()
+        with atomic_write(path) as fh:
+            fh.write(text.encode("utf-8"))
+
+    @classmethod
+    def load(cls, path: str | Path) -> TwoLinkScenario:
+        """Reads an arm from a TOML file (the layout of :meth:`to_toml`). A
+        file that is not UTF-8 TOML or is empty raises
+        :class:`~flexquant.errors.ConfigFileError`."""
+        from .files import read_toml
+
+        return cls.from_dict(versioned(read_toml(path, "scenario")))
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> TwoLinkScenario:
@@ -280,6 +333,21 @@ class TwoLinkScenario(Component, slot="twolink", kind=""):
                 exc.partial = TwoLinkResult._of(partial, sc, str(exc))  # type: ignore[attr-defined]
             raise
         return TwoLinkResult._of(out, sc, "")
+
+
+def _commented_table(d: Mapping[str, Any], slot: str) -> Any:
+    """The table of the component ``d`` at ``slot``, each value after its
+    field's doc, its components as tables of theirs."""
+    import tomlkit
+
+    table = tomlkit.table()
+    cls = Component.registry.get(slot, {}).get(str(d.get("kind", "")))
+    add_commented(table, d, field_docs(slot, str(d.get("kind", ""))), False)
+    for key, value in d.items():
+        if isinstance(value, Mapping):
+            inner = cls.slot_of(key) if cls is not None else None
+            table.add(key, _commented_table(value, inner) if inner else value)
+    return table
 
 
 class ArmSignal(NamedTuple):

@@ -519,14 +519,14 @@ def scenario_from(value: Any, base: Path) -> Scenario | TwoLinkScenario:
     """The scenario a sweep file names: a preset (``"paper-proposed"``), a
     scenario file (relative to ``base``), or a table."""
     from ..errors import ConfigFileError
-    from ..scenarios import named, names
+    from ..scenarios import from_table, load, named, names
 
     if isinstance(value, Mapping):
         if not value:
             raise invalid(
                 "scenario", "{}", "an empty [scenario] table; name a preset or a file, or fill it"
             )
-        return Scenario.from_dict(dict(value))
+        return from_table(value)
     if not isinstance(value, str):
         raise invalid("scenario", None, "a preset name, a TOML path or a [scenario] table")
     preset = named(value)
@@ -540,7 +540,7 @@ def scenario_from(value: Any, base: Path) -> Scenario | TwoLinkScenario:
             "scenario", repr(value), f"not a preset ({names()}) nor an existing TOML file"
         )
     try:
-        return Scenario.load(path)
+        return load(path)
     except (OSError, ConfigFileError, InvalidParameterError) as e:
         reason = why(e) if isinstance(e, OSError) else str(e)
         raise invalid(
