@@ -46,8 +46,8 @@ With ``--two-link`` it measures, side by side in one process, a sweep of
 the two-link arm (``scenarios.two_link("pid")``, 10 s, both joints' kp
 and the elbow's mass within +-20%) on 1 and 2 threads beside the rig's
 PID sweep over kp and kd (+-20%) on the dense engine, N samples each
-(default 40), and whether the arm's frames are identical across thread
-counts.
+(default 40), the arm's sweep with each link on 2 modes (``modes=2``), and
+whether the arm's frames are identical across thread counts.
 
 Run:  python benches/sweep_throughput.py [--n 1000] [--scatter-n 200] [--rounds 2] [--preset FAMILY]
       python benches/sweep_throughput.py --two-link [--n 40] [--rounds 2]
@@ -211,6 +211,8 @@ def compare_two_link(n: int, rounds: int, t_end: float, seed: int) -> None:
                                                progress=False),
         "two-link, 2 threads": lambda: fq.sweep(arm, space_arm, n=n, seed=seed, threads=2,
                                                 progress=False),
+        "two-link 2 modes, 2 th.": lambda: fq.sweep(arm.replace(modes=2), space_arm, n=n,
+                                                    seed=seed, threads=2, progress=False),
         "rig PID, 2 threads": lambda: fq.sweep(rig, space_rig, n=n, seed=seed, threads=2,
                                                progress=False),
     }  # fmt: skip
@@ -226,6 +228,8 @@ def compare_two_link(n: int, rounds: int, t_end: float, seed: int) -> None:
         print(f"  {name:<22} {rate:8.2f} runs/s")
     ratio = best["rig PID, 2 threads"] / best["two-link, 2 threads"]
     print(f"  rig / two-link (2 threads): {ratio:.1f}")
+    reduced = best["two-link 2 modes, 2 th."] / best["two-link, 2 threads"]
+    print(f"  two-link on 2 modes per link / on the full grid (2 threads): {reduced:.1f}")
     one, two = frames["two-link, 1 thread"], frames["two-link, 2 threads"]
     cols = [c for c in one.columns if one[c].dtype.kind == "f"]
     same = all(np.array_equal(one[c], two[c], equal_nan=True) for c in cols)

@@ -215,7 +215,12 @@ def lti(
     elif isinstance(system, PlantParams):
         sc = Scenario(plant=system)
     else:
-        raise invalid("system", type(system).__name__, "must be a Scenario or a PlantParams")
+        raise invalid(
+            "system",
+            type(system).__name__,
+            "must be a Scenario or a PlantParams (a TwoLinkScenario is linearised about an "
+            "elbow angle by its own lti(theta_2, modes))",
+        )
     if n_nodes is not None:
         sc = sc.replace(n_nodes=n_nodes)
     if discretization is not None:

@@ -146,6 +146,7 @@ class TwoLinkScenario(Component, slot="twolink", kind=""):
     payload_mass: float = CORE
     payload_inertia: float = CORE
     n_nodes: int = CORE
+    modes: int | None = CORE
     dt: float = CORE
     ts: float = CORE
     t_end: float = CORE

@@ -371,3 +371,36 @@ def test_sensors_at_the_joints():
     assert np.array_equal(res.tip_measured_2, again.tip_measured_2)
     other = arm.set("joints.2.sensors.seed", 5).simulate()
     assert not np.array_equal(res.tip_measured_2, other.tip_measured_2)
+
+
+def test_the_links_reduced_to_modes_converge_to_the_full_grid():
+    # Each link's deflection on its first k modes (a Ritz reduction of the
+    # same Lagrangian): every mode kept is a change of coordinates (the
+    # same run to rounding), and fewer modes leave an error that falls by
+    # about an order of magnitude per mode. Measured on the preset's PD
+    # without quantizers and dead zones (whose switching would amplify any
+    # difference), 3 s, largest gap over the largest value: theta_2 5e-4,
+    # 9e-6, 4e-8 and tip_2 3e-4, 1.3e-5, 1.1e-7 at k = 2, 4, 8; 2e-13 at
+    # k = 16. The bounds are these with a factor 3.
+    arm = fq.scenarios.two_link("pid").replace(t_end=3.0, stride=1)
+    joints = tuple(j.replace(quantizer=None, dead_zone=None) for j in arm.joints)
+    arm = arm.replace(joints=joints)
+    full = arm.simulate()
+    bounds = {16: 1e-12, 8: (1.1e-7, 3.3e-7), 4: (2.7e-5, 3.8e-5), 2: (1.5e-3, 8.1e-4)}
+    for k, bound in bounds.items():
+        res = arm.replace(modes=k).simulate()
+        gaps = [
+            np.max(np.abs(res.series(s) - full.series(s))) / np.max(np.abs(full.series(s)))
+            for s in ("theta_2", "tip_2")
+        ]
+        limits = (bound, bound) if isinstance(bound, float) else bound
+        assert all(g < lim for g, lim in zip(gaps, limits, strict=True)), (k, gaps)
+    with pytest.raises(InvalidParameterError) as e:
+        arm.replace(modes=2 * arm.n_nodes + 1).validate()
+    assert e.value.name == "modes" and "1..=16" in str(e.value)
+
+
+def test_the_single_links_lti_points_the_arm_to_its_own():
+    with pytest.raises(InvalidParameterError) as e:
+        fq.lti(fq.scenarios.two_link("pid"))
+    assert e.value.name == "system" and "lti(theta_2" in str(e.value)

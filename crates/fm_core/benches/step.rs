@@ -240,13 +240,20 @@ fn bench_two_link(c: &mut Criterion) {
     group.sample_size(10);
     for method in [Method::Pid, Method::Proposed] {
         let arm = presets::two_link(method).expect("valid preset");
-        group.bench_function(format!("two_link/{}", method.name()), |b| {
-            b.iter(|| {
-                let (out, err) = fm_core::twolink::run(&arm, &|| false);
-                assert!(err.is_none());
-                black_box(out)
-            })
-        });
+        // The full grid, then each link reduced to 4 and 2 modes.
+        for (label, modes) in [("", None), ("/modes_4", Some(4)), ("/modes_2", Some(2))] {
+            let arm = fm_core::twolink::TwoLinkConfig {
+                modes,
+                ..arm.clone()
+            };
+            group.bench_function(format!("two_link/{}{label}", method.name()), |b| {
+                b.iter(|| {
+                    let (out, err) = fm_core::twolink::run(&arm, &|| false);
+                    assert!(err.is_none());
+                    black_box(out)
+                })
+            });
+        }
         for (family, cfg) in [
             ("paper", presets::paper(method)),
             ("rig", presets::rig(method)),

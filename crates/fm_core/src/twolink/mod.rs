@@ -111,6 +111,12 @@ params! {
         pub payload_inertia: f64 = 0.0, BODY;
         /// Hermite elements per link.
         pub n_nodes: usize = 8, Rule::Int { lo: ELEMENTS_RANGE.0 as u64, hi: ELEMENTS_RANGE.1 as u64 };
+        /// Flexible modes kept per link: each link's own modes, clamped at
+        /// its hub with the bodies it carries, the joints held (at most
+        /// 2 n_nodes); absent: every unknown of the grid. Fewer unknowns
+        /// make each step cheaper; the linearisation and the frequencies
+        /// are always the full grid's.
+        pub modes: Option<usize> = None, Rule::Int { lo: 1, hi: 2 * ELEMENTS_RANGE.1 as u64 };
         /// Plant step [s] (the implicit midpoint rule).
         pub dt: f64 = 1e-4, Rule::Positive;
         /// Control period Ts [s], a multiple of dt.
@@ -211,7 +217,10 @@ impl TwoLinkConfig {
             }
         }
         let horizon = steps as f64 * self.dt;
-        let arm = self.arm()?;
+        let arm = match self.modes {
+            Some(k) => self.arm()?.reduced(k)?,
+            None => self.arm()?,
+        };
         let (mut chains, mut loads, mut initial) = (Vec::new(), Vec::new(), Vec::new());
         for (i, j) in self.joints.iter().enumerate() {
             let path = Self::joint_path(i);
@@ -345,7 +354,8 @@ impl TwoLinkConfig {
                 "must be a finite angle [rad]",
             ));
         }
-        let arm = self.checked()?.arm;
+        self.checked()?;
+        let arm = self.arm()?;
         let (mass, mut damping, stiffness) = arm.linear_at(theta_2);
         let dim = arm.dim();
         let mut forces = nalgebra::DMatrix::zeros(dim, 2);

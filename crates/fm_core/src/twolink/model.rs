@@ -56,13 +56,17 @@ pub struct TwoLink {
     v_u: DVector<f64>,
     /// c_2 = Int N d mu_2 (link 2's zeroth moment, payload included).
     c2: DVector<f64>,
-    /// Where link 1's tip deflection a_1 and slope s_1 sit in Q.
-    a1: usize,
-    s1: usize,
+    /// The rows over Q of link 1's tip deflection a_1 and slope s_1.
+    r_a1: DVector<f64>,
+    r_s1: DVector<f64>,
     /// Stiffness of Q (the joints' rows zero).
     k: DMatrix<f64>,
     /// The links' damping (constant in Q).
     c: DMatrix<f64>,
+    /// With the links' deflections reduced to modes ([`TwoLink::reduced`]):
+    /// the full unknowns of Q (`basis` * Q) and Q of full unknowns
+    /// (`left` * full, exact on the basis).
+    basis: Option<(DMatrix<f64>, DMatrix<f64>)>,
 }
 
 /// sum_ij block_ij r_i r_j^T: a block written on the rates `rows` (each a
@@ -168,11 +172,116 @@ impl TwoLink {
             v_phi,
             v_u,
             c2,
-            a1,
-            s1,
+            r_a1: unit(a1),
+            r_s1: unit(s1),
             k,
             c,
+            basis: None,
         })
+    }
+
+    /// The arm with each link's deflection reduced to its first `modes`
+    /// modes: each link's own, clamped at its hub with the bodies it
+    /// carries and the other link and both joints held (the eigenvectors
+    /// of its blocks of K and of the constant part of M), mass-normalised.
+    /// Q becomes (theta_1, theta_2, eta_1, eta_2); every operator is
+    /// projected on that basis (a Ritz reduction of the same Lagrangian).
+    pub fn reduced(&self, modes: usize) -> FmResult<TwoLink> {
+        if self.basis.is_some() {
+            return Err(FmError::invalid(
+                "modes",
+                modes,
+                "the arm is reduced already",
+            ));
+        }
+        let full = self.dim();
+        let per_link = self.links[0].ndof.min(self.links[1].ndof);
+        if !(1..=per_link).contains(&modes) {
+            return Err(FmError::invalid(
+                "modes",
+                modes,
+                format!("must lie in 1..={per_link} (the unknowns of each link: 2 n_nodes)"),
+            ));
+        }
+        let dim = 2 + 2 * modes;
+        let mut t = DMatrix::zeros(full, dim);
+        let mut left = DMatrix::zeros(dim, full);
+        for j in 0..2 {
+            t[(j, j)] = 1.0;
+            left[(j, j)] = 1.0;
+        }
+        for i in 0..2 {
+            let (off, nd) = (self.offset(i), self.links[i].ndof);
+            let m = self.m0.view((off, off), (nd, nd)).into_owned();
+            let k = self.k.view((off, off), (nd, nd)).into_owned();
+            let singular = || {
+                FmError::invalid(
+                    format!("joints.{}.link", i + 1),
+                    "(its mass)",
+                    "the link's mass matrix is singular: it has no modes",
+                )
+            };
+            let l = m.clone().cholesky().ok_or_else(singular)?.l();
+            let li = l.clone().try_inverse().ok_or_else(singular)?;
+            let a = &li * k * li.transpose();
+            let eig = nalgebra::SymmetricEigen::new((&a + a.transpose()) * 0.5);
+            let mut order: Vec<usize> = (0..nd).collect();
+            order.sort_by(|&x, &y| eig.eigenvalues[x].total_cmp(&eig.eigenvalues[y]));
+            for (col, &e) in order.iter().take(modes).enumerate() {
+                // phi = L^-T w: phi^T M phi = 1.
+                let phi = li.transpose() * eig.eigenvectors.column(e);
+                let at = 2 + i * modes + col;
+                t.view_mut((off, at), (nd, 1)).copy_from(&phi);
+                left.view_mut((at, off), (1, nd))
+                    .copy_from(&(phi.transpose() * &m));
+            }
+        }
+        let tt = t.transpose();
+        let sandwich = |a: &DMatrix<f64>| &tt * a * &t;
+        let row = |v: &DVector<f64>| &tt * v;
+        Ok(TwoLink {
+            links: self.links.clone(),
+            bodies: self.bodies,
+            m0: sandwich(&self.m0),
+            forms: [
+                sandwich(&self.forms[0]),
+                sandwich(&self.forms[1]),
+                sandwich(&self.forms[2]),
+            ],
+            u: row(&self.u),
+            v_v: row(&self.v_v),
+            v_phi: row(&self.v_phi),
+            v_u: row(&self.v_u),
+            c2: row(&self.c2),
+            r_a1: row(&self.r_a1),
+            r_s1: row(&self.r_s1),
+            k: sandwich(&self.k),
+            c: sandwich(&self.c),
+            basis: Some((t, left)),
+        })
+    }
+
+    /// The full unknowns (the links' Hermite unknowns, where [`TwoLink::offset`]
+    /// places them) of coordinates or rates `x` over Q.
+    pub fn expand(&self, x: &DVector<f64>) -> DVector<f64> {
+        match &self.basis {
+            Some((t, _)) => t * x,
+            None => x.clone(),
+        }
+    }
+
+    /// Coordinates or rates over Q of the full unknowns `x`: on a reduced
+    /// arm each link's deflection's mass-weighted projection on its modes.
+    pub fn project(&self, x: &DVector<f64>) -> DVector<f64> {
+        match &self.basis {
+            Some((_, left)) => left * x,
+            None => x.clone(),
+        }
+    }
+
+    /// Number of the full unknowns ([`TwoLink::expand`]).
+    pub fn full_dim(&self) -> usize {
+        2 + self.links[0].ndof + self.links[1].ndof
     }
 
     /// Unknowns of Q.
@@ -180,7 +289,8 @@ impl TwoLink {
         self.m0.nrows()
     }
 
-    /// Where link `i`'s (0 or 1) unknowns start in Q.
+    /// Where link `i`'s (0 or 1) unknowns start in the full unknowns (in Q
+    /// when the arm is not reduced).
     pub fn offset(&self, i: usize) -> usize {
         2 + i * self.links[0].ndof
     }
@@ -191,7 +301,7 @@ impl TwoLink {
     /// C = u v_U^T + v_U u^T (the page's cross terms).
     pub fn mass(&self, q: &DVector<f64>) -> DMatrix<f64> {
         let (sin, cos) = q[1].sin_cos();
-        let (a1, s1, g) = (q[self.a1], q[self.s1], self.c2.dot(q));
+        let (a1, s1, g) = (self.r_a1.dot(q), self.r_s1.dot(q), self.c2.dot(q));
         let [a, b, c] = &self.forms;
         let (ka, kb, kc) = (cos - s1 * sin, -sin * g, sin * a1);
         let mut m = self.m0.clone();
@@ -205,12 +315,12 @@ impl TwoLink {
     /// configuration dependence, in the canonical equations).
     pub fn quadratic_force(&self, q: &DVector<f64>, v: &DVector<f64>) -> DVector<f64> {
         let (sin, cos) = q[1].sin_cos();
-        let (a1, s1, g) = (q[self.a1], q[self.s1], self.c2.dot(q));
+        let (a1, s1, g) = (self.r_a1.dot(q), self.r_s1.dot(q), self.c2.dot(q));
         let (vv, vu, vphi, w1) = (self.v_v.dot(v), self.v_u.dot(v), self.v_phi.dot(v), v[0]);
         let mut f = &self.c2 * (-sin * vv * vphi);
         f[1] += (-sin - s1 * cos) * vv * vu - cos * g * vv * vphi + cos * a1 * w1 * vu;
-        f[self.s1] += -sin * vv * vu;
-        f[self.a1] += sin * w1 * vu;
+        f.axpy(-sin * vv * vu, &self.r_s1, 1.0);
+        f.axpy(sin * w1 * vu, &self.r_a1, 1.0);
         f
     }
 
@@ -222,15 +332,17 @@ impl TwoLink {
     /// truncated as M is.
     pub fn load_force(&self, q: &DVector<f64>, loads: [Option<&[f64]>; 2]) -> DVector<f64> {
         let mut f = DVector::zeros(self.dim());
+        // The links' own rows, on the full unknowns, projected below.
+        let mut own = DVector::zeros(self.full_dim());
         let (sin, cos) = q[1].sin_cos();
         for (i, load) in loads.into_iter().enumerate() {
             let Some(nodal) = load else { continue };
             let beam = &self.links[i];
             let off = self.offset(i);
-            let g = f.rows_mut(off, beam.ndof);
-            let mut g = g.into_owned();
-            let moment = beam.load(nodal, g.as_mut_slice());
-            f.rows_mut(off, beam.ndof).copy_from(&g);
+            let mut g = vec![0.0; beam.ndof];
+            let moment = beam.load(nodal, &mut g);
+            own.rows_mut(off, beam.ndof)
+                .copy_from(&DVector::from_vec(g));
             if i == 0 {
                 f[0] += moment;
             } else {
@@ -238,9 +350,13 @@ impl TwoLink {
                 let total: f64 =
                     nodal.windows(2).map(|w| 0.5 * (w[0] + w[1])).sum::<f64>() * beam.h;
                 f += &self.v_phi * moment;
-                f += &self.v_v * (total * (cos - q[self.s1] * sin));
-                f += &self.u * (total * sin * q[self.a1]);
+                f += &self.v_v * (total * (cos - self.r_s1.dot(q) * sin));
+                f += &self.u * (total * sin * self.r_a1.dot(q));
             }
+        }
+        match &self.basis {
+            Some((t, _)) => f += t.tr_mul(&own),
+            None => f += own,
         }
         f
     }
@@ -461,6 +577,56 @@ mod tests {
 
     /// At zero deflection the joints see the classic rigid two-link arm's
     /// M(theta_2) (docs/background/two_link.md, "The checks").
+    /// Every mode kept, the reduction is a change of coordinates: the
+    /// steps of both links loaded, bent and turning agree with the full
+    /// arm's to rounding (measured: 1e-15 of the state over 200 steps);
+    /// the modes are mass-normalised, so the reduced constant mass of each
+    /// link is the identity; a count outside 1..=2n is refused by name.
+    #[test]
+    fn with_every_mode_the_reduced_arm_is_the_full_arm() {
+        let t = arm(6, 0.157);
+        let all = t.links[0].ndof;
+        let r = t.reduced(all).unwrap();
+        assert_eq!(r.dim(), t.dim());
+        for i in 0..2 {
+            let at = 2 + i * all;
+            let block = r.m0.view((at, at), (all, all)).into_owned();
+            let gap = (block - DMatrix::identity(all, all)).amax();
+            assert!(gap < 1e-10, "link {i}: {gap:e}");
+        }
+        let nodes = t.links[0].n + 1;
+        let (load1, load2) = (vec![0.3; nodes], vec![-0.2; nodes]);
+        let input = StepInput {
+            tau: [0.05, -0.02],
+            loads: [Some(&load1), Some(&load2)],
+            ..Default::default()
+        };
+        let n = t.dim();
+        let mut q = DVector::zeros(n);
+        let mut v = DVector::zeros(n);
+        (q[1], v[0], v[1]) = (0.4, 0.5, -0.3);
+        for (k, x) in q.iter_mut().enumerate().skip(2) {
+            *x = 1e-3 * ((k as f64) * 0.7).sin();
+        }
+        let (mut y, mut yr) = (
+            t.canonical(&q, &v),
+            r.canonical(&r.project(&q), &r.project(&v)),
+        );
+        for _ in 0..200 {
+            y = t.step(&y, 1e-3, &input).unwrap();
+            yr = r.step(&yr, 1e-3, &input).unwrap();
+        }
+        let back = r.expand(&yr.rows(0, n).into_owned());
+        let gap = (&back - y.rows(0, n)).amax() / y.rows(0, n).amax();
+        assert!(gap < 1e-12, "{gap:e}");
+        for bad in [0, all + 1] {
+            match t.reduced(bad) {
+                Err(FmError::InvalidParameter { name, .. }) => assert_eq!(name, "modes"),
+                other => panic!("{bad}: {:?}", other.map(|_| ())),
+            }
+        }
+    }
+
     #[test]
     fn the_rigid_limit_is_the_classic_two_link_mass_matrix() {
         let t = arm(8, 0.157);

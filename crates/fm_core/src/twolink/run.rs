@@ -153,7 +153,7 @@ struct JointLoop {
 /// The arm's initial state (Q, P) from each joint's initial state on the
 /// grid.
 fn initial_state(arm: &TwoLink, initial: &[InitialState]) -> DVector<f64> {
-    let n = arm.dim();
+    let n = arm.full_dim();
     let (mut q, mut v) = (DVector::zeros(n), DVector::zeros(n));
     for (i, s) in initial.iter().enumerate() {
         let beam = &arm.links[i];
@@ -165,7 +165,7 @@ fn initial_state(arm: &TwoLink, initial: &[InitialState]) -> DVector<f64> {
         q.rows_mut(off, beam.ndof).copy_from_slice(&a);
         v.rows_mut(off, beam.ndof).copy_from_slice(&ad);
     }
-    arm.canonical(&q, &v)
+    arm.canonical(&arm.project(&q), &arm.project(&v))
 }
 
 /// Runs the arm. Returns what was recorded and, if the run stopped early
@@ -316,10 +316,12 @@ fn run_into(
     loop {
         let t = step as f64 * dt;
         let v = arm.velocities(&y).map_err(|e| diverged(e, t, step))?;
+        // The configuration and rates on the links' grids.
+        let (qf, vf) = (arm.expand(&y.rows(0, dim).into_owned()), arm.expand(&v));
         if step % period == 0 {
             let mut m = [Measurement::ZERO; 2];
             for (i, jl) in joints.iter_mut().enumerate() {
-                let exact = measure(&arm, &y, &v, i, t, jl.theta_d, jl.tau);
+                let exact = measure(&arm, &qf, &vf, i, t, jl.theta_d, jl.tau);
                 m[i] = match jl.sensors.as_deref_mut() {
                     Some(s) => s.read(&exact, &mut jl.readings),
                     None => exact,
@@ -334,7 +336,7 @@ fn run_into(
                     Some(u) => u[i] * cfg.joints[i].command_gain,
                     None if jl.controller.reads_profile() => {
                         let beam = &arm.links[i];
-                        let q = y.rows(arm.offset(i), beam.ndof);
+                        let q = qf.rows(arm.offset(i), beam.ndof);
                         jl.profile.clear();
                         beam.push_profile(q.as_slice(), &mut jl.profile);
                         jl.flat.resize(jl.profile.len(), 0.0);
@@ -378,7 +380,8 @@ fn run_into(
             next_record = next_record.saturating_add(cfg.stride);
         }
         if on_stride || step == n_steps {
-            record(&arm, cfg, (t, &y, &v), &joints, &across_out, out)?;
+            let energy = arm.energy(&y.rows(0, dim).into_owned(), &v);
+            record(&arm, cfg, (t, &qf, &vf, energy), &joints, &across_out, out)?;
         }
         if step == n_steps {
             return Ok(());
@@ -444,12 +447,13 @@ fn measure(
     Measurement::of_state(beam, &s, t, theta_d, HeldSignals { tau })
 }
 
-/// Records the instant `t` of the state (y, v): the arm's table, then the
-/// joints' outputs and readings, then the outputs of the law across them.
+/// Records the instant `t` of the configuration and rates (y, v) on the
+/// links' grids, of energy `energy`: the arm's table, then the joints'
+/// outputs and readings, then the outputs of the law across them.
 fn record(
     arm: &TwoLink,
     cfg: &TwoLinkConfig,
-    (t, y, v): (f64, &DVector<f64>, &DVector<f64>),
+    (t, y, v, energy): (f64, &DVector<f64>, &DVector<f64>, f64),
     joints: &[JointLoop],
     across: &[f64],
     out: &mut TwoLinkOutput,
@@ -488,8 +492,7 @@ fn record(
     let (a1, a2) = (tips[0].0, tips[1].0);
     push(c1 * l1 - s1 * a1 + cp * l2 - sp * a2, &mut col);
     push(s1 * l1 + c1 * a1 + sp * l2 + cp * a2, &mut col);
-    let n = arm.dim();
-    push(arm.energy(&y.rows(0, n).into_owned(), v), &mut col);
+    push(energy, &mut col);
     for jl in joints {
         for x in jl.outputs.iter().chain(&jl.readings) {
             push(*x, &mut col);
