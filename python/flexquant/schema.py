@@ -169,7 +169,7 @@ class Component:
                     setattr(cls, name, dataclasses.field(default_factory=factory))
                 elif isinstance(default, tuple) and slot is not None:
                     # A sequence of components (the two-link arm's joints).
-                    factory = functools.partial(_sequence, slot, default)
+                    factory = functools.partial(components_of, slot, default)
                     setattr(cls, name, dataclasses.field(default_factory=factory))
                 elif isinstance(default, dict):
                     # A table of names (an expression law's params): a fresh copy each.
@@ -352,17 +352,39 @@ def from_dict(slot: str, d: Any) -> Any:
     kwargs = {}
     for key, v in body.items():
         field_slot = cls.slot_of(key)
-        if field_slot is not None and isinstance(v, Mapping):
-            v = from_dict(field_slot, v)
-        elif field_slot is not None and isinstance(v, list | tuple):
-            v = _sequence(field_slot, v)
+        if field_slot is None:
+            kwargs[key] = v
+            continue
+        # A nested component's errors name it where it sits (``joints.2.theta_d``).
+        where = cls._path(key)
+        if isinstance(v, Mapping):
+            try:
+                v = from_dict(field_slot, v)
+            except InvalidParameterError as e:
+                placed = _renamed(e, field_slot, where)
+                if placed is None:
+                    raise
+                raise placed from None
+        elif isinstance(v, list | tuple):
+            v = components_of(field_slot, v, where)
         kwargs[key] = v
     return cls(**kwargs)
 
 
-def _sequence(slot: str, items: Any) -> tuple[Any, ...]:
-    """A sequence of the components at ``slot``, each a component or its table."""
-    return tuple(x if isinstance(x, Component) else from_dict(slot, x) for x in items)
+def components_of(slot: str, items: Any, path: str = "") -> tuple[Any, ...]:
+    """A sequence of the components at ``slot``, each a component or its
+    table; with ``path`` (``"joints"``) an error in the i-th names it there
+    (``joints.2.theta_d``)."""
+    out = []
+    for i, x in enumerate(items, start=1):
+        try:
+            out.append(x if isinstance(x, Component) else from_dict(slot, x))
+        except InvalidParameterError as e:
+            placed = _renamed(e, slot, f"{path}.{i}") if path else None
+            if placed is None:
+                raise
+            raise placed from None
+    return tuple(out)
 
 
 def _components(v: Any) -> bool:
@@ -420,6 +442,37 @@ def set_paths(obj: C, changes: Mapping[str, Any]) -> C:
 
 
 def _set(node: Any, parts: list[str], value: Any, path: str, done: list[str]) -> Any:
+    if not isinstance(node, Component) or not node.slot:
+        return _set_in(node, parts, value, path, done)
+    try:
+        return _set_in(node, parts, value, path, done)
+    except InvalidParameterError as e:
+        # A component names its fields under its slot (``controller.kp``);
+        # the error names them where the user put it (``joints.2.controller.kp``).
+        placed = _renamed(e, node.slot, ".".join(done), mark=True)
+        if placed is None:
+            raise
+        raise placed from None
+
+
+def _renamed(
+    e: InvalidParameterError, slot: str, path: str, mark: bool = False
+) -> InvalidParameterError | None:
+    """``e`` naming a field of the component at ``slot`` (``slot.x``) as the
+    same field at ``path`` (``path.x``); None when it names another, or was
+    placed already (``mark``: this error is placed for good)."""
+    name = str(getattr(e, "name", ""))
+    if getattr(e, "_placed", False) or not (name == slot or name.startswith(f"{slot}.")):
+        return None
+    placed = invalid(
+        path + name[len(slot) :], getattr(e, "value", None), str(getattr(e, "reason", ""))
+    )
+    if mark:
+        placed._placed = True  # type: ignore[attr-defined]
+    return placed
+
+
+def _set_in(node: Any, parts: list[str], value: Any, path: str, done: list[str]) -> Any:
     here = ".".join(done)
     head, rest = parts[0], parts[1:]
     if isinstance(node, Component):
@@ -449,7 +502,13 @@ def _set(node: Any, parts: list[str], value: Any, path: str, done: list[str]) ->
                 raise invalid(path, repr(value), f"`{'.'.join([*done, head])}` is not set here")
             new = _set(current, rest, value, path, [*done, head])
         elif field_slot is not None and isinstance(value, Mapping):
-            new = from_dict(field_slot, value)
+            try:
+                new = from_dict(field_slot, value)
+            except InvalidParameterError as e:
+                placed = _renamed(e, field_slot, ".".join([*done, head]), mark=True)
+                if placed is None:
+                    raise
+                raise placed from None
         else:
             new = value
         return dataclasses.replace(node, **{head: new})

@@ -47,7 +47,7 @@ from .config import (
 )
 from .errors import invalid
 from .linear import LTI
-from .schema import CATALOG, CORE, Component, choices, from_dict, set_path
+from .schema import CATALOG, CORE, Component, choices, components_of, from_dict, set_path
 from .simulate import core_law
 
 if TYPE_CHECKING:
@@ -161,7 +161,7 @@ class TwoLinkScenario(Component, slot="twolink", kind=""):
             joints = tuple(joints)
         if not (isinstance(joints, tuple) and all(isinstance(j, Joint | Mapping) for j in joints)):
             raise invalid("joints", repr(joints)[:60], "must be two Joint objects or their tables")
-        joints = tuple(j if isinstance(j, Joint) else from_dict("joint", j) for j in joints)
+        joints = components_of("joint", joints, "joints")
         if len(joints) != 2:
             count = f"{len(joints)} joints"
             raise invalid("joints", count, "must list exactly two joints, from the base out")

@@ -404,3 +404,35 @@ def test_the_single_links_lti_points_the_arm_to_its_own():
     with pytest.raises(InvalidParameterError) as e:
         fq.lti(fq.scenarios.two_link("pid"))
     assert e.value.name == "system" and "lti(theta_2" in str(e.value)
+
+
+@pytest.mark.parametrize(
+    ("path", "value"),
+    [
+        ("joints.2.controller.kp", "abc"),
+        ("joints.2.theta_d", "x"),
+        ("joints.1.link.EI", "q"),
+        ("joints.2.controller.kind", "pidd"),
+        ("joints.1.quantizer.eps", "a"),
+    ],
+)
+def test_an_error_inside_a_joint_names_where_the_user_put_it(path, value):
+    # By a dotted path, in a table and in a file: the joint's own component
+    # names its field under its slot (controller.kp); the arm's error says
+    # joints.2.controller.kp.
+    arm = fq.scenarios.two_link("pid")
+    with pytest.raises(InvalidParameterError) as e:
+        arm.set(path, value)
+    assert e.value.name == path
+    table = arm.to_dict()
+    *inner, last = path.split(".")[2:]
+    node = table["joints"][int(path.split(".")[1]) - 1]
+    for key in inner:
+        node = node[key]
+    node[last] = value
+    with pytest.raises(InvalidParameterError) as e:
+        fq.TwoLinkScenario.from_dict(table)
+    assert e.value.name == path
+    with pytest.raises(InvalidParameterError) as e:
+        arm.replace(joints=table["joints"])
+    assert e.value.name == path
