@@ -41,6 +41,7 @@ __all__ = [
     "two_link_preset",
     "two_link_reserved",
     "two_link_signals",
+    "two_link_trajectory",
     "validate",
     "validate_two_link",
 ]
@@ -130,11 +131,13 @@ def simulate_two_link_batch(
     configs: list[dict[str, Any]],
     settle_band: float = ...,
     steady_window_s: float = ...,
+    keep_trajectory: bool = False,
     threads: int | None = None,
 ) -> list[dict[str, Any]]: ...
 def two_link_metrics() -> list[str]: ...
 def two_link_reserved() -> list[str]: ...
 def two_link_signals() -> list[_SignalEntry]: ...
+def two_link_trajectory() -> list[str]: ...
 def two_link_frequencies(
     config: dict[str, Any], theta_2: float, locked: bool = True
 ) -> npt.NDArray[np.float64]: ...

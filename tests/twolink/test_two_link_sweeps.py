@@ -79,7 +79,6 @@ def test_a_sweep_file_streams_to_parquet(tmp_path):
     [
         ({"certify": True}, "certify"),
         ({"engine": "modal"}, "engine"),
-        ({"keep_trajectory": True}, "keep_trajectory"),
     ],  # fmt: skip
 )
 def test_the_single_links_options_are_refused_by_name(option, name):
@@ -119,3 +118,23 @@ def test_each_joints_sensors_get_each_samples_own_noise():
     one = one.set("joints.2.sensors.seed", noise_seed(7, 1, 2)).simulate()
     m = fq.metrics.step_metrics(one.t, one.theta_2, one.tip_2, sc.joints[1].theta_d)
     assert df["tip_max_m_2"][1] == m["tip_max_m"]
+
+
+def test_kept_trajectories_are_each_samples_own_run(tmp_path):
+    # Each row's arrays are its run's t, joint angles and tips, bitwise; a
+    # sample that diverged keeps what it recorded up to its stop; they
+    # stream to Parquet and read back; a CSV cannot hold them.
+    space = {"joints.1.controller.kp": [0.5, 2.0, 4e4]}
+    df = fq.sweep(arm(), space, progress=False, keep_trajectory=True)
+    assert list(df["status"]) == ["ok", "ok", "diverged"]
+    res = arm().set("joints.1.controller.kp", 2.0).simulate()
+    for name in ("t", "theta_1", "tip_1", "theta_2", "tip_2"):
+        assert np.array_equal(df[name][1], res.series(name) if name != "t" else res.t), name
+    stop = df["t_diverged"][2]
+    assert 0 < len(df["t"][2]) < len(df["t"][1]) and df["t"][2][-1] <= stop
+    out = tmp_path / "rows.parquet"
+    streamed = fq.sweep(arm(), space, progress=False, keep_trajectory=True, out=out)
+    again = pd.read_parquet(out)
+    assert np.array_equal(np.asarray(again["tip_2"][0]), streamed["tip_2"][0])
+    with pytest.raises(InvalidParameterError, match="theta_1"):
+        fq.sweeps.save_frame(df, tmp_path / "rows.csv")

@@ -24,6 +24,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(twolink::simulate_two_link, m)?)?;
     m.add_function(wrap_pyfunction!(twolink::two_link_signals, m)?)?;
     m.add_function(wrap_pyfunction!(twolink::two_link_reserved, m)?)?;
+    m.add_function(wrap_pyfunction!(twolink::two_link_trajectory, m)?)?;
     m.add_function(wrap_pyfunction!(twolink::validate_two_link, m)?)?;
     m.add_function(wrap_pyfunction!(twolink::two_link_preset, m)?)?;
     m.add_function(wrap_pyfunction!(twolink::two_link_linear, m)?)?;

@@ -140,7 +140,8 @@ pub(crate) fn two_link_linear<'py>(
 }
 
 /// Runs many arm configurations in parallel (`fm_core::twolink::batch`),
-/// each reduced to each joint's Table I metrics (`{metric}_{joint}`); a
+/// each reduced to each joint's Table I metrics (`{metric}_{joint}`) and,
+/// with `keep_trajectory`, the signals of `TRAJECTORY` as arrays; a
 /// malformed or rejected config is a sample with status "invalid". Ctrl-C
 /// stops the batch and raises with `.partial` = the rows.
 #[pyfunction]
@@ -148,6 +149,7 @@ pub(crate) fn two_link_linear<'py>(
     configs,
     settle_band = fm_core::MetricSettings::DEFAULT.settle_band,
     steady_window_s = fm_core::MetricSettings::DEFAULT.steady_window_s,
+    keep_trajectory = false,
     threads = None,
 ))]
 pub(crate) fn simulate_two_link_batch<'py>(
@@ -155,13 +157,14 @@ pub(crate) fn simulate_two_link_batch<'py>(
     configs: Vec<Bound<'py, PyAny>>,
     settle_band: f64,
     steady_window_s: f64,
+    keep_trajectory: bool,
     threads: Option<usize>,
 ) -> PyResult<Bound<'py, PyList>> {
     let settings = batch_settings(py, settle_band, steady_window_s, threads)?;
     let cfgs: Vec<Result<TwoLinkConfig, fm_core::FmError>> =
         configs.iter().map(|c| from_py_fm(c, "")).collect();
     let (rows, interrupted) = watched(py, |cancel| {
-        fm_core::twolink::batch::run_batch(&cfgs, &settings, threads, cancel)
+        fm_core::twolink::batch::run_batch(&cfgs, &settings, keep_trajectory, threads, cancel)
     })?;
     let names = fm_core::twolink::batch::metric_names();
     let list = PyList::empty(py);
@@ -171,6 +174,12 @@ pub(crate) fn simulate_two_link_batch<'py>(
         for (k, name) in names.iter().enumerate() {
             d.set_item(name, values.as_ref().map_or(f64::NAN, |v| v[k]))?;
         }
+        if keep_trajectory {
+            let mut columns = r.trajectory.into_iter();
+            for name in fm_core::twolink::batch::TRAJECTORY {
+                d.set_item(name, vec1(py, columns.next().unwrap_or_default()))?;
+            }
+        }
         list.append(d)?;
     }
     if let Some(err) = interrupted {
@@ -178,6 +187,13 @@ pub(crate) fn simulate_two_link_batch<'py>(
         return Err(err);
     }
     Ok(list)
+}
+
+/// The signals an arm's batch keeps of each sample with `keep_trajectory`
+/// (`fm_core::twolink::batch::TRAJECTORY`).
+#[pyfunction]
+pub(crate) fn two_link_trajectory() -> Vec<&'static str> {
+    fm_core::twolink::batch::TRAJECTORY.to_vec()
 }
 
 /// The metric columns of an arm's batch row, in order.

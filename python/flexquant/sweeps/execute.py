@@ -37,10 +37,23 @@ from .space import Design
 ARM_METRICS: tuple[str, ...] = tuple(_core.two_link_metrics())
 
 
+#: The array columns of a kept trajectory of the single link.
+TRAJECTORY: tuple[str, ...] = ("t", "theta", "tip")
+#: The array columns of a kept trajectory of the two-link arm (the core's
+#: ``twolink::batch::TRAJECTORY``).
+ARM_TRAJECTORY: tuple[str, ...] = tuple(_core.two_link_trajectory())
+
+
 def metrics_of(scenario: Any) -> tuple[str, ...]:
     """The metric columns of a sweep of ``scenario``: the Table I metrics
     of the single link, or of each joint of the two-link arm."""
     return ARM_METRICS if isinstance(scenario, TwoLinkScenario) else METRICS
+
+
+def trajectory_of(scenario: Any) -> tuple[str, ...]:
+    """The array columns a sweep of ``scenario`` keeps with
+    ``keep_trajectory``: the single link's, or the arm's."""
+    return ARM_TRAJECTORY if isinstance(scenario, TwoLinkScenario) else TRAJECTORY
 
 
 class Settings(NamedTuple):
@@ -140,7 +153,10 @@ class Tasks:
                 payload = cloudpickle.dumps(built)
             task = (_python_chunk, (payload, run_args))
         elif built and self.arm:
-            task = (run_arm_batch, (built, st.settle_band, st.steady_window_s, self.threads))
+            task = (
+                run_arm_batch,
+                (built, st.settle_band, st.steady_window_s, st.keep_trajectory, self.threads),
+            )
         elif built:
             task = (
                 run_batch,
@@ -327,11 +343,19 @@ def run_batch(
 
 
 def run_arm_batch(
-    configs: list[dict[str, Any]], settle_band: float, steady_window_s: float, threads: int | None
+    configs: list[dict[str, Any]],
+    settle_band: float,
+    steady_window_s: float,
+    keep_trajectory: bool,
+    threads: int | None,
 ) -> list[dict[str, Any]]:
     """Runs one chunk of the two-link arm's config dicts in the Rust batch."""
     return _core.simulate_two_link_batch(
-        configs, settle_band=settle_band, steady_window_s=steady_window_s, threads=threads
+        configs,
+        settle_band=settle_band,
+        steady_window_s=steady_window_s,
+        keep_trajectory=keep_trajectory,
+        threads=threads,
     )
 
 

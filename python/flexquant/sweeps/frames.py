@@ -12,13 +12,13 @@ import numpy as np
 
 from ..io import FRAMES
 from ..metrics import TABLE1_KEYS as METRICS
-from .execute import ARM_METRICS
+from .execute import ARM_METRICS, ARM_TRAJECTORY, TRAJECTORY
 
 if TYPE_CHECKING:
     import pandas as pd
 
-#: The array columns of a kept trajectory.
-TRAJECTORY = ("t", "theta", "tip")
+#: Every array column a kept trajectory can have, of either model.
+ARRAYS: tuple[str, ...] = tuple(dict.fromkeys(TRAJECTORY + ARM_TRAJECTORY))
 
 META_KEY = b"flexquant.attrs"
 
@@ -76,7 +76,7 @@ def load_parquet(path: Any) -> pd.DataFrame:
     meta = {**(table.schema.metadata or {}), **(pf.metadata.metadata or {})}
     df = table.to_pandas()
     if "t" in df.columns:
-        for k in TRAJECTORY:
+        for k in ARRAYS:
             if k in df.columns:
                 df[k] = [None if v is None else np.asarray(v, dtype=float) for v in df[k]]
     df.attrs = json.loads(meta[META_KEY]) if META_KEY in meta else {}
@@ -126,7 +126,7 @@ def write_csv(df: pd.DataFrame, path: Any) -> None:
     from ..errors import invalid
     from ..files import atomic_write
 
-    arrays = [k for k in TRAJECTORY if k in df.columns]
+    arrays = [k for k in ARRAYS if k in df.columns]
     if arrays:
         raise invalid(
             "path",

@@ -17,7 +17,7 @@ from ..config import Scenario
 from ..files import why
 from ..metrics import TABLE1_KEYS as METRICS
 from ..schema import set_paths
-from .frames import META_KEY, TRAJECTORY, json_default, keep_rows, load_parquet
+from .frames import META_KEY, json_default, keep_rows, load_parquet
 from .space import Axis
 
 if TYPE_CHECKING:
@@ -52,11 +52,11 @@ class Frame:
     def __init__(
         self,
         axes: list[Axis],
-        keep_trajectory: bool,
+        trajectory: tuple[str, ...],
         certify: Scenario | None,
         metrics: tuple[str, ...] = METRICS,
     ) -> None:
-        self.axes, self.keep_trajectory, self.certify = axes, keep_trajectory, certify
+        self.axes, self.trajectory, self.certify = axes, trajectory, certify
         self.metrics = metrics
         self.params: Params = {}
         self.results: Rows = {}
@@ -75,7 +75,7 @@ class Frame:
 
     def frame(self) -> tuple[pd.DataFrame, bool]:
         """The frame, and whether a Ctrl-C stopped its certificates."""
-        df = frame_of(self.axes, self.params, self.results, self.keep_trajectory, self.metrics)
+        df = frame_of(self.axes, self.params, self.results, self.trajectory, self.metrics)
         stopped = self.certify is not None and add_certificate(df, self.certify, self.params)
         return df, stopped
 
@@ -84,7 +84,7 @@ def frame_of(
     axes: list[Axis],
     params: dict[int, dict[str, Any]],
     results: dict[int, dict[str, Any]],
-    keep_trajectory: bool,
+    trajectory: tuple[str, ...],
     metrics: tuple[str, ...] = METRICS,
 ) -> Any:
     import pandas as pd
@@ -101,11 +101,10 @@ def frame_of(
     cols["t_diverged"] = np.asarray(
         [float(results[i].get("t_diverged", math.nan)) for i in order], dtype=float
     )
-    if keep_trajectory:
-        for k in TRAJECTORY:
-            cols[k] = [
-                np.asarray(results[i][k], dtype=float) if k in results[i] else None for i in order
-            ]
+    for k in trajectory:
+        cols[k] = [
+            np.asarray(results[i][k], dtype=float) if k in results[i] else None for i in order
+        ]
     df = pd.DataFrame(cols)
     for a in axes:  # numeric axes as float64 / int64 columns
         if a.kind in ("uniform", "normal", "loguniform"):
@@ -167,7 +166,7 @@ class Stream:
         self,
         path: Any,
         axes: list[Axis],
-        keep_trajectory: bool,
+        trajectory: tuple[str, ...],
         certify: Scenario | None,
         attrs: dict[str, Any],
         metrics: tuple[str, ...] = METRICS,
@@ -177,7 +176,7 @@ class Stream:
         self.path = path
         self.axes = axes
         self.metrics = metrics
-        self.keep_trajectory, self.certify, self.attrs = keep_trajectory, certify, attrs
+        self.trajectory, self.certify, self.attrs = trajectory, certify, attrs
         self.count = 0
         self.interrupted = False
         self.failed: BaseException | None = None
@@ -216,9 +215,7 @@ class Stream:
             self.attrs["error"] = error
         try:
             if self.writer is None:  # no row at all: an empty file with the columns
-                self._open(
-                    self._table(frame_of(self.axes, {}, {}, self.keep_trajectory, self.metrics))
-                )
+                self._open(self._table(frame_of(self.axes, {}, {}, self.trajectory, self.metrics)))
             meta = json.dumps(self.attrs, default=json_default).encode()
             self.writer.add_key_value_metadata({META_KEY: meta})
             self.writer.close()
@@ -249,7 +246,7 @@ class Stream:
     def rest(self) -> pd.DataFrame:
         """The rows the file does not hold (after a failed write)."""
         p, r = self.pending
-        df = frame_of(self.axes, p, r, self.keep_trajectory, self.metrics)
+        df = frame_of(self.axes, p, r, self.trajectory, self.metrics)
         if self.certify is not None:
             add_certificate(df, self.certify, p)
         df.attrs.update(self.attrs)
@@ -270,7 +267,7 @@ class Stream:
         p, r = self.pending
         if not r:
             return
-        df = frame_of(self.axes, p, r, self.keep_trajectory, self.metrics)
+        df = frame_of(self.axes, p, r, self.trajectory, self.metrics)
         stopped = self.certify is not None and add_certificate(df, self.certify, p)
         try:
             table = self._table(df)

@@ -162,7 +162,6 @@ class SweepSpec:
             for name, value, why_not in (
                 ("certify", self.certify, "the certificate (Theorem 1) is the single link's"),
                 ("engine", self.engine != "dense", "the modal engine is the single link's"),
-                ("keep_trajectory", self.keep_trajectory, "not kept for the two-link arm yet"),
             ):
                 if value:
                     raise invalid(name, None, f"a sweep of the two-link arm: {why_not}")
@@ -206,7 +205,7 @@ class SweepSpec:
 
         design = Design(parse_space(self.space, sc), self.n, self.seed, self.method)
         object.__setattr__(self, "design", design)
-        if self.keep_trajectory and isinstance(sc, Scenario):
+        if self.keep_trajectory:
             _check_trajectory_memory(sc, design.size)
 
     # ------------------------------------------------------------ the file
@@ -380,17 +379,18 @@ class SweepSpec:
         attrs = self.attrs()
         cert = self.scenario if self.certify and isinstance(self.scenario, Scenario) else None
         metrics = execute.metrics_of(self.scenario)
+        kept = execute.trajectory_of(self.scenario) if self.keep_trajectory else ()
         stream: Stream | None = None
         frame: Frame | None = None
         if out is not None:
             if FRAMES.check(out, "out").ext != ".parquet":
                 raise invalid("out", repr(str(out)), "rows are streamed to a .parquet file")
             try:
-                stream = Stream(out, d.axes, self.keep_trajectory, cert, attrs, metrics)
+                stream = Stream(out, d.axes, kept, cert, attrs, metrics)
             except OSError as e:
                 raise StreamError(f"cannot write {str(out)!r}: {why(e)}") from e
         else:
-            frame = Frame(d.axes, self.keep_trajectory, cert, metrics)
+            frame = Frame(d.axes, kept, cert, metrics)
         sink: Stream | Frame = stream if stream is not None else frame  # type: ignore[assignment]
         bar = Progress(d.size, progress)
 
@@ -548,9 +548,9 @@ def scenario_from(value: Any, base: Path) -> Scenario | TwoLinkScenario:
         ) from e
 
 
-#: Bytes a kept trajectory takes per recorded instant: t, theta and the tip as
-#: float64, held by the core's result and again by the frame's arrays.
-TRAJECTORY_BYTES_PER_INSTANT = 2 * 3 * 8
+#: Bytes a kept trajectory's column takes per recorded instant: a float64,
+#: held by the core's result and again by the frame's arrays.
+TRAJECTORY_BYTES_PER_VALUE = 2 * 8
 
 
 def _memory_available() -> int | None:
@@ -575,15 +575,19 @@ def _memory_available() -> int | None:
     return min(limits) if limits else None
 
 
-def _check_trajectory_memory(scenario: Scenario, samples: int) -> None:
+def _check_trajectory_memory(scenario: Scenario | TwoLinkScenario, samples: int) -> None:
     """Refuses up front a sweep whose kept trajectories cannot fit in memory
     (estimated from the base scenario's recorded instants), instead of
     running until an allocation aborts the process and every row is lost."""
-    # As a sweep runs each sample: without the profile and the works.
-    instants = _core.recorded_instants(
-        scenario.replace(store_profile=False, energy_balance=False).to_core()
-    )
-    need = samples * instants * TRAJECTORY_BYTES_PER_INSTANT
+    if isinstance(scenario, Scenario):
+        # As a sweep runs each sample: without the profile and the works.
+        instants = _core.recorded_instants(
+            scenario.replace(store_profile=False, energy_balance=False).to_core()
+        )
+    else:  # every stride-th step, the first and the last
+        instants = round(scenario.t_end / scenario.dt) // scenario.stride + 2
+    columns = len(execute.trajectory_of(scenario))
+    need = samples * instants * columns * TRAJECTORY_BYTES_PER_VALUE
     have = _memory_available()
     if have is not None and need > have:
         raise OutOfMemoryError(

@@ -18,7 +18,14 @@ pub struct ArmSample {
     pub status: SampleStatus,
     /// Each joint's metrics; Some exactly when `status` is `Ok`.
     pub metrics: Option<[StepMetrics; 2]>,
+    /// With `keep_trajectory`, the columns of [`TRAJECTORY`] as the run
+    /// recorded them (up to its stop when it stopped early); empty for a
+    /// sample that did not run.
+    pub trajectory: Vec<Vec<f64>>,
 }
+
+/// The signals a batch keeps of each sample with `keep_trajectory`.
+pub const TRAJECTORY: [&str; 5] = ["t", "theta_1", "tip_1", "theta_2", "tip_2"];
 
 /// The metric columns of a sample: [`StepMetrics::KEYS`] of joint 1, then
 /// of joint 2, each with its joint's number.
@@ -36,6 +43,7 @@ pub fn metric_names() -> Vec<String> {
 pub fn run_batch(
     configs: &[Result<TwoLinkConfig, FmError>],
     settings: &MetricSettings,
+    keep_trajectory: bool,
     threads: Option<usize>,
     cancel: &(dyn Fn() -> bool + Sync),
 ) -> Vec<ArmSample> {
@@ -43,6 +51,7 @@ pub fn run_batch(
         index,
         status,
         metrics,
+        trajectory: Vec::new(),
     };
     run_all(
         configs,
@@ -76,13 +85,24 @@ pub fn run_batch(
                 }
             };
             let (out, err) = run_checked(&cfg, parts, &polled);
-            if let Some(e) = err {
-                return row(index, stopped(e), None);
-            }
             let column = |name: &str| {
+                if name == "t" {
+                    return out.t.as_slice();
+                }
                 let i = out.signals.iter().position(|s| s.name == name);
                 i.map(|i| out.values[i].as_slice()).unwrap_or(&[])
             };
+            let kept = |sample: ArmSample| ArmSample {
+                trajectory: if keep_trajectory {
+                    TRAJECTORY.iter().map(|n| column(n).to_vec()).collect()
+                } else {
+                    Vec::new()
+                },
+                ..sample
+            };
+            if let Some(e) = err {
+                return kept(row(index, stopped(e), None));
+            }
             let joint = |j: usize| {
                 step_metrics(
                     &out.t,
@@ -92,13 +112,13 @@ pub fn run_batch(
                     settings,
                 )
             };
-            match (joint(1), joint(2)) {
+            kept(match (joint(1), joint(2)) {
                 (Ok(a), Ok(b)) => row(index, SampleStatus::Ok, Some([a, b])),
                 (Err(e), _) | (_, Err(e)) => {
                     let reason = format!("metrics: {e}");
                     row(index, SampleStatus::Failed { reason }, None)
                 }
-            }
+            })
         },
         &|index, reason| row(index, SampleStatus::Failed { reason }, None),
     )
@@ -126,8 +146,8 @@ mod tests {
             Ok(base.clone()),
         ];
         let s = MetricSettings::default();
-        let one = run_batch(&cfgs, &s, Some(1), &|| false);
-        let two = run_batch(&cfgs, &s, Some(2), &|| false);
+        let one = run_batch(&cfgs, &s, true, Some(1), &|| false);
+        let two = run_batch(&cfgs, &s, false, Some(2), &|| false);
         // Bit for bit (a metric may be NaN: a run that has not settled).
         let bits = |r: &[ArmSample]| -> Vec<(SampleStatus, Vec<u64>)> {
             r.iter()
@@ -150,6 +170,12 @@ mod tests {
         let (out, _) = super::super::run(&base, &|| false);
         let col =
             |n: &str| out.values[out.signals.iter().position(|x| x.name == n).unwrap()].clone();
+        // The kept trajectory is the run's record, the samples that did not
+        // run keep none, and without keep_trajectory none is kept.
+        assert_eq!(one[0].trajectory[0], out.t);
+        assert_eq!(one[0].trajectory[4], col("tip_2"));
+        assert!(one[1].trajectory.iter().all(Vec::is_empty));
+        assert!(two.iter().all(|r| r.trajectory.is_empty()));
         let want = step_metrics(
             &out.t,
             &col("theta_2"),
