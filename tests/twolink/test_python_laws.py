@@ -5,6 +5,7 @@ advance in the core, and what it cannot do is refused by name."""
 from __future__ import annotations
 
 import dataclasses
+import threading
 
 import flexquant as fq
 import numpy as np
@@ -80,9 +81,6 @@ def test_what_a_python_law_at_a_joint_cannot_do_is_refused_by_name():
         with_law.simulate()
     assert e.value.name == "joints.2.controller"
     with pytest.raises(InvalidParameterError) as e:
-        fq.sweep(free.set("joints.2.controller", law), {"elbow_mass": [1.0]}, progress=False)
-    assert e.value.name == "scenario.joints.2.controller"
-    with pytest.raises(InvalidParameterError) as e:
         free.set("joints.2.controller", law).to_dict()
     assert "file" in str(e.value)
     state = fq.PythonController(lambda m, x: 0.0, rates=lambda m, x: [0.0], states={"z": 0.0})
@@ -96,3 +94,28 @@ def test_an_output_may_not_take_a_name_of_the_result():
     public = {n for n in dir(fq.TwoLinkResult) if not n.startswith("_")}
     fields = {f.name for f in dataclasses.fields(fq.TwoLinkResult)}
     assert public | fields <= reserved
+
+
+def test_a_sweep_runs_a_python_law_at_a_joint_as_the_built_in_one():
+    # In this process and in two worker processes: the rows of the preset's
+    # PID written in Python at joint 2 are the built-in sweep's, bitwise,
+    # kept trajectories included; a law that cannot be shipped is named.
+    sc = arm().replace(stride=10)
+    space = {"joints.1.controller.kp": [0.5, 2.0], "elbow_mass": [0.8, 1.2]}
+    builtin = fq.sweep(sc, space, progress=False, keep_trajectory=True)
+    py = sc.set("joints.2.controller", pid_in_python(sc.joints[1].controller))
+    for options in ({}, {"processes": 2}):
+        rows = fq.sweep(py, space, progress=False, keep_trajectory=True, **options)
+        assert list(rows["status"]) == ["ok"] * 4
+        for col in builtin.columns:
+            if col in ("t", "theta_1", "tip_1", "theta_2", "tip_2"):
+                assert all(
+                    np.array_equal(a, b) for a, b in zip(rows[col], builtin[col], strict=True)
+                )
+            elif builtin[col].dtype.kind == "f":
+                assert np.array_equal(rows[col], builtin[col], equal_nan=True), (options, col)
+    lock = threading.Lock()
+    unshippable = fq.PythonController(lambda m: 0.0 if lock else 1.0)
+    with pytest.raises(InvalidParameterError) as e:
+        fq.sweep(sc.set("joints.2.controller", unshippable), space, progress=False, processes=2)
+    assert e.value.name == "joints.2.controller.law"

@@ -50,6 +50,20 @@ def metrics_of(scenario: Any) -> tuple[str, ...]:
     return ARM_METRICS if isinstance(scenario, TwoLinkScenario) else METRICS
 
 
+def python_laws(scenario: Any) -> list[tuple[str, PythonController]]:
+    """The laws written in Python a sweep of ``scenario`` runs, with their
+    paths: the single link's ``controller``, or each joint's
+    ``joints.J.controller`` of the arm."""
+    if isinstance(scenario, TwoLinkScenario):
+        return [
+            (f"joints.{j}.controller", jt.controller)
+            for j, jt in enumerate(scenario.joints, start=1)
+            if isinstance(jt.controller, PythonController)
+        ]
+    ctl = getattr(scenario, "controller", None)
+    return [("controller", ctl)] if isinstance(ctl, PythonController) else []
+
+
 def trajectory_of(scenario: Any) -> tuple[str, ...]:
     """The array columns a sweep of ``scenario`` keeps with
     ``keep_trajectory``: the single link's, or the arm's."""
@@ -121,9 +135,7 @@ class Tasks:
         self.shipped = shipped
         self.arm = isinstance(scenario, TwoLinkScenario)
         self.metrics = metrics_of(scenario)
-        self.python = isinstance(scenario, Scenario) and isinstance(
-            scenario.controller, PythonController
-        )
+        self.python = bool(python_laws(scenario))
         paths = [a.path for a in design.axes]
         self.template = None if self.python else Template(scenario, paths)
 
@@ -181,6 +193,13 @@ class Tasks:
             if own and out.sensors is not None:
                 out = out.set("sensors.seed", noise_seed(self.design.seed, i))
             return out
+        if self.python and isinstance(sc, TwoLinkScenario):
+            arm = set_paths(sc, vals)
+            for j, joint in enumerate(arm.joints, start=1):
+                path = f"joints.{j}.sensors.seed"
+                if joint.sensors is not None and path not in vals:
+                    arm = arm.set(path, noise_seed(self.design.seed, i, j))
+            return arm
         t = self.template
         cfg = t.build(vals) if t is not None else None
         if cfg is None or check:
@@ -478,8 +497,9 @@ def _take(results: list[dict[str, Any]], ids: list[int], out: dict[int, dict[str
         out[i] = r
 
 
-def check_shippable(ctl: Any) -> None:
-    """A Python law must survive cloudpickle to run in other processes."""
+def check_shippable(ctl: Any, path: str = "controller") -> None:
+    """A Python law (at ``path``) must survive cloudpickle to run in other
+    processes."""
     try:
         import cloudpickle
     except ImportError as e:
@@ -493,7 +513,7 @@ def check_shippable(ctl: Any) -> None:
         cloudpickle.loads(cloudpickle.dumps(ctl))
     except Exception as e:
         raise invalid(
-            "controller.law",
+            f"{path}.law",
             repr(ctl.law),
             f"cannot be shipped to worker processes with cloudpickle ({type(e).__name__}: {e}); "
             "sweep it with processes=None and no client (in this process)",
@@ -501,46 +521,60 @@ def check_shippable(ctl: Any) -> None:
 
 
 def _python_sample(
-    sc: Scenario, settle_band: float, steady_window_s: float, keep_trajectory: bool
+    sc: Scenario | TwoLinkScenario,
+    settle_band: float,
+    steady_window_s: float,
+    keep_trajectory: bool,
 ) -> dict[str, Any]:
-    """One sample of a Python law, with the statuses and reasons of the
-    core's batch."""
+    """One sample of a Python law (the single link's, or at a joint of the
+    arm), with the statuses, reasons and columns of the core's batch."""
     from ..errors import DivergedError
     from ..metrics import step_metrics
     from ..simulate import simulate
 
+    arm = isinstance(sc, TwoLinkScenario)
+    metrics = metrics_of(sc)
     out: dict[str, Any]
-    res = None
+    res: Any = None
     try:
-        res = simulate(sc.replace(store_profile=False, energy_balance=False))
+        if isinstance(sc, TwoLinkScenario):
+            res = sc.replace(store_profile=False).simulate()
+        else:
+            res = simulate(sc.replace(store_profile=False, energy_balance=False))
     except InvalidParameterError as e:
-        return nan_result("invalid", str(e))
+        return nan_result("invalid", str(e), metrics=metrics)
     except DivergedError as e:
         t = float(getattr(e, "t", math.nan))
-        out = nan_result("diverged", f"simulation diverged at t = {t:.6f} s", t)
+        out = nan_result("diverged", f"simulation diverged at t = {t:.6f} s", t, metrics)
         res = getattr(e, "partial", None)
     except Exception as e:  # the law failed: the sample's status, not an abort
-        out = nan_result("failed", f"{type(e).__name__}: {e}")
+        out = nan_result("failed", f"{type(e).__name__}: {e}", metrics=metrics)
         res = getattr(e, "partial", None)
     else:
         out = {"status": "ok", "reason": "", "t_diverged": math.nan}
-        out.update(
-            step_metrics(
+        # Each joint's metrics on its angle and its link's tip, {key}_{j}.
+        runs = (
+            [(f"_{j}", f"theta_{j}", f"tip_{j}", jt.theta_d) for j, jt in enumerate(sc.joints, 1)]
+            if isinstance(sc, TwoLinkScenario)
+            else [("", "theta", "tip", sc.theta_d)]
+        )
+        for suffix, theta, tip, target in runs:
+            m = step_metrics(
                 res.t,
-                res.theta,
-                res.tip,
-                sc.theta_d,
+                res.series(theta) if arm else res.theta,
+                res.series(tip) if arm else res.tip,
+                target,
                 settle_band=settle_band,
                 steady_window_s=steady_window_s,
             )
-        )
+            out.update({f"{k}{suffix}": v for k, v in m.items()})
     if keep_trajectory:
         empty = np.zeros(0)
-        out.update(
-            t=res.t if res is not None else empty,
-            theta=res.theta if res is not None else empty,
-            tip=res.tip if res is not None else empty,
-        )
+        for k in trajectory_of(sc):
+            if res is None:
+                out[k] = empty
+            else:
+                out[k] = res.t if k == "t" else (res.series(k) if arm else getattr(res, k))
     return out
 
 

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import _core
-from ..config import ProposedController, PythonController, Scenario
+from ..config import ProposedController, Scenario
 from ..errors import InvalidParameterError, OutOfMemoryError, invalid
 from ..files import why
 from ..io import FRAMES
@@ -165,15 +165,6 @@ class SweepSpec:
             ):
                 if value:
                     raise invalid(name, None, f"a sweep of the two-link arm: {why_not}")
-            for i, joint in enumerate(sc.joints, start=1):
-                if isinstance(joint.controller, PythonController):
-                    raise invalid(
-                        f"scenario.joints.{i}.controller",
-                        "(a Python law)",
-                        "a sweep of the two-link arm runs its samples in the core, which "
-                        "a Python law at a joint is not; write it as an ExpressionController "
-                        "(TwoLinkScenario.simulate runs it)",
-                    )
         if (
             self.certify
             and isinstance(sc, Scenario)
@@ -346,7 +337,8 @@ class SweepSpec:
         stacklevel: int,
     ) -> pd.DataFrame:
         _flag("progress", progress)
-        python_law = isinstance(getattr(self.scenario, "controller", None), PythonController)
+        laws = execute.python_laws(self.scenario)
+        python_law = bool(laws)
         _positive_int("processes", processes, none=True)
         if processes is not None and not python_law:
             raise invalid(
@@ -368,8 +360,9 @@ class SweepSpec:
             raise invalid(
                 given[1], None, f"give one of client, processes, executor (also given: {given[0]})"
             )
-        if python_law and given and isinstance(self.scenario, Scenario):
-            execute.check_shippable(self.scenario.controller)
+        if given:
+            for path, ctl in laws:
+                execute.check_shippable(ctl, path)
         # The frame is built after the runs, also after a Ctrl-C: import pandas
         # now, so that the answer to an interrupt does not wait for its first
         # import (~0.3 s, several times that on a loaded machine).
