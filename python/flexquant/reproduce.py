@@ -455,7 +455,7 @@ def two_link(
     lines = [
         "# The two-link arm by run",
         "",
-        "| method | " + " | ".join(f"{k} [{u}]" for k, u in TWO_LINK_COLUMNS) + " |",
+        "| run | " + " | ".join(f"{k} [{u}]" for k, u in TWO_LINK_COLUMNS) + " |",
         "|---|" + "---|" * len(TWO_LINK_COLUMNS),
     ]
     for r in rows:

@@ -27,6 +27,7 @@ from typing import Any
 
 from . import _core
 from .config import Scenario, versioned
+from .schema import CATALOG
 from .twolink import TwoLinkScenario
 
 #: The controllers of the presets, in the core's order.
@@ -206,9 +207,10 @@ def two_link(method: str = "proposed") -> TwoLinkScenario:
 
 
 def from_table(d: Mapping[str, Any]) -> Scenario | TwoLinkScenario:
-    """The scenario a file's table holds: the two-link arm's when it lists
-    ``joints``, else the single link's (:meth:`Scenario.from_dict`, with
-    the file layouts it reads).
+    """The scenario a file's table holds: the two-link arm's when it has a
+    field only the arm has (``joints``, ``elbow_mass``, ...), else the
+    single link's (:meth:`Scenario.from_dict`, with the file layouts it
+    reads).
 
     Parameters
     ----------
@@ -219,9 +221,16 @@ def from_table(d: Mapping[str, Any]) -> Scenario | TwoLinkScenario:
     -------
     Scenario or TwoLinkScenario
     """
-    if "joints" in d:
+    if _ARM_ONLY & set(d):
         return TwoLinkScenario.from_dict(versioned(d))
     return Scenario.from_dict(dict(d))
+
+
+#: The fields of the two-link arm that the single link does not have: a
+#: table with one of them is an arm's.
+_ARM_ONLY = {f["name"] for f in CATALOG[("twolink", "")]["fields"]} - {
+    f["name"] for f in CATALOG[("", "")]["fields"]
+}
 
 
 def load(path: str | Path) -> Scenario | TwoLinkScenario:

@@ -79,7 +79,13 @@ def plain(v: Any, path: str, resolve: Callable[[str, Any], Any] | None = None) -
     ``resolve`` (which evaluates them on the grid for a run), or are refused:
     they cannot be written to a file."""
     if isinstance(v, Component):
-        return v.to_dict(resolve)
+        try:
+            return v.to_dict(resolve)
+        except InvalidParameterError as e:
+            placed = _renamed(e, v.slot, path) if v.slot and path else None
+            if placed is None:
+                raise
+            raise placed from None
     if callable(v):
         if resolve is None:
             raise invalid(path, "(a function)", "a callable cannot be written to a file")

@@ -47,7 +47,16 @@ from .config import (
 )
 from .errors import invalid
 from .linear import LTI
-from .schema import CATALOG, CORE, Component, choices, components_of, from_dict, set_path
+from .schema import (
+    CATALOG,
+    CORE,
+    MIGRATIONS,
+    Component,
+    choices,
+    components_of,
+    from_dict,
+    set_path,
+)
 from .simulate import core_law
 
 if TYPE_CHECKING:
@@ -109,10 +118,10 @@ class ArmExpression(ArmController, kind="expression"):
 
         ArmExpression(
             command_1="-kp*e_1 - kd*theta_dot_1 - kc*tip_2",
-            command_2="-kp*e_2 - kd*theta_dot_2 - ki*z_2",
-            params={"kp": 2.0, "kd": 1.5, "kc": 0.5, "ki": 0.1},
+            command_2="-kp*e_2 - kd*theta_dot_2 - ki*z",
+            params={"kp": 0.3, "kd": 0.28, "kc": 0.5, "ki": 0.1},
             defs={"e_1": "theta_1 - theta_d_1", "e_2": "theta_2 - theta_d_2"},
-            states={"z_2": ("e_2", 0.0)},
+            states={"z": ("e_2", 0.0)},
         )
     """
 
@@ -126,6 +135,14 @@ class ArmExpression(ArmController, kind="expression"):
         super().__post_init__()
         self.validate()  # compiles the law: a bad expression is refused here
 
+
+def _arm_controller_of_a_single_kind(d: Mapping[str, Any]) -> Mapping[str, Any]:
+    """An arm_controller table of the layout before the slot had kinds: a
+    feedback."""
+    return d if "kind" in d else {"kind": ArmFeedback.kind, **d}
+
+
+MIGRATIONS["arm_controller"] = _arm_controller_of_a_single_kind
 
 #: The signals a law across both joints reads (besides ``t`` and
 #: ``theta_d_1``, ``theta_d_2``): each joint's measured signals with its

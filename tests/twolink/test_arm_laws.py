@@ -88,22 +88,24 @@ def test_a_sweep_varies_the_laws_params():
 
 
 def test_with_sensors_an_arm_law_reads_what_they_give():
-    # The rig's encoder and gauge at both joints: the law's command is the
-    # gain times the encoder's count (recorded as theta_measured_1), and a
-    # signal the sensors do not give is refused naming the expression.
+    # The rig's encoder and gauge at joint 1 only: the law's command is the
+    # gain times the encoder's count (recorded as theta_measured_1); of
+    # joint 1 a signal the sensors do not give is refused naming the
+    # expression, of joint 2 (no sensors, the exact state) every signal is
+    # read.
     gauge = fq.EncoderGauge(gauge_noise=0.01, seed=3)
     law = fq.ArmFeedback(inputs=("theta_1",), gain=((-1.0,), (0.0,)))
-    sc = arm(0.5).replace(elbow_inertia=5e-3, arm_controller=law)
-    sc = sc.set("joints.1.sensors", gauge).set("joints.2.sensors", gauge.replace(seed=4))
+    sc = arm(0.5).replace(elbow_inertia=5e-3, arm_controller=law).set("joints.1.sensors", gauge)
     res = sc.simulate()
     want = -(res.theta_measured_1 - sc.joints[0].theta_d)
     assert np.array_equal(res.u_d_1, want)
     assert not np.array_equal(res.theta_measured_1, res.theta_1)
-    bad = fq.ArmExpression(command_2="-tip_slope_2")
+    bad = fq.ArmExpression(command_2="-tip_slope_1 - tip_slope_2")
     with pytest.raises(InvalidParameterError) as e:
         sc.replace(arm_controller=bad).validate()
     assert e.value.name == "arm_controller.command_2"
-    assert "tip_slope_2" in str(e.value) and "tip_dot_2" in str(e.value)
+    assert "`tip_slope_1`" in str(e.value) and "tip_dot_1" in str(e.value)
+    sc.replace(arm_controller=fq.ArmExpression(command_2="-tip_slope_2")).validate()
     bad = fq.ArmFeedback(inputs=("theta_1", "root_shear_1"), gain=((0.0, 1.0), (0.0, 0.0)))
     with pytest.raises(InvalidParameterError) as e:
         sc.replace(arm_controller=bad).validate()
@@ -127,12 +129,13 @@ def test_a_bad_law_is_refused_where_it_is_written(kwargs, name, words):
     assert words in str(e.value)
 
 
-def test_a_state_named_as_the_arms_table_is_refused():
-    law = fq.ArmExpression(states={"energy": ("0", 0.0)})
+@pytest.mark.parametrize("name", ["energy", "z_2", "u_d_1"])
+def test_a_state_named_as_the_arms_result_is_refused_before_the_run(name):
+    law = fq.ArmExpression(states={name: ("0", 0.0)})
     with pytest.raises(InvalidParameterError) as e:
-        arm().replace(arm_controller=law).simulate()
+        arm().replace(arm_controller=law).validate()
     assert e.value.name == "arm_controller"
-    assert "energy" in str(e.value)
+    assert f"`{name}`" in str(e.value)
 
 
 def test_the_slot_names_its_kinds():
@@ -141,6 +144,9 @@ def test_the_slot_names_its_kinds():
     with pytest.raises(InvalidParameterError) as e:
         arm().replace(arm_controller={"kind": "lqr"})
     assert e.value.name == "arm_controller.kind"
+    # A table without a kind, the layout before the slot had kinds: a feedback.
+    old = arm().replace(arm_controller={"inputs": ["theta_1"], "gain": [[-1.0], [0.0]]})
+    assert isinstance(old.arm_controller, fq.ArmFeedback)
     assert fq.ARM_READS[:2] == ("theta_1", "theta_dot_1") and len(fq.ARM_READS) == 2 * len(
         fq.MEASURED
     )

@@ -117,3 +117,16 @@ def test_a_file_of_the_other_model_is_one_line(tmp_path, command, file, needle):
     assert len(lines) == 1 and lines[0].startswith("flexquant: error: "), proc.stderr
     assert needle in lines[0]
     assert not (tmp_path / "o").exists()
+
+
+def test_a_table_is_an_arms_by_a_field_only_the_arm_has():
+    assert isinstance(fq.scenarios.from_table({"elbow_mass": 1.0}), fq.TwoLinkScenario)
+    assert isinstance(fq.scenarios.from_table({"modes": 2}), fq.TwoLinkScenario)
+    assert isinstance(fq.scenarios.from_table({"t_end": 1.0}), fq.Scenario)
+
+
+def test_a_python_law_in_an_arms_file_is_named_where_it_sits(tmp_path):
+    law = fq.PythonController(lambda m: 0.0)
+    with pytest.raises(InvalidParameterError) as e:
+        fq.scenarios.two_link("pid").set("joints.2.controller", law).save(tmp_path / "a.toml")
+    assert e.value.name == "joints.2.controller"

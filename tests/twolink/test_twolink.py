@@ -379,9 +379,9 @@ def test_the_links_reduced_to_modes_converge_to_the_full_grid():
     # same run to rounding), and fewer modes leave an error that falls by
     # about an order of magnitude per mode. Measured on the preset's PD
     # without quantizers and dead zones (whose switching would amplify any
-    # difference), 3 s, largest gap over the largest value: theta_2 5e-4,
-    # 9e-6, 4e-8 and tip_2 3e-4, 1.3e-5, 1.1e-7 at k = 2, 4, 8; 2e-13 at
-    # k = 16. The bounds are these with a factor 3.
+    # difference), 3 s, largest gap over the largest value: theta_2 4.9e-4,
+    # 9.1e-6, 3.6e-8 and tip_2 2.7e-4, 1.25e-5, 1.1e-7 at k = 2, 4, 8;
+    # 2e-13 at k = 16. The bounds are these times 3.
     arm = fq.scenarios.two_link("pid").replace(t_end=3.0, stride=1)
     joints = tuple(j.replace(quantizer=None, dead_zone=None) for j in arm.joints)
     arm = arm.replace(joints=joints)

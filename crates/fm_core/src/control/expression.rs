@@ -175,6 +175,8 @@ impl ExprError {
 /// arm's joints), its params, defs and states.
 pub(crate) struct Source<'a> {
     pub commands: Vec<(&'static str, &'a str)>,
+    /// Whether a def named `u_a` is recorded (the single link's law).
+    pub records_u_a: bool,
     pub params: &'a BTreeMap<String, f64>,
     pub defs: &'a BTreeMap<String, String>,
     pub states: &'a BTreeMap<String, StateSpec>,
@@ -218,6 +220,7 @@ impl ExpressionParams {
     pub(crate) fn source(&self) -> Source<'_> {
         Source {
             commands: vec![("command", &self.command)],
+            records_u_a: true,
             params: &self.params,
             defs: &self.defs,
             states: &self.states,
@@ -1190,7 +1193,7 @@ impl Program {
             .map(|(k, &r)| c.graph.slope(r, (n_inputs + k) as u32, &mut HashMap::new()))
             .collect();
         let u_a = match c.names.get("u_a") {
-            Some(Meaning::Def(_)) => c.done.get("u_a").copied().flatten(),
+            Some(Meaning::Def(_)) if p.records_u_a => c.done.get("u_a").copied().flatten(),
             _ => None,
         };
         let outputs: Vec<u32> = commands.iter().chain(&rates).chain(&u_a).copied().collect();

@@ -241,6 +241,7 @@ impl ArmExpression {
                 ("command_1", &self.command_1),
                 ("command_2", &self.command_2),
             ],
+            records_u_a: false,
             params: &self.params,
             defs: &self.defs,
             states: &self.states,

@@ -267,9 +267,25 @@ impl TwoLinkConfig {
         if let Some(law) = &self.arm_controller {
             self.check_sensed(law)?;
         }
+        // The record's columns, each name checked: the arm's table and what
+        // the joints' laws, their sensors and the law across them declare.
+        let mut declared = Vec::new();
+        for (i, j) in self.joints.iter().enumerate() {
+            let path = join(&Self::joint_path(i), "controller");
+            let read = j
+                .sensors
+                .as_ref()
+                .map(|c| c.build(self.ts, j.link.length).outputs());
+            declared.push((
+                j.controller.build(&path)?.outputs(),
+                read.unwrap_or_default(),
+            ));
+        }
+        let across = self.arm_controller.as_ref().map(|c| c.build().outputs());
+        let columns = run::table(declared, across.unwrap_or_default())?.len();
         let records = steps / self.stride + 2;
-        let per_record = run::signals().len()
-            + 16
+        let per_record = 1
+            + columns
             + if self.store_profile {
                 2 * (self.n_nodes + 1)
             } else {
@@ -354,8 +370,12 @@ impl TwoLinkConfig {
                 "must be a finite angle [rad]",
             ));
         }
-        self.checked()?;
-        let arm = self.arm()?;
+        // The full grid's model, whatever `modes` says.
+        let full = TwoLinkConfig {
+            modes: None,
+            ..self.clone()
+        };
+        let arm = full.checked()?.arm;
         let (mass, mut damping, stiffness) = arm.linear_at(theta_2);
         let dim = arm.dim();
         let mut forces = nalgebra::DMatrix::zeros(dim, 2);

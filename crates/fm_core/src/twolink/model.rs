@@ -575,11 +575,9 @@ mod tests {
         }
     }
 
-    /// At zero deflection the joints see the classic rigid two-link arm's
-    /// M(theta_2) (docs/background/two_link.md, "The checks").
     /// Every mode kept, the reduction is a change of coordinates: the
     /// steps of both links loaded, bent and turning agree with the full
-    /// arm's to rounding (measured: 1e-15 of the state over 200 steps);
+    /// arm's to rounding (below 1e-12 of the state over 200 steps);
     /// the modes are mass-normalised, so the reduced constant mass of each
     /// link is the identity; a count outside 1..=2n is refused by name.
     #[test]
@@ -627,6 +625,8 @@ mod tests {
         }
     }
 
+    /// At zero deflection the joints see the classic rigid two-link arm's
+    /// M(theta_2) (docs/background/two_link.md, "The checks").
     #[test]
     fn the_rigid_limit_is_the_classic_two_link_mass_matrix() {
         let t = arm(8, 0.157);

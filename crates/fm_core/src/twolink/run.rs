@@ -105,10 +105,44 @@ pub const RESERVED: &[&str] = &[
     "to_pandas",
 ];
 
-/// Whether `name` is already taken in the record `out` or by the result
-/// ([`RESERVED`]).
-fn taken(out: &TwoLinkOutput, name: &str) -> bool {
-    RESERVED.contains(&name) || out.signals.iter().any(|s| s.name == name)
+/// The arm's record table: [`signals`], then each joint's declared outputs
+/// named `{name}_{j}` (per joint: its controller's, then its sensors'),
+/// then those of the law across the joints under their own names. A name
+/// the table or the result ([`RESERVED`]) already has is refused, naming
+/// the component that declares it.
+pub(crate) fn table(
+    joints: Vec<(Vec<Output>, Vec<Output>)>,
+    across: Vec<Output>,
+) -> FmResult<Vec<Output>> {
+    let mut out = signals();
+    let mut declare = |path: String, o: &Output, name: String, doc: String| {
+        if RESERVED.contains(&name.as_str()) || out.iter().any(|s| s.name == name) {
+            return Err(FmError::invalid(
+                path,
+                format!("(output {})", o.name),
+                format!("records `{name}`, a name the arm's result already has; rename it"),
+            ));
+        }
+        out.push(Output::new(name, o.unit.clone(), doc));
+        Ok(())
+    };
+    for (i, (controller, sensors)) in joints.iter().enumerate() {
+        let path = TwoLinkConfig::joint_path(i);
+        let each = [("controller", controller), ("sensors", sensors)];
+        for (by, outputs) in each {
+            for o in outputs {
+                let (name, doc) = (
+                    format!("{}_{}", o.name, i + 1),
+                    format!("Joint {}: {}", i + 1, o.doc),
+                );
+                declare(format!("{path}.{by}"), o, name, doc)?;
+            }
+        }
+    }
+    for o in &across {
+        declare("arm_controller".into(), o, o.name.clone(), o.doc.clone())?;
+    }
+    Ok(out)
 }
 
 /// The arm's signal table ([`signals`]), for the glue.
@@ -221,7 +255,7 @@ fn run_into(
         initial,
     } = parts;
     let mut joints = Vec::new();
-    out.signals = signals();
+    let mut declared = Vec::new();
     let built = chains.into_iter().zip(loads);
     for ((i, j), (chain, load)) in cfg.joints.iter().enumerate().zip(built) {
         let path = TwoLinkConfig::joint_path(i);
@@ -246,32 +280,11 @@ fn run_into(
         let controller = scaled(law, j.command_gain);
         let sensors = j.sensors.as_ref().map(|c| c.build(cfg.ts, j.link.length));
         let read = sensors.as_ref().map(|s| s.outputs()).unwrap_or_default();
-        let mut declared = controller.outputs();
-        let n_controller = declared.len();
-        declared.extend(read);
-        for (k, o) in declared.iter().enumerate() {
-            let name = format!("{}_{}", o.name, i + 1);
-            if taken(out, &name) {
-                let by = if k < n_controller {
-                    "controller"
-                } else {
-                    "sensors"
-                };
-                return Err(FmError::invalid(
-                    format!("{path}.{by}"),
-                    format!("(output {})", o.name),
-                    format!("records `{name}`, a name the arm's result already has; rename it"),
-                ));
-            }
-            out.signals.push(Output::new(
-                name,
-                o.unit.clone(),
-                format!("Joint {}: {}", i + 1, o.doc),
-            ));
-        }
+        let n_controller = controller.outputs().len();
+        declared.push((controller.outputs(), read));
         joints.push(JointLoop {
             outputs: vec![0.0; n_controller],
-            readings: vec![0.0; declared.len() - n_controller],
+            readings: vec![0.0; declared[i].1.len()],
             profile: Vec::new(),
             flat: Vec::new(),
             sensors,
@@ -285,21 +298,9 @@ fn run_into(
         });
     }
     let mut across = cfg.arm_controller.as_ref().map(|c| c.build());
-    let n_across = across.as_ref().map_or(0, |law| law.outputs().len());
-    for o in across.iter().flat_map(|law| law.outputs()) {
-        if taken(out, &o.name) {
-            return Err(FmError::invalid(
-                "arm_controller",
-                format!("(output {})", o.name),
-                format!(
-                    "records `{}`, a name the arm's result already has; rename it",
-                    o.name
-                ),
-            ));
-        }
-        out.signals.push(o);
-    }
-    let mut across_out = vec![0.0; n_across];
+    let across_outputs = across.as_ref().map(|law| law.outputs()).unwrap_or_default();
+    let mut across_out = vec![0.0; across_outputs.len()];
+    out.signals = table(declared, across_outputs)?;
     out.values = vec![Vec::new(); out.signals.len()];
     out.nodes = [arm.links[0].nodes(), arm.links[1].nodes()];
     out.n_steps = n_steps;
@@ -316,9 +317,18 @@ fn run_into(
     loop {
         let t = step as f64 * dt;
         let v = arm.velocities(&y).map_err(|e| diverged(e, t, step))?;
-        // The configuration and rates on the links' grids.
-        let (qf, vf) = (arm.expand(&y.rows(0, dim).into_owned()), arm.expand(&v));
-        if step % period == 0 {
+        let on_stride = step == next_record;
+        if on_stride {
+            next_record = next_record.saturating_add(cfg.stride);
+        }
+        let (control, recorded) = (step % period == 0, on_stride || step == n_steps);
+        // The configuration and rates on the links' grids, where read.
+        let (qf, vf) = if control || recorded {
+            (arm.expand(&y.rows(0, dim).into_owned()), arm.expand(&v))
+        } else {
+            (DVector::zeros(0), DVector::zeros(0))
+        };
+        if control {
             let mut m = [Measurement::ZERO; 2];
             for (i, jl) in joints.iter_mut().enumerate() {
                 let exact = measure(&arm, &qf, &vf, i, t, jl.theta_d, jl.tau);
@@ -375,11 +385,7 @@ fn run_into(
             }
             jl.tau = input.tau[i] - input.joint_damping[i] * w;
         }
-        let on_stride = step == next_record;
-        if on_stride {
-            next_record = next_record.saturating_add(cfg.stride);
-        }
-        if on_stride || step == n_steps {
+        if recorded {
             let energy = arm.energy(&y.rows(0, dim).into_owned(), &v);
             record(&arm, cfg, (t, &qf, &vf, energy), &joints, &across_out, out)?;
         }
