@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -33,6 +33,10 @@ import numpy.typing as npt
 from . import _core
 from .config import PlantParams, Scenario, check_int
 from .errors import invalid
+from .schema import short
+
+if TYPE_CHECKING:
+    from .twolink import TwoLinkScenario
 
 Array = npt.NDArray[np.float64]
 
@@ -156,7 +160,7 @@ def _index(names: tuple[str, ...], name: str, what: str) -> int:
 
 
 def lti(
-    system: Scenario | PlantParams | None = None,
+    system: Scenario | PlantParams | TwoLinkScenario | None = None,
     *,
     n_nodes: int | None = None,
     discretization: str | None = None,
@@ -164,14 +168,18 @@ def lti(
     disturbance_profile: float | npt.ArrayLike | Callable[[Array], Any] | None = None,
     modes: int | None = None,
     static_correction: bool = True,
+    theta_2: float | None = None,
 ) -> LTI:
     """The plant of a scenario (its plant, grid and discretisation) or of a
-    :class:`PlantParams` (on the default grid) as an :class:`LTI`.
+    :class:`PlantParams` (on the default grid) as an :class:`LTI`; of a
+    :class:`TwoLinkScenario`, the arm linearised about the elbow angle
+    ``theta_2`` (:meth:`TwoLinkScenario.lti`).
 
     Parameters
     ----------
     system
-        A :class:`Scenario` or a :class:`PlantParams`; None: the paper's plant.
+        A :class:`Scenario`, a :class:`PlantParams` or a
+        :class:`TwoLinkScenario`; None: the paper's plant.
     n_nodes, discretization
         Override the scenario's grid (as :class:`Scenario` takes them).
     outputs
@@ -193,6 +201,10 @@ def lti(
         feedthrough D (residual flexibility), so that the truncated model's
         low-frequency response equals the full one's; its value is
         :attr:`LTI.static_residual` either way.
+    theta_2
+        Of a two-link arm only: the elbow angle [rad] of the straight arm at
+        rest it is linearised about (required there); ``modes`` then keeps
+        the rigid motions and the first ``modes`` flexible modes.
 
     Returns
     -------
@@ -208,6 +220,25 @@ def lti(
     >>> model.a.shape, model.inputs, model.outputs
     ((6, 6), ('tau', 'disturbance'), ('theta', 'tip'))
     """
+    from .twolink import TwoLinkScenario  # here: twolink builds on this module
+
+    if isinstance(system, TwoLinkScenario):
+        given = {
+            "n_nodes": n_nodes,
+            "discretization": discretization,
+            "outputs": outputs,
+            "disturbance_profile": disturbance_profile,
+        }
+        for name, value in given.items():
+            if value is not None:
+                raise invalid(name, short(value), "applies to a single link, not the two-link arm")
+        if not static_correction:
+            raise invalid("static_correction", "False", "applies to a single link")
+        if theta_2 is None:
+            raise invalid("theta_2", None, "the two-link arm is linearised about an elbow angle")
+        return system.lti(theta_2, modes)
+    if theta_2 is not None:
+        raise invalid("theta_2", short(theta_2), "applies to the two-link arm")
     if system is None:
         sc = Scenario()
     elif isinstance(system, Scenario):
@@ -218,8 +249,7 @@ def lti(
         raise invalid(
             "system",
             type(system).__name__,
-            "must be a Scenario or a PlantParams (a TwoLinkScenario is linearised about an "
-            "elbow angle by its own lti(theta_2, modes))",
+            "must be a Scenario, a PlantParams or a TwoLinkScenario",
         )
     if n_nodes is not None:
         sc = sc.replace(n_nodes=n_nodes)

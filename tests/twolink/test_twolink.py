@@ -400,10 +400,17 @@ def test_the_links_reduced_to_modes_converge_to_the_full_grid():
     assert e.value.name == "modes" and "1..=16" in str(e.value)
 
 
-def test_the_single_links_lti_points_the_arm_to_its_own():
+def test_fq_lti_linearises_the_arm_about_an_elbow_angle():
+    arm = fq.scenarios.two_link("pid")
+    a, b = fq.lti(arm, theta_2=0.5, modes=2), arm.lti(0.5, 2)
+    assert np.array_equal(a.a, b.a) and a.outputs == b.outputs
+    for kwargs, name in (({}, "theta_2"), ({"theta_2": 0.5, "outputs": ["tip"]}, "outputs")):
+        with pytest.raises(InvalidParameterError) as e:
+            fq.lti(arm, **kwargs)
+        assert e.value.name == name
     with pytest.raises(InvalidParameterError) as e:
-        fq.lti(fq.scenarios.two_link("pid"))
-    assert e.value.name == "system" and "lti(theta_2" in str(e.value)
+        fq.lti(fq.scenarios.paper("pid"), theta_2=0.5)
+    assert e.value.name == "theta_2"
 
 
 @pytest.mark.parametrize(
