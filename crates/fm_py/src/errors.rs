@@ -148,3 +148,22 @@ impl SignalWatch {
         self.pending.lock().ok().and_then(|mut p| p.take())
     }
 }
+
+/// Why a run that may call Python laws stopped, as the user should meet it:
+/// a Ctrl-C first, then the law's own exception (kept in `law`), then the
+/// core's error; None when it did not stop.
+pub(crate) fn stop_reason(
+    py: Python<'_>,
+    watch: &SignalWatch,
+    law: &std::sync::Mutex<Option<PyErr>>,
+    err: Option<fm_core::FmError>,
+) -> Option<PyErr> {
+    let err = err?;
+    let own = law.lock().ok().and_then(|mut s| s.take());
+    Some(
+        watch
+            .take()
+            .or(own)
+            .unwrap_or_else(|| to_pyerr(py, err.into())),
+    )
+}

@@ -1,6 +1,6 @@
 //! A control law written in Python, run by the core.
 
-use fm_core::control::{Law, Measurement, Profile, N_MEASURED};
+use fm_core::control::{Controller, Law, LawController, Measurement, Profile, N_MEASURED};
 use fm_core::FmError;
 use numpy::IntoPyArray;
 use pyo3::prelude::*;
@@ -17,18 +17,42 @@ use std::sync::Mutex;
 /// the states, a tuple.
 /// An exception raised in either is kept for the caller.
 pub(crate) struct PyLaw {
-    pub(crate) command: Py<PyAny>,
-    pub(crate) rates: Option<Py<PyAny>>,
-    pub(crate) names: Vec<String>,
-    pub(crate) initial: Vec<f64>,
+    command: Py<PyAny>,
+    rates: Option<Py<PyAny>>,
+    names: Vec<String>,
+    initial: Vec<f64>,
     /// The control period the law is told (dt when closed implicitly).
-    pub(crate) ts: f64,
+    ts: f64,
     /// Whether the command reads the deflection profile.
-    pub(crate) profile: bool,
-    pub(crate) error: std::sync::Arc<Mutex<Option<PyErr>>>,
+    profile: bool,
+    error: std::sync::Arc<Mutex<Option<PyErr>>>,
 }
 
+/// A law written in Python as the glue receives it: (command, rates,
+/// states as (name, initial value), whether it reads the profile).
+pub(crate) type PyLawParts = (Py<PyAny>, Option<Py<PyAny>>, Vec<(String, f64)>, bool);
+
 impl PyLaw {
+    /// The law of `command` and `rates` with its `states` (name, initial
+    /// value), told the control period `ts`, run by a [`LawController`]; an
+    /// exception it raises is kept in `error`.
+    pub(crate) fn controller(
+        (command, rates, states, profile): PyLawParts,
+        ts: f64,
+        error: &std::sync::Arc<Mutex<Option<PyErr>>>,
+    ) -> Box<dyn Controller> {
+        let (names, initial) = states.into_iter().unzip();
+        Box::new(LawController::new(PyLaw {
+            command,
+            rates,
+            names,
+            initial,
+            ts,
+            profile,
+            error: error.clone(),
+        }))
+    }
+
     /// (values, x) as Python tuples.
     fn args<'py>(
         &self,

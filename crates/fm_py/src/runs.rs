@@ -2,7 +2,6 @@
 //! frequencies, the explicit step's limit, the chain alone, the LTI export,
 //! the grid.
 
-use fm_core::control::LawController;
 use fm_core::{Plant, Shape, SimConfig, SimOutput, Simulation};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyReadonlyArray1};
@@ -12,7 +11,7 @@ use pyo3::types::{PyDict, PyList};
 use std::sync::Mutex;
 
 use crate::convert::{checked_input, discretization_arg, matrix, ser, to_vec, vec1};
-use crate::errors::{detached, from_py, to_pyerr, SignalWatch};
+use crate::errors::{detached, from_py, stop_reason, to_pyerr, SignalWatch};
 use crate::laws::PyLaw;
 
 /// The recorded signals as arrays, walking the core's signal table: a scalar
@@ -74,31 +73,17 @@ pub(crate) fn simulate<'py>(
     let cb_error = std::sync::Arc::new(Mutex::new(None));
     let mut sim = match command {
         Some(command) => {
-            let (names, initial) = states.into_iter().unzip();
-            let law = PyLaw {
-                command,
-                rates,
-                names,
-                initial,
-                ts: cfg.ts.unwrap_or(cfg.dt),
-                profile,
-                error: cb_error.clone(),
-            };
-            Simulation::with_controller(&cfg, Box::new(LawController::new(law)))
+            let law = (command, rates, states, profile);
+            let ts = cfg.ts.unwrap_or(cfg.dt);
+            Simulation::with_controller(&cfg, PyLaw::controller(law, ts, &cb_error))
         }
         None => Simulation::new(&cfg),
     }
     .map_err(|e| to_pyerr(py, e.into()))?;
     let watch = SignalWatch::new();
     let (out, err) = py.detach(|| sim.run_keep(&|| watch.poll()));
-    let err = match (
-        watch.take(),
-        cb_error.lock().ok().and_then(|mut s| s.take()),
-        err,
-    ) {
-        (_, _, None) => return output_to_dict(py, out),
-        (Some(e), _, _) | (None, Some(e), _) => e,
-        (None, None, Some(e)) => to_pyerr(py, e.into()),
+    let Some(err) = stop_reason(py, &watch, &cb_error, err) else {
+        return output_to_dict(py, out);
     };
     // What was recorded before the stop travels with the exception.
     err.value(py).setattr("partial", output_to_dict(py, out)?)?;

@@ -3,7 +3,6 @@
 
 use std::sync::{Arc, Mutex};
 
-use fm_core::control::LawController;
 use fm_core::twolink::{JointLaws, TwoLinkConfig, TwoLinkOutput};
 use numpy::ndarray::Array2;
 use numpy::IntoPyArray;
@@ -13,8 +12,8 @@ use pyo3::types::{PyDict, PyList};
 
 use crate::batches::{batch_settings, status_dict, watched};
 use crate::convert::{matrix, ser, vec1};
-use crate::errors::{detached, from_py, from_py_fm, to_pyerr, SignalWatch};
-use crate::laws::PyLaw;
+use crate::errors::{detached, from_py, from_py_fm, stop_reason, to_pyerr, SignalWatch};
+use crate::laws::{PyLaw, PyLawParts};
 
 /// A run's record as arrays: `t`, `signals` (a list of (signal, array),
 /// the signal a dict of name, unit and doc), `profiles` (two arrays
@@ -47,10 +46,6 @@ fn output_to_dict(py: Python<'_>, o: TwoLinkOutput) -> PyResult<Bound<'_, PyDict
     Ok(d)
 }
 
-/// A law written in Python as the glue receives it: (command, rates,
-/// states as (name, initial value), whether it reads the profile).
-type PyJointLaw = (Py<PyAny>, Option<Py<PyAny>>, Vec<(String, f64)>, bool);
-
 /// Runs the arm of the dict form of `fm_core::twolink::TwoLinkConfig`;
 /// `laws`, if given, holds per joint a law written in Python (see
 /// [`PyLaw`]) or None, run in place of the joint's controller (which must
@@ -61,35 +56,17 @@ type PyJointLaw = (Py<PyAny>, Option<Py<PyAny>>, Vec<(String, f64)>, bool);
 pub(crate) fn simulate_two_link<'py>(
     py: Python<'py>,
     config: &Bound<'py, PyAny>,
-    laws: Option<[Option<PyJointLaw>; 2]>,
+    laws: Option<[Option<PyLawParts>; 2]>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let cfg: TwoLinkConfig = from_py(py, config, "")?;
     let cb_error = Arc::new(Mutex::new(None));
-    let built: JointLaws = laws.unwrap_or_default().map(|law| {
-        law.map(|(command, rates, states, profile)| {
-            let (names, initial) = states.into_iter().unzip();
-            let law = PyLaw {
-                command,
-                rates,
-                names,
-                initial,
-                ts: cfg.ts,
-                profile,
-                error: cb_error.clone(),
-            };
-            Box::new(LawController::new(law)) as Box<dyn fm_core::control::Controller>
-        })
-    });
+    let built: JointLaws = laws
+        .unwrap_or_default()
+        .map(|law| law.map(|law| PyLaw::controller(law, cfg.ts, &cb_error)));
     let watch = SignalWatch::new();
     let (out, err) = py.detach(|| fm_core::twolink::run_with(&cfg, built, &|| watch.poll()));
-    let err = match (
-        watch.take(),
-        cb_error.lock().ok().and_then(|mut s| s.take()),
-        err,
-    ) {
-        (_, _, None) => return output_to_dict(py, out),
-        (Some(e), _, _) | (None, Some(e), _) => e,
-        (None, None, Some(e)) => to_pyerr(py, e.into()),
+    let Some(err) = stop_reason(py, &watch, &cb_error, err) else {
+        return output_to_dict(py, out);
     };
     err.value(py).setattr("partial", output_to_dict(py, out)?)?;
     Err(err)
