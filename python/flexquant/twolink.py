@@ -107,6 +107,25 @@ class ArmFeedback(ArmController, kind="feedback"):
     gain: tuple[tuple[float, ...], ...] = CORE
 
 
+class ArmLinear(ArmController, kind="linear"):
+    """A linear state-space law across both joints, u = C x + D y,
+    x' = A x + B y, on the arm's signals ``inputs`` (:data:`ARM_READS` and
+    ``theta_d_1``, ``theta_d_2``): a controller designed on
+    :meth:`TwoLinkScenario.lti` (an observer-based one, say) runs as
+    designed. ``c`` and ``d`` have two rows (joint 1, joint 2); the state
+    steps exactly under zero-order hold over each control period (or is the
+    law's own step with ``period``, which must be the arm's ``ts``) and is
+    recorded as ``x_1``, ``x_2``, ..."""
+
+    inputs: tuple[str, ...] = CORE
+    a: tuple[tuple[float, ...], ...] = CORE
+    b: tuple[tuple[float, ...], ...] = CORE
+    c: tuple[tuple[float, ...], ...] = CORE
+    d: tuple[tuple[float, ...], ...] = CORE
+    x0: tuple[float, ...] = CORE
+    period: float | None = CORE
+
+
 class ArmExpression(ArmController, kind="expression"):
     """A law across both joints written as expressions, compiled and run in
     the core as an :class:`~flexquant.ExpressionController` is.
@@ -491,6 +510,7 @@ __all__ = [
     "ArmController",
     "ArmExpression",
     "ArmFeedback",
+    "ArmLinear",
     "ArmSignal",
     "Joint",
     "SIGNALS",

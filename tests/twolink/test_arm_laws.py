@@ -139,7 +139,7 @@ def test_a_state_named_as_the_arms_result_is_refused_before_the_run(name):
 
 
 def test_the_slot_names_its_kinds():
-    with pytest.raises(TypeError, match="ArmFeedback, ArmExpression"):
+    with pytest.raises(TypeError, match="ArmFeedback, ArmLinear, ArmExpression"):
         fq.ArmController()
     with pytest.raises(InvalidParameterError) as e:
         arm().replace(arm_controller={"kind": "lqr"})
@@ -150,3 +150,39 @@ def test_the_slot_names_its_kinds():
     assert fq.ARM_READS[:2] == ("theta_1", "theta_dot_1") and len(fq.ARM_READS) == 2 * len(
         fq.MEASURED
     )
+
+
+def test_a_linear_law_across_the_joints_is_its_expression_law():
+    # A PD at joint 1 and a PI at joint 2 whose integral also feeds joint 1,
+    # as a linear law (the state stepped exactly under zero-order hold:
+    # x + ts e, A = 0) and as expressions (the exponential Euler step, the
+    # same x + ts e): the same arm to rounding (measured 5e-15 to 1.4e-13
+    # of the motion; the actuators ideal so that no quantizer level flips on a
+    # rounding). The state is recorded as x_1.
+    sc = arm(2.0)
+    sc = sc.replace(joints=tuple(j.replace(quantizer=None, dead_zone=None) for j in sc.joints))
+    names = ("theta_1", "theta_d_1", "theta_dot_1", "theta_2", "theta_d_2", "theta_dot_2")
+    linear = fq.ArmLinear(
+        inputs=names,
+        a=((0.0,),),
+        b=((0.0, 0.0, 0.0, 1.0, -1.0, 0.0),),
+        c=((-0.05,), (-0.1,)),
+        d=((-1.4, 1.4, -1.3, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, -0.3, 0.3, -0.28)),
+    )
+    expr = fq.ArmExpression(
+        command_1="-1.4*(theta_1 - theta_d_1) - 1.3*theta_dot_1 - 0.05*z",
+        command_2="-0.3*(theta_2 - theta_d_2) - 0.28*theta_dot_2 - 0.1*z",
+        states={"z": ("theta_2 - theta_d_2", 0.0)},
+    )
+    a, b = sc.replace(arm_controller=linear).simulate(), sc.replace(arm_controller=expr).simulate()
+    assert np.max(np.abs(a.x_1)) > 0.1  # the integral matters
+    assert np.max(np.abs(a.x_1 - b.z)) < 1e-12 * np.max(np.abs(b.z))
+    for s in ("theta_1", "theta_2", "tip_1", "tip_2"):
+        scale = np.max(np.abs(b.series(s)))
+        assert np.max(np.abs(a.series(s) - b.series(s))) < 1e-12 * scale, s
+    with pytest.raises(InvalidParameterError) as e:
+        fq.ArmLinear(inputs=("theta_3",), d=((1.0,), (0.0,))).validate()
+    assert e.value.name == "arm_controller.inputs.1" and "theta_d_2" in str(e.value)
+    with pytest.raises(InvalidParameterError) as e:
+        sc.replace(arm_controller=linear.replace(period=2e-3)).validate()
+    assert e.value.name == "arm_controller.period"

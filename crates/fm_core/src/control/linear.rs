@@ -82,64 +82,8 @@ impl LinearParams {
                 ));
             }
         }
-        let n = self.order();
-        let p = self.inputs.len();
-        let shape = |field: &str, rows: usize, cols: usize, what: &str| -> FmResult<()> {
-            Err(FmError::invalid(
-                join(path, field),
-                format!("{rows} x {cols}"),
-                what.to_string(),
-            ))
-        };
-        if let Some(r) = self.a.iter().position(|row| row.len() != n) {
-            return shape(
-                &format!("a.{}", r + 1),
-                1,
-                self.a[r].len(),
-                &format!("must hold n = {n} values (A is n x n, n the number of its rows)"),
-            );
-        }
-        if self.b.len() != n {
-            return shape(
-                "b",
-                self.b.len(),
-                p,
-                &format!("must have n = {n} rows (the rows of a), one value per input"),
-            );
-        }
-        if let Some(r) = self.b.iter().position(|row| row.len() != p) {
-            return shape(
-                &format!("b.{}", r + 1),
-                1,
-                self.b[r].len(),
-                &format!("must hold one value per input ({p}: {:?})", self.inputs),
-            );
-        }
-        if self.c.len() != n {
-            return shape(
-                "c",
-                1,
-                self.c.len(),
-                &format!("must hold n = {n} values (the rows of a)"),
-            );
-        }
-        if self.d.len() != p {
-            return shape(
-                "d",
-                1,
-                self.d.len(),
-                &format!("must hold one value per input ({p}: {:?})", self.inputs),
-            );
-        }
-        if !self.x0.is_empty() && self.x0.len() != n {
-            return shape(
-                "x0",
-                1,
-                self.x0.len(),
-                &format!("must hold n = {n} values (the rows of a), or be empty for zero"),
-            );
-        }
-        Ok(())
+        let rows = [(("c", self.c.as_slice()), ("d", self.d.as_slice()))];
+        check_state_space(path, &self.inputs, &self.a, &self.b, &rows, &self.x0)
     }
 
     /// A discrete law runs only in a sampled loop of its own period: checked
@@ -185,6 +129,83 @@ impl super::ControllerKind for LinearParams {
     }
 }
 
+/// One output of a state-space law as its checks see it: its `c` row and
+/// its `d` row, each with the field that names it in errors.
+pub(crate) type OutputRows<'a> = ((&'a str, &'a [f64]), (&'a str, &'a [f64]));
+
+/// Checks the shapes of a state-space law on the signals `inputs` (p of
+/// them): `a` n x n (n its rows), `b` n x p, each output's `c` row n values
+/// and `d` row p values (each named in errors by its field), `x0` n values
+/// or none. Errors name `{path}.{field}`.
+pub(crate) fn check_state_space(
+    path: &str,
+    inputs: &[String],
+    a: &[Vec<f64>],
+    b: &[Vec<f64>],
+    outputs: &[OutputRows<'_>],
+    x0: &[f64],
+) -> FmResult<()> {
+    let (n, p) = (a.len(), inputs.len());
+    let shape = |field: &str, rows: usize, cols: usize, what: &str| -> FmResult<()> {
+        Err(FmError::invalid(
+            join(path, field),
+            format!("{rows} x {cols}"),
+            what.to_string(),
+        ))
+    };
+    if let Some(r) = a.iter().position(|row| row.len() != n) {
+        return shape(
+            &format!("a.{}", r + 1),
+            1,
+            a[r].len(),
+            &format!("must hold n = {n} values (A is n x n, n the number of its rows)"),
+        );
+    }
+    if b.len() != n {
+        return shape(
+            "b",
+            b.len(),
+            p,
+            &format!("must have n = {n} rows (the rows of a), one value per input"),
+        );
+    }
+    if let Some(r) = b.iter().position(|row| row.len() != p) {
+        return shape(
+            &format!("b.{}", r + 1),
+            1,
+            b[r].len(),
+            &format!("must hold one value per input ({p}: {inputs:?})"),
+        );
+    }
+    for ((c_field, c), (d_field, d)) in outputs {
+        if c.len() != n {
+            return shape(
+                c_field,
+                1,
+                c.len(),
+                &format!("must hold n = {n} values (the rows of a)"),
+            );
+        }
+        if d.len() != p {
+            return shape(
+                d_field,
+                1,
+                d.len(),
+                &format!("must hold one value per input ({p}: {inputs:?})"),
+            );
+        }
+    }
+    if !x0.is_empty() && x0.len() != n {
+        return shape(
+            "x0",
+            1,
+            x0.len(),
+            &format!("must hold n = {n} values (the rows of a), or be empty for zero"),
+        );
+    }
+    Ok(())
+}
+
 /// Where an input is read from.
 #[derive(Debug, Clone, Copy)]
 enum Input {
@@ -211,71 +232,70 @@ struct Step {
     gamma: Vec<f64>,
 }
 
+/// The state of a linear law x' = A x + B y (or x_{k+1} = A x_k + B y_k
+/// with a `period`) and its exact step under zero-order hold, whatever the
+/// law's outputs: the single link's law and the arm's law across its joints
+/// read it.
 #[derive(Debug, Clone)]
-pub(crate) struct LinearController {
-    inputs: Vec<Input>,
+pub(crate) struct StateSpace {
     n: usize,
+    np: usize,
     a: DMatrix<f64>,
     b: DMatrix<f64>,
-    c: Vec<f64>,
-    d: Vec<f64>,
-    x0: Vec<f64>,
     period: Option<f64>,
+    /// Where a discrete law's period is named in errors.
+    period_path: String,
+    x0: Vec<f64>,
     x: Vec<f64>,
-    /// The inputs of the last update and the next state (scratch).
-    y: Vec<f64>,
     next: Vec<f64>,
     step: Option<Step>,
 }
 
-impl LinearController {
-    pub(crate) fn new(p: &LinearParams) -> Self {
-        let n = p.order();
-        let np = p.inputs.len();
-        let inputs = p
-            .inputs
-            .iter()
-            .map(|name| match MEASURED.iter().position(|s| s.name == name) {
-                Some(i) => Input::Measured(i),
-                None => Input::ThetaD,
-            })
-            .collect();
-        let x0 = if p.x0.is_empty() {
+impl StateSpace {
+    /// The law of the rows `a` (n x n) and `b` (n x `np`), from `x0` (empty:
+    /// zero); a discrete one's period is `period_path` in errors.
+    pub(crate) fn new(
+        a: &[Vec<f64>],
+        b: &[Vec<f64>],
+        np: usize,
+        x0: &[f64],
+        period: Option<f64>,
+        period_path: &str,
+    ) -> Self {
+        let n = a.len();
+        let x0 = if x0.is_empty() {
             vec![0.0; n]
         } else {
-            p.x0.clone()
+            x0.to_vec()
         };
-        LinearController {
-            inputs,
+        StateSpace {
             n,
-            a: DMatrix::from_fn(n, n, |i, j| p.a[i][j]),
-            b: DMatrix::from_fn(n, np, |i, j| p.b[i][j]),
-            c: p.c.clone(),
-            d: p.d.clone(),
+            np,
+            a: DMatrix::from_fn(n, n, |i, j| a[i][j]),
+            b: DMatrix::from_fn(n, np, |i, j| b[i][j]),
+            period,
+            period_path: period_path.to_string(),
             x: x0.clone(),
             x0,
-            period: p.period,
-            y: vec![0.0; np],
             next: vec![0.0; n],
             step: None,
         }
     }
 
-    fn law(&self, m: &Measurement) -> f64 {
-        let cx: f64 = self.c.iter().zip(&self.x).map(|(c, x)| c * x).sum();
-        let dy: f64 = self
-            .d
-            .iter()
-            .zip(&self.inputs)
-            .map(|(d, i)| d * i.read(m))
-            .sum();
-        cx + dy
+    /// The current state.
+    pub(crate) fn x(&self) -> &[f64] {
+        &self.x
+    }
+
+    /// Back to the initial state.
+    pub(crate) fn reset(&mut self) {
+        self.x.copy_from_slice(&self.x0);
     }
 
     /// Sets up the state's step over `ts`, once per period.
     fn ensure_step(&mut self, ts: f64) -> FmResult<()> {
         if !matches!(&self.step, Some(s) if s.ts == ts) {
-            let (n, np) = (self.n, self.inputs.len());
+            let (n, np) = (self.n, self.np);
             let (phi, gamma) = match self.period {
                 Some(period) => {
                     if (ts - period).abs() > PERIOD_RTOL * period {
@@ -283,7 +303,8 @@ impl LinearController {
                             "ts",
                             Num(ts),
                             format!(
-                                "must equal the discrete law's period controller.period = {} s",
+                                "must equal the discrete law's period {} = {} s",
+                                self.period_path,
                                 Num(period)
                             ),
                         ));
@@ -306,6 +327,72 @@ impl LinearController {
             });
         }
         Ok(())
+    }
+
+    /// Advances the state over `ts` with the inputs `y` held.
+    pub(crate) fn advance(&mut self, y: &[f64], ts: f64) -> FmResult<()> {
+        self.ensure_step(ts)?;
+        let (n, np) = (self.n, self.np);
+        if let Some(step) = &self.step {
+            for (r, out) in self.next.iter_mut().enumerate() {
+                let px: f64 = step.phi[r * n..(r + 1) * n]
+                    .iter()
+                    .zip(&self.x)
+                    .map(|(a, x)| a * x)
+                    .sum();
+                let gy: f64 = step.gamma[r * np..(r + 1) * np]
+                    .iter()
+                    .zip(y)
+                    .map(|(g, y)| g * y)
+                    .sum();
+                *out = px + gy;
+            }
+        }
+        std::mem::swap(&mut self.x, &mut self.next);
+        Ok(())
+    }
+
+    /// c x + d y of one output row.
+    pub(crate) fn output(&self, c: &[f64], d: &[f64], y: impl Iterator<Item = f64>) -> f64 {
+        let cx: f64 = c.iter().zip(&self.x).map(|(c, x)| c * x).sum();
+        let dy: f64 = d.iter().zip(y).map(|(d, y)| d * y).sum();
+        cx + dy
+    }
+}
+
+#[derive(Debug, Clone)]
+pub(crate) struct LinearController {
+    inputs: Vec<Input>,
+    state: StateSpace,
+    c: Vec<f64>,
+    d: Vec<f64>,
+    /// The inputs of the last update (scratch).
+    y: Vec<f64>,
+}
+
+impl LinearController {
+    pub(crate) fn new(p: &LinearParams) -> Self {
+        let np = p.inputs.len();
+        let inputs = p
+            .inputs
+            .iter()
+            .map(|name| match MEASURED.iter().position(|s| s.name == name) {
+                Some(i) => Input::Measured(i),
+                None => Input::ThetaD,
+            })
+            .collect();
+        LinearController {
+            inputs,
+            state: StateSpace::new(&p.a, &p.b, np, &p.x0, p.period, "controller.period"),
+            c: p.c.clone(),
+            d: p.d.clone(),
+            y: vec![0.0; np],
+        }
+    }
+
+    fn law(&self, m: &Measurement) -> f64 {
+        self.state
+            .output(&self.c, &self.d, self.inputs.iter().map(|i| i.read(m)))
     }
 }
 
@@ -333,24 +420,7 @@ impl Controller for LinearController {
         for (y, i) in self.y.iter_mut().zip(&self.inputs) {
             *y = i.read(m);
         }
-        self.ensure_step(ts)?;
-        let (n, np) = (self.n, self.inputs.len());
-        if let Some(step) = &self.step {
-            for (r, out) in self.next.iter_mut().enumerate() {
-                let px: f64 = step.phi[r * n..(r + 1) * n]
-                    .iter()
-                    .zip(&self.x)
-                    .map(|(a, x)| a * x)
-                    .sum();
-                let gy: f64 = step.gamma[r * np..(r + 1) * np]
-                    .iter()
-                    .zip(&self.y)
-                    .map(|(g, y)| g * y)
-                    .sum();
-                *out = px + gy;
-            }
-        }
-        std::mem::swap(&mut self.x, &mut self.next);
+        self.state.advance(&self.y, ts)?;
         Ok(u_d)
     }
 
@@ -359,7 +429,7 @@ impl Controller for LinearController {
     }
 
     fn reset(&mut self) {
-        self.x.copy_from_slice(&self.x0);
+        self.state.reset();
     }
 }
 

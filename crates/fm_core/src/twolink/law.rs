@@ -9,9 +9,10 @@ use std::collections::BTreeMap;
 
 use crate::control::output_named;
 use crate::control::{
-    ExprError, Measurement, Program, Source, StateSpec, States, MEASURED, N_MEASURED,
+    check_state_space, ExprError, Measurement, Program, Source, StateSpace, StateSpec, States,
+    MEASURED, N_MEASURED,
 };
-use crate::error::{FmError, FmResult};
+use crate::error::{FmError, FmResult, Num};
 use crate::schema::{join, Rule};
 use crate::signals::Output;
 use crate::{kinds, params};
@@ -80,6 +81,11 @@ pub trait ArmControllerKind {
     /// The measured signals it reads: (joint 0 or 1, the signal's name in
     /// `MEASURED`, the field of the law that reads it first).
     fn reads(&self) -> Vec<(usize, &'static str, String)>;
+
+    /// The checks that need the loop's control period `ts`.
+    fn check_ts(&self, _ts: f64) -> FmResult<()> {
+        Ok(())
+    }
 }
 
 /// A law across the joints as the arm's loop runs it.
@@ -99,6 +105,7 @@ kinds! {
     /// gain = [[...], [...]]}`. It reads both joints' signals `{name}_{j}`.
     pub enum ArmControllerConfig => dyn ArmControllerKind {
         Feedback(ArmFeedback) = "feedback",
+        Linear(ArmLinear) = "linear",
         Expression(ArmExpression) = "expression",
     }
 }
@@ -207,6 +214,149 @@ impl ArmController for Feedback {
 
     fn outputs(&self) -> Vec<Output> {
         Vec::new()
+    }
+}
+
+params! {
+    /// A linear state-space law across both joints: u = C x + D y,
+    /// x' = A x + B y (or x_{k+1} = A x_k + B y_k with `period`), y the
+    /// arm's signals named by `inputs` (ARM_READS, theta_d_1, theta_d_2),
+    /// u = (u_1, u_2); its state advances exactly under zero-order hold, as
+    /// the single link's linear law's does, and is recorded as x_1..x_n. A
+    /// static gain u = D y when a, b, c are empty (no error read: give the
+    /// angle and its theta_d both, or use a feedback).
+    pub struct ArmLinear {
+        /// The signals y the law reads, in order: theta_1, ..., tau_last_2
+        /// (ARM_READS) or theta_d_1, theta_d_2.
+        pub inputs: Vec<String> = Vec::new(), Rule::Any;
+        /// State matrix A, n rows of n (empty for a static gain).
+        pub a: Vec<Vec<f64>> = Vec::new(), Rule::Finite;
+        /// Input matrix B, n rows of one value per input.
+        pub b: Vec<Vec<f64>> = Vec::new(), Rule::Finite;
+        /// Output matrix C, two rows (joint 1, joint 2) of n values.
+        pub c: Vec<Vec<f64>> = vec![Vec::new(), Vec::new()], Rule::Finite;
+        /// Feedthrough D, two rows of one value per input [N m per unit].
+        pub d: Vec<Vec<f64>> = vec![Vec::new(), Vec::new()], Rule::Finite;
+        /// Initial state x(0), n values; empty: zero.
+        pub x0: Vec<f64> = Vec::new(), Rule::Finite;
+        /// Sample period [s] of a discrete law (it must equal the arm's ts);
+        /// absent: a continuous law.
+        pub period: Option<f64> = None, Rule::Positive;
+    }
+    check(p, path) {
+        for (i, name) in p.inputs.iter().enumerate() {
+            if measured_input(name).is_none() {
+                let known: Vec<&str> = INPUTS.iter().skip(1).map(String::as_str).collect();
+                return Err(FmError::invalid(
+                    join(path, &format!("inputs.{}", i + 1)),
+                    format!("{name:?}"),
+                    format!("is not a signal of the arm; must be one of {}", known.join(", ")),
+                ));
+            }
+        }
+        for (field, rows) in [("c", &p.c), ("d", &p.d)] {
+            if rows.len() != 2 {
+                return Err(FmError::invalid(
+                    join(path, field),
+                    format!("{} rows", rows.len()),
+                    "must have two rows, one per joint",
+                ));
+            }
+        }
+        let outputs = [
+            (("c.1", p.c[0].as_slice()), ("d.1", p.d[0].as_slice())),
+            (("c.2", p.c[1].as_slice()), ("d.2", p.d[1].as_slice())),
+        ];
+        check_state_space(path, &p.inputs, &p.a, &p.b, &outputs, &p.x0)
+    }
+}
+
+/// The place in the input table of a signal a law across the joints may
+/// read by name (every input but `t`).
+fn measured_input(name: &str) -> Option<usize> {
+    INPUTS.iter().skip(1).position(|n| n == name).map(|k| k + 1)
+}
+
+impl ArmControllerKind for ArmLinear {
+    fn build(&self) -> Box<dyn ArmController> {
+        Box::new(LinearLaw {
+            places: self
+                .inputs
+                .iter()
+                .map(|n| measured_input(n).unwrap_or(0))
+                .collect(),
+            state: StateSpace::new(
+                &self.a,
+                &self.b,
+                self.inputs.len(),
+                &self.x0,
+                self.period,
+                "arm_controller.period",
+            ),
+            c: self.c.clone(),
+            d: self.d.clone(),
+            y: vec![0.0; self.inputs.len()],
+        })
+    }
+
+    fn reads(&self) -> Vec<(usize, &'static str, String)> {
+        self.inputs
+            .iter()
+            .enumerate()
+            .filter_map(|(i, n)| {
+                let (j, s) = measured_of(measured_input(n)?)?;
+                Some((j, s, format!("inputs.{}", i + 1)))
+            })
+            .collect()
+    }
+
+    fn check_ts(&self, ts: f64) -> FmResult<()> {
+        match self.period {
+            Some(period) if (ts - period).abs() > 1e-9 * period => Err(FmError::invalid(
+                "arm_controller.period",
+                Num(period),
+                format!("must equal the arm's control period ts = {} s", Num(ts)),
+            )),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// [`ArmLinear`] built: each input's place, the state and the output rows.
+struct LinearLaw {
+    places: Vec<usize>,
+    state: StateSpace,
+    c: Vec<Vec<f64>>,
+    d: Vec<Vec<f64>>,
+    /// The inputs of the instant (scratch).
+    y: Vec<f64>,
+}
+
+impl ArmController for LinearLaw {
+    fn update(&mut self, m: &[Measurement; 2], ts: f64, out: &mut [f64]) -> FmResult<[f64; 2]> {
+        let v = inputs(m);
+        for (y, &k) in self.y.iter_mut().zip(&self.places) {
+            *y = v[k];
+        }
+        let u = std::array::from_fn(|i| {
+            self.state
+                .output(&self.c[i], &self.d[i], self.y.iter().copied())
+        });
+        out.copy_from_slice(self.state.x());
+        self.state.advance(&self.y, ts)?;
+        Ok(u)
+    }
+
+    fn outputs(&self) -> Vec<Output> {
+        (1..=self.state.x().len())
+            .map(|k| {
+                Output::new(
+                    format!("x_{k}"),
+                    "",
+                    format!("State {k} of the linear law across the joints."),
+                )
+            })
+            .collect()
     }
 }
 
@@ -384,5 +534,56 @@ mod tests {
         assert_eq!(fb.reads().len(), 16);
         assert_eq!(ex.reads().len(), 16);
         assert_eq!(ex.reads()[9], (1, "theta_dot", "command_1".to_string()));
+    }
+
+    /// A first-order lag per joint, x_i' = (y_i - x_i) / T on each joint's
+    /// angle held at 1 and 2: u_i = x_i(t) = y_i (1 - e^{-t/T}) at every
+    /// instant, whatever the periods (the exact zero-order-hold step), and
+    /// the states are recorded before they advance. A discrete law's
+    /// period must be the arm's ts.
+    #[test]
+    fn a_linear_law_across_the_joints_steps_exactly() {
+        let tc = 0.3;
+        let p = ArmLinear {
+            inputs: vec!["theta_1".into(), "theta_2".into()],
+            a: vec![vec![-1.0 / tc, 0.0], vec![0.0, -1.0 / tc]],
+            b: vec![vec![1.0 / tc, 0.0], vec![0.0, 1.0 / tc]],
+            c: vec![vec![1.0, 0.0], vec![0.0, 1.0]],
+            d: vec![vec![0.0, 0.0], vec![0.0, 0.0]],
+            ..Default::default()
+        };
+        crate::schema::Params::validate(&p, "arm_controller").unwrap();
+        let mut law = p.build();
+        let mut m = [Measurement::ZERO; 2];
+        (m[0].theta, m[1].theta) = (1.0, 2.0);
+        let (mut t, mut out) = (0.0, [0.0; 2]);
+        for ts in [0.01, 0.2, 0.05, 1.0] {
+            let u = law.update(&m, ts, &mut out).unwrap();
+            let want = 1.0 - (-t / tc).exp();
+            assert!(
+                (u[0] - want).abs() < 1e-14 && (u[1] - 2.0 * want).abs() < 1e-14,
+                "{u:?}"
+            );
+            assert_eq!(out, u);
+            t += ts;
+        }
+        assert_eq!(law.outputs().len(), 2);
+        let discrete = ArmLinear {
+            period: Some(2e-3),
+            ..p.clone()
+        };
+        assert!(discrete.check_ts(2e-3).is_ok());
+        match discrete.check_ts(1e-3) {
+            Err(FmError::InvalidParameter { name, .. }) => {
+                assert_eq!(name, "arm_controller.period")
+            }
+            other => panic!("{other:?}"),
+        }
+        let mut bad = p;
+        bad.d.pop();
+        match crate::schema::Params::validate(&bad, "arm_controller") {
+            Err(FmError::InvalidParameter { name, .. }) => assert_eq!(name, "arm_controller.d"),
+            other => panic!("{other:?}"),
+        }
     }
 }

@@ -9,7 +9,7 @@ pub mod law;
 pub mod model;
 pub mod run;
 
-pub use law::{ArmControllerConfig, ArmExpression, ArmFeedback, ARM_READS};
+pub use law::{ArmControllerConfig, ArmExpression, ArmFeedback, ArmLinear, ARM_READS};
 pub use model::{Bodies, StepInput, TwoLink};
 pub use run::{run, run_with, JointLaws, TwoLinkOutput, SIGNALS};
 
@@ -266,6 +266,7 @@ impl TwoLinkConfig {
         }
         if let Some(law) = &self.arm_controller {
             self.check_sensed(law)?;
+            law.as_dyn().check_ts(self.ts)?;
         }
         // The record's columns, each name checked: the arm's table and what
         // the joints' laws, their sensors and the law across them declare.
