@@ -20,10 +20,11 @@ Converting to and from the dict/TOML layout is generic (:func:`to_dict`,
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import inspect
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from typing import TYPE_CHECKING, Any, ClassVar, TypeVar, cast, dataclass_transform
 
 import numpy as np
@@ -79,13 +80,8 @@ def plain(v: Any, path: str, resolve: Callable[[str, Any], Any] | None = None) -
     ``resolve`` (which evaluates them on the grid for a run), or are refused:
     they cannot be written to a file."""
     if isinstance(v, Component):
-        try:
+        with named_at(v.slot, path):
             return v.to_dict(resolve)
-        except InvalidParameterError as e:
-            placed = _renamed(e, v.slot, path) if v.slot and path else None
-            if placed is None:
-                raise
-            raise placed from None
     if callable(v):
         if resolve is None:
             raise invalid(path, "(a function)", "a callable cannot be written to a file")
@@ -364,13 +360,8 @@ def from_dict(slot: str, d: Any) -> Any:
         # A nested component's errors name it where it sits (``joints.2.theta_d``).
         where = cls._path(key)
         if isinstance(v, Mapping):
-            try:
+            with named_at(field_slot, where):
                 v = from_dict(field_slot, v)
-            except InvalidParameterError as e:
-                placed = _renamed(e, field_slot, where)
-                if placed is None:
-                    raise
-                raise placed from None
         elif isinstance(v, list | tuple):
             v = components_of(field_slot, v, where)
         kwargs[key] = v
@@ -383,13 +374,8 @@ def components_of(slot: str, items: Any, path: str = "") -> tuple[Any, ...]:
     (``joints.2.theta_d``)."""
     out = []
     for i, x in enumerate(items, start=1):
-        try:
+        with named_at(slot, f"{path}.{i}" if path else ""):
             out.append(x if isinstance(x, Component) else from_dict(slot, x))
-        except InvalidParameterError as e:
-            placed = _renamed(e, slot, f"{path}.{i}") if path else None
-            if placed is None:
-                raise
-            raise placed from None
     return tuple(out)
 
 
@@ -448,34 +434,33 @@ def set_paths(obj: C, changes: Mapping[str, Any]) -> C:
 
 
 def _set(node: Any, parts: list[str], value: Any, path: str, done: list[str]) -> Any:
-    if not isinstance(node, Component) or not node.slot:
+    # A component names its fields under its slot (``controller.kp``); the
+    # error names them where the user put it (``joints.2.controller.kp``).
+    slot = node.slot if isinstance(node, Component) else ""
+    with named_at(slot, ".".join(done), mark=True):
         return _set_in(node, parts, value, path, done)
+
+
+@contextlib.contextmanager
+def named_at(slot: str, path: str, mark: bool = False) -> Iterator[None]:
+    """Within it, an :class:`InvalidParameterError` naming a field of the
+    component at ``slot`` (``slot.x``) is raised naming the same field at
+    ``path`` (``path.x``); one naming another, or placed already, passes
+    as it is, as does every error when ``slot`` or ``path`` is empty (the
+    component sits at the top). With ``mark`` the error is placed for good:
+    the components around it leave its name alone."""
     try:
-        return _set_in(node, parts, value, path, done)
+        yield
     except InvalidParameterError as e:
-        # A component names its fields under its slot (``controller.kp``);
-        # the error names them where the user put it (``joints.2.controller.kp``).
-        placed = _renamed(e, node.slot, ".".join(done), mark=True)
-        if placed is None:
+        name = str(getattr(e, "name", ""))
+        own = name == slot or name.startswith(f"{slot}.")
+        if not (slot and path and own) or getattr(e, "_placed", False):
             raise
+        value, reason = getattr(e, "value", None), str(getattr(e, "reason", ""))
+        placed = invalid(path + name[len(slot) :], value, reason)
+        if mark:
+            placed._placed = True  # type: ignore[attr-defined]
         raise placed from None
-
-
-def _renamed(
-    e: InvalidParameterError, slot: str, path: str, mark: bool = False
-) -> InvalidParameterError | None:
-    """``e`` naming a field of the component at ``slot`` (``slot.x``) as the
-    same field at ``path`` (``path.x``); None when it names another, or was
-    placed already (``mark``: this error is placed for good)."""
-    name = str(getattr(e, "name", ""))
-    if getattr(e, "_placed", False) or not (name == slot or name.startswith(f"{slot}.")):
-        return None
-    placed = invalid(
-        path + name[len(slot) :], getattr(e, "value", None), str(getattr(e, "reason", ""))
-    )
-    if mark:
-        placed._placed = True  # type: ignore[attr-defined]
-    return placed
 
 
 def _set_in(node: Any, parts: list[str], value: Any, path: str, done: list[str]) -> Any:
@@ -508,13 +493,8 @@ def _set_in(node: Any, parts: list[str], value: Any, path: str, done: list[str])
                 raise invalid(path, repr(value), f"`{'.'.join([*done, head])}` is not set here")
             new = _set(current, rest, value, path, [*done, head])
         elif field_slot is not None and isinstance(value, Mapping):
-            try:
+            with named_at(field_slot, ".".join([*done, head]), mark=True):
                 new = from_dict(field_slot, value)
-            except InvalidParameterError as e:
-                placed = _renamed(e, field_slot, ".".join([*done, head]), mark=True)
-                if placed is None:
-                    raise
-                raise placed from None
         else:
             new = value
         return dataclasses.replace(node, **{head: new})

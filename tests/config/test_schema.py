@@ -318,3 +318,13 @@ def test_a_slots_base_is_not_a_component_and_says_which_are():
     for base, kind in ((fq.Sensors, "EncoderGauge"), (fq.Controller, "PIDController")):
         with pytest.raises(TypeError, match=f"base of the .* kinds.*{kind}"):
             base()
+
+
+def test_a_component_set_at_the_top_names_its_own_fields():
+    # set_path on a component itself (not inside a scenario): the error names
+    # the field under the component's slot, as its constructor does.
+    from flexquant.schema import set_path
+
+    with pytest.raises(InvalidParameterError) as e:
+        set_path(fq.PIDController(), "kp", "abc")
+    assert e.value.name == "controller.kp"
