@@ -532,7 +532,6 @@ def _python_sample(
     from ..metrics import step_metrics
     from ..simulate import simulate
 
-    arm = isinstance(sc, TwoLinkScenario)
     metrics = metrics_of(sc)
     out: dict[str, Any]
     res: Any = None
@@ -561,8 +560,8 @@ def _python_sample(
         for suffix, theta, tip, target in runs:
             m = step_metrics(
                 res.t,
-                res.series(theta) if arm else res.theta,
-                res.series(tip) if arm else res.tip,
+                res.series(theta),
+                res.series(tip),
                 target,
                 settle_band=settle_band,
                 steady_window_s=steady_window_s,
@@ -574,7 +573,7 @@ def _python_sample(
             if res is None:
                 out[k] = empty
             else:
-                out[k] = res.t if k == "t" else (res.series(k) if arm else getattr(res, k))
+                out[k] = res.t if k == "t" else res.series(k)
     return out
 
 

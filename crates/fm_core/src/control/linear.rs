@@ -89,27 +89,34 @@ impl LinearParams {
     /// A discrete law runs only in a sampled loop of its own period: checked
     /// against the run's `ts` before the run (errors name `{path}.period`).
     fn check_period(&self, ts: Option<f64>, path: &str) -> FmResult<()> {
-        let Some(period) = self.period else {
-            return Ok(());
-        };
-        let name = join(path, "period");
-        match ts {
-            None => Err(FmError::invalid(
-                &name,
-                Num(period),
-                format!(
-                    "a discrete law runs in a sampled loop: set ts = {} s, or drop period \
-                     for a continuous law",
-                    Num(period)
-                ),
-            )),
-            Some(ts) if (ts - period).abs() > PERIOD_RTOL * period => Err(FmError::invalid(
-                &name,
-                Num(period),
-                format!("must equal the control period ts = {} s", Num(ts)),
-            )),
-            Some(_) => Ok(()),
-        }
+        check_period(self.period, ts, path)
+    }
+}
+
+/// A discrete law's `period` (None: a continuous law) against the loop's
+/// `ts` (None: continuous time): a discrete law runs only in a sampled loop
+/// of its own period. Errors name `{path}.period`.
+pub(crate) fn check_period(period: Option<f64>, ts: Option<f64>, path: &str) -> FmResult<()> {
+    let Some(period) = period else {
+        return Ok(());
+    };
+    let name = join(path, "period");
+    match ts {
+        None => Err(FmError::invalid(
+            &name,
+            Num(period),
+            format!(
+                "a discrete law runs in a sampled loop: set ts = {} s, or drop period \
+                 for a continuous law",
+                Num(period)
+            ),
+        )),
+        Some(ts) if (ts - period).abs() > PERIOD_RTOL * period => Err(FmError::invalid(
+            &name,
+            Num(period),
+            format!("must equal the control period ts = {} s", Num(ts)),
+        )),
+        Some(_) => Ok(()),
     }
 }
 

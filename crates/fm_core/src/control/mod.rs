@@ -45,7 +45,7 @@ pub use expression::{
 pub(crate) use law::States;
 pub use law::{Law, LawController};
 pub use linear::LinearParams;
-pub(crate) use linear::{check_state_space, StateSpace};
+pub(crate) use linear::{check_period, check_state_space, StateSpace};
 pub use measurement::{HeldSignals, MeasuredInfo, Measurement, Signals, MEASURED, N_MEASURED};
 use open_loop::{OpenLoopController, ZeroController};
 pub use pid::PidParams;

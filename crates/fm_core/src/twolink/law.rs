@@ -9,10 +9,10 @@ use std::collections::BTreeMap;
 
 use crate::control::output_named;
 use crate::control::{
-    check_state_space, ExprError, Measurement, Program, Source, StateSpace, StateSpec, States,
-    MEASURED, N_MEASURED,
+    check_period, check_state_space, ExprError, Measurement, Program, Source, StateSpace,
+    StateSpec, States, MEASURED, N_MEASURED,
 };
-use crate::error::{FmError, FmResult, Num};
+use crate::error::{FmError, FmResult};
 use crate::schema::{join, Rule};
 use crate::signals::Output;
 use crate::{kinds, params};
@@ -166,7 +166,7 @@ impl ArmFeedback {
         self.inputs
             .iter()
             .map(|name| {
-                let k = INPUTS.iter().position(|n| n == name).unwrap_or(0);
+                let k = measured_input(name).unwrap_or(0);
                 let angle = measured_of(k).filter(|(_, s)| *s == "theta");
                 (k, angle.map(|(j, _)| 1 + j * PER_JOINT))
             })
@@ -311,14 +311,7 @@ impl ArmControllerKind for ArmLinear {
     }
 
     fn check_ts(&self, ts: f64) -> FmResult<()> {
-        match self.period {
-            Some(period) if (ts - period).abs() > 1e-9 * period => Err(FmError::invalid(
-                "arm_controller.period",
-                Num(period),
-                format!("must equal the arm's control period ts = {} s", Num(ts)),
-            )),
-            _ => Ok(()),
-        }
+        check_period(self.period, Some(ts), "arm_controller")
     }
 }
 
