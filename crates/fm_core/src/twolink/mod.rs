@@ -162,6 +162,11 @@ pub(crate) struct Checked {
     pub chains: Vec<crate::actuator::ActuatorChain>,
     pub loads: Vec<Option<crate::disturbance::Disturbance>>,
     pub initial: Vec<crate::initial::InitialState>,
+    /// Each joint's configured controller and sensors, and the law across
+    /// the joints, in their initial states.
+    pub controllers: Vec<Box<dyn crate::control::Controller>>,
+    pub sensors: Vec<Option<Box<dyn crate::sensors::SensorSet>>>,
+    pub across: Option<Box<dyn law::ArmController>>,
 }
 
 impl TwoLinkConfig {
@@ -270,20 +275,19 @@ impl TwoLinkConfig {
         }
         // The record's columns, each name checked: the arm's table and what
         // the joints' laws, their sensors and the law across them declare.
-        let mut declared = Vec::new();
+        let (mut controllers, mut sensors, mut declared) = (Vec::new(), Vec::new(), Vec::new());
         for (i, j) in self.joints.iter().enumerate() {
             let path = join(&Self::joint_path(i), "controller");
-            let read = j
-                .sensors
-                .as_ref()
-                .map(|c| c.build(self.ts, j.link.length).outputs());
-            declared.push((
-                j.controller.build(&path)?.outputs(),
-                read.unwrap_or_default(),
-            ));
+            let controller = j.controller.build(&path)?;
+            let set = j.sensors.as_ref().map(|c| c.build(self.ts, j.link.length));
+            let read = set.as_ref().map(|s| s.outputs()).unwrap_or_default();
+            declared.push((controller.outputs(), read));
+            controllers.push(controller);
+            sensors.push(set);
         }
-        let across = self.arm_controller.as_ref().map(|c| c.build().outputs());
-        let columns = run::table(declared, across.unwrap_or_default())?.len();
+        let across = self.arm_controller.as_ref().map(ArmControllerConfig::build);
+        let across_outputs = across.as_ref().map(|l| l.outputs()).unwrap_or_default();
+        let columns = run::table(declared, across_outputs)?.len();
         let records = steps / self.stride + 2;
         let per_record = 1
             + columns
@@ -306,6 +310,9 @@ impl TwoLinkConfig {
             chains,
             loads,
             initial,
+            controllers,
+            sensors,
+            across,
         })
     }
 }

@@ -253,11 +253,18 @@ fn run_into(
         chains,
         loads,
         initial,
+        controllers,
+        sensors,
+        across,
     } = parts;
     let mut joints = Vec::new();
     let mut declared = Vec::new();
-    let built = chains.into_iter().zip(loads);
-    for ((i, j), (chain, load)) in cfg.joints.iter().enumerate().zip(built) {
+    let built = chains
+        .into_iter()
+        .zip(loads)
+        .zip(controllers.into_iter().zip(sensors));
+    for ((i, j), ((chain, load), (configured, sensors))) in cfg.joints.iter().enumerate().zip(built)
+    {
         let path = TwoLinkConfig::joint_path(i);
         let law = match laws[i].take() {
             Some(_) if cfg.arm_controller.is_some() => {
@@ -275,10 +282,9 @@ fn run_into(
                 ))
             }
             Some(law) => law,
-            None => j.controller.build(&format!("{path}.controller"))?,
+            None => configured,
         };
         let controller = scaled(law, j.command_gain);
-        let sensors = j.sensors.as_ref().map(|c| c.build(cfg.ts, j.link.length));
         let read = sensors.as_ref().map(|s| s.outputs()).unwrap_or_default();
         let n_controller = controller.outputs().len();
         declared.push((controller.outputs(), read));
@@ -297,7 +303,7 @@ fn run_into(
             tau: 0.0,
         });
     }
-    let mut across = cfg.arm_controller.as_ref().map(|c| c.build());
+    let mut across = across;
     let across_outputs = across.as_ref().map(|law| law.outputs()).unwrap_or_default();
     let mut across_out = vec![0.0; across_outputs.len()];
     out.signals = table(declared, across_outputs)?;
